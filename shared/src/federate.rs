@@ -1,0 +1,94 @@
+//! The sans-IO federate interface: (granted time, inbound messages) →
+//! (outbound messages, next event time). No I/O and no OS time inside; the
+//! transports (in-process, iceoryx2) drive federates through this trait only.
+
+use crate::ids::FedId;
+use crate::msg::{Body, Envelope};
+use crate::stats::FedStats;
+use crate::time::Instant;
+use serde::{Deserialize, Serialize};
+
+/// One line of the event trace.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TraceEvent {
+    pub episode: u32,
+    pub t_us: i64,
+    pub micro: u32,
+    pub fed: FedId,
+    pub seq: u32,
+    pub event: String,
+    pub detail: String,
+}
+
+impl TraceEvent {
+    /// The merge order of traces from many federates: deterministic, and the
+    /// same as the order in which the events were caused.
+    pub fn order_key(&self) -> (u32, i64, u32, FedId, u32) {
+        (self.episode, self.t_us, self.micro, self.fed, self.seq)
+    }
+}
+
+/// What a federate emits while handling one grant.
+#[derive(Debug)]
+pub struct Outbox {
+    pub now: Instant,
+    pub me: FedId,
+    pub episode: u32,
+    pub messages: Vec<Envelope>,
+    pub trace: Vec<TraceEvent>,
+    pub tracing: bool,
+    seq: u32,
+    trace_seq: u32,
+}
+
+impl Outbox {
+    pub fn new(me: FedId, tracing: bool) -> Self {
+        Outbox { now: Instant::ZERO, me, episode: 0, messages: Vec::new(), trace: Vec::new(), tracing, seq: 0, trace_seq: 0 }
+    }
+
+    /// Starts a fresh episode: counters restart so numbering never depends on history.
+    pub fn begin_episode(&mut self, episode: u32) {
+        self.episode = episode;
+        self.now = Instant::ZERO;
+        self.seq = 0;
+        self.trace_seq = 0;
+    }
+
+    pub fn send(&mut self, to: FedId, body: Body) {
+        self.messages.push(Envelope { episode: self.episode, from: self.me, to, sent: self.now, seq: self.seq, body });
+        self.seq += 1;
+    }
+
+    /// Records a trace event; the detail is only formatted when tracing is on.
+    pub fn trace(&mut self, event: &'static str, detail: impl FnOnce() -> String) {
+        if !self.tracing {
+            return;
+        }
+        self.trace.push(TraceEvent {
+            episode: self.episode,
+            t_us: self.now.us,
+            micro: self.now.micro,
+            fed: self.me,
+            seq: self.trace_seq,
+            event: event.to_string(),
+            detail: detail(),
+        });
+        self.trace_seq += 1;
+    }
+}
+
+/// A federate: a deterministic state machine advanced by the clock.
+pub trait Federate {
+    /// Resets all state for a new episode, at time zero; may send messages.
+    fn begin_episode(&mut self, episode: u32, out: &mut Outbox);
+
+    /// Handles everything due at `out.now`: the inbound messages (sorted by
+    /// [`Envelope::order_key`]) and the federate's own timer if it is due.
+    fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox);
+
+    /// The federate's own next event (timer), if any.
+    fn next_event(&self) -> Option<Instant>;
+
+    /// The episode's statistics, once it has ended.
+    fn episode_stats(&self) -> FedStats;
+}

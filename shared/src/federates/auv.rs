@@ -1,0 +1,519 @@
+//! An AUV: executes its part of the team plan, checks rationales, and repairs
+//! failures locally with Algorithm 1 before calling the planner (MODEL.md §3–§6).
+//!
+//! Plan steps and policy programs are both run as primitive tasks. `start`
+//! begins the current task (emitting messages, arming the timer); `finish`
+//! takes a task's outcome and moves the cursor (next step, next op, next
+//! policy, or the planner's orders). Zero-length tasks finish inline.
+
+use crate::federate::{Federate, Outbox};
+use crate::ids::{FedId, Role};
+use crate::msg::{Body, Envelope, Failing, Order, Uplink};
+use crate::plan::{Action, Rationale, RationaleKind, Step};
+use crate::policy::{self, Op, PolicyInput, PolicyKind};
+use crate::rng::{stream, Purpose};
+use crate::scenario::Scenario;
+use crate::stats::{AuvStats, FedStats};
+use crate::time::{Instant, Micros};
+use glam::DVec2;
+use rand::Rng;
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+/// A failing rationale and where the plan resumes once it holds.
+#[derive(Clone, Copy, Debug)]
+struct Failure {
+    kind: RationaleKind,
+    /// P for CANCONNECT, the location for AT/NEAR.
+    target: DVec2,
+    /// NEAR's thresholds (unused otherwise).
+    tol: DVec2,
+    partner: u16,
+    rendezvous: u32,
+    /// Plan step to continue with after recovery.
+    resume: usize,
+}
+
+/// Who wrote the program being run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Source {
+    Policy(PolicyKind),
+    /// The planner's orders; `completes` when running them out restores the
+    /// rationale (proceed, go on) rather than being a new failure (a CONNECT).
+    Planner { completes: bool },
+}
+
+/// Algorithm 1 in progress for one failing rationale.
+#[derive(Debug)]
+struct Recovery {
+    failure: Failure,
+    /// Applicable policies not yet tried, in cost order.
+    queue: VecDeque<PolicyKind>,
+    program: Vec<Op>,
+    /// Index of the op in progress.
+    op: usize,
+    source: Source,
+}
+
+/// What the AUV is physically doing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Activity {
+    Idle,
+    Moving { to: DVec2, submerged: bool },
+    Surfacing,
+    Listening,
+    Linked { partner: u16 },
+    Satellite,
+    Holding,
+    Done,
+}
+
+/// How a task ended.
+#[derive(Clone, Copy, Debug)]
+enum Outcome {
+    /// INITIAL, a GOTO's arrival, a surfacing, a hold's end.
+    Completed,
+    Linked(u16),
+    Expired,
+    Reply(Order),
+}
+
+/// The task the cursor points at.
+#[derive(Clone, Copy, Debug)]
+enum Task {
+    Initial,
+    End,
+    Move { to: DVec2, submerged: bool },
+    Connect { partner: u16, limit_us: Micros },
+    Satellite,
+    HoldUntil(Micros),
+}
+
+/// Whether starting a task left the AUV waiting or finished it at once.
+enum Started {
+    Waiting,
+    Inline(Outcome),
+}
+
+pub struct Auv {
+    id: u16,
+    scenario: Arc<Scenario>,
+    steps: Vec<Step>,
+    episode: u32,
+    pos: DVec2,
+    pc: usize,
+    activity: Activity,
+    timer: Option<Instant>,
+    recovery: Option<Recovery>,
+    /// The paper's C / C_ID: the partner of the link formed by the last CONNECT.
+    link: Option<u16>,
+    surfacings: u32,
+    star_draws: u64,
+    stats: AuvStats,
+}
+
+impl Auv {
+    pub fn new(id: u16, scenario: Arc<Scenario>) -> Self {
+        let steps = scenario.plan.steps(id).to_vec();
+        Auv {
+            id,
+            pos: scenario.starts[id as usize - 1],
+            scenario,
+            steps,
+            episode: 0,
+            pc: 0,
+            activity: Activity::Idle,
+            timer: None,
+            recovery: None,
+            link: None,
+            surfacings: 0,
+            star_draws: 0,
+            stats: AuvStats::default(),
+        }
+    }
+
+    fn current_task(&self) -> Task {
+        let w = self.scenario.params.w_us();
+        if let Some(r) = &self.recovery {
+            return match r.program[r.op] {
+                Op::Goto(p) => Task::Move { to: p, submerged: false },
+                Op::Connect { partner, limit_us } => Task::Connect { partner, limit_us },
+                Op::Satellite => Task::Satellite,
+                Op::HoldUntil(t) => Task::HoldUntil(t),
+            };
+        }
+        match self.steps[self.pc].action {
+            Action::Initial => Task::Initial,
+            Action::End => Task::End,
+            Action::Goto(p) => Task::Move { to: p, submerged: false },
+            Action::Yoyo(p) => Task::Move { to: p, submerged: true },
+            Action::Connect(j) => Task::Connect { partner: j, limit_us: w },
+            Action::Satellite => Task::Satellite,
+        }
+    }
+
+    /// Starts tasks until one has to wait for time or a message.
+    fn run(&mut self, out: &mut Outbox) {
+        loop {
+            if self.activity == Activity::Done {
+                return;
+            }
+            let task = self.current_task();
+            match self.start(task, out) {
+                Started::Waiting => return,
+                Started::Inline(outcome) => self.finish(outcome, out),
+            }
+        }
+    }
+
+    fn start(&mut self, task: Task, out: &mut Outbox) -> Started {
+        let params = self.scenario.params;
+        match task {
+            Task::Initial => Started::Inline(Outcome::Completed),
+            Task::End => {
+                self.activity = Activity::Done;
+                self.stats.completion_us = Some(out.now.us);
+                out.trace("end", || format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y));
+                Started::Waiting
+            }
+            Task::Move { to, submerged } => {
+                self.link = None;
+                let km = self.pos.distance(to);
+                if submerged {
+                    self.stats.submerged_km += km;
+                } else {
+                    self.stats.surfaced_km += km;
+                }
+                let dt = params.travel_us(km);
+                let verb = if submerged { "yoyo" } else { "goto" };
+                out.trace(verb, || format!("to ({}, {}), {km:.6} km, {:.6} s", to.x, to.y, dt as f64 / 1e6));
+                self.activity = Activity::Moving { to, submerged };
+                if dt == 0 && !submerged {
+                    self.pos = to;
+                    self.activity = Activity::Idle;
+                    return Started::Inline(Outcome::Completed);
+                }
+                self.timer = Some(out.now.schedule(out.now.us + dt));
+                Started::Waiting
+            }
+            Task::Connect { partner, limit_us } => {
+                self.link = None;
+                self.activity = Activity::Listening;
+                let until_us = out.now.us + limit_us;
+                out.trace("connect", || format!("listening for auv:{partner} until {:.6} s", until_us as f64 / 1e6));
+                out.send(Role::Wifi.id(), Body::Listen { partner, position: self.pos.into(), until_us });
+                Started::Waiting
+            }
+            Task::Satellite => {
+                self.activity = Activity::Satellite;
+                let uplink = self.uplink();
+                out.trace("satellite", || "session opened".to_string());
+                out.send(Role::Satellite.id(), Body::SatRequest { uplink });
+                Started::Waiting
+            }
+            Task::HoldUntil(t) => {
+                if t <= out.now.us {
+                    return Started::Inline(Outcome::Completed);
+                }
+                self.activity = Activity::Holding;
+                self.timer = Some(out.now.schedule(t));
+                Started::Waiting
+            }
+        }
+    }
+
+    fn uplink(&self) -> Uplink {
+        let failing = self.recovery.as_ref().map(|r| r.failure);
+        let f = failing.unwrap_or(Failure {
+            kind: RationaleKind::At,
+            target: self.pos,
+            tol: DVec2::ZERO,
+            partner: 0,
+            rendezvous: u32::MAX,
+            resume: 0,
+        });
+        Uplink {
+            auv: self.id,
+            position: self.pos.into(),
+            has_failure: failing.is_some(),
+            failing: Failing { kind: f.kind, target: f.target.into(), partner: f.partner, rendezvous: f.rendezvous },
+        }
+    }
+
+    /// Applies a task's outcome and moves the cursor.
+    fn finish(&mut self, outcome: Outcome, out: &mut Outbox) {
+        self.activity = Activity::Idle;
+        if self.recovery.is_some() {
+            self.finish_recovery_op(outcome, out);
+        } else {
+            self.finish_step(outcome, out);
+        }
+    }
+
+    fn finish_step(&mut self, outcome: Outcome, out: &mut Outbox) {
+        let step = self.pc;
+        match (self.steps[step].action, outcome) {
+            (Action::Connect(j), Outcome::Expired) => {
+                let target = self.rendezvous_location(step).unwrap_or(self.pos);
+                let failure = Failure {
+                    kind: RationaleKind::CanConnect,
+                    target,
+                    tol: DVec2::ZERO,
+                    partner: j,
+                    rendezvous: self.rendezvous_id(step),
+                    resume: step + 1,
+                };
+                out.trace("rationale_failed", || format!("CANCONNECT({j}): no link within W (stage 2)"));
+                self.algorithm1(failure, out);
+            }
+            _ => self.check_rationales(step, out),
+        }
+    }
+
+    fn rendezvous_id(&self, step: usize) -> u32 {
+        self.scenario.plan.connect_index[&(self.id, step)]
+    }
+
+    fn rendezvous_location(&self, step: usize) -> Option<DVec2> {
+        let rv = self.scenario.plan.rendezvous_of(self.id, step)?;
+        let me = if rv.members[0] == self.id { 0 } else { 1 };
+        rv.location[me]
+    }
+
+    /// Checks the rationales of the completed step; the first failing one goes
+    /// to Algorithm 1, otherwise the plan goes on.
+    fn check_rationales(&mut self, step: usize, out: &mut Outbox) {
+        let params = self.scenario.params;
+        let action = self.steps[step].action;
+        for r in self.steps[step].rationales.clone() {
+            let failure = match r {
+                Rationale::At(l) => (!at(self.pos, l, params.gps_tolerance)).then_some(Failure {
+                    kind: RationaleKind::At,
+                    target: l,
+                    tol: DVec2::ZERO,
+                    partner: 0,
+                    rendezvous: u32::MAX,
+                    resume: step + 1,
+                }),
+                Rationale::Near { at: l, tol } => (!near(self.pos, l, tol)).then_some(Failure {
+                    kind: RationaleKind::Near,
+                    target: l,
+                    tol,
+                    partner: 0,
+                    rendezvous: u32::MAX,
+                    resume: step + 1,
+                }),
+                Rationale::CanConnect(j) => match action {
+                    // Carried by the CONNECT itself: it holds iff the link formed.
+                    Action::Connect(_) => (self.link != Some(j)).then(|| Failure {
+                        kind: RationaleKind::CanConnect,
+                        target: self.rendezvous_location(step).unwrap_or(self.pos),
+                        tol: DVec2::ZERO,
+                        partner: j,
+                        rendezvous: self.rendezvous_id(step),
+                        resume: step + 1,
+                    }),
+                    // Carried by a move ending at P: stage 1, by GPS.
+                    Action::Goto(p) | Action::Yoyo(p) => (self.pos.distance(p) >= params.wifi_range).then(|| Failure {
+                        kind: RationaleKind::CanConnect,
+                        target: p,
+                        tol: DVec2::ZERO,
+                        partner: j,
+                        rendezvous: self.rendezvous_id(step + 1),
+                        resume: step + 2,
+                    }),
+                    _ => None,
+                },
+            };
+            if let Some(f) = failure {
+                out.trace("rationale_failed", || {
+                    format!("{r} at ({:.6}, {:.6}), {:.6} km from its target", self.pos.x, self.pos.y, self.pos.distance(f.target))
+                });
+                self.algorithm1(f, out);
+                return;
+            }
+        }
+        self.pc = step + 1;
+    }
+
+    /// Algorithm 1: the applicable policies, sorted by the cost function, run
+    /// in order until the rationale holds or a satellite policy hands over.
+    fn algorithm1(&mut self, failure: Failure, out: &mut Outbox) {
+        self.stats.replans += 1;
+        let queue: VecDeque<PolicyKind> = crate::selector::applicable_sorted(&self.scenario, failure.kind).into();
+        out.trace("algorithm1", || {
+            format!("{} failing; policies {}", failure.kind.name(), queue.iter().map(|p| p.name()).collect::<Vec<_>>().join(", "))
+        });
+        self.recovery = Some(Recovery { failure, queue, program: Vec::new(), op: 0, source: Source::Planner { completes: false } });
+        self.next_policy(out);
+    }
+
+    fn next_policy(&mut self, out: &mut Outbox) {
+        let params = self.scenario.params;
+        let r = self.recovery.as_mut().expect("recovering");
+        // Validation guarantees a satellite policy that always hands over; should
+        // the queue still run dry, the satellite is the fallback of last resort.
+        let kind = r.queue.pop_front().unwrap_or(PolicyKind::Satellite);
+        let (star_phase, star_first) = if kind == PolicyKind::StarGoto {
+            let mut rng = stream(self.scenario.seed, self.episode as u64, self.id as u64, Purpose::Star, self.star_draws);
+            self.star_draws += 1;
+            (rng.random::<f64>(), rng.random_range(0..policy::STAR_POINTS))
+        } else {
+            (0.0, 0)
+        };
+        let input = PolicyInput { target: r.failure.target, partner: r.failure.partner, position: self.pos, star_phase, star_first };
+        r.program = policy::program(kind, &input, &params);
+        r.op = 0;
+        r.source = Source::Policy(kind);
+        self.stats.count_policy(kind);
+        out.trace("policy", || format!("running {}", kind.name()));
+    }
+
+    fn finish_recovery_op(&mut self, outcome: Outcome, out: &mut Outbox) {
+        let r = self.recovery.as_mut().expect("recovering");
+        let f = r.failure;
+        match outcome {
+            Outcome::Linked(j) if f.kind == RationaleKind::CanConnect && j == f.partner => return self.recovered(out),
+            Outcome::Reply(order) => {
+                let (program, completes) = match order {
+                    Order::Connect { partner, limit_us } => (vec![Op::Connect { partner, limit_us }], false),
+                    Order::GotoConnect { target, partner, limit_us } => {
+                        (vec![Op::Goto(target.into()), Op::Connect { partner, limit_us }], false)
+                    }
+                    Order::ProceedAt { t_rel_us } => (vec![Op::HoldUntil(t_rel_us)], true),
+                    Order::GotoGoOn { target } => (vec![Op::Goto(target.into())], true),
+                };
+                out.trace("orders", || crate::federates::planner::describe(&order));
+                r.program = program;
+                r.op = 0;
+                r.source = Source::Planner { completes };
+                return;
+            }
+            _ => {}
+        }
+        // AT and NEAR may hold again after any move.
+        let holds = match f.kind {
+            RationaleKind::At => at(self.pos, f.target, self.scenario.params.gps_tolerance),
+            RationaleKind::Near => near(self.pos, f.target, f.tol),
+            RationaleKind::CanConnect => false,
+        };
+        if holds {
+            return self.recovered(out);
+        }
+        r.op += 1;
+        if r.op < r.program.len() {
+            return;
+        }
+        match r.source {
+            Source::Planner { completes: true } => self.recovered(out),
+            Source::Planner { completes: false } => {
+                out.trace("rationale_failed", || format!("{}: planner-ordered CONNECT timed out", f.kind.name()));
+                self.algorithm1(f, out);
+            }
+            Source::Policy(kind) => {
+                out.trace("policy_failed", || format!("{} did not restore {}", kind.name(), f.kind.name()));
+                self.next_policy(out);
+            }
+        }
+    }
+
+    fn recovered(&mut self, out: &mut Outbox) {
+        let r = self.recovery.take().expect("recovering");
+        out.trace("recovered", || format!("{} holds; plan resumes at step {}", r.failure.kind.name(), r.failure.resume));
+        self.pc = r.failure.resume;
+    }
+
+    fn on_message(&mut self, m: &Envelope, out: &mut Outbox) {
+        let outcome = match (m.body, self.activity) {
+            (Body::Surfaced { position }, Activity::Surfacing) => {
+                self.pos = position.into();
+                out.trace("surfaced", || format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y));
+                Outcome::Completed
+            }
+            (Body::Linked { partner, complete_us }, Activity::Listening) => {
+                self.link = Some(partner);
+                self.activity = Activity::Linked { partner };
+                self.timer = Some(out.now.schedule(complete_us));
+                return;
+            }
+            (Body::ListenExpired { .. }, Activity::Listening) => Outcome::Expired,
+            (Body::Reply { order, .. }, Activity::Satellite) => Outcome::Reply(order),
+            (body, activity) => {
+                out.trace("unexpected", || format!("{} while {activity:?}", body.name()));
+                return;
+            }
+        };
+        self.finish(outcome, out);
+        self.run(out);
+    }
+
+    fn on_timer(&mut self, out: &mut Outbox) {
+        self.timer = None;
+        let outcome = match self.activity {
+            Activity::Moving { to, submerged: true } => {
+                self.surfacings += 1;
+                self.activity = Activity::Surfacing;
+                out.send(Role::Ocean.id(), Body::Surfacing { target: to.into(), count: self.surfacings });
+                return;
+            }
+            Activity::Moving { to, submerged: false } => {
+                self.pos = to;
+                Outcome::Completed
+            }
+            Activity::Linked { partner } => {
+                out.trace("connected", || format!("CONNECT with auv:{partner} complete"));
+                Outcome::Linked(partner)
+            }
+            Activity::Holding => Outcome::Completed,
+            other => {
+                out.trace("unexpected", || format!("timer while {other:?}"));
+                return;
+            }
+        };
+        self.finish(outcome, out);
+        self.run(out);
+    }
+}
+
+/// AT (eq. 2 with the GPS tolerance).
+fn at(pos: DVec2, l: DVec2, g: f64) -> bool {
+    (pos.x - l.x).abs() <= g && (pos.y - l.y).abs() <= g
+}
+
+/// NEAR (eq. 3).
+fn near(pos: DVec2, l: DVec2, tol: DVec2) -> bool {
+    (pos.x - l.x).abs() < tol.x && (pos.y - l.y).abs() < tol.y
+}
+
+impl Federate for Auv {
+    fn begin_episode(&mut self, episode: u32, out: &mut Outbox) {
+        let id = self.id;
+        *self = Auv::new(id, self.scenario.clone());
+        self.episode = episode;
+        self.run(out);
+    }
+
+    fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
+        for m in inbox {
+            self.on_message(m, out);
+        }
+        if self.timer.is_some_and(|t| t <= out.now) {
+            self.on_timer(out);
+        }
+    }
+
+    fn next_event(&self) -> Option<Instant> {
+        self.timer
+    }
+
+    fn episode_stats(&self) -> FedStats {
+        FedStats::Auv { id: self.id, stats: self.stats.clone() }
+    }
+}
+
+impl Auv {
+    /// This AUV's federate id.
+    pub fn fed_id(&self) -> FedId {
+        FedId::auv(self.id)
+    }
+}

@@ -1,0 +1,50 @@
+//! The ocean: displaces every surfacing AUV by one current sample (MODEL.md §4).
+
+use crate::federate::{Federate, Outbox};
+use crate::ids::Role;
+use crate::msg::{Body, Envelope};
+use crate::scenario::Scenario;
+use crate::stats::{FedStats, OceanStats};
+use crate::time::Instant;
+use glam::DVec2;
+use std::sync::Arc;
+
+pub struct Ocean {
+    scenario: Arc<Scenario>,
+    episode: u32,
+    stats: OceanStats,
+}
+
+impl Ocean {
+    pub fn new(scenario: Arc<Scenario>) -> Self {
+        Ocean { scenario, episode: 0, stats: OceanStats::default() }
+    }
+}
+
+impl Federate for Ocean {
+    fn begin_episode(&mut self, episode: u32, _out: &mut Outbox) {
+        self.episode = episode;
+        self.stats = OceanStats::default();
+    }
+
+    fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
+        for m in inbox {
+            if let Body::Surfacing { target, count } = m.body {
+                let Role::Auv(auv) = Role::of(m.from) else { continue };
+                let d = self.scenario.current.displacement(self.scenario.seed, self.episode, auv, count);
+                let at = DVec2::from(target) + d;
+                self.stats.surfacings += 1;
+                out.trace("current", || format!("auv:{auv} surfacing #{count} displaced by ({:.6}, {:.6}) km", d.x, d.y));
+                out.send(m.from, Body::Surfaced { position: at.into() });
+            }
+        }
+    }
+
+    fn next_event(&self) -> Option<Instant> {
+        None
+    }
+
+    fn episode_stats(&self) -> FedStats {
+        FedStats::Ocean(self.stats.clone())
+    }
+}

@@ -1,0 +1,136 @@
+//! The central planner's satellite repair (MODEL.md §7).
+//!
+//! For every rendezvous it keeps which members have reported *from P*, the end
+//! of each such member's latest session, and until when it ordered each member
+//! to hold. The uplink is recorded when the session starts; the reply is decided
+//! from what the planner knows when the session ends.
+
+use crate::federate::{Federate, Outbox};
+use crate::ids::Role;
+use crate::msg::{Body, Envelope, Order, Uplink};
+use crate::plan::RationaleKind;
+use crate::scenario::Scenario;
+use crate::stats::{FedStats, PlannerStats};
+use crate::time::{Instant, Micros};
+use glam::DVec2;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+#[derive(Default)]
+struct RendezvousState {
+    /// Member -> end of its latest session made from P.
+    reported: BTreeMap<u16, Micros>,
+    /// Member -> end of the hold the planner last ordered.
+    hold_until: BTreeMap<u16, Micros>,
+}
+
+pub struct Planner {
+    scenario: Arc<Scenario>,
+    rendezvous: BTreeMap<u32, RendezvousState>,
+    /// Uplinks of open sessions, by AUV.
+    open: BTreeMap<u16, Uplink>,
+    stats: PlannerStats,
+}
+
+impl Planner {
+    pub fn new(scenario: Arc<Scenario>) -> Self {
+        Planner { scenario, rendezvous: BTreeMap::new(), open: BTreeMap::new(), stats: PlannerStats::default() }
+    }
+
+    fn from_p(&self, up: &Uplink) -> bool {
+        DVec2::from(up.position).distance(up.failing.target.into()) < self.scenario.params.report_radius()
+    }
+
+    fn members(&self, rendezvous: u32) -> [u16; 2] {
+        self.scenario.plan.rendezvous[rendezvous as usize].members
+    }
+
+    fn uplinked(&mut self, up: Uplink, session_end_us: Micros) {
+        if up.has_failure && up.failing.kind == RationaleKind::CanConnect && self.from_p(&up) {
+            let rv = self.rendezvous.entry(up.failing.rendezvous).or_default();
+            rv.reported.insert(up.auv, session_end_us);
+        }
+        self.open.insert(up.auv, up);
+    }
+
+    /// The reply to `up` at time `t`.
+    fn decide(&mut self, up: &Uplink, t: Micros) -> Order {
+        let p = &self.scenario.params;
+        if !up.has_failure {
+            return Order::GotoGoOn { target: up.position };
+        }
+        let f = up.failing;
+        if f.kind != RationaleKind::CanConnect {
+            self.stats.go_ons += 1;
+            return Order::GotoGoOn { target: f.target };
+        }
+        let members = self.members(f.rendezvous);
+        let i_from_p = self.from_p(up);
+        let rv = self.rendezvous.entry(f.rendezvous).or_default();
+        let all_reported = members.iter().all(|m| rv.reported.contains_key(m));
+        let hold = Order::Connect { partner: f.partner, limit_us: p.w_us() };
+        if all_reported {
+            let partner_holding =
+                members.iter().filter(|m| **m != up.auv).any(|m| rv.hold_until.get(m).is_some_and(|h| *h >= t));
+            if p.wifi_range > 0.0 && partner_holding {
+                rv.hold_until.insert(up.auv, t + p.w_us());
+                self.stats.holds += 1;
+                hold
+            } else {
+                let latest = rv.reported.values().copied().max().unwrap_or(t);
+                self.stats.proceeds += 1;
+                Order::ProceedAt { t_rel_us: t.max(latest) }
+            }
+        } else if i_from_p {
+            rv.hold_until.insert(up.auv, t + p.w_us());
+            self.stats.holds += 1;
+            hold
+        } else {
+            self.stats.gos += 1;
+            Order::GotoConnect { target: f.target, partner: f.partner, limit_us: p.w_us() }
+        }
+    }
+}
+
+impl Federate for Planner {
+    fn begin_episode(&mut self, _episode: u32, _out: &mut Outbox) {
+        self.rendezvous.clear();
+        self.open.clear();
+        self.stats = PlannerStats::default();
+    }
+
+    fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
+        for m in inbox {
+            match m.body {
+                Body::Uplinked { uplink, session_end_us } => self.uplinked(uplink, session_end_us),
+                Body::SessionEnd { auv } => {
+                    let Some(up) = self.open.remove(&auv) else { continue };
+                    let order = self.decide(&up, out.now.us);
+                    out.trace("reply", || format!("to auv:{auv}: {}", describe(&order)));
+                    out.send(Role::Satellite.id(), Body::Reply { auv, order });
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn next_event(&self) -> Option<Instant> {
+        None
+    }
+
+    fn episode_stats(&self) -> FedStats {
+        FedStats::Planner(self.stats.clone())
+    }
+}
+
+/// Human text of an order, for the trace.
+pub fn describe(order: &Order) -> String {
+    match order {
+        Order::Connect { partner, limit_us } => format!("hold: CONNECT {partner} for {} s", *limit_us as f64 / 1e6),
+        Order::GotoConnect { target, partner, .. } => {
+            format!("go: GOTO ({}, {}), then CONNECT {partner}", target.x, target.y)
+        }
+        Order::ProceedAt { t_rel_us } => format!("proceed at {} s", *t_rel_us as f64 / 1e6),
+        Order::GotoGoOn { target } => format!("GOTO ({}, {}), then go on", target.x, target.y),
+    }
+}

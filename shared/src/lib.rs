@@ -1,0 +1,21 @@
+//! The AUV team-plan-repair co-simulation (Cooksey & Veloso): model, sans-IO
+//! federates, the clock's time management, and the transports that drive them.
+//!
+//! See ARCHITECTURE.md at the repository root for the map.
+
+pub mod clock;
+pub mod current;
+pub mod federate;
+pub mod federates;
+pub mod ids;
+pub mod inproc;
+pub mod msg;
+pub mod params;
+pub mod plan;
+pub mod policy;
+pub mod results;
+pub mod rng;
+pub mod scenario;
+pub mod selector;
+pub mod stats;
+pub mod time;

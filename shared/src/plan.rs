@@ -1,0 +1,551 @@
+//! The team plan: actions with rationales, its text format, and its rendezvous.
+//!
+//! Text format (one AUV block after another, `#` starts a comment):
+//!
+//! ```text
+//! AUV 1
+//! INITIAL
+//! CONNECT 2
+//! YOYO 8 4; CANCONNECT(2)
+//! END
+//! ```
+//!
+//! Rationales follow the action after `;`, as in the paper (IV-D):
+//! `AT(x, y)`, `NEAR(x, y, dx, dy)`, `CANCONNECT(j)`.
+
+use glam::DVec2;
+use iceoryx2::prelude::ZeroCopySend;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt;
+
+/// One action of MODEL.md §3.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum Action {
+    Initial,
+    Goto(DVec2),
+    Yoyo(DVec2),
+    Connect(u16),
+    Satellite,
+    End,
+}
+
+/// One rationale of MODEL.md §5.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum Rationale {
+    At(DVec2),
+    Near { at: DVec2, tol: DVec2 },
+    CanConnect(u16),
+}
+
+impl Rationale {
+    pub fn kind(&self) -> RationaleKind {
+        match self {
+            Rationale::At(_) => RationaleKind::At,
+            Rationale::Near { .. } => RationaleKind::Near,
+            Rationale::CanConnect(_) => RationaleKind::CanConnect,
+        }
+    }
+}
+
+/// The kind of a rationale, as used by policy β sets.
+#[repr(C)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, ZeroCopySend,
+)]
+pub enum RationaleKind {
+    At,
+    Near,
+    CanConnect,
+}
+
+impl RationaleKind {
+    pub const ALL: [RationaleKind; 3] = [RationaleKind::At, RationaleKind::Near, RationaleKind::CanConnect];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            RationaleKind::At => "AT",
+            RationaleKind::Near => "NEAR",
+            RationaleKind::CanConnect => "CANCONNECT",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        RationaleKind::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(s))
+    }
+}
+
+/// One plan step: an action and the rationales it carries.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Step {
+    pub action: Action,
+    pub rationales: Vec<Rationale>,
+    /// 1-based line in the plan text, for error messages.
+    pub line: usize,
+    /// A CONNECT the AUV adds itself to decide a CANCONNECT carried by a move
+    /// that the plan does not follow with that CONNECT (see [`insert_implicit_connects`]).
+    pub implicit: bool,
+}
+
+/// A rendezvous: a matched pair of CONNECTs (MODEL.md §2).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Rendezvous {
+    pub id: u32,
+    pub members: [u16; 2],
+    /// Step index of the CONNECT in each member's plan, same order as `members`.
+    pub steps: [usize; 2],
+    /// The location: the end point of the move preceding the CONNECT, if any.
+    pub location: [Option<DVec2>; 2],
+}
+
+/// The team plan, validated: every CONNECT is paired.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TeamPlan {
+    /// Steps of AUV i at index i-1.
+    pub auvs: Vec<Vec<Step>>,
+    pub rendezvous: Vec<Rendezvous>,
+    /// `(auv, step) -> rendezvous id` for CONNECT steps.
+    #[serde(skip)]
+    pub connect_index: BTreeMap<(u16, usize), u32>,
+}
+
+/// A plan that could not be read, with the line (and column) it fails at.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("plan line {line}, column {column}: {message}")]
+pub struct PlanError {
+    pub line: usize,
+    pub column: usize,
+    pub message: String,
+}
+
+fn err(line: usize, column: usize, message: impl Into<String>) -> PlanError {
+    PlanError { line, column, message: message.into() }
+}
+
+impl TeamPlan {
+    /// Parses and validates the plan text.
+    pub fn parse(text: &str) -> Result<TeamPlan, PlanError> {
+        let mut auvs: BTreeMap<u16, (usize, Vec<Step>)> = BTreeMap::new();
+        let mut current: Option<u16> = None;
+        for (n, raw) in text.lines().enumerate() {
+            let line = n + 1;
+            let body = raw.split('#').next().unwrap_or("");
+            if body.trim().is_empty() {
+                continue;
+            }
+            let indent = body.len() - body.trim_start().len();
+            let mut words = body.split_whitespace();
+            let head = words.next().unwrap_or("");
+            if head.eq_ignore_ascii_case("AUV") {
+                let rest: Vec<&str> = words.collect();
+                let id = match rest.as_slice() {
+                    [n] => n.parse::<u16>().ok().filter(|n| *n >= 1),
+                    _ => None,
+                }
+                .ok_or_else(|| err(line, indent + 4, "expected `AUV <id>` with an id of 1 or more"))?;
+                if auvs.contains_key(&id) {
+                    return Err(err(line, indent + 1, format!("AUV {id} is declared twice")));
+                }
+                auvs.insert(id, (line, Vec::new()));
+                current = Some(id);
+                continue;
+            }
+            let id = current.ok_or_else(|| err(line, indent + 1, "a step before any `AUV <id>` header"))?;
+            let step = parse_step(body, line)?;
+            auvs.get_mut(&id).expect("declared").1.push(step);
+        }
+        if auvs.is_empty() {
+            return Err(err(1, 1, "the plan declares no AUV (expected `AUV 1` …)"));
+        }
+        let n = auvs.len() as u16;
+        for (k, id) in auvs.keys().enumerate() {
+            if *id != k as u16 + 1 {
+                let line = auvs[id].0;
+                return Err(err(line, 1, format!("AUV ids must be 1..{n} without gaps; found AUV {id}")));
+            }
+        }
+        let mut auvs: Vec<(usize, Vec<Step>)> = auvs.into_values().collect();
+        for (_, steps) in &mut auvs {
+            insert_implicit_connects(steps);
+        }
+        validate_steps(&auvs)?;
+        let steps: Vec<Vec<Step>> = auvs.into_iter().map(|(_, s)| s).collect();
+        let (rendezvous, connect_index) = pair_connects(&steps)?;
+        Ok(TeamPlan { auvs: steps, rendezvous, connect_index })
+    }
+
+    pub fn n_auvs(&self) -> usize {
+        self.auvs.len()
+    }
+
+    pub fn steps(&self, auv: u16) -> &[Step] {
+        &self.auvs[auv as usize - 1]
+    }
+
+    /// The rendezvous a CONNECT step belongs to.
+    pub fn rendezvous_of(&self, auv: u16, step: usize) -> Option<&Rendezvous> {
+        self.connect_index.get(&(auv, step)).map(|id| &self.rendezvous[*id as usize])
+    }
+
+    /// The canonical text, as it is delivered to the AUVs.
+    pub fn encode(&self, with_rationales: bool) -> String {
+        let mut out = String::new();
+        for (i, steps) in self.auvs.iter().enumerate() {
+            out.push_str(&format!("AUV {}\n", i + 1));
+            for s in steps.iter().filter(|s| !s.implicit) {
+                out.push_str(&s.action.to_string());
+                if with_rationales {
+                    for r in &s.rationales {
+                        out.push_str(&format!("; {r}"));
+                    }
+                }
+                out.push('\n');
+            }
+        }
+        out
+    }
+
+    /// Encoded size in bytes with and without rationales (the paper's IV-D cost).
+    pub fn encoded_bytes(&self) -> (usize, usize) {
+        (self.encode(true).len(), self.encode(false).len())
+    }
+}
+
+fn parse_step(body: &str, line: usize) -> Result<Step, PlanError> {
+    let mut parts = body.split(';');
+    let action_text = parts.next().unwrap_or("");
+    let action_col = action_text.len() - action_text.trim_start().len() + 1;
+    let mut words = action_text.split_whitespace();
+    let name = words.next().unwrap_or("");
+    let args: Vec<&str> = words.collect();
+    let num = |k: usize| -> Result<f64, PlanError> {
+        let w = args[k];
+        let col = action_text.find(w).unwrap_or(0) + 1;
+        let v: f64 = w.parse().map_err(|_| err(line, col, format!("`{w}` is not a number")))?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(err(line, col, format!("`{w}` is not a finite number")))
+        }
+    };
+    let arity = |k: usize| -> Result<(), PlanError> {
+        if args.len() == k {
+            Ok(())
+        } else {
+            Err(err(line, action_col, format!("{} takes {k} argument(s), found {}", name.to_uppercase(), args.len())))
+        }
+    };
+    let action = match name.to_ascii_uppercase().as_str() {
+        "INITIAL" => arity(0).map(|_| Action::Initial)?,
+        "END" => arity(0).map(|_| Action::End)?,
+        "SATELLITE" => arity(0).map(|_| Action::Satellite)?,
+        "GOTO" => {
+            arity(2)?;
+            Action::Goto(DVec2::new(num(0)?, num(1)?))
+        }
+        "YOYO" => {
+            arity(2)?;
+            Action::Yoyo(DVec2::new(num(0)?, num(1)?))
+        }
+        "CONNECT" => {
+            arity(1)?;
+            let col = action_text.find(args[0]).unwrap_or(0) + 1;
+            let j = args[0]
+                .parse::<u16>()
+                .ok()
+                .filter(|j| *j >= 1)
+                .ok_or_else(|| err(line, col, format!("`{}` is not an AUV id", args[0])))?;
+            Action::Connect(j)
+        }
+        other => {
+            return Err(err(
+                line,
+                action_col,
+                format!("unknown action `{other}` (expected INITIAL, GOTO, YOYO, CONNECT, SATELLITE or END)"),
+            ))
+        }
+    };
+    let mut rationales = Vec::new();
+    let mut offset = action_text.len() + 1;
+    for part in parts {
+        let col = offset + part.len() - part.trim_start().len() + 1;
+        offset += part.len() + 1;
+        let text = part.trim();
+        if text.is_empty() {
+            continue; // a trailing `;` as in the paper's `CANCONNECT(2);`
+        }
+        rationales.push(parse_rationale(text, line, col)?);
+    }
+    Ok(Step { action, rationales, line, implicit: false })
+}
+
+fn parse_rationale(text: &str, line: usize, col: usize) -> Result<Rationale, PlanError> {
+    let (name, rest) = text
+        .split_once('(')
+        .ok_or_else(|| err(line, col, format!("rationale `{text}` needs arguments in parentheses")))?;
+    let inner = rest
+        .strip_suffix(')')
+        .ok_or_else(|| err(line, col, format!("rationale `{text}` is missing its closing `)`")))?;
+    let args: Vec<&str> = inner.split(',').map(str::trim).filter(|a| !a.is_empty()).collect();
+    let nums = |k: usize| -> Result<Vec<f64>, PlanError> {
+        if args.len() != k {
+            return Err(err(line, col, format!("{} takes {k} argument(s), found {}", name.trim(), args.len())));
+        }
+        args.iter()
+            .map(|a| {
+                a.parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| err(line, col, format!("`{a}` is not a finite number")))
+            })
+            .collect()
+    };
+    let kind = RationaleKind::parse(name.trim()).ok_or_else(|| {
+        err(line, col, format!("unknown rationale `{}` (expected AT, NEAR or CANCONNECT)", name.trim()))
+    })?;
+    Ok(match kind {
+        RationaleKind::At => {
+            let v = nums(2)?;
+            Rationale::At(DVec2::new(v[0], v[1]))
+        }
+        RationaleKind::Near => {
+            let v = nums(4)?;
+            if v[2] <= 0.0 || v[3] <= 0.0 {
+                return Err(err(line, col, "NEAR thresholds dx, dy must be positive"));
+            }
+            Rationale::Near { at: DVec2::new(v[0], v[1]), tol: DVec2::new(v[2], v[3]) }
+        }
+        RationaleKind::CanConnect => {
+            if args.len() != 1 {
+                return Err(err(line, col, format!("CANCONNECT takes 1 argument, found {}", args.len())));
+            }
+            let j = args[0]
+                .parse::<u16>()
+                .ok()
+                .filter(|j| *j >= 1)
+                .ok_or_else(|| err(line, col, format!("`{}` is not an AUV id", args[0])))?;
+            Rationale::CanConnect(j)
+        }
+    })
+}
+
+/// `CANCONNECT(j)` holds only when the AUV *is linked* with j (eq. 4), so a move
+/// carrying it is always followed by a `CONNECT j` that decides stage 2. Where
+/// the plan does not write that CONNECT (Table I's last YOYO before END), the
+/// AUV adds it; this is what makes Table I's completion Σ legs / v + 7·c_w.
+fn insert_implicit_connects(steps: &mut Vec<Step>) {
+    let mut k = 0;
+    while k < steps.len() {
+        if matches!(steps[k].action, Action::Goto(_) | Action::Yoyo(_)) {
+            for r in steps[k].rationales.clone() {
+                if let Rationale::CanConnect(j) = r {
+                    if steps.get(k + 1).map(|s| s.action) != Some(Action::Connect(j)) {
+                        let line = steps[k].line;
+                        steps.insert(k + 1, Step { action: Action::Connect(j), rationales: vec![], line, implicit: true });
+                    }
+                }
+            }
+        }
+        k += 1;
+    }
+}
+
+/// Structural rules: INITIAL first, END last, partners exist, CANCONNECT(j) on a
+/// move is followed by the CONNECT j it guards.
+fn validate_steps(auvs: &[(usize, Vec<Step>)]) -> Result<(), PlanError> {
+    let n = auvs.len() as u16;
+    for (k, (header, steps)) in auvs.iter().enumerate() {
+        let me = k as u16 + 1;
+        let first = steps.first().ok_or_else(|| err(*header, 1, format!("AUV {me} has no steps")))?;
+        if first.action != Action::Initial {
+            return Err(err(first.line, 1, format!("AUV {me}'s plan must start with INITIAL")));
+        }
+        let last = steps.last().expect("non-empty");
+        if last.action != Action::End {
+            return Err(err(last.line, 1, format!("AUV {me}'s plan must finish with END")));
+        }
+        for (s, step) in steps.iter().enumerate() {
+            if s > 0 && step.action == Action::Initial {
+                return Err(err(step.line, 1, "INITIAL may only be the first step"));
+            }
+            if s + 1 < steps.len() && step.action == Action::End {
+                return Err(err(step.line, 1, "END must be the last step"));
+            }
+            let partner_ok = |j: u16| j != me && j <= n;
+            if let Action::Connect(j) = step.action {
+                if !partner_ok(j) {
+                    return Err(err(step.line, 1, format!("CONNECT {j}: no such partner for AUV {me} (team of {n})")));
+                }
+            }
+            for r in &step.rationales {
+                if let Rationale::CanConnect(j) = r {
+                    if !partner_ok(*j) {
+                        return Err(err(step.line, 1, format!("CANCONNECT({j}): no such partner for AUV {me}")));
+                    }
+                    let guarded = match step.action {
+                        Action::Connect(c) => c == *j,
+                        _ => steps.get(s + 1).map(|n| n.action) == Some(Action::Connect(*j)),
+                    };
+                    if !guarded {
+                        return Err(err(
+                            step.line,
+                            1,
+                            format!("CANCONNECT({j}) must be carried by CONNECT {j} or by the step just before it"),
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+type Pairing = (Vec<Rendezvous>, BTreeMap<(u16, usize), u32>);
+
+/// Pairs the k-th `CONNECT j` of AUV i with the k-th `CONNECT i` of AUV j.
+fn pair_connects(auvs: &[Vec<Step>]) -> Result<Pairing, PlanError> {
+    let location = |steps: &[Step], s: usize| -> Option<DVec2> {
+        match s.checked_sub(1).map(|p| steps[p].action) {
+            Some(Action::Goto(p)) | Some(Action::Yoyo(p)) => Some(p),
+            _ => None,
+        }
+    };
+    // (i, j) -> step indices of i's CONNECT j, in plan order.
+    let mut lists: BTreeMap<(u16, u16), Vec<usize>> = BTreeMap::new();
+    for (k, steps) in auvs.iter().enumerate() {
+        for (s, step) in steps.iter().enumerate() {
+            if let Action::Connect(j) = step.action {
+                lists.entry((k as u16 + 1, j)).or_default().push(s);
+            }
+        }
+    }
+    let mut rendezvous = Vec::new();
+    let mut index = BTreeMap::new();
+    for (&(i, j), mine) in &lists {
+        let empty = Vec::new();
+        let theirs = lists.get(&(j, i)).unwrap_or(&empty);
+        if mine.len() != theirs.len() {
+            let k = mine.len().min(theirs.len());
+            let (who, partner, s) =
+                if mine.len() > theirs.len() { (i, j, mine[k]) } else { (j, i, theirs[k]) };
+            let line = auvs[who as usize - 1][s].line;
+            return Err(err(
+                line,
+                1,
+                format!("CONNECT {partner} of AUV {who} has no matching CONNECT {who} in AUV {partner}'s plan"),
+            ));
+        }
+        if i > j {
+            continue; // each pair once, from its lower id
+        }
+        for (a, b) in mine.iter().zip(theirs) {
+            let id = rendezvous.len() as u32;
+            rendezvous.push(Rendezvous {
+                id,
+                members: [i, j],
+                steps: [*a, *b],
+                location: [location(&auvs[i as usize - 1], *a), location(&auvs[j as usize - 1], *b)],
+            });
+            index.insert((i, *a), id);
+            index.insert((j, *b), id);
+        }
+    }
+    Ok((rendezvous, index))
+}
+
+impl fmt::Display for Action {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Action::Initial => write!(f, "INITIAL"),
+            Action::Goto(p) => write!(f, "GOTO {} {}", p.x, p.y),
+            Action::Yoyo(p) => write!(f, "YOYO {} {}", p.x, p.y),
+            Action::Connect(j) => write!(f, "CONNECT {j}"),
+            Action::Satellite => write!(f, "SATELLITE"),
+            Action::End => write!(f, "END"),
+        }
+    }
+}
+
+impl fmt::Display for Rationale {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Rationale::At(p) => write!(f, "AT({}, {})", p.x, p.y),
+            Rationale::Near { at, tol } => write!(f, "NEAR({}, {}, {}, {})", at.x, at.y, tol.x, tol.y),
+            Rationale::CanConnect(j) => write!(f, "CANCONNECT({j})"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TABLE1: &str = include_str!("../../configs/table1.plan");
+
+    #[test]
+    fn table1_parses_into_seven_rendezvous() {
+        let plan = TeamPlan::parse(TABLE1).unwrap();
+        assert_eq!(plan.n_auvs(), 2);
+        assert_eq!(plan.steps(1).len(), 15, "14 written steps and one implicit CONNECT before END");
+        assert_eq!(plan.rendezvous.len(), 7);
+        assert_eq!(plan.rendezvous[1].location[0], Some(DVec2::new(8.0, 4.0)));
+        assert_eq!(plan.rendezvous[0].location, [None, None]);
+        assert_eq!(plan.steps(2)[2].rationales, vec![Rationale::CanConnect(1)]);
+    }
+
+    #[test]
+    fn encoding_with_rationales_is_larger_and_reparses() {
+        let plan = TeamPlan::parse(TABLE1).unwrap();
+        let (with, without) = plan.encoded_bytes();
+        assert!(with > without);
+        assert_eq!(with - without, 12 * "; CANCONNECT(1)".len());
+        assert_eq!(TeamPlan::parse(&plan.encode(true)).unwrap(), plan);
+    }
+
+    #[test]
+    fn errors_name_line_and_column() {
+        let e = TeamPlan::parse("AUV 1\nINITIAL\nFLY 1 2\nEND\n").unwrap_err();
+        assert_eq!((e.line, e.column), (3, 1));
+        assert!(e.message.contains("unknown action `FLY`"), "{e}");
+        let e = TeamPlan::parse("AUV 1\nINITIAL\nGOTO 1 x\nEND\n").unwrap_err();
+        assert_eq!((e.line, e.column), (3, 8));
+        let e = TeamPlan::parse("AUV 1\nINITIAL\nGOTO 1 2; FOO(1)\nEND\n").unwrap_err();
+        assert_eq!((e.line, e.column), (3, 11));
+        assert!(e.message.contains("unknown rationale"), "{e}");
+    }
+
+    #[test]
+    fn unmatched_connect_is_refused_with_its_line() {
+        let text = "AUV 1\nINITIAL\nCONNECT 2\nCONNECT 2\nEND\nAUV 2\nINITIAL\nCONNECT 1\nEND\n";
+        let e = TeamPlan::parse(text).unwrap_err();
+        assert_eq!(e.line, 4);
+        assert!(e.message.contains("no matching CONNECT 1"), "{e}");
+    }
+
+    #[test]
+    fn canconnect_without_its_connect_gets_an_implicit_one() {
+        let text = "AUV 1\nINITIAL\nYOYO 1 1; CANCONNECT(2)\nEND\nAUV 2\nINITIAL\nYOYO 1 1; CANCONNECT(1)\nEND\n";
+        let plan = TeamPlan::parse(text).unwrap();
+        assert_eq!(plan.steps(1)[2].action, Action::Connect(2));
+        assert!(plan.steps(1)[2].implicit);
+        assert_eq!(plan.rendezvous.len(), 1);
+        assert!(!plan.encode(true).contains("CONNECT 2\n"));
+        // One-sided: the partner has no matching CONNECT.
+        let text = "AUV 1\nINITIAL\nYOYO 1 1; CANCONNECT(2)\nEND\nAUV 2\nINITIAL\nEND\n";
+        let e = TeamPlan::parse(text).unwrap_err();
+        assert_eq!(e.line, 3);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn parser_never_panics(text in "(?s).{0,300}") {
+            let _ = TeamPlan::parse(&text);
+        }
+
+        #[test]
+        fn parser_never_panics_on_plan_like_lines(lines in proptest::collection::vec(
+            "(AUV|INITIAL|GOTO|YOYO|CONNECT|END|SATELLITE)( -?[0-9x.]{0,4}){0,3}(; (AT|NEAR|CANCONNECT)\\(([0-9.,]{0,8})\\)?)?", 0..12)) {
+            let _ = TeamPlan::parse(&lines.join("\n"));
+        }
+    }
+}

@@ -1,0 +1,156 @@
+//! Results: the per-episode record, and the files of a run's out folder
+//! (`episodes.csv`, `trace.jsonl`, `summary.json`).
+
+use crate::federate::TraceEvent;
+use crate::policy::PolicyKind;
+use crate::stats::{AuvStats, FedStats, PlannerStats, SatelliteStats, WifiStats};
+use crate::time::us_to_secs;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use std::io::Write;
+
+/// One episode, as one row of `episodes.csv`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EpisodeRecord {
+    pub episode: u32,
+    pub seed: u64,
+    pub team_completion_us: i64,
+    pub sat: SatelliteStats,
+    pub wifi: WifiStats,
+    pub planner: PlannerStats,
+    pub auvs: Vec<AuvStats>,
+}
+
+impl EpisodeRecord {
+    /// Combines the statistics every federate reported for one episode.
+    pub fn from_stats(episode: u32, seed: u64, n_auvs: usize, stats: &[FedStats]) -> EpisodeRecord {
+        let mut r = EpisodeRecord {
+            episode,
+            seed,
+            team_completion_us: 0,
+            sat: SatelliteStats::default(),
+            wifi: WifiStats::default(),
+            planner: PlannerStats::default(),
+            auvs: vec![AuvStats::default(); n_auvs],
+        };
+        for s in stats {
+            match s {
+                FedStats::Auv { id, stats } => r.auvs[*id as usize - 1] = stats.clone(),
+                FedStats::Wifi(w) => r.wifi = w.clone(),
+                FedStats::Satellite(sat) => r.sat = sat.clone(),
+                FedStats::Planner(p) => r.planner = p.clone(),
+                FedStats::Ocean(_) => {}
+            }
+        }
+        // Team plan completion time: the latest END over all AUVs.
+        r.team_completion_us = r.auvs.iter().filter_map(|a| a.completion_us).max().unwrap_or(0);
+        r
+    }
+
+    pub fn team_completion_s(&self) -> f64 {
+        us_to_secs(self.team_completion_us)
+    }
+
+    pub fn replans(&self) -> u32 {
+        self.auvs.iter().map(|a| a.replans).sum()
+    }
+
+    pub fn policy_runs(&self, kind: PolicyKind) -> u32 {
+        self.auvs.iter().map(|a| a.policy_runs[kind.index()]).sum()
+    }
+
+    pub fn csv_header(n_auvs: usize) -> Vec<String> {
+        let mut h: Vec<String> = [
+            "episode",
+            "seed",
+            "team_completion_s",
+            "sat_calls",
+            "sat_seconds",
+            "wifi_links",
+            "wifi_attempts",
+            "replans",
+        ]
+        .map(String::from)
+        .to_vec();
+        h.extend(PolicyKind::ALL.iter().map(|p| format!("runs_{}", p.name())));
+        for i in 1..=n_auvs {
+            h.push(format!("auv{i}_completion_s"));
+            h.push(format!("auv{i}_surfaced_km"));
+            h.push(format!("auv{i}_submerged_km"));
+        }
+        h
+    }
+
+    pub fn csv_row(&self) -> Vec<String> {
+        let mut row = vec![
+            self.episode.to_string(),
+            self.seed.to_string(),
+            format!("{:.6}", self.team_completion_s()),
+            self.sat.calls.to_string(),
+            format!("{:.6}", us_to_secs(self.sat.busy_us)),
+            self.wifi.links.to_string(),
+            self.wifi.attempts.to_string(),
+            self.replans().to_string(),
+        ];
+        row.extend(PolicyKind::ALL.iter().map(|p| self.policy_runs(*p).to_string()));
+        for a in &self.auvs {
+            row.push(a.completion_us.map(|t| format!("{:.6}", us_to_secs(t))).unwrap_or_default());
+            row.push(format!("{:.9}", a.surfaced_km));
+            row.push(format!("{:.9}", a.submerged_km));
+        }
+        row
+    }
+}
+
+/// `episodes.csv` as bytes.
+pub fn episodes_csv(records: &[EpisodeRecord], n_auvs: usize) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(EpisodeRecord::csv_header(n_auvs)).expect("in memory");
+    for r in records {
+        w.write_record(r.csv_row()).expect("in memory");
+    }
+    w.into_inner().expect("in memory")
+}
+
+/// One trace line, human-readable JSON.
+#[derive(Serialize)]
+struct TraceLine<'a> {
+    episode: u32,
+    t_s: f64,
+    t_us: i64,
+    micro: u32,
+    federate: String,
+    event: &'a str,
+    detail: &'a str,
+}
+
+/// Sorts traces from all federates into one causal order.
+pub fn merge_trace(events: &mut [TraceEvent]) {
+    events.sort_by_key(|e| e.order_key());
+}
+
+/// Writes `trace.jsonl` (already merged) and returns its SHA-256.
+pub fn write_trace(events: &[TraceEvent], mut w: impl Write) -> std::io::Result<String> {
+    let mut hasher = Sha256::new();
+    for e in events {
+        let line = serde_json::to_string(&TraceLine {
+            episode: e.episode,
+            t_s: us_to_secs(e.t_us),
+            t_us: e.t_us,
+            micro: e.micro,
+            federate: e.fed.to_string(),
+            event: &e.event,
+            detail: &e.detail,
+        })
+        .expect("plain data");
+        hasher.update(line.as_bytes());
+        hasher.update(b"\n");
+        w.write_all(line.as_bytes())?;
+        w.write_all(b"\n")?;
+    }
+    Ok(hex::encode(hasher.finalize()))
+}
+
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    hex::encode(Sha256::digest(bytes))
+}

@@ -1,0 +1,528 @@
+//! Scenarios: the TOML a user writes, checked and resolved into what federates run.
+//!
+//! Every key is optional except where said; defaults are the paper's constants,
+//! Table I and no current. Unknown keys and invalid values are refused with a
+//! message naming the key (or plan line), never silently ignored.
+
+use crate::current::CurrentModel;
+use crate::params::Params;
+use crate::plan::{RationaleKind, TeamPlan};
+use crate::policy::{PolicyKind, PolicySpec};
+use crate::time::{secs_to_us, Micros};
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The bundled default mission (Table I).
+pub const TABLE1_PLAN: &str = include_str!("../../configs/table1.plan");
+
+/// A scenario that was refused; the message names the key or plan line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ScenarioError(pub String);
+
+fn bad(msg: impl Into<String>) -> ScenarioError {
+    ScenarioError(msg.into())
+}
+
+/// The file format, key for key.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    pub name: Option<String>,
+    pub seed: Option<u64>,
+    pub episodes: Option<u32>,
+    pub constants: Option<ConstantsFile>,
+    pub team: Option<TeamFile>,
+    pub plan: Option<PlanFile>,
+    pub current: Option<CurrentFile>,
+    pub replan: Option<ReplanFile>,
+    pub run: Option<RunFile>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstantsFile {
+    pub speed_km_s: Option<f64>,
+    pub wifi_range_km: Option<f64>,
+    pub satellite_cost_s: Option<f64>,
+    pub wifi_attempt_cost_s: Option<f64>,
+    pub max_wifi_wait_s: Option<f64>,
+    pub gps_tolerance_km: Option<f64>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeamFile {
+    /// Start position of AUV i at index i-1, `[x, y]` in km.
+    pub start: Option<Vec<[f64; 2]>>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanFile {
+    /// Path of a plan file, relative to the scenario file.
+    pub file: Option<String>,
+    /// The plan text itself.
+    pub inline: Option<String>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentFile {
+    /// `none`, `gaussian` or `scripted`.
+    pub model: Option<String>,
+    pub mean_x: Option<f64>,
+    pub mean_y: Option<f64>,
+    pub sd_x: Option<f64>,
+    pub sd_y: Option<f64>,
+    pub variance_x: Option<f64>,
+    pub variance_y: Option<f64>,
+    pub script: Option<Vec<ScriptEntry>>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptEntry {
+    pub auv: u16,
+    /// 1-based count of the AUV's surfacings.
+    pub surfacing: u32,
+    pub dx: f64,
+    pub dy: f64,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplanFile {
+    /// Policies available to every AUV, by the paper's names.
+    pub policies: Option<Vec<String>>,
+    /// Algorithm 1's sort: `fixed` (the order of `policies`).
+    pub cost: Option<String>,
+    /// Overrides of a policy's β: policy name -> rationale kinds.
+    pub beta: Option<BTreeMap<String, Vec<String>>>,
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunFile {
+    /// Write `trace.jsonl` (default true).
+    pub trace: Option<bool>,
+    /// An episode that has not finished by this simulated time is an error.
+    pub max_sim_time_s: Option<f64>,
+}
+
+/// Algorithm 1's cost function.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum CostFunction {
+    /// The configured order.
+    Fixed,
+}
+
+/// A checked scenario, ready to run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Scenario {
+    pub name: String,
+    pub seed: u64,
+    pub episodes: u32,
+    pub params: Params,
+    pub starts: Vec<DVec2>,
+    #[serde(skip)]
+    pub plan: TeamPlan,
+    pub plan_text: String,
+    pub current: CurrentModel,
+    pub policies: Vec<PolicySpec>,
+    pub cost: CostFunction,
+    pub trace: bool,
+    pub max_sim_time_us: Micros,
+}
+
+/// Default start of every AUV (MODEL.md §2's reading).
+pub const DEFAULT_START: DVec2 = DVec2::new(1.0, 3.0);
+/// Default policy set: the paper's best local policy, then the satellite.
+pub const DEFAULT_POLICIES: [PolicyKind; 2] = [PolicyKind::Goto, PolicyKind::Satellite];
+
+impl Scenario {
+    /// Reads a scenario file; a plan file is found relative to it.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| bad(format!("cannot read scenario `{}`: {e}", path.display())))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Scenario::from_toml(&text, base).map_err(|e| bad(format!("{}: {}", path.display(), e.0)))
+    }
+
+    /// The built-in default: Table I, paper constants, no current.
+    pub fn default_mission() -> Scenario {
+        Scenario::from_toml("", Path::new(".")).expect("the default scenario is valid")
+    }
+
+    /// Parses scenario text; `base` resolves a relative plan file.
+    pub fn from_toml(text: &str, base: &Path) -> Result<Scenario, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| bad(toml_message(&e)))?;
+        Scenario::resolve(file, base)
+    }
+
+    fn resolve(file: ScenarioFile, base: &Path) -> Result<Scenario, ScenarioError> {
+        let c = file.constants.unwrap_or_default();
+        let d = Params::default();
+        let params = Params {
+            speed: positive("constants.speed_km_s", c.speed_km_s, d.speed)?,
+            wifi_range: non_negative("constants.wifi_range_km", c.wifi_range_km, d.wifi_range)?,
+            satellite_cost: non_negative("constants.satellite_cost_s", c.satellite_cost_s, d.satellite_cost)?,
+            wifi_attempt_cost: positive("constants.wifi_attempt_cost_s", c.wifi_attempt_cost_s, d.wifi_attempt_cost)?,
+            max_wifi_wait: positive("constants.max_wifi_wait_s", c.max_wifi_wait_s, d.max_wifi_wait)?,
+            gps_tolerance: non_negative("constants.gps_tolerance_km", c.gps_tolerance_km, d.gps_tolerance)?,
+        };
+
+        let p = file.plan.unwrap_or_default();
+        let plan_text = match (p.file, p.inline) {
+            (Some(_), Some(_)) => return Err(bad("plan: give either `file` or `inline`, not both")),
+            (Some(f), None) => {
+                let path = base.join(&f);
+                std::fs::read_to_string(&path)
+                    .map_err(|e| bad(format!("plan.file: cannot read `{}`: {e}", path.display())))?
+            }
+            (None, Some(text)) => text,
+            (None, None) => TABLE1_PLAN.to_string(),
+        };
+        let plan = TeamPlan::parse(&plan_text).map_err(|e| bad(format!("plan: {e}")))?;
+        let n = plan.n_auvs();
+        if n > crate::ids::MAX_AUVS {
+            return Err(bad(format!("plan: {n} AUVs, at most {} are supported", crate::ids::MAX_AUVS)));
+        }
+
+        let starts = match file.team.and_then(|t| t.start) {
+            None => vec![DEFAULT_START; n],
+            Some(list) => {
+                if list.len() != n {
+                    return Err(bad(format!("team.start: {} positions for a plan of {n} AUVs", list.len())));
+                }
+                for (k, [x, y]) in list.iter().enumerate() {
+                    if !x.is_finite() || !y.is_finite() {
+                        return Err(bad(format!("team.start[{k}]: coordinates must be finite")));
+                    }
+                }
+                list.iter().map(|[x, y]| DVec2::new(*x, *y)).collect()
+            }
+        };
+
+        let current = resolve_current(file.current.unwrap_or_default(), n)?;
+        let (policies, cost) = resolve_replan(file.replan.unwrap_or_default(), &plan)?;
+
+        let run = file.run.unwrap_or_default();
+        let max_sim = positive("run.max_sim_time_s", run.max_sim_time_s, 1.0e7)?;
+        let episodes = file.episodes.unwrap_or(1);
+        if episodes == 0 {
+            return Err(bad("episodes: must be at least 1"));
+        }
+        Ok(Scenario {
+            name: file.name.unwrap_or_else(|| "unnamed".into()),
+            seed: file.seed.unwrap_or(1),
+            episodes,
+            params,
+            starts,
+            plan,
+            plan_text,
+            current,
+            policies,
+            cost,
+            trace: run.trace.unwrap_or(true),
+            max_sim_time_us: secs_to_us(max_sim),
+        })
+    }
+
+    /// The scenario as a self-contained file (inline plan): what the launcher
+    /// hands to every process, and the echo in `summary.json`.
+    pub fn to_file(&self) -> ScenarioFile {
+        let p = &self.params;
+        let current = match &self.current {
+            CurrentModel::None => CurrentFile { model: Some("none".into()), ..Default::default() },
+            CurrentModel::Gaussian { mean, sd } => CurrentFile {
+                model: Some("gaussian".into()),
+                mean_x: Some(mean.x),
+                mean_y: Some(mean.y),
+                sd_x: Some(sd.x),
+                sd_y: Some(sd.y),
+                ..Default::default()
+            },
+            CurrentModel::Scripted(map) => CurrentFile {
+                model: Some("scripted".into()),
+                script: Some(
+                    map.iter()
+                        .map(|(&(auv, surfacing), d)| ScriptEntry { auv, surfacing, dx: d.x, dy: d.y })
+                        .collect(),
+                ),
+                ..Default::default()
+            },
+        };
+        ScenarioFile {
+            name: Some(self.name.clone()),
+            seed: Some(self.seed),
+            episodes: Some(self.episodes),
+            constants: Some(ConstantsFile {
+                speed_km_s: Some(p.speed),
+                wifi_range_km: Some(p.wifi_range),
+                satellite_cost_s: Some(p.satellite_cost),
+                wifi_attempt_cost_s: Some(p.wifi_attempt_cost),
+                max_wifi_wait_s: Some(p.max_wifi_wait),
+                gps_tolerance_km: Some(p.gps_tolerance),
+            }),
+            team: Some(TeamFile { start: Some(self.starts.iter().map(|s| [s.x, s.y]).collect()) }),
+            plan: Some(PlanFile { file: None, inline: Some(self.plan_text.clone()) }),
+            current: Some(current),
+            replan: Some(ReplanFile {
+                policies: Some(self.policies.iter().map(|s| s.kind.name().to_string()).collect()),
+                cost: Some("fixed".into()),
+                beta: Some(
+                    self.policies
+                        .iter()
+                        .map(|s| (s.kind.name().to_string(), s.beta.iter().map(|k| k.name().to_string()).collect()))
+                        .collect(),
+                ),
+            }),
+            run: Some(RunFile {
+                trace: Some(self.trace),
+                max_sim_time_s: Some(crate::time::us_to_secs(self.max_sim_time_us)),
+            }),
+        }
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.to_file()).expect("a scenario always serialises")
+    }
+
+    pub fn n_auvs(&self) -> usize {
+        self.plan.n_auvs()
+    }
+}
+
+/// toml's message, on one line, keeping its "line N, column M" and key.
+fn toml_message(e: &toml::de::Error) -> String {
+    let msg = e.message().trim().to_string();
+    match e.span() {
+        Some(_) => {
+            let full = e.to_string();
+            let loc = full.lines().next().unwrap_or("").trim_start_matches("TOML parse error at ").to_string();
+            format!("{loc}: {msg}")
+        }
+        None => msg,
+    }
+}
+
+fn finite(key: &str, v: f64) -> Result<f64, ScenarioError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(bad(format!("{key}: must be a finite number, got {v}")))
+    }
+}
+
+fn positive(key: &str, v: Option<f64>, default: f64) -> Result<f64, ScenarioError> {
+    let v = finite(key, v.unwrap_or(default))?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(bad(format!("{key}: must be positive, got {v}")))
+    }
+}
+
+fn non_negative(key: &str, v: Option<f64>, default: f64) -> Result<f64, ScenarioError> {
+    let v = finite(key, v.unwrap_or(default))?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(bad(format!("{key}: must not be negative, got {v}")))
+    }
+}
+
+fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioError> {
+    let model = c.model.clone().unwrap_or_else(|| {
+        if c.script.is_some() {
+            "scripted".into()
+        } else if [c.mean_x, c.mean_y, c.sd_x, c.sd_y, c.variance_x, c.variance_y].iter().any(Option::is_some) {
+            "gaussian".into()
+        } else {
+            "none".into()
+        }
+    });
+    let gaussian_keys = [c.mean_x, c.mean_y, c.sd_x, c.sd_y, c.variance_x, c.variance_y];
+    match model.as_str() {
+        "none" => {
+            if gaussian_keys.iter().any(Option::is_some) || c.script.is_some() {
+                return Err(bad("current: model `none` takes no other keys"));
+            }
+            Ok(CurrentModel::None)
+        }
+        "gaussian" => {
+            if c.script.is_some() {
+                return Err(bad("current.script: only for model = \"scripted\""));
+            }
+            let spread = |axis: &str, sd: Option<f64>, var: Option<f64>| -> Result<f64, ScenarioError> {
+                match (sd, var) {
+                    (Some(_), Some(_)) => Err(bad(format!(
+                        "current: give sd_{axis} (km) or variance_{axis} (km²), never both"
+                    ))),
+                    (Some(s), None) => non_negative(&format!("current.sd_{axis}"), Some(s), 0.0),
+                    (None, Some(v)) => non_negative(&format!("current.variance_{axis}"), Some(v), 0.0).map(f64::sqrt),
+                    (None, None) => Ok(0.0),
+                }
+            };
+            Ok(CurrentModel::Gaussian {
+                mean: DVec2::new(
+                    finite("current.mean_x", c.mean_x.unwrap_or(0.0))?,
+                    finite("current.mean_y", c.mean_y.unwrap_or(0.0))?,
+                ),
+                sd: DVec2::new(spread("x", c.sd_x, c.variance_x)?, spread("y", c.sd_y, c.variance_y)?),
+            })
+        }
+        "scripted" => {
+            if gaussian_keys.iter().any(Option::is_some) {
+                return Err(bad("current: model `scripted` takes only `script` entries"));
+            }
+            let mut map = BTreeMap::new();
+            for (k, e) in c.script.unwrap_or_default().into_iter().enumerate() {
+                let key = format!("current.script[{k}]");
+                if e.auv == 0 || e.auv as usize > n {
+                    return Err(bad(format!("{key}.auv: no AUV {} in a team of {n}", e.auv)));
+                }
+                if e.surfacing == 0 {
+                    return Err(bad(format!("{key}.surfacing: counts from 1")));
+                }
+                let d = DVec2::new(finite(&format!("{key}.dx"), e.dx)?, finite(&format!("{key}.dy"), e.dy)?);
+                if map.insert((e.auv, e.surfacing), d).is_some() {
+                    return Err(bad(format!("{key}: AUV {} surfacing {} is listed twice", e.auv, e.surfacing)));
+                }
+            }
+            Ok(CurrentModel::Scripted(map))
+        }
+        other => Err(bad(format!("current.model: unknown model `{other}` (expected none, gaussian or scripted)"))),
+    }
+}
+
+fn resolve_replan(r: ReplanFile, plan: &TeamPlan) -> Result<(Vec<PolicySpec>, CostFunction), ScenarioError> {
+    let kinds: Vec<PolicyKind> = match r.policies {
+        None => DEFAULT_POLICIES.to_vec(),
+        Some(names) => {
+            let mut kinds = Vec::new();
+            for n in &names {
+                let k = PolicyKind::parse(n).ok_or_else(|| {
+                    bad(format!(
+                        "replan.policies: unknown policy `{n}` (expected one of {})",
+                        PolicyKind::ALL.map(|p| p.name()).join(", ")
+                    ))
+                })?;
+                if kinds.contains(&k) {
+                    return Err(bad(format!("replan.policies: `{n}` is listed twice")));
+                }
+                kinds.push(k);
+            }
+            kinds
+        }
+    };
+    if kinds.is_empty() {
+        return Err(bad("replan.policies: needs at least one policy"));
+    }
+    let mut specs: Vec<PolicySpec> = kinds.iter().map(|k| PolicySpec { kind: *k, beta: k.default_beta() }).collect();
+    for (name, beta) in r.beta.unwrap_or_default() {
+        let kind = PolicyKind::parse(&name).ok_or_else(|| bad(format!("replan.beta: unknown policy `{name}`")))?;
+        let spec = specs
+            .iter_mut()
+            .find(|s| s.kind == kind)
+            .ok_or_else(|| bad(format!("replan.beta.{name}: policy is not in replan.policies")))?;
+        let mut kinds = Vec::new();
+        for b in &beta {
+            let k = RationaleKind::parse(b).ok_or_else(|| {
+                bad(format!("replan.beta.{name}: unknown rationale `{b}` (expected AT, NEAR or CANCONNECT)"))
+            })?;
+            if !kinds.contains(&k) {
+                kinds.push(k);
+            }
+        }
+        spec.beta = kinds;
+    }
+    // Algorithm 1 ends only through a satellite policy (paper, III): every kind of
+    // rationale the plan carries must be restorable by one.
+    let mut used: Vec<RationaleKind> = plan
+        .auvs
+        .iter()
+        .flatten()
+        .flat_map(|s| s.rationales.iter().map(|r| r.kind()))
+        .collect();
+    if plan.auvs.iter().flatten().any(|s| matches!(s.action, crate::plan::Action::Connect(_))) {
+        used.push(RationaleKind::CanConnect);
+    }
+    used.sort();
+    used.dedup();
+    for k in used {
+        if !specs.iter().any(|s| s.kind.calls_satellite() && s.beta.contains(&k)) {
+            return Err(bad(format!(
+                "replan.policies: no satellite policy (R-SATELLITE or R-GOTO-SATELLITE) restores {}, so a failure could never end",
+                k.name()
+            )));
+        }
+    }
+    let cost = match r.cost.as_deref().unwrap_or("fixed") {
+        "fixed" => CostFunction::Fixed,
+        other => return Err(bad(format!("replan.cost: unknown cost function `{other}` (expected fixed)"))),
+    };
+    Ok((specs, cost))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml(text, Path::new("."))
+    }
+
+    #[test]
+    fn empty_scenario_is_table1_with_paper_constants() {
+        let s = parse("").unwrap();
+        assert_eq!(s.params, Params::default());
+        assert_eq!(s.starts, vec![DEFAULT_START; 2]);
+        assert_eq!(s.current, CurrentModel::None);
+        assert_eq!(s.policies.len(), 2);
+    }
+
+    #[test]
+    fn round_trips_through_its_file_form() {
+        let s = parse("seed = 9\n[current]\nmean_x = 1.0\nsd_x = 0.02\n[replan]\npolicies = [\"R-STAR-GOTO\", \"R-SATELLITE\"]\n").unwrap();
+        let again = parse(&s.to_toml()).unwrap();
+        assert_eq!(s, again);
+    }
+
+    #[test]
+    fn refusals_name_their_key() {
+        let cases = [
+            ("bogus = 1", "bogus"),
+            ("[constants]\nspeed_km_s = -1.0", "constants.speed_km_s"),
+            ("[constants]\nwifi_range_km = nan", "constants.wifi_range_km"),
+            ("[constants]\nspeed = 1.0", "speed"),
+            ("[current]\nsd_x = 0.1\nvariance_x = 0.01", "never both"),
+            ("[replan]\npolicies = [\"R-FLY\"]", "R-FLY"),
+            ("[replan]\npolicies = [\"R-GOTO\"]", "no satellite policy"),
+            ("[current]\nmodel = \"storm\"", "current.model"),
+            ("[plan]\ninline = \"AUV 1\\nINITIAL\\nCONNECT 2\\nEND\\nAUV 2\\nINITIAL\\nEND\"", "plan"),
+            ("[constants]\nspeed_km_s = \"fast\"", "speed_km_s"),
+            ("episodes = 0", "episodes"),
+        ];
+        for (text, needle) in cases {
+            let e = parse(text).unwrap_err();
+            assert!(e.0.contains(needle), "`{text}` gave `{e}`, expected it to mention `{needle}`");
+        }
+    }
+
+    #[test]
+    fn variance_is_read_as_km_squared() {
+        let s = parse("[current]\nvariance_x = 0.25").unwrap();
+        assert_eq!(s.current, CurrentModel::Gaussian { mean: DVec2::ZERO, sd: DVec2::new(0.5, 0.0) });
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn loader_never_panics(text in "(?s).{0,200}") {
+            let _ = parse(&text);
+        }
+    }
+}

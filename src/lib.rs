@@ -1,0 +1,1 @@
+//! Integration tests of the co-simulation live in `tests/`.

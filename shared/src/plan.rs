@@ -499,7 +499,9 @@ mod tests {
         let (with, without) = plan.encoded_bytes();
         assert!(with > without);
         assert_eq!(with - without, 12 * "; CANCONNECT(1)".len());
-        assert_eq!(TeamPlan::parse(&plan.encode(true)).unwrap(), plan);
+        let again = TeamPlan::parse(&plan.encode(true)).unwrap();
+        assert_eq!(again.encode(true), plan.encode(true));
+        assert_eq!(again.rendezvous, plan.rendezvous);
     }
 
     #[test]

@@ -158,7 +158,16 @@ impl Scenario {
 
     /// Parses scenario text; `base` resolves a relative plan file.
     pub fn from_toml(text: &str, base: &Path) -> Result<Scenario, ScenarioError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| bad(toml_message(&e)))?;
+        let de = toml::de::Deserializer::parse(text).map_err(|e| bad(toml_message(&e)))?;
+        let file: ScenarioFile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let msg = toml_message(e.inner());
+            if path == "." || path.is_empty() {
+                bad(msg)
+            } else {
+                bad(format!("{path}: {msg}"))
+            }
+        })?;
         Scenario::resolve(file, base)
     }
 

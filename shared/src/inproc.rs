@@ -62,6 +62,9 @@ pub fn run(
     let mut tk = TimeKeeper::new(roles.len());
     let mut out = RunOutput::default();
     let n = roles.len() as u64;
+    for r in &roles {
+        out.traffic.count(&inbox_service(r.id()), 0);
+    }
 
     for episode in episodes {
         tk.reset();

@@ -1,1 +1,11 @@
-fn main() {}
+//! The clock-master process: grants simulated time to the federates.
+use clap::Parser;
+
+fn main() {
+    auvsim::logging::init();
+    let args = auvsim::ipc::clock_host::ClockArgs::parse();
+    if let Err(e) = auvsim::ipc::clock_host::run(&args) {
+        eprintln!("error: clock: {e:#}");
+        std::process::exit(3);
+    }
+}

@@ -1,0 +1,24 @@
+//! The iceoryx2 transport: every federate in its own OS process, talking over
+//! zero-copy shared memory. This layer is thin on purpose: it moves the same
+//! `#[repr(C)]` messages the in-process engine moves, and wakes processes with
+//! iceoryx2 events; all semantics live in the sans-IO federates and the clock.
+
+pub mod cleanup;
+pub mod clock_host;
+pub mod federate_host;
+pub mod parts;
+pub mod pingpong;
+pub mod services;
+pub mod wait;
+pub mod wire;
+
+/// Turns any iceoryx2 error (they are `Debug`) into an `anyhow` error with context.
+pub trait Ctx<T> {
+    fn ctx(self, what: &str) -> anyhow::Result<T>;
+}
+
+impl<T, E: std::fmt::Debug> Ctx<T> for Result<T, E> {
+    fn ctx(self, what: &str) -> anyhow::Result<T> {
+        self.map_err(|e| anyhow::anyhow!("{what}: {e:?}"))
+    }
+}

@@ -1,0 +1,188 @@
+//! `auvsim bench`: in one run, the clock round latency of the multi-process
+//! co-sim, the raw iceoryx2 two-process ping-pong with the same wait mode, and
+//! episodes per second on both transports. Speed is measured here, never
+//! asserted in tests.
+
+use super::output::Moments;
+use super::supervisor::{fresh_prefix, own_bin_dir, CoSim, CoSimOptions};
+use super::{default_scenario, Failure, EXIT_FAILED};
+use crate::inproc;
+use crate::ipc::clock_host::percentiles;
+use crate::ipc::parts::read_clock_report;
+use crate::ipc::pingpong::{self, End};
+use crate::ipc::wait::WaitMode;
+use crate::scenario::Scenario;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Scenario to run (default: the built-in default scenario).
+    pub scenario: Option<PathBuf>,
+    /// Episodes per co-sim measurement.
+    #[arg(long, default_value_t = 200)]
+    pub episodes: u32,
+    /// Episodes of the in-process measurement.
+    #[arg(long, default_value_t = 20000)]
+    pub inproc_episodes: u32,
+    /// Round trips of the raw ping-pong.
+    #[arg(long, default_value_t = 20000)]
+    pub pings: usize,
+    /// Wait modes to measure (spin needs a free core per process to be meaningful).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "block,hybrid")]
+    pub wait: Vec<WaitMode>,
+    /// Where to write bench.json (default: runs/bench-<time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Serialize, Debug)]
+struct ModeResult {
+    wait: &'static str,
+    raw_rtt_us: [f64; 4],
+    round_us: [f64; 4],
+    round_over_raw_p50: f64,
+    round_over_raw_p99: f64,
+    cosim_episodes_per_s: f64,
+    cosim_rounds: u64,
+    cosim_wall_s: f64,
+}
+
+#[derive(Serialize, Debug)]
+struct BenchReport {
+    machine: String,
+    scenario: String,
+    episodes_cosim: u32,
+    episodes_inproc: u32,
+    inproc_episodes_per_s: f64,
+    modes: Vec<ModeResult>,
+    team_completion_s: Option<Moments>,
+}
+
+fn failed(message: impl Into<String>) -> Failure {
+    Failure { code: EXIT_FAILED, message: message.into() }
+}
+
+/// The raw baseline: this process pings, a child `auvsim pingpong` pongs.
+fn raw_pingpong(mode: WaitMode, pings: usize) -> Result<Vec<f64>, Failure> {
+    let prefix = fresh_prefix();
+    let exe = std::env::current_exe().map_err(|e| failed(e.to_string()))?;
+    let mut child = Command::new(exe)
+        .args(["pingpong", "--prefix", &prefix, "--end", "pong", "--wait", mode.name()])
+        .stdout(Stdio::null())
+        .spawn()
+        .map_err(|e| failed(format!("cannot start the ping-pong peer: {e}")))?;
+    let result = pingpong::run(&prefix, End::Ping, mode, pings).map_err(|e| failed(format!("{e:#}")));
+    if result.is_err() {
+        let _ = child.kill();
+    }
+    let _ = child.wait();
+    crate::ipc::cleanup::remove_prefix_files(&prefix);
+    result
+}
+
+pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+    let base = match &args.scenario {
+        Some(p) => Scenario::load(p).map_err(|e| Failure { code: super::EXIT_BAD_INPUT, message: e.0 })?,
+        None => default_scenario().map_err(failed)?,
+    };
+    let dir = args.out.clone().unwrap_or_else(|| {
+        let stamp = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        PathBuf::from(format!("runs/bench-{stamp}"))
+    });
+    std::fs::create_dir_all(&dir).map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
+
+    // In-process throughput.
+    let mut s = base.clone();
+    s.trace = false;
+    s.episodes = args.inproc_episodes;
+    let s = Arc::new(s);
+    let t0 = std::time::Instant::now();
+    let out = inproc::run(&s, 0..s.episodes, |_| {}).map_err(|e| failed(e.to_string()))?;
+    let inproc_eps = s.episodes as f64 / t0.elapsed().as_secs_f64();
+    let completions: Vec<f64> = out.episodes.iter().map(|r| r.team_completion_s()).collect();
+    eprintln!("inproc: {} episodes, {inproc_eps:.0} episodes/s", s.episodes);
+
+    let mut modes = Vec::new();
+    for &mode in &args.wait {
+        let mut rtts = raw_pingpong(mode, args.pings)?;
+        let raw = percentiles(&mut rtts).ok_or_else(|| failed("no ping-pong samples"))?;
+        eprintln!("raw iceoryx2 ping-pong ({}): p50 {:.1} µs, p99 {:.1} µs", mode.name(), raw[0], raw[2]);
+
+        let mut s = base.clone();
+        s.trace = false;
+        s.episodes = args.episodes;
+        let run_dir = dir.join(format!("cosim-{}", mode.name()));
+        std::fs::create_dir_all(&run_dir).map_err(|e| failed(e.to_string()))?;
+        std::fs::write(run_dir.join("scenario.toml"), s.to_toml()).map_err(|e| failed(e.to_string()))?;
+        let opts = CoSimOptions { prefix: fresh_prefix(), wait: mode, round_timeout_ms: 5000, bin_dir: own_bin_dir() };
+        let t0 = std::time::Instant::now();
+        CoSim::run(&run_dir, s.n_auvs(), &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;
+        let wall = t0.elapsed().as_secs_f64();
+        let report = read_clock_report(&run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
+        let round = report.round_latency_us.ok_or_else(|| failed("no rounds measured"))?;
+        eprintln!(
+            "co-sim ({}): round p50 {:.1} µs, p99 {:.1} µs; {:.1} episodes/s",
+            mode.name(),
+            round[0],
+            round[2],
+            s.episodes as f64 / wall
+        );
+        modes.push(ModeResult {
+            wait: mode.name(),
+            raw_rtt_us: raw,
+            round_us: round,
+            round_over_raw_p50: round[0] / raw[0],
+            round_over_raw_p99: round[2] / raw[2],
+            cosim_episodes_per_s: s.episodes as f64 / wall,
+            cosim_rounds: report.traffic.rounds,
+            cosim_wall_s: wall,
+        });
+    }
+    let report = BenchReport {
+        machine: machine_description(),
+        scenario: base.name.clone(),
+        episodes_cosim: args.episodes,
+        episodes_inproc: args.inproc_episodes,
+        inproc_episodes_per_s: inproc_eps,
+        modes,
+        team_completion_s: Moments::of(&completions),
+    };
+    let json = serde_json::to_string_pretty(&report).expect("plain data");
+    std::fs::write(dir.join("bench.json"), &json).map_err(|e| failed(e.to_string()))?;
+    println!("machine: {}", report.machine);
+    println!("in-process: {:.0} episodes/s ({} episodes)", report.inproc_episodes_per_s, report.episodes_inproc);
+    println!("| wait | raw RTT p50 / p99 (µs) | round p50 / p99 (µs) | round/raw p50 | round/raw p99 | co-sim episodes/s | co-sim / in-process |");
+    println!("|---|---|---|---|---|---|---|");
+    for m in &report.modes {
+        println!(
+            "| {} | {:.1} / {:.1} | {:.1} / {:.1} | {:.2} | {:.2} | {:.1} | {:.4} |",
+            m.wait,
+            m.raw_rtt_us[0],
+            m.raw_rtt_us[2],
+            m.round_us[0],
+            m.round_us[2],
+            m.round_over_raw_p50,
+            m.round_over_raw_p99,
+            m.cosim_episodes_per_s,
+            m.cosim_episodes_per_s / report.inproc_episodes_per_s
+        );
+    }
+    println!("written: {}", dir.join("bench.json").display());
+    Ok(())
+}
+
+fn machine_description() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    format!("{cpu}, {cores} cores")
+}

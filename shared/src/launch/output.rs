@@ -1,0 +1,198 @@
+//! The files of a run's out folder, written the same way for every transport:
+//! `episodes.csv`, `trace.jsonl`, `summary.json`, plus the resolved `scenario.toml`.
+
+use crate::inproc::RunOutput;
+use crate::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
+use crate::scenario::Scenario;
+use serde::Serialize;
+use std::fs;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// How a run was made (the parts of the summary that are not results).
+#[derive(Clone, Debug, Serialize)]
+pub struct RunMeta {
+    pub transport: String,
+    pub wait_mode: Option<String>,
+    pub processes: Vec<String>,
+    pub wall_time_s: f64,
+    pub complete: bool,
+    pub reason: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Moments {
+    pub mean: f64,
+    pub sd: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Moments {
+    pub fn of(xs: &[f64]) -> Option<Moments> {
+        if xs.is_empty() {
+            return None;
+        }
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = if xs.len() > 1 { xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+        Some(Moments {
+            mean,
+            sd: var.sqrt(),
+            min: xs.iter().copied().fold(f64::INFINITY, f64::min),
+            max: xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        })
+    }
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PlanBytes {
+    pub with_rationales: usize,
+    pub without_rationales: usize,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub complete: bool,
+    pub reason: Option<String>,
+    pub scenario_name: String,
+    pub transport: String,
+    pub wait_mode: Option<String>,
+    pub processes: Vec<String>,
+    pub seed: u64,
+    pub episodes: usize,
+    pub trace_hash: Option<String>,
+    pub episodes_csv_hash: String,
+    pub wall_time_s: f64,
+    pub rounds: u64,
+    pub messages_per_service: std::collections::BTreeMap<String, u64>,
+    pub plan_bytes: PlanBytes,
+    pub team_completion_s: Option<Moments>,
+    pub sat_calls_mean: f64,
+    pub wifi_links_mean: f64,
+    pub replans_mean: f64,
+    pub scenario: crate::scenario::ScenarioFile,
+}
+
+/// Picks the out folder: the one given (refused if it already holds a run), or
+/// a fresh one under `runs/`.
+pub fn prepare_out_dir(given: Option<&Path>, scenario: &Scenario) -> Result<PathBuf, String> {
+    let dir = match given {
+        Some(d) => d.to_path_buf(),
+        None => {
+            let stamp = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            let base = format!("runs/{}-{}-{}", sanitize(&scenario.name), stamp, std::process::id());
+            PathBuf::from(base)
+        }
+    };
+    if dir.join("summary.json").exists() || dir.join("episodes.csv").exists() || dir.join("parts").exists() {
+        return Err(format!("--out {}: the folder already holds a run; choose another folder", dir.display()));
+    }
+    fs::create_dir_all(&dir).map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
+    Ok(dir)
+}
+
+fn sanitize(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+}
+
+/// Writes every output file and returns the summary.
+pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunMeta) -> std::io::Result<Summary> {
+    let n = scenario.n_auvs();
+    let csv = episodes_csv(&out.episodes, n);
+    write_atomic(&dir.join("episodes.csv"), &csv)?;
+    let trace_hash = if scenario.trace {
+        merge_trace(&mut out.trace);
+        let tmp = dir.join("trace.jsonl.partial");
+        let hash = write_trace(&out.trace, BufWriter::new(fs::File::create(&tmp)?))?;
+        fs::rename(&tmp, dir.join("trace.jsonl"))?;
+        Some(hash)
+    } else {
+        None
+    };
+    let (with, without) = scenario.plan.encoded_bytes();
+    let completions: Vec<f64> = out.episodes.iter().map(EpisodeRecord::team_completion_s).collect();
+    let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
+        if out.episodes.is_empty() {
+            0.0
+        } else {
+            out.episodes.iter().map(f).sum::<f64>() / out.episodes.len() as f64
+        }
+    };
+    let summary = Summary {
+        complete: meta.complete,
+        reason: meta.reason,
+        scenario_name: scenario.name.clone(),
+        transport: meta.transport,
+        wait_mode: meta.wait_mode,
+        processes: meta.processes,
+        seed: scenario.seed,
+        episodes: out.episodes.len(),
+        trace_hash,
+        episodes_csv_hash: sha256_hex(&csv),
+        wall_time_s: meta.wall_time_s,
+        rounds: out.traffic.rounds,
+        messages_per_service: out.traffic.messages.clone(),
+        plan_bytes: PlanBytes { with_rationales: with, without_rationales: without },
+        team_completion_s: Moments::of(&completions),
+        sat_calls_mean: mean(&|r| r.sat.calls as f64),
+        wifi_links_mean: mean(&|r| r.wifi.links as f64),
+        replans_mean: mean(&|r| r.replans() as f64),
+        scenario: scenario.to_file(),
+    };
+    let json = serde_json::to_vec_pretty(&summary).expect("plain data");
+    write_atomic(&dir.join("summary.json"), &json)?;
+    // The run's scenario, self-contained, so it can be rerun as is.
+    write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())?;
+    Ok(summary)
+}
+
+/// Writes through a temporary name, so a reader never sees half a file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension("partial");
+    fs::write(&tmp, bytes)?;
+    fs::rename(&tmp, path)
+}
+
+/// The short human summary printed at the end of a run.
+pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
+    let mut t = String::new();
+    let procs = if s.processes.is_empty() { String::new() } else { format!(", {} processes", s.processes.len()) };
+    t.push_str(&format!(
+        "{}: {} episode(s), seed {}, transport {}{}{}\n",
+        s.scenario_name,
+        s.episodes,
+        s.seed,
+        s.transport,
+        s.wait_mode.as_ref().map(|w| format!(" ({w} wait)")).unwrap_or_default(),
+        procs
+    ));
+    if let Some(m) = &s.team_completion_s {
+        t.push_str(&format!(
+            "  team completion  mean {:.1} s, sd {:.1} s, min {:.1} s, max {:.1} s\n",
+            m.mean, m.sd, m.min, m.max
+        ));
+    }
+    t.push_str(&format!(
+        "  per episode      {:.2} satellite calls, {:.2} wifi links, {:.2} replans\n",
+        s.sat_calls_mean, s.wifi_links_mean, s.replans_mean
+    ));
+    t.push_str(&format!(
+        "  plan size        {} bytes with rationales, {} without\n",
+        s.plan_bytes.with_rationales, s.plan_bytes.without_rationales
+    ));
+    let msgs: u64 = s.messages_per_service.values().sum();
+    t.push_str(&format!("  co-sim           {} rounds, {} messages, {:.3} s wall\n", s.rounds, msgs, s.wall_time_s));
+    if let Some(h) = &s.trace_hash {
+        t.push_str(&format!("  trace hash       {h}\n"));
+    }
+    if !s.complete {
+        t.push_str(&format!("  INCOMPLETE: {}\n", s.reason.as_deref().unwrap_or("unknown reason")));
+    }
+    t.push_str(&format!("  outputs          {}/{{episodes.csv,trace.jsonl,summary.json}}\n", out_dir.display()));
+    t
+}

@@ -41,3 +41,72 @@ pub fn inproc_completion(text: &str) -> f64 {
     let out = auvsim::inproc::run(&s, 0..1, |_| {}).expect("episode finishes");
     out.episodes[0].team_completion_s()
 }
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+use std::sync::Once;
+
+/// The folder of the process binaries, built once per test run with the
+/// profile of the test itself.
+pub fn bin_dir() -> PathBuf {
+    static BUILD: Once = Once::new();
+    let exe = std::env::current_exe().expect("test exe");
+    let dir = exe.parent().and_then(|d| d.parent()).expect("target/<profile>").to_path_buf();
+    let release = dir.file_name().is_some_and(|n| n == "release");
+    BUILD.call_once(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "--workspace", "--bins", "--quiet"]);
+        if release {
+            cmd.arg("--release");
+        }
+        let status = cmd.current_dir(env!("CARGO_MANIFEST_DIR")).status().expect("cargo build");
+        assert!(status.success(), "building the process binaries failed");
+    });
+    dir
+}
+
+/// Runs the launcher with arguments.
+pub fn auvsim(args: &[&str]) -> Output {
+    Command::new(bin_dir().join("auvsim")).args(args).output().expect("run auvsim")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Runs a scenario text through the launcher; returns the out folder.
+pub fn run_scenario(dir: &Path, name: &str, text: &str, extra: &[&str]) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join(format!("{name}-out"));
+    let mut args = vec!["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = auvsim(&args);
+    assert!(o.status.success(), "auvsim {args:?} failed: {}", stderr(&o));
+    out
+}
+
+/// The `team_completion_s` column of an episodes.csv.
+pub fn completions(out: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    text.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect()
+}
+
+pub fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Processes whose command line mentions `needle`.
+pub fn processes_mentioning(needle: &str) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            if String::from_utf8_lossy(&cmd).contains(needle) && pid != std::process::id() {
+                pids.push(pid);
+            }
+        }
+    }
+    pids
+}

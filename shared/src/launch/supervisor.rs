@@ -167,9 +167,18 @@ impl CoSim {
                 let why = clock_error(run_dir).unwrap_or_else(|| format!("the clock {}", describe_status(status)));
                 return Err(fail(why));
             }
+            // A federate exits with success only after the clock's shutdown; the
+            // clock notices one that exits early. Anything else is a failure.
             for p in &mut cosim.procs[1..] {
                 if let Some(status) = p.child.try_wait().map_err(|e| fail(e.to_string()))? {
-                    return Err(fail(format!("process {} (pid {}) {} during the run", p.name, p.child.id(), describe_status(status))));
+                    if !status.success() {
+                        return Err(fail(format!(
+                            "process {} (pid {}) {} during the run",
+                            p.name,
+                            p.child.id(),
+                            describe_status(status)
+                        )));
+                    }
                 }
             }
             std::thread::sleep(Duration::from_millis(5));

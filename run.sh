@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The co-simulation's front door.
+#
+#   ./run.sh [SCENARIO.toml] [--episodes N] [--seed S] [--transport iceoryx2|inproc] [--out DIR]
+#       builds (release) if needed, then runs the scenario (default: configs/default.toml)
+#   ./run.sh bench [--episodes N] [--wait block,hybrid]   measures, see BENCHMARKS.md
+#   ./run.sh check SCENARIO.toml                          validates a scenario
+#   ./run.sh test                                          the test suite (same as the README)
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+
+if [[ "${1:-}" == "test" ]]; then
+    shift
+    cd "$here"
+    exec cargo test --workspace --release "$@"
+fi
+
+(cd "$here" && cargo build --release --workspace --bins --quiet)
+bin="$here/target/release/auvsim"
+case "${1:-}" in
+    run | bench | check | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
+    *) exec "$bin" run "$@" ;;
+esac

@@ -11,19 +11,51 @@ fn model_numbers_through_iceoryx2() {
     let tmp = tempfile::tempdir().unwrap();
     let base = exact_baseline_s();
     let mut rows: Vec<(String, String, f64)> = vec![("zero".into(), String::new(), 0.0)];
-    for (t1, extra) in [(100.0, 900.0), (450.0, 1050.0), (650.0, 2147.0), (900.0, 1800.0), (1200.0, 1800.0)] {
-        rows.push((format!("eq5-{t1}"), displaced(0.0, t1 * V, &["R-SATELLITE"]), extra));
+    for (t1, extra) in [
+        (100.0, 900.0),
+        (450.0, 1050.0),
+        (650.0, 2147.0),
+        (900.0, 1800.0),
+        (1200.0, 1800.0),
+    ] {
+        rows.push((
+            format!("eq5-{t1}"),
+            displaced(0.0, t1 * V, &["R-SATELLITE"]),
+            extra,
+        ));
     }
-    for ((t1, t2), extra) in [((100.0, 200.0), 800.0), ((150.0, 400.0), 1000.0), ((100.0, 500.0), 1997.0), ((100.0, 1000.0), 1600.0)] {
-        rows.push((format!("eq6-{t1}-{t2}"), displaced(t1 * V, -t2 * V, &["R-SATELLITE"]), extra));
+    for ((t1, t2), extra) in [
+        ((100.0, 200.0), 800.0),
+        ((150.0, 400.0), 1000.0),
+        ((100.0, 500.0), 1997.0),
+        ((100.0, 1000.0), 1600.0),
+    ] {
+        rows.push((
+            format!("eq6-{t1}-{t2}"),
+            displaced(t1 * V, -t2 * V, &["R-SATELLITE"]),
+            extra,
+        ));
     }
-    rows.push(("rgoto-200".into(), displaced(0.0, 200.0 * V, &["R-GOTO", "R-SATELLITE"]), 200.0));
+    rows.push((
+        "rgoto-200".into(),
+        displaced(0.0, 200.0 * V, &["R-GOTO", "R-SATELLITE"]),
+        200.0,
+    ));
     for (name, text, extra) in rows {
         let out = run_scenario(tmp.path(), &name, &text, &[]);
         let t = completions(&out)[0];
-        assert!((t - base - extra).abs() < 0.01, "{name}: expected extra {extra}, got {}", t - base);
+        assert!(
+            (t - base - extra).abs() < 0.01,
+            "{name}: expected extra {extra}, got {}",
+            t - base
+        );
         // And byte-identical to the in-process engine.
-        let inproc = run_scenario(tmp.path(), &format!("{name}-inproc"), &text, &["--transport", "inproc"]);
+        let inproc = run_scenario(
+            tmp.path(),
+            &format!("{name}-inproc"),
+            &text,
+            &["--transport", "inproc"],
+        );
         assert_eq!(
             std::fs::read(out.join("episodes.csv")).unwrap(),
             std::fs::read(inproc.join("episodes.csv")).unwrap(),
@@ -64,14 +96,22 @@ fn wait_modes_give_identical_results() {
     let text = "episodes = 5\n[current]\nsd_x = 0.1\nsd_y = 0.1\n";
     let block = run_scenario(tmp.path(), "block", text, &["--wait", "block"]);
     let hybrid = run_scenario(tmp.path(), "hybrid", text, &["--wait", "hybrid"]);
-    assert_eq!(summary(&block)["trace_hash"], summary(&hybrid)["trace_hash"]);
+    assert_eq!(
+        summary(&block)["trace_hash"],
+        summary(&hybrid)["trace_hash"]
+    );
 }
 
 #[test]
 fn a_run_leaves_no_process_and_no_shared_memory_file() {
     let tmp = tempfile::tempdir().unwrap();
     let prefix = format!("auvsimtest_clean_{}_", std::process::id());
-    let out = run_scenario(tmp.path(), "clean", "episodes = 3\n", &["--prefix", &prefix]);
+    let out = run_scenario(
+        tmp.path(),
+        "clean",
+        "episodes = 3\n",
+        &["--prefix", &prefix],
+    );
     assert!(summary(&out)["complete"].as_bool().unwrap());
     assert_eq!(files_with_prefix(&prefix), Vec::<std::path::PathBuf>::new());
     assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new());
@@ -82,10 +122,22 @@ fn a_killed_auv_ends_the_run_with_its_name_and_leaves_nothing_behind() {
     let tmp = tempfile::tempdir().unwrap();
     let prefix = format!("auvsimtest_kill_{}_", std::process::id());
     let scenario = tmp.path().join("long.toml");
-    std::fs::write(&scenario, "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n").unwrap();
+    std::fs::write(
+        &scenario,
+        "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n",
+    )
+    .unwrap();
     let out = tmp.path().join("out");
-    let mut launcher = std::process::Command::new(bin_dir().join("auvsim"))
-        .args(["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--prefix", &prefix])
+    let launcher = std::process::Command::new(bin_dir().join("auvsim"))
+        .args([
+            "run",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--prefix",
+            &prefix,
+        ])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -100,17 +152,30 @@ fn a_killed_auv_ends_the_run_with_its_name_and_leaves_nothing_behind() {
                 String::from_utf8_lossy(&cmd).contains("auv:2")
             })
             .collect();
-        let episodes_done = std::fs::read_to_string(out.join("parts/auv-2.stats.jsonl")).map(|s| s.lines().count()).unwrap_or(0);
+        let episodes_done = std::fs::read_to_string(out.join("parts/auv-2.stats.jsonl"))
+            .map(|s| s.lines().count())
+            .unwrap_or(0);
         if let (Some(p), true) = (pids.first(), episodes_done >= 3) {
             break *p;
         }
-        assert!(start.elapsed() < Duration::from_secs(30), "the co-sim did not start");
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the co-sim did not start"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     let killed_at = Instant::now();
-    assert!(std::process::Command::new("kill").args(["-9", &victim.to_string()]).status().unwrap().success());
+    assert!(std::process::Command::new("kill")
+        .args(["-9", &victim.to_string()])
+        .status()
+        .unwrap()
+        .success());
     let output = launcher.wait_with_output().unwrap();
-    assert!(killed_at.elapsed() < Duration::from_secs(5), "detection took {:?}", killed_at.elapsed());
+    assert!(
+        killed_at.elapsed() < Duration::from_secs(5),
+        "detection took {:?}",
+        killed_at.elapsed()
+    );
     assert_eq!(output.status.code(), Some(1));
     let err = String::from_utf8_lossy(&output.stderr);
     assert!(err.contains("auv:2") && err.contains("killed"), "{err}");

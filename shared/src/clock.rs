@@ -17,7 +17,9 @@ pub fn mask_of(ids: impl IntoIterator<Item = FedId>) -> FedMask {
 }
 
 pub fn ids_of(mask: FedMask) -> impl Iterator<Item = FedId> {
-    (0..64u16).filter(move |i| mask & (1u64 << i) != 0).map(FedId)
+    (0..64u16)
+        .filter(move |i| mask & (1u64 << i) != 0)
+        .map(FedId)
 }
 
 /// One grant: the instant, and who is woken at it.
@@ -38,7 +40,11 @@ pub struct TimeKeeper {
 impl TimeKeeper {
     pub fn new(n_feds: usize) -> Self {
         assert!(n_feds <= 64, "wake-up masks hold at most 64 federates");
-        TimeKeeper { timers: vec![None; n_feds], inbound: vec![None; n_feds], rounds: 0 }
+        TimeKeeper {
+            timers: vec![None; n_feds],
+            inbound: vec![None; n_feds],
+            rounds: 0,
+        }
     }
 
     /// Forgets everything, for a new episode.
@@ -49,7 +55,13 @@ impl TimeKeeper {
 
     /// Records what `fed` reported after handling `at`: its next timer and the
     /// federates it sent messages to.
-    pub fn report(&mut self, fed: FedId, at: Instant, next_timer: Option<Instant>, sent_to: FedMask) {
+    pub fn report(
+        &mut self,
+        fed: FedId,
+        at: Instant,
+        next_timer: Option<Instant>,
+        sent_to: FedMask,
+    ) {
         if let Some(t) = next_timer {
             debug_assert!(t > at, "{fed} asked for {t}, not after {at}");
         }
@@ -89,13 +101,30 @@ mod tests {
     fn grants_the_least_due_instant_to_exactly_its_federates() {
         let mut tk = TimeKeeper::new(4);
         tk.report(FedId(0), Instant::ZERO, Some(Instant::new(10, 0)), 0);
-        tk.report(FedId(1), Instant::ZERO, Some(Instant::new(5, 0)), mask_of([FedId(2)]));
+        tk.report(
+            FedId(1),
+            Instant::ZERO,
+            Some(Instant::new(5, 0)),
+            mask_of([FedId(2)]),
+        );
         tk.report(FedId(3), Instant::ZERO, Some(Instant::new(5, 0)), 0);
         let g = tk.next_grant().unwrap();
-        assert_eq!(g, Grant { at: Instant::new(0, 1), woken: mask_of([FedId(2)]) });
+        assert_eq!(
+            g,
+            Grant {
+                at: Instant::new(0, 1),
+                woken: mask_of([FedId(2)])
+            }
+        );
         tk.report(FedId(2), g.at, None, 0);
         let g = tk.next_grant().unwrap();
-        assert_eq!(g, Grant { at: Instant::new(5, 0), woken: mask_of([FedId(1), FedId(3)]) });
+        assert_eq!(
+            g,
+            Grant {
+                at: Instant::new(5, 0),
+                woken: mask_of([FedId(1), FedId(3)])
+            }
+        );
         tk.report(FedId(1), g.at, None, 0);
         tk.report(FedId(3), g.at, None, 0);
         assert_eq!(tk.next_grant().unwrap().at, Instant::new(10, 0));

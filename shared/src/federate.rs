@@ -43,7 +43,16 @@ pub struct Outbox {
 
 impl Outbox {
     pub fn new(me: FedId, tracing: bool) -> Self {
-        Outbox { now: Instant::ZERO, me, episode: 0, messages: Vec::new(), trace: Vec::new(), tracing, seq: 0, trace_seq: 0 }
+        Outbox {
+            now: Instant::ZERO,
+            me,
+            episode: 0,
+            messages: Vec::new(),
+            trace: Vec::new(),
+            tracing,
+            seq: 0,
+            trace_seq: 0,
+        }
     }
 
     /// Starts a fresh episode: counters restart so numbering never depends on history.
@@ -55,7 +64,14 @@ impl Outbox {
     }
 
     pub fn send(&mut self, to: FedId, body: Body) {
-        self.messages.push(Envelope { episode: self.episode, from: self.me, to, sent: self.now, seq: self.seq, body });
+        self.messages.push(Envelope {
+            episode: self.episode,
+            from: self.me,
+            to,
+            sent: self.now,
+            seq: self.seq,
+            body,
+        });
         self.seq += 1;
     }
 

@@ -33,7 +33,11 @@ impl Traffic {
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     #[error("episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing")]
-    TimeLimit { episode: u32, limit_s: f64, at: Instant },
+    TimeLimit {
+        episode: u32,
+        limit_s: f64,
+        at: Instant,
+    },
 }
 
 /// Everything a run produces, whatever the transport.
@@ -56,8 +60,14 @@ pub fn run(
     mut on_episode: impl FnMut(&EpisodeRecord),
 ) -> Result<RunOutput, SimError> {
     let roles = Role::all(scenario.n_auvs());
-    let mut feds: Vec<Box<dyn Federate>> = roles.iter().map(|r| federates::build(*r, scenario.clone())).collect();
-    let mut outboxes: Vec<Outbox> = roles.iter().map(|r| Outbox::new(r.id(), scenario.trace)).collect();
+    let mut feds: Vec<Box<dyn Federate>> = roles
+        .iter()
+        .map(|r| federates::build(*r, scenario.clone()))
+        .collect();
+    let mut outboxes: Vec<Outbox> = roles
+        .iter()
+        .map(|r| Outbox::new(r.id(), scenario.trace))
+        .collect();
     let mut mailboxes: Vec<Vec<Envelope>> = vec![Vec::new(); roles.len()];
     let mut tk = TimeKeeper::new(roles.len());
     let mut out = RunOutput::default();

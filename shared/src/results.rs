@@ -43,7 +43,12 @@ impl EpisodeRecord {
             }
         }
         // Team plan completion time: the latest END over all AUVs.
-        r.team_completion_us = r.auvs.iter().filter_map(|a| a.completion_us).max().unwrap_or(0);
+        r.team_completion_us = r
+            .auvs
+            .iter()
+            .filter_map(|a| a.completion_us)
+            .max()
+            .unwrap_or(0);
         r
     }
 
@@ -92,9 +97,17 @@ impl EpisodeRecord {
             self.wifi.attempts.to_string(),
             self.replans().to_string(),
         ];
-        row.extend(PolicyKind::ALL.iter().map(|p| self.policy_runs(*p).to_string()));
+        row.extend(
+            PolicyKind::ALL
+                .iter()
+                .map(|p| self.policy_runs(*p).to_string()),
+        );
         for a in &self.auvs {
-            row.push(a.completion_us.map(|t| format!("{:.6}", us_to_secs(t))).unwrap_or_default());
+            row.push(
+                a.completion_us
+                    .map(|t| format!("{:.6}", us_to_secs(t)))
+                    .unwrap_or_default(),
+            );
             row.push(format!("{:.9}", a.surfaced_km));
             row.push(format!("{:.9}", a.submerged_km));
         }
@@ -105,7 +118,8 @@ impl EpisodeRecord {
 /// `episodes.csv` as bytes.
 pub fn episodes_csv(records: &[EpisodeRecord], n_auvs: usize) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(EpisodeRecord::csv_header(n_auvs)).expect("in memory");
+    w.write_record(EpisodeRecord::csv_header(n_auvs))
+        .expect("in memory");
     for r in records {
         w.write_record(r.csv_row()).expect("in memory");
     }

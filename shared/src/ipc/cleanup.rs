@@ -20,7 +20,9 @@ pub fn files_with_prefix(prefix: &str) -> Vec<PathBuf> {
 }
 
 fn walk(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = fs::read_dir(dir) else { return };
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
     for e in entries.flatten() {
         let path = e.path();
         let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
@@ -45,7 +47,9 @@ pub fn remove_prefix_files(prefix: &str) -> usize {
     for f in &files {
         // Node folders (`/tmp/iceoryx2/nodes/<id>/`) carry no prefix in their name.
         if let Some(parent) = f.parent() {
-            if parent.starts_with("/tmp/iceoryx2/nodes") && parent != Path::new("/tmp/iceoryx2/nodes") {
+            if parent.starts_with("/tmp/iceoryx2/nodes")
+                && parent != Path::new("/tmp/iceoryx2/nodes")
+            {
                 let _ = fs::remove_dir(parent);
             }
         }

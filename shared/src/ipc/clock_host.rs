@@ -51,7 +51,8 @@ struct Link {
 }
 
 fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
-    let scenario = Scenario::load(&args.run_dir.join("scenario.toml")).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let scenario =
+        Scenario::load(&args.run_dir.join("scenario.toml")).map_err(|e| anyhow::anyhow!("{e}"))?;
     let roles = Role::all(scenario.n_auvs());
     let sizing = Sizing::new(scenario.n_auvs());
     let cfg = config(&args.prefix)?;
@@ -73,12 +74,25 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         keep_alive.push((ps, ev));
     }
     let done_service = sizing.done(&node)?;
-    let dones = done_service.subscriber_builder().create().ctx("done subscriber")?;
+    let dones = done_service
+        .subscriber_builder()
+        .create()
+        .ctx("done subscriber")?;
     let done_event = sizing.done_event(&node)?;
-    let done_listener = done_event.listener_builder().create().ctx("done listener")?;
+    let done_listener = done_event
+        .listener_builder()
+        .create()
+        .ctx("done listener")?;
     let ws = waitset()?;
-    let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
-    let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
+    let guard = ws
+        .attach_notification(&done_listener)
+        .ctx("attach done listener")?;
+    let waiter = Waiter {
+        mode: args.wait,
+        waitset: &ws,
+        guard: &guard,
+        listener: &done_listener,
+    };
 
     // Tell the launcher the clock's services exist: federates may start.
     println!("READY");
@@ -89,11 +103,18 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     let mut parent_check = {
         let parent = std::os::unix::process::parent_id();
         move || {
-            anyhow::ensure!(std::os::unix::process::parent_id() == parent, "clock: the launcher is gone, exiting");
+            anyhow::ensure!(
+                std::os::unix::process::parent_id() == parent,
+                "clock: the launcher is gone, exiting"
+            );
             Ok(())
         }
     };
-    let mut collect = |expect: FedMask, round: u64, at: Instant, budget: Duration| -> anyhow::Result<Vec<DoneMsg>> {
+    let mut collect = |expect: FedMask,
+                       round: u64,
+                       at: Instant,
+                       budget: Duration|
+     -> anyhow::Result<Vec<DoneMsg>> {
         let mut got: Vec<DoneMsg> = Vec::new();
         let mut pending = expect;
         while pending != 0 {
@@ -113,13 +134,21 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
                 None => {
                     let missing: Vec<String> = ids_of(pending).map(|f| f.to_string()).collect();
                     let dead = dead_nodes(&cfg);
-                    let phase = if round == HELLO_ROUND { "start-up".to_string() } else { format!("round {round}") };
+                    let phase = if round == HELLO_ROUND {
+                        "start-up".to_string()
+                    } else {
+                        format!("round {round}")
+                    };
                     anyhow::bail!(
                         "{} did not answer within {} ms at simulated time {:.6} s ({phase}){}",
                         missing.join(", "),
                         budget.as_millis(),
                         at.secs(),
-                        if dead.is_empty() { String::new() } else { format!("; dead iceoryx2 nodes: {}", dead.join(", ")) }
+                        if dead.is_empty() {
+                            String::new()
+                        } else {
+                            format!("; dead iceoryx2 nodes: {}", dead.join(", "))
+                        }
                     );
                 }
             }
@@ -131,7 +160,10 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         for id in ids_of(to) {
             let l = &links[id.index()];
             let reached = l.publisher.send_copy(msg).ctx("send grant")?;
-            anyhow::ensure!(reached == 1, "{id} is not listening for grants (process gone?)");
+            anyhow::ensure!(
+                reached == 1,
+                "{id} is not listening for grants (process gone?)"
+            );
             if args.wait.notifies() {
                 l.notifier.notify().ctx("notify federate")?;
             }
@@ -139,7 +171,12 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         Ok(())
     };
 
-    collect(all, HELLO_ROUND, Instant::ZERO, Duration::from_millis(args.startup_timeout_ms))?;
+    collect(
+        all,
+        HELLO_ROUND,
+        Instant::ZERO,
+        Duration::from_millis(args.startup_timeout_ms),
+    )?;
 
     let n = roles.len() as u64;
     let mut tk = TimeKeeper::new(roles.len());
@@ -149,9 +186,22 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     for episode in 0..scenario.episodes {
         tk.reset();
         round += 1;
-        grant(&links, all, GrantMsg { round, at: Instant::ZERO, kind: GrantKind::Begin { episode } })?;
+        grant(
+            &links,
+            all,
+            GrantMsg {
+                round,
+                at: Instant::ZERO,
+                kind: GrantKind::Begin { episode },
+            },
+        )?;
         for d in collect(all, round, Instant::ZERO, round_budget)? {
-            tk.report(d.from, Instant::ZERO, d.has_next.then_some(d.next), d.sent_to);
+            tk.report(
+                d.from,
+                Instant::ZERO,
+                d.has_next.then_some(d.next),
+                d.sent_to,
+            );
         }
         traffic.count("grant", n);
         traffic.count("done", n);
@@ -165,7 +215,15 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
             }
             round += 1;
             let t0 = std::time::Instant::now();
-            grant(&links, g.woken, GrantMsg { round, at: g.at, kind: GrantKind::Advance })?;
+            grant(
+                &links,
+                g.woken,
+                GrantMsg {
+                    round,
+                    at: g.at,
+                    kind: GrantKind::Advance,
+                },
+            )?;
             for d in collect(g.woken, round, g.at, round_budget)? {
                 tk.report(d.from, g.at, d.has_next.then_some(d.next), d.sent_to);
             }
@@ -175,7 +233,15 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
             traffic.count("done", k);
         }
         round += 1;
-        grant(&links, all, GrantMsg { round, at: Instant::ZERO, kind: GrantKind::End })?;
+        grant(
+            &links,
+            all,
+            GrantMsg {
+                round,
+                at: Instant::ZERO,
+                kind: GrantKind::End,
+            },
+        )?;
         collect(all, round, Instant::ZERO, round_budget)?;
         traffic.count("grant", n);
         traffic.count("done", n);
@@ -184,11 +250,23 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         std::io::stdout().flush()?;
     }
     round += 1;
-    grant(&links, all, GrantMsg { round, at: Instant::ZERO, kind: GrantKind::Shutdown })?;
+    grant(
+        &links,
+        all,
+        GrantMsg {
+            round,
+            at: Instant::ZERO,
+            kind: GrantKind::Shutdown,
+        },
+    )?;
     collect(all, round, Instant::ZERO, round_budget)?;
     traffic.rounds = tk.rounds;
     let advance_rounds = latencies.len() as u64;
-    let report = ClockReport { traffic, round_latency_us: percentiles(&mut latencies), advance_rounds };
+    let report = ClockReport {
+        traffic,
+        round_latency_us: percentiles(&mut latencies),
+        advance_rounds,
+    };
     write_clock_report(&args.run_dir, &report)?;
     Ok(())
 }

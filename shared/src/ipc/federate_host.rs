@@ -38,22 +38,37 @@ pub struct FederateArgs {
 
 /// Runs one federate process until the clock says shut down.
 pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
-    let scenario = Arc::new(Scenario::load(&args.run_dir.join("scenario.toml")).map_err(|e| anyhow::anyhow!("{e}"))?);
+    let scenario = Arc::new(
+        Scenario::load(&args.run_dir.join("scenario.toml")).map_err(|e| anyhow::anyhow!("{e}"))?,
+    );
     let role = args.role;
     let me = role.id();
     if let Role::Auv(i) = role {
-        anyhow::ensure!((i as usize) <= scenario.n_auvs(), "{role}: the plan has only {} AUVs", scenario.n_auvs());
+        anyhow::ensure!(
+            (i as usize) <= scenario.n_auvs(),
+            "{role}: the plan has only {} AUVs",
+            scenario.n_auvs()
+        );
     }
     let sizing = Sizing::new(scenario.n_auvs());
     let cfg = config(&args.prefix)?;
     let node = node(&cfg, &role.to_string())?;
 
     let grant_service = sizing.grant(&node, me)?;
-    let grants = grant_service.subscriber_builder().create().ctx("grant subscriber")?;
+    let grants = grant_service
+        .subscriber_builder()
+        .create()
+        .ctx("grant subscriber")?;
     let grant_event = sizing.grant_event(&node, me)?;
-    let grant_listener = grant_event.listener_builder().create().ctx("grant listener")?;
+    let grant_listener = grant_event
+        .listener_builder()
+        .create()
+        .ctx("grant listener")?;
     let inbox_service = sizing.inbox(&node, me)?;
-    let inbox = inbox_service.subscriber_builder().create().ctx("inbox subscriber")?;
+    let inbox = inbox_service
+        .subscriber_builder()
+        .create()
+        .ctx("inbox subscriber")?;
     let done_service = sizing.done(&node)?;
     let done = done_service
         .publisher_builder()
@@ -61,11 +76,21 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
         .create()
         .ctx("done publisher")?;
     let done_event = sizing.done_event(&node)?;
-    let done_notifier = done_event.notifier_builder().create().ctx("done notifier")?;
+    let done_notifier = done_event
+        .notifier_builder()
+        .create()
+        .ctx("done notifier")?;
 
     let ws = waitset()?;
-    let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
-    let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
+    let guard = ws
+        .attach_notification(&grant_listener)
+        .ctx("attach grant listener")?;
+    let waiter = Waiter {
+        mode: args.wait,
+        waitset: &ws,
+        guard: &guard,
+        listener: &grant_listener,
+    };
 
     // Publishers to other inboxes, made on first use.
     let mut outs: BTreeMap<FedId, Publisher<Srv, Envelope, ()>> = BTreeMap::new();
@@ -75,19 +100,32 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     let mut traffic = FedTraffic::default();
     let parent = std::os::unix::process::parent_id();
     let mut idle = || {
-        anyhow::ensure!(std::os::unix::process::parent_id() == parent, "{role}: the launcher is gone, exiting");
+        anyhow::ensure!(
+            std::os::unix::process::parent_id() == parent,
+            "{role}: the launcher is gone, exiting"
+        );
         Ok(())
     };
 
-    let report = |round: u64, next: Option<crate::time::Instant>, sent_to: u64| -> anyhow::Result<()> {
-        let msg = DoneMsg { from: me, round, has_next: next.is_some(), next: next.unwrap_or_default(), sent_to };
-        let reached = done.send_copy(msg).ctx("send done")?;
-        anyhow::ensure!(reached == 1, "{role}: the clock did not receive its report (clock gone or queue full)");
-        if args.wait.notifies() {
-            done_notifier.notify().ctx("notify clock")?;
-        }
-        Ok(())
-    };
+    let report =
+        |round: u64, next: Option<crate::time::Instant>, sent_to: u64| -> anyhow::Result<()> {
+            let msg = DoneMsg {
+                from: me,
+                round,
+                has_next: next.is_some(),
+                next: next.unwrap_or_default(),
+                sent_to,
+            };
+            let reached = done.send_copy(msg).ctx("send done")?;
+            anyhow::ensure!(
+                reached == 1,
+                "{role}: the clock did not receive its report (clock gone or queue full)"
+            );
+            if args.wait.notifies() {
+                done_notifier.notify().ctx("notify clock")?;
+            }
+            Ok(())
+        };
     report(HELLO_ROUND, None, 0)?;
 
     loop {
@@ -135,7 +173,11 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
                 }
             };
             let reached = publisher.send_copy(m).ctx("send message")?;
-            anyhow::ensure!(reached == 1, "{role}: message to {} was not delivered (inbox full or gone)", m.to);
+            anyhow::ensure!(
+                reached == 1,
+                "{role}: message to {} was not delivered (inbox full or gone)",
+                m.to
+            );
         }
         report(grant.round, fed.next_event(), sent_to)?;
     }

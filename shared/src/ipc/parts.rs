@@ -60,15 +60,26 @@ impl PartsWriter {
         let stem = file_stem(role);
         let stats = BufWriter::new(File::create(dir.join(format!("{stem}.stats.jsonl")))?);
         let trace = if tracing {
-            Some(BufWriter::new(File::create(dir.join(format!("{stem}.trace.jsonl")))?))
+            Some(BufWriter::new(File::create(
+                dir.join(format!("{stem}.trace.jsonl")),
+            )?))
         } else {
             None
         };
-        Ok(PartsWriter { stats, trace, traffic_path: dir.join(format!("{stem}.traffic.json")) })
+        Ok(PartsWriter {
+            stats,
+            trace,
+            traffic_path: dir.join(format!("{stem}.traffic.json")),
+        })
     }
 
     /// Records one finished episode and flushes, so it survives a later crash.
-    pub fn episode(&mut self, episode: u32, stats: FedStats, trace: &mut Vec<TraceEvent>) -> std::io::Result<()> {
+    pub fn episode(
+        &mut self,
+        episode: u32,
+        stats: FedStats,
+        trace: &mut Vec<TraceEvent>,
+    ) -> std::io::Result<()> {
         if let Some(w) = &mut self.trace {
             for e in trace.drain(..) {
                 serde_json::to_writer(&mut *w, &e)?;
@@ -92,7 +103,10 @@ impl PartsWriter {
 }
 
 pub fn write_clock_report(run_dir: &Path, report: &ClockReport) -> std::io::Result<()> {
-    fs::write(parts_dir(run_dir).join("clock.json"), serde_json::to_vec_pretty(report)?)
+    fs::write(
+        parts_dir(run_dir).join("clock.json"),
+        serde_json::to_vec_pretty(report)?,
+    )
 }
 
 pub fn read_clock_report(run_dir: &Path) -> Option<ClockReport> {
@@ -117,17 +131,28 @@ pub fn collect(run_dir: &Path, scenario: &Scenario) -> std::io::Result<RunOutput
             by_episode.entry(l.episode).or_default().push(l.stats);
         }
         for line in read_lines(&dir.join(format!("{stem}.trace.jsonl")))? {
-            out.trace.push(serde_json::from_str(&line).map_err(std::io::Error::other)?);
+            out.trace
+                .push(serde_json::from_str(&line).map_err(std::io::Error::other)?);
         }
         if let Ok(bytes) = fs::read(dir.join(format!("{stem}.traffic.json"))) {
             let t: FedTraffic = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
-            out.traffic.count(&inbox_service(role.id()), t.inbox_messages);
+            out.traffic
+                .count(&inbox_service(role.id()), t.inbox_messages);
         }
     }
-    let complete: Vec<u32> = by_episode.iter().filter(|(_, s)| s.len() == roles.len()).map(|(e, _)| *e).collect();
+    let complete: Vec<u32> = by_episode
+        .iter()
+        .filter(|(_, s)| s.len() == roles.len())
+        .map(|(e, _)| *e)
+        .collect();
     out.trace.retain(|e| complete.contains(&e.episode));
     for e in complete {
-        out.episodes.push(EpisodeRecord::from_stats(e, scenario.seed, scenario.n_auvs(), &by_episode[&e]));
+        out.episodes.push(EpisodeRecord::from_stats(
+            e,
+            scenario.seed,
+            scenario.n_auvs(),
+            &by_episode[&e],
+        ));
     }
     if let Some(clock) = read_clock_report(run_dir) {
         out.traffic.rounds = clock.traffic.rounds;
@@ -140,7 +165,10 @@ pub fn collect(run_dir: &Path, scenario: &Scenario) -> std::io::Result<RunOutput
 
 fn read_lines(path: &Path) -> std::io::Result<Vec<String>> {
     match File::open(path) {
-        Ok(f) => BufReader::new(f).lines().filter(|l| !l.as_ref().is_ok_and(|l| l.is_empty())).collect(),
+        Ok(f) => BufReader::new(f)
+            .lines()
+            .filter(|l| !l.as_ref().is_ok_and(|l| l.is_empty()))
+            .collect(),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
         Err(e) => Err(e),
     }

@@ -24,7 +24,11 @@ pub fn run(prefix: &str, end: End, mode: WaitMode, iterations: usize) -> anyhow:
     let sizing = Sizing::new(2);
     let node = node(&cfg, if end == End::Ping { "ping" } else { "pong" })?;
     // Two grant-like channels: A→B on fed 0's grant service, B→A on fed 1's.
-    let (tx_id, rx_id) = if end == End::Ping { (FedId(0), FedId(1)) } else { (FedId(1), FedId(0)) };
+    let (tx_id, rx_id) = if end == End::Ping {
+        (FedId(0), FedId(1))
+    } else {
+        (FedId(1), FedId(0))
+    };
     let tx_ps = sizing.grant(&node, tx_id)?;
     let tx_ev = sizing.grant_event(&node, tx_id)?;
     let rx_ps = sizing.grant(&node, rx_id)?;
@@ -35,16 +39,32 @@ pub fn run(prefix: &str, end: End, mode: WaitMode, iterations: usize) -> anyhow:
     let listener = rx_ev.listener_builder().create().ctx("ping listener")?;
     let ws = waitset()?;
     let guard = ws.attach_notification(&listener).ctx("attach")?;
-    let waiter = Waiter { mode, waitset: &ws, guard: &guard, listener: &listener };
+    let waiter = Waiter {
+        mode,
+        waitset: &ws,
+        guard: &guard,
+        listener: &listener,
+    };
     let mut idle = || Ok(());
     // Wait until the other end is there (history 0 would lose the first ping).
     let start = std::time::Instant::now();
-    while tx_ps.dynamic_config().number_of_subscribers() < 1 || tx_ev.dynamic_config().number_of_listeners() < 1 {
-        anyhow::ensure!(start.elapsed() < Duration::from_secs(10), "the other end of the ping-pong never came");
+    while tx_ps.dynamic_config().number_of_subscribers() < 1
+        || tx_ev.dynamic_config().number_of_listeners() < 1
+    {
+        anyhow::ensure!(
+            start.elapsed() < Duration::from_secs(10),
+            "the other end of the ping-pong never came"
+        );
         std::thread::sleep(Duration::from_millis(1));
     }
     let send = |round: u64, kind: GrantKind| -> anyhow::Result<()> {
-        publisher.send_copy(GrantMsg { round, at: Instant::ZERO, kind }).ctx("send")?;
+        publisher
+            .send_copy(GrantMsg {
+                round,
+                at: Instant::ZERO,
+                kind,
+            })
+            .ctx("send")?;
         if mode.notifies() {
             notifier.notify().ctx("notify")?;
         }
@@ -52,7 +72,9 @@ pub fn run(prefix: &str, end: End, mode: WaitMode, iterations: usize) -> anyhow:
     };
     let recv = |idle: &mut dyn FnMut() -> anyhow::Result<()>| -> anyhow::Result<GrantMsg> {
         let poll = || Ok(subscriber.receive().ctx("receive")?.map(|s| *s.payload()));
-        waiter.until(poll, Duration::from_secs(10), idle)?.ok_or_else(|| anyhow::anyhow!("ping-pong peer timed out"))
+        waiter
+            .until(poll, Duration::from_secs(10), idle)?
+            .ok_or_else(|| anyhow::anyhow!("ping-pong peer timed out"))
     };
     let mut rtts = Vec::new();
     match end {

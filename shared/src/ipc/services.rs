@@ -45,7 +45,10 @@ pub struct Sizing {
 
 impl Sizing {
     pub fn new(n_auvs: usize) -> Self {
-        Sizing { n_feds: Role::all(n_auvs).len(), n_auvs }
+        Sizing {
+            n_feds: Role::all(n_auvs).len(),
+            n_auvs,
+        }
     }
 
     /// Every federate process plus the clock, plus room for a benchmark probe.
@@ -79,7 +82,12 @@ impl Sizing {
             .ctx(name)
     }
 
-    fn event(&self, node: &Node<Srv>, name: &str, max_notifiers: usize) -> anyhow::Result<EventFactory<Srv>> {
+    fn event(
+        &self,
+        node: &Node<Srv>,
+        name: &str,
+        max_notifiers: usize,
+    ) -> anyhow::Result<EventFactory<Srv>> {
         node.service_builder(&ServiceName::new(name).ctx("service name")?)
             .event()
             .max_notifiers(max_notifiers)
@@ -89,7 +97,11 @@ impl Sizing {
             .ctx(name)
     }
 
-    pub fn grant(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, GrantMsg, ()>> {
+    pub fn grant(
+        &self,
+        node: &Node<Srv>,
+        fed: FedId,
+    ) -> anyhow::Result<PubSubFactory<Srv, GrantMsg, ()>> {
         self.pubsub(node, &grant_name(fed), 1, 4)
     }
     pub fn grant_event(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<EventFactory<Srv>> {
@@ -101,7 +113,11 @@ impl Sizing {
     pub fn done_event(&self, node: &Node<Srv>) -> anyhow::Result<EventFactory<Srv>> {
         self.event(node, DONE, self.n_feds)
     }
-    pub fn inbox(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, Envelope, ()>> {
+    pub fn inbox(
+        &self,
+        node: &Node<Srv>,
+        fed: FedId,
+    ) -> anyhow::Result<PubSubFactory<Srv, Envelope, ()>> {
         self.pubsub(node, &inbox_name(fed), self.n_feds, self.inbox_buffer())
     }
 }

@@ -75,7 +75,7 @@ impl Waiter<'_, '_, '_> {
             };
             if spinning {
                 spins = spins.wrapping_add(1);
-                if spins % (1 << 16) == 0 {
+                if spins.is_multiple_of(1 << 16) {
                     idle()?;
                 }
                 std::hint::spin_loop();
@@ -105,5 +105,8 @@ impl Waiter<'_, '_, '_> {
 
 /// A WaitSet with iceoryx2's signal handling off.
 pub fn waitset() -> anyhow::Result<WaitSet<Srv>> {
-    WaitSetBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<Srv>().ctx("create waitset")
+    WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Srv>()
+        .ctx("create waitset")
 }

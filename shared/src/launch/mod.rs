@@ -24,7 +24,8 @@ pub const DEFAULT_SCENARIO: &str = include_str!("../../../configs/default.toml")
 /// The built-in default scenario (its plan file is found in the source tree's configs/).
 pub fn default_scenario() -> Result<Scenario, String> {
     let configs = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs"));
-    Scenario::from_toml(DEFAULT_SCENARIO, configs).map_err(|e| format!("built-in default scenario: {}", e.0))
+    Scenario::from_toml(DEFAULT_SCENARIO, configs)
+        .map_err(|e| format!("built-in default scenario: {}", e.0))
 }
 
 /// Exit statuses.
@@ -33,7 +34,11 @@ pub const EXIT_BAD_INPUT: i32 = 2;
 pub const EXIT_INTERRUPTED: i32 = 130;
 
 #[derive(Parser, Debug)]
-#[command(name = "auvsim", version, about = "Co-simulation of AUV teams that repair their own team plan (Cooksey & Veloso)")]
+#[command(
+    name = "auvsim",
+    version,
+    about = "Co-simulation of AUV teams that repair their own team plan (Cooksey & Veloso)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -119,7 +124,10 @@ pub struct Failure {
 }
 
 fn bad_input(message: impl Into<String>) -> Failure {
-    Failure { code: EXIT_BAD_INPUT, message: message.into() }
+    Failure {
+        code: EXIT_BAD_INPUT,
+        message: message.into(),
+    }
 }
 
 /// Loads the scenario a run asks for, with its command-line overrides.
@@ -148,18 +156,31 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
     let scenario = load_scenario(args)?;
     let prefix = args.prefix.clone().unwrap_or_else(fresh_prefix);
     if args.transport == Transport::Iceoryx2 && !files_with_prefix(&prefix).is_empty() {
-        return Err(bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another")));
+        return Err(bad_input(format!(
+            "iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another"
+        )));
     }
     let dir = prepare_out_dir(args.out.as_deref(), &scenario).map_err(bad_input)?;
-    write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
-        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
+    write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes()).map_err(|e| {
+        Failure {
+            code: EXIT_FAILED,
+            message: format!("cannot write {}: {e}", dir.display()),
+        }
+    })?;
     let bar = progress_bar(scenario.episodes, args.quiet);
     let started = std::time::Instant::now();
     let scenario = Arc::new(scenario);
     let (output, processes, failure) = match args.transport {
         Transport::Inproc => match inproc::run(&scenario, 0..scenario.episodes, |_| bar.inc(1)) {
             Ok(out) => (out, Vec::new(), None),
-            Err(e) => (inproc::RunOutput::default(), Vec::new(), Some(Failure { code: EXIT_FAILED, message: e.to_string() })),
+            Err(e) => (
+                inproc::RunOutput::default(),
+                Vec::new(),
+                Some(Failure {
+                    code: EXIT_FAILED,
+                    message: e.to_string(),
+                }),
+            ),
         },
         Transport::Iceoryx2 => {
             let opts = CoSimOptions {
@@ -168,15 +189,27 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
                 round_timeout_ms: args.round_timeout_ms,
                 bin_dir: own_bin_dir(),
             };
-            let result = CoSim::run(&dir, scenario.n_auvs(), &opts, interrupted, |n| bar.set_position(n as u64));
+            let result = CoSim::run(&dir, scenario.n_auvs(), &opts, interrupted, |n| {
+                bar.set_position(n as u64)
+            });
             let mut processes = vec!["clock".to_string()];
-            processes.extend(crate::ids::Role::all(scenario.n_auvs()).iter().map(|r| r.to_string()));
+            processes.extend(
+                crate::ids::Role::all(scenario.n_auvs())
+                    .iter()
+                    .map(|r| r.to_string()),
+            );
             let failure = result.err().map(|f| Failure {
-                code: if f.interrupted { EXIT_INTERRUPTED } else { EXIT_FAILED },
+                code: if f.interrupted {
+                    EXIT_INTERRUPTED
+                } else {
+                    EXIT_FAILED
+                },
                 message: f.message,
             });
-            let out = parts::collect(&dir, &scenario)
-                .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot read the run's parts: {e}") })?;
+            let out = parts::collect(&dir, &scenario).map_err(|e| Failure {
+                code: EXIT_FAILED,
+                message: format!("cannot read the run's parts: {e}"),
+            })?;
             (out, processes, failure)
         }
     };
@@ -189,8 +222,10 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
         complete: failure.is_none(),
         reason: failure.as_ref().map(|f| f.message.clone()),
     };
-    let summary = write_run(&dir, &scenario, output, meta)
-        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write results to {}: {e}", dir.display()) })?;
+    let summary = write_run(&dir, &scenario, output, meta).map_err(|e| Failure {
+        code: EXIT_FAILED,
+        message: format!("cannot write results to {}: {e}", dir.display()),
+    })?;
     if args.quiet {
         println!("{}", dir.display());
     } else {
@@ -211,8 +246,10 @@ fn progress_bar(episodes: u32, quiet: bool) -> ProgressBar {
     }
     let bar = ProgressBar::new(episodes as u64);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} episodes {pos}/{len} [{bar:30}] {per_sec} eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "{spinner} episodes {pos}/{len} [{bar:30}] {per_sec} eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar
 }
@@ -246,9 +283,14 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Run(args) => run(args, &interrupted).map(|_| ()),
         Command::Check { scenario } => check(scenario),
         Command::Bench(args) => bench::run(args, &interrupted),
-        Command::Pingpong { prefix, end, wait } => crate::ipc::pingpong::run(prefix, *end, *wait, 0)
-            .map(|_| ())
-            .map_err(|e| Failure { code: EXIT_FAILED, message: format!("{e:#}") }),
+        Command::Pingpong { prefix, end, wait } => {
+            crate::ipc::pingpong::run(prefix, *end, *wait, 0)
+                .map(|_| ())
+                .map_err(|e| Failure {
+                    code: EXIT_FAILED,
+                    message: format!("{e:#}"),
+                })
+        }
     };
     match result {
         Ok(()) => 0,

@@ -35,7 +35,11 @@ impl Moments {
         }
         let n = xs.len() as f64;
         let mean = xs.iter().sum::<f64>() / n;
-        let var = if xs.len() > 1 { xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+        let var = if xs.len() > 1 {
+            xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
+        } else {
+            0.0
+        };
         Some(Moments {
             mean,
             sd: var.sqrt(),
@@ -85,23 +89,48 @@ pub fn prepare_out_dir(given: Option<&Path>, scenario: &Scenario) -> Result<Path
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_secs())
                 .unwrap_or(0);
-            let base = format!("runs/{}-{}-{}", sanitize(&scenario.name), stamp, std::process::id());
+            let base = format!(
+                "runs/{}-{}-{}",
+                sanitize(&scenario.name),
+                stamp,
+                std::process::id()
+            );
             PathBuf::from(base)
         }
     };
-    if dir.join("summary.json").exists() || dir.join("episodes.csv").exists() || dir.join("parts").exists() {
-        return Err(format!("--out {}: the folder already holds a run; choose another folder", dir.display()));
+    if dir.join("summary.json").exists()
+        || dir.join("episodes.csv").exists()
+        || dir.join("parts").exists()
+    {
+        return Err(format!(
+            "--out {}: the folder already holds a run; choose another folder",
+            dir.display()
+        ));
     }
-    fs::create_dir_all(&dir).map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
+    fs::create_dir_all(&dir)
+        .map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
     Ok(dir)
 }
 
 fn sanitize(name: &str) -> String {
-    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// Writes every output file and returns the summary.
-pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunMeta) -> std::io::Result<Summary> {
+pub fn write_run(
+    dir: &Path,
+    scenario: &Scenario,
+    mut out: RunOutput,
+    meta: RunMeta,
+) -> std::io::Result<Summary> {
     let n = scenario.n_auvs();
     let csv = episodes_csv(&out.episodes, n);
     write_atomic(&dir.join("episodes.csv"), &csv)?;
@@ -115,7 +144,11 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         None
     };
     let (with, without) = scenario.plan.encoded_bytes();
-    let completions: Vec<f64> = out.episodes.iter().map(EpisodeRecord::team_completion_s).collect();
+    let completions: Vec<f64> = out
+        .episodes
+        .iter()
+        .map(EpisodeRecord::team_completion_s)
+        .collect();
     let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
         if out.episodes.is_empty() {
             0.0
@@ -137,7 +170,10 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         wall_time_s: meta.wall_time_s,
         rounds: out.traffic.rounds,
         messages_per_service: out.traffic.messages.clone(),
-        plan_bytes: PlanBytes { with_rationales: with, without_rationales: without },
+        plan_bytes: PlanBytes {
+            with_rationales: with,
+            without_rationales: without,
+        },
         team_completion_s: Moments::of(&completions),
         sat_calls_mean: mean(&|r| r.sat.calls as f64),
         wifi_links_mean: mean(&|r| r.wifi.links as f64),
@@ -161,14 +197,21 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// The short human summary printed at the end of a run.
 pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
     let mut t = String::new();
-    let procs = if s.processes.is_empty() { String::new() } else { format!(", {} processes", s.processes.len()) };
+    let procs = if s.processes.is_empty() {
+        String::new()
+    } else {
+        format!(", {} processes", s.processes.len())
+    };
     t.push_str(&format!(
         "{}: {} episode(s), seed {}, transport {}{}{}\n",
         s.scenario_name,
         s.episodes,
         s.seed,
         s.transport,
-        s.wait_mode.as_ref().map(|w| format!(" ({w} wait)")).unwrap_or_default(),
+        s.wait_mode
+            .as_ref()
+            .map(|w| format!(" ({w} wait)"))
+            .unwrap_or_default(),
         procs
     ));
     if let Some(m) = &s.team_completion_s {
@@ -186,13 +229,22 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         s.plan_bytes.with_rationales, s.plan_bytes.without_rationales
     ));
     let msgs: u64 = s.messages_per_service.values().sum();
-    t.push_str(&format!("  co-sim           {} rounds, {} messages, {:.3} s wall\n", s.rounds, msgs, s.wall_time_s));
+    t.push_str(&format!(
+        "  co-sim           {} rounds, {} messages, {:.3} s wall\n",
+        s.rounds, msgs, s.wall_time_s
+    ));
     if let Some(h) = &s.trace_hash {
         t.push_str(&format!("  trace hash       {h}\n"));
     }
     if !s.complete {
-        t.push_str(&format!("  INCOMPLETE: {}\n", s.reason.as_deref().unwrap_or("unknown reason")));
+        t.push_str(&format!(
+            "  INCOMPLETE: {}\n",
+            s.reason.as_deref().unwrap_or("unknown reason")
+        ));
     }
-    t.push_str(&format!("  outputs          {}/{{episodes.csv,trace.jsonl,summary.json}}\n", out_dir.display()));
+    t.push_str(&format!(
+        "  outputs          {}/{{episodes.csv,trace.jsonl,summary.json}}\n",
+        out_dir.display()
+    ));
     t
 }

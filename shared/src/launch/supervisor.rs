@@ -62,7 +62,10 @@ pub fn fresh_prefix() -> String {
 
 /// The folder of the running executable (where the sibling binaries are).
 pub fn own_bin_dir() -> PathBuf {
-    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| ".".into())
+    std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+        .unwrap_or_else(|| ".".into())
 }
 
 pub fn describe_status(status: ExitStatus) -> String {
@@ -97,8 +100,14 @@ impl CoSim {
         interrupted: &AtomicBool,
         mut progress: impl FnMut(u32),
     ) -> Result<(), RunFailure> {
-        let fail = |message: String| RunFailure { interrupted: false, message };
-        let mut cosim = CoSim { procs: Vec::new(), prefix: opts.prefix.clone() };
+        let fail = |message: String| RunFailure {
+            interrupted: false,
+            message,
+        };
+        let mut cosim = CoSim {
+            procs: Vec::new(),
+            prefix: opts.prefix.clone(),
+        };
         let common = |cmd: &mut Command| {
             cmd.arg("--run-dir")
                 .arg(run_dir)
@@ -124,10 +133,18 @@ impl CoSim {
         // The clock first: its READY line says its services exist.
         let mut clock = Command::new(binary("auvsim-clock")?);
         common(&mut clock);
-        clock.arg("--round-timeout-ms").arg(opts.round_timeout_ms.to_string()).stdout(Stdio::piped());
-        let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
+        clock
+            .arg("--round-timeout-ms")
+            .arg(opts.round_timeout_ms.to_string())
+            .stdout(Stdio::piped());
+        let mut child = clock
+            .spawn()
+            .map_err(|e| fail(format!("cannot start the clock: {e}")))?;
         let stdout = child.stdout.take().expect("piped");
-        cosim.procs.push(Proc { name: "clock".into(), child });
+        cosim.procs.push(Proc {
+            name: "clock".into(),
+            child,
+        });
         let (lines_tx, lines) = mpsc::channel::<String>();
         std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
@@ -139,32 +156,48 @@ impl CoSim {
         match lines.recv_timeout(Duration::from_secs(20)) {
             Ok(l) if l == "READY" => {}
             _ => {
-                return Err(fail(clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into())));
+                return Err(fail(
+                    clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into()),
+                ));
             }
         }
         for role in Role::all(n_auvs) {
             let mut cmd = Command::new(binary(role.binary())?);
             common(&mut cmd);
-            cmd.arg("--role").arg(role.to_string()).stdout(Stdio::null());
-            let child = cmd.spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))?;
-            cosim.procs.push(Proc { name: role.to_string(), child });
+            cmd.arg("--role")
+                .arg(role.to_string())
+                .stdout(Stdio::null());
+            let child = cmd
+                .spawn()
+                .map_err(|e| fail(format!("cannot start {role}: {e}")))?;
+            cosim.procs.push(Proc {
+                name: role.to_string(),
+                child,
+            });
         }
 
         loop {
             if interrupted.load(Ordering::SeqCst) {
-                return Err(RunFailure { interrupted: true, message: "interrupted (Ctrl-C)".into() });
+                return Err(RunFailure {
+                    interrupted: true,
+                    message: "interrupted (Ctrl-C)".into(),
+                });
             }
             while let Ok(line) = lines.try_recv() {
                 if let Some(n) = line.strip_prefix("EPISODE ").and_then(|n| n.parse().ok()) {
                     progress(n);
                 }
             }
-            let clock_status = cosim.procs[0].child.try_wait().map_err(|e| fail(e.to_string()))?;
+            let clock_status = cosim.procs[0]
+                .child
+                .try_wait()
+                .map_err(|e| fail(e.to_string()))?;
             if let Some(status) = clock_status {
                 if status.success() {
                     return cosim.wait_federates(Duration::from_secs(5)).map_err(fail);
                 }
-                let why = clock_error(run_dir).unwrap_or_else(|| format!("the clock {}", describe_status(status)));
+                let why = clock_error(run_dir)
+                    .unwrap_or_else(|| format!("the clock {}", describe_status(status)));
                 return Err(fail(why));
             }
             // A federate exits with success only after the clock's shutdown; the
@@ -191,9 +224,19 @@ impl CoSim {
             loop {
                 match p.child.try_wait() {
                     Ok(Some(s)) if s.success() => break,
-                    Ok(Some(s)) => return Err(format!("process {} {} at shutdown", p.name, describe_status(s))),
+                    Ok(Some(s)) => {
+                        return Err(format!(
+                            "process {} {} at shutdown",
+                            p.name,
+                            describe_status(s)
+                        ))
+                    }
                     Ok(None) if start.elapsed() > budget => {
-                        return Err(format!("process {} did not exit within {} s of the end", p.name, budget.as_secs()))
+                        return Err(format!(
+                            "process {} did not exit within {} s of the end",
+                            p.name,
+                            budget.as_secs()
+                        ))
                     }
                     Ok(None) => std::thread::sleep(Duration::from_millis(2)),
                     Err(e) => return Err(e.to_string()),
@@ -205,5 +248,7 @@ impl CoSim {
 }
 
 fn clock_error(run_dir: &Path) -> Option<String> {
-    std::fs::read_to_string(clock_error_path(run_dir)).ok().map(|s| format!("clock: {s}"))
+    std::fs::read_to_string(clock_error_path(run_dir))
+        .ok()
+        .map(|s| format!("clock: {s}"))
 }

@@ -117,19 +117,26 @@ fn a_run_leaves_no_process_and_no_shared_memory_file() {
     assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new());
 }
 
-#[test]
-fn a_killed_auv_ends_the_run_with_its_name_and_leaves_nothing_behind() {
-    let tmp = tempfile::tempdir().unwrap();
-    let prefix = format!("auvsimtest_kill_{}_", std::process::id());
-    let scenario = tmp.path().join("long.toml");
-    std::fs::write(
-        &scenario,
-        "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n",
-    )
-    .unwrap();
-    let out = tmp.path().join("out");
-    let launcher = std::process::Command::new(bin_dir().join("auvsim"))
-        .args([
+/// A long co-sim in the background, with the pid of one of its processes.
+struct LongRun {
+    launcher: std::process::Child,
+    out: std::path::PathBuf,
+    prefix: String,
+    _tmp: tempfile::TempDir,
+}
+
+impl LongRun {
+    fn start(tag: &str, extra: &[&str]) -> LongRun {
+        let tmp = tempfile::tempdir().unwrap();
+        let prefix = format!("auvsimtest_{tag}_{}_", std::process::id());
+        let scenario = tmp.path().join("long.toml");
+        std::fs::write(
+            &scenario,
+            "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n",
+        )
+        .unwrap();
+        let out = tmp.path().join("out");
+        let mut args = vec![
             "run",
             scenario.to_str().unwrap(),
             "--out",
@@ -137,52 +144,121 @@ fn a_killed_auv_ends_the_run_with_its_name_and_leaves_nothing_behind() {
             "--quiet",
             "--prefix",
             &prefix,
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until the AUV 2 process runs and a few episodes are done.
-    let start = Instant::now();
-    let victim = loop {
-        let pids: Vec<u32> = processes_mentioning(&prefix)
-            .into_iter()
-            .filter(|p| {
-                let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-                String::from_utf8_lossy(&cmd).contains("auv:2")
-            })
-            .collect();
-        let episodes_done = std::fs::read_to_string(out.join("parts/auv-2.stats.jsonl"))
-            .map(|s| s.lines().count())
-            .unwrap_or(0);
-        if let (Some(p), true) = (pids.first(), episodes_done >= 3) {
-            break *p;
+        ];
+        args.extend_from_slice(extra);
+        let launcher = std::process::Command::new(bin_dir().join("auvsim"))
+            .args(&args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        LongRun {
+            launcher,
+            out,
+            prefix: prefix.clone(),
+            _tmp: tmp,
         }
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "the co-sim did not start"
+    }
+
+    /// The pid of the process playing `role`, once a few episodes are done.
+    fn pid_of(&self, role: &str) -> u32 {
+        let start = Instant::now();
+        loop {
+            let pids: Vec<u32> = processes_mentioning(&self.prefix)
+                .into_iter()
+                .filter(|p| {
+                    let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+                    String::from_utf8_lossy(&cmd)
+                        .split('\0')
+                        .any(|a| a == role || a.ends_with(&format!("auvsim-{role}")))
+                })
+                .collect();
+            let done = std::fs::read_to_string(self.out.join("parts/auv-2.stats.jsonl"))
+                .map(|s| s.lines().count())
+                .unwrap_or(0);
+            if let (Some(p), true) = (pids.first(), done >= 3) {
+                return *p;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "the co-sim did not start"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn signal(pid: u32, sig: &str) {
+        assert!(std::process::Command::new("kill")
+            .args([sig, &pid.to_string()])
+            .status()
+            .unwrap()
+            .success());
+    }
+
+    /// Waits for the launcher; checks nothing of the run is left on the machine.
+    fn finish(self) -> (Option<i32>, String, serde_json::Value) {
+        let output = self.launcher.wait_with_output().unwrap();
+        assert_eq!(
+            files_with_prefix(&self.prefix),
+            Vec::<std::path::PathBuf>::new()
         );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+        assert_eq!(processes_mentioning(&self.prefix), Vec::<u32>::new());
+        (
+            output.status.code(),
+            String::from_utf8_lossy(&output.stderr).into_owned(),
+            summary(&self.out),
+        )
+    }
+}
+
+#[test]
+fn a_killed_auv_ends_the_run_with_its_name_and_leaves_nothing_behind() {
+    let run = LongRun::start("kill", &[]);
+    let victim = run.pid_of("auv:2");
     let killed_at = Instant::now();
-    assert!(std::process::Command::new("kill")
-        .args(["-9", &victim.to_string()])
-        .status()
-        .unwrap()
-        .success());
-    let output = launcher.wait_with_output().unwrap();
+    LongRun::signal(victim, "-9");
+    let (code, err, summary) = run.finish();
     assert!(
         killed_at.elapsed() < Duration::from_secs(5),
         "detection took {:?}",
         killed_at.elapsed()
     );
-    assert_eq!(output.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(code, Some(1));
     assert!(err.contains("auv:2") && err.contains("killed"), "{err}");
-    assert_eq!(files_with_prefix(&prefix), Vec::<std::path::PathBuf>::new());
-    assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new());
     // The episodes finished before the kill are kept, marked incomplete.
-    let s = summary(&out);
-    assert_eq!(s["complete"], false);
-    assert!(s["episodes"].as_u64().unwrap() >= 3);
+    assert_eq!(summary["complete"], false);
+    assert!(summary["episodes"].as_u64().unwrap() >= 3);
+}
+
+#[test]
+fn a_hung_process_is_named_by_the_clock_watchdog() {
+    let run = LongRun::start("hang", &["--round-timeout-ms", "500"]);
+    let victim = run.pid_of("wifi");
+    let stopped_at = Instant::now();
+    LongRun::signal(victim, "-STOP");
+    let (code, err, summary) = run.finish();
+    assert!(
+        stopped_at.elapsed() < Duration::from_secs(5),
+        "detection took {:?}",
+        stopped_at.elapsed()
+    );
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains("wifi did not answer within 500 ms at simulated time"),
+        "{err}"
+    );
+    assert_eq!(summary["complete"], false);
+}
+
+#[test]
+fn ctrl_c_tears_everything_down_and_keeps_finished_episodes() {
+    let run = LongRun::start("int", &[]);
+    let launcher = run.launcher.id();
+    run.pid_of("clock");
+    LongRun::signal(launcher, "-INT");
+    let (code, err, summary) = run.finish();
+    assert_eq!(code, Some(130), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    assert_eq!(summary["complete"], false);
+    assert!(summary["episodes"].as_u64().unwrap() >= 3);
 }

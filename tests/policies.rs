@@ -133,3 +133,34 @@ fn at_rationale_is_restored_by_going_to_the_location() {
     let expected = (1.0 + 0.05 + 1.0) / V;
     assert!((record.team_completion_s() - expected).abs() < 1e-5);
 }
+
+/// Extra team time over the zero-current mission.
+fn extra(text: &str) -> f64 {
+    inproc_completion(text) - exact_baseline_s()
+}
+
+#[test]
+fn r_connect_goto_attempts_for_c_w_then_goes_back() {
+    // 0.15 km off: the 3 s attempt fails, the way back takes 0.15 / v, AUV 1 is still listening.
+    let text = displaced(0.0, 0.15, &["R-CONNECT-GOTO", "R-SATELLITE"]);
+    let (events, _) = trace(&text);
+    let goto = &of(&events, FedId::auv(2), "goto")[0];
+    assert_eq!(goto.t_us, T0_US + 3_000_000);
+    assert_eq!(target(goto), (8.0, 4.0));
+    assert!((extra(&text) - (3.0 + 0.15 / V)).abs() < 1e-5);
+}
+
+#[test]
+fn r_goto_satellite_synchronises_both_over_the_satellite() {
+    // AUV 2 goes back (117.1875 s) and calls; AUV 1 waits W at P and calls; both
+    // reported from P, nobody holding: both proceed when AUV 1's session ends.
+    let text = displaced(0.0, 0.15, &["R-GOTO-SATELLITE", "R-SATELLITE"]);
+    let (_, record) = trace(&text);
+    assert_eq!(record.sat.calls, 2);
+    assert_eq!(record.planner.proceeds, 2);
+    assert!(
+        (extra(&text) - (300.0 + 600.0 - 3.0)).abs() < 1e-5,
+        "{}",
+        extra(&text)
+    );
+}

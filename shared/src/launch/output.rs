@@ -76,6 +76,8 @@ pub struct Summary {
     pub sat_calls_mean: f64,
     pub wifi_links_mean: f64,
     pub replans_mean: f64,
+    /// Mean runs per episode of each policy that ran at all.
+    pub policy_runs_mean: std::collections::BTreeMap<String, f64>,
     pub scenario: crate::scenario::ScenarioFile,
 }
 
@@ -178,6 +180,11 @@ pub fn write_run(
         sat_calls_mean: mean(&|r| r.sat.calls as f64),
         wifi_links_mean: mean(&|r| r.wifi.links as f64),
         replans_mean: mean(&|r| r.replans() as f64),
+        policy_runs_mean: crate::policy::PolicyKind::ALL
+            .iter()
+            .map(|p| (p.name().to_string(), mean(&|r| r.policy_runs(*p) as f64)))
+            .filter(|(_, m)| *m > 0.0)
+            .collect(),
         scenario: scenario.to_file(),
     };
     let json = serde_json::to_vec_pretty(&summary).expect("plain data");
@@ -224,6 +231,10 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         "  per episode      {:.2} satellite calls, {:.2} wifi links, {:.2} replans\n",
         s.sat_calls_mean, s.wifi_links_mean, s.replans_mean
     ));
+    if !s.policy_runs_mean.is_empty() {
+        let runs: Vec<String> = s.policy_runs_mean.iter().map(|(p, m)| format!("{p} {m:.2}")).collect();
+        t.push_str(&format!("  policy runs      {} per episode\n", runs.join(", ")));
+    }
     t.push_str(&format!(
         "  plan size        {} bytes with rationales, {} without\n",
         s.plan_bytes.with_rationales, s.plan_bytes.without_rationales

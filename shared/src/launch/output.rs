@@ -232,8 +232,15 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         s.sat_calls_mean, s.wifi_links_mean, s.replans_mean
     ));
     if !s.policy_runs_mean.is_empty() {
-        let runs: Vec<String> = s.policy_runs_mean.iter().map(|(p, m)| format!("{p} {m:.2}")).collect();
-        t.push_str(&format!("  policy runs      {} per episode\n", runs.join(", ")));
+        let runs: Vec<String> = s
+            .policy_runs_mean
+            .iter()
+            .map(|(p, m)| format!("{p} {m:.2}"))
+            .collect();
+        t.push_str(&format!(
+            "  policy runs      {} per episode\n",
+            runs.join(", ")
+        ));
     }
     t.push_str(&format!(
         "  plan size        {} bytes with rationales, {} without\n",

@@ -11,51 +11,21 @@ fn model_numbers_through_iceoryx2() {
     let tmp = tempfile::tempdir().unwrap();
     let base = exact_baseline_s();
     let mut rows: Vec<(String, String, f64)> = vec![("zero".into(), String::new(), 0.0)];
-    for (t1, extra) in [
-        (100.0, 900.0),
-        (450.0, 1050.0),
-        (650.0, 2147.0),
-        (900.0, 1800.0),
-        (1200.0, 1800.0),
-    ] {
-        rows.push((
-            format!("eq5-{t1}"),
-            displaced(0.0, t1 * V, &["R-SATELLITE"]),
-            extra,
-        ));
+    for (t1, extra) in [(100.0, 900.0), (450.0, 1050.0), (650.0, 2147.0), (900.0, 1800.0), (1200.0, 1800.0)] {
+        rows.push((format!("eq5-{t1}"), displaced(0.0, t1 * V, &["R-SATELLITE"]), extra));
     }
-    for ((t1, t2), extra) in [
-        ((100.0, 200.0), 800.0),
-        ((150.0, 400.0), 1000.0),
-        ((100.0, 500.0), 1997.0),
-        ((100.0, 1000.0), 1600.0),
-    ] {
-        rows.push((
-            format!("eq6-{t1}-{t2}"),
-            displaced(t1 * V, -t2 * V, &["R-SATELLITE"]),
-            extra,
-        ));
+    for ((t1, t2), extra) in
+        [((100.0, 200.0), 800.0), ((150.0, 400.0), 1000.0), ((100.0, 500.0), 1997.0), ((100.0, 1000.0), 1600.0)]
+    {
+        rows.push((format!("eq6-{t1}-{t2}"), displaced(t1 * V, -t2 * V, &["R-SATELLITE"]), extra));
     }
-    rows.push((
-        "rgoto-200".into(),
-        displaced(0.0, 200.0 * V, &["R-GOTO", "R-SATELLITE"]),
-        200.0,
-    ));
+    rows.push(("rgoto-200".into(), displaced(0.0, 200.0 * V, &["R-GOTO", "R-SATELLITE"]), 200.0));
     for (name, text, extra) in rows {
         let out = run_scenario(tmp.path(), &name, &text, &[]);
         let t = completions(&out)[0];
-        assert!(
-            (t - base - extra).abs() < 0.01,
-            "{name}: expected extra {extra}, got {}",
-            t - base
-        );
+        assert!((t - base - extra).abs() < 0.01, "{name}: expected extra {extra}, got {}", t - base);
         // And byte-identical to the in-process engine.
-        let inproc = run_scenario(
-            tmp.path(),
-            &format!("{name}-inproc"),
-            &text,
-            &["--transport", "inproc"],
-        );
+        let inproc = run_scenario(tmp.path(), &format!("{name}-inproc"), &text, &["--transport", "inproc"]);
         assert_eq!(
             std::fs::read(out.join("episodes.csv")).unwrap(),
             std::fs::read(inproc.join("episodes.csv")).unwrap(),
@@ -96,22 +66,14 @@ fn wait_modes_give_identical_results() {
     let text = "episodes = 5\n[current]\nsd_x = 0.1\nsd_y = 0.1\n";
     let block = run_scenario(tmp.path(), "block", text, &["--wait", "block"]);
     let hybrid = run_scenario(tmp.path(), "hybrid", text, &["--wait", "hybrid"]);
-    assert_eq!(
-        summary(&block)["trace_hash"],
-        summary(&hybrid)["trace_hash"]
-    );
+    assert_eq!(summary(&block)["trace_hash"], summary(&hybrid)["trace_hash"]);
 }
 
 #[test]
 fn a_run_leaves_no_process_and_no_shared_memory_file() {
     let tmp = tempfile::tempdir().unwrap();
     let prefix = format!("auvsimtest_clean_{}_", std::process::id());
-    let out = run_scenario(
-        tmp.path(),
-        "clean",
-        "episodes = 3\n",
-        &["--prefix", &prefix],
-    );
+    let out = run_scenario(tmp.path(), "clean", "episodes = 3\n", &["--prefix", &prefix]);
     assert!(summary(&out)["complete"].as_bool().unwrap());
     assert_eq!(files_with_prefix(&prefix), Vec::<std::path::PathBuf>::new());
     assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new());
@@ -130,21 +92,10 @@ impl LongRun {
         let tmp = tempfile::tempdir().unwrap();
         let prefix = format!("auvsimtest_{tag}_{}_", std::process::id());
         let scenario = tmp.path().join("long.toml");
-        std::fs::write(
-            &scenario,
-            "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n",
-        )
-        .unwrap();
+        std::fs::write(&scenario, "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n").unwrap();
         let out = tmp.path().join("out");
-        let mut args = vec![
-            "run",
-            scenario.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--prefix",
-            &prefix,
-        ];
+        let mut args =
+            vec!["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--prefix", &prefix];
         args.extend_from_slice(extra);
         let launcher = std::process::Command::new(bin_dir().join("auvsim"))
             .args(&args)
@@ -152,12 +103,7 @@ impl LongRun {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        LongRun {
-            launcher,
-            out,
-            prefix: prefix.clone(),
-            _tmp: tmp,
-        }
+        LongRun { launcher, out, prefix: prefix.clone(), _tmp: tmp }
     }
 
     /// The pid of the process playing `role`, once a few episodes are done.
@@ -179,35 +125,21 @@ impl LongRun {
             if let (Some(p), true) = (pids.first(), done >= 3) {
                 return *p;
             }
-            assert!(
-                start.elapsed() < Duration::from_secs(30),
-                "the co-sim did not start"
-            );
+            assert!(start.elapsed() < Duration::from_secs(30), "the co-sim did not start");
             std::thread::sleep(Duration::from_millis(20));
         }
     }
 
     fn signal(pid: u32, sig: &str) {
-        assert!(std::process::Command::new("kill")
-            .args([sig, &pid.to_string()])
-            .status()
-            .unwrap()
-            .success());
+        assert!(std::process::Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
     }
 
     /// Waits for the launcher; checks nothing of the run is left on the machine.
     fn finish(self) -> (Option<i32>, String, serde_json::Value) {
         let output = self.launcher.wait_with_output().unwrap();
-        assert_eq!(
-            files_with_prefix(&self.prefix),
-            Vec::<std::path::PathBuf>::new()
-        );
+        assert_eq!(files_with_prefix(&self.prefix), Vec::<std::path::PathBuf>::new());
         assert_eq!(processes_mentioning(&self.prefix), Vec::<u32>::new());
-        (
-            output.status.code(),
-            String::from_utf8_lossy(&output.stderr).into_owned(),
-            summary(&self.out),
-        )
+        (output.status.code(), String::from_utf8_lossy(&output.stderr).into_owned(), summary(&self.out))
     }
 }
 
@@ -218,11 +150,7 @@ fn a_killed_auv_ends_the_run_with_its_name_and_leaves_nothing_behind() {
     let killed_at = Instant::now();
     LongRun::signal(victim, "-9");
     let (code, err, summary) = run.finish();
-    assert!(
-        killed_at.elapsed() < Duration::from_secs(5),
-        "detection took {:?}",
-        killed_at.elapsed()
-    );
+    assert!(killed_at.elapsed() < Duration::from_secs(5), "detection took {:?}", killed_at.elapsed());
     assert_eq!(code, Some(1));
     assert!(err.contains("auv:2") && err.contains("killed"), "{err}");
     // The episodes finished before the kill are kept, marked incomplete.
@@ -237,16 +165,9 @@ fn a_hung_process_is_named_by_the_clock_watchdog() {
     let stopped_at = Instant::now();
     LongRun::signal(victim, "-STOP");
     let (code, err, summary) = run.finish();
-    assert!(
-        stopped_at.elapsed() < Duration::from_secs(5),
-        "detection took {:?}",
-        stopped_at.elapsed()
-    );
+    assert!(stopped_at.elapsed() < Duration::from_secs(5), "detection took {:?}", stopped_at.elapsed());
     assert_eq!(code, Some(1));
-    assert!(
-        err.contains("wifi did not answer within 500 ms at simulated time"),
-        "{err}"
-    );
+    assert!(err.contains("wifi did not answer within 500 ms at simulated time"), "{err}");
     assert_eq!(summary["complete"], false);
 }
 

@@ -6,10 +6,7 @@ use common::*;
 
 fn assert_extra(text: &str, expected_extra: f64) {
     let extra = inproc_completion(text) - exact_baseline_s();
-    assert!(
-        (extra - expected_extra).abs() < 0.01,
-        "expected extra {expected_extra} s, got {extra} s for\n{text}"
-    );
+    assert!((extra - expected_extra).abs() < 0.01, "expected extra {expected_extra} s, got {extra} s for\n{text}");
 }
 
 #[test]
@@ -38,12 +35,7 @@ fn eq5_one_displaced_auv_with_r_satellite() {
 
 #[test]
 fn eq6_both_displaced_with_r_satellite() {
-    let rows = [
-        ((100.0, 200.0), 800.0),
-        ((150.0, 400.0), 1000.0),
-        ((100.0, 500.0), 1997.0),
-        ((100.0, 1000.0), 1600.0),
-    ];
+    let rows = [((100.0, 200.0), 800.0), ((150.0, 400.0), 1000.0), ((100.0, 500.0), 1997.0), ((100.0, 1000.0), 1600.0)];
     for ((t1, t2), extra) in rows {
         assert_extra(&displaced(t1 * V, -t2 * V, &["R-SATELLITE"]), extra);
     }

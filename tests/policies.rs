@@ -8,29 +8,18 @@ use common::*;
 
 fn trace(text: &str) -> (Vec<TraceEvent>, auvsim::results::EpisodeRecord) {
     let s = scenario(text);
-    let mut out = auvsim::inproc::run(&s, 0..1, |_| {}).expect("episode finishes");
+    let mut out = auvsim::inproc::run(&s).expect("episode finishes");
     auvsim::results::merge_trace(&mut out.trace);
     (out.trace, out.episodes.remove(0))
 }
 
 fn of(events: &[TraceEvent], fed: FedId, event: &str) -> Vec<TraceEvent> {
-    events
-        .iter()
-        .filter(|e| e.fed == fed && e.event == event)
-        .cloned()
-        .collect()
+    events.iter().filter(|e| e.fed == fed && e.event == event).cloned().collect()
 }
 
 /// `(x, y)` of a goto/yoyo trace detail "to (x, y), …".
 fn target(e: &TraceEvent) -> (f64, f64) {
-    let inner = e
-        .detail
-        .split('(')
-        .nth(1)
-        .unwrap()
-        .split(')')
-        .next()
-        .unwrap();
+    let inner = e.detail.split('(').nth(1).unwrap().split(')').next().unwrap();
     let mut it = inner.split(", ").map(|v| v.parse::<f64>().unwrap());
     (it.next().unwrap(), it.next().unwrap())
 }
@@ -60,17 +49,11 @@ fn r_star_goto_visits_five_points_at_radius_r_farthest_first() {
     assert_eq!(target(&gotos[5]), (8.0, 4.0));
     // The attempt before the star and one after each point last c_w = 3 s each.
     let connects = of(&events, auv2, "connect");
-    let attempts = connects
-        .iter()
-        .filter(|e| e.t_us >= T0_US && e.t_us < gotos[5].t_us)
-        .count();
+    let attempts = connects.iter().filter(|e| e.t_us >= T0_US && e.t_us < gotos[5].t_us).count();
     assert_eq!(attempts, 6);
     let policy = of(&events, auv2, "policy");
     assert_eq!(policy[0].detail, "running R-STAR-GOTO");
-    assert_eq!(
-        policy[0].t_us, T0_US,
-        "stage 1: the policy starts at the surfacing"
-    );
+    assert_eq!(policy[0].t_us, T0_US, "stage 1: the policy starts at the surfacing");
 }
 
 #[test]
@@ -78,11 +61,7 @@ fn canconnect_stage_1_fails_at_once_when_far_from_p() {
     let (events, _) = trace(&displaced(0.0, 0.15, &["R-GOTO", "R-SATELLITE"]));
     let failed = of(&events, FedId::auv(2), "rationale_failed");
     assert_eq!(failed[0].t_us, T0_US);
-    assert!(
-        failed[0].detail.starts_with("CANCONNECT(1)"),
-        "{}",
-        failed[0].detail
-    );
+    assert!(failed[0].detail.starts_with("CANCONNECT(1)"), "{}", failed[0].detail);
     // AUV 1, at P, did not fail: it waited, and linked when AUV 2 came back.
     assert!(of(&events, FedId::auv(1), "rationale_failed").is_empty());
 }
@@ -104,11 +83,7 @@ fn wifi_range_zero_never_links_and_the_satellite_synchronises() {
     let (events, record) = trace(text);
     assert_eq!(record.wifi.links, 0);
     assert!(of(&events, Role::Wifi.id(), "link").is_empty());
-    assert!(
-        record.sat.calls >= 14,
-        "every rendezvous is made over the satellite: {}",
-        record.sat.calls
-    );
+    assert!(record.sat.calls >= 14, "every rendezvous is made over the satellite: {}", record.sat.calls);
     assert!(record.team_completion_s() > exact_baseline_s());
     assert!(record.auvs.iter().all(|a| a.completion_us.is_some()));
 }
@@ -123,10 +98,7 @@ fn at_rationale_is_restored_by_going_to_the_location() {
     let (events, record) = trace(text);
     let auv1 = FedId::auv(1);
     assert_eq!(record.auvs[0].replans, 1);
-    assert_eq!(
-        record.sat.calls, 0,
-        "GOTO restores AT before the satellite is needed"
-    );
+    assert_eq!(record.sat.calls, 0, "GOTO restores AT before the satellite is needed");
     let gotos: Vec<(f64, f64)> = of(&events, auv1, "goto").iter().map(target).collect();
     assert_eq!(gotos, vec![(2.0, 3.0), (2.0, 4.0)]);
     // 1 km submerged, 0.05 back, 1 km to (2, 4).
@@ -158,9 +130,5 @@ fn r_goto_satellite_synchronises_both_over_the_satellite() {
     let (_, record) = trace(&text);
     assert_eq!(record.sat.calls, 2);
     assert_eq!(record.planner.proceeds, 2);
-    assert!(
-        (extra(&text) - (300.0 + 600.0 - 3.0)).abs() < 1e-5,
-        "{}",
-        extra(&text)
-    );
+    assert!((extra(&text) - (300.0 + 600.0 - 3.0)).abs() < 1e-5, "{}", extra(&text));
 }

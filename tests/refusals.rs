@@ -7,15 +7,8 @@ fn refused(args: &[&str], needle: &str) {
     let o = auvsim(args);
     assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
     let err = stderr(&o);
-    assert!(
-        err.contains(needle),
-        "{args:?}: expected `{needle}` in: {err}"
-    );
-    assert_eq!(
-        err.lines().filter(|l| l.starts_with("error")).count(),
-        1,
-        "one clear message: {err}"
-    );
+    assert!(err.contains(needle), "{args:?}: expected `{needle}` in: {err}");
+    assert_eq!(err.lines().filter(|l| l.starts_with("error")).count(), 1, "one clear message: {err}");
 }
 
 #[test]
@@ -39,19 +32,8 @@ fn bad_scenarios_are_refused_with_status_2() {
         let path = tmp.path().join(format!("{name}.toml"));
         std::fs::write(&path, text).unwrap();
         let out = tmp.path().join(format!("{name}-out"));
-        refused(
-            &[
-                "run",
-                path.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            needle,
-        );
-        assert!(
-            !out.exists(),
-            "{name}: nothing may be written for a refused scenario"
-        );
+        refused(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap()], needle);
+        assert!(!out.exists(), "{name}: nothing may be written for a refused scenario");
         refused(&["check", path.to_str().unwrap()], needle);
     }
 }
@@ -59,10 +41,7 @@ fn bad_scenarios_are_refused_with_status_2() {
 #[test]
 fn missing_files_busy_folders_and_bad_flags_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
-    refused(
-        &["run", "/nonexistent/scenario.toml"],
-        "cannot read scenario",
-    );
+    refused(&["run", "/nonexistent/scenario.toml"], "cannot read scenario");
     let path = tmp.path().join("plan_missing.toml");
     std::fs::write(&path, "[plan]\nfile = \"nowhere.plan\"\n").unwrap();
     refused(&["run", path.to_str().unwrap()], "plan.file");
@@ -70,28 +49,11 @@ fn missing_files_busy_folders_and_bad_flags_are_refused() {
     let ok = tmp.path().join("ok.toml");
     std::fs::write(&ok, "episodes = 1\n").unwrap();
     let out = tmp.path().join("out");
-    let first = auvsim(&[
-        "run",
-        ok.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--transport",
-        "inproc",
-    ]);
+    let first = auvsim(&["run", ok.to_str().unwrap(), "--out", out.to_str().unwrap(), "--transport", "inproc"]);
     assert!(first.status.success());
     let before = std::fs::read(out.join("summary.json")).unwrap();
-    refused(
-        &["run", ok.to_str().unwrap(), "--out", out.to_str().unwrap()],
-        "already holds a run",
-    );
-    assert_eq!(
-        std::fs::read(out.join("summary.json")).unwrap(),
-        before,
-        "the earlier run is untouched"
-    );
+    refused(&["run", ok.to_str().unwrap(), "--out", out.to_str().unwrap()], "already holds a run");
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), before, "the earlier run is untouched");
 
-    refused(
-        &["run", ok.to_str().unwrap(), "--episodes", "0"],
-        "--episodes",
-    );
+    refused(&["run", ok.to_str().unwrap(), "--episodes", "0"], "--episodes");
 }

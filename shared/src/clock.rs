@@ -7,7 +7,9 @@
 //! than the grant, so no federate ever sees its past change.
 
 use crate::ids::FedId;
-use crate::time::Instant;
+use crate::time::{Instant, Micros};
+use iceoryx2::prelude::ZeroCopySend;
+use std::collections::VecDeque;
 
 /// Bitmask of federates (dense ids < 64).
 pub type FedMask = u64;
@@ -17,9 +19,7 @@ pub fn mask_of(ids: impl IntoIterator<Item = FedId>) -> FedMask {
 }
 
 pub fn ids_of(mask: FedMask) -> impl Iterator<Item = FedId> {
-    (0..64u16)
-        .filter(move |i| mask & (1u64 << i) != 0)
-        .map(FedId)
+    (0..64u16).filter(move |i| mask & (1u64 << i) != 0).map(FedId)
 }
 
 /// One grant: the instant, and who is woken at it.
@@ -40,11 +40,7 @@ pub struct TimeKeeper {
 impl TimeKeeper {
     pub fn new(n_feds: usize) -> Self {
         assert!(n_feds <= 64, "wake-up masks hold at most 64 federates");
-        TimeKeeper {
-            timers: vec![None; n_feds],
-            inbound: vec![None; n_feds],
-            rounds: 0,
-        }
+        TimeKeeper { timers: vec![None; n_feds], inbound: vec![None; n_feds], rounds: 0 }
     }
 
     /// Forgets everything, for a new episode.
@@ -55,13 +51,7 @@ impl TimeKeeper {
 
     /// Records what `fed` reported after handling `at`: its next timer and the
     /// federates it sent messages to.
-    pub fn report(
-        &mut self,
-        fed: FedId,
-        at: Instant,
-        next_timer: Option<Instant>,
-        sent_to: FedMask,
-    ) {
+    pub fn report(&mut self, fed: FedId, at: Instant, next_timer: Option<Instant>, sent_to: FedMask) {
         if let Some(t) = next_timer {
             debug_assert!(t > at, "{fed} asked for {t}, not after {at}");
         }
@@ -80,9 +70,7 @@ impl TimeKeeper {
             (a, b) => a.or(b),
         };
         let at = (0..self.timers.len()).filter_map(due).min()?;
-        let woken = (0..self.timers.len())
-            .filter(|k| due(*k) == Some(at))
-            .fold(0u64, |m, k| m | (1u64 << k));
+        let woken = (0..self.timers.len()).filter(|k| due(*k) == Some(at)).fold(0u64, |m, k| m | (1u64 << k));
         for k in ids_of(woken) {
             if self.inbound[k.index()] == Some(at) {
                 self.inbound[k.index()] = None;
@@ -90,6 +78,155 @@ impl TimeKeeper {
         }
         self.rounds += 1;
         Some(Grant { at, woken })
+    }
+}
+
+/// What a grant asks of a federate for one episode slot.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
+pub enum GrantKind {
+    /// Reset for episode `episode` of cell `cell`, at time zero.
+    Begin { cell: u32, episode: u32 },
+    /// Handle everything due at the entry's instant.
+    Advance,
+    /// The episode is over: record its statistics.
+    End,
+}
+
+/// One federate's work for one slot in one round.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
+pub struct GrantEntry {
+    pub slot: u16,
+    pub at: Instant,
+    pub kind: GrantKind,
+}
+
+/// A federate's answer to a `Begin` or `Advance` entry.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
+pub struct Report {
+    pub slot: u16,
+    pub has_next: bool,
+    /// Its own next event, if `has_next`.
+    pub next: Instant,
+    /// Who it sent messages to.
+    pub sent_to: FedMask,
+}
+
+impl GrantKind {
+    /// Whether the federate answers this entry with a [`Report`].
+    pub fn reports(self) -> bool {
+        !matches!(self, GrantKind::End)
+    }
+}
+
+/// An episode passed its simulated time limit.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("cell {cell} episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing")]
+pub struct TimeLimit {
+    pub cell: u32,
+    pub episode: u32,
+    pub limit_s: f64,
+    pub at: Instant,
+}
+
+enum Slot {
+    Idle,
+    Running { cell: u32, episode: u32, tk: TimeKeeper, granted: Instant },
+}
+
+/// One round: per federate, the entries granted to it, in slot order.
+#[derive(Debug, Default)]
+pub struct Round {
+    pub entries: Vec<Vec<GrantEntry>>,
+    /// Episodes whose `End` is in this round.
+    pub finished: Vec<(u32, u32)>,
+}
+
+/// Keeps up to K episodes in flight, each with its own [`TimeKeeper`]: in one
+/// round every in-flight episode advances to its own next instant, so the
+/// rounds needed grow with the longest episode, not with K. Episodes start in
+/// campaign order as slots free up; results do not depend on K, because an
+/// episode only ever sees its own grants and messages.
+pub struct Scheduler {
+    n_feds: usize,
+    slots: Vec<Slot>,
+    queue: VecDeque<(u32, u32)>,
+    /// Simulated time limit of each cell.
+    limits: Vec<Micros>,
+    /// Clock rounds issued.
+    pub rounds: u64,
+    /// Advance grants summed over episodes (what K = 1 would need as rounds).
+    pub episode_rounds: u64,
+}
+
+impl Scheduler {
+    pub fn new(n_feds: usize, in_flight: usize, work: Vec<(u32, u32)>, limits: Vec<Micros>) -> Self {
+        let k = in_flight.clamp(1, u16::MAX as usize);
+        Scheduler {
+            n_feds,
+            slots: (0..k).map(|_| Slot::Idle).collect(),
+            queue: work.into(),
+            limits,
+            rounds: 0,
+            episode_rounds: 0,
+        }
+    }
+
+    /// The next round, or `None` when the campaign is done.
+    pub fn next_round(&mut self) -> Result<Option<Round>, TimeLimit> {
+        let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new() };
+        let all = |round: &mut Round, entry: GrantEntry| round.entries.iter_mut().for_each(|e| e.push(entry));
+        for (s, slot) in self.slots.iter_mut().enumerate() {
+            let s16 = s as u16;
+            if let Slot::Running { cell, episode, tk, granted } = slot {
+                match tk.next_grant() {
+                    Some(g) => {
+                        let limit = self.limits[*cell as usize];
+                        if g.at.us > limit {
+                            return Err(TimeLimit {
+                                cell: *cell,
+                                episode: *episode,
+                                limit_s: crate::time::us_to_secs(limit),
+                                at: g.at,
+                            });
+                        }
+                        *granted = g.at;
+                        self.episode_rounds += 1;
+                        for id in ids_of(g.woken) {
+                            round.entries[id.index()].push(GrantEntry {
+                                slot: s16,
+                                at: g.at,
+                                kind: GrantKind::Advance,
+                            });
+                        }
+                        continue;
+                    }
+                    None => {
+                        round.finished.push((*cell, *episode));
+                        all(&mut round, GrantEntry { slot: s16, at: *granted, kind: GrantKind::End });
+                        *slot = Slot::Idle;
+                    }
+                }
+            }
+            if let Some((cell, episode)) = self.queue.pop_front() {
+                all(&mut round, GrantEntry { slot: s16, at: Instant::ZERO, kind: GrantKind::Begin { cell, episode } });
+                *slot = Slot::Running { cell, episode, tk: TimeKeeper::new(self.n_feds), granted: Instant::ZERO };
+            }
+        }
+        if round.entries.iter().all(Vec::is_empty) {
+            return Ok(None);
+        }
+        self.rounds += 1;
+        Ok(Some(round))
+    }
+
+    /// Records a federate's report for a slot granted in the current round.
+    pub fn report(&mut self, fed: FedId, r: &Report) {
+        if let Some(Slot::Running { tk, granted, .. }) = self.slots.get_mut(r.slot as usize) {
+            tk.report(fed, *granted, r.has_next.then_some(r.next), r.sent_to);
+        }
     }
 }
 
@@ -101,34 +238,43 @@ mod tests {
     fn grants_the_least_due_instant_to_exactly_its_federates() {
         let mut tk = TimeKeeper::new(4);
         tk.report(FedId(0), Instant::ZERO, Some(Instant::new(10, 0)), 0);
-        tk.report(
-            FedId(1),
-            Instant::ZERO,
-            Some(Instant::new(5, 0)),
-            mask_of([FedId(2)]),
-        );
+        tk.report(FedId(1), Instant::ZERO, Some(Instant::new(5, 0)), mask_of([FedId(2)]));
         tk.report(FedId(3), Instant::ZERO, Some(Instant::new(5, 0)), 0);
         let g = tk.next_grant().unwrap();
-        assert_eq!(
-            g,
-            Grant {
-                at: Instant::new(0, 1),
-                woken: mask_of([FedId(2)])
-            }
-        );
+        assert_eq!(g, Grant { at: Instant::new(0, 1), woken: mask_of([FedId(2)]) });
         tk.report(FedId(2), g.at, None, 0);
         let g = tk.next_grant().unwrap();
-        assert_eq!(
-            g,
-            Grant {
-                at: Instant::new(5, 0),
-                woken: mask_of([FedId(1), FedId(3)])
-            }
-        );
+        assert_eq!(g, Grant { at: Instant::new(5, 0), woken: mask_of([FedId(1), FedId(3)]) });
         tk.report(FedId(1), g.at, None, 0);
         tk.report(FedId(3), g.at, None, 0);
         assert_eq!(tk.next_grant().unwrap().at, Instant::new(10, 0));
         tk.report(FedId(0), Instant::new(10, 0), None, 0);
         assert_eq!(tk.next_grant(), None);
+    }
+
+    #[test]
+    fn scheduler_keeps_k_episodes_in_flight_and_refills_slots() {
+        // Two federates; federate 0 has one timer at 5 s in every episode.
+        let work = vec![(0, 0), (0, 1), (0, 2)];
+        let mut sch = Scheduler::new(2, 2, work, vec![i64::MAX]);
+        let r = sch.next_round().unwrap().unwrap();
+        assert_eq!(r.entries[0].len(), 2, "two episodes begin at once");
+        for e in &r.entries[0] {
+            sch.report(FedId(0), &Report { slot: e.slot, has_next: true, next: Instant::new(5, 0), sent_to: 0 });
+        }
+        for e in &r.entries[1] {
+            sch.report(FedId(1), &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0 });
+        }
+        let r = sch.next_round().unwrap().unwrap();
+        assert_eq!(r.entries[0].len(), 2, "both slots advance in one round");
+        assert!(r.entries[1].is_empty(), "only federates with work are woken");
+        for e in &r.entries[0] {
+            sch.report(FedId(0), &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0 });
+        }
+        let r = sch.next_round().unwrap().unwrap();
+        assert_eq!(r.finished, vec![(0, 0), (0, 1)]);
+        // Slot 0 ends episode 0 and begins episode 2 in the same round.
+        let kinds: Vec<GrantKind> = r.entries[1].iter().map(|e| e.kind).collect();
+        assert_eq!(kinds, vec![GrantKind::End, GrantKind::Begin { cell: 0, episode: 2 }, GrantKind::End]);
     }
 }

@@ -25,13 +25,7 @@ impl CurrentModel {
             CurrentModel::None => DVec2::ZERO,
             CurrentModel::Scripted(map) => map.get(&(auv, count)).copied().unwrap_or(DVec2::ZERO),
             CurrentModel::Gaussian { mean, sd } => {
-                let mut rng = stream(
-                    seed,
-                    episode as u64,
-                    auv as u64,
-                    Purpose::Current,
-                    count as u64,
-                );
+                let mut rng = stream(seed, episode as u64, auv as u64, Purpose::Current, count as u64);
                 // Always draw both axes, so the y draw does not depend on whether x
                 // has a spread; sd = 0 then gives exactly the mean.
                 let axis = |m: f64, s: f64, rng: &mut rand_chacha::ChaCha8Rng| {
@@ -56,31 +50,19 @@ mod tests {
 
     #[test]
     fn zero_spread_is_exactly_the_mean() {
-        let m = CurrentModel::Gaussian {
-            mean: DVec2::new(1.0, 0.0),
-            sd: DVec2::ZERO,
-        };
+        let m = CurrentModel::Gaussian { mean: DVec2::new(1.0, 0.0), sd: DVec2::ZERO };
         assert_eq!(m.displacement(7, 0, 1, 1), DVec2::new(1.0, 0.0));
     }
 
     #[test]
     fn gaussian_samples_have_the_configured_moments() {
-        let m = CurrentModel::Gaussian {
-            mean: DVec2::new(1.0, -0.5),
-            sd: DVec2::new(0.02, 0.3),
-        };
+        let m = CurrentModel::Gaussian { mean: DVec2::new(1.0, -0.5), sd: DVec2::new(0.02, 0.3) };
         let n = 20_000;
         let xs: Vec<DVec2> = (0..n).map(|k| m.displacement(3, k, 1, 1)).collect();
         let mean = xs.iter().copied().sum::<DVec2>() / n as f64;
         let var = xs.iter().map(|d| (*d - mean) * (*d - mean)).sum::<DVec2>() / n as f64;
-        assert!(
-            (mean.x - 1.0).abs() < 0.001 && (mean.y + 0.5).abs() < 0.01,
-            "{mean}"
-        );
-        assert!(
-            (var.x.sqrt() - 0.02).abs() < 0.001 && (var.y.sqrt() - 0.3).abs() < 0.01,
-            "{var}"
-        );
+        assert!((mean.x - 1.0).abs() < 0.001 && (mean.y + 0.5).abs() < 0.01, "{mean}");
+        assert!((var.x.sqrt() - 0.02).abs() < 0.001 && (var.y.sqrt() - 0.3).abs() < 0.01, "{var}");
     }
 
     #[test]

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 /// One line of the event trace.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TraceEvent {
+    pub cell: u32,
     pub episode: u32,
     pub t_us: i64,
     pub micro: u32,
@@ -23,8 +24,8 @@ pub struct TraceEvent {
 impl TraceEvent {
     /// The merge order of traces from many federates: deterministic, and the
     /// same as the order in which the events were caused.
-    pub fn order_key(&self) -> (u32, i64, u32, FedId, u32) {
-        (self.episode, self.t_us, self.micro, self.fed, self.seq)
+    pub fn order_key(&self) -> (u32, u32, i64, u32, FedId, u32) {
+        (self.cell, self.episode, self.t_us, self.micro, self.fed, self.seq)
     }
 }
 
@@ -33,6 +34,8 @@ impl TraceEvent {
 pub struct Outbox {
     pub now: Instant,
     pub me: FedId,
+    pub slot: u16,
+    pub cell: u32,
     pub episode: u32,
     pub messages: Vec<Envelope>,
     pub trace: Vec<TraceEvent>,
@@ -42,10 +45,12 @@ pub struct Outbox {
 }
 
 impl Outbox {
-    pub fn new(me: FedId, tracing: bool) -> Self {
+    pub fn new(me: FedId, slot: u16, tracing: bool) -> Self {
         Outbox {
             now: Instant::ZERO,
             me,
+            slot,
+            cell: 0,
             episode: 0,
             messages: Vec::new(),
             trace: Vec::new(),
@@ -56,7 +61,8 @@ impl Outbox {
     }
 
     /// Starts a fresh episode: counters restart so numbering never depends on history.
-    pub fn begin_episode(&mut self, episode: u32) {
+    pub fn begin_episode(&mut self, cell: u32, episode: u32) {
+        self.cell = cell;
         self.episode = episode;
         self.now = Instant::ZERO;
         self.seq = 0;
@@ -65,6 +71,7 @@ impl Outbox {
 
     pub fn send(&mut self, to: FedId, body: Body) {
         self.messages.push(Envelope {
+            slot: self.slot,
             episode: self.episode,
             from: self.me,
             to,
@@ -81,6 +88,7 @@ impl Outbox {
             return;
         }
         self.trace.push(TraceEvent {
+            cell: self.cell,
             episode: self.episode,
             t_us: self.now.us,
             micro: self.now.micro,

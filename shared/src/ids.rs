@@ -14,9 +14,7 @@ pub const MAX_AUVS: usize = 60;
 
 /// Dense federate index.
 #[repr(C)]
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, ZeroCopySend, Serialize, Deserialize,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, ZeroCopySend, Serialize, Deserialize)]
 pub struct FedId(pub u16);
 
 /// The kind of a federate (and of its OS process).
@@ -108,11 +106,9 @@ impl FromStr for Role {
             "wifi" => Ok(Role::Wifi),
             "satellite" => Ok(Role::Satellite),
             _ => {
-                let n = s
-                    .strip_prefix("auv:")
-                    .and_then(|n| n.parse::<u16>().ok())
-                    .filter(|n| *n >= 1)
-                    .ok_or_else(|| format!("unknown federate `{s}` (expected ocean, planner, wifi, satellite or auv:N)"))?;
+                let n = s.strip_prefix("auv:").and_then(|n| n.parse::<u16>().ok()).filter(|n| *n >= 1).ok_or_else(
+                    || format!("unknown federate `{s}` (expected ocean, planner, wifi, satellite or auv:N)"),
+                )?;
                 Ok(Role::Auv(n))
             }
         }

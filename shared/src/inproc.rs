@@ -1,25 +1,28 @@
-//! The in-process transport: the same federates and the same clock, driven in
-//! one thread. Used for speed, for debugging, and as the reference the
-//! iceoryx2 co-sim must match byte for byte.
+//! The in-process transport: the same federates, hosts and scheduler as the
+//! co-sim, driven in this process. Work is split into fixed chunks of
+//! episodes run on a thread pool; results are put back in campaign order, so
+//! they do not depend on the number of threads.
 
-use crate::clock::{ids_of, mask_of, TimeKeeper};
-use crate::federate::{Federate, Outbox, TraceEvent};
-use crate::federates;
+use crate::campaign::Campaign;
+use crate::clock::{GrantKind, Scheduler, TimeLimit};
+use crate::federate::TraceEvent;
+use crate::host::{Applied, Finished, Mailbox, RoleHost};
 use crate::ids::{FedId, Role};
-use crate::msg::Envelope;
 use crate::results::EpisodeRecord;
-use crate::scenario::Scenario;
-use crate::stats::FedStats;
-use crate::time::Instant;
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
 /// Counters every transport keeps the same way.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Traffic {
-    /// Clock rounds (grants of a simulated instant).
+    /// Grants of a simulated instant, summed over episodes (independent of
+    /// the transport and of how many episodes are in flight).
     pub rounds: u64,
-    /// Messages per service: `inbox/<federate>`, `grant`, `done`.
+    /// Clock rounds actually made (one round serves every episode in flight).
+    pub clock_rounds: u64,
+    /// Messages per service: `inbox/<federate>` (messages received), `grant`
+    /// (grant entries) and `done` (reports).
     pub messages: BTreeMap<String, u64>,
 }
 
@@ -27,17 +30,14 @@ impl Traffic {
     pub fn count(&mut self, service: &str, n: u64) {
         *self.messages.entry(service.to_string()).or_default() += n;
     }
-}
 
-/// An episode that could not finish.
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    #[error("episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing")]
-    TimeLimit {
-        episode: u32,
-        limit_s: f64,
-        at: Instant,
-    },
+    pub fn add(&mut self, other: &Traffic) {
+        self.rounds += other.rounds;
+        self.clock_rounds += other.clock_rounds;
+        for (k, v) in &other.messages {
+            self.count(k, *v);
+        }
+    }
 }
 
 /// Everything a run produces, whatever the transport.
@@ -53,80 +53,86 @@ pub fn inbox_service(id: FedId) -> String {
     format!("inbox/{id}")
 }
 
-/// Runs `episodes` of `scenario` in this thread; `on_episode` sees each record.
-pub fn run(
-    scenario: &Arc<Scenario>,
-    episodes: std::ops::Range<u32>,
-    mut on_episode: impl FnMut(&EpisodeRecord),
-) -> Result<RunOutput, SimError> {
-    let roles = Role::all(scenario.n_auvs());
-    let mut feds: Vec<Box<dyn Federate>> = roles
-        .iter()
-        .map(|r| federates::build(*r, scenario.clone()))
-        .collect();
-    let mut outboxes: Vec<Outbox> = roles
-        .iter()
-        .map(|r| Outbox::new(r.id(), scenario.trace))
-        .collect();
-    let mut mailboxes: Vec<Vec<Envelope>> = vec![Vec::new(); roles.len()];
-    let mut tk = TimeKeeper::new(roles.len());
-    let mut out = RunOutput::default();
-    let n = roles.len() as u64;
-    for r in &roles {
-        out.traffic.count(&inbox_service(r.id()), 0);
-    }
+/// Episodes per unit of parallel work.
+const CHUNK: usize = 16;
 
-    for episode in episodes {
-        tk.reset();
-        out.traffic.count("grant", n);
-        out.traffic.count("done", n);
-        for (k, f) in feds.iter_mut().enumerate() {
-            let ob = &mut outboxes[k];
-            ob.begin_episode(episode);
-            f.begin_episode(episode, ob);
-            let sent = deliver(ob, &mut mailboxes, &mut out);
-            tk.report(FedId(k as u16), Instant::ZERO, f.next_event(), sent);
-        }
-        while let Some(grant) = tk.next_grant() {
-            if grant.at.us > scenario.max_sim_time_us {
-                return Err(SimError::TimeLimit {
-                    episode,
-                    limit_s: crate::time::us_to_secs(scenario.max_sim_time_us),
-                    at: grant.at,
-                });
-            }
-            for id in ids_of(grant.woken) {
-                let k = id.index();
-                let mut inbox = std::mem::take(&mut mailboxes[k]);
-                inbox.sort_by_key(Envelope::order_key);
-                out.traffic.count(&inbox_service(id), inbox.len() as u64);
-                let ob = &mut outboxes[k];
-                ob.now = grant.at;
-                feds[k].advance(&inbox, ob);
-                let sent = deliver(ob, &mut mailboxes, &mut out);
-                tk.report(id, grant.at, feds[k].next_event(), sent);
-                out.traffic.count("grant", 1);
-                out.traffic.count("done", 1);
-            }
-        }
-        out.traffic.count("grant", n);
-        out.traffic.count("done", n);
-        let stats: Vec<FedStats> = feds.iter().map(|f| f.episode_stats()).collect();
-        let record = EpisodeRecord::from_stats(episode, scenario.seed, scenario.n_auvs(), &stats);
-        on_episode(&record);
-        out.episodes.push(record);
+/// Runs a whole campaign on `threads` threads; `on_episode` sees each record.
+pub fn run_campaign(
+    campaign: &Arc<Campaign>,
+    threads: usize,
+    on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
+) -> Result<RunOutput, TimeLimit> {
+    let work = campaign.work();
+    let chunks: Vec<&[(u32, u32)]> = work.chunks(CHUNK).collect();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("thread pool");
+    let parts: Vec<Result<RunOutput, TimeLimit>> =
+        pool.install(|| chunks.par_iter().map(|c| run_work(campaign, c.to_vec(), on_episode)).collect());
+    let mut out = RunOutput::default();
+    for p in parts {
+        let p = p?;
+        out.episodes.extend(p.episodes);
+        out.trace.extend(p.trace);
+        out.traffic.add(&p.traffic);
     }
-    out.traffic.rounds = tk.rounds;
     Ok(out)
 }
 
-/// Moves an outbox's messages to their mailboxes and its trace to the output;
-/// returns who was sent something.
-fn deliver(ob: &mut Outbox, mailboxes: &mut [Vec<Envelope>], out: &mut RunOutput) -> u64 {
-    let sent = mask_of(ob.messages.iter().map(|m| m.to));
-    for m in ob.messages.drain(..) {
-        mailboxes[m.to.index()].push(m);
+/// Runs one scenario's episodes in this thread (a campaign of one cell).
+pub fn run(scenario: &Arc<crate::scenario::Scenario>) -> Result<RunOutput, TimeLimit> {
+    let campaign = Arc::new(Campaign::single(scenario.clone()));
+    run_work(&campaign, campaign.work(), &|_| {})
+}
+
+/// Runs the given episodes one at a time through the scheduler.
+fn run_work(
+    campaign: &Arc<Campaign>,
+    work: Vec<(u32, u32)>,
+    on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
+) -> Result<RunOutput, TimeLimit> {
+    let roles = Role::all(campaign.max_auvs());
+    let limits = campaign.cells.iter().map(|c| c.scenario.max_sim_time_us).collect();
+    let mut scheduler = Scheduler::new(roles.len(), 1, work, limits);
+    let mut hosts: Vec<RoleHost> = roles.iter().map(|r| RoleHost::new(*r, campaign.clone())).collect();
+    let mut mailboxes: Vec<Mailbox> = roles.iter().map(|_| Mailbox::default()).collect();
+    let mut finished: BTreeMap<(u32, u32), Vec<Finished>> = BTreeMap::new();
+    let mut out = RunOutput::default();
+    for r in &roles {
+        out.traffic.count(&inbox_service(r.id()), 0);
     }
-    out.trace.append(&mut ob.trace);
-    sent
+    let mut sent = Vec::new();
+    while let Some(round) = scheduler.next_round()? {
+        for (k, entries) in round.entries.iter().enumerate() {
+            let id = FedId(k as u16);
+            for entry in entries {
+                let inbound = match entry.kind {
+                    GrantKind::Advance => mailboxes[k].take_due(entry.slot, entry.at),
+                    _ => Vec::new(),
+                };
+                out.traffic.count(&inbox_service(id), inbound.len() as u64);
+                out.traffic.count("grant", 1);
+                match hosts[k].apply(entry, &inbound, &mut sent) {
+                    Applied::Reported(report) => {
+                        out.traffic.count("done", 1);
+                        scheduler.report(id, &report);
+                    }
+                    Applied::Finished(f) => finished.entry((f.cell, f.episode)).or_default().push(f),
+                }
+                for m in sent.drain(..) {
+                    mailboxes[m.to.index()].put(m);
+                }
+            }
+        }
+        for key in round.finished {
+            let parts = finished.remove(&key).unwrap_or_default();
+            let cell = campaign.cell(key.0);
+            let stats: Vec<_> = parts.iter().map(|f| f.stats.clone()).collect();
+            let record = EpisodeRecord::from_stats(key.0, key.1, cell.scenario.seed, cell.scenario.n_auvs(), &stats);
+            on_episode(&record);
+            out.episodes.push(record);
+            out.trace.extend(parts.into_iter().flat_map(|f| f.trace));
+        }
+    }
+    out.traffic.rounds = scheduler.episode_rounds;
+    out.traffic.clock_rounds = scheduler.rounds;
+    Ok(out)
 }

@@ -3,10 +3,12 @@
 //!
 //! See ARCHITECTURE.md at the repository root for the map.
 
+pub mod campaign;
 pub mod clock;
 pub mod current;
 pub mod federate;
 pub mod federates;
+pub mod host;
 pub mod ids;
 pub mod inproc;
 pub mod ipc;

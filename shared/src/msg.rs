@@ -58,11 +58,7 @@ pub enum Order {
     /// Hold: listen for the partner for W.
     Connect { partner: u16, limit_us: Micros },
     /// Go: GOTO P, then listen for the partner for W.
-    GotoConnect {
-        target: Pos,
-        partner: u16,
-        limit_us: Micros,
-    },
+    GotoConnect { target: Pos, partner: u16, limit_us: Micros },
     /// Stay surfaced until `t_rel`, then go on after the rendezvous.
     ProceedAt { t_rel_us: Micros },
     /// GOTO the location, then go on.
@@ -78,11 +74,7 @@ pub enum Body {
     /// Ocean → AUV: where the current left it.
     Surfaced { position: Pos },
     /// AUV → wifi: start listening for `partner` until `until_us` (inclusive).
-    Listen {
-        partner: u16,
-        position: Pos,
-        until_us: Micros,
-    },
+    Listen { partner: u16, position: Pos, until_us: Micros },
     /// Wifi → AUV: linked with `partner`; the CONNECT completes at `complete_us`.
     Linked { partner: u16, complete_us: Micros },
     /// Wifi → AUV: the listen ended without a link.
@@ -90,10 +82,7 @@ pub enum Body {
     /// AUV → satellite: open a session.
     SatRequest { uplink: Uplink },
     /// Satellite → planner: the uplink, at the session's start.
-    Uplinked {
-        uplink: Uplink,
-        session_end_us: Micros,
-    },
+    Uplinked { uplink: Uplink, session_end_us: Micros },
     /// Satellite → planner: the session of `auv` ends now; reply.
     SessionEnd { auv: u16 },
     /// Planner → satellite, and satellite → AUV: the reply.
@@ -104,6 +93,8 @@ pub enum Body {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 pub struct Envelope {
+    /// The episode slot this message belongs to (episodes in flight are independent).
+    pub slot: u16,
     pub episode: u32,
     pub from: FedId,
     pub to: FedId,

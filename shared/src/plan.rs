@@ -58,11 +58,7 @@ pub enum RationaleKind {
 }
 
 impl RationaleKind {
-    pub const ALL: [RationaleKind; 3] = [
-        RationaleKind::At,
-        RationaleKind::Near,
-        RationaleKind::CanConnect,
-    ];
+    pub const ALL: [RationaleKind; 3] = [RationaleKind::At, RationaleKind::Near, RationaleKind::CanConnect];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -73,9 +69,7 @@ impl RationaleKind {
     }
 
     pub fn parse(s: &str) -> Option<Self> {
-        RationaleKind::ALL
-            .into_iter()
-            .find(|k| k.name().eq_ignore_ascii_case(s))
+        RationaleKind::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(s))
     }
 }
 
@@ -123,11 +117,7 @@ pub struct PlanError {
 }
 
 fn err(line: usize, column: usize, message: impl Into<String>) -> PlanError {
-    PlanError {
-        line,
-        column,
-        message: message.into(),
-    }
+    PlanError { line, column, message: message.into() }
 }
 
 impl TeamPlan {
@@ -150,13 +140,7 @@ impl TeamPlan {
                     [n] => n.parse::<u16>().ok().filter(|n| *n >= 1),
                     _ => None,
                 }
-                .ok_or_else(|| {
-                    err(
-                        line,
-                        indent + 4,
-                        "expected `AUV <id>` with an id of 1 or more",
-                    )
-                })?;
+                .ok_or_else(|| err(line, indent + 4, "expected `AUV <id>` with an id of 1 or more"))?;
                 if auvs.contains_key(&id) {
                     return Err(err(line, indent + 1, format!("AUV {id} is declared twice")));
                 }
@@ -164,8 +148,7 @@ impl TeamPlan {
                 current = Some(id);
                 continue;
             }
-            let id = current
-                .ok_or_else(|| err(line, indent + 1, "a step before any `AUV <id>` header"))?;
+            let id = current.ok_or_else(|| err(line, indent + 1, "a step before any `AUV <id>` header"))?;
             let step = parse_step(body, line)?;
             auvs.get_mut(&id).expect("declared").1.push(step);
         }
@@ -176,11 +159,7 @@ impl TeamPlan {
         for (k, id) in auvs.keys().enumerate() {
             if *id != k as u16 + 1 {
                 let line = auvs[id].0;
-                return Err(err(
-                    line,
-                    1,
-                    format!("AUV ids must be 1..{n} without gaps; found AUV {id}"),
-                ));
+                return Err(err(line, 1, format!("AUV ids must be 1..{n} without gaps; found AUV {id}")));
             }
         }
         let mut auvs: Vec<(usize, Vec<Step>)> = auvs.into_values().collect();
@@ -190,11 +169,7 @@ impl TeamPlan {
         validate_steps(&auvs)?;
         let steps: Vec<Vec<Step>> = auvs.into_iter().map(|(_, s)| s).collect();
         let (rendezvous, connect_index) = pair_connects(&steps)?;
-        Ok(TeamPlan {
-            auvs: steps,
-            rendezvous,
-            connect_index,
-        })
+        Ok(TeamPlan { auvs: steps, rendezvous, connect_index })
     }
 
     pub fn n_auvs(&self) -> usize {
@@ -207,9 +182,7 @@ impl TeamPlan {
 
     /// The rendezvous a CONNECT step belongs to.
     pub fn rendezvous_of(&self, auv: u16, step: usize) -> Option<&Rendezvous> {
-        self.connect_index
-            .get(&(auv, step))
-            .map(|id| &self.rendezvous[*id as usize])
+        self.connect_index.get(&(auv, step)).map(|id| &self.rendezvous[*id as usize])
     }
 
     /// The canonical text, as it is delivered to the AUVs.
@@ -246,9 +219,7 @@ fn parse_step(body: &str, line: usize) -> Result<Step, PlanError> {
     let num = |k: usize| -> Result<f64, PlanError> {
         let w = args[k];
         let col = action_text.find(w).unwrap_or(0) + 1;
-        let v: f64 = w
-            .parse()
-            .map_err(|_| err(line, col, format!("`{w}` is not a number")))?;
+        let v: f64 = w.parse().map_err(|_| err(line, col, format!("`{w}` is not a number")))?;
         if v.is_finite() {
             Ok(v)
         } else {
@@ -259,15 +230,7 @@ fn parse_step(body: &str, line: usize) -> Result<Step, PlanError> {
         if args.len() == k {
             Ok(())
         } else {
-            Err(err(
-                line,
-                action_col,
-                format!(
-                    "{} takes {k} argument(s), found {}",
-                    name.to_uppercase(),
-                    args.len()
-                ),
-            ))
+            Err(err(line, action_col, format!("{} takes {k} argument(s), found {}", name.to_uppercase(), args.len())))
         }
     };
     let action = match name.to_ascii_uppercase().as_str() {
@@ -311,45 +274,20 @@ fn parse_step(body: &str, line: usize) -> Result<Step, PlanError> {
         }
         rationales.push(parse_rationale(text, line, col)?);
     }
-    Ok(Step {
-        action,
-        rationales,
-        line,
-        implicit: false,
-    })
+    Ok(Step { action, rationales, line, implicit: false })
 }
 
 fn parse_rationale(text: &str, line: usize, col: usize) -> Result<Rationale, PlanError> {
-    let (name, rest) = text.split_once('(').ok_or_else(|| {
-        err(
-            line,
-            col,
-            format!("rationale `{text}` needs arguments in parentheses"),
-        )
-    })?;
-    let inner = rest.strip_suffix(')').ok_or_else(|| {
-        err(
-            line,
-            col,
-            format!("rationale `{text}` is missing its closing `)`"),
-        )
-    })?;
-    let args: Vec<&str> = inner
-        .split(',')
-        .map(str::trim)
-        .filter(|a| !a.is_empty())
-        .collect();
+    let (name, rest) = text
+        .split_once('(')
+        .ok_or_else(|| err(line, col, format!("rationale `{text}` needs arguments in parentheses")))?;
+    let inner = rest
+        .strip_suffix(')')
+        .ok_or_else(|| err(line, col, format!("rationale `{text}` is missing its closing `)`")))?;
+    let args: Vec<&str> = inner.split(',').map(str::trim).filter(|a| !a.is_empty()).collect();
     let nums = |k: usize| -> Result<Vec<f64>, PlanError> {
         if args.len() != k {
-            return Err(err(
-                line,
-                col,
-                format!(
-                    "{} takes {k} argument(s), found {}",
-                    name.trim(),
-                    args.len()
-                ),
-            ));
+            return Err(err(line, col, format!("{} takes {k} argument(s), found {}", name.trim(), args.len())));
         }
         args.iter()
             .map(|a| {
@@ -361,14 +299,7 @@ fn parse_rationale(text: &str, line: usize, col: usize) -> Result<Rationale, Pla
             .collect()
     };
     let kind = RationaleKind::parse(name.trim()).ok_or_else(|| {
-        err(
-            line,
-            col,
-            format!(
-                "unknown rationale `{}` (expected AT, NEAR or CANCONNECT)",
-                name.trim()
-            ),
-        )
+        err(line, col, format!("unknown rationale `{}` (expected AT, NEAR or CANCONNECT)", name.trim()))
     })?;
     Ok(match kind {
         RationaleKind::At => {
@@ -380,18 +311,11 @@ fn parse_rationale(text: &str, line: usize, col: usize) -> Result<Rationale, Pla
             if v[2] <= 0.0 || v[3] <= 0.0 {
                 return Err(err(line, col, "NEAR thresholds dx, dy must be positive"));
             }
-            Rationale::Near {
-                at: DVec2::new(v[0], v[1]),
-                tol: DVec2::new(v[2], v[3]),
-            }
+            Rationale::Near { at: DVec2::new(v[0], v[1]), tol: DVec2::new(v[2], v[3]) }
         }
         RationaleKind::CanConnect => {
             if args.len() != 1 {
-                return Err(err(
-                    line,
-                    col,
-                    format!("CANCONNECT takes 1 argument, found {}", args.len()),
-                ));
+                return Err(err(line, col, format!("CANCONNECT takes 1 argument, found {}", args.len())));
             }
             let j = args[0]
                 .parse::<u16>()
@@ -417,12 +341,7 @@ fn insert_implicit_connects(steps: &mut Vec<Step>) {
                         let line = steps[k].line;
                         steps.insert(
                             k + 1,
-                            Step {
-                                action: Action::Connect(j),
-                                rationales: vec![],
-                                line,
-                                implicit: true,
-                            },
+                            Step { action: Action::Connect(j), rationales: vec![], line, implicit: true },
                         );
                     }
                 }
@@ -438,23 +357,13 @@ fn validate_steps(auvs: &[(usize, Vec<Step>)]) -> Result<(), PlanError> {
     let n = auvs.len() as u16;
     for (k, (header, steps)) in auvs.iter().enumerate() {
         let me = k as u16 + 1;
-        let first = steps
-            .first()
-            .ok_or_else(|| err(*header, 1, format!("AUV {me} has no steps")))?;
+        let first = steps.first().ok_or_else(|| err(*header, 1, format!("AUV {me} has no steps")))?;
         if first.action != Action::Initial {
-            return Err(err(
-                first.line,
-                1,
-                format!("AUV {me}'s plan must start with INITIAL"),
-            ));
+            return Err(err(first.line, 1, format!("AUV {me}'s plan must start with INITIAL")));
         }
         let last = steps.last().expect("non-empty");
         if last.action != Action::End {
-            return Err(err(
-                last.line,
-                1,
-                format!("AUV {me}'s plan must finish with END"),
-            ));
+            return Err(err(last.line, 1, format!("AUV {me}'s plan must finish with END")));
         }
         for (s, step) in steps.iter().enumerate() {
             if s > 0 && step.action == Action::Initial {
@@ -466,21 +375,13 @@ fn validate_steps(auvs: &[(usize, Vec<Step>)]) -> Result<(), PlanError> {
             let partner_ok = |j: u16| j != me && j <= n;
             if let Action::Connect(j) = step.action {
                 if !partner_ok(j) {
-                    return Err(err(
-                        step.line,
-                        1,
-                        format!("CONNECT {j}: no such partner for AUV {me} (team of {n})"),
-                    ));
+                    return Err(err(step.line, 1, format!("CONNECT {j}: no such partner for AUV {me} (team of {n})")));
                 }
             }
             for r in &step.rationales {
                 if let Rationale::CanConnect(j) = r {
                     if !partner_ok(*j) {
-                        return Err(err(
-                            step.line,
-                            1,
-                            format!("CANCONNECT({j}): no such partner for AUV {me}"),
-                        ));
+                        return Err(err(step.line, 1, format!("CANCONNECT({j}): no such partner for AUV {me}")));
                     }
                     let guarded = match step.action {
                         Action::Connect(c) => c == *j,
@@ -526,11 +427,7 @@ fn pair_connects(auvs: &[Vec<Step>]) -> Result<Pairing, PlanError> {
         let theirs = lists.get(&(j, i)).unwrap_or(&empty);
         if mine.len() != theirs.len() {
             let k = mine.len().min(theirs.len());
-            let (who, partner, s) = if mine.len() > theirs.len() {
-                (i, j, mine[k])
-            } else {
-                (j, i, theirs[k])
-            };
+            let (who, partner, s) = if mine.len() > theirs.len() { (i, j, mine[k]) } else { (j, i, theirs[k]) };
             let line = auvs[who as usize - 1][s].line;
             return Err(err(
                 line,
@@ -547,10 +444,7 @@ fn pair_connects(auvs: &[Vec<Step>]) -> Result<Pairing, PlanError> {
                 id,
                 members: [i, j],
                 steps: [*a, *b],
-                location: [
-                    location(&auvs[i as usize - 1], *a),
-                    location(&auvs[j as usize - 1], *b),
-                ],
+                location: [location(&auvs[i as usize - 1], *a), location(&auvs[j as usize - 1], *b)],
             });
             index.insert((i, *a), id);
             index.insert((j, *b), id);
@@ -594,11 +488,7 @@ mod tests {
     fn table1_parses_into_seven_rendezvous() {
         let plan = TeamPlan::parse(TABLE1).unwrap();
         assert_eq!(plan.n_auvs(), 2);
-        assert_eq!(
-            plan.steps(1).len(),
-            15,
-            "14 written steps and one implicit CONNECT before END"
-        );
+        assert_eq!(plan.steps(1).len(), 15, "14 written steps and one implicit CONNECT before END");
         assert_eq!(plan.rendezvous.len(), 7);
         assert_eq!(plan.rendezvous[1].location[0], Some(DVec2::new(8.0, 4.0)));
         assert_eq!(plan.rendezvous[0].location, [None, None]);

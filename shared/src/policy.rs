@@ -46,17 +46,12 @@ impl PolicyKind {
     }
 
     pub fn parse(s: &str) -> Option<PolicyKind> {
-        PolicyKind::ALL
-            .into_iter()
-            .find(|p| p.name().eq_ignore_ascii_case(s))
+        PolicyKind::ALL.into_iter().find(|p| p.name().eq_ignore_ascii_case(s))
     }
 
     /// Dense index, for per-policy counters.
     pub fn index(self) -> usize {
-        PolicyKind::ALL
-            .iter()
-            .position(|p| *p == self)
-            .expect("listed")
+        PolicyKind::ALL.iter().position(|p| *p == self).expect("listed")
     }
 
     /// Whether the policy hands over to the central planner.
@@ -113,14 +108,8 @@ pub const STAR_POINTS: usize = 5;
 
 /// The program a policy runs, given its input.
 pub fn program(kind: PolicyKind, input: &PolicyInput, params: &Params) -> Vec<Op> {
-    let attempt = Op::Connect {
-        partner: input.partner,
-        limit_us: params.cw_us(),
-    };
-    let wait = Op::Connect {
-        partner: input.partner,
-        limit_us: params.w_us(),
-    };
+    let attempt = Op::Connect { partner: input.partner, limit_us: params.cw_us() };
+    let wait = Op::Connect { partner: input.partner, limit_us: params.w_us() };
     let goto_p = Op::Goto(input.target);
     match kind {
         PolicyKind::Satellite => vec![Op::Satellite],
@@ -129,12 +118,7 @@ pub fn program(kind: PolicyKind, input: &PolicyInput, params: &Params) -> Vec<Op
         PolicyKind::ConnectGoto => vec![attempt, goto_p, wait],
         PolicyKind::StarGoto => {
             let mut ops = vec![attempt];
-            for p in star_points(
-                input.position,
-                params.wifi_range,
-                input.star_phase,
-                input.star_first,
-            ) {
+            for p in star_points(input.position, params.wifi_range, input.star_phase, input.star_first) {
                 ops.push(Op::Goto(p));
                 ops.push(attempt);
             }
@@ -163,13 +147,10 @@ pub fn star_points(center: DVec2, r: f64, phase: f64, first: usize) -> Vec<DVec2
         visited[cur] = true;
         order.push(pts[cur]);
         let here = pts[cur];
-        let next = (0..STAR_POINTS).filter(|k| !visited[*k]).fold(
-            None,
-            |best: Option<usize>, k| match best {
-                Some(b) if pts[b].distance(here) >= pts[k].distance(here) => Some(b),
-                _ => Some(k),
-            },
-        );
+        let next = (0..STAR_POINTS).filter(|k| !visited[*k]).fold(None, |best: Option<usize>, k| match best {
+            Some(b) if pts[b].distance(here) >= pts[k].distance(here) => Some(b),
+            _ => Some(k),
+        });
         match next {
             Some(n) => cur = n,
             None => break,
@@ -198,10 +179,7 @@ mod tests {
                 c + 0.1 * DVec2::new(a.cos(), a.sin())
             })
             .collect();
-        let idx: Vec<usize> = pts
-            .iter()
-            .map(|p| all.iter().position(|q| q.distance(*p) < 1e-12).unwrap())
-            .collect();
+        let idx: Vec<usize> = pts.iter().map(|p| all.iter().position(|q| q.distance(*p) < 1e-12).unwrap()).collect();
         assert_eq!(idx, vec![0, 2, 4, 1, 3]);
         // Every hop is a long diagonal of the pentagon: 2 r sin(72°).
         let diagonal = 2.0 * 0.1 * (TAU / 5.0).sin();
@@ -220,30 +198,12 @@ mod tests {
             star_phase: 0.25,
             star_first: 3,
         };
-        assert_eq!(
-            program(PolicyKind::Satellite, &input, &params),
-            vec![Op::Satellite]
-        );
-        assert_eq!(
-            program(PolicyKind::GotoSatellite, &input, &params),
-            vec![Op::Goto(input.target), Op::Satellite]
-        );
-        let w = Op::Connect {
-            partner: 2,
-            limit_us: 300_000_000,
-        };
-        let a = Op::Connect {
-            partner: 2,
-            limit_us: 3_000_000,
-        };
-        assert_eq!(
-            program(PolicyKind::Goto, &input, &params),
-            vec![Op::Goto(input.target), w]
-        );
-        assert_eq!(
-            program(PolicyKind::ConnectGoto, &input, &params),
-            vec![a, Op::Goto(input.target), w]
-        );
+        assert_eq!(program(PolicyKind::Satellite, &input, &params), vec![Op::Satellite]);
+        assert_eq!(program(PolicyKind::GotoSatellite, &input, &params), vec![Op::Goto(input.target), Op::Satellite]);
+        let w = Op::Connect { partner: 2, limit_us: 300_000_000 };
+        let a = Op::Connect { partner: 2, limit_us: 3_000_000 };
+        assert_eq!(program(PolicyKind::Goto, &input, &params), vec![Op::Goto(input.target), w]);
+        assert_eq!(program(PolicyKind::ConnectGoto, &input, &params), vec![a, Op::Goto(input.target), w]);
         let star = program(PolicyKind::StarGoto, &input, &params);
         assert_eq!(star.len(), 1 + 2 * 5 + 2);
         assert_eq!(star[0], a);

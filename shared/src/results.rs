@@ -1,6 +1,7 @@
 //! Results: the per-episode record, and the files of a run's out folder
 //! (`episodes.csv`, `trace.jsonl`, `summary.json`).
 
+use crate::campaign::{Campaign, CellLabel};
 use crate::federate::TraceEvent;
 use crate::policy::PolicyKind;
 use crate::stats::{AuvStats, FedStats, PlannerStats, SatelliteStats, WifiStats};
@@ -12,6 +13,9 @@ use std::io::Write;
 /// One episode, as one row of `episodes.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EpisodeRecord {
+    /// The campaign cell (0 for a plain run).
+    pub cell: u32,
+    /// The episode within its cell.
     pub episode: u32,
     pub seed: u64,
     pub team_completion_us: i64,
@@ -23,8 +27,9 @@ pub struct EpisodeRecord {
 
 impl EpisodeRecord {
     /// Combines the statistics every federate reported for one episode.
-    pub fn from_stats(episode: u32, seed: u64, n_auvs: usize, stats: &[FedStats]) -> EpisodeRecord {
+    pub fn from_stats(cell: u32, episode: u32, seed: u64, n_auvs: usize, stats: &[FedStats]) -> EpisodeRecord {
         let mut r = EpisodeRecord {
+            cell,
             episode,
             seed,
             team_completion_us: 0,
@@ -39,16 +44,11 @@ impl EpisodeRecord {
                 FedStats::Wifi(w) => r.wifi = w.clone(),
                 FedStats::Satellite(sat) => r.sat = sat.clone(),
                 FedStats::Planner(p) => r.planner = p.clone(),
-                FedStats::Ocean(_) => {}
+                FedStats::Ocean(_) | FedStats::Idle => {}
             }
         }
         // Team plan completion time: the latest END over all AUVs.
-        r.team_completion_us = r
-            .auvs
-            .iter()
-            .filter_map(|a| a.completion_us)
-            .max()
-            .unwrap_or(0);
+        r.team_completion_us = r.auvs.iter().filter_map(|a| a.completion_us).max().unwrap_or(0);
         r
     }
 
@@ -97,17 +97,9 @@ impl EpisodeRecord {
             self.wifi.attempts.to_string(),
             self.replans().to_string(),
         ];
-        row.extend(
-            PolicyKind::ALL
-                .iter()
-                .map(|p| self.policy_runs(*p).to_string()),
-        );
+        row.extend(PolicyKind::ALL.iter().map(|p| self.policy_runs(*p).to_string()));
         for a in &self.auvs {
-            row.push(
-                a.completion_us
-                    .map(|t| format!("{:.6}", us_to_secs(t)))
-                    .unwrap_or_default(),
-            );
+            row.push(a.completion_us.map(|t| format!("{:.6}", us_to_secs(t))).unwrap_or_default());
             row.push(format!("{:.9}", a.surfaced_km));
             row.push(format!("{:.9}", a.submerged_km));
         }
@@ -115,13 +107,39 @@ impl EpisodeRecord {
     }
 }
 
-/// `episodes.csv` as bytes.
-pub fn episodes_csv(records: &[EpisodeRecord], n_auvs: usize) -> Vec<u8> {
+/// Columns naming an experiment cell, in front of the episode columns.
+pub const CELL_COLUMNS: [&str; 7] = ["cell", "experiment", "param", "value", "param2", "value2", "policy"];
+
+/// A cell's label as CSV fields.
+pub fn cell_fields(index: u32, l: &CellLabel) -> Vec<String> {
+    let num = |v: Option<f64>| v.map(|v| format!("{v}")).unwrap_or_default();
+    vec![
+        index.to_string(),
+        l.experiment.clone(),
+        l.param.clone(),
+        num(l.value),
+        l.param2.clone(),
+        num(l.value2),
+        l.policy.clone(),
+    ]
+}
+
+/// `episodes.csv` as bytes; with `cells`, each row starts with its cell's label.
+pub fn episodes_csv(records: &[EpisodeRecord], n_auvs: usize, cells: Option<&Campaign>) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(EpisodeRecord::csv_header(n_auvs))
-        .expect("in memory");
+    let mut header = Vec::new();
+    if cells.is_some() {
+        header.extend(CELL_COLUMNS.map(String::from));
+    }
+    header.extend(EpisodeRecord::csv_header(n_auvs));
+    w.write_record(header).expect("in memory");
     for r in records {
-        w.write_record(r.csv_row()).expect("in memory");
+        let mut row = Vec::new();
+        if let Some(c) = cells {
+            row.extend(cell_fields(r.cell, &c.cell(r.cell).label));
+        }
+        row.extend(r.csv_row());
+        w.write_record(row).expect("in memory");
     }
     w.into_inner().expect("in memory")
 }
@@ -129,6 +147,7 @@ pub fn episodes_csv(records: &[EpisodeRecord], n_auvs: usize) -> Vec<u8> {
 /// One trace line, human-readable JSON.
 #[derive(Serialize)]
 struct TraceLine<'a> {
+    cell: u32,
     episode: u32,
     t_s: f64,
     t_us: i64,
@@ -148,6 +167,7 @@ pub fn write_trace(events: &[TraceEvent], mut w: impl Write) -> std::io::Result<
     let mut hasher = Sha256::new();
     for e in events {
         let line = serde_json::to_string(&TraceLine {
+            cell: e.cell,
             episode: e.episode,
             t_s: us_to_secs(e.t_us),
             t_us: e.t_us,

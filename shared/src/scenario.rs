@@ -177,33 +177,15 @@ impl Scenario {
         let params = Params {
             speed: positive("constants.speed_km_s", c.speed_km_s, d.speed)?,
             wifi_range: non_negative("constants.wifi_range_km", c.wifi_range_km, d.wifi_range)?,
-            satellite_cost: non_negative(
-                "constants.satellite_cost_s",
-                c.satellite_cost_s,
-                d.satellite_cost,
-            )?,
-            wifi_attempt_cost: positive(
-                "constants.wifi_attempt_cost_s",
-                c.wifi_attempt_cost_s,
-                d.wifi_attempt_cost,
-            )?,
-            max_wifi_wait: positive(
-                "constants.max_wifi_wait_s",
-                c.max_wifi_wait_s,
-                d.max_wifi_wait,
-            )?,
-            gps_tolerance: non_negative(
-                "constants.gps_tolerance_km",
-                c.gps_tolerance_km,
-                d.gps_tolerance,
-            )?,
+            satellite_cost: non_negative("constants.satellite_cost_s", c.satellite_cost_s, d.satellite_cost)?,
+            wifi_attempt_cost: positive("constants.wifi_attempt_cost_s", c.wifi_attempt_cost_s, d.wifi_attempt_cost)?,
+            max_wifi_wait: positive("constants.max_wifi_wait_s", c.max_wifi_wait_s, d.max_wifi_wait)?,
+            gps_tolerance: non_negative("constants.gps_tolerance_km", c.gps_tolerance_km, d.gps_tolerance)?,
         };
 
         let p = file.plan.unwrap_or_default();
         let plan_text = match (p.file, p.inline) {
-            (Some(_), Some(_)) => {
-                return Err(bad("plan: give either `file` or `inline`, not both"))
-            }
+            (Some(_), Some(_)) => return Err(bad("plan: give either `file` or `inline`, not both")),
             (Some(f), None) => {
                 let path = base.join(&f);
                 std::fs::read_to_string(&path)
@@ -215,20 +197,14 @@ impl Scenario {
         let plan = TeamPlan::parse(&plan_text).map_err(|e| bad(format!("plan: {e}")))?;
         let n = plan.n_auvs();
         if n > crate::ids::MAX_AUVS {
-            return Err(bad(format!(
-                "plan: {n} AUVs, at most {} are supported",
-                crate::ids::MAX_AUVS
-            )));
+            return Err(bad(format!("plan: {n} AUVs, at most {} are supported", crate::ids::MAX_AUVS)));
         }
 
         let starts = match file.team.and_then(|t| t.start) {
             None => vec![DEFAULT_START; n],
             Some(list) => {
                 if list.len() != n {
-                    return Err(bad(format!(
-                        "team.start: {} positions for a plan of {n} AUVs",
-                        list.len()
-                    )));
+                    return Err(bad(format!("team.start: {} positions for a plan of {n} AUVs", list.len())));
                 }
                 for (k, [x, y]) in list.iter().enumerate() {
                     if !x.is_finite() || !y.is_finite() {
@@ -269,10 +245,7 @@ impl Scenario {
     pub fn to_file(&self) -> ScenarioFile {
         let p = &self.params;
         let current = match &self.current {
-            CurrentModel::None => CurrentFile {
-                model: Some("none".into()),
-                ..Default::default()
-            },
+            CurrentModel::None => CurrentFile { model: Some("none".into()), ..Default::default() },
             CurrentModel::Gaussian { mean, sd } => CurrentFile {
                 model: Some("gaussian".into()),
                 mean_x: Some(mean.x),
@@ -284,14 +257,7 @@ impl Scenario {
             CurrentModel::Scripted(map) => CurrentFile {
                 model: Some("scripted".into()),
                 script: Some(
-                    map.iter()
-                        .map(|(&(auv, surfacing), d)| ScriptEntry {
-                            auv,
-                            surfacing,
-                            dx: d.x,
-                            dy: d.y,
-                        })
-                        .collect(),
+                    map.iter().map(|(&(auv, surfacing), d)| ScriptEntry { auv, surfacing, dx: d.x, dy: d.y }).collect(),
                 ),
                 ..Default::default()
             },
@@ -308,31 +274,16 @@ impl Scenario {
                 max_wifi_wait_s: Some(p.max_wifi_wait),
                 gps_tolerance_km: Some(p.gps_tolerance),
             }),
-            team: Some(TeamFile {
-                start: Some(self.starts.iter().map(|s| [s.x, s.y]).collect()),
-            }),
-            plan: Some(PlanFile {
-                file: None,
-                inline: Some(self.plan_text.clone()),
-            }),
+            team: Some(TeamFile { start: Some(self.starts.iter().map(|s| [s.x, s.y]).collect()) }),
+            plan: Some(PlanFile { file: None, inline: Some(self.plan_text.clone()) }),
             current: Some(current),
             replan: Some(ReplanFile {
-                policies: Some(
-                    self.policies
-                        .iter()
-                        .map(|s| s.kind.name().to_string())
-                        .collect(),
-                ),
+                policies: Some(self.policies.iter().map(|s| s.kind.name().to_string()).collect()),
                 cost: Some("fixed".into()),
                 beta: Some(
                     self.policies
                         .iter()
-                        .map(|s| {
-                            (
-                                s.kind.name().to_string(),
-                                s.beta.iter().map(|k| k.name().to_string()).collect(),
-                            )
-                        })
+                        .map(|s| (s.kind.name().to_string(), s.beta.iter().map(|k| k.name().to_string()).collect()))
                         .collect(),
                 ),
             }),
@@ -358,12 +309,7 @@ fn toml_message(e: &toml::de::Error) -> String {
     match e.span() {
         Some(_) => {
             let full = e.to_string();
-            let loc = full
-                .lines()
-                .next()
-                .unwrap_or("")
-                .trim_start_matches("TOML parse error at ")
-                .to_string();
+            let loc = full.lines().next().unwrap_or("").trim_start_matches("TOML parse error at ").to_string();
             format!("{loc}: {msg}")
         }
         None => msg,
@@ -400,30 +346,13 @@ fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioErr
     let model = c.model.clone().unwrap_or_else(|| {
         if c.script.is_some() {
             "scripted".into()
-        } else if [
-            c.mean_x,
-            c.mean_y,
-            c.sd_x,
-            c.sd_y,
-            c.variance_x,
-            c.variance_y,
-        ]
-        .iter()
-        .any(Option::is_some)
-        {
+        } else if [c.mean_x, c.mean_y, c.sd_x, c.sd_y, c.variance_x, c.variance_y].iter().any(Option::is_some) {
             "gaussian".into()
         } else {
             "none".into()
         }
     });
-    let gaussian_keys = [
-        c.mean_x,
-        c.mean_y,
-        c.sd_x,
-        c.sd_y,
-        c.variance_x,
-        c.variance_y,
-    ];
+    let gaussian_keys = [c.mean_x, c.mean_y, c.sd_x, c.sd_y, c.variance_x, c.variance_y];
     match model.as_str() {
         "none" => {
             if gaussian_keys.iter().any(Option::is_some) || c.script.is_some() {
@@ -435,19 +364,13 @@ fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioErr
             if c.script.is_some() {
                 return Err(bad("current.script: only for model = \"scripted\""));
             }
-            let spread = |axis: &str,
-                          sd: Option<f64>,
-                          var: Option<f64>|
-             -> Result<f64, ScenarioError> {
+            let spread = |axis: &str, sd: Option<f64>, var: Option<f64>| -> Result<f64, ScenarioError> {
                 match (sd, var) {
-                    (Some(_), Some(_)) => Err(bad(format!(
-                        "current: give sd_{axis} (km) or variance_{axis} (km²), never both"
-                    ))),
-                    (Some(s), None) => non_negative(&format!("current.sd_{axis}"), Some(s), 0.0),
-                    (None, Some(v)) => {
-                        non_negative(&format!("current.variance_{axis}"), Some(v), 0.0)
-                            .map(f64::sqrt)
+                    (Some(_), Some(_)) => {
+                        Err(bad(format!("current: give sd_{axis} (km) or variance_{axis} (km²), never both")))
                     }
+                    (Some(s), None) => non_negative(&format!("current.sd_{axis}"), Some(s), 0.0),
+                    (None, Some(v)) => non_negative(&format!("current.variance_{axis}"), Some(v), 0.0).map(f64::sqrt),
                     (None, None) => Ok(0.0),
                 }
             };
@@ -456,10 +379,7 @@ fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioErr
                     finite("current.mean_x", c.mean_x.unwrap_or(0.0))?,
                     finite("current.mean_y", c.mean_y.unwrap_or(0.0))?,
                 ),
-                sd: DVec2::new(
-                    spread("x", c.sd_x, c.variance_x)?,
-                    spread("y", c.sd_y, c.variance_y)?,
-                ),
+                sd: DVec2::new(spread("x", c.sd_x, c.variance_x)?, spread("y", c.sd_y, c.variance_y)?),
             })
         }
         "scripted" => {
@@ -475,29 +395,18 @@ fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioErr
                 if e.surfacing == 0 {
                     return Err(bad(format!("{key}.surfacing: counts from 1")));
                 }
-                let d = DVec2::new(
-                    finite(&format!("{key}.dx"), e.dx)?,
-                    finite(&format!("{key}.dy"), e.dy)?,
-                );
+                let d = DVec2::new(finite(&format!("{key}.dx"), e.dx)?, finite(&format!("{key}.dy"), e.dy)?);
                 if map.insert((e.auv, e.surfacing), d).is_some() {
-                    return Err(bad(format!(
-                        "{key}: AUV {} surfacing {} is listed twice",
-                        e.auv, e.surfacing
-                    )));
+                    return Err(bad(format!("{key}: AUV {} surfacing {} is listed twice", e.auv, e.surfacing)));
                 }
             }
             Ok(CurrentModel::Scripted(map))
         }
-        other => Err(bad(format!(
-            "current.model: unknown model `{other}` (expected none, gaussian or scripted)"
-        ))),
+        other => Err(bad(format!("current.model: unknown model `{other}` (expected none, gaussian or scripted)"))),
     }
 }
 
-fn resolve_replan(
-    r: ReplanFile,
-    plan: &TeamPlan,
-) -> Result<(Vec<PolicySpec>, CostFunction), ScenarioError> {
+fn resolve_replan(r: ReplanFile, plan: &TeamPlan) -> Result<(Vec<PolicySpec>, CostFunction), ScenarioError> {
     let kinds: Vec<PolicyKind> = match r.policies {
         None => DEFAULT_POLICIES.to_vec(),
         Some(names) => {
@@ -520,27 +429,17 @@ fn resolve_replan(
     if kinds.is_empty() {
         return Err(bad("replan.policies: needs at least one policy"));
     }
-    let mut specs: Vec<PolicySpec> = kinds
-        .iter()
-        .map(|k| PolicySpec {
-            kind: *k,
-            beta: k.default_beta(),
-        })
-        .collect();
+    let mut specs: Vec<PolicySpec> = kinds.iter().map(|k| PolicySpec { kind: *k, beta: k.default_beta() }).collect();
     for (name, beta) in r.beta.unwrap_or_default() {
-        let kind = PolicyKind::parse(&name)
-            .ok_or_else(|| bad(format!("replan.beta: unknown policy `{name}`")))?;
-        let spec = specs.iter_mut().find(|s| s.kind == kind).ok_or_else(|| {
-            bad(format!(
-                "replan.beta.{name}: policy is not in replan.policies"
-            ))
-        })?;
+        let kind = PolicyKind::parse(&name).ok_or_else(|| bad(format!("replan.beta: unknown policy `{name}`")))?;
+        let spec = specs
+            .iter_mut()
+            .find(|s| s.kind == kind)
+            .ok_or_else(|| bad(format!("replan.beta.{name}: policy is not in replan.policies")))?;
         let mut kinds = Vec::new();
         for b in &beta {
             let k = RationaleKind::parse(b).ok_or_else(|| {
-                bad(format!(
-                    "replan.beta.{name}: unknown rationale `{b}` (expected AT, NEAR or CANCONNECT)"
-                ))
+                bad(format!("replan.beta.{name}: unknown rationale `{b}` (expected AT, NEAR or CANCONNECT)"))
             })?;
             if !kinds.contains(&k) {
                 kinds.push(k);
@@ -550,27 +449,15 @@ fn resolve_replan(
     }
     // Algorithm 1 ends only through a satellite policy (paper, III): every kind of
     // rationale the plan carries must be restorable by one.
-    let mut used: Vec<RationaleKind> = plan
-        .auvs
-        .iter()
-        .flatten()
-        .flat_map(|s| s.rationales.iter().map(|r| r.kind()))
-        .collect();
-    if plan
-        .auvs
-        .iter()
-        .flatten()
-        .any(|s| matches!(s.action, crate::plan::Action::Connect(_)))
-    {
+    let mut used: Vec<RationaleKind> =
+        plan.auvs.iter().flatten().flat_map(|s| s.rationales.iter().map(|r| r.kind())).collect();
+    if plan.auvs.iter().flatten().any(|s| matches!(s.action, crate::plan::Action::Connect(_))) {
         used.push(RationaleKind::CanConnect);
     }
     used.sort();
     used.dedup();
     for k in used {
-        if !specs
-            .iter()
-            .any(|s| s.kind.calls_satellite() && s.beta.contains(&k))
-        {
+        if !specs.iter().any(|s| s.kind.calls_satellite() && s.beta.contains(&k)) {
             return Err(bad(format!(
                 "replan.policies: no satellite policy (R-SATELLITE or R-GOTO-SATELLITE) restores {}, so a failure could never end",
                 k.name()
@@ -579,11 +466,7 @@ fn resolve_replan(
     }
     let cost = match r.cost.as_deref().unwrap_or("fixed") {
         "fixed" => CostFunction::Fixed,
-        other => {
-            return Err(bad(format!(
-                "replan.cost: unknown cost function `{other}` (expected fixed)"
-            )))
-        }
+        other => return Err(bad(format!("replan.cost: unknown cost function `{other}` (expected fixed)"))),
     };
     Ok((specs, cost))
 }
@@ -607,7 +490,10 @@ mod tests {
 
     #[test]
     fn round_trips_through_its_file_form() {
-        let s = parse("seed = 9\n[current]\nmean_x = 1.0\nsd_x = 0.02\n[replan]\npolicies = [\"R-STAR-GOTO\", \"R-SATELLITE\"]\n").unwrap();
+        let s = parse(
+            "seed = 9\n[current]\nmean_x = 1.0\nsd_x = 0.02\n[replan]\npolicies = [\"R-STAR-GOTO\", \"R-SATELLITE\"]\n",
+        )
+        .unwrap();
         let again = parse(&s.to_toml()).unwrap();
         assert_eq!(s, again);
     }
@@ -617,41 +503,26 @@ mod tests {
         let cases = [
             ("bogus = 1", "bogus"),
             ("[constants]\nspeed_km_s = -1.0", "constants.speed_km_s"),
-            (
-                "[constants]\nwifi_range_km = nan",
-                "constants.wifi_range_km",
-            ),
+            ("[constants]\nwifi_range_km = nan", "constants.wifi_range_km"),
             ("[constants]\nspeed = 1.0", "speed"),
             ("[current]\nsd_x = 0.1\nvariance_x = 0.01", "never both"),
             ("[replan]\npolicies = [\"R-FLY\"]", "R-FLY"),
             ("[replan]\npolicies = [\"R-GOTO\"]", "no satellite policy"),
             ("[current]\nmodel = \"storm\"", "current.model"),
-            (
-                "[plan]\ninline = \"AUV 1\\nINITIAL\\nCONNECT 2\\nEND\\nAUV 2\\nINITIAL\\nEND\"",
-                "plan",
-            ),
+            ("[plan]\ninline = \"AUV 1\\nINITIAL\\nCONNECT 2\\nEND\\nAUV 2\\nINITIAL\\nEND\"", "plan"),
             ("[constants]\nspeed_km_s = \"fast\"", "speed_km_s"),
             ("episodes = 0", "episodes"),
         ];
         for (text, needle) in cases {
             let e = parse(text).unwrap_err();
-            assert!(
-                e.0.contains(needle),
-                "`{text}` gave `{e}`, expected it to mention `{needle}`"
-            );
+            assert!(e.0.contains(needle), "`{text}` gave `{e}`, expected it to mention `{needle}`");
         }
     }
 
     #[test]
     fn variance_is_read_as_km_squared() {
         let s = parse("[current]\nvariance_x = 0.25").unwrap();
-        assert_eq!(
-            s.current,
-            CurrentModel::Gaussian {
-                mean: DVec2::ZERO,
-                sd: DVec2::new(0.5, 0.0)
-            }
-        );
+        assert_eq!(s.current, CurrentModel::Gaussian { mean: DVec2::ZERO, sd: DVec2::new(0.5, 0.0) });
     }
 
     proptest::proptest! {

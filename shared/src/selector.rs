@@ -7,11 +7,7 @@ use crate::scenario::{CostFunction, Scenario};
 
 /// The policies whose β contains `kind`, sorted by the scenario's cost function.
 pub fn applicable_sorted(scenario: &Scenario, kind: RationaleKind) -> Vec<PolicyKind> {
-    let applicable = scenario
-        .policies
-        .iter()
-        .filter(|s| s.beta.contains(&kind))
-        .map(|s| s.kind);
+    let applicable = scenario.policies.iter().filter(|s| s.beta.contains(&kind)).map(|s| s.kind);
     match scenario.cost {
         // The configured order is the cost order.
         CostFunction::Fixed => applicable.collect(),

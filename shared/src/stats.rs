@@ -43,11 +43,16 @@ pub struct OceanStats {
 /// One federate's statistics for one episode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum FedStats {
-    Auv { id: u16, stats: AuvStats },
+    Auv {
+        id: u16,
+        stats: AuvStats,
+    },
     Wifi(WifiStats),
     Satellite(SatelliteStats),
     Planner(PlannerStats),
     Ocean(OceanStats),
+    /// A role with nothing to do in this cell (an AUV beyond its team).
+    Idle,
 }
 
 impl AuvStats {

@@ -28,20 +28,7 @@ pub fn us_to_secs(us: Micros) -> f64 {
 
 /// A point in superdense time; ordered by `(us, micro)`.
 #[repr(C)]
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    PartialOrd,
-    Ord,
-    Hash,
-    ZeroCopySend,
-    Serialize,
-    Deserialize,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, ZeroCopySend, Serialize, Deserialize)]
 pub struct Instant {
     pub us: Micros,
     pub micro: u32,
@@ -56,10 +43,7 @@ impl Instant {
 
     /// The next microstep of the same instant: when a message sent now arrives.
     pub fn next_micro(self) -> Self {
-        Instant {
-            us: self.us,
-            micro: self.micro + 1,
-        }
+        Instant { us: self.us, micro: self.micro + 1 }
     }
 
     /// When an event due at time `us`, decided now, takes place: at microstep 0 of
@@ -74,10 +58,7 @@ impl Instant {
 
     /// Like [`Instant::schedule`], but in the late phase of the instant.
     pub fn schedule_late(self, us: Micros) -> Self {
-        let late = Instant {
-            us: us.max(self.us),
-            micro: LATE_PHASE,
-        };
+        let late = Instant { us: us.max(self.us), micro: LATE_PHASE };
         if late > self {
             late
         } else {

@@ -20,9 +20,7 @@ pub fn displaced(dx1: f64, dx2: f64, policies: &[&str]) -> String {
     let mut s = String::from("[current]\nmodel = \"scripted\"\n");
     for (auv, dx) in [(1, dx1), (2, dx2)] {
         if dx != 0.0 {
-            s.push_str(&format!(
-                "[[current.script]]\nauv = {auv}\nsurfacing = 1\ndx = {dx}\ndy = 0.0\n"
-            ));
+            s.push_str(&format!("[[current.script]]\nauv = {auv}\nsurfacing = 1\ndx = {dx}\ndy = 0.0\n"));
         }
     }
     let list: Vec<String> = policies.iter().map(|p| format!("\"{p}\"")).collect();
@@ -40,7 +38,7 @@ pub fn exact_baseline_s() -> f64 {
 /// Team completion (s) of one in-process episode.
 pub fn inproc_completion(text: &str) -> f64 {
     let s = scenario(text);
-    let out = auvsim::inproc::run(&s, 0..1, |_| {}).expect("episode finishes");
+    let out = auvsim::inproc::run(&s).expect("episode finishes");
     out.episodes[0].team_completion_s()
 }
 
@@ -53,11 +51,7 @@ use std::sync::Once;
 pub fn bin_dir() -> PathBuf {
     static BUILD: Once = Once::new();
     let exe = std::env::current_exe().expect("test exe");
-    let dir = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .expect("target/<profile>")
-        .to_path_buf();
+    let dir = exe.parent().and_then(|d| d.parent()).expect("target/<profile>").to_path_buf();
     let release = dir.file_name().is_some_and(|n| n == "release");
     BUILD.call_once(|| {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
@@ -66,10 +60,7 @@ pub fn bin_dir() -> PathBuf {
         if release {
             cmd.arg("--release");
         }
-        let status = cmd
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .status()
-            .expect("cargo build");
+        let status = cmd.current_dir(env!("CARGO_MANIFEST_DIR")).status().expect("cargo build");
         assert!(status.success(), "building the process binaries failed");
     });
     dir
@@ -77,10 +68,7 @@ pub fn bin_dir() -> PathBuf {
 
 /// Runs the launcher with arguments.
 pub fn auvsim(args: &[&str]) -> Output {
-    Command::new(bin_dir().join("auvsim"))
-        .args(args)
-        .output()
-        .expect("run auvsim")
+    Command::new(bin_dir().join("auvsim")).args(args).output().expect("run auvsim")
 }
 
 pub fn stderr(o: &Output) -> String {
@@ -92,13 +80,7 @@ pub fn run_scenario(dir: &Path, name: &str, text: &str, extra: &[&str]) -> PathB
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).unwrap();
     let out = dir.join(format!("{name}-out"));
-    let mut args = vec![
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ];
+    let mut args = vec!["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
     args.extend_from_slice(extra);
     let o = auvsim(&args);
     assert!(o.status.success(), "auvsim {args:?} failed: {}", stderr(&o));
@@ -108,10 +90,7 @@ pub fn run_scenario(dir: &Path, name: &str, text: &str, extra: &[&str]) -> PathB
 /// The `team_completion_s` column of an episodes.csv.
 pub fn completions(out: &Path) -> Vec<f64> {
     let text = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
-        .collect()
+    text.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect()
 }
 
 pub fn summary(out: &Path) -> serde_json::Value {

@@ -138,10 +138,7 @@ impl Auv {
         let w = self.scenario.params.w_us();
         if let Some(r) = &self.recovery {
             return match r.program[r.op] {
-                Op::Goto(p) => Task::Move {
-                    to: p,
-                    submerged: false,
-                },
+                Op::Goto(p) => Task::Move { to: p, submerged: false },
                 Op::Connect { partner, limit_us } => Task::Connect { partner, limit_us },
                 Op::Satellite => Task::Satellite,
                 Op::HoldUntil(t) => Task::HoldUntil(t),
@@ -150,18 +147,9 @@ impl Auv {
         match self.steps[self.pc].action {
             Action::Initial => Task::Initial,
             Action::End => Task::End,
-            Action::Goto(p) => Task::Move {
-                to: p,
-                submerged: false,
-            },
-            Action::Yoyo(p) => Task::Move {
-                to: p,
-                submerged: true,
-            },
-            Action::Connect(j) => Task::Connect {
-                partner: j,
-                limit_us: w,
-            },
+            Action::Goto(p) => Task::Move { to: p, submerged: false },
+            Action::Yoyo(p) => Task::Move { to: p, submerged: true },
+            Action::Connect(j) => Task::Connect { partner: j, limit_us: w },
             Action::Satellite => Task::Satellite,
         }
     }
@@ -187,9 +175,7 @@ impl Auv {
             Task::End => {
                 self.activity = Activity::Done;
                 self.stats.completion_us = Some(out.now.us);
-                out.trace("end", || {
-                    format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y)
-                });
+                out.trace("end", || format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y));
                 Started::Waiting
             }
             Task::Move { to, submerged } => {
@@ -202,14 +188,7 @@ impl Auv {
                 }
                 let dt = params.travel_us(km);
                 let verb = if submerged { "yoyo" } else { "goto" };
-                out.trace(verb, || {
-                    format!(
-                        "to ({}, {}), {km:.6} km, {:.6} s",
-                        to.x,
-                        to.y,
-                        dt as f64 / 1e6
-                    )
-                });
+                out.trace(verb, || format!("to ({}, {}), {km:.6} km, {:.6} s", to.x, to.y, dt as f64 / 1e6));
                 self.activity = Activity::Moving { to, submerged };
                 if dt == 0 && !submerged {
                     self.pos = to;
@@ -223,20 +202,8 @@ impl Auv {
                 self.link = None;
                 self.activity = Activity::Listening;
                 let until_us = out.now.us + limit_us;
-                out.trace("connect", || {
-                    format!(
-                        "listening for auv:{partner} until {:.6} s",
-                        until_us as f64 / 1e6
-                    )
-                });
-                out.send(
-                    Role::Wifi.id(),
-                    Body::Listen {
-                        partner,
-                        position: self.pos.into(),
-                        until_us,
-                    },
-                );
+                out.trace("connect", || format!("listening for auv:{partner} until {:.6} s", until_us as f64 / 1e6));
+                out.send(Role::Wifi.id(), Body::Listen { partner, position: self.pos.into(), until_us });
                 Started::Waiting
             }
             Task::Satellite => {
@@ -271,12 +238,7 @@ impl Auv {
             auv: self.id,
             position: self.pos.into(),
             has_failure: failing.is_some(),
-            failing: Failing {
-                kind: f.kind,
-                target: f.target.into(),
-                partner: f.partner,
-                rendezvous: f.rendezvous,
-            },
+            failing: Failing { kind: f.kind, target: f.target.into(), partner: f.partner, rendezvous: f.rendezvous },
         }
     }
 
@@ -303,9 +265,7 @@ impl Auv {
                     rendezvous: self.rendezvous_id(step),
                     resume: step + 1,
                 };
-                out.trace("rationale_failed", || {
-                    format!("CANCONNECT({j}): no link within W (stage 2)")
-                });
+                out.trace("rationale_failed", || format!("CANCONNECT({j}): no link within W (stage 2)"));
                 self.algorithm1(failure, out);
             }
             _ => self.check_rationales(step, out),
@@ -356,16 +316,14 @@ impl Auv {
                         resume: step + 1,
                     }),
                     // Carried by a move ending at P: stage 1, by GPS.
-                    Action::Goto(p) | Action::Yoyo(p) => {
-                        (self.pos.distance(p) >= params.wifi_range).then(|| Failure {
-                            kind: RationaleKind::CanConnect,
-                            target: p,
-                            tol: DVec2::ZERO,
-                            partner: j,
-                            rendezvous: self.rendezvous_id(step + 1),
-                            resume: step + 2,
-                        })
-                    }
+                    Action::Goto(p) | Action::Yoyo(p) => (self.pos.distance(p) >= params.wifi_range).then(|| Failure {
+                        kind: RationaleKind::CanConnect,
+                        target: p,
+                        tol: DVec2::ZERO,
+                        partner: j,
+                        rendezvous: self.rendezvous_id(step + 1),
+                        resume: step + 2,
+                    }),
                     _ => None,
                 },
             };
@@ -389,26 +347,16 @@ impl Auv {
     /// in order until the rationale holds or a satellite policy hands over.
     fn algorithm1(&mut self, failure: Failure, out: &mut Outbox) {
         self.stats.replans += 1;
-        let queue: VecDeque<PolicyKind> =
-            crate::selector::applicable_sorted(&self.scenario, failure.kind).into();
+        let queue: VecDeque<PolicyKind> = crate::selector::applicable_sorted(&self.scenario, failure.kind).into();
         out.trace("algorithm1", || {
             format!(
                 "{} failing; policies {}",
                 failure.kind.name(),
-                queue
-                    .iter()
-                    .map(|p| p.name())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                queue.iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
             )
         });
-        self.recovery = Some(Recovery {
-            failure,
-            queue,
-            program: Vec::new(),
-            op: 0,
-            source: Source::Planner { completes: false },
-        });
+        self.recovery =
+            Some(Recovery { failure, queue, program: Vec::new(), op: 0, source: Source::Planner { completes: false } });
         self.next_policy(out);
     }
 
@@ -419,18 +367,10 @@ impl Auv {
         // the queue still run dry, the satellite is the fallback of last resort.
         let kind = r.queue.pop_front().unwrap_or(PolicyKind::Satellite);
         let (star_phase, star_first) = if kind == PolicyKind::StarGoto {
-            let mut rng = stream(
-                self.scenario.seed,
-                self.episode as u64,
-                self.id as u64,
-                Purpose::Star,
-                self.star_draws,
-            );
+            let mut rng =
+                stream(self.scenario.seed, self.episode as u64, self.id as u64, Purpose::Star, self.star_draws);
             self.star_draws += 1;
-            (
-                rng.random::<f64>(),
-                rng.random_range(0..policy::STAR_POINTS),
-            )
+            (rng.random::<f64>(), rng.random_range(0..policy::STAR_POINTS))
         } else {
             (0.0, 0)
         };
@@ -452,22 +392,13 @@ impl Auv {
         let r = self.recovery.as_mut().expect("recovering");
         let f = r.failure;
         match outcome {
-            Outcome::Linked(j) if f.kind == RationaleKind::CanConnect && j == f.partner => {
-                return self.recovered(out)
-            }
+            Outcome::Linked(j) if f.kind == RationaleKind::CanConnect && j == f.partner => return self.recovered(out),
             Outcome::Reply(order) => {
                 let (program, completes) = match order {
-                    Order::Connect { partner, limit_us } => {
-                        (vec![Op::Connect { partner, limit_us }], false)
+                    Order::Connect { partner, limit_us } => (vec![Op::Connect { partner, limit_us }], false),
+                    Order::GotoConnect { target, partner, limit_us } => {
+                        (vec![Op::Goto(target.into()), Op::Connect { partner, limit_us }], false)
                     }
-                    Order::GotoConnect {
-                        target,
-                        partner,
-                        limit_us,
-                    } => (
-                        vec![Op::Goto(target.into()), Op::Connect { partner, limit_us }],
-                        false,
-                    ),
                     Order::ProceedAt { t_rel_us } => (vec![Op::HoldUntil(t_rel_us)], true),
                     Order::GotoGoOn { target } => (vec![Op::Goto(target.into())], true),
                 };
@@ -495,15 +426,11 @@ impl Auv {
         match r.source {
             Source::Planner { completes: true } => self.recovered(out),
             Source::Planner { completes: false } => {
-                out.trace("rationale_failed", || {
-                    format!("{}: planner-ordered CONNECT timed out", f.kind.name())
-                });
+                out.trace("rationale_failed", || format!("{}: planner-ordered CONNECT timed out", f.kind.name()));
                 self.algorithm1(f, out);
             }
             Source::Policy(kind) => {
-                out.trace("policy_failed", || {
-                    format!("{} did not restore {}", kind.name(), f.kind.name())
-                });
+                out.trace("policy_failed", || format!("{} did not restore {}", kind.name(), f.kind.name()));
                 self.next_policy(out);
             }
         }
@@ -512,11 +439,7 @@ impl Auv {
     fn recovered(&mut self, out: &mut Outbox) {
         let r = self.recovery.take().expect("recovering");
         out.trace("recovered", || {
-            format!(
-                "{} holds; plan resumes at step {}",
-                r.failure.kind.name(),
-                r.failure.resume
-            )
+            format!("{} holds; plan resumes at step {}", r.failure.kind.name(), r.failure.resume)
         });
         self.pc = r.failure.resume;
     }
@@ -525,18 +448,10 @@ impl Auv {
         let outcome = match (m.body, self.activity) {
             (Body::Surfaced { position }, Activity::Surfacing) => {
                 self.pos = position.into();
-                out.trace("surfaced", || {
-                    format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y)
-                });
+                out.trace("surfaced", || format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y));
                 Outcome::Completed
             }
-            (
-                Body::Linked {
-                    partner,
-                    complete_us,
-                },
-                Activity::Listening,
-            ) => {
+            (Body::Linked { partner, complete_us }, Activity::Listening) => {
                 self.link = Some(partner);
                 self.activity = Activity::Linked { partner };
                 self.timer = Some(out.now.schedule(complete_us));
@@ -545,9 +460,7 @@ impl Auv {
             (Body::ListenExpired { .. }, Activity::Listening) => Outcome::Expired,
             (Body::Reply { order, .. }, Activity::Satellite) => Outcome::Reply(order),
             (body, activity) => {
-                out.trace("unexpected", || {
-                    format!("{} while {activity:?}", body.name())
-                });
+                out.trace("unexpected", || format!("{} while {activity:?}", body.name()));
                 return;
             }
         };
@@ -558,32 +471,18 @@ impl Auv {
     fn on_timer(&mut self, out: &mut Outbox) {
         self.timer = None;
         let outcome = match self.activity {
-            Activity::Moving {
-                to,
-                submerged: true,
-            } => {
+            Activity::Moving { to, submerged: true } => {
                 self.surfacings += 1;
                 self.activity = Activity::Surfacing;
-                out.send(
-                    Role::Ocean.id(),
-                    Body::Surfacing {
-                        target: to.into(),
-                        count: self.surfacings,
-                    },
-                );
+                out.send(Role::Ocean.id(), Body::Surfacing { target: to.into(), count: self.surfacings });
                 return;
             }
-            Activity::Moving {
-                to,
-                submerged: false,
-            } => {
+            Activity::Moving { to, submerged: false } => {
                 self.pos = to;
                 Outcome::Completed
             }
             Activity::Linked { partner } => {
-                out.trace("connected", || {
-                    format!("CONNECT with auv:{partner} complete")
-                });
+                out.trace("connected", || format!("CONNECT with auv:{partner} complete"));
                 Outcome::Linked(partner)
             }
             Activity::Holding => Outcome::Completed,
@@ -629,10 +528,7 @@ impl Federate for Auv {
     }
 
     fn episode_stats(&self) -> FedStats {
-        FedStats::Auv {
-            id: self.id,
-            stats: self.stats.clone(),
-        }
+        FedStats::Auv { id: self.id, stats: self.stats.clone() }
     }
 }
 

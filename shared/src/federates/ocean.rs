@@ -17,11 +17,7 @@ pub struct Ocean {
 
 impl Ocean {
     pub fn new(scenario: Arc<Scenario>) -> Self {
-        Ocean {
-            scenario,
-            episode: 0,
-            stats: OceanStats::default(),
-        }
+        Ocean { scenario, episode: 0, stats: OceanStats::default() }
     }
 }
 
@@ -37,26 +33,13 @@ impl Federate for Ocean {
                 let Role::Auv(auv) = Role::of(m.from) else {
                     continue;
                 };
-                let d = self.scenario.current.displacement(
-                    self.scenario.seed,
-                    self.episode,
-                    auv,
-                    count,
-                );
+                let d = self.scenario.current.displacement(self.scenario.seed, self.episode, auv, count);
                 let at = DVec2::from(target) + d;
                 self.stats.surfacings += 1;
                 out.trace("current", || {
-                    format!(
-                        "auv:{auv} surfacing #{count} displaced by ({:.6}, {:.6}) km",
-                        d.x, d.y
-                    )
+                    format!("auv:{auv} surfacing #{count} displaced by ({:.6}, {:.6}) km", d.x, d.y)
                 });
-                out.send(
-                    m.from,
-                    Body::Surfaced {
-                        position: at.into(),
-                    },
-                );
+                out.send(m.from, Body::Surfaced { position: at.into() });
             }
         }
     }

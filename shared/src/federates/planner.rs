@@ -34,17 +34,11 @@ pub struct Planner {
 
 impl Planner {
     pub fn new(scenario: Arc<Scenario>) -> Self {
-        Planner {
-            scenario,
-            rendezvous: BTreeMap::new(),
-            open: BTreeMap::new(),
-            stats: PlannerStats::default(),
-        }
+        Planner { scenario, rendezvous: BTreeMap::new(), open: BTreeMap::new(), stats: PlannerStats::default() }
     }
 
     fn reported_from_p(&self, up: &Uplink) -> bool {
-        DVec2::from(up.position).distance(up.failing.target.into())
-            < self.scenario.params.report_radius()
+        DVec2::from(up.position).distance(up.failing.target.into()) < self.scenario.params.report_radius()
     }
 
     fn members(&self, rendezvous: u32) -> [u16; 2] {
@@ -52,10 +46,7 @@ impl Planner {
     }
 
     fn uplinked(&mut self, up: Uplink, session_end_us: Micros) {
-        if up.has_failure
-            && up.failing.kind == RationaleKind::CanConnect
-            && self.reported_from_p(&up)
-        {
+        if up.has_failure && up.failing.kind == RationaleKind::CanConnect && self.reported_from_p(&up) {
             let rv = self.rendezvous.entry(up.failing.rendezvous).or_default();
             rv.reported.insert(up.auv, session_end_us);
         }
@@ -66,9 +57,7 @@ impl Planner {
     fn decide(&mut self, up: &Uplink, t: Micros) -> Order {
         let p = &self.scenario.params;
         if !up.has_failure {
-            return Order::GotoGoOn {
-                target: up.position,
-            };
+            return Order::GotoGoOn { target: up.position };
         }
         let f = up.failing;
         if f.kind != RationaleKind::CanConnect {
@@ -79,15 +68,10 @@ impl Planner {
         let i_from_p = self.reported_from_p(up);
         let rv = self.rendezvous.entry(f.rendezvous).or_default();
         let all_reported = members.iter().all(|m| rv.reported.contains_key(m));
-        let hold = Order::Connect {
-            partner: f.partner,
-            limit_us: p.w_us(),
-        };
+        let hold = Order::Connect { partner: f.partner, limit_us: p.w_us() };
         if all_reported {
-            let partner_holding = members
-                .iter()
-                .filter(|m| **m != up.auv)
-                .any(|m| rv.hold_until.get(m).is_some_and(|h| *h >= t));
+            let partner_holding =
+                members.iter().filter(|m| **m != up.auv).any(|m| rv.hold_until.get(m).is_some_and(|h| *h >= t));
             if p.wifi_range > 0.0 && partner_holding {
                 rv.hold_until.insert(up.auv, t + p.w_us());
                 self.stats.holds += 1;
@@ -95,9 +79,7 @@ impl Planner {
             } else {
                 let latest = rv.reported.values().copied().max().unwrap_or(t);
                 self.stats.proceeds += 1;
-                Order::ProceedAt {
-                    t_rel_us: t.max(latest),
-                }
+                Order::ProceedAt { t_rel_us: t.max(latest) }
             }
         } else if i_from_p {
             rv.hold_until.insert(up.auv, t + p.w_us());
@@ -105,11 +87,7 @@ impl Planner {
             hold
         } else {
             self.stats.gos += 1;
-            Order::GotoConnect {
-                target: f.target,
-                partner: f.partner,
-                limit_us: p.w_us(),
-            }
+            Order::GotoConnect { target: f.target, partner: f.partner, limit_us: p.w_us() }
         }
     }
 }
@@ -124,10 +102,7 @@ impl Federate for Planner {
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
         for m in inbox {
             match m.body {
-                Body::Uplinked {
-                    uplink,
-                    session_end_us,
-                } => self.uplinked(uplink, session_end_us),
+                Body::Uplinked { uplink, session_end_us } => self.uplinked(uplink, session_end_us),
                 Body::SessionEnd { auv } => {
                     let Some(up) = self.open.remove(&auv) else {
                         continue;
@@ -156,13 +131,8 @@ pub fn describe(order: &Order) -> String {
         Order::Connect { partner, limit_us } => {
             format!("hold: CONNECT {partner} for {} s", *limit_us as f64 / 1e6)
         }
-        Order::GotoConnect {
-            target, partner, ..
-        } => {
-            format!(
-                "go: GOTO ({}, {}), then CONNECT {partner}",
-                target.x, target.y
-            )
+        Order::GotoConnect { target, partner, .. } => {
+            format!("go: GOTO ({}, {}), then CONNECT {partner}", target.x, target.y)
         }
         Order::ProceedAt { t_rel_us } => format!("proceed at {} s", *t_rel_us as f64 / 1e6),
         Order::GotoGoOn { target } => format!("GOTO ({}, {}), then go on", target.x, target.y),

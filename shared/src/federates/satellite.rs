@@ -20,11 +20,7 @@ pub struct SatelliteGate {
 
 impl SatelliteGate {
     pub fn new(scenario: Arc<Scenario>) -> Self {
-        SatelliteGate {
-            scenario,
-            sessions: BTreeMap::new(),
-            stats: SatelliteStats::default(),
-        }
+        SatelliteGate { scenario, sessions: BTreeMap::new(), stats: SatelliteStats::default() }
     }
 }
 
@@ -43,16 +39,8 @@ impl Federate for SatelliteGate {
                     self.stats.calls += 1;
                     self.stats.busy_us += s;
                     self.sessions.insert(auv, out.now.schedule(end_us));
-                    out.trace("session", || {
-                        format!("auv:{auv} opens a session until {end_us} µs")
-                    });
-                    out.send(
-                        Role::Planner.id(),
-                        Body::Uplinked {
-                            uplink,
-                            session_end_us: end_us,
-                        },
-                    );
+                    out.trace("session", || format!("auv:{auv} opens a session until {end_us} µs"));
+                    out.send(Role::Planner.id(), Body::Uplinked { uplink, session_end_us: end_us });
                 }
                 (Body::Reply { auv, order }, Role::Planner) => {
                     out.send(FedId::auv(auv), Body::Reply { auv, order });
@@ -60,12 +48,7 @@ impl Federate for SatelliteGate {
                 _ => {}
             }
         }
-        let due: Vec<u16> = self
-            .sessions
-            .iter()
-            .filter(|(_, t)| **t <= out.now)
-            .map(|(a, _)| *a)
-            .collect();
+        let due: Vec<u16> = self.sessions.iter().filter(|(_, t)| **t <= out.now).map(|(a, _)| *a).collect();
         for auv in due {
             self.sessions.remove(&auv);
             out.send(Role::Planner.id(), Body::SessionEnd { auv });

@@ -47,9 +47,7 @@ pub fn remove_prefix_files(prefix: &str) -> usize {
     for f in &files {
         // Node folders (`/tmp/iceoryx2/nodes/<id>/`) carry no prefix in their name.
         if let Some(parent) = f.parent() {
-            if parent.starts_with("/tmp/iceoryx2/nodes")
-                && parent != Path::new("/tmp/iceoryx2/nodes")
-            {
+            if parent.starts_with("/tmp/iceoryx2/nodes") && parent != Path::new("/tmp/iceoryx2/nodes") {
                 let _ = fs::remove_dir(parent);
             }
         }

@@ -1,16 +1,16 @@
-//! The clock-master process: runs the [`TimeKeeper`] over iceoryx2, episode by
-//! episode, and watches every round with a wall-clock budget.
+//! The clock-master process: runs the [`Scheduler`] over iceoryx2 (many
+//! episodes in flight, each with its own time), and watches every round with
+//! a wall-clock budget.
 
 use super::parts::{clock_error_path, parts_dir, write_clock_report, ClockReport};
-use super::services::{config, node, Sizing, Srv};
+use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
 use super::wait::{waitset, WaitMode, Waiter};
-use super::wire::{DoneMsg, GrantKind, GrantMsg, HELLO_ROUND};
+use super::wire::{DoneHeader, GrantEntry, GrantHeader, Report, HELLO_ROUND};
 use super::Ctx;
-use crate::clock::{ids_of, FedMask, TimeKeeper};
-use crate::ids::Role;
+use crate::campaign::Campaign;
+use crate::clock::{FedMask, Scheduler};
+use crate::ids::{FedId, Role};
 use crate::inproc::Traffic;
-use crate::scenario::Scenario;
-use crate::time::Instant;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -18,6 +18,9 @@ use iceoryx2::prelude::*;
 use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
+
+/// Default number of episodes kept in flight.
+pub const DEFAULT_IN_FLIGHT: usize = 64;
 
 #[derive(Clone, Debug, clap::Parser)]
 pub struct ClockArgs {
@@ -33,6 +36,9 @@ pub struct ClockArgs {
     /// Wall-clock budget for every process to start and say hello.
     #[arg(long, default_value_t = 20000)]
     pub startup_timeout_ms: u64,
+    /// Episodes in flight at once.
+    #[arg(long, default_value_t = DEFAULT_IN_FLIGHT)]
+    pub in_flight: usize,
 }
 
 /// Runs the clock; on failure writes the reason to `parts/clock.error`.
@@ -46,15 +52,14 @@ pub fn run(args: &ClockArgs) -> anyhow::Result<()> {
 }
 
 struct Link {
-    publisher: Publisher<Srv, GrantMsg, ()>,
+    publisher: Publisher<Srv, [GrantEntry], GrantHeader>,
     notifier: Notifier<Srv>,
 }
 
 fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
-    let scenario =
-        Scenario::load(&args.run_dir.join("scenario.toml")).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let roles = Role::all(scenario.n_auvs());
-    let sizing = Sizing::new(scenario.n_auvs());
+    let campaign = Campaign::load(&args.run_dir.join("campaign.json"))?;
+    let roles = Role::all(campaign.max_auvs());
+    let sizing = Sizing::new(campaign.max_auvs());
     let cfg = config(&args.prefix)?;
     let node = node(&cfg, "clock")?;
 
@@ -64,35 +69,18 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         let ps = sizing.grant(&node, r.id())?;
         let ev = sizing.grant_event(&node, r.id())?;
         links.push(Link {
-            publisher: ps
-                .publisher_builder()
-                .backpressure_strategy(BackpressureStrategy::DiscardData)
-                .create()
-                .ctx("grant publisher")?,
+            publisher: slice_publisher(&ps)?,
             notifier: ev.notifier_builder().create().ctx("grant notifier")?,
         });
         keep_alive.push((ps, ev));
     }
     let done_service = sizing.done(&node)?;
-    let dones = done_service
-        .subscriber_builder()
-        .create()
-        .ctx("done subscriber")?;
+    let dones = done_service.subscriber_builder().create().ctx("done subscriber")?;
     let done_event = sizing.done_event(&node)?;
-    let done_listener = done_event
-        .listener_builder()
-        .create()
-        .ctx("done listener")?;
+    let done_listener = done_event.listener_builder().create().ctx("done listener")?;
     let ws = waitset()?;
-    let guard = ws
-        .attach_notification(&done_listener)
-        .ctx("attach done listener")?;
-    let waiter = Waiter {
-        mode: args.wait,
-        waitset: &ws,
-        guard: &guard,
-        listener: &done_listener,
-    };
+    let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
+    let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
 
     // Tell the launcher the clock's services exist: federates may start.
     println!("READY");
@@ -103,47 +91,48 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     let mut parent_check = {
         let parent = std::os::unix::process::parent_id();
         move || {
-            anyhow::ensure!(
-                std::os::unix::process::parent_id() == parent,
-                "clock: the launcher is gone, exiting"
-            );
+            anyhow::ensure!(std::os::unix::process::parent_id() == parent, "clock: the launcher is gone, exiting");
             Ok(())
         }
     };
+    // Waits for one done sample from every federate in `expect`; `on_report`
+    // sees each report. `at` only names the simulated time in errors.
     let mut collect = |expect: FedMask,
                        round: u64,
-                       at: Instant,
-                       budget: Duration|
-     -> anyhow::Result<Vec<DoneMsg>> {
-        let mut got: Vec<DoneMsg> = Vec::new();
+                       at: &str,
+                       budget: Duration,
+                       on_report: &mut dyn FnMut(FedId, &Report)|
+     -> anyhow::Result<()> {
         let mut pending = expect;
         while pending != 0 {
-            let poll = || Ok(dones.receive().ctx("receive done")?.map(|s| *s.payload()));
+            let poll = || {
+                Ok(dones.receive().ctx("receive done")?.map(|s| {
+                    let h: DoneHeader = *s.user_header();
+                    (h, s.payload().to_vec())
+                }))
+            };
             match waiter.until(poll, budget, &mut parent_check)? {
-                Some(d) => {
-                    let bit = 1u64 << d.from.0;
+                Some((h, reports)) => {
+                    let bit = 1u64 << h.from.0;
                     anyhow::ensure!(
-                        d.round == round && pending & bit != 0,
+                        h.round == round && pending & bit != 0,
                         "protocol error: {} answered round {} while the clock waited for round {round}",
-                        d.from,
-                        d.round
+                        h.from,
+                        h.round
                     );
                     pending &= !bit;
-                    got.push(d);
+                    for r in &reports {
+                        on_report(h.from, r);
+                    }
                 }
                 None => {
-                    let missing: Vec<String> = ids_of(pending).map(|f| f.to_string()).collect();
+                    let missing: Vec<String> = crate::clock::ids_of(pending).map(|f| f.to_string()).collect();
                     let dead = dead_nodes(&cfg);
-                    let phase = if round == HELLO_ROUND {
-                        "start-up".to_string()
-                    } else {
-                        format!("round {round}")
-                    };
+                    let phase = if round == HELLO_ROUND { "start-up".to_string() } else { format!("round {round}") };
                     anyhow::bail!(
-                        "{} did not answer within {} ms at simulated time {:.6} s ({phase}){}",
+                        "{} did not answer within {} ms at simulated time {at} ({phase}){}",
                         missing.join(", "),
                         budget.as_millis(),
-                        at.secs(),
                         if dead.is_empty() {
                             String::new()
                         } else {
@@ -153,119 +142,72 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
                 }
             }
         }
-        got.sort_by_key(|d| d.from);
-        Ok(got)
+        Ok(())
     };
-    let grant = |links: &[Link], to: FedMask, msg: GrantMsg| -> anyhow::Result<()> {
-        for id in ids_of(to) {
-            let l = &links[id.index()];
-            let reached = l.publisher.send_copy(msg).ctx("send grant")?;
-            anyhow::ensure!(
-                reached == 1,
-                "{id} is not listening for grants (process gone?)"
-            );
-            if args.wait.notifies() {
-                l.notifier.notify().ctx("notify federate")?;
-            }
+    let grant = |link: &Link, header: GrantHeader, entries: &[GrantEntry], id: FedId| -> anyhow::Result<()> {
+        let reached = send_slice(&link.publisher, header, entries)?;
+        anyhow::ensure!(reached == 1, "{id} is not listening for grants (process gone?)");
+        if args.wait.notifies() {
+            link.notifier.notify().ctx("notify federate")?;
         }
         Ok(())
     };
 
-    collect(
-        all,
-        HELLO_ROUND,
-        Instant::ZERO,
-        Duration::from_millis(args.startup_timeout_ms),
-    )?;
+    collect(all, HELLO_ROUND, "0 s", Duration::from_millis(args.startup_timeout_ms), &mut |_, _| {})?;
 
-    let n = roles.len() as u64;
-    let mut tk = TimeKeeper::new(roles.len());
+    let limits = campaign.cells.iter().map(|c| c.scenario.max_sim_time_us).collect();
+    let mut scheduler = Scheduler::new(roles.len(), args.in_flight, campaign.work(), limits);
     let mut traffic = Traffic::default();
     let mut latencies: Vec<f64> = Vec::new();
-    let mut round: u64 = 0;
-    for episode in 0..scenario.episodes {
-        tk.reset();
-        round += 1;
-        grant(
-            &links,
-            all,
-            GrantMsg {
-                round,
-                at: Instant::ZERO,
-                kind: GrantKind::Begin { episode },
-            },
-        )?;
-        for d in collect(all, round, Instant::ZERO, round_budget)? {
-            tk.report(
-                d.from,
-                Instant::ZERO,
-                d.has_next.then_some(d.next),
-                d.sent_to,
-            );
-        }
-        traffic.count("grant", n);
-        traffic.count("done", n);
-        while let Some(g) = tk.next_grant() {
-            if g.at.us > scenario.max_sim_time_us {
-                anyhow::bail!(
-                    "episode {episode} passed the simulated time limit of {} s (at {}) without finishing",
-                    crate::time::us_to_secs(scenario.max_sim_time_us),
-                    g.at
-                );
+    let mut cell_left: Vec<u32> = campaign.cells.iter().map(|c| c.runs()).collect();
+    let mut out = std::io::stdout().lock();
+    while let Some(round) = scheduler.next_round()? {
+        let number = scheduler.rounds;
+        let t0 = std::time::Instant::now();
+        let mut woken: FedMask = 0;
+        let mut latest = crate::time::Instant::ZERO;
+        for (k, entries) in round.entries.iter().enumerate() {
+            if entries.is_empty() {
+                continue;
             }
-            round += 1;
-            let t0 = std::time::Instant::now();
-            grant(
-                &links,
-                g.woken,
-                GrantMsg {
-                    round,
-                    at: g.at,
-                    kind: GrantKind::Advance,
-                },
-            )?;
-            for d in collect(g.woken, round, g.at, round_budget)? {
-                tk.report(d.from, g.at, d.has_next.then_some(d.next), d.sent_to);
-            }
-            latencies.push(t0.elapsed().as_secs_f64() * 1e6);
-            let k = g.woken.count_ones() as u64;
-            traffic.count("grant", k);
-            traffic.count("done", k);
+            woken |= 1u64 << k;
+            latest = entries.iter().map(|e| e.at).fold(latest, |a, b| a.max(b));
+            traffic.count("grant", entries.len() as u64);
+            grant(&links[k], GrantHeader { round: number, shutdown: false }, entries, FedId(k as u16))?;
         }
-        round += 1;
-        grant(
-            &links,
-            all,
-            GrantMsg {
-                round,
-                at: Instant::ZERO,
-                kind: GrantKind::End,
-            },
-        )?;
-        collect(all, round, Instant::ZERO, round_budget)?;
-        traffic.count("grant", n);
-        traffic.count("done", n);
+        let at = format!("{:.6} s", latest.secs());
+        let mut reports = 0u64;
+        collect(woken, number, &at, round_budget, &mut |from, r| {
+            reports += 1;
+            scheduler.report(from, r);
+        })?;
+        traffic.count("done", reports);
+        latencies.push(t0.elapsed().as_secs_f64() * 1e6);
         // Progress for the launcher (not a result).
-        println!("EPISODE {}", episode + 1);
-        std::io::stdout().flush()?;
+        for (cell, _) in &round.finished {
+            writeln!(out, "EPISODE")?;
+            let left = &mut cell_left[*cell as usize];
+            *left -= 1;
+            if *left == 0 {
+                writeln!(out, "CELL {cell}")?;
+            }
+        }
+        if !round.finished.is_empty() {
+            out.flush()?;
+        }
     }
-    round += 1;
-    grant(
-        &links,
-        all,
-        GrantMsg {
-            round,
-            at: Instant::ZERO,
-            kind: GrantKind::Shutdown,
-        },
-    )?;
-    collect(all, round, Instant::ZERO, round_budget)?;
-    traffic.rounds = tk.rounds;
-    let advance_rounds = latencies.len() as u64;
+    let shutdown = GrantHeader { round: scheduler.rounds + 1, shutdown: true };
+    for (k, link) in links.iter().enumerate() {
+        grant(link, shutdown, &[], FedId(k as u16))?;
+    }
+    collect(all, shutdown.round, "the end", round_budget, &mut |_, _| {})?;
+    traffic.rounds = scheduler.episode_rounds;
+    traffic.clock_rounds = scheduler.rounds;
     let report = ClockReport {
         traffic,
         round_latency_us: percentiles(&mut latencies),
-        advance_rounds,
+        advance_rounds: latencies.len() as u64,
+        in_flight: args.in_flight,
     };
     write_clock_report(&args.run_dir, &report)?;
     Ok(())
@@ -286,11 +228,7 @@ pub fn dead_nodes(cfg: &iceoryx2::config::Config) -> Vec<String> {
     let mut dead = Vec::new();
     let _ = Node::<Srv>::list(cfg, |state| {
         if let NodeState::Dead(view) = state {
-            let name = view
-                .details()
-                .as_ref()
-                .map(|d| d.name().to_string())
-                .unwrap_or_else(|| "unnamed node".into());
+            let name = view.details().as_ref().map(|d| d.name().to_string()).unwrap_or_else(|| "unnamed node".into());
             dead.push(name);
         }
         CallbackProgression::Continue

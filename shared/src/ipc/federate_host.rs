@@ -1,20 +1,18 @@
-//! The loop of a federate process: wait for a grant, feed the federate its
-//! inbox, publish what it sent, report to the clock. Nothing here decides
-//! anything about the simulation.
+//! The loop of a federate process: wait for the round's grant, hand each
+//! entry to the role's host with the messages due for it, publish what the
+//! federates sent, report to the clock. Nothing here decides anything about
+//! the simulation.
 
 use super::parts::{FedTraffic, PartsWriter};
-use super::services::{config, node, Sizing, Srv};
+use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
 use super::wait::{waitset, WaitMode, Waiter};
-use super::wire::{DoneMsg, GrantKind, GrantMsg, HELLO_ROUND};
+use super::wire::{DoneHeader, GrantEntry, GrantHeader, GrantKind, HELLO_ROUND};
 use super::Ctx;
-use crate::clock::mask_of;
-use crate::federate::Outbox;
-use crate::federates;
+use crate::campaign::Campaign;
+use crate::host::{Applied, Mailbox, RoleHost};
 use crate::ids::{FedId, Role};
 use crate::msg::Envelope;
-use crate::scenario::Scenario;
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::prelude::*;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -23,7 +21,7 @@ use std::time::Duration;
 /// Command-line arguments every federate process takes.
 #[derive(Clone, Debug, clap::Parser)]
 pub struct FederateArgs {
-    /// The run's out folder (holds `scenario.toml`; parts are written below it).
+    /// The run's out folder (holds `campaign.json`; parts are written below it).
     #[arg(long)]
     pub run_dir: PathBuf,
     /// The run's iceoryx2 prefix.
@@ -38,147 +36,97 @@ pub struct FederateArgs {
 
 /// Runs one federate process until the clock says shut down.
 pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
-    let scenario = Arc::new(
-        Scenario::load(&args.run_dir.join("scenario.toml")).map_err(|e| anyhow::anyhow!("{e}"))?,
-    );
+    let campaign = Arc::new(Campaign::load(&args.run_dir.join("campaign.json"))?);
     let role = args.role;
     let me = role.id();
-    if let Role::Auv(i) = role {
-        anyhow::ensure!(
-            (i as usize) <= scenario.n_auvs(),
-            "{role}: the plan has only {} AUVs",
-            scenario.n_auvs()
-        );
-    }
-    let sizing = Sizing::new(scenario.n_auvs());
+    let sizing = Sizing::new(campaign.max_auvs());
+    anyhow::ensure!(me.index() < sizing.n_feds, "{role}: the campaign's teams have only {} AUVs", campaign.max_auvs());
     let cfg = config(&args.prefix)?;
     let node = node(&cfg, &role.to_string())?;
 
     let grant_service = sizing.grant(&node, me)?;
-    let grants = grant_service
-        .subscriber_builder()
-        .create()
-        .ctx("grant subscriber")?;
+    let grants = grant_service.subscriber_builder().create().ctx("grant subscriber")?;
     let grant_event = sizing.grant_event(&node, me)?;
-    let grant_listener = grant_event
-        .listener_builder()
-        .create()
-        .ctx("grant listener")?;
+    let grant_listener = grant_event.listener_builder().create().ctx("grant listener")?;
     let inbox_service = sizing.inbox(&node, me)?;
-    let inbox = inbox_service
-        .subscriber_builder()
-        .create()
-        .ctx("inbox subscriber")?;
+    let inbox = inbox_service.subscriber_builder().create().ctx("inbox subscriber")?;
     let done_service = sizing.done(&node)?;
-    let done = done_service
-        .publisher_builder()
-        .backpressure_strategy(BackpressureStrategy::DiscardData)
-        .create()
-        .ctx("done publisher")?;
+    let done = slice_publisher(&done_service)?;
     let done_event = sizing.done_event(&node)?;
-    let done_notifier = done_event
-        .notifier_builder()
-        .create()
-        .ctx("done notifier")?;
+    let done_notifier = done_event.notifier_builder().create().ctx("done notifier")?;
 
     let ws = waitset()?;
-    let guard = ws
-        .attach_notification(&grant_listener)
-        .ctx("attach grant listener")?;
-    let waiter = Waiter {
-        mode: args.wait,
-        waitset: &ws,
-        guard: &guard,
-        listener: &grant_listener,
-    };
+    let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
+    let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
 
     // Publishers to other inboxes, made on first use.
-    let mut outs: BTreeMap<FedId, Publisher<Srv, Envelope, ()>> = BTreeMap::new();
-    let mut fed = federates::build(role, scenario.clone());
-    let mut outbox = Outbox::new(me, scenario.trace);
-    let mut parts = PartsWriter::create(&args.run_dir, role, scenario.trace)?;
+    let mut outs: BTreeMap<FedId, Publisher<Srv, [Envelope], ()>> = BTreeMap::new();
+    let mut host = RoleHost::new(role, campaign.clone());
+    let mut mailbox = Mailbox::default();
+    let mut parts = PartsWriter::create(&args.run_dir, role, campaign.tracing())?;
     let mut traffic = FedTraffic::default();
     let parent = std::os::unix::process::parent_id();
     let mut idle = || {
-        anyhow::ensure!(
-            std::os::unix::process::parent_id() == parent,
-            "{role}: the launcher is gone, exiting"
-        );
+        anyhow::ensure!(std::os::unix::process::parent_id() == parent, "{role}: the launcher is gone, exiting");
         Ok(())
     };
+    let report = |round: u64, reports: &[crate::clock::Report]| -> anyhow::Result<()> {
+        let reached = send_slice(&done, DoneHeader { from: me, round }, reports)?;
+        anyhow::ensure!(reached == 1, "{role}: the clock did not receive its report (clock gone or queue full)");
+        if args.wait.notifies() {
+            done_notifier.notify().ctx("notify clock")?;
+        }
+        Ok(())
+    };
+    report(HELLO_ROUND, &[])?;
 
-    let report =
-        |round: u64, next: Option<crate::time::Instant>, sent_to: u64| -> anyhow::Result<()> {
-            let msg = DoneMsg {
-                from: me,
-                round,
-                has_next: next.is_some(),
-                next: next.unwrap_or_default(),
-                sent_to,
-            };
-            let reached = done.send_copy(msg).ctx("send done")?;
-            anyhow::ensure!(
-                reached == 1,
-                "{role}: the clock did not receive its report (clock gone or queue full)"
-            );
-            if args.wait.notifies() {
-                done_notifier.notify().ctx("notify clock")?;
-            }
-            Ok(())
-        };
-    report(HELLO_ROUND, None, 0)?;
-
+    let mut entries: Vec<GrantEntry> = Vec::new();
+    let mut reports = Vec::new();
+    let mut sent: Vec<Envelope> = Vec::new();
     loop {
-        let poll = || Ok(grants.receive().ctx("receive grant")?.map(|s| *s.payload()));
-        let grant: GrantMsg = waiter
-            .until(poll, Duration::MAX, &mut idle)?
-            .ok_or_else(|| anyhow::anyhow!("{role}: no grant"))?;
-        match grant.kind {
-            GrantKind::Begin { episode } => {
-                outbox.begin_episode(episode);
-                fed.begin_episode(episode, &mut outbox);
-            }
-            GrantKind::Advance => {
-                let mut inbound = Vec::new();
-                while let Some(sample) = inbox.receive().ctx("receive inbox")? {
-                    inbound.push(*sample.payload());
-                }
-                inbound.sort_by_key(Envelope::order_key);
-                traffic.inbox_messages += inbound.len() as u64;
-                outbox.now = grant.at;
-                fed.advance(&inbound, &mut outbox);
-            }
-            GrantKind::End => {
-                parts.episode(outbox.episode, fed.episode_stats(), &mut outbox.trace)?;
-            }
-            GrantKind::Shutdown => {
-                parts.finish(&traffic)?;
-                report(grant.round, None, 0)?;
-                return Ok(());
+        let poll = || {
+            Ok(grants.receive().ctx("receive grant")?.map(|s| {
+                entries.clear();
+                entries.extend_from_slice(s.payload());
+                *s.user_header()
+            }))
+        };
+        let header: GrantHeader =
+            waiter.until(poll, Duration::MAX, &mut idle)?.ok_or_else(|| anyhow::anyhow!("{role}: no grant"))?;
+        if header.shutdown {
+            parts.finish(&traffic)?;
+            report(header.round, &[])?;
+            return Ok(());
+        }
+        while let Some(sample) = inbox.receive().ctx("receive inbox")? {
+            for m in sample.payload() {
+                mailbox.put(*m);
             }
         }
-        let sent_to = mask_of(outbox.messages.iter().map(|m| m.to));
-        for m in outbox.messages.drain(..) {
-            let publisher = match outs.entry(m.to) {
-                std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
-                std::collections::btree_map::Entry::Vacant(v) => {
-                    let service = sizing.inbox(&node, m.to)?;
-                    v.insert(
-                        service
-                            .publisher_builder()
-                            .backpressure_strategy(BackpressureStrategy::DiscardData)
-                            .create()
-                            .ctx("inbox publisher")?,
-                    )
-                }
+        reports.clear();
+        for entry in &entries {
+            let inbound = match entry.kind {
+                GrantKind::Advance => mailbox.take_due(entry.slot, entry.at),
+                _ => Vec::new(),
             };
-            let reached = publisher.send_copy(m).ctx("send message")?;
-            anyhow::ensure!(
-                reached == 1,
-                "{role}: message to {} was not delivered (inbox full or gone)",
-                m.to
-            );
+            traffic.inbox_messages += inbound.len() as u64;
+            match host.apply(entry, &inbound, &mut sent) {
+                Applied::Reported(r) => reports.push(r),
+                Applied::Finished(f) => parts.episode(f)?,
+            }
         }
-        report(grant.round, fed.next_event(), sent_to)?;
+        // One sample per receiver, with everything sent to it this round.
+        sent.sort_by_key(|m| m.to);
+        for group in sent.chunk_by(|a, b| a.to == b.to) {
+            let to = group[0].to;
+            let publisher = match outs.entry(to) {
+                std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                std::collections::btree_map::Entry::Vacant(v) => v.insert(slice_publisher(&sizing.inbox(&node, to)?)?),
+            };
+            let reached = send_slice(publisher, (), group)?;
+            anyhow::ensure!(reached == 1, "{role}: messages to {to} were not delivered (inbox full or gone)");
+        }
+        sent.clear();
+        report(header.round, &reports)?;
     }
 }

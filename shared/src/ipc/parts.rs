@@ -5,11 +5,12 @@
 //! fixed order, so results do not depend on which process wrote first. Parts
 //! written before a crash survive it (partial results).
 
+use crate::campaign::Campaign;
 use crate::federate::TraceEvent;
+use crate::host::Finished;
 use crate::ids::Role;
 use crate::inproc::{inbox_service, RunOutput, Traffic};
 use crate::results::EpisodeRecord;
-use crate::scenario::Scenario;
 use crate::stats::FedStats;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -19,6 +20,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Serialize, Deserialize)]
 struct StatsLine {
+    cell: u32,
     episode: u32,
     stats: FedStats,
 }
@@ -33,9 +35,11 @@ pub struct FedTraffic {
 #[derive(Serialize, Deserialize, Default, Clone, Debug)]
 pub struct ClockReport {
     pub traffic: Traffic,
-    /// Wall-clock latency of Advance rounds, µs: p50, p90, p99, max.
+    /// Wall-clock latency of clock rounds, µs: p50, p90, p99, max.
     pub round_latency_us: Option<[f64; 4]>,
     pub advance_rounds: u64,
+    /// Episodes kept in flight.
+    pub in_flight: usize,
 }
 
 pub fn parts_dir(run_dir: &Path) -> PathBuf {
@@ -51,7 +55,11 @@ pub struct PartsWriter {
     stats: BufWriter<File>,
     trace: Option<BufWriter<File>>,
     traffic_path: PathBuf,
+    unflushed: usize,
 }
+
+/// Episodes between flushes of the part files.
+const FLUSH_EVERY: usize = 64;
 
 impl PartsWriter {
     pub fn create(run_dir: &Path, role: Role, tracing: bool) -> std::io::Result<Self> {
@@ -59,54 +67,47 @@ impl PartsWriter {
         fs::create_dir_all(&dir)?;
         let stem = file_stem(role);
         let stats = BufWriter::new(File::create(dir.join(format!("{stem}.stats.jsonl")))?);
-        let trace = if tracing {
-            Some(BufWriter::new(File::create(
-                dir.join(format!("{stem}.trace.jsonl")),
-            )?))
-        } else {
-            None
-        };
-        Ok(PartsWriter {
-            stats,
-            trace,
-            traffic_path: dir.join(format!("{stem}.traffic.json")),
-        })
+        let trace =
+            if tracing { Some(BufWriter::new(File::create(dir.join(format!("{stem}.trace.jsonl")))?)) } else { None };
+        Ok(PartsWriter { stats, trace, traffic_path: dir.join(format!("{stem}.traffic.json")), unflushed: 0 })
     }
 
-    /// Records one finished episode and flushes, so it survives a later crash.
-    pub fn episode(
-        &mut self,
-        episode: u32,
-        stats: FedStats,
-        trace: &mut Vec<TraceEvent>,
-    ) -> std::io::Result<()> {
+    /// Records one finished episode. Lines are flushed in batches and at the
+    /// end, so a crash loses at most the last few episodes' lines, which the
+    /// merge then ignores as unfinished.
+    pub fn episode(&mut self, f: Finished) -> std::io::Result<()> {
         if let Some(w) = &mut self.trace {
-            for e in trace.drain(..) {
-                serde_json::to_writer(&mut *w, &e)?;
+            for e in &f.trace {
+                serde_json::to_writer(&mut *w, e)?;
                 w.write_all(b"\n")?;
             }
+        }
+        serde_json::to_writer(&mut self.stats, &StatsLine { cell: f.cell, episode: f.episode, stats: f.stats })?;
+        self.stats.write_all(b"\n")?;
+        self.unflushed += 1;
+        if self.unflushed >= FLUSH_EVERY {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Flushes trace before stats, so a stats line never precedes its trace.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(w) = &mut self.trace {
             w.flush()?;
         }
-        trace.clear();
-        serde_json::to_writer(&mut self.stats, &StatsLine { episode, stats })?;
-        self.stats.write_all(b"\n")?;
+        self.unflushed = 0;
         self.stats.flush()
     }
 
     pub fn finish(mut self, traffic: &FedTraffic) -> std::io::Result<()> {
-        self.stats.flush()?;
-        if let Some(w) = &mut self.trace {
-            w.flush()?;
-        }
+        self.flush()?;
         fs::write(&self.traffic_path, serde_json::to_vec(traffic)?)
     }
 }
 
 pub fn write_clock_report(run_dir: &Path, report: &ClockReport) -> std::io::Result<()> {
-    fs::write(
-        parts_dir(run_dir).join("clock.json"),
-        serde_json::to_vec_pretty(report)?,
-    )
+    fs::write(parts_dir(run_dir).join("clock.json"), serde_json::to_vec_pretty(report)?)
 }
 
 pub fn read_clock_report(run_dir: &Path) -> Option<ClockReport> {
@@ -118,44 +119,42 @@ pub fn clock_error_path(run_dir: &Path) -> PathBuf {
 }
 
 /// Merges all parts into one run output. Only episodes every federate
-/// finished are kept, in episode order.
-pub fn collect(run_dir: &Path, scenario: &Scenario) -> std::io::Result<RunOutput> {
+/// finished are kept, in (cell, episode) order; a torn last line (a process
+/// killed mid-write) is ignored with the episode it belonged to.
+pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput> {
     let dir = parts_dir(run_dir);
-    let roles = Role::all(scenario.n_auvs());
-    let mut by_episode: BTreeMap<u32, Vec<FedStats>> = BTreeMap::new();
+    let roles = Role::all(campaign.max_auvs());
+    let mut by_episode: BTreeMap<(u32, u32), Vec<FedStats>> = BTreeMap::new();
+    let mut trace: BTreeMap<(u32, u32), Vec<TraceEvent>> = BTreeMap::new();
     let mut out = RunOutput::default();
     for role in &roles {
         let stem = file_stem(*role);
         for line in read_lines(&dir.join(format!("{stem}.stats.jsonl")))? {
-            let l: StatsLine = serde_json::from_str(&line).map_err(std::io::Error::other)?;
-            by_episode.entry(l.episode).or_default().push(l.stats);
+            if let Ok(l) = serde_json::from_str::<StatsLine>(&line) {
+                by_episode.entry((l.cell, l.episode)).or_default().push(l.stats);
+            }
         }
         for line in read_lines(&dir.join(format!("{stem}.trace.jsonl")))? {
-            out.trace
-                .push(serde_json::from_str(&line).map_err(std::io::Error::other)?);
+            if let Ok(e) = serde_json::from_str::<TraceEvent>(&line) {
+                trace.entry((e.cell, e.episode)).or_default().push(e);
+            }
         }
         if let Ok(bytes) = fs::read(dir.join(format!("{stem}.traffic.json"))) {
             let t: FedTraffic = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
-            out.traffic
-                .count(&inbox_service(role.id()), t.inbox_messages);
+            out.traffic.count(&inbox_service(role.id()), t.inbox_messages);
         }
     }
-    let complete: Vec<u32> = by_episode
-        .iter()
-        .filter(|(_, s)| s.len() == roles.len())
-        .map(|(e, _)| *e)
-        .collect();
-    out.trace.retain(|e| complete.contains(&e.episode));
-    for e in complete {
-        out.episodes.push(EpisodeRecord::from_stats(
-            e,
-            scenario.seed,
-            scenario.n_auvs(),
-            &by_episode[&e],
-        ));
+    for ((cell, episode), stats) in by_episode {
+        if stats.len() != roles.len() {
+            continue;
+        }
+        let s = &campaign.cell(cell).scenario;
+        out.episodes.push(EpisodeRecord::from_stats(cell, episode, s.seed, s.n_auvs(), &stats));
+        out.trace.extend(trace.remove(&(cell, episode)).unwrap_or_default());
     }
     if let Some(clock) = read_clock_report(run_dir) {
         out.traffic.rounds = clock.traffic.rounds;
+        out.traffic.clock_rounds = clock.traffic.clock_rounds;
         for (k, v) in clock.traffic.messages {
             out.traffic.count(&k, v);
         }
@@ -165,10 +164,7 @@ pub fn collect(run_dir: &Path, scenario: &Scenario) -> std::io::Result<RunOutput
 
 fn read_lines(path: &Path) -> std::io::Result<Vec<String>> {
     match File::open(path) {
-        Ok(f) => BufReader::new(f)
-            .lines()
-            .filter(|l| !l.as_ref().is_ok_and(|l| l.is_empty()))
-            .collect(),
+        Ok(f) => BufReader::new(f).lines().filter(|l| !l.as_ref().is_ok_and(|l| l.is_empty())).collect(),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
         Err(e) => Err(e),
     }

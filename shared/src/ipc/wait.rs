@@ -105,8 +105,5 @@ impl Waiter<'_, '_, '_> {
 
 /// A WaitSet with iceoryx2's signal handling off.
 pub fn waitset() -> anyhow::Result<WaitSet<Srv>> {
-    WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Srv>()
-        .ctx("create waitset")
+    WaitSetBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<Srv>().ctx("create waitset")
 }

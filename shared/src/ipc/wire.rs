@@ -1,43 +1,28 @@
-//! Control messages between the clock and the federate processes.
+//! What travels between the clock and the federate processes, besides the
+//! federates' own messages: per round, one grant sample to each woken
+//! federate (a slice of [`GrantEntry`], one or two per episode slot) and one
+//! done sample back (a slice of [`Report`]).
 
 use crate::ids::FedId;
-use crate::time::Instant;
 use iceoryx2::prelude::ZeroCopySend;
 
-/// What a grant asks of a federate.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-pub enum GrantKind {
-    /// Reset for episode `episode` at time zero.
-    Begin { episode: u32 },
-    /// Handle everything due at the grant's instant.
-    Advance,
-    /// The episode is over: record its statistics.
-    End,
-    /// Exit.
-    Shutdown,
-}
+pub use crate::clock::{GrantEntry, GrantKind, Report};
 
-/// Clock → one federate.
+/// Header of a grant sample.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-pub struct GrantMsg {
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+pub struct GrantHeader {
     pub round: u64,
-    pub at: Instant,
-    pub kind: GrantKind,
+    /// Exit after answering (the entries are empty).
+    pub shutdown: bool,
 }
 
-/// Federate → clock, after every grant (and once at start-up, as a hello).
+/// Header of a done sample.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-pub struct DoneMsg {
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+pub struct DoneHeader {
     pub from: FedId,
     pub round: u64,
-    pub has_next: bool,
-    /// The federate's own next event, if `has_next`.
-    pub next: Instant,
-    /// Bitmask of the federates it sent messages to in this grant.
-    pub sent_to: u64,
 }
 
 /// The round number of the start-up hello.

@@ -31,13 +31,11 @@ pub struct BenchArgs {
     /// Round trips of the raw ping-pong.
     #[arg(long, default_value_t = 20000)]
     pub pings: usize,
+    /// Episodes in flight in the co-sim.
+    #[arg(long, default_value_t = crate::ipc::clock_host::DEFAULT_IN_FLIGHT)]
+    pub in_flight: usize,
     /// Wait modes to measure (spin needs a free core per process to be meaningful).
-    #[arg(
-        long,
-        value_enum,
-        value_delimiter = ',',
-        default_value = "block,hybrid"
-    )]
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "block,hybrid")]
     pub wait: Vec<WaitMode>,
     /// Where to write bench.json (default: runs/bench-<time>).
     #[arg(long)]
@@ -68,10 +66,7 @@ struct BenchReport {
 }
 
 fn failed(message: impl Into<String>) -> Failure {
-    Failure {
-        code: EXIT_FAILED,
-        message: message.into(),
-    }
+    Failure { code: EXIT_FAILED, message: message.into() }
 }
 
 /// The raw baseline: this process pings, a child `auvsim pingpong` pongs.
@@ -79,20 +74,11 @@ fn raw_pingpong(mode: WaitMode, pings: usize) -> Result<Vec<f64>, Failure> {
     let prefix = fresh_prefix();
     let exe = std::env::current_exe().map_err(|e| failed(e.to_string()))?;
     let mut child = Command::new(exe)
-        .args([
-            "pingpong",
-            "--prefix",
-            &prefix,
-            "--end",
-            "pong",
-            "--wait",
-            mode.name(),
-        ])
+        .args(["pingpong", "--prefix", &prefix, "--end", "pong", "--wait", mode.name()])
         .stdout(Stdio::null())
         .spawn()
         .map_err(|e| failed(format!("cannot start the ping-pong peer: {e}")))?;
-    let result =
-        pingpong::run(&prefix, End::Ping, mode, pings).map_err(|e| failed(format!("{e:#}")));
+    let result = pingpong::run(&prefix, End::Ping, mode, pings).map_err(|e| failed(format!("{e:#}")));
     if result.is_err() {
         let _ = child.kill();
     }
@@ -103,21 +89,15 @@ fn raw_pingpong(mode: WaitMode, pings: usize) -> Result<Vec<f64>, Failure> {
 
 pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
     let base = match &args.scenario {
-        Some(p) => Scenario::load(p).map_err(|e| Failure {
-            code: super::EXIT_BAD_INPUT,
-            message: e.0,
-        })?,
+        Some(p) => Scenario::load(p).map_err(|e| Failure { code: super::EXIT_BAD_INPUT, message: e.0 })?,
         None => default_scenario().map_err(failed)?,
     };
     let dir = args.out.clone().unwrap_or_else(|| {
-        let stamp = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_secs())
-            .unwrap_or(0);
+        let stamp =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
         PathBuf::from(format!("runs/bench-{stamp}"))
     });
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(&dir).map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
 
     // In-process throughput.
     let mut s = base.clone();
@@ -125,47 +105,38 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     s.episodes = args.inproc_episodes;
     let s = Arc::new(s);
     let t0 = std::time::Instant::now();
-    let out = inproc::run(&s, 0..s.episodes, |_| {}).map_err(|e| failed(e.to_string()))?;
+    let campaign = Arc::new(crate::campaign::Campaign::single(s.clone()));
+    let out = inproc::run_campaign(&campaign, 1, &|_| {}).map_err(|e| failed(e.to_string()))?;
     let inproc_eps = s.episodes as f64 / t0.elapsed().as_secs_f64();
     let completions: Vec<f64> = out.episodes.iter().map(|r| r.team_completion_s()).collect();
-    eprintln!(
-        "inproc: {} episodes, {inproc_eps:.0} episodes/s",
-        s.episodes
-    );
+    eprintln!("inproc: {} episodes, {inproc_eps:.0} episodes/s", s.episodes);
 
     let mut modes = Vec::new();
     for &mode in &args.wait {
         let mut rtts = raw_pingpong(mode, args.pings)?;
         let raw = percentiles(&mut rtts).ok_or_else(|| failed("no ping-pong samples"))?;
-        eprintln!(
-            "raw iceoryx2 ping-pong ({}): p50 {:.1} µs, p99 {:.1} µs",
-            mode.name(),
-            raw[0],
-            raw[2]
-        );
+        eprintln!("raw iceoryx2 ping-pong ({}): p50 {:.1} µs, p99 {:.1} µs", mode.name(), raw[0], raw[2]);
 
         let mut s = base.clone();
         s.trace = false;
         s.episodes = args.episodes;
         let run_dir = dir.join(format!("cosim-{}", mode.name()));
         std::fs::create_dir_all(&run_dir).map_err(|e| failed(e.to_string()))?;
-        std::fs::write(run_dir.join("scenario.toml"), s.to_toml())
+        crate::campaign::Campaign::single(Arc::new(s.clone()))
+            .save(&run_dir.join("campaign.json"))
             .map_err(|e| failed(e.to_string()))?;
         let opts = CoSimOptions {
             prefix: fresh_prefix(),
             wait: mode,
             round_timeout_ms: 5000,
+            in_flight: args.in_flight,
             bin_dir: own_bin_dir(),
         };
         let t0 = std::time::Instant::now();
-        CoSim::run(&run_dir, s.n_auvs(), &opts, interrupted, |_| {})
-            .map_err(|f| failed(f.message))?;
+        CoSim::run(&run_dir, s.n_auvs(), &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;
         let wall = t0.elapsed().as_secs_f64();
-        let report =
-            read_clock_report(&run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
-        let round = report
-            .round_latency_us
-            .ok_or_else(|| failed("no rounds measured"))?;
+        let report = read_clock_report(&run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
+        let round = report.round_latency_us.ok_or_else(|| failed("no rounds measured"))?;
         eprintln!(
             "co-sim ({}): round p50 {:.1} µs, p99 {:.1} µs; {:.1} episodes/s",
             mode.name(),
@@ -196,10 +167,7 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     let json = serde_json::to_string_pretty(&report).expect("plain data");
     std::fs::write(dir.join("bench.json"), &json).map_err(|e| failed(e.to_string()))?;
     println!("machine: {}", report.machine);
-    println!(
-        "in-process: {:.0} episodes/s ({} episodes)",
-        report.inproc_episodes_per_s, report.episodes_inproc
-    );
+    println!("in-process: {:.0} episodes/s ({} episodes)", report.inproc_episodes_per_s, report.episodes_inproc);
     println!("| wait | raw RTT p50 / p99 (µs) | round p50 / p99 (µs) | round/raw p50 | round/raw p99 | co-sim episodes/s | co-sim / in-process |");
     println!("|---|---|---|---|---|---|---|");
     for m in &report.modes {
@@ -229,8 +197,6 @@ fn machine_description() -> String {
                 .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
         })
         .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     format!("{cpu}, {cores} cores")
 }

@@ -5,6 +5,7 @@ pub mod bench;
 pub mod output;
 pub mod supervisor;
 
+use crate::campaign::Campaign;
 use crate::inproc;
 use crate::ipc::cleanup::files_with_prefix;
 use crate::ipc::parts;
@@ -16,7 +17,7 @@ use output::{human_summary, prepare_out_dir, write_atomic, write_run, RunMeta};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use supervisor::{fresh_prefix, own_bin_dir, CoSim, CoSimOptions};
+use supervisor::{fresh_prefix, own_bin_dir, CoSim, CoSimOptions, Progress};
 
 /// The scenario `./run.sh` runs when given none.
 pub const DEFAULT_SCENARIO: &str = include_str!("../../../configs/default.toml");
@@ -24,8 +25,7 @@ pub const DEFAULT_SCENARIO: &str = include_str!("../../../configs/default.toml")
 /// The built-in default scenario (its plan file is found in the source tree's configs/).
 pub fn default_scenario() -> Result<Scenario, String> {
     let configs = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs"));
-    Scenario::from_toml(DEFAULT_SCENARIO, configs)
-        .map_err(|e| format!("built-in default scenario: {}", e.0))
+    Scenario::from_toml(DEFAULT_SCENARIO, configs).map_err(|e| format!("built-in default scenario: {}", e.0))
 }
 
 /// Exit statuses.
@@ -94,23 +94,14 @@ pub struct RunArgs {
     /// Run seed (overrides the scenario).
     #[arg(long)]
     pub seed: Option<u64>,
-    #[arg(long, value_enum, default_value = "iceoryx2")]
-    pub transport: Transport,
     /// Out folder (default: a fresh folder under runs/). Must not hold a run.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// How processes wait for messages (iceoryx2 only).
-    #[arg(long, value_enum, default_value = "block")]
-    pub wait: WaitMode,
-    /// Wall-clock budget of one clock round before a process counts as hung.
-    #[arg(long, default_value_t = 2000)]
-    pub round_timeout_ms: u64,
+    #[command(flatten)]
+    pub exec: ExecArgs,
     /// Do not write trace.jsonl.
     #[arg(long)]
     pub no_trace: bool,
-    /// iceoryx2 prefix of the run (default: unique per run).
-    #[arg(long, hide = true)]
-    pub prefix: Option<String>,
     /// Print only the out folder.
     #[arg(long)]
     pub quiet: bool,
@@ -124,10 +115,7 @@ pub struct Failure {
 }
 
 fn bad_input(message: impl Into<String>) -> Failure {
-    Failure {
-        code: EXIT_BAD_INPUT,
-        message: message.into(),
-    }
+    Failure { code: EXIT_BAD_INPUT, message: message.into() }
 }
 
 /// Loads the scenario a run asks for, with its command-line overrides.
@@ -151,78 +139,106 @@ pub fn load_scenario(args: &RunArgs) -> Result<Scenario, Failure> {
     Ok(s)
 }
 
-/// `auvsim run`: returns the out folder.
-pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Failure> {
-    let scenario = load_scenario(args)?;
-    let prefix = args.prefix.clone().unwrap_or_else(fresh_prefix);
-    if args.transport == Transport::Iceoryx2 && !files_with_prefix(&prefix).is_empty() {
-        return Err(bad_input(format!(
-            "iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another"
-        )));
+/// How to execute a campaign: the transport and its knobs.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ExecArgs {
+    #[arg(long, value_enum, default_value = "iceoryx2")]
+    pub transport: Transport,
+    /// How processes wait for messages (iceoryx2 only).
+    #[arg(long, value_enum, default_value = "block")]
+    pub wait: WaitMode,
+    /// Episodes kept in flight at once by the co-sim (iceoryx2 only); results do not depend on it.
+    #[arg(long, default_value_t = crate::ipc::clock_host::DEFAULT_IN_FLIGHT)]
+    pub in_flight: usize,
+    /// Threads of the in-process transport (default: all cores); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Wall-clock budget of one clock round before a process counts as hung.
+    #[arg(long, default_value_t = 2000)]
+    pub round_timeout_ms: u64,
+    /// iceoryx2 prefix of the run (default: unique per run).
+    #[arg(long, hide = true)]
+    pub prefix: Option<String>,
+}
+
+/// What executing a campaign produced.
+pub struct Executed {
+    pub output: inproc::RunOutput,
+    pub meta: RunMeta,
+    pub failure: Option<Failure>,
+}
+
+/// Runs a campaign on the chosen transport, with a progress bar over episodes.
+/// The campaign is written to `dir/campaign.json` first (the processes read it).
+pub fn execute(
+    campaign: &Arc<Campaign>,
+    dir: &Path,
+    exec: &ExecArgs,
+    quiet: bool,
+    interrupted: &Arc<AtomicBool>,
+    mut on_cell: impl FnMut(u32),
+) -> Result<Executed, Failure> {
+    let failed = |message: String| Failure { code: EXIT_FAILED, message };
+    campaign.save(&dir.join("campaign.json")).map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
+    let prefix = exec.prefix.clone().unwrap_or_else(fresh_prefix);
+    if exec.transport == Transport::Iceoryx2 && !files_with_prefix(&prefix).is_empty() {
+        return Err(bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another")));
     }
-    let dir = prepare_out_dir(args.out.as_deref(), &scenario).map_err(bad_input)?;
-    write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes()).map_err(|e| {
-        Failure {
-            code: EXIT_FAILED,
-            message: format!("cannot write {}: {e}", dir.display()),
-        }
-    })?;
-    let bar = progress_bar(scenario.episodes, args.quiet);
+    let bar = progress_bar(campaign.episodes(), quiet);
     let started = std::time::Instant::now();
-    let scenario = Arc::new(scenario);
-    let (output, processes, failure) = match args.transport {
-        Transport::Inproc => match inproc::run(&scenario, 0..scenario.episodes, |_| bar.inc(1)) {
+    let threads = exec.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let (output, processes, failure) = match exec.transport {
+        Transport::Inproc => match inproc::run_campaign(campaign, threads, &|_| bar.inc(1)) {
             Ok(out) => (out, Vec::new(), None),
-            Err(e) => (
-                inproc::RunOutput::default(),
-                Vec::new(),
-                Some(Failure {
-                    code: EXIT_FAILED,
-                    message: e.to_string(),
-                }),
-            ),
+            Err(e) => (inproc::RunOutput::default(), Vec::new(), Some(failed(e.to_string()))),
         },
         Transport::Iceoryx2 => {
             let opts = CoSimOptions {
                 prefix,
-                wait: args.wait,
-                round_timeout_ms: args.round_timeout_ms,
+                wait: exec.wait,
+                round_timeout_ms: exec.round_timeout_ms,
+                in_flight: exec.in_flight,
                 bin_dir: own_bin_dir(),
             };
-            let result = CoSim::run(&dir, scenario.n_auvs(), &opts, interrupted, |n| {
-                bar.set_position(n as u64)
+            let n_auvs = campaign.max_auvs();
+            let result = CoSim::run(dir, n_auvs, &opts, interrupted, |p| match p {
+                Progress::Episode => bar.inc(1),
+                Progress::Cell(c) => on_cell(c),
             });
             let mut processes = vec!["clock".to_string()];
-            processes.extend(
-                crate::ids::Role::all(scenario.n_auvs())
-                    .iter()
-                    .map(|r| r.to_string()),
-            );
+            processes.extend(crate::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));
             let failure = result.err().map(|f| Failure {
-                code: if f.interrupted {
-                    EXIT_INTERRUPTED
-                } else {
-                    EXIT_FAILED
-                },
+                code: if f.interrupted { EXIT_INTERRUPTED } else { EXIT_FAILED },
                 message: f.message,
             });
-            let out = parts::collect(&dir, &scenario).map_err(|e| Failure {
-                code: EXIT_FAILED,
-                message: format!("cannot read the run's parts: {e}"),
-            })?;
+            let out = parts::collect(dir, campaign).map_err(|e| failed(format!("cannot read the run's parts: {e}")))?;
             (out, processes, failure)
         }
     };
     bar.finish_and_clear();
     let meta = RunMeta {
-        transport: args.transport.name().into(),
-        wait_mode: (args.transport == Transport::Iceoryx2).then(|| args.wait.name().to_string()),
+        transport: exec.transport.name().into(),
+        wait_mode: (exec.transport == Transport::Iceoryx2).then(|| exec.wait.name().to_string()),
+        in_flight: (exec.transport == Transport::Iceoryx2).then_some(exec.in_flight),
+        threads: (exec.transport == Transport::Inproc).then_some(threads),
         processes,
         wall_time_s: started.elapsed().as_secs_f64(),
         complete: failure.is_none(),
         reason: failure.as_ref().map(|f| f.message.clone()),
     };
-    let summary = write_run(&dir, &scenario, output, meta).map_err(|e| Failure {
+    Ok(Executed { output, meta, failure })
+}
+
+/// `auvsim run`: returns the out folder.
+pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Failure> {
+    let scenario = load_scenario(args)?;
+    let dir = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
+    write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
+        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
+    let scenario = Arc::new(scenario);
+    let campaign = Arc::new(Campaign::single(scenario.clone()));
+    let done = execute(&campaign, &dir, &args.exec, args.quiet, interrupted, |_| {})?;
+    let summary = write_run(&dir, &scenario, done.output, done.meta).map_err(|e| Failure {
         code: EXIT_FAILED,
         message: format!("cannot write results to {}: {e}", dir.display()),
     })?;
@@ -231,7 +247,7 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
     } else {
         print!("{}", human_summary(&summary, &dir));
     }
-    match failure {
+    match done.failure {
         Some(mut f) => {
             f.message = format!("{}; partial results kept in {}", f.message, dir.display());
             Err(f)
@@ -240,16 +256,14 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
     }
 }
 
-fn progress_bar(episodes: u32, quiet: bool) -> ProgressBar {
+fn progress_bar(episodes: u64, quiet: bool) -> ProgressBar {
     if quiet || episodes < 2 {
         return ProgressBar::hidden();
     }
-    let bar = ProgressBar::new(episodes as u64);
+    let bar = ProgressBar::new(episodes);
     bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} episodes {pos}/{len} [{bar:30}] {per_sec} eta {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template("{spinner} episodes {pos}/{len} [{bar:30}] {per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar
 }
@@ -283,14 +297,9 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Run(args) => run(args, &interrupted).map(|_| ()),
         Command::Check { scenario } => check(scenario),
         Command::Bench(args) => bench::run(args, &interrupted),
-        Command::Pingpong { prefix, end, wait } => {
-            crate::ipc::pingpong::run(prefix, *end, *wait, 0)
-                .map(|_| ())
-                .map_err(|e| Failure {
-                    code: EXIT_FAILED,
-                    message: format!("{e:#}"),
-                })
-        }
+        Command::Pingpong { prefix, end, wait } => crate::ipc::pingpong::run(prefix, *end, *wait, 0)
+            .map(|_| ())
+            .map_err(|e| Failure { code: EXIT_FAILED, message: format!("{e:#}") }),
     };
     match result {
         Ok(()) => 0,

@@ -14,6 +14,8 @@ use std::path::{Path, PathBuf};
 pub struct RunMeta {
     pub transport: String,
     pub wait_mode: Option<String>,
+    pub in_flight: Option<usize>,
+    pub threads: Option<usize>,
     pub processes: Vec<String>,
     pub wall_time_s: f64,
     pub complete: bool,
@@ -35,11 +37,7 @@ impl Moments {
         }
         let n = xs.len() as f64;
         let mean = xs.iter().sum::<f64>() / n;
-        let var = if xs.len() > 1 {
-            xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
-        } else {
-            0.0
-        };
+        let var = if xs.len() > 1 { xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
         Some(Moments {
             mean,
             sd: var.sqrt(),
@@ -63,13 +61,18 @@ pub struct Summary {
     pub scenario_name: String,
     pub transport: String,
     pub wait_mode: Option<String>,
+    pub in_flight: Option<usize>,
+    pub threads: Option<usize>,
     pub processes: Vec<String>,
     pub seed: u64,
     pub episodes: usize,
     pub trace_hash: Option<String>,
     pub episodes_csv_hash: String,
     pub wall_time_s: f64,
+    /// Grants of a simulated instant, summed over episodes.
     pub rounds: u64,
+    /// Clock rounds made (each serves every episode in flight).
+    pub clock_rounds: u64,
     pub messages_per_service: std::collections::BTreeMap<String, u64>,
     pub plan_bytes: PlanBytes,
     pub team_completion_s: Option<Moments>,
@@ -82,59 +85,32 @@ pub struct Summary {
 }
 
 /// Picks the out folder: the one given (refused if it already holds a run), or
-/// a fresh one under `runs/`.
-pub fn prepare_out_dir(given: Option<&Path>, scenario: &Scenario) -> Result<PathBuf, String> {
+/// a fresh one under `runs/` named after `name`.
+pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<PathBuf, String> {
     let dir = match given {
         Some(d) => d.to_path_buf(),
         None => {
-            let stamp = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_secs())
-                .unwrap_or(0);
-            let base = format!(
-                "runs/{}-{}-{}",
-                sanitize(&scenario.name),
-                stamp,
-                std::process::id()
-            );
+            let stamp =
+                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+            let base = format!("runs/{}-{}-{}", sanitize(name), stamp, std::process::id());
             PathBuf::from(base)
         }
     };
-    if dir.join("summary.json").exists()
-        || dir.join("episodes.csv").exists()
-        || dir.join("parts").exists()
-    {
-        return Err(format!(
-            "--out {}: the folder already holds a run; choose another folder",
-            dir.display()
-        ));
+    if dir.join("summary.json").exists() || dir.join("episodes.csv").exists() || dir.join("parts").exists() {
+        return Err(format!("--out {}: the folder already holds a run; choose another folder", dir.display()));
     }
-    fs::create_dir_all(&dir)
-        .map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
+    fs::create_dir_all(&dir).map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
     Ok(dir)
 }
 
 fn sanitize(name: &str) -> String {
-    name.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
 }
 
 /// Writes every output file and returns the summary.
-pub fn write_run(
-    dir: &Path,
-    scenario: &Scenario,
-    mut out: RunOutput,
-    meta: RunMeta,
-) -> std::io::Result<Summary> {
+pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunMeta) -> std::io::Result<Summary> {
     let n = scenario.n_auvs();
-    let csv = episodes_csv(&out.episodes, n);
+    let csv = episodes_csv(&out.episodes, n, None);
     write_atomic(&dir.join("episodes.csv"), &csv)?;
     let trace_hash = if scenario.trace {
         merge_trace(&mut out.trace);
@@ -146,11 +122,7 @@ pub fn write_run(
         None
     };
     let (with, without) = scenario.plan.encoded_bytes();
-    let completions: Vec<f64> = out
-        .episodes
-        .iter()
-        .map(EpisodeRecord::team_completion_s)
-        .collect();
+    let completions: Vec<f64> = out.episodes.iter().map(EpisodeRecord::team_completion_s).collect();
     let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
         if out.episodes.is_empty() {
             0.0
@@ -164,6 +136,8 @@ pub fn write_run(
         scenario_name: scenario.name.clone(),
         transport: meta.transport,
         wait_mode: meta.wait_mode,
+        in_flight: meta.in_flight,
+        threads: meta.threads,
         processes: meta.processes,
         seed: scenario.seed,
         episodes: out.episodes.len(),
@@ -171,11 +145,9 @@ pub fn write_run(
         episodes_csv_hash: sha256_hex(&csv),
         wall_time_s: meta.wall_time_s,
         rounds: out.traffic.rounds,
+        clock_rounds: out.traffic.clock_rounds,
         messages_per_service: out.traffic.messages.clone(),
-        plan_bytes: PlanBytes {
-            with_rationales: with,
-            without_rationales: without,
-        },
+        plan_bytes: PlanBytes { with_rationales: with, without_rationales: without },
         team_completion_s: Moments::of(&completions),
         sat_calls_mean: mean(&|r| r.sat.calls as f64),
         wifi_links_mean: mean(&|r| r.wifi.links as f64),
@@ -204,21 +176,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// The short human summary printed at the end of a run.
 pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
     let mut t = String::new();
-    let procs = if s.processes.is_empty() {
-        String::new()
-    } else {
-        format!(", {} processes", s.processes.len())
-    };
+    let procs = if s.processes.is_empty() { String::new() } else { format!(", {} processes", s.processes.len()) };
     t.push_str(&format!(
         "{}: {} episode(s), seed {}, transport {}{}{}\n",
         s.scenario_name,
         s.episodes,
         s.seed,
         s.transport,
-        s.wait_mode
-            .as_ref()
-            .map(|w| format!(" ({w} wait)"))
-            .unwrap_or_default(),
+        s.wait_mode.as_ref().map(|w| format!(" ({w} wait)")).unwrap_or_default(),
         procs
     ));
     if let Some(m) = &s.team_completion_s {
@@ -232,37 +197,21 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         s.sat_calls_mean, s.wifi_links_mean, s.replans_mean
     ));
     if !s.policy_runs_mean.is_empty() {
-        let runs: Vec<String> = s
-            .policy_runs_mean
-            .iter()
-            .map(|(p, m)| format!("{p} {m:.2}"))
-            .collect();
-        t.push_str(&format!(
-            "  policy runs      {} per episode\n",
-            runs.join(", ")
-        ));
+        let runs: Vec<String> = s.policy_runs_mean.iter().map(|(p, m)| format!("{p} {m:.2}")).collect();
+        t.push_str(&format!("  policy runs      {} per episode\n", runs.join(", ")));
     }
     t.push_str(&format!(
         "  plan size        {} bytes with rationales, {} without\n",
         s.plan_bytes.with_rationales, s.plan_bytes.without_rationales
     ));
     let msgs: u64 = s.messages_per_service.values().sum();
-    t.push_str(&format!(
-        "  co-sim           {} rounds, {} messages, {:.3} s wall\n",
-        s.rounds, msgs, s.wall_time_s
-    ));
+    t.push_str(&format!("  co-sim           {} rounds, {} messages, {:.3} s wall\n", s.rounds, msgs, s.wall_time_s));
     if let Some(h) = &s.trace_hash {
         t.push_str(&format!("  trace hash       {h}\n"));
     }
     if !s.complete {
-        t.push_str(&format!(
-            "  INCOMPLETE: {}\n",
-            s.reason.as_deref().unwrap_or("unknown reason")
-        ));
+        t.push_str(&format!("  INCOMPLETE: {}\n", s.reason.as_deref().unwrap_or("unknown reason")));
     }
-    t.push_str(&format!(
-        "  outputs          {}/{{episodes.csv,trace.jsonl,summary.json}}\n",
-        out_dir.display()
-    ));
+    t.push_str(&format!("  outputs          {}/{{episodes.csv,trace.jsonl,summary.json}}\n", out_dir.display()));
     t
 }

@@ -23,8 +23,17 @@ pub struct CoSimOptions {
     pub prefix: String,
     pub wait: WaitMode,
     pub round_timeout_ms: u64,
+    /// Episodes in flight at once.
+    pub in_flight: usize,
     /// Folder holding the process binaries.
     pub bin_dir: PathBuf,
+}
+
+/// What the clock reports as the run goes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Progress {
+    Episode,
+    Cell(u32),
 }
 
 /// Why a co-sim run ended early.
@@ -53,19 +62,14 @@ impl Drop for CoSim {
 
 /// A unique prefix for a run's iceoryx2 files.
 pub fn fresh_prefix() -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.subsec_nanos())
-        .unwrap_or(0);
+    let nanos =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     format!("auvsim_{}_{:08x}_", std::process::id(), nanos)
 }
 
 /// The folder of the running executable (where the sibling binaries are).
 pub fn own_bin_dir() -> PathBuf {
-    std::env::current_exe()
-        .ok()
-        .and_then(|p| p.parent().map(Path::to_path_buf))
-        .unwrap_or_else(|| ".".into())
+    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| ".".into())
 }
 
 pub fn describe_status(status: ExitStatus) -> String {
@@ -98,16 +102,10 @@ impl CoSim {
         n_auvs: usize,
         opts: &CoSimOptions,
         interrupted: &AtomicBool,
-        mut progress: impl FnMut(u32),
+        mut progress: impl FnMut(Progress),
     ) -> Result<(), RunFailure> {
-        let fail = |message: String| RunFailure {
-            interrupted: false,
-            message,
-        };
-        let mut cosim = CoSim {
-            procs: Vec::new(),
-            prefix: opts.prefix.clone(),
-        };
+        let fail = |message: String| RunFailure { interrupted: false, message };
+        let mut cosim = CoSim { procs: Vec::new(), prefix: opts.prefix.clone() };
         let common = |cmd: &mut Command| {
             cmd.arg("--run-dir")
                 .arg(run_dir)
@@ -136,15 +134,12 @@ impl CoSim {
         clock
             .arg("--round-timeout-ms")
             .arg(opts.round_timeout_ms.to_string())
+            .arg("--in-flight")
+            .arg(opts.in_flight.to_string())
             .stdout(Stdio::piped());
-        let mut child = clock
-            .spawn()
-            .map_err(|e| fail(format!("cannot start the clock: {e}")))?;
+        let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
         let stdout = child.stdout.take().expect("piped");
-        cosim.procs.push(Proc {
-            name: "clock".into(),
-            child,
-        });
+        cosim.procs.push(Proc { name: "clock".into(), child });
         let (lines_tx, lines) = mpsc::channel::<String>();
         std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
@@ -156,48 +151,34 @@ impl CoSim {
         match lines.recv_timeout(Duration::from_secs(20)) {
             Ok(l) if l == "READY" => {}
             _ => {
-                return Err(fail(
-                    clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into()),
-                ));
+                return Err(fail(clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into())));
             }
         }
         for role in Role::all(n_auvs) {
             let mut cmd = Command::new(binary(role.binary())?);
             common(&mut cmd);
-            cmd.arg("--role")
-                .arg(role.to_string())
-                .stdout(Stdio::null());
-            let child = cmd
-                .spawn()
-                .map_err(|e| fail(format!("cannot start {role}: {e}")))?;
-            cosim.procs.push(Proc {
-                name: role.to_string(),
-                child,
-            });
+            cmd.arg("--role").arg(role.to_string()).stdout(Stdio::null());
+            let child = cmd.spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))?;
+            cosim.procs.push(Proc { name: role.to_string(), child });
         }
 
         loop {
             if interrupted.load(Ordering::SeqCst) {
-                return Err(RunFailure {
-                    interrupted: true,
-                    message: "interrupted (Ctrl-C)".into(),
-                });
+                return Err(RunFailure { interrupted: true, message: "interrupted (Ctrl-C)".into() });
             }
             while let Ok(line) = lines.try_recv() {
-                if let Some(n) = line.strip_prefix("EPISODE ").and_then(|n| n.parse().ok()) {
-                    progress(n);
+                if line == "EPISODE" {
+                    progress(Progress::Episode);
+                } else if let Some(c) = line.strip_prefix("CELL ").and_then(|n| n.parse().ok()) {
+                    progress(Progress::Cell(c));
                 }
             }
-            let clock_status = cosim.procs[0]
-                .child
-                .try_wait()
-                .map_err(|e| fail(e.to_string()))?;
+            let clock_status = cosim.procs[0].child.try_wait().map_err(|e| fail(e.to_string()))?;
             if let Some(status) = clock_status {
                 if status.success() {
                     return cosim.wait_federates(Duration::from_secs(5)).map_err(fail);
                 }
-                let why = clock_error(run_dir)
-                    .unwrap_or_else(|| format!("the clock {}", describe_status(status)));
+                let why = clock_error(run_dir).unwrap_or_else(|| format!("the clock {}", describe_status(status)));
                 return Err(fail(why));
             }
             // A federate exits with success only after the clock's shutdown; the
@@ -224,19 +205,9 @@ impl CoSim {
             loop {
                 match p.child.try_wait() {
                     Ok(Some(s)) if s.success() => break,
-                    Ok(Some(s)) => {
-                        return Err(format!(
-                            "process {} {} at shutdown",
-                            p.name,
-                            describe_status(s)
-                        ))
-                    }
+                    Ok(Some(s)) => return Err(format!("process {} {} at shutdown", p.name, describe_status(s))),
                     Ok(None) if start.elapsed() > budget => {
-                        return Err(format!(
-                            "process {} did not exit within {} s of the end",
-                            p.name,
-                            budget.as_secs()
-                        ))
+                        return Err(format!("process {} did not exit within {} s of the end", p.name, budget.as_secs()))
                     }
                     Ok(None) => std::thread::sleep(Duration::from_millis(2)),
                     Err(e) => return Err(e.to_string()),
@@ -248,7 +219,5 @@ impl CoSim {
 }
 
 fn clock_error(run_dir: &Path) -> Option<String> {
-    std::fs::read_to_string(clock_error_path(run_dir))
-        .ok()
-        .map(|s| format!("clock: {s}"))
+    std::fs::read_to_string(clock_error_path(run_dir)).ok().map(|s| format!("clock: {s}"))
 }

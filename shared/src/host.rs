@@ -1,0 +1,135 @@
+//! The instances of one federate role, one per episode slot, and how a grant
+//! entry is applied to them. Both transports use this, so a federate is
+//! driven the same way in process and over iceoryx2.
+
+use crate::campaign::Campaign;
+use crate::clock::{mask_of, GrantEntry, GrantKind, Report};
+use crate::federate::{Federate, Outbox, TraceEvent};
+use crate::federates;
+use crate::ids::Role;
+use crate::msg::Envelope;
+use crate::stats::FedStats;
+use std::sync::Arc;
+
+/// A finished episode as one federate saw it.
+#[derive(Debug)]
+pub struct Finished {
+    pub cell: u32,
+    pub episode: u32,
+    pub stats: FedStats,
+    pub trace: Vec<TraceEvent>,
+}
+
+/// What applying a grant entry produced.
+#[derive(Debug)]
+pub enum Applied {
+    /// The report owed to the clock (for `Begin` and `Advance`).
+    Reported(Report),
+    /// The episode's results (for `End`).
+    Finished(Finished),
+}
+
+struct Instance {
+    cell: u32,
+    fed: Box<dyn Federate>,
+    outbox: Outbox,
+}
+
+pub struct RoleHost {
+    role: Role,
+    campaign: Arc<Campaign>,
+    slots: Vec<Option<Instance>>,
+}
+
+impl RoleHost {
+    pub fn new(role: Role, campaign: Arc<Campaign>) -> Self {
+        RoleHost { role, campaign, slots: Vec::new() }
+    }
+
+    pub fn role(&self) -> Role {
+        self.role
+    }
+
+    /// Applies one entry. `inbound` are this slot's messages due now, sorted by
+    /// [`Envelope::order_key`]; what the federate sends is appended to `sent`.
+    /// Returns the report owed to the clock, or the finished episode for `End`.
+    pub fn apply(&mut self, entry: &GrantEntry, inbound: &[Envelope], sent: &mut Vec<Envelope>) -> Applied {
+        let s = entry.slot as usize;
+        if self.slots.len() <= s {
+            self.slots.resize_with(s + 1, || None);
+        }
+        let me = self.role.id();
+        if let GrantKind::Begin { cell, episode } = entry.kind {
+            let scenario = &self.campaign.cell(cell).scenario;
+            let reuse = matches!(&self.slots[s], Some(i) if i.cell == cell);
+            if !reuse {
+                self.slots[s] = Some(Instance {
+                    cell,
+                    fed: federates::build(self.role, scenario.clone()),
+                    outbox: Outbox::new(me, entry.slot, scenario.trace),
+                });
+            }
+            let inst = self.slots[s].as_mut().expect("just made");
+            inst.outbox.begin_episode(cell, episode);
+            inst.fed.begin_episode(episode, &mut inst.outbox);
+        }
+        let inst = self.slots[s].as_mut().expect("a slot is begun before it is used");
+        match entry.kind {
+            GrantKind::Begin { .. } => {}
+            GrantKind::Advance => {
+                inst.outbox.now = entry.at;
+                inst.fed.advance(inbound, &mut inst.outbox);
+            }
+            GrantKind::End => {
+                return Applied::Finished(Finished {
+                    cell: inst.cell,
+                    episode: inst.outbox.episode,
+                    stats: inst.fed.episode_stats(),
+                    trace: std::mem::take(&mut inst.outbox.trace),
+                });
+            }
+        }
+        let sent_to = mask_of(inst.outbox.messages.iter().map(|m| m.to));
+        sent.append(&mut inst.outbox.messages);
+        let next = inst.fed.next_event();
+        Applied::Reported(Report {
+            slot: entry.slot,
+            has_next: next.is_some(),
+            next: next.unwrap_or_default(),
+            sent_to,
+        })
+    }
+}
+
+/// Messages a federate has received but not yet handled, by slot.
+///
+/// A message is handled at the grant of its slot that reaches its delivery
+/// instant (`sent` + one microstep). Messages sent during the current round
+/// can arrive while the receiver is still working on it; they wait here for
+/// their own instant, so arrival timing never matters.
+#[derive(Debug, Default)]
+pub struct Mailbox {
+    pending: std::collections::BTreeMap<u16, Vec<Envelope>>,
+}
+
+impl Mailbox {
+    pub fn put(&mut self, m: Envelope) {
+        self.pending.entry(m.slot).or_default().push(m);
+    }
+
+    /// The messages of `slot` due by `at`, in delivery order.
+    pub fn take_due(&mut self, slot: u16, at: crate::time::Instant) -> Vec<Envelope> {
+        let Some(list) = self.pending.get_mut(&slot) else { return Vec::new() };
+        let (mut due, rest): (Vec<Envelope>, Vec<Envelope>) = list.drain(..).partition(|m| m.delivery() <= at);
+        *list = rest;
+        if list.is_empty() {
+            self.pending.remove(&slot);
+        }
+        due.sort_by_key(Envelope::order_key);
+        due
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pending.is_empty()
+    }
+}

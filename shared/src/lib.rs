@@ -6,6 +6,7 @@
 pub mod campaign;
 pub mod clock;
 pub mod current;
+pub mod experiment;
 pub mod federate;
 pub mod federates;
 pub mod host;
@@ -17,6 +18,7 @@ pub mod logging;
 pub mod msg;
 pub mod params;
 pub mod plan;
+pub mod plot;
 pub mod policy;
 pub mod results;
 pub mod rng;

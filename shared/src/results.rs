@@ -11,7 +11,7 @@ use sha2::{Digest, Sha256};
 use std::io::Write;
 
 /// One episode, as one row of `episodes.csv`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct EpisodeRecord {
     /// The campaign cell (0 for a plain run).
     pub cell: u32,

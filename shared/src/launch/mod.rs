@@ -2,6 +2,7 @@
 //! so the binary is a one-liner and tests can call them.
 
 pub mod bench;
+pub mod experiment;
 pub mod output;
 pub mod supervisor;
 
@@ -53,6 +54,10 @@ pub enum Command {
         /// Scenario TOML file.
         scenario: PathBuf,
     },
+    /// Run a paper experiment (configs/experiments/*.toml) or `all` of them.
+    Experiment(experiment::ExperimentArgs),
+    /// Merge shard folders of an experiment into the unsharded result.
+    Merge(experiment::MergeArgs),
     /// Measure round latency, the raw iceoryx2 baseline and episodes/s (see BENCHMARKS.md).
     Bench(bench::BenchArgs),
     /// (internal) one end of the raw iceoryx2 ping-pong baseline.
@@ -297,6 +302,8 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Run(args) => run(args, &interrupted).map(|_| ()),
         Command::Check { scenario } => check(scenario),
         Command::Bench(args) => bench::run(args, &interrupted),
+        Command::Experiment(args) => experiment::run(args, &interrupted),
+        Command::Merge(args) => experiment::merge(args),
         Command::Pingpong { prefix, end, wait } => crate::ipc::pingpong::run(prefix, *end, *wait, 0)
             .map(|_| ())
             .map_err(|e| Failure { code: EXIT_FAILED, message: format!("{e:#}") }),

@@ -1,0 +1,224 @@
+//! The paper's experiments (MODEL.md §9) as grids of cells.
+//!
+//! An experiment file names a base scenario, the parameters it varies (each
+//! setting one or more scenario keys), and the policies; every combination is
+//! a cell, run `runs` times. Policy P's cell runs Algorithm 1 with `[P, fallback]`
+//! ("the satellite replan policy was still available", V-B).
+//!
+//! Random streams are keyed by the episode's index within its cell, not by the
+//! cell, so every cell of an experiment sees the same ocean draws (common
+//! random numbers): differences between policies at one x are differences of
+//! policy, not of luck, and sharding or resuming cannot change a number.
+
+pub mod summary;
+
+use crate::campaign::{Campaign, Cell, CellLabel};
+use crate::policy::PolicyKind;
+use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// A parameter an experiment varies.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vary {
+    /// Short name in summary.csv (`S`, `sd`, `R`, `W`).
+    pub param: String,
+    /// Axis label, with unit.
+    pub label: String,
+    /// Unit for legends (e.g. `s`, `km`).
+    #[serde(default)]
+    pub unit: String,
+    /// Scenario keys set to the value (dotted, e.g. `current.sd_x`).
+    pub keys: Vec<String>,
+    pub from: f64,
+    pub to: f64,
+    pub step: f64,
+}
+
+/// An experiment file (`configs/experiments/*.toml`).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentFile {
+    /// The paper's section, e.g. `V-B`.
+    pub id: String,
+    /// The paper's figure, e.g. `Fig. 4`.
+    pub figure: String,
+    pub title: String,
+    /// Runs per cell (the paper's).
+    pub runs: u32,
+    pub seed: u64,
+    pub policies: Vec<String>,
+    /// Policy run after each one when it fails (empty: none).
+    #[serde(default)]
+    pub fallback: Option<String>,
+    /// Scenario keys shared by every cell (the scenario file format).
+    #[serde(default)]
+    pub base: toml::Table,
+    /// One or two varied parameters: the first is the x axis; a second gives
+    /// one line per value (V-D), otherwise there is one line per policy.
+    pub vary: Vec<Vary>,
+}
+
+/// A loaded experiment.
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    pub file: ExperimentFile,
+    /// Where the file is (plan files are found relative to it).
+    pub dir: PathBuf,
+    /// File name without extension, e.g. `fig4-satellite-cost`.
+    pub name: String,
+}
+
+/// The values `from, from + step, …` up to `to` (inclusive), without float drift.
+pub fn grid(from: f64, to: f64, step: f64) -> Vec<f64> {
+    let n = ((to - from) / step + 1e-9).floor() as i64;
+    (0..=n).map(|k| ((from + k as f64 * step) * 1e9).round() / 1e9).collect()
+}
+
+impl Experiment {
+    pub fn load(path: &Path) -> Result<Experiment, String> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| format!("cannot read experiment `{}`: {e}", path.display()))?;
+        let de = toml::de::Deserializer::parse(&text).map_err(|e| format!("{}: {}", path.display(), e.message()))?;
+        let file: ExperimentFile = serde_path_to_error::deserialize(de)
+            .map_err(|e| format!("{}: {}: {}", path.display(), e.path(), e.inner().message()))?;
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let exp = Experiment { file, dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(), name };
+        exp.validate().map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(exp)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let f = &self.file;
+        if f.vary.is_empty() || f.vary.len() > 2 {
+            return Err("vary: give one or two parameters".into());
+        }
+        for (k, v) in f.vary.iter().enumerate() {
+            if !(v.step > 0.0 && v.step.is_finite() && v.from.is_finite() && v.to >= v.from) {
+                return Err(format!("vary[{k}] ({}): needs from <= to and a positive step", v.param));
+            }
+            if v.keys.is_empty() {
+                return Err(format!("vary[{k}] ({}): keys must name at least one scenario key", v.param));
+            }
+        }
+        if f.runs == 0 {
+            return Err("runs: must be at least 1".into());
+        }
+        if f.policies.is_empty() {
+            return Err("policies: needs at least one policy".into());
+        }
+        for p in f.policies.iter().chain(f.fallback.iter()) {
+            if PolicyKind::parse(p).is_none() {
+                return Err(format!("policies: unknown policy `{p}`"));
+            }
+        }
+        // Every cell must be a valid scenario: building the campaign checks it.
+        self.campaign(Some(1), None).map(|_| ())
+    }
+
+    /// The cells in order: first parameter outermost, policies innermost.
+    /// `runs` overrides the runs per cell; `seed` the seed.
+    pub fn campaign(&self, runs: Option<u32>, seed: Option<u64>) -> Result<Campaign, String> {
+        let f = &self.file;
+        let first = grid(f.vary[0].from, f.vary[0].to, f.vary[0].step);
+        let second: Vec<Option<f64>> = match f.vary.get(1) {
+            Some(v) => grid(v.from, v.to, v.step).into_iter().map(Some).collect(),
+            None => vec![None],
+        };
+        let mut cells = Vec::new();
+        for &x in &first {
+            for &y in &second {
+                for policy in &f.policies {
+                    let mut table = f.base.clone();
+                    set(&mut table, &f.vary[0].keys, x)?;
+                    if let (Some(v), Some(y)) = (f.vary.get(1), y) {
+                        set(&mut table, &v.keys, y)?;
+                    }
+                    let mut list = vec![policy.clone()];
+                    if let Some(fb) = &f.fallback {
+                        if !fb.eq_ignore_ascii_case(policy) {
+                            list.push(fb.clone());
+                        }
+                    }
+                    let replan = table.entry("replan").or_insert_with(|| toml::Value::Table(Default::default()));
+                    let toml::Value::Table(replan) = replan else { return Err("base.replan must be a table".into()) };
+                    replan.insert(
+                        "policies".into(),
+                        toml::Value::Array(list.into_iter().map(toml::Value::String).collect()),
+                    );
+                    table.insert("seed".into(), toml::Value::Integer(seed.unwrap_or(f.seed) as i64));
+                    table.insert("episodes".into(), toml::Value::Integer(runs.unwrap_or(f.runs) as i64));
+                    let label = CellLabel {
+                        experiment: f.id.clone(),
+                        param: f.vary[0].param.clone(),
+                        value: Some(x),
+                        param2: f.vary.get(1).map(|v| v.param.clone()).unwrap_or_default(),
+                        value2: y,
+                        policy: PolicyKind::parse(policy).map(|p| p.name().to_string()).unwrap_or_default(),
+                    };
+                    let mut name = format!("{} {}={x}", f.id, label.param);
+                    if let Some(y) = y {
+                        name.push_str(&format!(" {}={y}", label.param2));
+                    }
+                    name.push_str(&format!(" {}", label.policy));
+                    table.insert("name".into(), toml::Value::String(name));
+                    let text = toml::to_string(&table).map_err(|e| e.to_string())?;
+                    let scenario =
+                        Scenario::from_toml(&text, &self.dir).map_err(|e| format!("cell {}: {}", cells.len(), e.0))?;
+                    cells.push(Cell { index: cells.len() as u32, label, scenario: Arc::new(scenario) });
+                }
+            }
+        }
+        Ok(Campaign { cells })
+    }
+}
+
+/// Sets dotted scenario keys (`constants.max_wifi_wait_s`) to a number.
+fn set(table: &mut toml::Table, keys: &[String], value: f64) -> Result<(), String> {
+    for key in keys {
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut t = &mut *table;
+        for p in &parts[..parts.len() - 1] {
+            let next = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+            t = match next {
+                toml::Value::Table(t) => t,
+                _ => return Err(format!("vary key `{key}`: `{p}` is not a table")),
+            };
+        }
+        t.insert(parts[parts.len() - 1].to_string(), toml::Value::Float(value));
+    }
+    Ok(())
+}
+
+/// The experiment files of `configs/experiments/`, sorted by name.
+pub fn all_in(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| format!("cannot read {}: {e}", dir.display()))?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "toml")
+                && p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("fig"))
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grids_hit_their_end_points_exactly() {
+        assert_eq!(grid(0.0, 1800.0, 150.0).len(), 13);
+        let sd = grid(0.0, 0.5, 0.02);
+        assert_eq!(sd.len(), 26);
+        assert_eq!(sd[3], 0.06);
+        assert_eq!(sd[25], 0.5);
+        assert_eq!(grid(30.0, 300.0, 30.0).len(), 10);
+        assert_eq!(grid(0.0, 0.3, 0.02).len(), 16);
+    }
+}

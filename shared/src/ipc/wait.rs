@@ -37,8 +37,9 @@ impl WaitMode {
 
 /// How long `hybrid` spins before it blocks.
 pub const HYBRID_SPIN: Duration = Duration::from_micros(50);
-/// How often a blocked process wakes to check that its launcher still lives.
-const IDLE_CHECK: Duration = Duration::from_millis(250);
+/// How often a blocked process wakes to check that its launcher still lives
+/// (and, should a wake-up still be lost, the longest it can cost).
+const IDLE_CHECK: Duration = Duration::from_millis(50);
 
 /// Waits on one listener in the configured mode.
 pub struct Waiter<'a, 'ws, 'att> {
@@ -80,6 +81,16 @@ impl Waiter<'_, '_, '_> {
                 }
                 std::hint::spin_loop();
                 continue;
+            }
+            // Reset iceoryx2's notification state before sleeping. Its event
+            // keeps an "already notified" flag; a drain that races with a
+            // notifier can consume the wake-up datagram while the flag stays
+            // set, and every later notify is then skipped, so the listener
+            // would only ever wake by timeout. `try_wait` clears the flag;
+            // the poll after it catches a sample whose notify was skipped.
+            let _ = self.listener.try_wait(|_| {});
+            if let Some(x) = poll()? {
+                return Ok(Some(x));
             }
             let mut woke = false;
             let timeout = IDLE_CHECK.min(budget - elapsed);

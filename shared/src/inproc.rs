@@ -57,16 +57,29 @@ pub fn inbox_service(id: FedId) -> String {
 const CHUNK: usize = 16;
 
 /// Runs a whole campaign on `threads` threads; `on_episode` sees each record.
+/// Chunks not yet started when `stop` is set are skipped (Ctrl-C): the output
+/// then holds whole chunks only.
 pub fn run_campaign(
     campaign: &Arc<Campaign>,
     threads: usize,
+    stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<RunOutput, TimeLimit> {
     let work = campaign.work();
     let chunks: Vec<&[(u32, u32)]> = work.chunks(CHUNK).collect();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("thread pool");
-    let parts: Vec<Result<RunOutput, TimeLimit>> =
-        pool.install(|| chunks.par_iter().map(|c| run_work(campaign, c.to_vec(), on_episode)).collect());
+    let parts: Vec<Result<RunOutput, TimeLimit>> = pool.install(|| {
+        chunks
+            .par_iter()
+            .map(|c| {
+                if stop.load(std::sync::atomic::Ordering::SeqCst) {
+                    Ok(RunOutput::default())
+                } else {
+                    run_work(campaign, c.to_vec(), on_episode)
+                }
+            })
+            .collect()
+    });
     let mut out = RunOutput::default();
     for p in parts {
         let p = p?;

@@ -20,7 +20,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 /// Default number of episodes kept in flight.
-pub const DEFAULT_IN_FLIGHT: usize = 64;
+pub const DEFAULT_IN_FLIGHT: usize = 1024;
 
 #[derive(Clone, Debug, clap::Parser)]
 pub struct ClockArgs {

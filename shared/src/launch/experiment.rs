@@ -234,7 +234,7 @@ fn run_one(exp: &Experiment, dir: &Path, args: &ExperimentArgs, interrupted: &Ar
                 if done.is_empty() { String::new() } else { format!(" ({} cells already done)", done.len()) }
             );
         }
-        let ran = execute(&sub, &work, &args.exec, args.quiet, interrupted, |_| {})?;
+        let ran = execute(&sub, &work, &args.exec, args.quiet, interrupted)?;
         // Keep every complete cell, whatever happened.
         let mut by_cell: BTreeMap<u32, Vec<EpisodeRecord>> = BTreeMap::new();
         for mut r in ran.output.episodes.clone() {

@@ -181,7 +181,6 @@ pub fn execute(
     exec: &ExecArgs,
     quiet: bool,
     interrupted: &Arc<AtomicBool>,
-    mut on_cell: impl FnMut(u32),
 ) -> Result<Executed, Failure> {
     let failed = |message: String| Failure { code: EXIT_FAILED, message };
     campaign.save(&dir.join("campaign.json")).map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
@@ -190,10 +189,33 @@ pub fn execute(
         return Err(bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another")));
     }
     let bar = progress_bar(campaign.episodes(), quiet);
+    let total_cells = campaign.cells.len();
+    let cells_done = std::sync::atomic::AtomicUsize::new(0);
+    let cell_finished = |bar: &ProgressBar| {
+        let n = cells_done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+        if total_cells > 1 {
+            bar.set_message(format!("cells {n}/{total_cells}"));
+        }
+    };
+    if total_cells > 1 {
+        bar.set_message(format!("cells 0/{total_cells}"));
+    }
     let started = std::time::Instant::now();
     let threads = exec.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    // In process, a cell is done when its last episode is.
+    let left: Vec<std::sync::atomic::AtomicU32> =
+        campaign.cells.iter().map(|c| std::sync::atomic::AtomicU32::new(c.runs())).collect();
+    let on_record = |r: &crate::results::EpisodeRecord| {
+        bar.inc(1);
+        if left[r.cell as usize].fetch_sub(1, std::sync::atomic::Ordering::SeqCst) == 1 {
+            cell_finished(&bar);
+        }
+    };
     let (output, processes, failure) = match exec.transport {
-        Transport::Inproc => match inproc::run_campaign(campaign, threads, &|_| bar.inc(1)) {
+        Transport::Inproc => match inproc::run_campaign(campaign, threads, interrupted, &on_record) {
+            Ok(out) if interrupted.load(std::sync::atomic::Ordering::SeqCst) => {
+                (out, Vec::new(), Some(Failure { code: EXIT_INTERRUPTED, message: "interrupted (Ctrl-C)".into() }))
+            }
             Ok(out) => (out, Vec::new(), None),
             Err(e) => (inproc::RunOutput::default(), Vec::new(), Some(failed(e.to_string()))),
         },
@@ -208,7 +230,7 @@ pub fn execute(
             let n_auvs = campaign.max_auvs();
             let result = CoSim::run(dir, n_auvs, &opts, interrupted, |p| match p {
                 Progress::Episode => bar.inc(1),
-                Progress::Cell(c) => on_cell(c),
+                Progress::Cell(_) => cell_finished(&bar),
             });
             let mut processes = vec!["clock".to_string()];
             processes.extend(crate::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));
@@ -242,7 +264,7 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
         .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
     let scenario = Arc::new(scenario);
     let campaign = Arc::new(Campaign::single(scenario.clone()));
-    let done = execute(&campaign, &dir, &args.exec, args.quiet, interrupted, |_| {})?;
+    let done = execute(&campaign, &dir, &args.exec, args.quiet, interrupted)?;
     let summary = write_run(&dir, &scenario, done.output, done.meta).map_err(|e| Failure {
         code: EXIT_FAILED,
         message: format!("cannot write results to {}: {e}", dir.display()),
@@ -267,7 +289,7 @@ fn progress_bar(episodes: u64, quiet: bool) -> ProgressBar {
     }
     let bar = ProgressBar::new(episodes);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} episodes {pos}/{len} [{bar:30}] {per_sec} eta {eta}")
+        ProgressStyle::with_template("{spinner} {msg} episodes {pos}/{len} [{bar:30}] {per_sec} eta {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar

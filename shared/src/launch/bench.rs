@@ -8,7 +8,7 @@ use super::supervisor::{fresh_prefix, own_bin_dir, CoSim, CoSimOptions};
 use super::{default_scenario, Failure, EXIT_FAILED};
 use crate::inproc;
 use crate::ipc::clock_host::percentiles;
-use crate::ipc::parts::read_clock_report;
+use crate::ipc::parts::{read_clock_report, ClockReport};
 use crate::ipc::pingpong::{self, End};
 use crate::ipc::wait::WaitMode;
 use crate::scenario::Scenario;
@@ -40,6 +40,71 @@ pub struct BenchArgs {
     /// Where to write bench.json (default: runs/bench-<time>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Instead: time the whole reproduction (`experiment all` at the paper's
+    /// run counts) in process and through the co-sim, in this one run.
+    #[arg(long)]
+    pub reproduction: bool,
+}
+
+/// `bench --reproduction`: both transports over the paper's 149 000 episodes.
+fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+    use super::experiment::{run as experiment, ExperimentArgs};
+    use super::{ExecArgs, Transport};
+    let mut timings = Vec::new();
+    for (name, transport) in [("inproc", Transport::Inproc), ("iceoryx2", Transport::Iceoryx2)] {
+        let out = dir.join(format!("repro-{name}"));
+        let args = ExperimentArgs {
+            config: "all".into(),
+            runs: None,
+            seed: None,
+            out: Some(out.clone()),
+            shard: None,
+            resume: false,
+            exec: ExecArgs {
+                transport,
+                wait: WaitMode::Block,
+                in_flight: crate::ipc::clock_host::DEFAULT_IN_FLIGHT,
+                threads: None,
+                round_timeout_ms: 5000,
+                prefix: None,
+            },
+            quiet: true,
+        };
+        let t0 = std::time::Instant::now();
+        experiment(&args, interrupted)?;
+        let total = t0.elapsed().as_secs_f64();
+        // Simulation time only (without writing outputs), from each experiment's summary.
+        let mut sim = 0.0;
+        let mut episodes = 0u64;
+        let mut csvs = Vec::new();
+        let mut subdirs: Vec<PathBuf> =
+            std::fs::read_dir(&out).map_err(|e| failed(e.to_string()))?.flatten().map(|e| e.path()).collect();
+        subdirs.sort();
+        for d in subdirs {
+            let s: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(d.join("summary.json")).map_err(|e| failed(e.to_string()))?)
+                    .map_err(|e| failed(e.to_string()))?;
+            sim += s["wall_time_s"].as_f64().unwrap_or(0.0);
+            episodes += s["episodes"].as_u64().unwrap_or(0);
+            csvs.push(std::fs::read(d.join("summary.csv")).map_err(|e| failed(e.to_string()))?);
+        }
+        eprintln!("{name}: {episodes} episodes, {sim:.2} s simulating, {total:.2} s with outputs");
+        timings.push((name, episodes, sim, total, csvs));
+    }
+    let identical = timings[0].4 == timings[1].4;
+    println!("machine: {}", machine_description());
+    println!("| transport | episodes | simulation wall (s) | episodes/s | with outputs (s) |");
+    println!("|---|---|---|---|---|");
+    for (name, episodes, sim, total, _) in &timings {
+        println!("| {name} | {episodes} | {sim:.2} | {:.0} | {total:.2} |", *episodes as f64 / sim);
+    }
+    let ratio = (timings[1].1 as f64 / timings[1].2) / (timings[0].1 as f64 / timings[0].2);
+    println!("co-sim throughput / in-process throughput: {:.2}", ratio);
+    println!("summary.csv identical on both transports: {identical}");
+    if !identical {
+        return Err(failed("the transports disagree on summary.csv"));
+    }
+    Ok(())
 }
 
 #[derive(Serialize, Debug)]
@@ -49,8 +114,10 @@ struct ModeResult {
     round_us: [f64; 4],
     round_over_raw_p50: f64,
     round_over_raw_p99: f64,
+    cosim_episodes_per_s_k1: f64,
     cosim_episodes_per_s: f64,
-    cosim_rounds: u64,
+    in_flight: usize,
+    cosim_clock_rounds: u64,
     cosim_wall_s: f64,
 }
 
@@ -98,6 +165,9 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
         PathBuf::from(format!("runs/bench-{stamp}"))
     });
     std::fs::create_dir_all(&dir).map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
+    if args.reproduction {
+        return reproduction(&dir, interrupted);
+    }
 
     // In-process throughput.
     let mut s = base.clone();
@@ -120,29 +190,39 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
         let mut s = base.clone();
         s.trace = false;
         s.episodes = args.episodes;
-        let run_dir = dir.join(format!("cosim-{}", mode.name()));
-        std::fs::create_dir_all(&run_dir).map_err(|e| failed(e.to_string()))?;
-        crate::campaign::Campaign::single(Arc::new(s.clone()))
-            .save(&run_dir.join("campaign.json"))
-            .map_err(|e| failed(e.to_string()))?;
-        let opts = CoSimOptions {
-            prefix: fresh_prefix(),
-            wait: mode,
-            round_timeout_ms: 5000,
-            in_flight: args.in_flight,
-            bin_dir: own_bin_dir(),
+        // One episode in flight: a round is then the protocol's own cost,
+        // comparable with the raw round trip. Then the default batching, for
+        // throughput.
+        let cosim = |k: usize, tag: &str| -> Result<(f64, ClockReport), Failure> {
+            let run_dir = dir.join(format!("cosim-{}-{tag}", mode.name()));
+            std::fs::create_dir_all(&run_dir).map_err(|e| failed(e.to_string()))?;
+            crate::campaign::Campaign::single(Arc::new(s.clone()))
+                .save(&run_dir.join("campaign.json"))
+                .map_err(|e| failed(e.to_string()))?;
+            let opts = CoSimOptions {
+                prefix: fresh_prefix(),
+                wait: mode,
+                round_timeout_ms: 5000,
+                in_flight: k,
+                bin_dir: own_bin_dir(),
+            };
+            let t0 = std::time::Instant::now();
+            CoSim::run(&run_dir, s.n_auvs(), &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;
+            let wall = t0.elapsed().as_secs_f64();
+            let report = read_clock_report(&run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
+            Ok((wall, report))
         };
-        let t0 = std::time::Instant::now();
-        CoSim::run(&run_dir, s.n_auvs(), &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;
-        let wall = t0.elapsed().as_secs_f64();
-        let report = read_clock_report(&run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
-        let round = report.round_latency_us.ok_or_else(|| failed("no rounds measured"))?;
+        let (wall1, report1) = cosim(1, "k1")?;
+        let round = report1.round_latency_us.ok_or_else(|| failed("no rounds measured"))?;
+        let (wall, report) = cosim(args.in_flight, "batched")?;
         eprintln!(
-            "co-sim ({}): round p50 {:.1} µs, p99 {:.1} µs; {:.1} episodes/s",
+            "co-sim ({}): round p50 {:.1} µs, p99 {:.1} µs with 1 episode in flight; {:.1} episodes/s with 1, {:.1} with {}",
             mode.name(),
             round[0],
             round[2],
-            s.episodes as f64 / wall
+            s.episodes as f64 / wall1,
+            s.episodes as f64 / wall,
+            args.in_flight
         );
         modes.push(ModeResult {
             wait: mode.name(),
@@ -150,8 +230,10 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
             round_us: round,
             round_over_raw_p50: round[0] / raw[0],
             round_over_raw_p99: round[2] / raw[2],
+            cosim_episodes_per_s_k1: s.episodes as f64 / wall1,
             cosim_episodes_per_s: s.episodes as f64 / wall,
-            cosim_rounds: report.traffic.rounds,
+            in_flight: args.in_flight,
+            cosim_clock_rounds: report.traffic.clock_rounds,
             cosim_wall_s: wall,
         });
     }
@@ -168,11 +250,11 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     std::fs::write(dir.join("bench.json"), &json).map_err(|e| failed(e.to_string()))?;
     println!("machine: {}", report.machine);
     println!("in-process: {:.0} episodes/s ({} episodes)", report.inproc_episodes_per_s, report.episodes_inproc);
-    println!("| wait | raw RTT p50 / p99 (µs) | round p50 / p99 (µs) | round/raw p50 | round/raw p99 | co-sim episodes/s | co-sim / in-process |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| wait | raw RTT p50 / p99 (µs) | round p50 / p99 (µs), K = 1 | round/raw p50 | round/raw p99 | co-sim episodes/s, K = 1 | co-sim episodes/s, K = {} | co-sim / in-process |", args.in_flight);
+    println!("|---|---|---|---|---|---|---|---|");
     for m in &report.modes {
         println!(
-            "| {} | {:.1} / {:.1} | {:.1} / {:.1} | {:.2} | {:.2} | {:.1} | {:.4} |",
+            "| {} | {:.1} / {:.1} | {:.1} / {:.1} | {:.2} | {:.2} | {:.1} | {:.1} | {:.3} |",
             m.wait,
             m.raw_rtt_us[0],
             m.raw_rtt_us[2],
@@ -180,6 +262,7 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
             m.round_us[2],
             m.round_over_raw_p50,
             m.round_over_raw_p99,
+            m.cosim_episodes_per_s_k1,
             m.cosim_episodes_per_s,
             m.cosim_episodes_per_s / report.inproc_episodes_per_s
         );

@@ -205,7 +205,10 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         s.plan_bytes.with_rationales, s.plan_bytes.without_rationales
     ));
     let msgs: u64 = s.messages_per_service.values().sum();
-    t.push_str(&format!("  co-sim           {} rounds, {} messages, {:.3} s wall\n", s.rounds, msgs, s.wall_time_s));
+    t.push_str(&format!(
+        "  co-sim           {} instants granted in {} clock rounds, {} messages, {:.3} s wall\n",
+        s.rounds, s.clock_rounds, msgs, s.wall_time_s
+    ));
     if let Some(h) = &s.trace_hash {
         t.push_str(&format!("  trace hash       {h}\n"));
     }

@@ -55,22 +55,17 @@ impl SummaryRow {
     }
 
     pub fn fields(&self) -> Vec<String> {
-        let num = |v: Option<f64>| v.map(|v| format!("{v}")).unwrap_or_default();
-        let l = &self.label;
-        vec![
-            l.experiment.clone(),
-            l.param.clone(),
-            num(l.value),
-            l.param2.clone(),
-            num(l.value2),
-            l.policy.clone(),
+        // The label columns as in episodes.csv, without the cell index.
+        let mut f: Vec<String> = crate::results::cell_fields(0, &self.label).split_off(1);
+        f.extend([
             self.runs.to_string(),
             format!("{:.3}", self.mean_s),
             format!("{:.3}", self.sd_s),
             format!("{:.4}", self.sat_calls_mean),
             format!("{:.4}", self.wifi_links_mean),
             format!("{:.4}", self.replans_mean),
-        ]
+        ]);
+        f
     }
 }
 

@@ -34,6 +34,17 @@ pub struct FederateArgs {
     pub wait: WaitMode,
 }
 
+/// The whole `main` of a federate process: parse arguments, run, exit 1 with
+/// the reason on failure.
+pub fn process_main() {
+    crate::logging::init();
+    let args = <FederateArgs as clap::Parser>::parse();
+    if let Err(e) = run(&args) {
+        eprintln!("error: {} process: {e:#}", args.role);
+        std::process::exit(1);
+    }
+}
+
 /// Runs one federate process until the clock says shut down.
 pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     let campaign = Arc::new(Campaign::load(&args.run_dir.join("campaign.json"))?);

@@ -81,7 +81,8 @@ fn a_run_leaves_no_process_and_no_shared_memory_file() {
 
 /// A long co-sim in the background, with the pid of one of its processes.
 struct LongRun {
-    launcher: std::process::Child,
+    /// Taken by `finish`; killed on drop if a test fails first, so no co-sim outlives it.
+    launcher: Option<std::process::Child>,
     out: std::path::PathBuf,
     prefix: String,
     _tmp: tempfile::TempDir,
@@ -103,7 +104,7 @@ impl LongRun {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        LongRun { launcher, out, prefix: prefix.clone(), _tmp: tmp }
+        LongRun { launcher: Some(launcher), out, prefix: prefix.clone(), _tmp: tmp }
     }
 
     /// The pid of the process playing `role`, once a few episodes are done.
@@ -135,11 +136,21 @@ impl LongRun {
     }
 
     /// Waits for the launcher; checks nothing of the run is left on the machine.
-    fn finish(self) -> (Option<i32>, String, serde_json::Value) {
-        let output = self.launcher.wait_with_output().unwrap();
+    fn finish(mut self) -> (Option<i32>, String, serde_json::Value) {
+        let output = self.launcher.take().unwrap().wait_with_output().unwrap();
         assert_eq!(files_with_prefix(&self.prefix), Vec::<std::path::PathBuf>::new());
         assert_eq!(processes_mentioning(&self.prefix), Vec::<u32>::new());
         (output.status.code(), String::from_utf8_lossy(&output.stderr).into_owned(), summary(&self.out))
+    }
+}
+
+impl Drop for LongRun {
+    fn drop(&mut self) {
+        // Interrupt (not kill), so the launcher still tears its co-sim down.
+        if let Some(mut l) = self.launcher.take() {
+            let _ = std::process::Command::new("kill").args(["-INT", &l.id().to_string()]).status();
+            let _ = l.wait();
+        }
     }
 }
 
@@ -174,7 +185,7 @@ fn a_hung_process_is_named_by_the_clock_watchdog() {
 #[test]
 fn ctrl_c_tears_everything_down_and_keeps_finished_episodes() {
     let run = LongRun::start("int", &[]);
-    let launcher = run.launcher.id();
+    let launcher = run.launcher.as_ref().unwrap().id();
     run.pid_of("clock");
     LongRun::signal(launcher, "-INT");
     let (code, err, summary) = run.finish();
@@ -182,4 +193,32 @@ fn ctrl_c_tears_everything_down_and_keeps_finished_episodes() {
     assert!(err.contains("interrupted"), "{err}");
     assert_eq!(summary["complete"], false);
     assert!(summary["episodes"].as_u64().unwrap() >= 3);
+}
+
+#[test]
+fn a_three_auv_team_runs_identically_on_both_transports() {
+    // AUV 1 meets AUV 2, then AUV 3; one process per AUV (8 processes in all).
+    let plan =
+        "AUV 1\nINITIAL\nCONNECT 2\nYOYO 3 3; CANCONNECT(2)\nCONNECT 2\nYOYO 3 5; CANCONNECT(3)\nCONNECT 3\nEND\n\
+                AUV 2\nINITIAL\nCONNECT 1\nYOYO 3 3; CANCONNECT(1)\nCONNECT 1\nEND\n\
+                AUV 3\nINITIAL\nYOYO 3 5; CANCONNECT(1)\nCONNECT 1\nEND\n";
+    let text = format!(
+        "episodes = 20\nseed = 5\n[team]\nstart = [[1.0, 3.0], [1.0, 3.0], [1.0, 5.0]]\n[plan]\ninline = \"\"\"\n{plan}\"\"\"\n\
+         [current]\nsd_x = 0.1\nsd_y = 0.1\n[replan]\npolicies = [\"R-CONNECT-GOTO\", \"R-SATELLITE\"]\n"
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let ipc = run_scenario(tmp.path(), "three", &text, &[]);
+    let inproc = run_scenario(tmp.path(), "three-inproc", &text, &["--transport", "inproc"]);
+    assert_eq!(summary(&ipc)["trace_hash"], summary(&inproc)["trace_hash"]);
+    assert_eq!(summary(&ipc)["processes"].as_array().unwrap().len(), 8);
+    let csv = std::fs::read_to_string(ipc.join("episodes.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains("auv3_completion_s"));
+    // Every AUV of every episode reached END.
+    for line in csv.lines().skip(1) {
+        let cols: Vec<&str> = line.split(',').collect();
+        let n = cols.len();
+        for k in 0..3 {
+            assert!(!cols[n - 9 + 3 * k].is_empty(), "AUV {} did not finish: {line}", k + 1);
+        }
+    }
 }

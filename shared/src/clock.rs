@@ -6,10 +6,12 @@
 //! federates with work at that instant are woken. Nothing can arrive earlier
 //! than the grant, so no federate ever sees its past change.
 
-use crate::ids::FedId;
+use crate::ids::{FedId, Role};
+use crate::scenario::{OnVehicleLoss, Scenario};
 use crate::time::{Instant, Micros};
 use iceoryx2::prelude::ZeroCopySend;
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// Bitmask of federates (dense ids < 64).
 pub type FedMask = u64;
@@ -41,6 +43,12 @@ impl TimeKeeper {
     pub fn new(n_feds: usize) -> Self {
         assert!(n_feds <= 64, "wake-up masks hold at most 64 federates");
         TimeKeeper { timers: vec![None; n_feds], inbound: vec![None; n_feds], rounds: 0 }
+    }
+
+    /// Drops a federate: it has no timer and no mail any more.
+    pub fn forget(&mut self, fed: FedId) {
+        self.timers[fed.index()] = None;
+        self.inbound[fed.index()] = None;
     }
 
     /// Forgets everything, for a new episode.
@@ -121,14 +129,15 @@ impl GrantKind {
     }
 }
 
-/// An episode passed its simulated time limit.
+/// Why the scheduler stopped a campaign.
 #[derive(Debug, Clone, thiserror::Error)]
-#[error("cell {cell} episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing")]
-pub struct TimeLimit {
-    pub cell: u32,
-    pub episode: u32,
-    pub limit_s: f64,
-    pub at: Instant,
+pub enum TimeLimit {
+    #[error(
+        "cell {cell} episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing"
+    )]
+    Exceeded { cell: u32, episode: u32, limit_s: f64, at: Instant },
+    #[error("{fed} was lost (fault plan) at simulated time {at_s} s of cell {cell} episode {episode}; on_vehicle_loss = \"abort\" ends the run")]
+    VehicleLost { fed: FedId, cell: u32, episode: u32, at_s: f64 },
 }
 
 enum Slot {
@@ -142,6 +151,8 @@ pub struct Round {
     pub entries: Vec<Vec<GrantEntry>>,
     /// Episodes whose `End` is in this round.
     pub finished: Vec<(u32, u32)>,
+    /// Federates lost (fault plan) for the first time in this round.
+    pub lost: Vec<FedId>,
 }
 
 /// Keeps up to K episodes in flight, each with its own [`TimeKeeper`]: in one
@@ -153,8 +164,10 @@ pub struct Scheduler {
     n_feds: usize,
     slots: Vec<Slot>,
     queue: VecDeque<(u32, u32)>,
-    /// Simulated time limit of each cell.
-    limits: Vec<Micros>,
+    /// Each cell's scenario: its time limit and fault plan.
+    cells: Vec<Arc<Scenario>>,
+    /// Federates lost so far (they are never granted again).
+    dead: FedMask,
     /// Clock rounds issued.
     pub rounds: u64,
     /// Advance grants summed over episodes (what K = 1 would need as rounds).
@@ -162,38 +175,54 @@ pub struct Scheduler {
 }
 
 impl Scheduler {
-    pub fn new(n_feds: usize, in_flight: usize, work: Vec<(u32, u32)>, limits: Vec<Micros>) -> Self {
+    pub fn new(n_feds: usize, in_flight: usize, work: Vec<(u32, u32)>, cells: Vec<Arc<Scenario>>) -> Self {
         let k = in_flight.clamp(1, u16::MAX as usize);
         Scheduler {
             n_feds,
             slots: (0..k).map(|_| Slot::Idle).collect(),
             queue: work.into(),
-            limits,
+            cells,
+            dead: 0,
             rounds: 0,
             episode_rounds: 0,
         }
     }
 
+    /// Whether `fed` is lost at time `t` of an episode (fault plan).
+    fn lost(&self, cell: u32, episode: u32, fed: FedId, t: Micros) -> bool {
+        match Role::of(fed) {
+            Role::Auv(a) => self.cells[cell as usize].is_lost(episode, a, t),
+            _ => false,
+        }
+    }
+
+    /// Takes note of a loss: the run ends (abort) or the federate is dropped.
+    fn declare_lost(
+        &mut self,
+        round: &mut Round,
+        cell: u32,
+        episode: u32,
+        fed: FedId,
+        t: Micros,
+    ) -> Result<(), TimeLimit> {
+        if self.cells[cell as usize].on_vehicle_loss == OnVehicleLoss::Abort {
+            return Err(TimeLimit::VehicleLost { fed, cell, episode, at_s: crate::time::us_to_secs(t) });
+        }
+        if self.dead & (1u64 << fed.0) == 0 {
+            self.dead |= 1u64 << fed.0;
+            round.lost.push(fed);
+        }
+        Ok(())
+    }
+
     /// The next round, or `None` when the campaign is done.
     pub fn next_round(&mut self) -> Result<Option<Round>, TimeLimit> {
-        let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new() };
-        let all = |round: &mut Round, entry: GrantEntry| round.entries.iter_mut().for_each(|e| e.push(entry));
-        for (s, slot) in self.slots.iter_mut().enumerate() {
+        let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
+        for s in 0..self.slots.len() {
             let s16 = s as u16;
-            if let Slot::Running { cell, episode, tk, granted } = slot {
-                match tk.next_grant() {
+            if let Slot::Running { cell, episode, .. } = self.slots[s] {
+                match self.advance_slot(s, &mut round)? {
                     Some(g) => {
-                        let limit = self.limits[*cell as usize];
-                        if g.at.us > limit {
-                            return Err(TimeLimit {
-                                cell: *cell,
-                                episode: *episode,
-                                limit_s: crate::time::us_to_secs(limit),
-                                at: g.at,
-                            });
-                        }
-                        *granted = g.at;
-                        self.episode_rounds += 1;
                         for id in ids_of(g.woken) {
                             round.entries[id.index()].push(GrantEntry {
                                 slot: s16,
@@ -204,22 +233,80 @@ impl Scheduler {
                         continue;
                     }
                     None => {
-                        round.finished.push((*cell, *episode));
-                        all(&mut round, GrantEntry { slot: s16, at: *granted, kind: GrantKind::End });
-                        *slot = Slot::Idle;
+                        let Slot::Running { granted, .. } = self.slots[s] else { unreachable!() };
+                        round.finished.push((cell, episode));
+                        for k in 0..self.n_feds {
+                            let id = FedId(k as u16);
+                            if self.lost(cell, episode, id, granted.us) {
+                                self.declare_lost(&mut round, cell, episode, id, granted.us)?;
+                            } else {
+                                round.entries[k].push(GrantEntry { slot: s16, at: granted, kind: GrantKind::End });
+                            }
+                        }
+                        self.slots[s] = Slot::Idle;
                     }
                 }
             }
             if let Some((cell, episode)) = self.queue.pop_front() {
-                all(&mut round, GrantEntry { slot: s16, at: Instant::ZERO, kind: GrantKind::Begin { cell, episode } });
-                *slot = Slot::Running { cell, episode, tk: TimeKeeper::new(self.n_feds), granted: Instant::ZERO };
+                for k in 0..self.n_feds {
+                    let id = FedId(k as u16);
+                    if self.lost(cell, episode, id, 0) {
+                        self.declare_lost(&mut round, cell, episode, id, 0)?;
+                    } else {
+                        let kind = GrantKind::Begin { cell, episode };
+                        round.entries[k].push(GrantEntry { slot: s16, at: Instant::ZERO, kind });
+                    }
+                }
+                self.slots[s] =
+                    Slot::Running { cell, episode, tk: TimeKeeper::new(self.n_feds), granted: Instant::ZERO };
             }
         }
-        if round.entries.iter().all(Vec::is_empty) {
+        if round.entries.iter().all(Vec::is_empty) && round.lost.is_empty() {
             return Ok(None);
         }
         self.rounds += 1;
         Ok(Some(round))
+    }
+
+    /// The running slot's next grant, without the federates lost by then;
+    /// `None` when the episode is over.
+    fn advance_slot(&mut self, s: usize, round: &mut Round) -> Result<Option<Grant>, TimeLimit> {
+        loop {
+            let Slot::Running { cell, episode, tk, .. } = &mut self.slots[s] else { return Ok(None) };
+            let (cell, episode) = (*cell, *episode);
+            let Some(g) = tk.next_grant() else { return Ok(None) };
+            let limit = self.cells[cell as usize].max_sim_time_us;
+            if g.at.us > limit {
+                return Err(TimeLimit::Exceeded { cell, episode, limit_s: crate::time::us_to_secs(limit), at: g.at });
+            }
+            // A vehicle lost by now is dropped (and reported) at its loss time,
+            // whether or not it had anything due.
+            let mut woken = g.woken;
+            if !self.cells[cell as usize].losses.is_empty() {
+                for k in 0..self.n_feds {
+                    let id = FedId(k as u16);
+                    if self.lost(cell, episode, id, g.at.us) {
+                        let at = match Role::of(id) {
+                            Role::Auv(a) => self.cells[cell as usize].lost_at(episode, a).unwrap_or(g.at.us),
+                            _ => g.at.us,
+                        };
+                        self.declare_lost(round, cell, episode, id, at)?;
+                        woken &= !(1u64 << id.0);
+                        if let Slot::Running { tk, .. } = &mut self.slots[s] {
+                            tk.forget(id);
+                        }
+                    }
+                }
+            }
+            if woken == 0 {
+                continue;
+            }
+            if let Slot::Running { granted, .. } = &mut self.slots[s] {
+                *granted = g.at;
+            }
+            self.episode_rounds += 1;
+            return Ok(Some(Grant { at: g.at, woken }));
+        }
     }
 
     /// Records a federate's report for a slot granted in the current round.
@@ -256,7 +343,8 @@ mod tests {
     fn scheduler_keeps_k_episodes_in_flight_and_refills_slots() {
         // Two federates; federate 0 has one timer at 5 s in every episode.
         let work = vec![(0, 0), (0, 1), (0, 2)];
-        let mut sch = Scheduler::new(2, 2, work, vec![i64::MAX]);
+        let cell = Arc::new(Scenario::default_mission());
+        let mut sch = Scheduler::new(2, 2, work, vec![cell]);
         let r = sch.next_round().unwrap().unwrap();
         assert_eq!(r.entries[0].len(), 2, "two episodes begin at once");
         for e in &r.entries[0] {

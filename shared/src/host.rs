@@ -89,6 +89,15 @@ impl RoleHost {
                 });
             }
         }
+        // Nothing reaches a vehicle lost by the fault plan (its process is gone).
+        let scenario = &self.campaign.cell(inst.cell).scenario;
+        if !scenario.losses.is_empty() {
+            let (episode, now) = (inst.outbox.episode, inst.outbox.now.us);
+            inst.outbox.messages.retain(|m| match Role::of(m.to) {
+                Role::Auv(a) => !scenario.is_lost(episode, a, now),
+                _ => true,
+            });
+        }
         let sent_to = mask_of(inst.outbox.messages.iter().map(|m| m.to));
         sent.append(&mut inst.outbox.messages);
         let next = inst.fed.next_event();

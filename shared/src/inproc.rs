@@ -103,8 +103,8 @@ fn run_work(
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<RunOutput, TimeLimit> {
     let roles = Role::all(campaign.max_auvs());
-    let limits = campaign.cells.iter().map(|c| c.scenario.max_sim_time_us).collect();
-    let mut scheduler = Scheduler::new(roles.len(), 1, work, limits);
+    let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
+    let mut scheduler = Scheduler::new(roles.len(), 1, work, cells);
     let mut hosts: Vec<RoleHost> = roles.iter().map(|r| RoleHost::new(*r, campaign.clone())).collect();
     let mut mailboxes: Vec<Mailbox> = roles.iter().map(|_| Mailbox::default()).collect();
     let mut finished: BTreeMap<(u32, u32), Vec<Finished>> = BTreeMap::new();

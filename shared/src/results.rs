@@ -36,7 +36,8 @@ impl EpisodeRecord {
             sat: SatelliteStats::default(),
             wifi: WifiStats::default(),
             planner: PlannerStats::default(),
-            auvs: vec![AuvStats::default(); n_auvs],
+            // An AUV that reported nothing was lost (fault plan).
+            auvs: vec![AuvStats { lost: true, ..AuvStats::default() }; n_auvs],
         };
         for s in stats {
             match s {
@@ -60,6 +61,10 @@ impl EpisodeRecord {
         self.auvs.iter().map(|a| a.replans).sum()
     }
 
+    pub fn lost_auvs(&self) -> u32 {
+        self.auvs.iter().filter(|a| a.lost).count() as u32
+    }
+
     pub fn policy_runs(&self, kind: PolicyKind) -> u32 {
         self.auvs.iter().map(|a| a.policy_runs[kind.index()]).sum()
     }
@@ -74,6 +79,7 @@ impl EpisodeRecord {
             "wifi_links",
             "wifi_attempts",
             "replans",
+            "lost_auvs",
         ]
         .map(String::from)
         .to_vec();
@@ -96,6 +102,7 @@ impl EpisodeRecord {
             self.wifi.links.to_string(),
             self.wifi.attempts.to_string(),
             self.replans().to_string(),
+            self.lost_auvs().to_string(),
         ];
         row.extend(PolicyKind::ALL.iter().map(|p| self.policy_runs(*p).to_string()));
         for a in &self.auvs {

@@ -39,6 +39,22 @@ pub struct ScenarioFile {
     pub current: Option<CurrentFile>,
     pub replan: Option<ReplanFile>,
     pub run: Option<RunFile>,
+    /// The fault plan (FAULTS.md).
+    pub faults: Option<Vec<FaultFile>>,
+}
+
+/// One fault of the fault plan, as written.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultFile {
+    /// The process it hits, e.g. `auv:2`.
+    pub target: String,
+    /// Simulated time it fires at: seconds, or a string like `"12000s"`.
+    pub at: toml::Value,
+    /// The episode it fires in (default 0).
+    pub episode: Option<u32>,
+    /// What happens: `kill`.
+    pub kind: String,
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -110,6 +126,26 @@ pub struct RunFile {
     pub trace: Option<bool>,
     /// An episode that has not finished by this simulated time is an error.
     pub max_sim_time_s: Option<f64>,
+    /// What a lost vehicle does to the run: `abort` (default) or `continue`.
+    pub on_vehicle_loss: Option<String>,
+}
+
+/// A vehicle killed by the fault plan: lost in `episode` from `at_us`, and from
+/// the start of every later episode (its process is gone).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct VehicleLoss {
+    pub auv: u16,
+    pub episode: u32,
+    pub at_us: Micros,
+}
+
+/// What a lost vehicle does to the run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum OnVehicleLoss {
+    /// The run ends with an error naming the vehicle.
+    Abort,
+    /// The vehicle is declared lost; the survivors finish the plan.
+    Continue,
 }
 
 /// Algorithm 1's cost function.
@@ -135,6 +171,8 @@ pub struct Scenario {
     pub cost: CostFunction,
     pub trace: bool,
     pub max_sim_time_us: Micros,
+    pub losses: Vec<VehicleLoss>,
+    pub on_vehicle_loss: OnVehicleLoss,
 }
 
 /// Default start of every AUV (MODEL.md §2's reading).
@@ -236,6 +274,12 @@ impl Scenario {
             policies,
             cost,
             trace: run.trace.unwrap_or(true),
+            losses: resolve_faults(file.faults.unwrap_or_default(), n)?,
+            on_vehicle_loss: match run.on_vehicle_loss.as_deref().unwrap_or("abort") {
+                "abort" => OnVehicleLoss::Abort,
+                "continue" => OnVehicleLoss::Continue,
+                other => return Err(bad(format!("run.on_vehicle_loss: `{other}` (expected abort or continue)"))),
+            },
             max_sim_time_us: secs_to_us(max_sim),
         })
     }
@@ -290,6 +334,24 @@ impl Scenario {
             run: Some(RunFile {
                 trace: Some(self.trace),
                 max_sim_time_s: Some(crate::time::us_to_secs(self.max_sim_time_us)),
+                on_vehicle_loss: Some(
+                    match self.on_vehicle_loss {
+                        OnVehicleLoss::Abort => "abort",
+                        OnVehicleLoss::Continue => "continue",
+                    }
+                    .into(),
+                ),
+            }),
+            faults: (!self.losses.is_empty()).then(|| {
+                self.losses
+                    .iter()
+                    .map(|l| FaultFile {
+                        target: format!("auv:{}", l.auv),
+                        at: toml::Value::Float(crate::time::us_to_secs(l.at_us)),
+                        episode: Some(l.episode),
+                        kind: "kill".into(),
+                    })
+                    .collect()
             }),
         }
     }
@@ -300,6 +362,20 @@ impl Scenario {
 
     pub fn n_auvs(&self) -> usize {
         self.plan.n_auvs()
+    }
+
+    /// When AUV `auv` is lost in `episode`, if the fault plan kills it.
+    pub fn lost_at(&self, episode: u32, auv: u16) -> Option<Micros> {
+        self.losses
+            .iter()
+            .filter(|l| l.auv == auv && l.episode <= episode)
+            .map(|l| if l.episode < episode { 0 } else { l.at_us })
+            .min()
+    }
+
+    /// Whether AUV `auv` is lost at time `t` of `episode`.
+    pub fn is_lost(&self, episode: u32, auv: u16, t: Micros) -> bool {
+        self.lost_at(episode, auv).is_some_and(|at| at <= t)
     }
 }
 
@@ -340,6 +416,43 @@ fn non_negative(key: &str, v: Option<f64>, default: f64) -> Result<f64, Scenario
     } else {
         Err(bad(format!("{key}: must not be negative, got {v}")))
     }
+}
+
+fn resolve_faults(faults: Vec<FaultFile>, n: usize) -> Result<Vec<VehicleLoss>, ScenarioError> {
+    let mut out = Vec::new();
+    for (k, f) in faults.into_iter().enumerate() {
+        let key = format!("faults[{k}]");
+        let role: crate::ids::Role = f.target.parse().map_err(|e| bad(format!("{key}.target: {e}")))?;
+        let crate::ids::Role::Auv(auv) = role else {
+            return Err(bad(format!(
+                "{key}.target: `{}`: only AUV processes can be faulted so far (ocean, planner, gates and clock: not yet)",
+                f.target
+            )));
+        };
+        if auv as usize > n {
+            return Err(bad(format!("{key}.target: no AUV {auv} in a team of {n}")));
+        }
+        if f.kind != "kill" {
+            return Err(bad(format!(
+                "{key}.kind: `{}`: only `kill` is supported so far (pause, slow, restart and channel faults: not yet)",
+                f.kind
+            )));
+        }
+        let seconds =
+            match &f.at {
+                toml::Value::Float(v) => *v,
+                toml::Value::Integer(v) => *v as f64,
+                toml::Value::String(s) => {
+                    s.trim().strip_suffix('s').unwrap_or(s).trim().parse::<f64>().map_err(|_| {
+                        bad(format!("{key}.at: `{s}` is not a simulated time (e.g. \"12000s\" or 12000)"))
+                    })?
+                }
+                other => return Err(bad(format!("{key}.at: `{other}` is not a simulated time"))),
+            };
+        let at = non_negative(&format!("{key}.at"), Some(seconds), 0.0)?;
+        out.push(VehicleLoss { auv, episode: f.episode.unwrap_or(0), at_us: secs_to_us(at) });
+    }
+    Ok(out)
 }
 
 fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioError> {

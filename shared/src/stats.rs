@@ -13,6 +13,9 @@ pub struct AuvStats {
     pub replans: u32,
     /// Policy runs, indexed like [`PolicyKind::ALL`].
     pub policy_runs: [u32; 5],
+    /// Lost to the fault plan before the episode ended (nothing else is known).
+    #[serde(default)]
+    pub lost: bool,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -26,6 +26,7 @@ struct RendezvousState {
 
 pub struct Planner {
     scenario: Arc<Scenario>,
+    episode: u32,
     rendezvous: BTreeMap<u32, RendezvousState>,
     /// Uplinks of open sessions, by AUV.
     open: BTreeMap<u16, Uplink>,
@@ -34,7 +35,13 @@ pub struct Planner {
 
 impl Planner {
     pub fn new(scenario: Arc<Scenario>) -> Self {
-        Planner { scenario, rendezvous: BTreeMap::new(), open: BTreeMap::new(), stats: PlannerStats::default() }
+        Planner {
+            scenario,
+            episode: 0,
+            rendezvous: BTreeMap::new(),
+            open: BTreeMap::new(),
+            stats: PlannerStats::default(),
+        }
     }
 
     fn reported_from_p(&self, up: &Uplink) -> bool {
@@ -65,6 +72,12 @@ impl Planner {
             return Order::GotoGoOn { target: f.target };
         }
         let members = self.members(f.rendezvous);
+        // A partner lost to a fault will never come: release the survivor now
+        // (MODEL.md §7, extended in docs/FAULTS.md).
+        if members.iter().any(|m| *m != up.auv && self.scenario.is_lost(self.episode, *m, t)) {
+            self.stats.proceeds += 1;
+            return Order::ProceedAt { t_rel_us: t };
+        }
         let i_from_p = self.reported_from_p(up);
         let rv = self.rendezvous.entry(f.rendezvous).or_default();
         let all_reported = members.iter().all(|m| rv.reported.contains_key(m));
@@ -93,7 +106,8 @@ impl Planner {
 }
 
 impl Federate for Planner {
-    fn begin_episode(&mut self, _episode: u32, _out: &mut Outbox) {
+    fn begin_episode(&mut self, episode: u32, _out: &mut Outbox) {
+        self.episode = episode;
         self.rendezvous.clear();
         self.open.clear();
         self.stats = PlannerStats::default();

@@ -22,13 +22,14 @@ struct Listener {
 
 pub struct WifiGate {
     scenario: Arc<Scenario>,
+    episode: u32,
     listeners: BTreeMap<u16, Listener>,
     stats: WifiStats,
 }
 
 impl WifiGate {
     pub fn new(scenario: Arc<Scenario>) -> Self {
-        WifiGate { scenario, listeners: BTreeMap::new(), stats: WifiStats::default() }
+        WifiGate { scenario, episode: 0, listeners: BTreeMap::new(), stats: WifiStats::default() }
     }
 
     fn listen(&mut self, me: u16, partner: u16, position: DVec2, until_us: Micros, out: &mut Outbox) {
@@ -37,7 +38,8 @@ impl WifiGate {
         let linkable = self
             .listeners
             .get(&partner)
-            .is_some_and(|l| l.partner == me && l.until_us >= out.now.us && l.position.distance(position) < r);
+            .is_some_and(|l| l.partner == me && l.until_us >= out.now.us && l.position.distance(position) < r)
+            && !self.scenario.is_lost(self.episode, partner, out.now.us);
         if linkable {
             self.listeners.remove(&partner);
             self.stats.links += 1;
@@ -52,7 +54,8 @@ impl WifiGate {
 }
 
 impl Federate for WifiGate {
-    fn begin_episode(&mut self, _episode: u32, _out: &mut Outbox) {
+    fn begin_episode(&mut self, episode: u32, _out: &mut Outbox) {
+        self.episode = episode;
         self.listeners.clear();
         self.stats = WifiStats::default();
     }

@@ -155,8 +155,12 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
 
     collect(all, HELLO_ROUND, "0 s", Duration::from_millis(args.startup_timeout_ms), &mut |_, _| {})?;
 
-    let limits = campaign.cells.iter().map(|c| c.scenario.max_sim_time_us).collect();
-    let mut scheduler = Scheduler::new(roles.len(), args.in_flight, campaign.work(), limits);
+    let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
+    // A killed process takes every episode in flight with it: with a fault
+    // plan, episodes run one at a time so the loss happens at its simulated time only.
+    let in_flight = if campaign.cells.iter().any(|c| !c.scenario.losses.is_empty()) { 1 } else { args.in_flight };
+    let mut scheduler = Scheduler::new(roles.len(), in_flight, campaign.work(), cells);
+    let mut dead: FedMask = 0;
     let mut traffic = Traffic::default();
     let mut latencies: Vec<f64> = Vec::new();
     let mut cell_left: Vec<u32> = campaign.cells.iter().map(|c| c.runs()).collect();
@@ -174,6 +178,12 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
             latest = entries.iter().map(|e| e.at).fold(latest, |a, b| a.max(b));
             traffic.count("grant", entries.len() as u64);
             grant(&links[k], GrantHeader { round: number, shutdown: false }, entries, FedId(k as u16))?;
+        }
+        for fed in &round.lost {
+            // The launcher kills the process; it is never granted again.
+            dead |= 1u64 << fed.0;
+            writeln!(out, "FAULT kill {fed}")?;
+            out.flush()?;
         }
         let at = format!("{:.6} s", latest.secs());
         let mut reports = 0u64;
@@ -198,16 +208,18 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     }
     let shutdown = GrantHeader { round: scheduler.rounds + 1, shutdown: true };
     for (k, link) in links.iter().enumerate() {
-        grant(link, shutdown, &[], FedId(k as u16))?;
+        if dead & (1u64 << k) == 0 {
+            grant(link, shutdown, &[], FedId(k as u16))?;
+        }
     }
-    collect(all, shutdown.round, "the end", round_budget, &mut |_, _| {})?;
+    collect(all & !dead, shutdown.round, "the end", round_budget, &mut |_, _| {})?;
     traffic.rounds = scheduler.episode_rounds;
     traffic.clock_rounds = scheduler.rounds;
     let report = ClockReport {
         traffic,
         round_latency_us: percentiles(&mut latencies),
         advance_rounds: latencies.len() as u64,
-        in_flight: args.in_flight,
+        in_flight,
     };
     write_clock_report(&args.run_dir, &report)?;
     Ok(())

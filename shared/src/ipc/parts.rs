@@ -145,10 +145,13 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
         }
     }
     for ((cell, episode), stats) in by_episode {
-        if stats.len() != roles.len() {
+        let s = &campaign.cell(cell).scenario;
+        // Every role must have reported, except vehicles the fault plan kills.
+        let may_be_missing =
+            roles.iter().filter(|r| matches!(r, Role::Auv(a) if s.lost_at(episode, *a).is_some())).count();
+        if stats.len() + may_be_missing < roles.len() {
             continue;
         }
-        let s = &campaign.cell(cell).scenario;
         out.episodes.push(EpisodeRecord::from_stats(cell, episode, s.seed, s.n_auvs(), &stats));
         out.trace.extend(trace.remove(&(cell, episode)).unwrap_or_default());
     }

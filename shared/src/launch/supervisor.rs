@@ -46,6 +46,8 @@ pub struct RunFailure {
 struct Proc {
     name: String,
     child: Child,
+    /// Killed on the clock's word (fault plan): its end is not a failure.
+    faulted: bool,
 }
 
 /// The processes of one run.
@@ -139,7 +141,7 @@ impl CoSim {
             .stdout(Stdio::piped());
         let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
         let stdout = child.stdout.take().expect("piped");
-        cosim.procs.push(Proc { name: "clock".into(), child });
+        cosim.procs.push(Proc { name: "clock".into(), child, faulted: false });
         let (lines_tx, lines) = mpsc::channel::<String>();
         std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
@@ -159,7 +161,7 @@ impl CoSim {
             common(&mut cmd);
             cmd.arg("--role").arg(role.to_string()).stdout(Stdio::null());
             let child = cmd.spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))?;
-            cosim.procs.push(Proc { name: role.to_string(), child });
+            cosim.procs.push(Proc { name: role.to_string(), child, faulted: false });
         }
 
         loop {
@@ -171,6 +173,12 @@ impl CoSim {
                     progress(Progress::Episode);
                 } else if let Some(c) = line.strip_prefix("CELL ").and_then(|n| n.parse().ok()) {
                     progress(Progress::Cell(c));
+                } else if let Some(name) = line.strip_prefix("FAULT kill ") {
+                    // The fault plan: the clock has stopped granting it; kill it for real.
+                    if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
+                        p.faulted = true;
+                        let _ = p.child.kill();
+                    }
                 }
             }
             let clock_status = cosim.procs[0].child.try_wait().map_err(|e| fail(e.to_string()))?;
@@ -185,7 +193,7 @@ impl CoSim {
             // clock notices one that exits early. Anything else is a failure.
             for p in &mut cosim.procs[1..] {
                 if let Some(status) = p.child.try_wait().map_err(|e| fail(e.to_string()))? {
-                    if !status.success() {
+                    if !status.success() && !p.faulted {
                         return Err(fail(format!(
                             "process {} (pid {}) {} during the run",
                             p.name,
@@ -204,7 +212,7 @@ impl CoSim {
         for p in &mut self.procs[1..] {
             loop {
                 match p.child.try_wait() {
-                    Ok(Some(s)) if s.success() => break,
+                    Ok(Some(s)) if s.success() || p.faulted => break,
                     Ok(Some(s)) => return Err(format!("process {} {} at shutdown", p.name, describe_status(s))),
                     Ok(None) if start.elapsed() > budget => {
                         return Err(format!("process {} did not exit within {} s of the end", p.name, budget.as_secs()))

@@ -62,7 +62,10 @@ fn with_abort_a_lost_vehicle_ends_the_run_naming_it() {
 fn unsupported_faults_are_refused_naming_the_key() {
     let tmp = tempfile::tempdir().unwrap();
     for (name, fault, needle) in [
-        ("pause", "target = \"auv:1\"\nat = 10\nkind = \"pause\"", "faults[0].kind"),
+        ("restart", "target = \"auv:1\"\nat = 10\nkind = \"restart\"", "faults[0].kind"),
+        ("pause", "target = \"auv:1\"\nat = 10\nkind = \"pause\"", "faults[0].duration_s: required"),
+        ("drop", "target = \"wifi\"\nkind = \"drop\"\nprobability = 1.0", "faults[0].probability"),
+        ("window", "target = \"wifi\"\nkind = \"blackout\"\nat = 10\nuntil = 5", "faults[0].until"),
         ("ocean", "target = \"ocean\"\nat = 10\nkind = \"kill\"", "faults[0].target"),
         ("nobody", "target = \"auv:7\"\nat = 10\nkind = \"kill\"", "no AUV 7"),
         ("when", "target = \"auv:1\"\nat = \"soon\"\nkind = \"kill\"", "faults[0].at"),
@@ -73,4 +76,64 @@ fn unsupported_faults_are_refused_naming_the_key() {
         assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
         assert!(stderr(&o).contains(needle), "{name}: {}", stderr(&o));
     }
+}
+
+#[test]
+fn pausing_and_slowing_processes_changes_wall_time_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = "episodes = 3\n[current]\nsd_x = 0.08\nsd_y = 0.08\n";
+    let faults = "[[faults]]\ntarget = \"auv:1\"\nkind = \"pause\"\nat = 12000\nduration_s = 0.4\n\
+                  [[faults]]\ntarget = \"wifi\"\nkind = \"slow\"\nat = \"5000s\"\ndelay_ms = 2\n\
+                  [[faults]]\ntarget = \"clock\"\nkind = \"pause\"\nat = 20000\nduration_s = 0.2\nepisode = 1\n";
+    let plain = run_scenario(tmp.path(), "plain", base, &[]);
+    let faulted = run_scenario(tmp.path(), "faulted", &format!("{base}{faults}"), &["--round-timeout-ms", "5000"]);
+    let (a, b) = (summary(&plain), summary(&faulted));
+    assert_eq!(a["trace_hash"], b["trace_hash"]);
+    assert_eq!(a["episodes_csv_hash"], b["episodes_csv_hash"]);
+    let (wa, wb) = (a["wall_time_s"].as_f64().unwrap(), b["wall_time_s"].as_f64().unwrap());
+    assert!(wb > wa + 0.3, "the pauses cost wall time: {wa} s without, {wb} s with");
+}
+
+#[test]
+fn a_satellite_outage_delays_the_calls_made_inside_it() {
+    // MODEL.md §8's eq. 5 row T1 = 100 (extra 900 s), with the satellite out
+    // until 6000 s: both calls wait for its end; AUV 2 is back at P at 6700 s
+    // and links with AUV 1, which holds from 6600 s.
+    let mut text = displaced(0.0, 100.0 * V, &["R-SATELLITE"]);
+    text.push_str("[[faults]]\ntarget = \"satellite\"\nkind = \"outage\"\nat = 0\nuntil = 6000\nmode = \"wait\"\n");
+    let extra = inproc_completion(&text) - exact_baseline_s();
+    assert!((extra - (6700.0 - 5527.271728)).abs() < 1e-5, "{extra}");
+    // In `fail` mode the calls inside it fail after S, and the AUVs call again.
+    let failing = text.replace("mode = \"wait\"", "mode = \"fail\"");
+    let s = scenario(&failing);
+    let out = auvsim::inproc::run(&s).unwrap();
+    assert!(out.episodes[0].sat.failed >= 2, "{:?}", out.episodes[0].sat);
+    assert!(out.episodes[0].team_completion_s() > exact_baseline_s() + 900.0);
+}
+
+#[test]
+fn a_wifi_blackout_holds_links_until_it_ends() {
+    // No current: the first YOYO's rendezvous (both at P at 5527.27 s) waits
+    // for the blackout to end at 6000 s, through one R-GOTO retry.
+    let text = "[[faults]]\ntarget = \"wifi\"\nkind = \"blackout\"\nat = 5000\nuntil = 6000\n";
+    let extra = inproc_completion(text) - exact_baseline_s();
+    assert!((extra - (6000.0 - 5527.271728)).abs() < 1e-5, "{extra}");
+}
+
+#[test]
+fn seeded_drops_reproduce_and_agree_across_transports() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = "episodes = 10\nseed = 3\n[current]\nsd_x = 0.05\n\
+                [[faults]]\ntarget = \"wifi\"\nkind = \"drop\"\nprobability = 0.3\n\
+                [[faults]]\ntarget = \"satellite\"\nkind = \"drop\"\nprobability = 0.3\n";
+    let ipc = run_scenario(tmp.path(), "drops", text, &[]);
+    let inproc = run_scenario(tmp.path(), "drops-inproc", text, &["--transport", "inproc"]);
+    let again = run_scenario(tmp.path(), "drops-again", text, &["--transport", "inproc"]);
+    let csv = |d: &std::path::Path| std::fs::read(d.join("episodes.csv")).unwrap();
+    assert_eq!(csv(&ipc), csv(&inproc));
+    assert_eq!(csv(&inproc), csv(&again));
+    let trace = std::fs::read_to_string(ipc.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("\"event\":\"dropped\""), "some links or sessions were dropped");
+    let other = run_scenario(tmp.path(), "drops-seed", text, &["--transport", "inproc", "--seed", "4"]);
+    assert_ne!(csv(&inproc), csv(&other));
 }

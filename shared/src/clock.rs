@@ -309,6 +309,14 @@ impl Scheduler {
         }
     }
 
+    /// The (cell, episode) a slot is running, if any.
+    pub fn slot_of(&self, slot: u16) -> Option<(u32, u32)> {
+        match self.slots.get(slot as usize) {
+            Some(Slot::Running { cell, episode, .. }) => Some((*cell, *episode)),
+            _ => None,
+        }
+    }
+
     /// Records a federate's report for a slot granted in the current round.
     pub fn report(&mut self, fed: FedId, r: &Report) {
         if let Some(Slot::Running { tk, granted, .. }) = self.slots.get_mut(r.slot as usize) {

@@ -18,7 +18,7 @@ pub const MAX_AUVS: usize = 60;
 pub struct FedId(pub u16);
 
 /// The kind of a federate (and of its OS process).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 pub enum Role {
     Ocean,
     Planner,

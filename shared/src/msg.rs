@@ -63,6 +63,8 @@ pub enum Order {
     ProceedAt { t_rel_us: Micros },
     /// GOTO the location, then go on.
     GotoGoOn { target: Pos },
+    /// No reply: the session failed (satellite outage or a dropped session).
+    Failed,
 }
 
 /// The content of a message.

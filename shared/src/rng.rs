@@ -15,6 +15,10 @@ pub enum Purpose {
     Current = 1,
     /// R-STAR-GOTO's random phase and first point.
     Star = 2,
+    /// Whether a satellite session is lost (fault plan).
+    SatDrop = 3,
+    /// Whether a wifi link is lost (fault plan).
+    WifiDrop = 4,
 }
 
 /// SplitMix64 finaliser: a well-mixed 64-bit hash step.

@@ -44,17 +44,90 @@ pub struct ScenarioFile {
 }
 
 /// One fault of the fault plan, as written.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FaultFile {
-    /// The process it hits, e.g. `auv:2`.
+    /// The process it hits (`auv:2`, `ocean`, `planner`, `wifi`, `satellite`,
+    /// `clock`), or for channel faults the channel (`wifi`, `satellite`).
     pub target: String,
-    /// Simulated time it fires at: seconds, or a string like `"12000s"`.
-    pub at: toml::Value,
-    /// The episode it fires in (default 0).
-    pub episode: Option<u32>,
-    /// What happens: `kill`.
+    /// `kill`, `pause`, `slow` (processes); `outage`, `blackout`, `drop` (channels).
     pub kind: String,
+    /// Simulated time it fires at (or a window starts): seconds, or a string like `"12000s"`.
+    pub at: Option<toml::Value>,
+    /// End of an outage or blackout window (simulated time).
+    pub until: Option<toml::Value>,
+    /// The episode a process fault fires in (default 0); channel faults apply
+    /// to every episode unless one is given.
+    pub episode: Option<u32>,
+    /// `pause`: wall seconds the process stays stopped.
+    pub duration_s: Option<f64>,
+    /// `slow`: wall milliseconds added to each of its steps.
+    pub delay_ms: Option<f64>,
+    /// `outage`: `fail` (a call inside the window fails after S) or `wait`
+    /// (it starts when the window ends).
+    pub mode: Option<String>,
+    /// `drop`: probability that a link (wifi) or a session (satellite) is lost.
+    pub probability: Option<f64>,
+}
+
+/// A fault that costs wall time only (it cannot change a result).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct WallFault {
+    pub target: crate::ids::Role,
+    pub episode: u32,
+    pub at_us: Micros,
+    pub kind: WallFaultKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum WallFaultKind {
+    /// SIGSTOP for this many wall seconds, then SIGCONT.
+    Pause { seconds: f64 },
+    /// This many wall milliseconds added to each step from then on.
+    Slow { millis: f64 },
+}
+
+/// A window of simulated time `[from, until)`, in one episode or in all.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Window {
+    pub episode: Option<u32>,
+    pub from_us: Micros,
+    pub until_us: Micros,
+}
+
+impl Window {
+    pub fn contains(&self, episode: u32, t: Micros) -> bool {
+        self.episode.is_none_or(|e| e == episode) && self.from_us <= t && t < self.until_us
+    }
+}
+
+/// How a satellite call inside an outage behaves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum OutageMode {
+    /// The session runs its S and then fails; the AUV tries again.
+    Fail,
+    /// The session starts when the outage ends.
+    Wait,
+}
+
+/// Faults of the channels: deterministic functions of simulated time and seed.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ChannelFaults {
+    pub sat_outages: Vec<(Window, OutageMode)>,
+    pub wifi_blackouts: Vec<Window>,
+    pub sat_drop: f64,
+    pub wifi_drop: f64,
+}
+
+impl ChannelFaults {
+    /// The outage covering time `t`, if any.
+    pub fn sat_outage(&self, episode: u32, t: Micros) -> Option<(Window, OutageMode)> {
+        self.sat_outages.iter().copied().find(|(w, _)| w.contains(episode, t))
+    }
+
+    pub fn wifi_blackout(&self, episode: u32, t: Micros) -> Option<Window> {
+        self.wifi_blackouts.iter().copied().find(|w| w.contains(episode, t))
+    }
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -173,6 +246,11 @@ pub struct Scenario {
     pub max_sim_time_us: Micros,
     pub losses: Vec<VehicleLoss>,
     pub on_vehicle_loss: OnVehicleLoss,
+    pub wall_faults: Vec<WallFault>,
+    pub channels: ChannelFaults,
+    /// The fault plan as written (echoed back by `to_file`).
+    #[serde(skip)]
+    pub fault_files: Vec<FaultFile>,
 }
 
 /// Default start of every AUV (MODEL.md §2's reading).
@@ -256,6 +334,7 @@ impl Scenario {
         let current = resolve_current(file.current.unwrap_or_default(), n)?;
         let (policies, cost) = resolve_replan(file.replan.unwrap_or_default(), &plan)?;
 
+        let fault_plan = resolve_faults(file.faults.clone().unwrap_or_default(), n, params.satellite_cost)?;
         let run = file.run.unwrap_or_default();
         let max_sim = positive("run.max_sim_time_s", run.max_sim_time_s, 1.0e7)?;
         let episodes = file.episodes.unwrap_or(1);
@@ -274,7 +353,10 @@ impl Scenario {
             policies,
             cost,
             trace: run.trace.unwrap_or(true),
-            losses: resolve_faults(file.faults.unwrap_or_default(), n)?,
+            losses: fault_plan.losses,
+            wall_faults: fault_plan.wall,
+            channels: fault_plan.channels,
+            fault_files: file.faults.clone().unwrap_or_default(),
             on_vehicle_loss: match run.on_vehicle_loss.as_deref().unwrap_or("abort") {
                 "abort" => OnVehicleLoss::Abort,
                 "continue" => OnVehicleLoss::Continue,
@@ -342,17 +424,7 @@ impl Scenario {
                     .into(),
                 ),
             }),
-            faults: (!self.losses.is_empty()).then(|| {
-                self.losses
-                    .iter()
-                    .map(|l| FaultFile {
-                        target: format!("auv:{}", l.auv),
-                        at: toml::Value::Float(crate::time::us_to_secs(l.at_us)),
-                        episode: Some(l.episode),
-                        kind: "kill".into(),
-                    })
-                    .collect()
-            }),
+            faults: (!self.fault_files.is_empty()).then(|| self.fault_files.clone()),
         }
     }
 
@@ -418,41 +490,134 @@ fn non_negative(key: &str, v: Option<f64>, default: f64) -> Result<f64, Scenario
     }
 }
 
-fn resolve_faults(faults: Vec<FaultFile>, n: usize) -> Result<Vec<VehicleLoss>, ScenarioError> {
-    let mut out = Vec::new();
+/// The resolved fault plan.
+struct FaultPlan {
+    losses: Vec<VehicleLoss>,
+    wall: Vec<WallFault>,
+    channels: ChannelFaults,
+}
+
+/// A simulated time given as seconds or as a string like `"12000s"`.
+fn sim_time(key: &str, v: Option<&toml::Value>) -> Result<Micros, ScenarioError> {
+    let seconds = match v {
+        None => return Err(bad(format!("{key}: required"))),
+        Some(toml::Value::Float(v)) => *v,
+        Some(toml::Value::Integer(v)) => *v as f64,
+        Some(toml::Value::String(s)) => s
+            .trim()
+            .strip_suffix('s')
+            .unwrap_or(s)
+            .trim()
+            .parse::<f64>()
+            .map_err(|_| bad(format!("{key}: `{s}` is not a simulated time (e.g. \"12000s\" or 12000)")))?,
+        Some(other) => return Err(bad(format!("{key}: `{other}` is not a simulated time"))),
+    };
+    Ok(secs_to_us(non_negative(key, Some(seconds), 0.0)?))
+}
+
+fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Result<FaultPlan, ScenarioError> {
+    use crate::ids::Role;
+    let mut plan = FaultPlan { losses: Vec::new(), wall: Vec::new(), channels: ChannelFaults::default() };
     for (k, f) in faults.into_iter().enumerate() {
         let key = format!("faults[{k}]");
-        let role: crate::ids::Role = f.target.parse().map_err(|e| bad(format!("{key}.target: {e}")))?;
-        let crate::ids::Role::Auv(auv) = role else {
-            return Err(bad(format!(
-                "{key}.target: `{}`: only AUV processes can be faulted so far (ocean, planner, gates and clock: not yet)",
-                f.target
-            )));
+        let role: Role = if f.target == "clock" {
+            // The clock is no federate; a role id beyond every team stands for it.
+            Role::Auv(u16::MAX)
+        } else {
+            f.target.parse().map_err(|e| bad(format!("{key}.target: {e} (or clock)")))?
         };
-        if auv as usize > n {
-            return Err(bad(format!("{key}.target: no AUV {auv} in a team of {n}")));
+        if let Role::Auv(a) = role {
+            if a != u16::MAX && a as usize > n {
+                return Err(bad(format!("{key}.target: no AUV {a} in a team of {n}")));
+            }
         }
-        if f.kind != "kill" {
-            return Err(bad(format!(
-                "{key}.kind: `{}`: only `kill` is supported so far (pause, slow, restart and channel faults: not yet)",
-                f.kind
-            )));
-        }
-        let seconds =
-            match &f.at {
-                toml::Value::Float(v) => *v,
-                toml::Value::Integer(v) => *v as f64,
-                toml::Value::String(s) => {
-                    s.trim().strip_suffix('s').unwrap_or(s).trim().parse::<f64>().map_err(|_| {
-                        bad(format!("{key}.at: `{s}` is not a simulated time (e.g. \"12000s\" or 12000)"))
-                    })?
+        let episode = f.episode.unwrap_or(0);
+        let unused = |field: &str, present: bool| -> Result<(), ScenarioError> {
+            if present {
+                Err(bad(format!("{key}.{field}: not used by kind `{}`", f.kind)))
+            } else {
+                Ok(())
+            }
+        };
+        match f.kind.as_str() {
+            "kill" => {
+                let Role::Auv(auv) = role else {
+                    return Err(bad(format!(
+                        "{key}.target: only an AUV can be killed and survived; killing `{}` would just end the run",
+                        f.target
+                    )));
+                };
+                if auv == u16::MAX {
+                    return Err(bad(format!("{key}.target: only an AUV can be killed and survived")));
                 }
-                other => return Err(bad(format!("{key}.at: `{other}` is not a simulated time"))),
-            };
-        let at = non_negative(&format!("{key}.at"), Some(seconds), 0.0)?;
-        out.push(VehicleLoss { auv, episode: f.episode.unwrap_or(0), at_us: secs_to_us(at) });
+                plan.losses.push(VehicleLoss { auv, episode, at_us: sim_time(&format!("{key}.at"), f.at.as_ref())? });
+            }
+            "pause" | "slow" => {
+                let at_us = sim_time(&format!("{key}.at"), f.at.as_ref())?;
+                let required = |field: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
+                    let v = v.ok_or_else(|| bad(format!("{key}.{field}: required for `{}`", f.kind)))?;
+                    positive(&format!("{key}.{field}"), Some(v), 0.0)
+                };
+                let kind = if f.kind == "pause" {
+                    unused("delay_ms", f.delay_ms.is_some())?;
+                    WallFaultKind::Pause { seconds: required("duration_s", f.duration_s)? }
+                } else {
+                    unused("duration_s", f.duration_s.is_some())?;
+                    WallFaultKind::Slow { millis: required("delay_ms", f.delay_ms)? }
+                };
+                plan.wall.push(WallFault { target: role, episode, at_us, kind });
+            }
+            "outage" | "blackout" => {
+                let from_us = sim_time(&format!("{key}.at"), f.at.as_ref())?;
+                let until_us = sim_time(&format!("{key}.until"), f.until.as_ref())?;
+                if until_us <= from_us {
+                    return Err(bad(format!("{key}.until: must be after `at`")));
+                }
+                let window = Window { episode: f.episode, from_us, until_us };
+                match (f.kind.as_str(), role) {
+                    ("outage", Role::Satellite) => {
+                        let mode = match f.mode.as_deref().unwrap_or("wait") {
+                            "wait" => OutageMode::Wait,
+                            "fail" if satellite_cost > 0.0 => OutageMode::Fail,
+                            "fail" => return Err(bad(format!("{key}.mode: `fail` needs a satellite cost S > 0"))),
+                            other => return Err(bad(format!("{key}.mode: `{other}` (expected fail or wait)"))),
+                        };
+                        plan.channels.sat_outages.push((window, mode));
+                    }
+                    ("blackout", Role::Wifi) => plan.channels.wifi_blackouts.push(window),
+                    _ => {
+                        return Err(bad(format!(
+                            "{key}: `{}` is for the {} channel (target = \"{}\")",
+                            f.kind,
+                            if f.kind == "outage" { "satellite" } else { "wifi" },
+                            if f.kind == "outage" { "satellite" } else { "wifi" }
+                        )))
+                    }
+                }
+            }
+            "drop" => {
+                let p = f.probability.ok_or_else(|| bad(format!("{key}.probability: required for `drop`")))?;
+                let p = non_negative(&format!("{key}.probability"), Some(p), 0.0)?;
+                if p >= 1.0 {
+                    return Err(bad(format!("{key}.probability: must be below 1, or nothing ever gets through")));
+                }
+                match role {
+                    Role::Wifi => plan.channels.wifi_drop = p,
+                    Role::Satellite if satellite_cost > 0.0 => plan.channels.sat_drop = p,
+                    Role::Satellite => {
+                        return Err(bad(format!("{key}: dropping sessions needs a satellite cost S > 0")))
+                    }
+                    _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),
+                }
+            }
+            other => {
+                return Err(bad(format!(
+                    "{key}.kind: unknown fault `{other}` (expected kill, pause, slow, outage, blackout or drop)"
+                )))
+            }
+        }
     }
-    Ok(out)
+    Ok(plan)
 }
 
 fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioError> {

@@ -22,12 +22,18 @@ pub struct AuvStats {
 pub struct WifiStats {
     pub links: u32,
     pub attempts: u32,
+    /// Links lost to the fault plan's drop probability.
+    #[serde(default)]
+    pub dropped: u32,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SatelliteStats {
     pub calls: u32,
     pub busy_us: i64,
+    /// Sessions that failed (outage in `fail` mode, or dropped).
+    #[serde(default)]
+    pub failed: u32,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

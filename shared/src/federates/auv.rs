@@ -255,6 +255,8 @@ impl Auv {
     fn finish_step(&mut self, outcome: Outcome, out: &mut Outbox) {
         let step = self.pc;
         match (self.steps[step].action, outcome) {
+            // A plan SATELLITE step whose session failed is simply made again.
+            (Action::Satellite, Outcome::Reply(Order::Failed)) => {}
             (Action::Connect(j), Outcome::Expired) => {
                 let target = self.rendezvous_location(step).unwrap_or(self.pos);
                 let failure = Failure {
@@ -393,6 +395,11 @@ impl Auv {
         let f = r.failure;
         match outcome {
             Outcome::Linked(j) if f.kind == RationaleKind::CanConnect && j == f.partner => return self.recovered(out),
+            Outcome::Reply(Order::Failed) => {
+                // No reply reached the AUV: the rationale still fails; start again.
+                out.trace("rationale_failed", || format!("{}: the satellite session failed", f.kind.name()));
+                return self.algorithm1(f, out);
+            }
             Outcome::Reply(order) => {
                 let (program, completes) = match order {
                     Order::Connect { partner, limit_us } => (vec![Op::Connect { partner, limit_us }], false),
@@ -401,6 +408,7 @@ impl Auv {
                     }
                     Order::ProceedAt { t_rel_us } => (vec![Op::HoldUntil(t_rel_us)], true),
                     Order::GotoGoOn { target } => (vec![Op::Goto(target.into())], true),
+                    Order::Failed => unreachable!("handled above"),
                 };
                 out.trace("orders", || crate::federates::planner::describe(&order));
                 r.program = program;

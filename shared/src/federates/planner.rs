@@ -150,5 +150,6 @@ pub fn describe(order: &Order) -> String {
         }
         Order::ProceedAt { t_rel_us } => format!("proceed at {} s", *t_rel_us as f64 / 1e6),
         Order::GotoGoOn { target } => format!("GOTO ({}, {}), then go on", target.x, target.y),
+        Order::Failed => "no reply: the session failed".to_string(),
     }
 }

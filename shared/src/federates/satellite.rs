@@ -1,62 +1,140 @@
 //! The satellite gate: a session of length S between an AUV and the planner.
 //! The uplink reaches the planner at the session's start; the planner is asked
 //! for its reply at the session's end, and the reply is forwarded at once.
+//!
+//! The fault plan's outages and drops act here: a call inside an outage
+//! either waits for its end or fails after S; a dropped session fails after S
+//! (seeded: the same seed drops the same sessions). A failed session reaches
+//! no planner and answers `Failed`.
 
 use crate::federate::{Federate, Outbox};
 use crate::ids::{FedId, Role};
-use crate::msg::{Body, Envelope};
-use crate::scenario::Scenario;
+use crate::msg::{Body, Envelope, Order, Uplink};
+use crate::rng::{stream, Purpose};
+use crate::scenario::{OutageMode, Scenario};
 use crate::stats::{FedStats, SatelliteStats};
 use crate::time::Instant;
+use rand::Rng;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+#[derive(Clone, Copy, Debug)]
+enum Session {
+    /// Called inside an outage (`wait`): opens at `start`.
+    Waiting { start: Instant, uplink: Uplink },
+    /// Open: the planner has the uplink; its reply is due at `end`.
+    Open { end: Instant },
+    /// Will fail at `end`.
+    Failing { end: Instant },
+}
+
+impl Session {
+    fn due(&self) -> Instant {
+        match *self {
+            Session::Waiting { start, .. } => start,
+            Session::Open { end } | Session::Failing { end } => end,
+        }
+    }
+}
+
 pub struct SatelliteGate {
     scenario: Arc<Scenario>,
-    /// Open sessions: AUV -> the instant its session ends.
-    sessions: BTreeMap<u16, Instant>,
+    episode: u32,
+    sessions: BTreeMap<u16, Session>,
+    /// Calls per AUV in the episode: the counter of the drop stream.
+    calls: BTreeMap<u16, u64>,
     stats: SatelliteStats,
 }
 
 impl SatelliteGate {
     pub fn new(scenario: Arc<Scenario>) -> Self {
-        SatelliteGate { scenario, sessions: BTreeMap::new(), stats: SatelliteStats::default() }
+        SatelliteGate {
+            scenario,
+            episode: 0,
+            sessions: BTreeMap::new(),
+            calls: BTreeMap::new(),
+            stats: SatelliteStats::default(),
+        }
+    }
+
+    fn open(&mut self, auv: u16, uplink: Uplink, out: &mut Outbox) {
+        let end_us = out.now.us + self.scenario.params.s_us();
+        self.stats.busy_us += self.scenario.params.s_us();
+        self.sessions.insert(auv, Session::Open { end: out.now.schedule(end_us) });
+        out.trace("session", || format!("auv:{auv} opens a session until {end_us} µs"));
+        out.send(Role::Planner.id(), Body::Uplinked { uplink, session_end_us: end_us });
+    }
+
+    fn request(&mut self, auv: u16, uplink: Uplink, out: &mut Outbox) {
+        self.stats.calls += 1;
+        let k = self.calls.entry(auv).or_default();
+        let counter = *k;
+        *k += 1;
+        let ch = &self.scenario.channels;
+        let end = out.now.schedule(out.now.us + self.scenario.params.s_us());
+        if let Some((w, mode)) = ch.sat_outage(self.episode, out.now.us) {
+            match mode {
+                OutageMode::Wait => {
+                    let start = out.now.schedule(w.until_us);
+                    out.trace("outage", || format!("auv:{auv} waits for the outage to end at {} µs", w.until_us));
+                    self.sessions.insert(auv, Session::Waiting { start, uplink });
+                }
+                OutageMode::Fail => {
+                    out.trace("outage", || format!("auv:{auv}'s session will fail (outage)"));
+                    self.stats.busy_us += self.scenario.params.s_us();
+                    self.sessions.insert(auv, Session::Failing { end });
+                }
+            }
+            return;
+        }
+        if ch.sat_drop > 0.0 {
+            let mut rng = stream(self.scenario.seed, self.episode as u64, auv as u64, Purpose::SatDrop, counter);
+            if rng.random::<f64>() < ch.sat_drop {
+                out.trace("dropped", || format!("auv:{auv}'s session is lost"));
+                self.stats.busy_us += self.scenario.params.s_us();
+                self.sessions.insert(auv, Session::Failing { end });
+                return;
+            }
+        }
+        self.open(auv, uplink, out);
     }
 }
 
 impl Federate for SatelliteGate {
-    fn begin_episode(&mut self, _episode: u32, _out: &mut Outbox) {
+    fn begin_episode(&mut self, episode: u32, _out: &mut Outbox) {
+        self.episode = episode;
         self.sessions.clear();
+        self.calls.clear();
         self.stats = SatelliteStats::default();
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
-        let s = self.scenario.params.s_us();
         for m in inbox {
             match (m.body, Role::of(m.from)) {
-                (Body::SatRequest { uplink }, Role::Auv(auv)) => {
-                    let end_us = out.now.us + s;
-                    self.stats.calls += 1;
-                    self.stats.busy_us += s;
-                    self.sessions.insert(auv, out.now.schedule(end_us));
-                    out.trace("session", || format!("auv:{auv} opens a session until {end_us} µs"));
-                    out.send(Role::Planner.id(), Body::Uplinked { uplink, session_end_us: end_us });
-                }
+                (Body::SatRequest { uplink }, Role::Auv(auv)) => self.request(auv, uplink, out),
                 (Body::Reply { auv, order }, Role::Planner) => {
                     out.send(FedId::auv(auv), Body::Reply { auv, order });
                 }
                 _ => {}
             }
         }
-        let due: Vec<u16> = self.sessions.iter().filter(|(_, t)| **t <= out.now).map(|(a, _)| *a).collect();
-        for auv in due {
+        let due: Vec<(u16, Session)> =
+            self.sessions.iter().filter(|(_, s)| s.due() <= out.now).map(|(a, s)| (*a, *s)).collect();
+        for (auv, session) in due {
             self.sessions.remove(&auv);
-            out.send(Role::Planner.id(), Body::SessionEnd { auv });
+            match session {
+                Session::Waiting { uplink, .. } => self.open(auv, uplink, out),
+                Session::Open { .. } => out.send(Role::Planner.id(), Body::SessionEnd { auv }),
+                Session::Failing { .. } => {
+                    self.stats.failed += 1;
+                    out.send(FedId::auv(auv), Body::Reply { auv, order: Order::Failed });
+                }
+            }
         }
     }
 
     fn next_event(&self) -> Option<Instant> {
-        self.sessions.values().min().copied()
+        self.sessions.values().map(Session::due).min()
     }
 
     fn episode_stats(&self) -> FedStats {

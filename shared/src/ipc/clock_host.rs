@@ -11,6 +11,7 @@ use crate::campaign::Campaign;
 use crate::clock::{FedMask, Scheduler};
 use crate::ids::{FedId, Role};
 use crate::inproc::Traffic;
+use crate::scenario::WallFaultKind;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -165,8 +166,40 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     let mut latencies: Vec<f64> = Vec::new();
     let mut cell_left: Vec<u32> = campaign.cells.iter().map(|c| c.runs()).collect();
     let mut out = std::io::stdout().lock();
+    // Wall-clock faults (pause, slow): fired once, when their episode reaches their time.
+    let mut fired: std::collections::BTreeSet<(u32, usize)> = Default::default();
+    let mut delays: Vec<u64> = vec![0; roles.len()];
+    let mut clock_delay: u64 = 0;
     while let Some(round) = scheduler.next_round()? {
         let number = scheduler.rounds;
+        for entries in &round.entries {
+            for e in entries {
+                let Some((cell, episode)) = scheduler.slot_of(e.slot) else { continue };
+                for (k, f) in campaign.cell(cell).scenario.wall_faults.iter().enumerate() {
+                    if f.episode != episode || f.at_us > e.at.us || !fired.insert((cell, k)) {
+                        continue;
+                    }
+                    let target = match f.target {
+                        Role::Auv(u16::MAX) => "clock".to_string(),
+                        r => r.to_string(),
+                    };
+                    match f.kind {
+                        WallFaultKind::Pause { seconds } => writeln!(out, "FAULT pause {target} {seconds}")?,
+                        WallFaultKind::Slow { millis } => {
+                            let us = (millis * 1000.0).round() as u64;
+                            match f.target {
+                                Role::Auv(u16::MAX) => clock_delay = us,
+                                r => delays[r.id().index()] = us,
+                            }
+                        }
+                    }
+                    out.flush()?;
+                }
+            }
+        }
+        if clock_delay > 0 {
+            std::thread::sleep(Duration::from_micros(clock_delay));
+        }
         let t0 = std::time::Instant::now();
         let mut woken: FedMask = 0;
         let mut latest = crate::time::Instant::ZERO;
@@ -177,7 +210,8 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
             woken |= 1u64 << k;
             latest = entries.iter().map(|e| e.at).fold(latest, |a, b| a.max(b));
             traffic.count("grant", entries.len() as u64);
-            grant(&links[k], GrantHeader { round: number, shutdown: false }, entries, FedId(k as u16))?;
+            let header = GrantHeader { round: number, shutdown: false, delay_us: delays[k] };
+            grant(&links[k], header, entries, FedId(k as u16))?;
         }
         for fed in &round.lost {
             // The launcher kills the process; it is never granted again.
@@ -206,7 +240,7 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
             out.flush()?;
         }
     }
-    let shutdown = GrantHeader { round: scheduler.rounds + 1, shutdown: true };
+    let shutdown = GrantHeader { round: scheduler.rounds + 1, shutdown: true, delay_us: 0 };
     for (k, link) in links.iter().enumerate() {
         if dead & (1u64 << k) == 0 {
             grant(link, shutdown, &[], FedId(k as u16))?;

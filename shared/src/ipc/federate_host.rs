@@ -138,6 +138,10 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             anyhow::ensure!(reached == 1, "{role}: messages to {to} were not delivered (inbox full or gone)");
         }
         sent.clear();
+        if header.delay_us > 0 {
+            // The fault plan's `slow`: wall time only, never a result.
+            std::thread::sleep(Duration::from_micros(header.delay_us));
+        }
         report(header.round, &reports)?;
     }
 }

@@ -46,7 +46,7 @@ pub fn run(prefix: &str, end: End, mode: WaitMode, iterations: usize) -> anyhow:
     // The same sample the clock sends a federate for one episode in flight.
     let send = |round: u64, shutdown: bool| -> anyhow::Result<()> {
         let entry = GrantEntry { slot: 0, at: Instant::ZERO, kind: GrantKind::Advance };
-        send_slice(&publisher, GrantHeader { round, shutdown }, &[entry])?;
+        send_slice(&publisher, GrantHeader { round, shutdown, delay_us: 0 }, &[entry])?;
         if mode.notifies() {
             notifier.notify().ctx("notify")?;
         }

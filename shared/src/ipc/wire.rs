@@ -15,6 +15,8 @@ pub struct GrantHeader {
     pub round: u64,
     /// Exit after answering (the entries are empty).
     pub shutdown: bool,
+    /// Wall microseconds to stall before answering (the fault plan's `slow`).
+    pub delay_us: u64,
 }
 
 /// Header of a done sample.

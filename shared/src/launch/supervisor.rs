@@ -164,7 +164,16 @@ impl CoSim {
             cosim.procs.push(Proc { name: role.to_string(), child, faulted: false });
         }
 
+        // Processes stopped by a `pause` fault, with when to continue them.
+        let mut paused: Vec<(Instant, u32)> = Vec::new();
         loop {
+            paused.retain(|(when, pid)| {
+                let due = Instant::now() >= *when;
+                if due {
+                    signal(*pid, "-CONT");
+                }
+                !due
+            });
             if interrupted.load(Ordering::SeqCst) {
                 return Err(RunFailure { interrupted: true, message: "interrupted (Ctrl-C)".into() });
             }
@@ -173,6 +182,15 @@ impl CoSim {
                     progress(Progress::Episode);
                 } else if let Some(c) = line.strip_prefix("CELL ").and_then(|n| n.parse().ok()) {
                     progress(Progress::Cell(c));
+                } else if let Some(rest) = line.strip_prefix("FAULT pause ") {
+                    // SIGSTOP now, SIGCONT after the given wall seconds.
+                    let mut it = rest.split_whitespace();
+                    let (name, secs) = (it.next().unwrap_or(""), it.next().and_then(|s| s.parse::<f64>().ok()));
+                    if let (Some(p), Some(secs)) = (cosim.procs.iter().find(|p| p.name == name), secs) {
+                        let pid = p.child.id();
+                        signal(pid, "-STOP");
+                        paused.push((Instant::now() + Duration::from_secs_f64(secs), pid));
+                    }
                 } else if let Some(name) = line.strip_prefix("FAULT kill ") {
                     // The fault plan: the clock has stopped granting it; kill it for real.
                     if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
@@ -224,6 +242,11 @@ impl CoSim {
         }
         Ok(())
     }
+}
+
+/// Sends a signal with the system's `kill` (std offers only SIGKILL).
+fn signal(pid: u32, sig: &str) {
+    let _ = Command::new("kill").arg(sig).arg(pid.to_string()).stdout(Stdio::null()).stderr(Stdio::null()).status();
 }
 
 fn clock_error(run_dir: &Path) -> Option<String> {

@@ -222,3 +222,18 @@ fn a_three_auv_team_runs_identically_on_both_transports() {
         }
     }
 }
+
+#[test]
+fn every_process_kind_killed_mid_run_is_named_and_cleaned_up() {
+    for role in ["ocean", "planner", "wifi", "satellite", "clock", "auv:1"] {
+        let run = LongRun::start(&format!("kill{}", role.replace(':', "")), &[]);
+        let victim = run.pid_of(role);
+        let killed_at = Instant::now();
+        LongRun::signal(victim, "-9");
+        let (code, err, summary) = run.finish();
+        assert!(killed_at.elapsed() < Duration::from_secs(5), "{role}: detection took {:?}", killed_at.elapsed());
+        assert_eq!(code, Some(1), "{role}: {err}");
+        assert!(err.contains(role) && err.contains("killed"), "{role}: {err}");
+        assert_eq!(summary["complete"], false, "{role}");
+    }
+}

@@ -129,11 +129,14 @@ impl Mailbox {
     /// The messages of `slot` due by `at`, in delivery order.
     pub fn take_due(&mut self, slot: u16, at: crate::time::Instant) -> Vec<Envelope> {
         let Some(list) = self.pending.get_mut(&slot) else { return Vec::new() };
-        let (mut due, rest): (Vec<Envelope>, Vec<Envelope>) = list.drain(..).partition(|m| m.delivery() <= at);
-        *list = rest;
-        if list.is_empty() {
-            self.pending.remove(&slot);
-        }
+        let mut due = if list.iter().all(|m| m.delivery() <= at) {
+            // The usual case: everything waiting for the slot is due now.
+            self.pending.remove(&slot).unwrap_or_default()
+        } else {
+            let (due, rest): (Vec<Envelope>, Vec<Envelope>) = list.drain(..).partition(|m| m.delivery() <= at);
+            *list = rest;
+            due
+        };
         due.sort_by_key(Envelope::order_key);
         due
     }

@@ -21,7 +21,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 /// Default number of episodes kept in flight.
-pub const DEFAULT_IN_FLIGHT: usize = 1024;
+pub const DEFAULT_IN_FLIGHT: usize = 4096;
 
 #[derive(Clone, Debug, clap::Parser)]
 pub struct ClockArgs {

@@ -20,8 +20,17 @@ pub fn mask_of(ids: impl IntoIterator<Item = FedId>) -> FedMask {
     ids.into_iter().fold(0, |m, id| m | (1u64 << id.0))
 }
 
-pub fn ids_of(mask: FedMask) -> impl Iterator<Item = FedId> {
-    (0..64u16).filter(move |i| mask & (1u64 << i) != 0).map(FedId)
+/// The federates in a mask, lowest id first (one step per set bit: the clock
+/// calls this for every report of every episode in flight).
+pub fn ids_of(mut mask: FedMask) -> impl Iterator<Item = FedId> {
+    std::iter::from_fn(move || {
+        if mask == 0 {
+            return None;
+        }
+        let i = mask.trailing_zeros() as u16;
+        mask &= mask - 1;
+        Some(FedId(i))
+    })
 }
 
 /// One grant: the instant, and who is woken at it.
@@ -33,28 +42,43 @@ pub struct Grant {
 
 #[derive(Clone, Debug)]
 pub struct TimeKeeper {
-    timers: Vec<Option<Instant>>,
-    /// Earliest undelivered message per federate.
-    inbound: Vec<Option<Instant>>,
+    /// Each federate's own next event, packed (see [`pack`]); `NONE` if none.
+    timers: Vec<u128>,
+    /// Earliest undelivered message per federate, packed.
+    inbound: Vec<u128>,
     pub rounds: u64,
+}
+
+/// No event.
+const NONE: u128 = u128::MAX;
+
+/// An instant as one integer with the same order: the clock compares these
+/// for every federate of every episode in flight, every round.
+fn pack(i: Instant) -> u128 {
+    debug_assert!(i.us >= 0);
+    ((i.us as u64 as u128) << 32) | i.micro as u128
+}
+
+fn unpack(k: u128) -> Instant {
+    Instant { us: (k >> 32) as u64 as i64, micro: k as u32 }
 }
 
 impl TimeKeeper {
     pub fn new(n_feds: usize) -> Self {
         assert!(n_feds <= 64, "wake-up masks hold at most 64 federates");
-        TimeKeeper { timers: vec![None; n_feds], inbound: vec![None; n_feds], rounds: 0 }
+        TimeKeeper { timers: vec![NONE; n_feds], inbound: vec![NONE; n_feds], rounds: 0 }
     }
 
     /// Drops a federate: it has no timer and no mail any more.
     pub fn forget(&mut self, fed: FedId) {
-        self.timers[fed.index()] = None;
-        self.inbound[fed.index()] = None;
+        self.timers[fed.index()] = NONE;
+        self.inbound[fed.index()] = NONE;
     }
 
     /// Forgets everything, for a new episode.
     pub fn reset(&mut self) {
-        self.timers.iter_mut().for_each(|t| *t = None);
-        self.inbound.iter_mut().for_each(|t| *t = None);
+        self.timers.iter_mut().for_each(|t| *t = NONE);
+        self.inbound.iter_mut().for_each(|t| *t = NONE);
     }
 
     /// Records what `fed` reported after handling `at`: its next timer and the
@@ -63,29 +87,38 @@ impl TimeKeeper {
         if let Some(t) = next_timer {
             debug_assert!(t > at, "{fed} asked for {t}, not after {at}");
         }
-        self.timers[fed.index()] = next_timer;
-        let due = at.next_micro();
+        self.timers[fed.index()] = next_timer.map_or(NONE, pack);
+        let due = pack(at.next_micro());
         for to in ids_of(sent_to) {
             let slot = &mut self.inbound[to.index()];
-            *slot = Some(slot.map_or(due, |d| d.min(due)));
+            *slot = (*slot).min(due);
         }
     }
 
     /// The next grant, or `None` when no federate has anything left to do.
     pub fn next_grant(&mut self) -> Option<Grant> {
-        let due = |k: usize| match (self.timers[k], self.inbound[k]) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        };
-        let at = (0..self.timers.len()).filter_map(due).min()?;
-        let woken = (0..self.timers.len()).filter(|k| due(*k) == Some(at)).fold(0u64, |m, k| m | (1u64 << k));
+        // One pass: the least due instant and who has it.
+        let mut at = NONE;
+        let mut woken = 0u64;
+        for (k, (t, m)) in self.timers.iter().zip(&self.inbound).enumerate() {
+            let d = (*t).min(*m);
+            if d < at {
+                at = d;
+                woken = 1u64 << k;
+            } else if d == at && d != NONE {
+                woken |= 1u64 << k;
+            }
+        }
+        if at == NONE {
+            return None;
+        }
         for k in ids_of(woken) {
-            if self.inbound[k.index()] == Some(at) {
-                self.inbound[k.index()] = None;
+            if self.inbound[k.index()] == at {
+                self.inbound[k.index()] = NONE;
             }
         }
         self.rounds += 1;
-        Some(Grant { at, woken })
+        Some(Grant { at: unpack(at), woken })
     }
 }
 

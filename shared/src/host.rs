@@ -46,10 +46,6 @@ impl RoleHost {
         RoleHost { role, campaign, slots: Vec::new() }
     }
 
-    pub fn role(&self) -> Role {
-        self.role
-    }
-
     /// Applies one entry. `inbound` are this slot's messages due now, sorted by
     /// [`Envelope::order_key`]; what the federate sends is appended to `sent`.
     /// Returns the report owed to the clock, or the finished episode for `End`.
@@ -139,9 +135,5 @@ impl Mailbox {
         };
         due.sort_by_key(Envelope::order_key);
         due
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.pending.is_empty()
     }
 }

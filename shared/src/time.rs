@@ -56,16 +56,6 @@ impl Instant {
         }
     }
 
-    /// Like [`Instant::schedule`], but in the late phase of the instant.
-    pub fn schedule_late(self, us: Micros) -> Self {
-        let late = Instant { us: us.max(self.us), micro: LATE_PHASE };
-        if late > self {
-            late
-        } else {
-            self.next_micro()
-        }
-    }
-
     pub fn secs(self) -> f64 {
         us_to_secs(self.us)
     }
@@ -91,11 +81,9 @@ mod tests {
 
     #[test]
     fn late_phase_follows_ordinary_microsteps() {
-        let now = Instant::new(10, 3);
-        assert_eq!(now.schedule_late(10), Instant::new(10, LATE_PHASE));
-        let late = Instant::new(10, LATE_PHASE);
-        assert_eq!(late.schedule_late(10), Instant::new(10, LATE_PHASE + 1));
+        assert!(Instant::new(10, 1000) < Instant::new(10, LATE_PHASE));
         assert!(Instant::new(10, LATE_PHASE) < Instant::new(11, 0));
+        assert_eq!(Instant::new(10, LATE_PHASE).schedule(10), Instant::new(10, LATE_PHASE + 1));
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! policy, or the planner's orders). Zero-length tasks finish inline.
 
 use crate::federate::{Federate, Outbox};
-use crate::ids::{FedId, Role};
+use crate::ids::Role;
 use crate::msg::{Body, Envelope, Failing, Order, Uplink};
 use crate::plan::{Action, Rationale, RationaleKind, Step};
 use crate::policy::{self, Op, PolicyInput, PolicyKind};
@@ -537,12 +537,5 @@ impl Federate for Auv {
 
     fn episode_stats(&self) -> FedStats {
         FedStats::Auv { id: self.id, stats: self.stats.clone() }
-    }
-}
-
-impl Auv {
-    /// This AUV's federate id.
-    pub fn fed_id(&self) -> FedId {
-        FedId::auv(self.id)
     }
 }

@@ -137,3 +137,13 @@ fn seeded_drops_reproduce_and_agree_across_transports() {
     let other = run_scenario(tmp.path(), "drops-seed", text, &["--transport", "inproc", "--seed", "4"]);
     assert_ne!(csv(&inproc), csv(&other));
 }
+
+#[test]
+fn a_kill_runs_one_episode_in_flight_and_the_summary_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = format!("{KILL_AUV2}[run]\non_vehicle_loss = \"continue\"\n");
+    let out = run_scenario(tmp.path(), "kill-k", &text, &["--in-flight", "16"]);
+    assert_eq!(summary(&out)["in_flight"], 1);
+    let plain = run_scenario(tmp.path(), "plain-k", "episodes = 2\n", &["--in-flight", "16"]);
+    assert_eq!(summary(&plain)["in_flight"], 16);
+}

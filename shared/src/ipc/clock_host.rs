@@ -249,12 +249,7 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     collect(all & !dead, shutdown.round, "the end", round_budget, &mut |_, _| {})?;
     traffic.rounds = scheduler.episode_rounds;
     traffic.clock_rounds = scheduler.rounds;
-    let report = ClockReport {
-        traffic,
-        round_latency_us: percentiles(&mut latencies),
-        advance_rounds: latencies.len() as u64,
-        in_flight,
-    };
+    let report = ClockReport { traffic, round_latency_us: percentiles(&mut latencies), in_flight };
     write_clock_report(&args.run_dir, &report)?;
     Ok(())
 }

@@ -37,7 +37,6 @@ pub struct ClockReport {
     pub traffic: Traffic,
     /// Wall-clock latency of clock rounds, µs: p50, p90, p99, max.
     pub round_latency_us: Option<[f64; 4]>,
-    pub advance_rounds: u64,
     /// Episodes kept in flight.
     pub in_flight: usize,
 }

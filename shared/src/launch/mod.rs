@@ -246,7 +246,9 @@ pub fn execute(
     let meta = RunMeta {
         transport: exec.transport.name().into(),
         wait_mode: (exec.transport == Transport::Iceoryx2).then(|| exec.wait.name().to_string()),
-        in_flight: (exec.transport == Transport::Iceoryx2).then_some(exec.in_flight),
+        // What the clock really ran with (a fault plan with a kill forces 1).
+        in_flight: (exec.transport == Transport::Iceoryx2)
+            .then(|| parts::read_clock_report(dir).map_or(exec.in_flight, |c| c.in_flight)),
         threads: (exec.transport == Transport::Inproc).then_some(threads),
         processes,
         wall_time_s: started.elapsed().as_secs_f64(),

@@ -70,10 +70,26 @@ pub struct FaultFile {
     pub probability: Option<f64>,
 }
 
+/// The process a wall-clock fault hits: a federate, or the clock (no federate).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum FaultTarget {
+    Clock,
+    Federate(crate::ids::Role),
+}
+
+impl std::fmt::Display for FaultTarget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FaultTarget::Clock => write!(f, "clock"),
+            FaultTarget::Federate(r) => r.fmt(f),
+        }
+    }
+}
+
 /// A fault that costs wall time only (it cannot change a result).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct WallFault {
-    pub target: crate::ids::Role,
+    pub target: FaultTarget,
     pub episode: u32,
     pub at_us: Micros,
     pub kind: WallFaultKind,
@@ -520,14 +536,13 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
     let mut plan = FaultPlan { losses: Vec::new(), wall: Vec::new(), channels: ChannelFaults::default() };
     for (k, f) in faults.into_iter().enumerate() {
         let key = format!("faults[{k}]");
-        let role: Role = if f.target == "clock" {
-            // The clock is no federate; a role id beyond every team stands for it.
-            Role::Auv(u16::MAX)
+        let target = if f.target == "clock" {
+            FaultTarget::Clock
         } else {
-            f.target.parse().map_err(|e| bad(format!("{key}.target: {e} (or clock)")))?
+            FaultTarget::Federate(f.target.parse().map_err(|e| bad(format!("{key}.target: {e} (or clock)")))?)
         };
-        if let Role::Auv(a) = role {
-            if a != u16::MAX && a as usize > n {
+        if let FaultTarget::Federate(Role::Auv(a)) = target {
+            if a as usize > n {
                 return Err(bad(format!("{key}.target: no AUV {a} in a team of {n}")));
             }
         }
@@ -541,15 +556,12 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
         };
         match f.kind.as_str() {
             "kill" => {
-                let Role::Auv(auv) = role else {
+                let FaultTarget::Federate(Role::Auv(auv)) = target else {
                     return Err(bad(format!(
                         "{key}.target: only an AUV can be killed and survived; killing `{}` would just end the run",
                         f.target
                     )));
                 };
-                if auv == u16::MAX {
-                    return Err(bad(format!("{key}.target: only an AUV can be killed and survived")));
-                }
                 plan.losses.push(VehicleLoss { auv, episode, at_us: sim_time(&format!("{key}.at"), f.at.as_ref())? });
             }
             "pause" | "slow" => {
@@ -565,7 +577,7 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                     unused("duration_s", f.duration_s.is_some())?;
                     WallFaultKind::Slow { millis: required("delay_ms", f.delay_ms)? }
                 };
-                plan.wall.push(WallFault { target: role, episode, at_us, kind });
+                plan.wall.push(WallFault { target, episode, at_us, kind });
             }
             "outage" | "blackout" => {
                 let from_us = sim_time(&format!("{key}.at"), f.at.as_ref())?;
@@ -574,8 +586,8 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                     return Err(bad(format!("{key}.until: must be after `at`")));
                 }
                 let window = Window { episode: f.episode, from_us, until_us };
-                match (f.kind.as_str(), role) {
-                    ("outage", Role::Satellite) => {
+                match (f.kind.as_str(), target) {
+                    ("outage", FaultTarget::Federate(Role::Satellite)) => {
                         let mode = match f.mode.as_deref().unwrap_or("wait") {
                             "wait" => OutageMode::Wait,
                             "fail" if satellite_cost > 0.0 => OutageMode::Fail,
@@ -584,7 +596,7 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                         };
                         plan.channels.sat_outages.push((window, mode));
                     }
-                    ("blackout", Role::Wifi) => plan.channels.wifi_blackouts.push(window),
+                    ("blackout", FaultTarget::Federate(Role::Wifi)) => plan.channels.wifi_blackouts.push(window),
                     _ => {
                         return Err(bad(format!(
                             "{key}: `{}` is for the {} channel (target = \"{}\")",
@@ -601,10 +613,10 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                 if p >= 1.0 {
                     return Err(bad(format!("{key}.probability: must be below 1, or nothing ever gets through")));
                 }
-                match role {
-                    Role::Wifi => plan.channels.wifi_drop = p,
-                    Role::Satellite if satellite_cost > 0.0 => plan.channels.sat_drop = p,
-                    Role::Satellite => {
+                match target {
+                    FaultTarget::Federate(Role::Wifi) => plan.channels.wifi_drop = p,
+                    FaultTarget::Federate(Role::Satellite) if satellite_cost > 0.0 => plan.channels.sat_drop = p,
+                    FaultTarget::Federate(Role::Satellite) => {
                         return Err(bad(format!("{key}: dropping sessions needs a satellite cost S > 0")))
                     }
                     _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),

@@ -11,7 +11,7 @@ use crate::campaign::Campaign;
 use crate::clock::{FedMask, Scheduler};
 use crate::ids::{FedId, Role};
 use crate::inproc::Traffic;
-use crate::scenario::WallFaultKind;
+use crate::scenario::{FaultTarget, WallFaultKind};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -170,26 +170,23 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     let mut fired: std::collections::BTreeSet<(u32, usize)> = Default::default();
     let mut delays: Vec<u64> = vec![0; roles.len()];
     let mut clock_delay: u64 = 0;
+    let has_wall_faults = campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty());
     while let Some(round) = scheduler.next_round()? {
         let number = scheduler.rounds;
-        for entries in &round.entries {
+        for entries in round.entries.iter().filter(|_| has_wall_faults) {
             for e in entries {
                 let Some((cell, episode)) = scheduler.slot_of(e.slot) else { continue };
                 for (k, f) in campaign.cell(cell).scenario.wall_faults.iter().enumerate() {
                     if f.episode != episode || f.at_us > e.at.us || !fired.insert((cell, k)) {
                         continue;
                     }
-                    let target = match f.target {
-                        Role::Auv(u16::MAX) => "clock".to_string(),
-                        r => r.to_string(),
-                    };
                     match f.kind {
-                        WallFaultKind::Pause { seconds } => writeln!(out, "FAULT pause {target} {seconds}")?,
+                        WallFaultKind::Pause { seconds } => writeln!(out, "FAULT pause {} {seconds}", f.target)?,
                         WallFaultKind::Slow { millis } => {
                             let us = (millis * 1000.0).round() as u64;
                             match f.target {
-                                Role::Auv(u16::MAX) => clock_delay = us,
-                                r => delays[r.id().index()] = us,
+                                FaultTarget::Clock => clock_delay = us,
+                                FaultTarget::Federate(r) => delays[r.id().index()] = us,
                             }
                         }
                     }

@@ -48,21 +48,26 @@ fn a_killed_auv_is_lost_and_the_survivor_finishes_the_plan() {
 #[test]
 fn with_abort_a_lost_vehicle_ends_the_run_naming_it() {
     let tmp = tempfile::tempdir().unwrap();
+    // The loss comes in episode 1: episode 0's results are kept and flushed.
     let path = tmp.path().join("abort.toml");
-    std::fs::write(&path, KILL_AUV2).unwrap();
+    std::fs::write(&path, format!("{KILL_AUV2}episode = 1\n")).unwrap();
     let out = tmp.path().join("out");
     let o = auvsim(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
     assert_eq!(o.status.code(), Some(1));
     let err = stderr(&o);
-    assert!(err.contains("auv:2 was lost") && err.contains("simulated time 12000 s"), "{err}");
+    assert!(err.contains("auv:2 was lost") && err.contains("simulated time 12000 s of cell 0 episode 1"), "{err}");
     assert_eq!(summary(&out)["complete"], false);
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect::<Vec<_>>(), ["0"], "{csv}");
 }
 
 #[test]
 fn unsupported_faults_are_refused_naming_the_key() {
     let tmp = tempfile::tempdir().unwrap();
     for (name, fault, needle) in [
-        ("restart", "target = \"auv:1\"\nat = 10\nkind = \"restart\"", "faults[0].kind"),
+        ("restart", "target = \"planner\"\nat = 10\nkind = \"restart\"", "only an AUV can be restarted"),
+        ("restart0", "target = \"auv:1\"\nat = 0\nkind = \"restart\"", "faults[0].at: a restart must come after 0 s"),
+        ("unknown", "target = \"auv:1\"\nat = 10\nkind = \"reboot\"", "faults[0].kind: unknown fault `reboot`"),
         ("pause", "target = \"auv:1\"\nat = 10\nkind = \"pause\"", "faults[0].duration_s: required"),
         ("drop", "target = \"wifi\"\nkind = \"drop\"\nprobability = 1.0", "faults[0].probability"),
         ("window", "target = \"wifi\"\nkind = \"blackout\"\nat = 10\nuntil = 5", "faults[0].until"),
@@ -146,4 +151,52 @@ fn a_kill_runs_one_episode_in_flight_and_the_summary_says_so() {
     assert_eq!(summary(&out)["in_flight"], 1);
     let plain = run_scenario(tmp.path(), "plain-k", "episodes = 2\n", &["--in-flight", "16"]);
     assert_eq!(summary(&plain)["in_flight"], 16);
+}
+
+#[test]
+fn a_restarted_auv_rejoins_over_the_satellite_and_the_team_finishes() {
+    // No current: AUV 2's mission computer goes down 700 s into its first
+    // YOYO. The fresh process asks the planner for its plan and position (one
+    // session, S = 600 s) and flies on from where the hull stopped; the team
+    // finishes exactly S later than MODEL.md §8's 33 166.630368 s.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = "[[faults]]\ntarget = \"auv:2\"\nat = \"700s\"\nkind = \"restart\"\n";
+    let prefix = format!("auvsimtest_restart_{}_", std::process::id());
+    let ipc = run_scenario(tmp.path(), "restart", text, &["--prefix", &prefix]);
+    let inproc = run_scenario(tmp.path(), "restart-inproc", text, &["--transport", "inproc"]);
+    assert_eq!(std::fs::read(ipc.join("episodes.csv")).unwrap(), std::fs::read(inproc.join("episodes.csv")).unwrap());
+    assert_eq!(summary(&ipc)["trace_hash"], summary(&inproc)["trace_hash"]);
+    assert_eq!(files_with_prefix(&prefix), Vec::<std::path::PathBuf>::new());
+    assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new());
+    assert!(ipc.join("parts/auv-2.r1.stats.jsonl").exists(), "the fresh process wrote its own parts");
+
+    let s = summary(&ipc);
+    assert_eq!(s["complete"], true);
+    let completion = s["team_completion_s"]["mean"].as_f64().unwrap();
+    assert!((completion - (exact_baseline_s() + 600.0)).abs() < 1e-5, "{completion}");
+    let trace = std::fs::read_to_string(ipc.join("trace.jsonl")).unwrap();
+    let hull = "resume at step 2 at (1.883193, 3.126170)";
+    assert!(trace.contains(hull), "the planner hands back where the hull stopped");
+    assert!(trace.contains("\"federate\":\"auv:2\",\"event\":\"rejoined\""));
+}
+
+#[test]
+fn restarts_inside_sessions_listens_and_moves_agree_across_transports() {
+    // A noisy run restarted at times that fall inside each kind of activity,
+    // in a later episode too: both transports give the same bytes.
+    let tmp = tempfile::tempdir().unwrap();
+    for (k, at) in [5000, 11300, 16690, 33000].iter().enumerate() {
+        let text = format!(
+            "episodes = 2\n[current]\nsd_x = 0.05\nsd_y = 0.05\n\
+             [[faults]]\ntarget = \"auv:{}\"\nat = {at}\nkind = \"restart\"\nepisode = {}\n",
+            1 + k % 2,
+            k % 2
+        );
+        let ipc = run_scenario(tmp.path(), &format!("r{at}"), &text, &[]);
+        let inproc = run_scenario(tmp.path(), &format!("r{at}-inproc"), &text, &["--transport", "inproc"]);
+        let csv = std::fs::read_to_string(ipc.join("episodes.csv")).unwrap();
+        assert_eq!(csv, std::fs::read_to_string(inproc.join("episodes.csv")).unwrap(), "restart at {at}");
+        assert_eq!(summary(&ipc)["trace_hash"], summary(&inproc)["trace_hash"], "restart at {at}");
+        assert_eq!(csv.lines().count(), 3, "both episodes complete: {csv}");
+    }
 }

@@ -130,6 +130,9 @@ pub enum GrantKind {
     Begin { cell: u32, episode: u32 },
     /// Handle everything due at the entry's instant.
     Advance,
+    /// A fresh process takes over the slot mid-episode at the entry's instant
+    /// (the fault plan's `restart`).
+    Rejoin { cell: u32, episode: u32 },
     /// The episode is over: record its statistics.
     End,
 }
@@ -153,6 +156,8 @@ pub struct Report {
     pub next: Instant,
     /// Who it sent messages to.
     pub sent_to: FedMask,
+    /// Its process must be replaced by a fresh one, which rejoins at `next`.
+    pub restart: bool,
 }
 
 impl GrantKind {
@@ -175,7 +180,14 @@ pub enum TimeLimit {
 
 enum Slot {
     Idle,
-    Running { cell: u32, episode: u32, tk: TimeKeeper, granted: Instant },
+    Running {
+        cell: u32,
+        episode: u32,
+        tk: TimeKeeper,
+        granted: Instant,
+        /// Federates whose next entry is a `Rejoin` (their process was restarted).
+        rejoin: FedMask,
+    },
 }
 
 /// One round: per federate, the entries granted to it, in slot order.
@@ -256,12 +268,16 @@ impl Scheduler {
             if let Slot::Running { cell, episode, .. } = self.slots[s] {
                 match self.advance_slot(s, &mut round)? {
                     Some(g) => {
+                        let Slot::Running { rejoin, .. } = &mut self.slots[s] else { unreachable!() };
                         for id in ids_of(g.woken) {
-                            round.entries[id.index()].push(GrantEntry {
-                                slot: s16,
-                                at: g.at,
-                                kind: GrantKind::Advance,
-                            });
+                            let bit = 1u64 << id.0;
+                            let kind = if *rejoin & bit != 0 {
+                                *rejoin &= !bit;
+                                GrantKind::Rejoin { cell, episode }
+                            } else {
+                                GrantKind::Advance
+                            };
+                            round.entries[id.index()].push(GrantEntry { slot: s16, at: g.at, kind });
                         }
                         continue;
                     }
@@ -290,8 +306,13 @@ impl Scheduler {
                         round.entries[k].push(GrantEntry { slot: s16, at: Instant::ZERO, kind });
                     }
                 }
-                self.slots[s] =
-                    Slot::Running { cell, episode, tk: TimeKeeper::new(self.n_feds), granted: Instant::ZERO };
+                self.slots[s] = Slot::Running {
+                    cell,
+                    episode,
+                    tk: TimeKeeper::new(self.n_feds),
+                    granted: Instant::ZERO,
+                    rejoin: 0,
+                };
             }
         }
         if round.entries.iter().all(Vec::is_empty) && round.lost.is_empty() {
@@ -352,8 +373,11 @@ impl Scheduler {
 
     /// Records a federate's report for a slot granted in the current round.
     pub fn report(&mut self, fed: FedId, r: &Report) {
-        if let Some(Slot::Running { tk, granted, .. }) = self.slots.get_mut(r.slot as usize) {
+        if let Some(Slot::Running { tk, granted, rejoin, .. }) = self.slots.get_mut(r.slot as usize) {
             tk.report(fed, *granted, r.has_next.then_some(r.next), r.sent_to);
+            if r.restart {
+                *rejoin |= 1u64 << fed.0;
+            }
         }
     }
 }
@@ -389,16 +413,25 @@ mod tests {
         let r = sch.next_round().unwrap().unwrap();
         assert_eq!(r.entries[0].len(), 2, "two episodes begin at once");
         for e in &r.entries[0] {
-            sch.report(FedId(0), &Report { slot: e.slot, has_next: true, next: Instant::new(5, 0), sent_to: 0 });
+            sch.report(
+                FedId(0),
+                &Report { slot: e.slot, has_next: true, next: Instant::new(5, 0), sent_to: 0, restart: false },
+            );
         }
         for e in &r.entries[1] {
-            sch.report(FedId(1), &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0 });
+            sch.report(
+                FedId(1),
+                &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false },
+            );
         }
         let r = sch.next_round().unwrap().unwrap();
         assert_eq!(r.entries[0].len(), 2, "both slots advance in one round");
         assert!(r.entries[1].is_empty(), "only federates with work are woken");
         for e in &r.entries[0] {
-            sch.report(FedId(0), &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0 });
+            sch.report(
+                FedId(0),
+                &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false },
+            );
         }
         let r = sch.next_round().unwrap().unwrap();
         assert_eq!(r.finished, vec![(0, 0), (0, 1)]);

@@ -40,6 +40,9 @@ pub struct Outbox {
     pub messages: Vec<Envelope>,
     pub trace: Vec<TraceEvent>,
     pub tracing: bool,
+    /// Set by a federate whose process must now be replaced by a fresh one
+    /// (the fault plan's `restart`); the host passes it on in its report.
+    pub restart: bool,
     seq: u32,
     trace_seq: u32,
 }
@@ -55,6 +58,7 @@ impl Outbox {
             messages: Vec::new(),
             trace: Vec::new(),
             tracing,
+            restart: false,
             seq: 0,
             trace_seq: 0,
         }
@@ -109,6 +113,12 @@ pub trait Federate {
     /// Handles everything due at `out.now`: the inbound messages (sorted by
     /// [`Envelope::order_key`]) and the federate's own timer if it is due.
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox);
+
+    /// Starts a fresh instance in the middle of `episode` at `out.now`: its
+    /// process was restarted by the fault plan. By default, like a new episode.
+    fn rejoin(&mut self, episode: u32, out: &mut Outbox) {
+        self.begin_episode(episode, out);
+    }
 
     /// The federate's own next event (timer), if any.
     fn next_event(&self) -> Option<Instant>;

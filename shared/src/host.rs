@@ -9,6 +9,7 @@ use crate::federates;
 use crate::ids::Role;
 use crate::msg::Envelope;
 use crate::stats::FedStats;
+use crate::time::Instant;
 use std::sync::Arc;
 
 /// A finished episode as one federate saw it.
@@ -55,23 +56,40 @@ impl RoleHost {
             self.slots.resize_with(s + 1, || None);
         }
         let me = self.role.id();
-        if let GrantKind::Begin { cell, episode } = entry.kind {
-            let scenario = &self.campaign.cell(cell).scenario;
-            let reuse = matches!(&self.slots[s], Some(i) if i.cell == cell);
-            if !reuse {
-                self.slots[s] = Some(Instance {
+        match entry.kind {
+            GrantKind::Begin { cell, episode } => {
+                let scenario = &self.campaign.cell(cell).scenario;
+                let reuse = matches!(&self.slots[s], Some(i) if i.cell == cell);
+                if !reuse {
+                    self.slots[s] = Some(Instance {
+                        cell,
+                        fed: federates::build(self.role, scenario.clone()),
+                        outbox: Outbox::new(me, entry.slot, scenario.trace),
+                    });
+                }
+                let inst = self.slots[s].as_mut().expect("just made");
+                inst.outbox.begin_episode(cell, episode);
+                inst.fed.begin_episode(episode, &mut inst.outbox);
+            }
+            GrantKind::Rejoin { cell, episode } => {
+                // A fresh instance, as a fresh process has: what the old one
+                // held (its trace of the episode included) died with it.
+                let scenario = &self.campaign.cell(cell).scenario;
+                let mut inst = Instance {
                     cell,
                     fed: federates::build(self.role, scenario.clone()),
                     outbox: Outbox::new(me, entry.slot, scenario.trace),
-                });
+                };
+                inst.outbox.begin_episode(cell, episode);
+                inst.outbox.now = entry.at;
+                inst.fed.rejoin(episode, &mut inst.outbox);
+                self.slots[s] = Some(inst);
             }
-            let inst = self.slots[s].as_mut().expect("just made");
-            inst.outbox.begin_episode(cell, episode);
-            inst.fed.begin_episode(episode, &mut inst.outbox);
+            _ => {}
         }
         let inst = self.slots[s].as_mut().expect("a slot is begun before it is used");
         match entry.kind {
-            GrantKind::Begin { .. } => {}
+            GrantKind::Begin { .. } | GrantKind::Rejoin { .. } => {}
             GrantKind::Advance => {
                 inst.outbox.now = entry.at;
                 inst.fed.advance(inbound, &mut inst.outbox);
@@ -85,15 +103,20 @@ impl RoleHost {
                 });
             }
         }
-        // Nothing reaches a vehicle lost by the fault plan (its process is gone).
+        // Nothing reaches a vehicle lost by the fault plan (its process is
+        // gone), nor one at the instant its process is restarted.
         let scenario = &self.campaign.cell(inst.cell).scenario;
-        if !scenario.losses.is_empty() {
-            let (episode, now) = (inst.outbox.episode, inst.outbox.now.us);
+        if scenario.has_process_deaths() {
+            let (episode, now) = (inst.outbox.episode, inst.outbox.now);
             inst.outbox.messages.retain(|m| match Role::of(m.to) {
-                Role::Auv(a) => !scenario.is_lost(episode, a, now),
+                Role::Auv(a) => {
+                    !scenario.is_lost(episode, a, now.us)
+                        && scenario.restart_at(episode, a).is_none_or(|t| now != Instant::new(t, 0))
+                }
                 _ => true,
             });
         }
+        let restart = std::mem::take(&mut inst.outbox.restart);
         let sent_to = mask_of(inst.outbox.messages.iter().map(|m| m.to));
         sent.append(&mut inst.outbox.messages);
         let next = inst.fed.next_event();
@@ -102,6 +125,7 @@ impl RoleHost {
             has_next: next.is_some(),
             next: next.unwrap_or_default(),
             sent_to,
+            restart,
         })
     }
 }

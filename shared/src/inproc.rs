@@ -118,7 +118,7 @@ fn run_work(
             let id = FedId(k as u16);
             for entry in entries {
                 let inbound = match entry.kind {
-                    GrantKind::Advance => mailboxes[k].take_due(entry.slot, entry.at),
+                    GrantKind::Advance | GrantKind::Rejoin { .. } => mailboxes[k].take_due(entry.slot, entry.at),
                     _ => Vec::new(),
                 };
                 out.traffic.count(&inbox_service(id), inbound.len() as u64);

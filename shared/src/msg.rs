@@ -40,11 +40,33 @@ pub struct Failing {
     pub rendezvous: u32,
 }
 
+/// What survives a crash of an AUV's mission computer (the fault plan's
+/// `restart`): the hull's position from its navigation unit, and the mission
+/// log kept in non-volatile memory. The planner holds it and hands it back to
+/// the fresh process over the satellite (docs/FAULTS.md).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+pub struct MissionLog {
+    /// The plan step in progress; it is run again from its start.
+    pub step: u32,
+    pub position: Pos,
+    /// Counters of the random streams, so a restart never replays a draw.
+    pub surfacings: u32,
+    pub star_draws: u32,
+    /// The episode's statistics so far.
+    pub replans: u32,
+    pub policy_runs: [u32; 5],
+    pub surfaced_km: f64,
+    pub submerged_km: f64,
+}
+
 /// What the AUV tells the planner over the satellite.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 pub struct Uplink {
     pub auv: u16,
+    /// A fresh process asking for its plan and position after a restart.
+    pub rejoin: bool,
     pub position: Pos,
     /// False for a plan SATELLITE step with nothing failing.
     pub has_failure: bool,
@@ -65,6 +87,8 @@ pub enum Order {
     GotoGoOn { target: Pos },
     /// No reply: the session failed (satellite outage or a dropped session).
     Failed,
+    /// To a restarted AUV: where it is and where its plan resumes.
+    Resume { log: MissionLog },
 }
 
 /// The content of a message.
@@ -89,6 +113,10 @@ pub enum Body {
     SessionEnd { auv: u16 },
     /// Planner → satellite, and satellite → AUV: the reply.
     Reply { auv: u16, order: Order },
+    /// A crashing AUV → planner, wifi and satellite: its mission computer is
+    /// going down (the fault plan's `restart`). The gates drop its listen and
+    /// session; the planner keeps the log for the rejoin.
+    Crashed { log: MissionLog },
 }
 
 /// A message with its routing and ordering key.
@@ -131,6 +159,7 @@ impl Body {
             Body::Uplinked { .. } => "uplinked",
             Body::SessionEnd { .. } => "session_end",
             Body::Reply { .. } => "reply",
+            Body::Crashed { .. } => "crashed",
         }
     }
 }

@@ -50,7 +50,7 @@ pub struct FaultFile {
     /// The process it hits (`auv:2`, `ocean`, `planner`, `wifi`, `satellite`,
     /// `clock`), or for channel faults the channel (`wifi`, `satellite`).
     pub target: String,
-    /// `kill`, `pause`, `slow` (processes); `outage`, `blackout`, `drop` (channels).
+    /// `kill`, `restart`, `pause`, `slow` (processes); `outage`, `blackout`, `drop` (channels).
     pub kind: String,
     /// Simulated time it fires at (or a window starts): seconds, or a string like `"12000s"`.
     pub at: Option<toml::Value>,
@@ -228,6 +228,15 @@ pub struct VehicleLoss {
     pub at_us: Micros,
 }
 
+/// An AUV whose mission computer the fault plan restarts: its process is
+/// SIGKILLed at `at_us` of `episode` and a fresh one rejoins (FAULTS.md).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct VehicleRestart {
+    pub auv: u16,
+    pub episode: u32,
+    pub at_us: Micros,
+}
+
 /// What a lost vehicle does to the run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum OnVehicleLoss {
@@ -261,6 +270,7 @@ pub struct Scenario {
     pub trace: bool,
     pub max_sim_time_us: Micros,
     pub losses: Vec<VehicleLoss>,
+    pub restarts: Vec<VehicleRestart>,
     pub on_vehicle_loss: OnVehicleLoss,
     pub wall_faults: Vec<WallFault>,
     pub channels: ChannelFaults,
@@ -370,6 +380,7 @@ impl Scenario {
             cost,
             trace: run.trace.unwrap_or(true),
             losses: fault_plan.losses,
+            restarts: fault_plan.restarts,
             wall_faults: fault_plan.wall,
             channels: fault_plan.channels,
             fault_files: file.faults.clone().unwrap_or_default(),
@@ -461,6 +472,17 @@ impl Scenario {
             .min()
     }
 
+    /// When AUV `auv`'s process is restarted in `episode`, if the fault plan says so.
+    pub fn restart_at(&self, episode: u32, auv: u16) -> Option<Micros> {
+        self.restarts.iter().find(|r| r.auv == auv && r.episode == episode).map(|r| r.at_us)
+    }
+
+    /// Whether the fault plan kills or restarts a process (such a run keeps one
+    /// episode in flight: a dying process takes every episode it hosts with it).
+    pub fn has_process_deaths(&self) -> bool {
+        !self.losses.is_empty() || !self.restarts.is_empty()
+    }
+
     /// Whether AUV `auv` is lost at time `t` of `episode`.
     pub fn is_lost(&self, episode: u32, auv: u16, t: Micros) -> bool {
         self.lost_at(episode, auv).is_some_and(|at| at <= t)
@@ -509,6 +531,7 @@ fn non_negative(key: &str, v: Option<f64>, default: f64) -> Result<f64, Scenario
 /// The resolved fault plan.
 struct FaultPlan {
     losses: Vec<VehicleLoss>,
+    restarts: Vec<VehicleRestart>,
     wall: Vec<WallFault>,
     channels: ChannelFaults,
 }
@@ -533,7 +556,8 @@ fn sim_time(key: &str, v: Option<&toml::Value>) -> Result<Micros, ScenarioError>
 
 fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Result<FaultPlan, ScenarioError> {
     use crate::ids::Role;
-    let mut plan = FaultPlan { losses: Vec::new(), wall: Vec::new(), channels: ChannelFaults::default() };
+    let mut plan =
+        FaultPlan { losses: Vec::new(), restarts: Vec::new(), wall: Vec::new(), channels: ChannelFaults::default() };
     for (k, f) in faults.into_iter().enumerate() {
         let key = format!("faults[{k}]");
         let target = if f.target == "clock" {
@@ -563,6 +587,22 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                     )));
                 };
                 plan.losses.push(VehicleLoss { auv, episode, at_us: sim_time(&format!("{key}.at"), f.at.as_ref())? });
+            }
+            "restart" => {
+                let FaultTarget::Federate(Role::Auv(auv)) = target else {
+                    return Err(bad(format!(
+                        "{key}.target: only an AUV can be restarted; `{}` holds state the whole team depends on",
+                        f.target
+                    )));
+                };
+                if plan.restarts.iter().any(|r| r.auv == auv && r.episode == episode) {
+                    return Err(bad(format!("{key}: auv:{auv} is already restarted in episode {episode}")));
+                }
+                let at_us = sim_time(&format!("{key}.at"), f.at.as_ref())?;
+                if at_us == 0 {
+                    return Err(bad(format!("{key}.at: a restart must come after 0 s (the process has just started)")));
+                }
+                plan.restarts.push(VehicleRestart { auv, episode, at_us });
             }
             "pause" | "slow" => {
                 let at_us = sim_time(&format!("{key}.at"), f.at.as_ref())?;
@@ -622,11 +662,9 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                     _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),
                 }
             }
-            other => {
-                return Err(bad(format!(
-                    "{key}.kind: unknown fault `{other}` (expected kill, pause, slow, outage, blackout or drop)"
-                )))
-            }
+            other => return Err(bad(format!(
+                "{key}.kind: unknown fault `{other}` (expected kill, restart, pause, slow, outage, blackout or drop)"
+            ))),
         }
     }
     Ok(plan)

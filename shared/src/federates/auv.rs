@@ -8,7 +8,7 @@
 
 use crate::federate::{Federate, Outbox};
 use crate::ids::Role;
-use crate::msg::{Body, Envelope, Failing, Order, Uplink};
+use crate::msg::{Body, Envelope, Failing, MissionLog, Order, Uplink};
 use crate::plan::{Action, Rationale, RationaleKind, Step};
 use crate::policy::{self, Op, PolicyInput, PolicyKind};
 use crate::rng::{stream, Purpose};
@@ -61,13 +61,23 @@ struct Recovery {
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Activity {
     Idle,
-    Moving { to: DVec2, submerged: bool },
+    Moving {
+        to: DVec2,
+        submerged: bool,
+    },
     Surfacing,
     Listening,
-    Linked { partner: u16 },
+    Linked {
+        partner: u16,
+    },
     Satellite,
     Holding,
     Done,
+    /// The mission computer went down (the fault plan's `restart`): it does
+    /// nothing more; a fresh process takes over.
+    Crashed,
+    /// A fresh process asking the planner for its plan and position.
+    Rejoining,
 }
 
 /// How a task ended.
@@ -111,6 +121,8 @@ pub struct Auv {
     link: Option<u16>,
     surfacings: u32,
     star_draws: u64,
+    /// When the fault plan restarts this AUV's process in this episode, until it has.
+    crash_at: Option<Micros>,
     stats: AuvStats,
 }
 
@@ -130,6 +142,7 @@ impl Auv {
             link: None,
             surfacings: 0,
             star_draws: 0,
+            crash_at: None,
             stats: AuvStats::default(),
         }
     }
@@ -236,6 +249,7 @@ impl Auv {
         });
         Uplink {
             auv: self.id,
+            rejoin: false,
             position: self.pos.into(),
             has_failure: failing.is_some(),
             failing: Failing { kind: f.kind, target: f.target.into(), partner: f.partner, rendezvous: f.rendezvous },
@@ -409,6 +423,7 @@ impl Auv {
                     Order::ProceedAt { t_rel_us } => (vec![Op::HoldUntil(t_rel_us)], true),
                     Order::GotoGoOn { target } => (vec![Op::Goto(target.into())], true),
                     Order::Failed => unreachable!("handled above"),
+                    Order::Resume { .. } => unreachable!("the planner resumes only a rejoining AUV"),
                 };
                 out.trace("orders", || crate::federates::planner::describe(&order));
                 r.program = program;
@@ -452,6 +467,97 @@ impl Auv {
         self.pc = r.failure.resume;
     }
 
+    /// Where the hull is now: on a move, the point reached along its leg.
+    fn hull_position(&self, now: Instant) -> DVec2 {
+        match (self.activity, self.timer) {
+            (Activity::Moving { to, .. }, Some(arrival)) => {
+                let total = self.scenario.params.travel_us(self.pos.distance(to));
+                let left = (arrival.us - now.us).clamp(0, total);
+                if total == 0 {
+                    to
+                } else {
+                    to + (self.pos - to) * (left as f64 / total as f64)
+                }
+            }
+            _ => self.pos,
+        }
+    }
+
+    /// The fault plan's `restart`: the mission computer goes down. The hull
+    /// stops where it is; its log goes to the planner, and the gates forget
+    /// its listen and session.
+    fn crash(&mut self, out: &mut Outbox) {
+        let position = self.hull_position(out.now);
+        // The rest of an interrupted leg is never flown.
+        if let Activity::Moving { to, submerged } = self.activity {
+            let unflown = position.distance(to);
+            if submerged {
+                self.stats.submerged_km -= unflown;
+            } else {
+                self.stats.surfaced_km -= unflown;
+            }
+        }
+        let log = MissionLog {
+            step: self.pc as u32,
+            position: position.into(),
+            surfacings: self.surfacings,
+            star_draws: self.star_draws as u32,
+            replans: self.stats.replans,
+            policy_runs: self.stats.policy_runs,
+            surfaced_km: self.stats.surfaced_km,
+            submerged_km: self.stats.submerged_km,
+        };
+        out.trace("crash", || {
+            format!("mission computer down at step {} at ({:.6}, {:.6})", self.pc, position.x, position.y)
+        });
+        for to in [Role::Planner, Role::Wifi, Role::Satellite] {
+            out.send(to.id(), Body::Crashed { log });
+        }
+        self.activity = Activity::Crashed;
+        // The fresh process takes over two microsteps later, once the log
+        // has reached the planner and the gates (their processes read it
+        // before the dead process's ports are cleaned up).
+        self.timer = Some(out.now.next_micro().next_micro());
+        self.recovery = None;
+        self.crash_at = None;
+        out.restart = true;
+    }
+
+    /// A fresh process's first act: ask the planner, over the satellite, for
+    /// its plan and position (one session of cost S).
+    fn call_for_rejoin(&mut self, out: &mut Outbox) {
+        self.activity = Activity::Rejoining;
+        let mut uplink = self.uplink();
+        uplink.rejoin = true;
+        out.trace("rejoin", || "asking the planner for plan and position".to_string());
+        out.send(Role::Satellite.id(), Body::SatRequest { uplink });
+    }
+
+    /// The planner's answer to a rejoin call.
+    fn rejoined(&mut self, order: Order, out: &mut Outbox) {
+        let log = match order {
+            Order::Resume { log } => log,
+            Order::Failed => {
+                // The session failed (outage, drop): call again.
+                out.trace("rejoin_failed", || crate::federates::planner::describe(&order));
+                return self.call_for_rejoin(out);
+            }
+            // The answer to a call the crashed process made: not for this one.
+            _ => return out.trace("unexpected", || format!("stale reply while rejoining: {order:?}")),
+        };
+        self.pc = log.step as usize;
+        self.pos = log.position.into();
+        self.surfacings = log.surfacings;
+        self.star_draws = log.star_draws as u64;
+        self.stats.replans = log.replans;
+        self.stats.policy_runs = log.policy_runs;
+        self.stats.surfaced_km = log.surfaced_km;
+        self.stats.submerged_km = log.submerged_km;
+        self.activity = Activity::Idle;
+        out.trace("rejoined", || format!("resuming step {} at ({:.6}, {:.6})", self.pc, self.pos.x, self.pos.y));
+        self.run(out);
+    }
+
     fn on_message(&mut self, m: &Envelope, out: &mut Outbox) {
         let outcome = match (m.body, self.activity) {
             (Body::Surfaced { position }, Activity::Surfacing) => {
@@ -467,6 +573,7 @@ impl Auv {
             }
             (Body::ListenExpired { .. }, Activity::Listening) => Outcome::Expired,
             (Body::Reply { order, .. }, Activity::Satellite) => Outcome::Reply(order),
+            (Body::Reply { order, .. }, Activity::Rejoining) => return self.rejoined(order, out),
             (body, activity) => {
                 out.trace("unexpected", || format!("{} while {activity:?}", body.name()));
                 return;
@@ -519,10 +626,22 @@ impl Federate for Auv {
         let id = self.id;
         *self = Auv::new(id, self.scenario.clone());
         self.episode = episode;
+        self.crash_at = self.scenario.restart_at(episode, id);
         self.run(out);
     }
 
+    fn rejoin(&mut self, episode: u32, out: &mut Outbox) {
+        let id = self.id;
+        *self = Auv::new(id, self.scenario.clone());
+        self.episode = episode;
+        self.call_for_rejoin(out);
+    }
+
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
+        if self.crash_at.is_some_and(|t| out.now.us >= t) && self.activity != Activity::Done {
+            // Nothing is due to it at this instant (the hosts hold it back).
+            return self.crash(out);
+        }
         for m in inbox {
             self.on_message(m, out);
         }
@@ -532,7 +651,12 @@ impl Federate for Auv {
     }
 
     fn next_event(&self) -> Option<Instant> {
-        self.timer
+        match self.crash_at {
+            Some(t) if self.activity != Activity::Done => {
+                Some(self.timer.map_or(Instant::new(t, 0), |timer| timer.min(Instant::new(t, 0))))
+            }
+            _ => self.timer,
+        }
     }
 
     fn episode_stats(&self) -> FedStats {

@@ -7,7 +7,7 @@
 
 use crate::federate::{Federate, Outbox};
 use crate::ids::Role;
-use crate::msg::{Body, Envelope, Order, Uplink};
+use crate::msg::{Body, Envelope, MissionLog, Order, Uplink};
 use crate::plan::RationaleKind;
 use crate::scenario::Scenario;
 use crate::stats::{FedStats, PlannerStats};
@@ -30,6 +30,8 @@ pub struct Planner {
     rendezvous: BTreeMap<u32, RendezvousState>,
     /// Uplinks of open sessions, by AUV.
     open: BTreeMap<u16, Uplink>,
+    /// Mission logs of crashed AUVs, handed back when they rejoin.
+    logs: BTreeMap<u16, MissionLog>,
     stats: PlannerStats,
 }
 
@@ -40,6 +42,7 @@ impl Planner {
             episode: 0,
             rendezvous: BTreeMap::new(),
             open: BTreeMap::new(),
+            logs: BTreeMap::new(),
             stats: PlannerStats::default(),
         }
     }
@@ -63,6 +66,13 @@ impl Planner {
     /// The reply to `up` at time `t`.
     fn decide(&mut self, up: &Uplink, t: Micros) -> Order {
         let p = &self.scenario.params;
+        if up.rejoin {
+            // The log the AUV left when it crashed; without one (it never
+            // crashed), the plan from its start.
+            let start = self.scenario.starts[up.auv as usize - 1];
+            let log = self.logs.remove(&up.auv).unwrap_or(MissionLog { position: start.into(), ..Default::default() });
+            return Order::Resume { log };
+        }
         if !up.has_failure {
             return Order::GotoGoOn { target: up.position };
         }
@@ -110,6 +120,7 @@ impl Federate for Planner {
         self.episode = episode;
         self.rendezvous.clear();
         self.open.clear();
+        self.logs.clear();
         self.stats = PlannerStats::default();
     }
 
@@ -117,6 +128,12 @@ impl Federate for Planner {
         for m in inbox {
             match m.body {
                 Body::Uplinked { uplink, session_end_us } => self.uplinked(uplink, session_end_us),
+                Body::Crashed { log } => {
+                    let Role::Auv(auv) = Role::of(m.from) else { continue };
+                    out.trace("crash_log", || format!("auv:{auv} crashed at step {}", log.step));
+                    self.open.remove(&auv);
+                    self.logs.insert(auv, log);
+                }
                 Body::SessionEnd { auv } => {
                     let Some(up) = self.open.remove(&auv) else {
                         continue;
@@ -151,5 +168,8 @@ pub fn describe(order: &Order) -> String {
         Order::ProceedAt { t_rel_us } => format!("proceed at {} s", *t_rel_us as f64 / 1e6),
         Order::GotoGoOn { target } => format!("GOTO ({}, {}), then go on", target.x, target.y),
         Order::Failed => "no reply: the session failed".to_string(),
+        Order::Resume { log } => {
+            format!("resume at step {} at ({:.6}, {:.6})", log.step, log.position.x, log.position.y)
+        }
     }
 }

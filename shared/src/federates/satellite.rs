@@ -115,6 +115,10 @@ impl Federate for SatelliteGate {
                 (Body::Reply { auv, order }, Role::Planner) => {
                     out.send(FedId::auv(auv), Body::Reply { auv, order });
                 }
+                // Nobody is left to answer: the session ends unanswered.
+                (Body::Crashed { .. }, Role::Auv(auv)) if self.sessions.remove(&auv).is_some() => {
+                    out.trace("session", || format!("auv:{auv} crashed; its session is dropped"));
+                }
                 _ => {}
             }
         }

@@ -121,8 +121,15 @@ impl Federate for WifiGate {
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
         for m in inbox {
-            if let (Body::Listen { partner, position, until_us }, Role::Auv(me)) = (m.body, Role::of(m.from)) {
-                self.listen(me, partner, position.into(), until_us, out);
+            match (m.body, Role::of(m.from)) {
+                (Body::Listen { partner, position, until_us }, Role::Auv(me)) => {
+                    self.listen(me, partner, position.into(), until_us, out)
+                }
+                // Its radio went down with its mission computer.
+                (Body::Crashed { .. }, Role::Auv(me)) if self.listeners.remove(&me).is_some() => {
+                    out.trace("expired", || format!("auv:{me} crashed; its listen is dropped"));
+                }
+                _ => {}
             }
         }
         if self.recheck.is_some_and(|t| t <= out.now) {

@@ -159,7 +159,7 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
     // A killed process takes every episode in flight with it: with a fault
     // plan, episodes run one at a time so the loss happens at its simulated time only.
-    let in_flight = if campaign.cells.iter().any(|c| !c.scenario.losses.is_empty()) { 1 } else { args.in_flight };
+    let in_flight = if campaign.cells.iter().any(|c| c.scenario.has_process_deaths()) { 1 } else { args.in_flight };
     let mut scheduler = Scheduler::new(roles.len(), in_flight, campaign.work(), cells);
     let mut dead: FedMask = 0;
     let mut traffic = Traffic::default();
@@ -171,7 +171,18 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     let mut delays: Vec<u64> = vec![0; roles.len()];
     let mut clock_delay: u64 = 0;
     let has_wall_faults = campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty());
-    while let Some(round) = scheduler.next_round()? {
+    // A scheduler error (time limit, a vehicle lost with `abort`) still shuts
+    // the federates down in order, so they flush what they finished.
+    let mut failure = None;
+    loop {
+        let round = match scheduler.next_round() {
+            Ok(Some(round)) => round,
+            Ok(None) => break,
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        };
         let number = scheduler.rounds;
         for entries in round.entries.iter().filter(|_| has_wall_faults) {
             for e in entries {
@@ -196,6 +207,17 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         }
         if clock_delay > 0 {
             std::thread::sleep(Duration::from_micros(clock_delay));
+        }
+        for (k, entries) in round.entries.iter().enumerate() {
+            if let Some(e) = entries.iter().find(|e| matches!(e.kind, crate::clock::GrantKind::Rejoin { .. })) {
+                // The fault plan's restart: the launcher kills the process and
+                // starts a fresh one; simulated time waits for its hello.
+                let fed = FedId(k as u16);
+                writeln!(out, "FAULT restart {fed}")?;
+                out.flush()?;
+                let at = format!("{:.6} s", e.at.secs());
+                collect(1u64 << k, HELLO_ROUND, &at, Duration::from_millis(args.startup_timeout_ms), &mut |_, _| {})?;
+            }
         }
         let t0 = std::time::Instant::now();
         let mut woken: FedMask = 0;
@@ -224,6 +246,7 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         })?;
         traffic.count("done", reports);
         latencies.push(t0.elapsed().as_secs_f64() * 1e6);
+
         // Progress for the launcher (not a result).
         for (cell, _) in &round.finished {
             writeln!(out, "EPISODE")?;
@@ -248,7 +271,10 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     traffic.clock_rounds = scheduler.rounds;
     let report = ClockReport { traffic, round_latency_us: percentiles(&mut latencies), in_flight };
     write_clock_report(&args.run_dir, &report)?;
-    Ok(())
+    match failure {
+        Some(e) => Err(e.into()),
+        None => Ok(()),
+    }
 }
 
 /// p50, p90, p99 and max of wall-clock samples.

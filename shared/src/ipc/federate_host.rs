@@ -32,6 +32,9 @@ pub struct FederateArgs {
     pub role: Role,
     #[arg(long, value_enum, default_value = "block")]
     pub wait: WaitMode,
+    /// 0 for the first process of the role; n for its n-th restart (fault plan).
+    #[arg(long, default_value_t = 0)]
+    pub incarnation: u32,
 }
 
 /// The whole `main` of a federate process: parse arguments, run, exit 1 with
@@ -54,6 +57,10 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     anyhow::ensure!(me.index() < sizing.n_feds, "{role}: the campaign's teams have only {} AUVs", campaign.max_auvs());
     let cfg = config(&args.prefix)?;
     let node = node(&cfg, &role.to_string())?;
+    if args.incarnation > 0 {
+        // The process this one replaces was SIGKILLed: free its ports first.
+        node.blocking_cleanup_dead_nodes(Duration::from_secs(2));
+    }
 
     let grant_service = sizing.grant(&node, me)?;
     let grants = grant_service.subscriber_builder().create().ctx("grant subscriber")?;
@@ -74,7 +81,7 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     let mut outs: BTreeMap<FedId, Publisher<Srv, [Envelope], ()>> = BTreeMap::new();
     let mut host = RoleHost::new(role, campaign.clone());
     let mut mailbox = Mailbox::default();
-    let mut parts = PartsWriter::create(&args.run_dir, role, campaign.tracing())?;
+    let mut parts = PartsWriter::create(&args.run_dir, role, args.incarnation, campaign.tracing())?;
     let mut traffic = FedTraffic::default();
     let parent = std::os::unix::process::parent_id();
     let mut idle = || {
@@ -117,7 +124,7 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
         reports.clear();
         for entry in &entries {
             let inbound = match entry.kind {
-                GrantKind::Advance => mailbox.take_due(entry.slot, entry.at),
+                GrantKind::Advance | GrantKind::Rejoin { .. } => mailbox.take_due(entry.slot, entry.at),
                 _ => Vec::new(),
             };
             traffic.inbox_messages += inbound.len() as u64;
@@ -138,6 +145,10 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             anyhow::ensure!(reached == 1, "{role}: messages to {to} were not delivered (inbox full or gone)");
         }
         sent.clear();
+        if reports.iter().any(|r| r.restart) {
+            // This process is about to be replaced: keep what it finished.
+            parts.flush()?;
+        }
         if header.delay_us > 0 {
             // The fault plan's `slow`: wall time only, never a result.
             std::thread::sleep(Duration::from_micros(header.delay_us));

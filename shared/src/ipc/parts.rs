@@ -45,8 +45,15 @@ pub fn parts_dir(run_dir: &Path) -> PathBuf {
     run_dir.join("parts")
 }
 
-fn file_stem(role: Role) -> String {
-    role.to_string().replace(':', "-")
+/// The files of one process: `auv-2`, and `auv-2.r1`, `auv-2.r2` … for the
+/// fresh processes of the fault plan's restarts (each writes its own).
+fn file_stem(role: Role, incarnation: u32) -> String {
+    let base = role.to_string().replace(':', "-");
+    if incarnation == 0 {
+        base
+    } else {
+        format!("{base}.r{incarnation}")
+    }
 }
 
 /// A federate process's writer.
@@ -61,10 +68,10 @@ pub struct PartsWriter {
 const FLUSH_EVERY: usize = 64;
 
 impl PartsWriter {
-    pub fn create(run_dir: &Path, role: Role, tracing: bool) -> std::io::Result<Self> {
+    pub fn create(run_dir: &Path, role: Role, incarnation: u32, tracing: bool) -> std::io::Result<Self> {
         let dir = parts_dir(run_dir);
         fs::create_dir_all(&dir)?;
-        let stem = file_stem(role);
+        let stem = file_stem(role, incarnation);
         let stats = BufWriter::new(File::create(dir.join(format!("{stem}.stats.jsonl")))?);
         let trace =
             if tracing { Some(BufWriter::new(File::create(dir.join(format!("{stem}.trace.jsonl")))?)) } else { None };
@@ -126,8 +133,16 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
     let mut by_episode: BTreeMap<(u32, u32), Vec<FedStats>> = BTreeMap::new();
     let mut trace: BTreeMap<(u32, u32), Vec<TraceEvent>> = BTreeMap::new();
     let mut out = RunOutput::default();
+    // Every role has its first process; restarted ones have more.
+    let mut processes = Vec::new();
     for role in &roles {
-        let stem = file_stem(*role);
+        processes.push((*role, 0));
+        for i in (1..).take_while(|i| dir.join(format!("{}.stats.jsonl", file_stem(*role, *i))).exists()) {
+            processes.push((*role, i));
+        }
+    }
+    for (role, incarnation) in processes {
+        let stem = file_stem(role, incarnation);
         for line in read_lines(&dir.join(format!("{stem}.stats.jsonl")))? {
             if let Ok(l) = serde_json::from_str::<StatsLine>(&line) {
                 by_episode.entry((l.cell, l.episode)).or_default().push(l.stats);

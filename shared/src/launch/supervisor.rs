@@ -48,6 +48,8 @@ struct Proc {
     child: Child,
     /// Killed on the clock's word (fault plan): its end is not a failure.
     faulted: bool,
+    /// How many times the fault plan has restarted it.
+    incarnation: u32,
 }
 
 /// The processes of one run.
@@ -141,7 +143,7 @@ impl CoSim {
             .stdout(Stdio::piped());
         let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
         let stdout = child.stdout.take().expect("piped");
-        cosim.procs.push(Proc { name: "clock".into(), child, faulted: false });
+        cosim.procs.push(Proc { name: "clock".into(), child, faulted: false, incarnation: 0 });
         let (lines_tx, lines) = mpsc::channel::<String>();
         std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
@@ -156,12 +158,15 @@ impl CoSim {
                 return Err(fail(clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into())));
             }
         }
-        for role in Role::all(n_auvs) {
+        let spawn_federate = |role: Role, incarnation: u32| -> Result<Child, RunFailure> {
             let mut cmd = Command::new(binary(role.binary())?);
             common(&mut cmd);
-            cmd.arg("--role").arg(role.to_string()).stdout(Stdio::null());
-            let child = cmd.spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))?;
-            cosim.procs.push(Proc { name: role.to_string(), child, faulted: false });
+            cmd.arg("--role").arg(role.to_string()).arg("--incarnation").arg(incarnation.to_string());
+            cmd.stdout(Stdio::null()).spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))
+        };
+        for role in Role::all(n_auvs) {
+            let child = spawn_federate(role, 0)?;
+            cosim.procs.push(Proc { name: role.to_string(), child, faulted: false, incarnation: 0 });
         }
 
         // Processes stopped by a `pause` fault, with when to continue them.
@@ -190,6 +195,15 @@ impl CoSim {
                         let pid = p.child.id();
                         signal(pid, "-STOP");
                         paused.push((Instant::now() + Duration::from_secs_f64(secs), pid));
+                    }
+                } else if let Some(name) = line.strip_prefix("FAULT restart ") {
+                    // SIGKILL, reap, and start a fresh process, which the clock awaits.
+                    let role: Role = name.parse().map_err(|e| fail(format!("clock asked to restart {name}: {e}")))?;
+                    if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
+                        let _ = p.child.kill();
+                        let _ = p.child.wait();
+                        p.incarnation += 1;
+                        p.child = spawn_federate(role, p.incarnation)?;
                     }
                 } else if let Some(name) = line.strip_prefix("FAULT kill ") {
                     // The fault plan: the clock has stopped granting it; kill it for real.

@@ -208,7 +208,14 @@ pub struct Round {
 pub struct Scheduler {
     n_feds: usize,
     slots: Vec<Slot>,
-    queue: VecDeque<(u32, u32)>,
+    /// Episodes not yet begun, per cell, in work order.
+    queues: Vec<VecDeque<u32>>,
+    /// Cells in the order their first episode appears in the work.
+    cell_order: Vec<u32>,
+    /// Cells before this position in `cell_order` have nothing left to begin.
+    first_open: usize,
+    /// Per cell: episodes running, and the learning batch they belong to.
+    running: Vec<(u32, u32)>,
     /// Each cell's scenario: its time limit and fault plan.
     cells: Vec<Arc<Scenario>>,
     /// Federates lost so far (they are never granted again).
@@ -222,10 +229,21 @@ pub struct Scheduler {
 impl Scheduler {
     pub fn new(n_feds: usize, in_flight: usize, work: Vec<(u32, u32)>, cells: Vec<Arc<Scenario>>) -> Self {
         let k = in_flight.clamp(1, u16::MAX as usize);
+        let mut queues: Vec<VecDeque<u32>> = vec![VecDeque::new(); cells.len()];
+        let mut cell_order = Vec::new();
+        for (cell, episode) in work {
+            if queues[cell as usize].is_empty() && !cell_order.contains(&cell) {
+                cell_order.push(cell);
+            }
+            queues[cell as usize].push_back(episode);
+        }
         Scheduler {
             n_feds,
             slots: (0..k).map(|_| Slot::Idle).collect(),
-            queue: work.into(),
+            running: vec![(0, 0); cells.len()],
+            queues,
+            cell_order,
+            first_open: 0,
             cells,
             dead: 0,
             rounds: 0,
@@ -284,6 +302,7 @@ impl Scheduler {
                     None => {
                         let Slot::Running { granted, .. } = self.slots[s] else { unreachable!() };
                         round.finished.push((cell, episode));
+                        self.running[cell as usize].0 -= 1;
                         for k in 0..self.n_feds {
                             let id = FedId(k as u16);
                             if self.lost(cell, episode, id, granted.us) {
@@ -296,7 +315,7 @@ impl Scheduler {
                     }
                 }
             }
-            if let Some((cell, episode)) = self.queue.pop_front() {
+            if let Some((cell, episode)) = self.next_episode() {
                 for k in 0..self.n_feds {
                     let id = FedId(k as u16);
                     if self.lost(cell, episode, id, 0) {
@@ -320,6 +339,36 @@ impl Scheduler {
         }
         self.rounds += 1;
         Ok(Some(round))
+    }
+
+    /// The next episode to begin: the first in work order whose cell allows
+    /// it. A learning cell begins no episode of a new batch while episodes of
+    /// the previous batch still run (`learning.rs`), so what an episode learns
+    /// from never depends on how many run at once.
+    fn next_episode(&mut self) -> Option<(u32, u32)> {
+        while self.first_open < self.cell_order.len()
+            && self.queues[self.cell_order[self.first_open] as usize].is_empty()
+        {
+            self.first_open += 1;
+        }
+        for k in self.first_open..self.cell_order.len() {
+            let cell = self.cell_order[k];
+            let Some(&episode) = self.queues[cell as usize].front() else { continue };
+            let scenario = &self.cells[cell as usize];
+            let batch = match scenario.cost {
+                crate::scenario::CostFunction::Learned => episode / scenario.learning.exploration.batch.max(1),
+                _ => 0,
+            };
+            let (running, running_batch) = &mut self.running[cell as usize];
+            if *running > 0 && *running_batch != batch {
+                continue;
+            }
+            *running += 1;
+            *running_batch = batch;
+            self.queues[cell as usize].pop_front();
+            return Some((cell, episode));
+        }
+        None
     }
 
     /// The running slot's next grant, without the federates lost by then;

@@ -120,6 +120,15 @@ pub trait Federate {
         self.begin_episode(episode, out);
     }
 
+    /// The learned cost table this episode sees (AUVs with `learned` costs;
+    /// handed in before `begin_episode`).
+    fn set_costs(&mut self, _table: std::sync::Arc<crate::learning::CostTable>) {}
+
+    /// What the federate learned in the episode, taken once it has ended.
+    fn take_experience(&mut self) -> Vec<crate::learning::Experience> {
+        Vec::new()
+    }
+
     /// The federate's own next event (timer), if any.
     fn next_event(&self) -> Option<Instant>;
 

@@ -7,7 +7,9 @@ use crate::clock::{mask_of, GrantEntry, GrantKind, Report};
 use crate::federate::{Federate, Outbox, TraceEvent};
 use crate::federates;
 use crate::ids::Role;
+use crate::learning::{CellLearner, CostTable};
 use crate::msg::Envelope;
+use crate::scenario::CostFunction;
 use crate::stats::FedStats;
 use crate::time::Instant;
 use std::sync::Arc;
@@ -40,11 +42,29 @@ pub struct RoleHost {
     role: Role,
     campaign: Arc<Campaign>,
     slots: Vec<Option<Instance>>,
+    /// Per cell with `learned` costs: this AUV's learner (shared by its slots).
+    learners: std::collections::BTreeMap<u32, CellLearner>,
 }
 
 impl RoleHost {
     pub fn new(role: Role, campaign: Arc<Campaign>) -> Self {
-        RoleHost { role, campaign, slots: Vec::new() }
+        RoleHost { role, campaign, slots: Vec::new(), learners: Default::default() }
+    }
+
+    /// This AUV's learner for a cell with `learned` costs.
+    fn learner(&mut self, cell: u32) -> Option<&mut CellLearner> {
+        let Role::Auv(auv) = self.role else { return None };
+        let scenario = &self.campaign.cell(cell).scenario;
+        if scenario.cost != CostFunction::Learned {
+            return None;
+        }
+        let start = scenario.learning.start.get(&auv).cloned().unwrap_or_default();
+        Some(self.learners.entry(cell).or_insert_with(|| CellLearner::new(start)))
+    }
+
+    /// The learned tables, every finished episode applied (for `learned.json`).
+    pub fn learned_tables(&mut self) -> std::collections::BTreeMap<u32, CostTable> {
+        self.learners.iter_mut().map(|(cell, l)| (*cell, l.final_table())).collect()
     }
 
     /// Applies one entry. `inbound` are this slot's messages due now, sorted by
@@ -67,7 +87,12 @@ impl RoleHost {
                         outbox: Outbox::new(me, entry.slot, scenario.trace),
                     });
                 }
+                let batch = scenario.learning.exploration.batch;
+                let table = self.learner(cell).map(|l| l.table_for(episode, batch));
                 let inst = self.slots[s].as_mut().expect("just made");
+                if let Some(t) = table {
+                    inst.fed.set_costs(t);
+                }
                 inst.outbox.begin_episode(cell, episode);
                 inst.fed.begin_episode(episode, &mut inst.outbox);
             }
@@ -95,6 +120,12 @@ impl RoleHost {
                 inst.fed.advance(inbound, &mut inst.outbox);
             }
             GrantKind::End => {
+                let (cell, episode) = (inst.cell, inst.outbox.episode);
+                let experience = inst.fed.take_experience();
+                if let Some(l) = self.learner(cell) {
+                    l.finished(episode, experience);
+                }
+                let inst = self.slots[s].as_mut().expect("a slot is begun before it is used");
                 return Applied::Finished(Finished {
                     cell: inst.cell,
                     episode: inst.outbox.episode,

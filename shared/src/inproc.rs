@@ -46,6 +46,8 @@ pub struct RunOutput {
     pub episodes: Vec<EpisodeRecord>,
     pub trace: Vec<TraceEvent>,
     pub traffic: Traffic,
+    /// The learned tables of cells with `learned` costs (empty otherwise).
+    pub learned: crate::learning::LearnedFile,
 }
 
 /// Name of a federate's inbox service.
@@ -66,7 +68,15 @@ pub fn run_campaign(
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Result<RunOutput, TimeLimit> {
     let work = campaign.work();
-    let chunks: Vec<&[(u32, u32)]> = work.chunks(CHUNK).collect();
+    // A cell with learned costs is one unit: its episodes learn from each other in order.
+    let mut chunks: Vec<&[(u32, u32)]> = Vec::new();
+    for cell_work in work.chunk_by(|a, b| a.0 == b.0) {
+        if campaign.cell(cell_work[0].0).scenario.cost == crate::scenario::CostFunction::Learned {
+            chunks.push(cell_work);
+        } else {
+            chunks.extend(cell_work.chunks(CHUNK));
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("thread pool");
     let parts: Vec<Result<RunOutput, TimeLimit>> = pool.install(|| {
         chunks
@@ -86,6 +96,7 @@ pub fn run_campaign(
         out.episodes.extend(p.episodes);
         out.trace.extend(p.trace);
         out.traffic.add(&p.traffic);
+        out.learned.add(p.learned);
     }
     Ok(out)
 }
@@ -147,5 +158,10 @@ fn run_work(
     }
     out.traffic.rounds = scheduler.episode_rounds;
     out.traffic.clock_rounds = scheduler.rounds;
+    for (role, host) in roles.iter().zip(&mut hosts) {
+        if let Role::Auv(a) = role {
+            out.learned.add_auv(*a, host.learned_tables());
+        }
+    }
     Ok(out)
 }

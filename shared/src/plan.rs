@@ -50,7 +50,7 @@ impl Rationale {
 
 /// The kind of a rationale, as used by policy β sets.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, serde::Deserialize, ZeroCopySend)]
 pub enum RationaleKind {
     At,
     Near,

@@ -202,8 +202,19 @@ pub struct ScriptEntry {
 pub struct ReplanFile {
     /// Policies available to every AUV, by the paper's names.
     pub policies: Option<Vec<String>>,
-    /// Algorithm 1's sort: `fixed` (the order of `policies`).
+    /// Algorithm 1's sort: `fixed` (the order of `policies`), `predicted`
+    /// (analytic estimates) or `learned` (docs/LEARNING.md).
     pub cost: Option<String>,
+    /// `learned`: UCB's exploration constant c (default 0.5).
+    pub ucb_c: Option<f64>,
+    /// `learned`: episodes that explore; later ones are greedy (default 100).
+    pub explore_episodes: Option<u32>,
+    /// `learned`: episodes per learning batch (default 16).
+    pub batch: Option<u32>,
+    /// `learned`: start from the tables of a saved `learned.json`.
+    pub table: Option<String>,
+    /// `learned`: which cell of that file (default 0).
+    pub table_cell: Option<u32>,
     /// Overrides of a policy's β: policy name -> rationale kinds.
     pub beta: Option<BTreeMap<String, Vec<String>>>,
 }
@@ -251,6 +262,30 @@ pub enum OnVehicleLoss {
 pub enum CostFunction {
     /// The configured order.
     Fixed,
+    /// Analytic estimates from what the AUV knows (`predict.rs`).
+    Predicted,
+    /// Learned from the AUV's own outcomes (`learning.rs`).
+    Learned,
+}
+
+impl CostFunction {
+    pub fn name(self) -> &'static str {
+        match self {
+            CostFunction::Fixed => "fixed",
+            CostFunction::Predicted => "predicted",
+            CostFunction::Learned => "learned",
+        }
+    }
+}
+
+/// The learner's settings and starting tables (`learned` only).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Learning {
+    pub exploration: crate::learning::Exploration,
+    /// Per AUV: the table its first episode starts from (empty: from zero).
+    pub start: BTreeMap<u16, crate::learning::CostTable>,
+    /// Where `start` came from (absolute path, cell), echoed by `to_file`.
+    pub source: Option<(String, u32)>,
 }
 
 /// A checked scenario, ready to run.
@@ -267,6 +302,7 @@ pub struct Scenario {
     pub current: CurrentModel,
     pub policies: Vec<PolicySpec>,
     pub cost: CostFunction,
+    pub learning: Learning,
     pub trace: bool,
     pub max_sim_time_us: Micros,
     pub losses: Vec<VehicleLoss>,
@@ -358,9 +394,14 @@ impl Scenario {
         };
 
         let current = resolve_current(file.current.unwrap_or_default(), n)?;
-        let (policies, cost) = resolve_replan(file.replan.unwrap_or_default(), &plan)?;
+        let (policies, cost, learning) = resolve_replan(file.replan.unwrap_or_default(), &plan, base)?;
 
         let fault_plan = resolve_faults(file.faults.clone().unwrap_or_default(), n, params.satellite_cost)?;
+        if cost == CostFunction::Learned && !fault_plan.restarts.is_empty() {
+            return Err(bad(
+                "faults: a restart cannot be combined with replan.cost = \"learned\" (the fresh process would lose the learned table)",
+            ));
+        }
         let run = file.run.unwrap_or_default();
         let max_sim = positive("run.max_sim_time_s", run.max_sim_time_s, 1.0e7)?;
         let episodes = file.episodes.unwrap_or(1);
@@ -378,6 +419,7 @@ impl Scenario {
             current,
             policies,
             cost,
+            learning,
             trace: run.trace.unwrap_or(true),
             losses: fault_plan.losses,
             restarts: fault_plan.restarts,
@@ -432,7 +474,12 @@ impl Scenario {
             current: Some(current),
             replan: Some(ReplanFile {
                 policies: Some(self.policies.iter().map(|s| s.kind.name().to_string()).collect()),
-                cost: Some("fixed".into()),
+                cost: Some(self.cost.name().into()),
+                ucb_c: Some(self.learning.exploration.c),
+                explore_episodes: Some(self.learning.exploration.explore_episodes),
+                batch: Some(self.learning.exploration.batch),
+                table: self.learning.source.as_ref().map(|s| s.0.clone()),
+                table_cell: self.learning.source.as_ref().map(|s| s.1),
                 beta: Some(
                     self.policies
                         .iter()
@@ -662,9 +709,11 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                     _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),
                 }
             }
-            other => return Err(bad(format!(
+            other => {
+                return Err(bad(format!(
                 "{key}.kind: unknown fault `{other}` (expected kill, restart, pause, slow, outage, blackout or drop)"
-            ))),
+            )))
+            }
         }
     }
     Ok(plan)
@@ -734,8 +783,25 @@ fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioErr
     }
 }
 
-fn resolve_replan(r: ReplanFile, plan: &TeamPlan) -> Result<(Vec<PolicySpec>, CostFunction), ScenarioError> {
+fn resolve_replan(
+    r: ReplanFile,
+    plan: &TeamPlan,
+    base: &Path,
+) -> Result<(Vec<PolicySpec>, CostFunction, Learning), ScenarioError> {
+    let cost = match r.cost.as_deref().unwrap_or("fixed") {
+        "fixed" => CostFunction::Fixed,
+        "predicted" => CostFunction::Predicted,
+        "learned" => CostFunction::Learned,
+        other => {
+            return Err(bad(format!(
+                "replan.cost: unknown cost function `{other}` (expected fixed, predicted or learned)"
+            )))
+        }
+    };
+    let learning = resolve_learning(&r, cost, base)?;
     let kinds: Vec<PolicyKind> = match r.policies {
+        // Predicted and learned costs choose among every policy.
+        None if cost != CostFunction::Fixed => PolicyKind::ALL.to_vec(),
         None => DEFAULT_POLICIES.to_vec(),
         Some(names) => {
             let mut kinds = Vec::new();
@@ -792,11 +858,39 @@ fn resolve_replan(r: ReplanFile, plan: &TeamPlan) -> Result<(Vec<PolicySpec>, Co
             )));
         }
     }
-    let cost = match r.cost.as_deref().unwrap_or("fixed") {
-        "fixed" => CostFunction::Fixed,
-        other => return Err(bad(format!("replan.cost: unknown cost function `{other}` (expected fixed)"))),
-    };
-    Ok((specs, cost))
+    Ok((specs, cost, learning))
+}
+
+fn resolve_learning(r: &ReplanFile, cost: CostFunction, base: &Path) -> Result<Learning, ScenarioError> {
+    if cost != CostFunction::Learned && r.table.is_some() {
+        return Err(bad(format!("replan.table: only used with cost = \"learned\" (cost is `{}`)", cost.name())));
+    }
+    let d = crate::learning::Exploration::default();
+    let c = non_negative("replan.ucb_c", r.ucb_c, d.c)?;
+    let batch = r.batch.unwrap_or(d.batch);
+    if batch == 0 {
+        return Err(bad("replan.batch: must be at least 1"));
+    }
+    let exploration =
+        crate::learning::Exploration { c, explore_episodes: r.explore_episodes.unwrap_or(d.explore_episodes), batch };
+    let mut learning = Learning { exploration, ..Default::default() };
+    if let Some(path) = &r.table {
+        let full = base.join(path);
+        let full =
+            full.canonicalize().map_err(|e| bad(format!("replan.table: cannot read `{}`: {e}", full.display())))?;
+        let text = std::fs::read_to_string(&full)
+            .map_err(|e| bad(format!("replan.table: cannot read `{}`: {e}", full.display())))?;
+        let file: crate::learning::LearnedFile = serde_json::from_str(&text)
+            .map_err(|e| bad(format!("replan.table: `{}` is not a learned.json: {e}", full.display())))?;
+        let cell = r.table_cell.unwrap_or(0);
+        learning.start = file
+            .cells
+            .get(&cell)
+            .cloned()
+            .ok_or_else(|| bad(format!("replan.table_cell: `{}` has no cell {cell}", full.display())))?;
+        learning.source = Some((full.to_string_lossy().into_owned(), cell));
+    }
+    Ok(learning)
 }
 
 #[cfg(test)]

@@ -8,6 +8,7 @@
 
 use crate::federate::{Federate, Outbox};
 use crate::ids::Role;
+use crate::learning::{Context, CostTable, Experience};
 use crate::msg::{Body, Envelope, Failing, MissionLog, Order, Uplink};
 use crate::plan::{Action, Rationale, RationaleKind, Step};
 use crate::policy::{self, Op, PolicyInput, PolicyKind};
@@ -32,6 +33,9 @@ struct Failure {
     rendezvous: u32,
     /// Plan step to continue with after recovery.
     resume: usize,
+    /// CANCONNECT: 1 when the GPS check failed, 2 when the listen timed out;
+    /// 0 for AT and NEAR (what a learned cost is conditioned on).
+    stage: u8,
 }
 
 /// Who wrote the program being run.
@@ -55,6 +59,8 @@ struct Recovery {
     /// Index of the op in progress.
     op: usize,
     source: Source,
+    /// Policies run for this failure so far: context and start, for learning.
+    runs: Vec<(Context, PolicyKind, Micros)>,
 }
 
 /// What the AUV is physically doing.
@@ -123,6 +129,10 @@ pub struct Auv {
     star_draws: u64,
     /// When the fault plan restarts this AUV's process in this episode, until it has.
     crash_at: Option<Micros>,
+    /// The learned costs this episode uses (`learned` only).
+    costs: Option<Arc<CostTable>>,
+    /// Policy outcomes of this episode, for the learner.
+    experience: Vec<Experience>,
     stats: AuvStats,
 }
 
@@ -143,6 +153,8 @@ impl Auv {
             surfacings: 0,
             star_draws: 0,
             crash_at: None,
+            costs: None,
+            experience: Vec::new(),
             stats: AuvStats::default(),
         }
     }
@@ -246,6 +258,7 @@ impl Auv {
             partner: 0,
             rendezvous: u32::MAX,
             resume: 0,
+            stage: 0,
         });
         Uplink {
             auv: self.id,
@@ -280,6 +293,7 @@ impl Auv {
                     partner: j,
                     rendezvous: self.rendezvous_id(step),
                     resume: step + 1,
+                    stage: 2,
                 };
                 out.trace("rationale_failed", || format!("CANCONNECT({j}): no link within W (stage 2)"));
                 self.algorithm1(failure, out);
@@ -312,6 +326,7 @@ impl Auv {
                     partner: 0,
                     rendezvous: u32::MAX,
                     resume: step + 1,
+                    stage: 0,
                 }),
                 Rationale::Near { at: l, tol } => (!near(self.pos, l, tol)).then_some(Failure {
                     kind: RationaleKind::Near,
@@ -320,6 +335,7 @@ impl Auv {
                     partner: 0,
                     rendezvous: u32::MAX,
                     resume: step + 1,
+                    stage: 0,
                 }),
                 Rationale::CanConnect(j) => match action {
                     // Carried by the CONNECT itself: it holds iff the link formed.
@@ -330,6 +346,7 @@ impl Auv {
                         partner: j,
                         rendezvous: self.rendezvous_id(step),
                         resume: step + 1,
+                        stage: 2,
                     }),
                     // Carried by a move ending at P: stage 1, by GPS.
                     Action::Goto(p) | Action::Yoyo(p) => (self.pos.distance(p) >= params.wifi_range).then(|| Failure {
@@ -339,6 +356,7 @@ impl Auv {
                         partner: j,
                         rendezvous: self.rendezvous_id(step + 1),
                         resume: step + 2,
+                        stage: 1,
                     }),
                     _ => None,
                 },
@@ -363,7 +381,11 @@ impl Auv {
     /// in order until the rationale holds or a satellite policy hands over.
     fn algorithm1(&mut self, failure: Failure, out: &mut Outbox) {
         self.stats.replans += 1;
-        let queue: VecDeque<PolicyKind> = crate::selector::applicable_sorted(&self.scenario, failure.kind).into();
+        let applicable = crate::selector::applicable(&self.scenario, failure.kind);
+        let queue: VecDeque<PolicyKind> = self.sorted(&applicable, &failure).into();
+        // A failure that comes back (a failed session, a planner's CONNECT that
+        // timed out) is the same failure to the learner: its runs carry on.
+        let runs = self.recovery.take().map(|r| r.runs).unwrap_or_default();
         out.trace("algorithm1", || {
             format!(
                 "{} failing; policies {}",
@@ -371,17 +393,52 @@ impl Auv {
                 queue.iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
             )
         });
-        self.recovery =
-            Some(Recovery { failure, queue, program: Vec::new(), op: 0, source: Source::Planner { completes: false } });
+        self.recovery = Some(Recovery {
+            failure,
+            queue,
+            program: Vec::new(),
+            op: 0,
+            source: Source::Planner { completes: false },
+            runs,
+        });
         self.next_policy(out);
+    }
+
+    /// What the cost functions see for `failure` from here.
+    fn situation(&self, failure: &Failure) -> crate::selector::Situation<'_> {
+        crate::selector::Situation {
+            context: Context::new(failure.kind, failure.stage, self.pos.distance(failure.target)),
+            input: PolicyInput {
+                target: failure.target,
+                partner: failure.partner,
+                position: self.pos,
+                star_phase: 0.0,
+                star_first: 0,
+            },
+            table: self.costs.as_deref(),
+            episode: self.episode,
+        }
+    }
+
+    fn sorted(&self, candidates: &[PolicyKind], failure: &Failure) -> Vec<PolicyKind> {
+        crate::selector::sorted(&self.scenario, candidates, &self.situation(failure))
     }
 
     fn next_policy(&mut self, out: &mut Outbox) {
         let params = self.scenario.params;
+        // The cheapest remaining policy from where the AUV is now (the order
+        // can change as it moves; with `fixed` it is the configured order).
+        let r = self.recovery.as_ref().expect("recovering");
+        let remaining: Vec<PolicyKind> = r.queue.iter().copied().collect();
+        let choice = self.sorted(&remaining, &r.failure).first().copied();
+        let context = self.situation(&r.failure).context;
+        let now = out.now.us;
         let r = self.recovery.as_mut().expect("recovering");
+        r.queue.retain(|p| Some(*p) != choice);
         // Validation guarantees a satellite policy that always hands over; should
         // the queue still run dry, the satellite is the fallback of last resort.
-        let kind = r.queue.pop_front().unwrap_or(PolicyKind::Satellite);
+        let kind = choice.unwrap_or(PolicyKind::Satellite);
+        r.runs.push((context, kind, now));
         let (star_phase, star_first) = if kind == PolicyKind::StarGoto {
             let mut rng =
                 stream(self.scenario.seed, self.episode as u64, self.id as u64, Purpose::Star, self.star_draws);
@@ -461,6 +518,12 @@ impl Auv {
 
     fn recovered(&mut self, out: &mut Outbox) {
         let r = self.recovery.take().expect("recovering");
+        if self.scenario.cost == crate::scenario::CostFunction::Learned {
+            for (context, policy, start) in &r.runs {
+                let cost_s = (out.now.us - start) as f64 / 1e6;
+                self.experience.push(Experience { context: *context, policy: *policy, cost_s });
+            }
+        }
         out.trace("recovered", || {
             format!("{} holds; plan resumes at step {}", r.failure.kind.name(), r.failure.resume)
         });
@@ -624,7 +687,9 @@ fn near(pos: DVec2, l: DVec2, tol: DVec2) -> bool {
 impl Federate for Auv {
     fn begin_episode(&mut self, episode: u32, out: &mut Outbox) {
         let id = self.id;
+        let costs = self.costs.take();
         *self = Auv::new(id, self.scenario.clone());
+        self.costs = costs;
         self.episode = episode;
         self.crash_at = self.scenario.restart_at(episode, id);
         self.run(out);
@@ -648,6 +713,14 @@ impl Federate for Auv {
         if self.timer.is_some_and(|t| t <= out.now) {
             self.on_timer(out);
         }
+    }
+
+    fn set_costs(&mut self, table: Arc<CostTable>) {
+        self.costs = Some(table);
+    }
+
+    fn take_experience(&mut self) -> Vec<Experience> {
+        std::mem::take(&mut self.experience)
     }
 
     fn next_event(&self) -> Option<Instant> {

@@ -112,6 +112,9 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
         let header: GrantHeader =
             waiter.until(poll, Duration::MAX, &mut idle)?.ok_or_else(|| anyhow::anyhow!("{role}: no grant"))?;
         if header.shutdown {
+            if let Role::Auv(_) = role {
+                parts.learned(&host.learned_tables())?;
+            }
             parts.finish(&traffic)?;
             report(header.round, &[])?;
             return Ok(());

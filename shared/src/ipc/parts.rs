@@ -61,6 +61,7 @@ pub struct PartsWriter {
     stats: BufWriter<File>,
     trace: Option<BufWriter<File>>,
     traffic_path: PathBuf,
+    learned_path: PathBuf,
     unflushed: usize,
 }
 
@@ -75,7 +76,13 @@ impl PartsWriter {
         let stats = BufWriter::new(File::create(dir.join(format!("{stem}.stats.jsonl")))?);
         let trace =
             if tracing { Some(BufWriter::new(File::create(dir.join(format!("{stem}.trace.jsonl")))?)) } else { None };
-        Ok(PartsWriter { stats, trace, traffic_path: dir.join(format!("{stem}.traffic.json")), unflushed: 0 })
+        Ok(PartsWriter {
+            stats,
+            trace,
+            traffic_path: dir.join(format!("{stem}.traffic.json")),
+            learned_path: dir.join(format!("{stem}.learned.json")),
+            unflushed: 0,
+        })
     }
 
     /// Records one finished episode. Lines are flushed in batches and at the
@@ -104,6 +111,14 @@ impl PartsWriter {
         }
         self.unflushed = 0;
         self.stats.flush()
+    }
+
+    /// An AUV's learned tables by cell, at the end (nothing if it learned nothing).
+    pub fn learned(&self, tables: &BTreeMap<u32, crate::learning::CostTable>) -> std::io::Result<()> {
+        if tables.is_empty() {
+            return Ok(());
+        }
+        fs::write(&self.learned_path, serde_json::to_vec(tables)?)
     }
 
     pub fn finish(mut self, traffic: &FedTraffic) -> std::io::Result<()> {
@@ -152,6 +167,10 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
             if let Ok(e) = serde_json::from_str::<TraceEvent>(&line) {
                 trace.entry((e.cell, e.episode)).or_default().push(e);
             }
+        }
+        if let (Role::Auv(a), Ok(bytes)) = (role, fs::read(dir.join(format!("{stem}.learned.json")))) {
+            let tables = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
+            out.learned.add_auv(a, tables);
         }
         if let Ok(bytes) = fs::read(dir.join(format!("{stem}.traffic.json"))) {
             let t: FedTraffic = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;

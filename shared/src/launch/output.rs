@@ -112,6 +112,10 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
     let n = scenario.n_auvs();
     let csv = episodes_csv(&out.episodes, n, None);
     write_atomic(&dir.join("episodes.csv"), &csv)?;
+    if !out.learned.is_empty() {
+        // Load it back with `replan.table = "…/learned.json"`.
+        write_atomic(&dir.join("learned.json"), &serde_json::to_vec_pretty(&out.learned)?)?;
+    }
     let trace_hash = if scenario.trace {
         merge_trace(&mut out.trace);
         let tmp = dir.join("trace.jsonl.partial");

@@ -129,3 +129,31 @@ fn figures_are_drawn_as_png_and_svg() {
         assert!(svg.contains(policy), "legend lacks {policy}");
     }
 }
+
+const LEARNING: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/experiments/learning.toml");
+
+#[test]
+fn the_learning_experiment_is_identical_across_transports_and_writes_its_tables() {
+    // 24 runs per cell: below the file's warm-up of 100, so a third (8) is warm-up.
+    let tmp = tempfile::tempdir().unwrap();
+    let d = |n: &str| -> PathBuf { tmp.path().join(n) };
+    experiment(LEARNING, &d("ipc"), &["--runs", "24", "--in-flight", "64"]);
+    experiment(LEARNING, &d("inproc"), &["--runs", "24", "--transport", "inproc"]);
+    for f in ["summary.csv", "regret.csv", "episodes.csv"] {
+        assert_eq!(std::fs::read(d("ipc").join(f)).unwrap(), std::fs::read(d("inproc").join(f)).unwrap(), "{f}");
+    }
+    let csv = summary_csv(&d("ipc"));
+    // 13 + 26 + 16 points; 5 fixed policies, predicted, learned and learned-online.
+    assert_eq!(csv.lines().count(), 1 + 55 * 8);
+    for line in csv.lines().skip(1) {
+        let runs = if line.contains(",learned-online,") { "24" } else { "16" };
+        assert_eq!(line.split(',').nth(6), Some(runs), "rows are measured on episodes 8..24: {line}");
+    }
+    assert!(csv.contains(",learned-online,24,"));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(d("ipc").join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["learning"]["warmup"], 8);
+    assert_eq!(s["learning"]["points"], 55);
+    for f in ["learning-V-B.png", "learning-V-C.svg", "learning-V-E.png", "learning-curves.png"] {
+        assert!(d("ipc").join(f).metadata().unwrap().len() > 1000, "{f}");
+    }
+}

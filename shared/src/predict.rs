@@ -7,8 +7,9 @@
 //! last times out (its full limit); the last listen links after c_w (the
 //! partner is assumed to be there); a satellite session costs S and is
 //! assumed to be answered with *go to P and connect* (distance to P over v,
-//! then c_w). It knows nothing of the partner or the ocean: it is the
-//! baseline the learned costs must beat.
+//! then c_w). With R = 0 a policy that does not call the satellite can never
+//! link, and costs infinity. It knows nothing of the partner or the ocean:
+//! it is the baseline the learned costs must beat.
 
 use crate::params::Params;
 use crate::policy::{program, Op, PolicyInput, PolicyKind};
@@ -16,6 +17,10 @@ use glam::DVec2;
 
 /// Predicted seconds for `kind` to restore the rationale, from `input`.
 pub fn predicted_cost_s(kind: PolicyKind, input: &PolicyInput, params: &Params) -> f64 {
+    if params.wifi_range <= 0.0 && !kind.calls_satellite() {
+        // With R = 0 no link ever forms: a local policy cannot restore CANCONNECT.
+        return f64::INFINITY;
+    }
     // The program's shape does not depend on R-STAR-GOTO's draws, only its points do.
     let ops = program(kind, &PolicyInput { star_phase: 0.0, star_first: 0, ..*input }, params);
     let last_listen = ops.iter().rposition(|o| matches!(o, Op::Connect { .. }));

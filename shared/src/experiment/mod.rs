@@ -10,6 +10,7 @@
 //! random numbers): differences between policies at one x are differences of
 //! policy, not of luck, and sharding or resuming cannot change a number.
 
+pub mod learning;
 pub mod summary;
 
 use crate::campaign::{Campaign, Cell, CellLabel};
@@ -58,7 +59,25 @@ pub struct ExperimentFile {
     pub base: toml::Table,
     /// One or two varied parameters: the first is the x axis; a second gives
     /// one line per value (V-D), otherwise there is one line per policy.
+    #[serde(default)]
     pub vary: Vec<Vary>,
+    /// Instead of `base` and `vary`: other experiment files whose grids are
+    /// run, each with this file's policies, runs and seed (the learning
+    /// experiment runs the grids of V-B, V-C and V-E).
+    #[serde(default)]
+    pub grids: Vec<String>,
+    /// Episodes per cell before the reported means start (the learner's
+    /// warm-up; every policy is measured on the same episodes).
+    #[serde(default)]
+    pub warmup: u32,
+}
+
+/// A policy column of an experiment: a fixed policy (with the fallback), or
+/// a cost function choosing among all five.
+pub const COST_POLICIES: [&str; 2] = ["predicted", "learned"];
+
+fn is_cost_policy(p: &str) -> bool {
+    COST_POLICIES.iter().any(|c| c.eq_ignore_ascii_case(p))
 }
 
 /// A loaded experiment.
@@ -92,8 +111,15 @@ impl Experiment {
 
     fn validate(&self) -> Result<(), String> {
         let f = &self.file;
-        if f.vary.is_empty() || f.vary.len() > 2 {
+        if !f.grids.is_empty() {
+            if !f.vary.is_empty() || !f.base.is_empty() {
+                return Err("grids: the grids come from the files named; give no base or vary here".into());
+            }
+        } else if f.vary.is_empty() || f.vary.len() > 2 {
             return Err("vary: give one or two parameters".into());
+        }
+        if f.warmup > 0 && f.warmup >= f.runs {
+            return Err(format!("warmup: {} must be below runs ({})", f.warmup, f.runs));
         }
         for (k, v) in f.vary.iter().enumerate() {
             if !(v.step > 0.0 && v.step.is_finite() && v.from.is_finite() && v.to >= v.from) {
@@ -110,8 +136,8 @@ impl Experiment {
             return Err("policies: needs at least one policy".into());
         }
         for p in f.policies.iter().chain(f.fallback.iter()) {
-            if PolicyKind::parse(p).is_none() {
-                return Err(format!("policies: unknown policy `{p}`"));
+            if PolicyKind::parse(p).is_none() && !is_cost_policy(p) {
+                return Err(format!("policies: unknown policy `{p}` (or one of predicted, learned)"));
             }
         }
         // Every cell must be a valid scenario: building the campaign checks it.
@@ -122,12 +148,37 @@ impl Experiment {
     /// `runs` overrides the runs per cell; `seed` the seed.
     pub fn campaign(&self, runs: Option<u32>, seed: Option<u64>) -> Result<Campaign, String> {
         let f = &self.file;
+        if f.grids.is_empty() {
+            return self.grid_campaign(&self.file, runs, seed, Campaign::default());
+        }
+        let mut campaign = Campaign::default();
+        for g in &f.grids {
+            let sub = Experiment::load(&self.dir.join(g))?;
+            // The grid's base and axes, with this file's policies, runs and seed.
+            let mut file = sub.file.clone();
+            file.policies = f.policies.clone();
+            file.fallback = f.fallback.clone();
+            file.runs = f.runs;
+            file.seed = f.seed;
+            campaign = self.grid_campaign(&file, runs, seed, campaign)?;
+        }
+        Ok(campaign)
+    }
+
+    /// The cells of one grid, appended to `campaign`.
+    fn grid_campaign(
+        &self,
+        f: &ExperimentFile,
+        runs: Option<u32>,
+        seed: Option<u64>,
+        campaign: Campaign,
+    ) -> Result<Campaign, String> {
+        let mut cells = campaign.cells;
         let first = grid(f.vary[0].from, f.vary[0].to, f.vary[0].step);
         let second: Vec<Option<f64>> = match f.vary.get(1) {
             Some(v) => grid(v.from, v.to, v.step).into_iter().map(Some).collect(),
             None => vec![None],
         };
-        let mut cells = Vec::new();
         for &x in &first {
             for &y in &second {
                 for policy in &f.policies {
@@ -136,18 +187,23 @@ impl Experiment {
                     if let (Some(v), Some(y)) = (f.vary.get(1), y) {
                         set(&mut table, &v.keys, y)?;
                     }
-                    let mut list = vec![policy.clone()];
-                    if let Some(fb) = &f.fallback {
-                        if !fb.eq_ignore_ascii_case(policy) {
-                            list.push(fb.clone());
-                        }
-                    }
                     let replan = table.entry("replan").or_insert_with(|| toml::Value::Table(Default::default()));
                     let toml::Value::Table(replan) = replan else { return Err("base.replan must be a table".into()) };
-                    replan.insert(
-                        "policies".into(),
-                        toml::Value::Array(list.into_iter().map(toml::Value::String).collect()),
-                    );
+                    if is_cost_policy(policy) {
+                        // Every policy is applicable; the cost function sorts them.
+                        replan.insert("cost".into(), toml::Value::String(policy.to_ascii_lowercase()));
+                    } else {
+                        let mut list = vec![policy.clone()];
+                        if let Some(fb) = &f.fallback {
+                            if !fb.eq_ignore_ascii_case(policy) {
+                                list.push(fb.clone());
+                            }
+                        }
+                        replan.insert(
+                            "policies".into(),
+                            toml::Value::Array(list.into_iter().map(toml::Value::String).collect()),
+                        );
+                    }
                     table.insert("seed".into(), toml::Value::Integer(seed.unwrap_or(f.seed) as i64));
                     table.insert("episodes".into(), toml::Value::Integer(runs.unwrap_or(f.runs) as i64));
                     let label = CellLabel {
@@ -156,7 +212,9 @@ impl Experiment {
                         value: Some(x),
                         param2: f.vary.get(1).map(|v| v.param.clone()).unwrap_or_default(),
                         value2: y,
-                        policy: PolicyKind::parse(policy).map(|p| p.name().to_string()).unwrap_or_default(),
+                        policy: PolicyKind::parse(policy)
+                            .map(|p| p.name().to_string())
+                            .unwrap_or_else(|| policy.to_ascii_lowercase()),
                     };
                     let mut name = format!("{} {}={x}", f.id, label.param);
                     if let Some(y) = y {

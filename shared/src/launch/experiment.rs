@@ -110,6 +110,23 @@ struct ExperimentSummary<'a> {
     wall_time_s: Option<f64>,
     episodes_per_s: Option<f64>,
     summary_csv_hash: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    learning: Option<LearningSummary>,
+}
+
+/// What the learning experiment adds to `summary.json` (docs/LEARNING.md).
+#[derive(Serialize)]
+struct LearningSummary {
+    /// Episodes per cell before the reported means start.
+    warmup: u32,
+    /// Per policy row, the mean over all points of the cells' means.
+    overall_mean_s: BTreeMap<String, f64>,
+    /// Points where `learned` is within 5 % of the best fixed policy, and all points.
+    learned_within_5pct: usize,
+    points: usize,
+    learned_max_regret_pct: f64,
+    /// Whether `learned`'s overall mean is below every fixed policy's.
+    learned_beats_every_fixed_overall: bool,
 }
 
 fn failed(message: impl Into<String>) -> Failure {
@@ -290,15 +307,29 @@ fn write_outputs(
     meta: Option<&super::output::RunMeta>,
 ) -> Result<String, Failure> {
     let io = |e: std::io::Error| failed(format!("cannot write to {}: {e}", dir.display()));
-    let rows: Vec<SummaryRow> = cells.iter().map(|c| SummaryRow::of(&c.label, &c.episodes)).collect();
+    let mut cells = cells;
+    for c in &mut cells {
+        c.episodes.sort_by_key(|e| e.episode);
+    }
+    let runs = full.cells.first().map(|c| c.runs()).unwrap_or(0);
+    let (rows, learning) = if exp.file.grids.is_empty() {
+        (cells.iter().map(|c| SummaryRow::of(&c.label, &c.episodes)).collect::<Vec<_>>(), None)
+    } else {
+        // A smaller --runs than the file's warm-up keeps a third for the warm-up.
+        let warmup = if exp.file.warmup < runs { exp.file.warmup } else { runs / 3 };
+        let (rows, summary) = learning_outputs(exp, dir, &cells, warmup)?;
+        (rows, Some(summary))
+    };
     let summary_csv = summary::csv(&rows);
     write_atomic(&dir.join("summary.csv"), &summary_csv).map_err(io)?;
     let records: Vec<EpisodeRecord> = cells.iter().flat_map(|c| c.episodes.iter().cloned()).collect();
     write_atomic(&dir.join("episodes.csv"), &episodes_csv(&records, full.max_auvs(), Some(full))).map_err(io)?;
-    let fig = figure(exp, &rows);
     let stem = exp.name.clone();
-    render(&fig, &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
-        .map_err(|e| failed(format!("cannot draw {stem}: {e:#}")))?;
+    if learning.is_none() {
+        let fig = figure(exp, &rows);
+        render(&fig, &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
+            .map_err(|e| failed(format!("cannot draw {stem}: {e:#}")))?;
+    }
     let episodes = records.len();
     let summary = ExperimentSummary {
         complete: true,
@@ -306,7 +337,7 @@ fn write_outputs(
         figure: &exp.file.figure,
         cells: rows.len(),
         episodes,
-        runs_per_cell: full.cells.first().map(|c| c.runs()).unwrap_or(0),
+        runs_per_cell: runs,
         seed: full.cells.first().map(|c| c.scenario.seed).unwrap_or(0),
         shard,
         transport: meta.map(|m| m.transport.clone()),
@@ -315,13 +346,19 @@ fn write_outputs(
         wall_time_s: meta.map(|m| m.wall_time_s),
         episodes_per_s: meta.map(|m| episodes as f64 / m.wall_time_s),
         summary_csv_hash: crate::results::sha256_hex(&summary_csv),
+        learning,
     };
     write_atomic(&dir.join("summary.json"), &serde_json::to_vec_pretty(&summary).expect("plain data")).map_err(io)?;
+    let files = if exp.file.grids.is_empty() {
+        format!("{stem}.png,{stem}.svg")
+    } else {
+        "regret.csv,learning-*.png,learning-curves.png".to_string()
+    };
     Ok(format!(
-        "{} ({}): {} cells, {} episodes{} → {}/{{summary.csv,episodes.csv,{stem}.png,{stem}.svg}}",
+        "{} ({}): {} cells, {} episodes{} → {}/{{summary.csv,episodes.csv,{files}}}",
         exp.file.id,
         exp.file.figure,
-        rows.len(),
+        cells.len(),
         episodes,
         meta.map(|m| format!(
             ", {:.1} s wall ({:.0} episodes/s, {})",
@@ -332,6 +369,61 @@ fn write_outputs(
         .unwrap_or_default(),
         dir.display()
     ))
+}
+
+/// The learning experiment's files besides summary.csv: regret.csv, one
+/// figure per grid with the learned and predicted lines, and the learning
+/// curves. Returns the summary rows and what summary.json adds.
+fn learning_outputs(
+    exp: &Experiment,
+    dir: &Path,
+    cells: &[CellResult],
+    warmup: u32,
+) -> Result<(Vec<SummaryRow>, LearningSummary), Failure> {
+    use crate::experiment::learning as l;
+    let io = |e: std::io::Error| failed(format!("cannot write to {}: {e}", dir.display()));
+    let view: Vec<l::CellEpisodes> =
+        cells.iter().map(|c| l::CellEpisodes { label: &c.label, episodes: &c.episodes }).collect();
+    let rows = l::rows(&view, warmup);
+    let regrets = l::regret(&rows, &view);
+    write_atomic(&dir.join("regret.csv"), &l::regret_csv(&regrets)).map_err(io)?;
+    for g in &exp.file.grids {
+        let sub = Experiment::load(&exp.dir.join(g)).map_err(bad_input)?;
+        let mine: Vec<SummaryRow> = rows.iter().filter(|r| r.label.experiment == sub.file.id).cloned().collect();
+        let mut fig = figure(&sub, &mine);
+        fig.title = format!("{} with learned costs (episodes {warmup}..)", sub.file.id);
+        let stem = format!("learning-{}", sub.file.id);
+        render(&fig, &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
+            .map_err(|e| failed(format!("cannot draw {stem}: {e:#}")))?;
+    }
+    let curves = l::curves(&view, &rows, 20);
+    let fig = Figure {
+        title: "Learning curves: learned / best fixed policy, same episodes (moving mean of 20)".into(),
+        x_label: "episodes seen in the cell".into(),
+        y_label: "team completion time / best fixed policy's".into(),
+        series: curves
+            .into_iter()
+            .map(|(exp, pts)| Series { label: exp, points: pts.into_iter().map(|(x, y)| (x, y, 0.0)).collect() })
+            .collect(),
+    };
+    render(&fig, &dir.join("learning-curves.png"), &dir.join("learning-curves.svg"))
+        .map_err(|e| failed(format!("cannot draw the learning curves: {e:#}")))?;
+    let overall_mean_s = l::overall(&rows);
+    let learned: Vec<f64> = regrets.iter().filter_map(|r| r.regret_pct.get("learned").copied()).collect();
+    let best_fixed_overall = overall_mean_s
+        .iter()
+        .filter(|(k, _)| !crate::experiment::COST_POLICIES.contains(&k.as_str()) && *k != l::ONLINE)
+        .map(|(_, v)| *v)
+        .fold(f64::INFINITY, f64::min);
+    let summary = LearningSummary {
+        warmup,
+        learned_within_5pct: learned.iter().filter(|r| **r <= 5.0).count(),
+        points: regrets.len(),
+        learned_max_regret_pct: learned.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        learned_beats_every_fixed_overall: overall_mean_s.get("learned").is_some_and(|v| *v < best_fixed_overall),
+        overall_mean_s,
+    };
+    Ok((rows, summary))
 }
 
 /// The paper-style figure: x = the first varied parameter; one line per

@@ -454,14 +454,14 @@ def run_processes(cfg, timeout_s):
                     pass
                 p.wait()
 
-    def failure(msg, kind="error"):
+    def failure(msg, kind=None):
         details = {}
         for name, p, out, err in procs:
             t = tail(err, 600)
             if t.strip():
                 details[name] = t
         return {"ok": False, "n": cfg["n"], "steps": cfg["steps"], "core": cfg["core_arg"],
-                "error": msg, kind: True, "stderr_tails": details}
+                "error": msg, "stderr_tails": details, **({kind: True} if kind else {})}
 
     deadline = time.monotonic() + timeout_s
     interrupted = {"sig": None}
@@ -545,9 +545,9 @@ def run_threads(h, cfg, timeout_s, as_json):
             except Exception:
                 pass
 
-    def die(msg, code, kind="error"):
+    def die(msg, code, kind=None):
         emit({"ok": False, "n": n, "steps": cfg["steps"], "core": cfg["core_arg"], "error": msg,
-              kind: True, "helics_version": h.helicsGetVersion()}, as_json)
+              **({kind: True} if kind else {}), "helics_version": h.helicsGetVersion()}, as_json)
         os._exit(code)  # threads blocked inside helics cannot be joined
 
     deadline = time.monotonic() + timeout_s

@@ -7,7 +7,8 @@ kept in the list with ok=false and the error; a missing helics gives a single
 
 Steps per N (default) are chosen so that a default sweep of 7 core types x 5
 N stays under ~5 minutes on a 2-vCPU machine, process start-up included
-(starting 33 Python processes that import helics alone takes ~3-5 s there):
+(starting the 34 Python processes of N=32 that import helics alone takes
+~3-5 s there):
     N:      2     4     8    16    32
     steps: 2000  1500  1000  500   250
 zmq_ss runs a quarter of these steps: on this machine it is ~5-10x slower

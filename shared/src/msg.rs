@@ -3,7 +3,7 @@
 //! engine, so both transports carry byte-identical content.
 
 use crate::ids::FedId;
-use crate::plan::RationaleKind;
+use crate::plan::{Partners, RationaleKind};
 use crate::time::{Instant, Micros};
 use glam::DVec2;
 use iceoryx2::prelude::ZeroCopySend;
@@ -34,8 +34,8 @@ pub struct Failing {
     pub kind: RationaleKind,
     /// The location the rationale wants (P, or the AT/NEAR location).
     pub target: Pos,
-    /// CANCONNECT partner (0 otherwise).
-    pub partner: u16,
+    /// CANCONNECT partners (none otherwise).
+    pub partner: Partners,
     /// Rendezvous id of a CANCONNECT (u32::MAX otherwise).
     pub rendezvous: u32,
 }
@@ -78,9 +78,9 @@ pub struct Uplink {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 pub enum Order {
     /// Hold: listen for the partner for W.
-    Connect { partner: u16, limit_us: Micros },
+    Connect { partner: Partners, limit_us: Micros },
     /// Go: GOTO P, then listen for the partner for W.
-    GotoConnect { target: Pos, partner: u16, limit_us: Micros },
+    GotoConnect { target: Pos, partner: Partners, limit_us: Micros },
     /// Stay surfaced until `t_rel`, then go on after the rendezvous.
     ProceedAt { t_rel_us: Micros },
     /// GOTO the location, then go on.
@@ -99,12 +99,12 @@ pub enum Body {
     Surfacing { target: Pos, count: u32 },
     /// Ocean → AUV: where the current left it.
     Surfaced { position: Pos },
-    /// AUV → wifi: start listening for `partner` until `until_us` (inclusive).
-    Listen { partner: u16, position: Pos, until_us: Micros },
-    /// Wifi → AUV: linked with `partner`; the CONNECT completes at `complete_us`.
-    Linked { partner: u16, complete_us: Micros },
-    /// Wifi → AUV: the listen ended without a link.
-    ListenExpired { partner: u16 },
+    /// AUV → wifi: start listening for `partner` (every one of them) until `until_us` (inclusive).
+    Listen { partner: Partners, position: Pos, until_us: Micros },
+    /// Wifi → AUV: linked with every one of `partner`; the CONNECT completes at `complete_us`.
+    Linked { partner: Partners, complete_us: Micros },
+    /// Wifi → AUV: the listen ended without a link to every partner.
+    ListenExpired { partner: Partners },
     /// AUV → satellite: open a session.
     SatRequest { uplink: Uplink },
     /// Satellite → planner: the uplink, at the session's start.

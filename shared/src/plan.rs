@@ -12,6 +12,11 @@
 //!
 //! Rationales follow the action after `;`, as in the paper (IV-D):
 //! `AT(x, y)`, `NEAR(x, y, dx, dy)`, `CANCONNECT(j)`.
+//!
+//! A rendezvous may join more than two AUVs: `CONNECT j k …` completes when
+//! the AUV is linked with every listed partner, and `CANCONNECT(j, k, …)`
+//! holds when it is (docs/DECISIONS.md, N-vehicle teams). [`table1_for`]
+//! generates Table I's path flown by N vehicles.
 
 use glam::DVec2;
 use iceoryx2::prelude::ZeroCopySend;
@@ -19,13 +24,73 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt;
 
+/// A set of partner AUVs (bit k is AUV k), as CONNECT and CANCONNECT list them.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, ZeroCopySend)]
+pub struct Partners {
+    pub bits: u64,
+}
+
+/// The largest AUV id a partner set can hold.
+pub const MAX_AUV_ID: u16 = 63;
+
+impl Partners {
+    pub const NONE: Partners = Partners { bits: 0 };
+
+    pub fn one(auv: u16) -> Partners {
+        Partners { bits: 1u64 << auv }
+    }
+
+    pub fn of(auvs: impl IntoIterator<Item = u16>) -> Partners {
+        Partners { bits: auvs.into_iter().fold(0, |m, a| m | (1u64 << a)) }
+    }
+
+    pub fn contains(self, auv: u16) -> bool {
+        auv <= MAX_AUV_ID && self.bits & (1u64 << auv) != 0
+    }
+
+    /// Whether every AUV of `other` is in `self`.
+    pub fn covers(self, other: Partners) -> bool {
+        self.bits & other.bits == other.bits
+    }
+
+    pub fn with(self, auv: u16) -> Partners {
+        Partners { bits: self.bits | (1u64 << auv) }
+    }
+
+    pub fn is_empty(self) -> bool {
+        self.bits == 0
+    }
+
+    /// The AUV ids, lowest first.
+    pub fn iter(self) -> impl Iterator<Item = u16> {
+        (1..=MAX_AUV_ID).filter(move |a| self.contains(*a))
+    }
+
+    /// `auv:2`, or `auv:2, auv:3` (for traces).
+    pub fn names(self) -> String {
+        self.iter().map(|a| format!("auv:{a}")).collect::<Vec<_>>().join(", ")
+    }
+
+    fn join(self, sep: &str) -> String {
+        self.iter().map(|a| a.to_string()).collect::<Vec<_>>().join(sep)
+    }
+}
+
+/// As in a plan: `2`, or `2 3`.
+impl fmt::Display for Partners {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.join(" "))
+    }
+}
+
 /// One action of MODEL.md §3.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum Action {
     Initial,
     Goto(DVec2),
     Yoyo(DVec2),
-    Connect(u16),
+    Connect(Partners),
     Satellite,
     End,
 }
@@ -35,7 +100,7 @@ pub enum Action {
 pub enum Rationale {
     At(DVec2),
     Near { at: DVec2, tol: DVec2 },
-    CanConnect(u16),
+    CanConnect(Partners),
 }
 
 impl Rationale {
@@ -85,15 +150,17 @@ pub struct Step {
     pub implicit: bool,
 }
 
-/// A rendezvous: a matched pair of CONNECTs (MODEL.md §2).
+/// A rendezvous: matched CONNECTs of two or more AUVs (MODEL.md §2), each
+/// member's CONNECT listing exactly the other members.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Rendezvous {
     pub id: u32,
-    pub members: [u16; 2],
+    /// Lowest id first.
+    pub members: Vec<u16>,
     /// Step index of the CONNECT in each member's plan, same order as `members`.
-    pub steps: [usize; 2],
+    pub steps: Vec<usize>,
     /// The location: the end point of the move preceding the CONNECT, if any.
-    pub location: [Option<DVec2>; 2],
+    pub location: Vec<Option<DVec2>>,
 }
 
 /// The team plan, validated: every CONNECT is paired.
@@ -246,14 +313,16 @@ fn parse_step(body: &str, line: usize) -> Result<Step, PlanError> {
             Action::Yoyo(DVec2::new(num(0)?, num(1)?))
         }
         "CONNECT" => {
-            arity(1)?;
-            let col = action_text.find(args[0]).unwrap_or(0) + 1;
-            let j = args[0]
-                .parse::<u16>()
-                .ok()
-                .filter(|j| *j >= 1)
-                .ok_or_else(|| err(line, col, format!("`{}` is not an AUV id", args[0])))?;
-            Action::Connect(j)
+            if args.is_empty() {
+                return Err(err(line, action_col, "CONNECT takes one or more partner ids, found none"));
+            }
+            let mut partners = Partners::NONE;
+            for a in &args {
+                let col = action_text.find(a).unwrap_or(0) + 1;
+                partners =
+                    partners.with(partner_id(a).ok_or_else(|| err(line, col, format!("`{a}` is not an AUV id")))?);
+            }
+            Action::Connect(partners)
         }
         other => {
             return Err(err(
@@ -314,17 +383,39 @@ fn parse_rationale(text: &str, line: usize, col: usize) -> Result<Rationale, Pla
             Rationale::Near { at: DVec2::new(v[0], v[1]), tol: DVec2::new(v[2], v[3]) }
         }
         RationaleKind::CanConnect => {
-            if args.len() != 1 {
-                return Err(err(line, col, format!("CANCONNECT takes 1 argument, found {}", args.len())));
+            if args.is_empty() {
+                return Err(err(line, col, "CANCONNECT takes one or more partner ids, found none"));
             }
-            let j = args[0]
-                .parse::<u16>()
-                .ok()
-                .filter(|j| *j >= 1)
-                .ok_or_else(|| err(line, col, format!("`{}` is not an AUV id", args[0])))?;
-            Rationale::CanConnect(j)
+            let mut partners = Partners::NONE;
+            for a in &args {
+                partners =
+                    partners.with(partner_id(a).ok_or_else(|| err(line, col, format!("`{a}` is not an AUV id")))?);
+            }
+            Rationale::CanConnect(partners)
         }
     })
+}
+
+/// An AUV id a partner set can hold (1 ..= 63).
+fn partner_id(text: &str) -> Option<u16> {
+    text.parse::<u16>().ok().filter(|j| (1..=MAX_AUV_ID).contains(j))
+}
+
+/// Table I's path (MODEL.md §2) flown by `n` AUVs, as the paper's two fly it
+/// at different depths: every rendezvous joins the whole team. For n = 2 it
+/// is Table I exactly.
+pub fn table1_for(n: u16) -> String {
+    const LEGS: [(f64, f64); 6] = [(8.0, 4.0), (1.0, 5.0), (8.0, 6.0), (1.0, 7.0), (8.0, 8.0), (1.0, 9.0)];
+    let mut text = String::new();
+    for me in 1..=n {
+        let others = Partners::of((1..=n).filter(|a| *a != me));
+        text.push_str(&format!("AUV {me}\nINITIAL\n"));
+        for (x, y) in LEGS {
+            text.push_str(&format!("CONNECT {others}\nYOYO {x} {y}; CANCONNECT({})\n", others.join(", ")));
+        }
+        text.push_str("END\n\n");
+    }
+    text
 }
 
 /// `CANCONNECT(j)` holds only when the AUV *is linked* with j (eq. 4), so a move
@@ -372,7 +463,7 @@ fn validate_steps(auvs: &[(usize, Vec<Step>)]) -> Result<(), PlanError> {
             if s + 1 < steps.len() && step.action == Action::End {
                 return Err(err(step.line, 1, "END must be the last step"));
             }
-            let partner_ok = |j: u16| j != me && j <= n;
+            let partner_ok = |p: Partners| p.iter().all(|j| j != me && j <= n);
             if let Action::Connect(j) = step.action {
                 if !partner_ok(j) {
                     return Err(err(step.line, 1, format!("CONNECT {j}: no such partner for AUV {me} (team of {n})")));
@@ -381,7 +472,7 @@ fn validate_steps(auvs: &[(usize, Vec<Step>)]) -> Result<(), PlanError> {
             for r in &step.rationales {
                 if let Rationale::CanConnect(j) = r {
                     if !partner_ok(*j) {
-                        return Err(err(step.line, 1, format!("CANCONNECT({j}): no such partner for AUV {me}")));
+                        return Err(err(step.line, 1, format!("{r}: no such partner for AUV {me}")));
                     }
                     let guarded = match step.action {
                         Action::Connect(c) => c == *j,
@@ -391,7 +482,7 @@ fn validate_steps(auvs: &[(usize, Vec<Step>)]) -> Result<(), PlanError> {
                         return Err(err(
                             step.line,
                             1,
-                            format!("CANCONNECT({j}) must be carried by CONNECT {j} or by the step just before it"),
+                            format!("{r} must be carried by CONNECT {j} or by the step just before it"),
                         ));
                     }
                 }
@@ -403,7 +494,10 @@ fn validate_steps(auvs: &[(usize, Vec<Step>)]) -> Result<(), PlanError> {
 
 type Pairing = (Vec<Rendezvous>, BTreeMap<(u16, usize), u32>);
 
-/// Pairs the k-th `CONNECT j` of AUV i with the k-th `CONNECT i` of AUV j.
+/// Matches CONNECTs into rendezvous. AUV i's k-th CONNECT listing partners P
+/// belongs to the group M = P ∪ {i}; it meets the k-th CONNECT of every other
+/// member j of M whose CONNECT lists M \ {j}. Groups are numbered by their
+/// lowest member, then the group, then k (for two AUVs: pair, then k).
 fn pair_connects(auvs: &[Vec<Step>]) -> Result<Pairing, PlanError> {
     let location = |steps: &[Step], s: usize| -> Option<DVec2> {
         match s.checked_sub(1).map(|p| steps[p].action) {
@@ -411,43 +505,55 @@ fn pair_connects(auvs: &[Vec<Step>]) -> Result<Pairing, PlanError> {
             _ => None,
         }
     };
-    // (i, j) -> step indices of i's CONNECT j, in plan order.
-    let mut lists: BTreeMap<(u16, u16), Vec<usize>> = BTreeMap::new();
+    // (group, member) -> step indices of the member's CONNECTs of that group, in plan order.
+    let mut lists: BTreeMap<(Partners, u16), Vec<usize>> = BTreeMap::new();
     for (k, steps) in auvs.iter().enumerate() {
+        let me = k as u16 + 1;
         for (s, step) in steps.iter().enumerate() {
-            if let Action::Connect(j) = step.action {
-                lists.entry((k as u16 + 1, j)).or_default().push(s);
+            if let Action::Connect(p) = step.action {
+                lists.entry((p.with(me), me)).or_default().push(s);
             }
         }
     }
+    let mut groups: Vec<Partners> = lists.keys().map(|(g, _)| *g).collect();
+    groups.dedup();
+    // By lowest member, then by the rest of the group.
+    groups.sort_by_key(|g| (g.iter().next(), g.iter().collect::<Vec<_>>()));
     let mut rendezvous = Vec::new();
     let mut index = BTreeMap::new();
-    for (&(i, j), mine) in &lists {
-        let empty = Vec::new();
-        let theirs = lists.get(&(j, i)).unwrap_or(&empty);
-        if mine.len() != theirs.len() {
-            let k = mine.len().min(theirs.len());
-            let (who, partner, s) = if mine.len() > theirs.len() { (i, j, mine[k]) } else { (j, i, theirs[k]) };
-            let line = auvs[who as usize - 1][s].line;
+    let empty = Vec::new();
+    for g in groups {
+        let members: Vec<u16> = g.iter().collect();
+        let counts: Vec<&Vec<usize>> = members.iter().map(|m| lists.get(&(g, *m)).unwrap_or(&empty)).collect();
+        let most = counts.iter().map(|c| c.len()).max().unwrap_or(0);
+        if let Some(short) = members.iter().zip(&counts).position(|(_, c)| c.len() < most) {
+            // Name a CONNECT of a member that has more of them than `short`.
+            let k = counts[short].len();
+            let (who, list) = members.iter().zip(&counts).find(|(_, c)| c.len() > k).expect("some has more");
+            let line = auvs[*who as usize - 1][list[k]].line;
+            let missing = members[short];
+            let theirs = Partners::of(members.iter().copied().filter(|m| *m != missing));
             return Err(err(
                 line,
                 1,
-                format!("CONNECT {partner} of AUV {who} has no matching CONNECT {who} in AUV {partner}'s plan"),
+                format!(
+                    "CONNECT {} of AUV {who} has no matching CONNECT {theirs} in AUV {missing}'s plan",
+                    Partners::of(members.iter().copied().filter(|m| m != who))
+                ),
             ));
         }
-        if i > j {
-            continue; // each pair once, from its lower id
-        }
-        for (a, b) in mine.iter().zip(theirs) {
+        for k in 0..most {
             let id = rendezvous.len() as u32;
+            let steps: Vec<usize> = counts.iter().map(|c| c[k]).collect();
+            for (m, s) in members.iter().zip(&steps) {
+                index.insert((*m, *s), id);
+            }
             rendezvous.push(Rendezvous {
                 id,
-                members: [i, j],
-                steps: [*a, *b],
-                location: [location(&auvs[i as usize - 1], *a), location(&auvs[j as usize - 1], *b)],
+                location: members.iter().zip(&steps).map(|(m, s)| location(&auvs[*m as usize - 1], *s)).collect(),
+                members: members.clone(),
+                steps,
             });
-            index.insert((i, *a), id);
-            index.insert((j, *b), id);
         }
     }
     Ok((rendezvous, index))
@@ -473,7 +579,7 @@ impl fmt::Display for Rationale {
             Rationale::Near { at, tol } => {
                 write!(f, "NEAR({}, {}, {}, {})", at.x, at.y, tol.x, tol.y)
             }
-            Rationale::CanConnect(j) => write!(f, "CANCONNECT({j})"),
+            Rationale::CanConnect(j) => write!(f, "CANCONNECT({})", j.join(", ")),
         }
     }
 }
@@ -492,7 +598,7 @@ mod tests {
         assert_eq!(plan.rendezvous.len(), 7);
         assert_eq!(plan.rendezvous[1].location[0], Some(DVec2::new(8.0, 4.0)));
         assert_eq!(plan.rendezvous[0].location, [None, None]);
-        assert_eq!(plan.steps(2)[2].rationales, vec![Rationale::CanConnect(1)]);
+        assert_eq!(plan.steps(2)[2].rationales, vec![Rationale::CanConnect(Partners::one(1))]);
     }
 
     #[test]
@@ -530,7 +636,7 @@ mod tests {
     fn canconnect_without_its_connect_gets_an_implicit_one() {
         let text = "AUV 1\nINITIAL\nYOYO 1 1; CANCONNECT(2)\nEND\nAUV 2\nINITIAL\nYOYO 1 1; CANCONNECT(1)\nEND\n";
         let plan = TeamPlan::parse(text).unwrap();
-        assert_eq!(plan.steps(1)[2].action, Action::Connect(2));
+        assert_eq!(plan.steps(1)[2].action, Action::Connect(Partners::one(2)));
         assert!(plan.steps(1)[2].implicit);
         assert_eq!(plan.rendezvous.len(), 1);
         assert!(!plan.encode(true).contains("CONNECT 2\n"));
@@ -538,6 +644,28 @@ mod tests {
         let text = "AUV 1\nINITIAL\nYOYO 1 1; CANCONNECT(2)\nEND\nAUV 2\nINITIAL\nEND\n";
         let e = TeamPlan::parse(text).unwrap_err();
         assert_eq!(e.line, 3);
+    }
+
+    #[test]
+    fn the_generated_team_plan_is_table1_for_two_and_joins_everyone_for_more() {
+        let two = TeamPlan::parse(&table1_for(2)).unwrap();
+        assert_eq!(two, TeamPlan::parse(TABLE1).unwrap());
+        let eight = TeamPlan::parse(&table1_for(8)).unwrap();
+        assert_eq!(eight.n_auvs(), 8);
+        assert_eq!(eight.rendezvous.len(), 7);
+        assert!(eight.rendezvous.iter().all(|r| r.members == (1..=8).collect::<Vec<u16>>()));
+        assert_eq!(eight.steps(3)[1].action, Action::Connect(Partners::of([1, 2, 4, 5, 6, 7, 8])));
+        assert!(eight.encode(true).contains("YOYO 8 4; CANCONNECT(1, 2, 4, 5, 6, 7, 8)"));
+    }
+
+    #[test]
+    fn a_three_way_connect_must_be_matched_by_every_member() {
+        let ok =
+            "AUV 1\nINITIAL\nCONNECT 2 3\nEND\nAUV 2\nINITIAL\nCONNECT 1 3\nEND\nAUV 3\nINITIAL\nCONNECT 1 2\nEND\n";
+        assert_eq!(TeamPlan::parse(ok).unwrap().rendezvous[0].members, vec![1, 2, 3]);
+        let bad = "AUV 1\nINITIAL\nCONNECT 2 3\nEND\nAUV 2\nINITIAL\nCONNECT 1 3\nEND\nAUV 3\nINITIAL\nEND\n";
+        let e = TeamPlan::parse(bad).unwrap_err();
+        assert!(e.message.contains("no matching CONNECT 1 2 in AUV 3's plan"), "{e}");
     }
 
     proptest::proptest! {

@@ -5,7 +5,7 @@
 //! state machine ("simple state-machines", paper IV-D) without a type per policy.
 
 use crate::params::Params;
-use crate::plan::RationaleKind;
+use crate::plan::{Partners, RationaleKind};
 use crate::time::Micros;
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
@@ -82,7 +82,7 @@ pub enum Op {
     /// Travel on the surface to a point.
     Goto(DVec2),
     /// Listen for `partner` for at most `limit_us`.
-    Connect { partner: u16, limit_us: Micros },
+    Connect { partner: Partners, limit_us: Micros },
     /// One satellite session with the planner.
     Satellite,
     /// Stay surfaced and stopped until the given time (planner's *proceed at*).
@@ -94,8 +94,8 @@ pub enum Op {
 pub struct PolicyInput {
     /// The location the failing rationale wants (P).
     pub target: DVec2,
-    /// The partner of a CANCONNECT (0 for AT/NEAR).
-    pub partner: u16,
+    /// The partners of a CANCONNECT (none for AT/NEAR).
+    pub partner: Partners,
     /// Where the AUV is now.
     pub position: DVec2,
     /// For R-STAR-GOTO: a uniform phase in [0, 1) and a uniform first point in 0..5.
@@ -193,15 +193,15 @@ mod tests {
         let params = Params::default();
         let input = PolicyInput {
             target: DVec2::new(8.0, 4.0),
-            partner: 2,
+            partner: Partners::one(2),
             position: DVec2::new(8.3, 4.0),
             star_phase: 0.25,
             star_first: 3,
         };
         assert_eq!(program(PolicyKind::Satellite, &input, &params), vec![Op::Satellite]);
         assert_eq!(program(PolicyKind::GotoSatellite, &input, &params), vec![Op::Goto(input.target), Op::Satellite]);
-        let w = Op::Connect { partner: 2, limit_us: 300_000_000 };
-        let a = Op::Connect { partner: 2, limit_us: 3_000_000 };
+        let w = Op::Connect { partner: Partners::one(2), limit_us: 300_000_000 };
+        let a = Op::Connect { partner: Partners::one(2), limit_us: 3_000_000 };
         assert_eq!(program(PolicyKind::Goto, &input, &params), vec![Op::Goto(input.target), w]);
         assert_eq!(program(PolicyKind::ConnectGoto, &input, &params), vec![a, Op::Goto(input.target), w]);
         let star = program(PolicyKind::StarGoto, &input, &params);

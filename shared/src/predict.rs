@@ -53,7 +53,7 @@ mod tests {
         let p = Params::default();
         let input = PolicyInput {
             target: DVec2::new(8.0, 4.0),
-            partner: 2,
+            partner: crate::plan::Partners::one(2),
             position: DVec2::new(8.128, 4.0),
             star_phase: 0.7,
             star_first: 2,

@@ -171,6 +171,9 @@ pub struct PlanFile {
     pub file: Option<String>,
     /// The plan text itself.
     pub inline: Option<String>,
+    /// Generate Table I's path flown by this many AUVs, every rendezvous
+    /// joining the whole team (`plan::table1_for`; 2 is Table I).
+    pub auvs: Option<u16>,
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -362,7 +365,19 @@ impl Scenario {
         };
 
         let p = file.plan.unwrap_or_default();
+        let generated = p.auvs;
         let plan_text = match (p.file, p.inline) {
+            (f, i) if generated.is_some() && (f.is_some() || i.is_some()) => {
+                return Err(bad("plan: give one of `file`, `inline` or `auvs`"))
+            }
+            _ if generated.is_some() => {
+                let n = generated.unwrap_or_default();
+                let max = crate::ids::MAX_AUVS.min(crate::plan::MAX_AUV_ID as usize) as u16;
+                if !(2..=max).contains(&n) {
+                    return Err(bad(format!("plan.auvs: a team of 2 to {max} AUVs, got {n}")));
+                }
+                crate::plan::table1_for(n)
+            }
             (Some(_), Some(_)) => return Err(bad("plan: give either `file` or `inline`, not both")),
             (Some(f), None) => {
                 let path = base.join(&f);
@@ -470,7 +485,7 @@ impl Scenario {
                 gps_tolerance_km: Some(p.gps_tolerance),
             }),
             team: Some(TeamFile { start: Some(self.starts.iter().map(|s| [s.x, s.y]).collect()) }),
-            plan: Some(PlanFile { file: None, inline: Some(self.plan_text.clone()) }),
+            plan: Some(PlanFile { file: None, inline: Some(self.plan_text.clone()), auvs: None }),
             current: Some(current),
             replan: Some(ReplanFile {
                 policies: Some(self.policies.iter().map(|s| s.kind.name().to_string()).collect()),

@@ -10,7 +10,7 @@ use crate::federate::{Federate, Outbox};
 use crate::ids::Role;
 use crate::learning::{Context, CostTable, Experience};
 use crate::msg::{Body, Envelope, Failing, MissionLog, Order, Uplink};
-use crate::plan::{Action, Rationale, RationaleKind, Step};
+use crate::plan::{Action, Partners, Rationale, RationaleKind, Step};
 use crate::policy::{self, Op, PolicyInput, PolicyKind};
 use crate::rng::{stream, Purpose};
 use crate::scenario::Scenario;
@@ -29,7 +29,7 @@ struct Failure {
     target: DVec2,
     /// NEAR's thresholds (unused otherwise).
     tol: DVec2,
-    partner: u16,
+    partner: Partners,
     rendezvous: u32,
     /// Plan step to continue with after recovery.
     resume: usize,
@@ -74,7 +74,7 @@ enum Activity {
     Surfacing,
     Listening,
     Linked {
-        partner: u16,
+        partner: Partners,
     },
     Satellite,
     Holding,
@@ -91,7 +91,7 @@ enum Activity {
 enum Outcome {
     /// INITIAL, a GOTO's arrival, a surfacing, a hold's end.
     Completed,
-    Linked(u16),
+    Linked(Partners),
     Expired,
     Reply(Order),
 }
@@ -102,7 +102,7 @@ enum Task {
     Initial,
     End,
     Move { to: DVec2, submerged: bool },
-    Connect { partner: u16, limit_us: Micros },
+    Connect { partner: Partners, limit_us: Micros },
     Satellite,
     HoldUntil(Micros),
 }
@@ -124,7 +124,7 @@ pub struct Auv {
     timer: Option<Instant>,
     recovery: Option<Recovery>,
     /// The paper's C / C_ID: the partner of the link formed by the last CONNECT.
-    link: Option<u16>,
+    link: Partners,
     surfacings: u32,
     star_draws: u64,
     /// When the fault plan restarts this AUV's process in this episode, until it has.
@@ -149,7 +149,7 @@ impl Auv {
             activity: Activity::Idle,
             timer: None,
             recovery: None,
-            link: None,
+            link: Partners::NONE,
             surfacings: 0,
             star_draws: 0,
             crash_at: None,
@@ -204,7 +204,7 @@ impl Auv {
                 Started::Waiting
             }
             Task::Move { to, submerged } => {
-                self.link = None;
+                self.link = Partners::NONE;
                 let km = self.pos.distance(to);
                 if submerged {
                     self.stats.submerged_km += km;
@@ -224,10 +224,12 @@ impl Auv {
                 Started::Waiting
             }
             Task::Connect { partner, limit_us } => {
-                self.link = None;
+                self.link = Partners::NONE;
                 self.activity = Activity::Listening;
                 let until_us = out.now.us + limit_us;
-                out.trace("connect", || format!("listening for auv:{partner} until {:.6} s", until_us as f64 / 1e6));
+                out.trace("connect", || {
+                    format!("listening for {} until {:.6} s", partner.names(), until_us as f64 / 1e6)
+                });
                 out.send(Role::Wifi.id(), Body::Listen { partner, position: self.pos.into(), until_us });
                 Started::Waiting
             }
@@ -255,7 +257,7 @@ impl Auv {
             kind: RationaleKind::At,
             target: self.pos,
             tol: DVec2::ZERO,
-            partner: 0,
+            partner: Partners::NONE,
             rendezvous: u32::MAX,
             resume: 0,
             stage: 0,
@@ -323,7 +325,7 @@ impl Auv {
                     kind: RationaleKind::At,
                     target: l,
                     tol: DVec2::ZERO,
-                    partner: 0,
+                    partner: Partners::NONE,
                     rendezvous: u32::MAX,
                     resume: step + 1,
                     stage: 0,
@@ -332,14 +334,14 @@ impl Auv {
                     kind: RationaleKind::Near,
                     target: l,
                     tol,
-                    partner: 0,
+                    partner: Partners::NONE,
                     rendezvous: u32::MAX,
                     resume: step + 1,
                     stage: 0,
                 }),
                 Rationale::CanConnect(j) => match action {
                     // Carried by the CONNECT itself: it holds iff the link formed.
-                    Action::Connect(_) => (self.link != Some(j)).then(|| Failure {
+                    Action::Connect(_) => (!self.link.covers(j)).then(|| Failure {
                         kind: RationaleKind::CanConnect,
                         target: self.rendezvous_location(step).unwrap_or(self.pos),
                         tol: DVec2::ZERO,
@@ -465,7 +467,9 @@ impl Auv {
         let r = self.recovery.as_mut().expect("recovering");
         let f = r.failure;
         match outcome {
-            Outcome::Linked(j) if f.kind == RationaleKind::CanConnect && j == f.partner => return self.recovered(out),
+            Outcome::Linked(j) if f.kind == RationaleKind::CanConnect && j.covers(f.partner) => {
+                return self.recovered(out)
+            }
             Outcome::Reply(Order::Failed) => {
                 // No reply reached the AUV: the rationale still fails; start again.
                 out.trace("rationale_failed", || format!("{}: the satellite session failed", f.kind.name()));
@@ -629,7 +633,7 @@ impl Auv {
                 Outcome::Completed
             }
             (Body::Linked { partner, complete_us }, Activity::Listening) => {
-                self.link = Some(partner);
+                self.link = partner;
                 self.activity = Activity::Linked { partner };
                 self.timer = Some(out.now.schedule(complete_us));
                 return;
@@ -660,7 +664,7 @@ impl Auv {
                 Outcome::Completed
             }
             Activity::Linked { partner } => {
-                out.trace("connected", || format!("CONNECT with auv:{partner} complete"));
+                out.trace("connected", || format!("CONNECT with {} complete", partner.names()));
                 Outcome::Linked(partner)
             }
             Activity::Holding => Outcome::Completed,

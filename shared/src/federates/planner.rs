@@ -51,8 +51,8 @@ impl Planner {
         DVec2::from(up.position).distance(up.failing.target.into()) < self.scenario.params.report_radius()
     }
 
-    fn members(&self, rendezvous: u32) -> [u16; 2] {
-        self.scenario.plan.rendezvous[rendezvous as usize].members
+    fn members(&self, rendezvous: u32) -> Vec<u16> {
+        self.scenario.plan.rendezvous[rendezvous as usize].members.clone()
     }
 
     fn uplinked(&mut self, up: Uplink, session_end_us: Micros) {

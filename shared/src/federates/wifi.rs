@@ -3,10 +3,15 @@
 //! A link between i and j forms at the first instant both listen for each other,
 //! surfaced and stopped (listening implies both), closer than R. Listens that end
 //! at `t` expire in the late phase of `t`, so a partner starting at `t` still links.
+//! A CONNECT listing several partners links when the whole group is there at
+//! once: every member listening for the same group, every pair closer than R.
+//! All their CONNECTs then complete c_w later. For two AUVs this is the pair
+//! link of MODEL.md.
 
 use crate::federate::{Federate, Outbox};
 use crate::ids::{FedId, Role};
 use crate::msg::{Body, Envelope};
+use crate::plan::Partners;
 use crate::rng::{stream, Purpose};
 use crate::scenario::Scenario;
 use crate::stats::{FedStats, WifiStats};
@@ -17,7 +22,7 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 struct Listener {
-    partner: u16,
+    partner: Partners,
     position: DVec2,
     until_us: Micros,
 }
@@ -45,67 +50,86 @@ impl WifiGate {
         }
     }
 
-    /// Whether `me` (listening at `position`) and `partner` can link now.
-    fn linkable(&self, me: u16, partner: u16, position: DVec2, now: Micros) -> bool {
-        self.listeners.get(&partner).is_some_and(|l| {
-            l.partner == me && l.until_us >= now && l.position.distance(position) < self.scenario.params.wifi_range
-        }) && !self.scenario.is_lost(self.episode, partner, now)
+    /// Whether `a` is listening for the group `group` (itself and its partners) now.
+    fn listens_for(&self, a: u16, group: Partners, now: Micros) -> Option<DVec2> {
+        let l = self.listeners.get(&a)?;
+        (l.partner.with(a) == group && l.until_us >= now && !self.scenario.is_lost(self.episode, a, now))
+            .then_some(l.position)
     }
 
-    /// Forms the link, unless the fault plan's drop probability loses it.
-    fn link(&mut self, me: u16, partner: u16, out: &mut Outbox) -> bool {
+    /// Whether the group `me` listens for can link now: every member listens
+    /// for exactly this group, and every pair of them is closer than R.
+    fn group_ready(&self, me: u16, now: Micros) -> Option<Partners> {
+        let group = self.listeners.get(&me)?.partner.with(me);
+        let mut at = Vec::new();
+        for a in group.iter() {
+            at.push(self.listens_for(a, group, now)?);
+        }
+        let r = self.scenario.params.wifi_range;
+        let close = at.iter().enumerate().all(|(i, p)| at[i + 1..].iter().all(|q| p.distance(*q) < r));
+        close.then_some(group)
+    }
+
+    /// Links the group, unless the fault plan's drop probability loses one of
+    /// its pair links (one draw per pair, lowest pair first). Every member's
+    /// CONNECT then completes c_w from now, `me` first.
+    fn link(&mut self, me: u16, group: Partners, out: &mut Outbox) -> bool {
+        let members: Vec<u16> = group.iter().collect();
         let p = self.scenario.channels.wifi_drop;
-        if p > 0.0 {
-            let mut rng = stream(self.scenario.seed, self.episode as u64, 0, Purpose::WifiDrop, self.draws);
-            self.draws += 1;
-            if rng.random::<f64>() < p {
-                self.stats.dropped += 1;
-                out.trace("dropped", || format!("the link of auv:{me} and auv:{partner} is lost"));
-                return false;
+        for (i, a) in members.iter().enumerate() {
+            for b in &members[i + 1..] {
+                if p > 0.0 {
+                    let mut rng = stream(self.scenario.seed, self.episode as u64, 0, Purpose::WifiDrop, self.draws);
+                    self.draws += 1;
+                    if rng.random::<f64>() < p {
+                        self.stats.dropped += 1;
+                        let (a, b) = if *a == me || *b != me { (*a, *b) } else { (*b, *a) };
+                        out.trace("dropped", || format!("the link of auv:{a} and auv:{b} is lost"));
+                        return false;
+                    }
+                }
             }
         }
-        self.listeners.remove(&me);
-        self.listeners.remove(&partner);
-        self.stats.links += 1;
+        let pairs = members.len() * (members.len() - 1) / 2;
+        self.stats.links += pairs as u32;
         let complete_us = out.now.us + self.scenario.params.cw_us();
-        out.trace("link", || format!("auv:{me} and auv:{partner} linked; CONNECTs complete at {complete_us} µs"));
-        out.send(FedId::auv(me), Body::Linked { partner, complete_us });
-        out.send(FedId::auv(partner), Body::Linked { partner: me, complete_us });
+        let others = Partners { bits: group.bits & !Partners::one(me).bits };
+        out.trace("link", || format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()));
+        let order = std::iter::once(me).chain(members.iter().copied().filter(|a| *a != me));
+        for a in order {
+            if let Some(l) = self.listeners.remove(&a) {
+                out.send(FedId::auv(a), Body::Linked { partner: l.partner, complete_us });
+            }
+        }
         true
     }
 
-    fn listen(&mut self, me: u16, partner: u16, position: DVec2, until_us: Micros, out: &mut Outbox) {
+    fn listen(&mut self, me: u16, partner: Partners, position: DVec2, until_us: Micros, out: &mut Outbox) {
         self.stats.attempts += 1;
         let now = out.now.us;
-        let linkable = self.linkable(me, partner, position, now);
         self.listeners.insert(me, Listener { partner, position, until_us });
-        if !linkable {
-            return;
-        }
+        let Some(group) = self.group_ready(me, now) else { return };
         if let Some(w) = self.scenario.channels.wifi_blackout(self.episode, now) {
-            out.trace("blackout", || format!("no link for auv:{me} and auv:{partner} until {} µs", w.until_us));
+            out.trace("blackout", || format!("no link for auv:{me} and {} until {} µs", partner.names(), w.until_us));
             let at = Instant::new(w.until_us, 0);
             self.recheck = Some(self.recheck.map_or(at, |r| r.min(at)));
             return;
         }
-        self.link(me, partner, out);
+        self.link(me, group, out);
     }
 
-    /// After a blackout: every mutual pair still in range links now.
+    /// After a blackout: every group still listening and in range links now.
     fn retry_all(&mut self, out: &mut Outbox) {
         let now = out.now.us;
         if let Some(w) = self.scenario.channels.wifi_blackout(self.episode, now) {
             self.recheck = Some(Instant::new(w.until_us, 0));
             return;
         }
-        let pairs: Vec<(u16, u16)> = self
-            .listeners
-            .iter()
-            .filter(|(me, l)| **me < l.partner && self.linkable(**me, l.partner, l.position, now))
-            .map(|(me, l)| (*me, l.partner))
-            .collect();
-        for (me, partner) in pairs {
-            self.link(me, partner, out);
+        let listening: Vec<u16> = self.listeners.keys().copied().collect();
+        for me in listening {
+            if let Some(group) = self.group_ready(me, now) {
+                self.link(me, group, out);
+            }
         }
     }
 }
@@ -144,7 +168,7 @@ impl Federate for WifiGate {
             .collect();
         for me in expired {
             let l = self.listeners.remove(&me).expect("listed");
-            out.trace("expired", || format!("auv:{me} heard nothing from auv:{}", l.partner));
+            out.trace("expired", || format!("auv:{me} heard nothing from {}", l.partner.names()));
             out.send(FedId::auv(me), Body::ListenExpired { partner: l.partner });
         }
     }

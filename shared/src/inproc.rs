@@ -48,6 +48,8 @@ pub struct RunOutput {
     pub traffic: Traffic,
     /// The learned tables of cells with `learned` costs (empty otherwise).
     pub learned: crate::learning::LearnedFile,
+    /// Wall time, as the transport measured it (never part of a result).
+    pub measured: crate::timing::Measured,
 }
 
 /// Name of a federate's inbox service.
@@ -97,6 +99,7 @@ pub fn run_campaign(
         out.trace.extend(p.trace);
         out.traffic.add(&p.traffic);
         out.learned.add(p.learned);
+        out.measured.rounds.merge(&p.measured.rounds);
     }
     Ok(out)
 }
@@ -125,6 +128,7 @@ fn run_work(
     }
     let mut sent = Vec::new();
     while let Some(round) = scheduler.next_round()? {
+        let t0 = std::time::Instant::now();
         for (k, entries) in round.entries.iter().enumerate() {
             let id = FedId(k as u16);
             for entry in entries {
@@ -146,6 +150,7 @@ fn run_work(
                 }
             }
         }
+        out.measured.rounds.add(t0.elapsed().as_secs_f64() * 1e6);
         for key in round.finished {
             let parts = finished.remove(&key).unwrap_or_default();
             let cell = campaign.cell(key.0);

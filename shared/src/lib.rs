@@ -28,3 +28,5 @@ pub mod scenario;
 pub mod selector;
 pub mod stats;
 pub mod time;
+pub mod timing;
+pub mod timing_plot;

@@ -648,8 +648,10 @@ mod tests {
 
     #[test]
     fn the_generated_team_plan_is_table1_for_two_and_joins_everyone_for_more() {
-        let two = TeamPlan::parse(&table1_for(2)).unwrap();
-        assert_eq!(two, TeamPlan::parse(TABLE1).unwrap());
+        let (two, table1) = (TeamPlan::parse(&table1_for(2)).unwrap(), TeamPlan::parse(TABLE1).unwrap());
+        // The same plan; only the line numbers differ (Table I's file has comments).
+        assert_eq!(two.encode(true), table1.encode(true));
+        assert_eq!(two.rendezvous, table1.rendezvous);
         let eight = TeamPlan::parse(&table1_for(8)).unwrap();
         assert_eq!(eight.n_auvs(), 8);
         assert_eq!(eight.rendezvous.len(), 7);

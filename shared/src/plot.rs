@@ -89,10 +89,10 @@ const HEIGHT: u32 = 800;
 /// SVG `font-family`; the PNG always uses the embedded DejaVu Sans.
 const FONT: &str = "DejaVu Sans, sans-serif";
 /// Font sizes (em, in pixels).
-const TITLE_EM: f64 = 21.0;
-const AXIS_LABEL_EM: f64 = 17.0;
-const TICK_EM: f64 = 14.0;
-const LEGEND_EM: f64 = 14.0;
+pub(crate) const TITLE_EM: f64 = 21.0;
+pub(crate) const AXIS_LABEL_EM: f64 = 17.0;
+pub(crate) const TICK_EM: f64 = 14.0;
+pub(crate) const LEGEND_EM: f64 = 14.0;
 /// Cap height of DejaVu Sans in em, used to centre text vertically.
 const CAP_HEIGHT: f64 = 0.73;
 /// Where plotters' SVG backend puts the baseline for `VPos::Top` (em).
@@ -114,7 +114,7 @@ const MAX_INSIDE_LEGEND: usize = 6;
 const MAX_BAND_COVER: f64 = 0.1;
 
 /// Matplotlib's "tab10" palette.
-const PALETTE: [RGBColor; 10] = [
+pub(crate) const PALETTE: [RGBColor; 10] = [
     RGBColor(0x1f, 0x77, 0xb4),
     RGBColor(0xff, 0x7f, 0x0e),
     RGBColor(0x2c, 0xa0, 0x2c),
@@ -126,19 +126,19 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(0xbc, 0xbd, 0x22),
     RGBColor(0x17, 0xbe, 0xcf),
 ];
-const GRID: RGBColor = RGBColor(0xe0, 0xe0, 0xe0);
-const LEGEND_EDGE: RGBColor = RGBColor(0xcc, 0xcc, 0xcc);
+pub(crate) const GRID: RGBColor = RGBColor(0xe0, 0xe0, 0xe0);
+pub(crate) const LEGEND_EDGE: RGBColor = RGBColor(0xcc, 0xcc, 0xcc);
 const TEXT: RGBColor = RGBColor(0x1a, 0x1a, 0x1a);
-const MUTED: RGBColor = RGBColor(0x88, 0x88, 0x88);
+pub(crate) const MUTED: RGBColor = RGBColor(0x88, 0x88, 0x88);
 
 /// The embedded fonts.
-struct Fonts {
+pub(crate) struct Fonts {
     regular: FontRef<'static>,
     bold: FontRef<'static>,
 }
 
 /// Parses the embedded DejaVu Sans once per process.
-fn fonts() -> Result<&'static Fonts> {
+pub(crate) fn fonts() -> Result<&'static Fonts> {
     static FONTS: OnceLock<Result<Fonts, String>> = OnceLock::new();
     FONTS
         .get_or_init(|| {
@@ -150,7 +150,7 @@ fn fonts() -> Result<&'static Fonts> {
 }
 
 /// Fails unless `path` exists and is non-empty.
-fn ensure_written(path: &Path) -> Result<()> {
+pub(crate) fn ensure_written(path: &Path) -> Result<()> {
     let len = std::fs::metadata(path).with_context(|| format!("{} was not written", path.display()))?.len();
     anyhow::ensure!(len > 0, "{} is empty", path.display());
     Ok(())
@@ -182,7 +182,7 @@ impl Marker {
 
 /// Vertical text alignment relative to the anchor point.
 #[derive(Clone, Copy)]
-enum VAlign {
+pub(crate) enum VAlign {
     /// Cap height touches the anchor.
     Top,
     /// Cap height is centred on the anchor.
@@ -191,29 +191,29 @@ enum VAlign {
 
 /// How to draw one piece of text.
 #[derive(Clone, Copy)]
-struct TextSpec {
-    em: f64,
-    bold: bool,
-    h: HPos,
-    v: VAlign,
+pub(crate) struct TextSpec {
+    pub(crate) em: f64,
+    pub(crate) bold: bool,
+    pub(crate) h: HPos,
+    pub(crate) v: VAlign,
     /// Rotated 90° counter-clockwise (reading upwards).
-    rotated: bool,
-    color: RGBColor,
+    pub(crate) rotated: bool,
+    pub(crate) color: RGBColor,
 }
 
 impl TextSpec {
     /// Upright text.
-    fn new(em: f64, h: HPos, v: VAlign) -> Self {
+    pub(crate) fn new(em: f64, h: HPos, v: VAlign) -> Self {
         Self { em, bold: false, h, v, rotated: false, color: TEXT }
     }
 }
 
 /// Draws primitives on a backend: anti-aliased by hand on bitmaps, as
 /// native elements on SVG.
-struct Painter<'a, DB: DrawingBackend> {
-    area: &'a DrawingArea<DB, Shift>,
-    raster: bool,
-    fonts: &'static Fonts,
+pub(crate) struct Painter<'a, DB: DrawingBackend> {
+    pub(crate) area: &'a DrawingArea<DB, Shift>,
+    pub(crate) raster: bool,
+    pub(crate) fonts: &'static Fonts,
 }
 
 impl<DB: DrawingBackend> Painter<'_, DB>
@@ -221,7 +221,7 @@ where
     DB::ErrorType: 'static,
 {
     /// Draws any plotters element.
-    fn draw<'e, E>(&self, element: &'e E) -> Result<()>
+    pub(crate) fn draw<'e, E>(&self, element: &'e E) -> Result<()>
     where
         &'e E: PointCollection<'e, (i32, i32)>,
         E: Drawable<DB>,
@@ -239,7 +239,7 @@ where
     }
 
     /// Advance width of `text` in pixels.
-    fn text_width(&self, text: &str, em: f64, bold: bool) -> f64 {
+    pub(crate) fn text_width(&self, text: &str, em: f64, bold: bool) -> f64 {
         let font = if bold { &self.fonts.bold } else { &self.fonts.regular };
         let scaled = font.as_scaled(px_scale(font, em));
         let mut width = 0.0;
@@ -256,7 +256,7 @@ where
     }
 
     /// Draws `text` anchored at `(x, y)`.
-    fn text(&self, text: &str, (x, y): (i32, i32), spec: TextSpec) -> Result<()> {
+    pub(crate) fn text(&self, text: &str, (x, y): (i32, i32), spec: TextSpec) -> Result<()> {
         let baseline = match spec.v {
             VAlign::Top => CAP_HEIGHT * spec.em,
             VAlign::Center => 0.5 * CAP_HEIGHT * spec.em,
@@ -312,7 +312,7 @@ where
     }
 
     /// Draws a polyline of the given width through `pts`.
-    fn polyline(&self, pts: &[(f64, f64)], color: RGBColor, width: f64) -> Result<()> {
+    pub(crate) fn polyline(&self, pts: &[(f64, f64)], color: RGBColor, width: f64) -> Result<()> {
         if pts.is_empty() {
             return Ok(());
         }
@@ -400,7 +400,7 @@ fn px_scale(font: &FontRef<'static>, em: f64) -> PxScale {
 }
 
 /// Rounds a point to whole pixels.
-fn round((x, y): (f64, f64)) -> (i32, i32) {
+pub(crate) fn round((x, y): (f64, f64)) -> (i32, i32) {
     (x.round() as i32, y.round() as i32)
 }
 
@@ -452,15 +452,15 @@ impl Line {
 }
 
 /// One axis: its data range and labelled ticks.
-struct Axis {
-    lo: f64,
-    hi: f64,
-    ticks: Vec<(f64, String)>,
+pub(crate) struct Axis {
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
+    pub(crate) ticks: Vec<(f64, String)>,
 }
 
 impl Axis {
     /// Builds an axis over `lo..hi` with "nice" ticks.
-    fn new(lo: f64, hi: f64, ends_matter: bool) -> Self {
+    pub(crate) fn new(lo: f64, hi: f64, ends_matter: bool) -> Self {
         let step = tick_step(lo, hi, ends_matter);
         let fmt = TickFormat::new(lo, hi, step);
         let ticks = tick_values(lo, hi, step).into_iter().map(|v| (v, fmt.format(v))).collect();
@@ -606,23 +606,23 @@ fn decimals(step: f64) -> usize {
 
 /// Pixel rectangle, `x0 < x1`, `y0 < y1`.
 #[derive(Clone, Copy)]
-struct Rect {
-    x0: i32,
-    y0: i32,
-    x1: i32,
-    y1: i32,
+pub(crate) struct Rect {
+    pub(crate) x0: i32,
+    pub(crate) y0: i32,
+    pub(crate) x1: i32,
+    pub(crate) y1: i32,
 }
 
 /// Maps data coordinates into the plot rectangle.
-struct Mapper<'a> {
-    rect: Rect,
-    x: &'a Axis,
-    y: &'a Axis,
+pub(crate) struct Mapper<'a> {
+    pub(crate) rect: Rect,
+    pub(crate) x: &'a Axis,
+    pub(crate) y: &'a Axis,
 }
 
 impl Mapper<'_> {
     /// Data to (sub-)pixel coordinates.
-    fn map(&self, x: f64, y: f64) -> (f64, f64) {
+    pub(crate) fn map(&self, x: f64, y: f64) -> (f64, f64) {
         let r = self.rect;
         let fx = (x - self.x.lo) / (self.x.hi - self.x.lo);
         let fy = (y - self.y.lo) / (self.y.hi - self.y.lo);
@@ -768,7 +768,7 @@ where
 }
 
 /// `color` blended with white: `t` = 0 keeps it, 1 gives white.
-fn mix_white(color: RGBColor, t: f64) -> RGBColor {
+pub(crate) fn mix_white(color: RGBColor, t: f64) -> RGBColor {
     let f = |c: u8| (f64::from(c) + (255.0 - f64::from(c)) * t).round() as u8;
     RGBColor(f(color.0), f(color.1), f(color.2))
 }

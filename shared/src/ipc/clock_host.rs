@@ -40,6 +40,9 @@ pub struct ClockArgs {
     /// Episodes in flight at once.
     #[arg(long, default_value_t = DEFAULT_IN_FLIGHT)]
     pub in_flight: usize,
+    /// Keep simulated time at most F × wall time (one episode in flight).
+    #[arg(long)]
+    pub rt_factor: Option<f64>,
 }
 
 /// Runs the clock; on failure writes the reason to `parts/clock.error`.
@@ -98,6 +101,9 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     };
     // Waits for one done sample from every federate in `expect`; `on_report`
     // sees each report. `at` only names the simulated time in errors.
+    // Wall time spent waiting for reports (the clock's "waiting"; the rest is busy).
+    let waited = std::cell::Cell::new(Duration::ZERO);
+    let started = std::time::Instant::now();
     let mut collect = |expect: FedMask,
                        round: u64,
                        at: &str,
@@ -112,7 +118,10 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
                     (h, s.payload().to_vec())
                 }))
             };
-            match waiter.until(poll, budget, &mut parent_check)? {
+            let t0 = std::time::Instant::now();
+            let got = waiter.until(poll, budget, &mut parent_check);
+            waited.set(waited.get() + t0.elapsed());
+            match got? {
                 Some((h, reports)) => {
                     let bit = 1u64 << h.from.0;
                     anyhow::ensure!(
@@ -159,7 +168,13 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
     // A killed process takes every episode in flight with it: with a fault
     // plan, episodes run one at a time so the loss happens at its simulated time only.
-    let in_flight = if campaign.cells.iter().any(|c| c.scenario.has_process_deaths()) { 1 } else { args.in_flight };
+    let in_flight = if campaign.cells.iter().any(|c| c.scenario.has_process_deaths()) || args.rt_factor.is_some() {
+        1
+    } else {
+        args.in_flight
+    };
+    let mut pacer = args.rt_factor.map(Pacer::new);
+    let mut rounds_hist = crate::timing::LatencyHistogram::default();
     let mut scheduler = Scheduler::new(roles.len(), in_flight, campaign.work(), cells);
     let mut dead: FedMask = 0;
     let mut traffic = Traffic::default();
@@ -219,6 +234,10 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
                 collect(1u64 << k, HELLO_ROUND, &at, Duration::from_millis(args.startup_timeout_ms), &mut |_, _| {})?;
             }
         }
+        if let Some(p) = &mut pacer {
+            // Pacing is waiting too.
+            waited.set(waited.get() + p.before(&round));
+        }
         let t0 = std::time::Instant::now();
         let mut woken: FedMask = 0;
         let mut latest = crate::time::Instant::ZERO;
@@ -246,6 +265,7 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         })?;
         traffic.count("done", reports);
         latencies.push(t0.elapsed().as_secs_f64() * 1e6);
+        rounds_hist.add(t0.elapsed().as_secs_f64() * 1e6);
 
         // Progress for the launcher (not a result).
         for (cell, _) in &round.finished {
@@ -269,11 +289,82 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     collect(all & !dead, shutdown.round, "the end", round_budget, &mut |_, _| {})?;
     traffic.rounds = scheduler.episode_rounds;
     traffic.clock_rounds = scheduler.rounds;
-    let report = ClockReport { traffic, round_latency_us: percentiles(&mut latencies), in_flight };
+    let busy = started.elapsed().saturating_sub(waited.get());
+    let timing = crate::timing::ProcessTiming {
+        name: "clock".into(),
+        busy_s: busy.as_secs_f64(),
+        wait_s: waited.get().as_secs_f64(),
+        cpu_s: crate::timing::cpu_seconds(),
+    };
+    let report = ClockReport {
+        traffic,
+        round_latency_us: percentiles(&mut latencies),
+        in_flight,
+        timing: Some(timing),
+        rounds: rounds_hist,
+        realtime: pacer.map(|p| p.report),
+    };
     write_clock_report(&args.run_dir, &report)?;
     match failure {
         Some(e) => Err(e.into()),
         None => Ok(()),
+    }
+}
+
+/// `--rt-factor F`: holds each grant until wall time has caught up with
+/// simulated time / F (from the episode's begin), and records how late the
+/// grants came when the co-sim cannot keep up. One episode is in flight.
+struct Pacer {
+    report: crate::timing::RealTime,
+    episode_start: std::time::Instant,
+    warned: bool,
+}
+
+impl Pacer {
+    fn new(factor: f64) -> Pacer {
+        Pacer {
+            report: crate::timing::RealTime { factor, ..Default::default() },
+            episode_start: std::time::Instant::now(),
+            warned: false,
+        }
+    }
+
+    /// Returns how long it held the round back.
+    fn before(&mut self, round: &crate::clock::Round) -> Duration {
+        use crate::clock::GrantKind;
+        let entries = || round.entries.iter().flatten();
+        if let Some(end) = entries().find(|e| e.kind == GrantKind::End) {
+            self.report.paced_wall_s += self.episode_start.elapsed().as_secs_f64();
+            self.report.target_wall_s += end.at.secs() / self.report.factor;
+        }
+        if entries().any(|e| matches!(e.kind, GrantKind::Begin { .. })) {
+            self.episode_start = std::time::Instant::now();
+        }
+        let Some(at) = entries().filter(|e| e.kind == GrantKind::Advance).map(|e| e.at).max() else {
+            return Duration::ZERO;
+        };
+        let target = self.episode_start + Duration::from_secs_f64(at.secs() / self.report.factor);
+        let now = std::time::Instant::now();
+        self.report.rounds += 1;
+        if target > now {
+            std::thread::sleep(target - now);
+            target - now
+        } else {
+            let lag = (now - target).as_secs_f64();
+            self.report.max_lag_s = self.report.max_lag_s.max(lag);
+            if lag > 1e-3 {
+                self.report.late_rounds += 1;
+            }
+            if lag > 1.0 && !self.warned {
+                self.warned = true;
+                eprintln!(
+                    "warning: --rt-factor {}: the co-sim is {lag:.1} s behind at simulated {:.1} s",
+                    self.report.factor,
+                    at.secs()
+                );
+            }
+            Duration::ZERO
+        }
     }
 }
 

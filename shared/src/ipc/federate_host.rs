@@ -98,6 +98,7 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     };
     report(HELLO_ROUND, &[])?;
 
+    let mut busy_wait = crate::timing::BusyWait::default();
     let mut entries: Vec<GrantEntry> = Vec::new();
     let mut reports = Vec::new();
     let mut sent: Vec<Envelope> = Vec::new();
@@ -109,12 +110,14 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
                 *s.user_header()
             }))
         };
-        let header: GrantHeader =
-            waiter.until(poll, Duration::MAX, &mut idle)?.ok_or_else(|| anyhow::anyhow!("{role}: no grant"))?;
+        let header: GrantHeader = busy_wait
+            .waiting(|| waiter.until(poll, Duration::MAX, &mut idle))?
+            .ok_or_else(|| anyhow::anyhow!("{role}: no grant"))?;
         if header.shutdown {
             if let Role::Auv(_) = role {
                 parts.learned(&host.learned_tables())?;
             }
+            traffic.timing = Some(busy_wait.report(&role.to_string()));
             parts.finish(&traffic)?;
             report(header.round, &[])?;
             return Ok(());

@@ -29,6 +29,9 @@ struct StatsLine {
 #[derive(Serialize, Deserialize, Default)]
 pub struct FedTraffic {
     pub inbox_messages: u64,
+    /// Its busy and waiting wall time, and CPU time.
+    #[serde(default)]
+    pub timing: Option<crate::timing::ProcessTiming>,
 }
 
 /// What the clock process counted.
@@ -39,6 +42,13 @@ pub struct ClockReport {
     pub round_latency_us: Option<[f64; 4]>,
     /// Episodes kept in flight.
     pub in_flight: usize,
+    #[serde(default)]
+    pub timing: Option<crate::timing::ProcessTiming>,
+    /// Wall latency of every clock round.
+    #[serde(default)]
+    pub rounds: crate::timing::LatencyHistogram,
+    #[serde(default)]
+    pub realtime: Option<crate::timing::RealTime>,
 }
 
 pub fn parts_dir(run_dir: &Path) -> PathBuf {
@@ -149,6 +159,7 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
     let mut trace: BTreeMap<(u32, u32), Vec<TraceEvent>> = BTreeMap::new();
     let mut out = RunOutput::default();
     // Every role has its first process; restarted ones have more.
+    let mut fed_timings = Vec::new();
     let mut processes = Vec::new();
     for role in &roles {
         processes.push((*role, 0));
@@ -175,6 +186,12 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
         if let Ok(bytes) = fs::read(dir.join(format!("{stem}.traffic.json"))) {
             let t: FedTraffic = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
             out.traffic.count(&inbox_service(role.id()), t.inbox_messages);
+            if let Some(mut timing) = t.timing {
+                if incarnation > 0 {
+                    timing.name = format!("{} (restart {incarnation})", timing.name);
+                }
+                fed_timings.push(timing);
+            }
         }
     }
     for ((cell, episode), stats) in by_episode {
@@ -189,12 +206,16 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
         out.trace.extend(trace.remove(&(cell, episode)).unwrap_or_default());
     }
     if let Some(clock) = read_clock_report(run_dir) {
+        out.measured.processes.extend(clock.timing.clone());
+        out.measured.rounds = clock.rounds.clone();
+        out.measured.realtime = clock.realtime.clone();
         out.traffic.rounds = clock.traffic.rounds;
         out.traffic.clock_rounds = clock.traffic.clock_rounds;
         for (k, v) in clock.traffic.messages {
             out.traffic.count(&k, v);
         }
     }
+    out.measured.processes.extend(fed_timings);
     Ok(out)
 }
 

@@ -67,6 +67,7 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
                 threads: None,
                 round_timeout_ms: 5000,
                 prefix: None,
+                rt_factor: None,
             },
             quiet: true,
         };
@@ -205,6 +206,7 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
                 round_timeout_ms: 5000,
                 in_flight: k,
                 bin_dir: own_bin_dir(),
+                rt_factor: None,
             };
             let t0 = std::time::Instant::now();
             CoSim::run(&run_dir, s.n_auvs(), &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;

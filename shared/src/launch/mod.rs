@@ -70,6 +70,18 @@ pub enum Command {
         #[arg(long, value_enum, default_value = "block")]
         wait: WaitMode,
     },
+    /// (internal) one worker of the lock-step peer benchmark.
+    #[command(hide = true)]
+    LockstepWorker {
+        #[arg(long)]
+        prefix: String,
+        #[arg(long)]
+        index: usize,
+        #[arg(long)]
+        n: usize,
+        #[arg(long, value_enum, default_value = "block")]
+        wait: WaitMode,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -164,6 +176,10 @@ pub struct ExecArgs {
     /// iceoryx2 prefix of the run (default: unique per run).
     #[arg(long, hide = true)]
     pub prefix: Option<String>,
+    /// Keep simulated time at most F × wall time, for demos and hardware in the
+    /// loop (iceoryx2 only; one episode in flight); lag is reported in timing.json.
+    #[arg(long)]
+    pub rt_factor: Option<f64>,
 }
 
 /// What executing a campaign produced.
@@ -184,6 +200,14 @@ pub fn execute(
 ) -> Result<Executed, Failure> {
     let failed = |message: String| Failure { code: EXIT_FAILED, message };
     campaign.save(&dir.join("campaign.json")).map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
+    if let Some(f) = exec.rt_factor {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(bad_input(format!("--rt-factor: must be a positive number, got {f}")));
+        }
+        if exec.transport != Transport::Iceoryx2 {
+            return Err(bad_input("--rt-factor: paces the co-sim's clock; it needs --transport iceoryx2"));
+        }
+    }
     let prefix = exec.prefix.clone().unwrap_or_else(fresh_prefix);
     if exec.transport == Transport::Iceoryx2 && !files_with_prefix(&prefix).is_empty() {
         return Err(bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another")));
@@ -216,7 +240,15 @@ pub fn execute(
             Ok(out) if interrupted.load(std::sync::atomic::Ordering::SeqCst) => {
                 (out, Vec::new(), Some(Failure { code: EXIT_INTERRUPTED, message: "interrupted (Ctrl-C)".into() }))
             }
-            Ok(out) => (out, Vec::new(), None),
+            Ok(mut out) => {
+                out.measured.processes.push(crate::timing::ProcessTiming {
+                    name: format!("auvsim (in process, {threads} threads)"),
+                    busy_s: started.elapsed().as_secs_f64(),
+                    wait_s: 0.0,
+                    cpu_s: crate::timing::cpu_seconds(),
+                });
+                (out, Vec::new(), None)
+            }
             Err(e) => (inproc::RunOutput::default(), Vec::new(), Some(failed(e.to_string()))),
         },
         Transport::Iceoryx2 => {
@@ -226,6 +258,7 @@ pub fn execute(
                 round_timeout_ms: exec.round_timeout_ms,
                 in_flight: exec.in_flight,
                 bin_dir: own_bin_dir(),
+                rt_factor: exec.rt_factor,
             };
             let n_auvs = campaign.max_auvs();
             let result = CoSim::run(dir, n_auvs, &opts, interrupted, |p| match p {
@@ -331,6 +364,10 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Pingpong { prefix, end, wait } => crate::ipc::pingpong::run(prefix, *end, *wait, 0)
             .map(|_| ())
             .map_err(|e| Failure { code: EXIT_FAILED, message: format!("{e:#}") }),
+        Command::LockstepWorker { prefix, index, n, wait } => {
+            crate::ipc::pingpong::lockstep_worker(prefix, *index, *n, *wait)
+                .map_err(|e| Failure { code: EXIT_FAILED, message: format!("{e:#}") })
+        }
     };
     match result {
         Ok(()) => 0,

@@ -81,7 +81,53 @@ pub struct Summary {
     pub replans_mean: f64,
     /// Mean runs per episode of each policy that ran at all.
     pub policy_runs_mean: std::collections::BTreeMap<String, f64>,
+    /// The gist of timing.json (wall time: never a result).
+    pub timing: TimingBrief,
     pub scenario: crate::scenario::ScenarioFile,
+}
+
+/// What the printed summary says of `timing.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct TimingBrief {
+    pub round_p50_us: f64,
+    pub round_p99_us: f64,
+    pub sim_to_wall: f64,
+    /// The process with the most busy wall time, and that time.
+    pub busiest: Option<(String, f64)>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<crate::timing::RealTime>,
+}
+
+/// Builds `timing.json` from what the transport measured and what the run sent.
+pub fn timing_report(out: &RunOutput, meta: &RunMeta) -> crate::timing::TimingReport {
+    use crate::timing::ServiceTraffic;
+    let element = |service: &str| -> usize {
+        if service.starts_with("inbox/") {
+            std::mem::size_of::<crate::msg::Envelope>()
+        } else if service == "grant" {
+            std::mem::size_of::<crate::clock::GrantEntry>()
+        } else {
+            std::mem::size_of::<crate::clock::Report>()
+        }
+    };
+    let simulated_time_s: f64 = out.episodes.iter().map(EpisodeRecord::team_completion_s).sum();
+    crate::timing::TimingReport {
+        transport: meta.transport.clone(),
+        wait_mode: meta.wait_mode.clone(),
+        wall_time_s: meta.wall_time_s,
+        simulated_time_s,
+        sim_to_wall: simulated_time_s / meta.wall_time_s.max(1e-9),
+        clock_rounds: out.traffic.clock_rounds,
+        round_latency_us: out.measured.rounds.stats(),
+        processes: out.measured.processes.clone(),
+        services: out
+            .traffic
+            .messages
+            .iter()
+            .map(|(name, n)| ServiceTraffic { name: name.clone(), messages: *n, bytes: *n * element(name) as u64 })
+            .collect(),
+        realtime: out.measured.realtime.clone(),
+    }
 }
 
 /// Picks the out folder: the one given (refused if it already holds a run), or
@@ -125,6 +171,12 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
     } else {
         None
     };
+    let timing = timing_report(&out, &meta);
+    write_atomic(&dir.join("timing.json"), &serde_json::to_vec_pretty(&timing).expect("plain data"))?;
+    if let Err(e) = crate::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
+        // A figure is not worth losing a run's results over.
+        eprintln!("warning: cannot draw timing.png: {e:#}");
+    }
     let (with, without) = scenario.plan.encoded_bytes();
     let completions: Vec<f64> = out.episodes.iter().map(EpisodeRecord::team_completion_s).collect();
     let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
@@ -161,6 +213,17 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
             .map(|p| (p.name().to_string(), mean(&|r| r.policy_runs(*p) as f64)))
             .filter(|(_, m)| *m > 0.0)
             .collect(),
+        timing: TimingBrief {
+            round_p50_us: timing.round_latency_us.p50_us,
+            round_p99_us: timing.round_latency_us.p99_us,
+            sim_to_wall: timing.sim_to_wall,
+            busiest: timing
+                .processes
+                .iter()
+                .max_by(|a, b| a.busy_s.total_cmp(&b.busy_s))
+                .map(|p| (p.name.clone(), p.busy_s)),
+            realtime: timing.realtime.clone(),
+        },
         scenario: scenario.to_file(),
     };
     let json = serde_json::to_vec_pretty(&summary).expect("plain data");
@@ -213,12 +276,29 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         "  co-sim           {} instants granted in {} clock rounds, {} messages, {:.3} s wall\n",
         s.rounds, s.clock_rounds, msgs, s.wall_time_s
     ));
+    let tb = &s.timing;
+    t.push_str(&format!(
+        "  timing           round p50 {:.1} µs, p99 {:.1} µs; simulated/wall {:.0}×{}\n",
+        tb.round_p50_us,
+        tb.round_p99_us,
+        tb.sim_to_wall,
+        tb.busiest.as_ref().map(|(n, b)| format!("; busiest {n} ({b:.3} s busy)")).unwrap_or_default()
+    ));
+    if let Some(rt) = &tb.realtime {
+        t.push_str(&format!(
+            "  real time        F = {}: {:.3} s wall for {:.3} s target; worst lag {:.3} s, {} of {} grants late\n",
+            rt.factor, rt.paced_wall_s, rt.target_wall_s, rt.max_lag_s, rt.late_rounds, rt.rounds
+        ));
+    }
     if let Some(h) = &s.trace_hash {
         t.push_str(&format!("  trace hash       {h}\n"));
     }
     if !s.complete {
         t.push_str(&format!("  INCOMPLETE: {}\n", s.reason.as_deref().unwrap_or("unknown reason")));
     }
-    t.push_str(&format!("  outputs          {}/{{episodes.csv,trace.jsonl,summary.json}}\n", out_dir.display()));
+    t.push_str(&format!(
+        "  outputs          {}/{{episodes.csv,trace.jsonl,summary.json,timing.json,timing.png}}\n",
+        out_dir.display()
+    ));
     t
 }

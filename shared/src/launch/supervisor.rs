@@ -27,6 +27,8 @@ pub struct CoSimOptions {
     pub in_flight: usize,
     /// Folder holding the process binaries.
     pub bin_dir: PathBuf,
+    /// `--rt-factor`: keep simulated time at most F × wall time.
+    pub rt_factor: Option<f64>,
 }
 
 /// What the clock reports as the run goes.
@@ -140,6 +142,7 @@ impl CoSim {
             .arg(opts.round_timeout_ms.to_string())
             .arg("--in-flight")
             .arg(opts.in_flight.to_string())
+            .args(opts.rt_factor.map(|f| ["--rt-factor".to_string(), f.to_string()]).into_iter().flatten())
             .stdout(Stdio::piped());
         let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
         let stdout = child.stdout.take().expect("piped");

@@ -111,7 +111,7 @@ pub fn lockstep_coordinator(prefix: &str, n: usize, steps: usize, mode: WaitMode
     let start = std::time::Instant::now();
     while keep.iter().any(|(ps, ev)| {
         ps.dynamic_config().number_of_subscribers() < 1 || ev.dynamic_config().number_of_listeners() < 1
-    }) || done_ps.dynamic_config().number_of_publishers() < n + 1
+    }) || done_ps.dynamic_config().number_of_publishers() < n
     {
         anyhow::ensure!(start.elapsed() < Duration::from_secs(30), "not every lock-step worker came");
         std::thread::sleep(Duration::from_millis(1));

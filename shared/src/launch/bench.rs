@@ -44,6 +44,15 @@ pub struct BenchArgs {
     /// run counts) in process and through the co-sim, in this one run.
     #[arg(long)]
     pub reproduction: bool,
+    /// Instead: the scaling study, N = 2 … 32 AUVs × block/spin/hybrid × K = 1, 16, 256.
+    #[arg(long)]
+    pub scaling: bool,
+    /// Instead (or with --scaling): the lock-step peer benchmark against HELICS, N = 2 … 32.
+    #[arg(long)]
+    pub peer: bool,
+    /// HELICS core types the peer benchmark runs (`bench/helics/lockstep.py --list-cores`).
+    #[arg(long, value_delimiter = ',', default_value = "zmq,tcp,tcp_ss,ipc,inproc")]
+    pub helics_cores: Vec<String>,
 }
 
 /// `bench --reproduction`: both transports over the paper's 149 000 episodes.
@@ -169,6 +178,9 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     if args.reproduction {
         return reproduction(&dir, interrupted);
     }
+    if args.scaling || args.peer {
+        return studies(args, &dir, interrupted);
+    }
 
     // In-process throughput.
     let mut s = base.clone();
@@ -270,6 +282,33 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
         );
     }
     println!("written: {}", dir.join("bench.json").display());
+    Ok(())
+}
+
+/// `bench --scaling` and/or `--peer`: writes scaling.json / peer.json and
+/// their figures, and prints the tables for BENCHMARKS.md.
+fn studies(args: &BenchArgs, dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+    use super::scaling;
+    let write = |name: &str, json: String| -> Result<(), Failure> {
+        std::fs::write(dir.join(name), json).map_err(|e| failed(e.to_string()))
+    };
+    let scaling_rows = if args.scaling {
+        let rows = scaling::scaling(dir, &[WaitMode::Block, WaitMode::Spin, WaitMode::Hybrid], interrupted)?;
+        write("scaling.json", serde_json::to_string_pretty(&rows).expect("plain data"))?;
+        rows
+    } else {
+        Vec::new()
+    };
+    let peer_rows = if args.peer {
+        let rows = scaling::peer(dir, &args.helics_cores)?;
+        write("peer.json", serde_json::to_string_pretty(&rows).expect("plain data"))?;
+        rows
+    } else {
+        Vec::new()
+    };
+    println!("machine: {}", machine_description());
+    print!("{}", scaling::markdown(&scaling_rows, &peer_rows));
+    println!("written: {}", dir.display());
     Ok(())
 }
 

@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod experiment;
 pub mod output;
+pub mod scaling;
 pub mod supervisor;
 
 use crate::campaign::Campaign;
@@ -346,6 +347,17 @@ pub fn check(path: &Path) -> Result<(), Failure> {
         without
     );
     Ok(())
+}
+
+/// The source tree's root: the working directory if it holds `bench/` and
+/// `configs/`, else the tree this binary was built from.
+pub fn source_root() -> std::path::PathBuf {
+    let here = std::path::PathBuf::from(".");
+    if here.join("bench").is_dir() && here.join("configs").is_dir() {
+        here
+    } else {
+        std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+    }
 }
 
 /// Runs the launcher's command line; returns the exit status.

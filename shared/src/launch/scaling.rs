@@ -46,6 +46,10 @@ pub struct ScalingRow {
     pub episodes_per_s: f64,
     /// Clock round wall latency, µs: p50, p90, p99, max.
     pub round_us: Option<[f64; 4]>,
+    /// CPU seconds of all the run's processes, and that over the wall time
+    /// (how many cores the wait mode kept busy).
+    pub cpu_s: f64,
+    pub cores_busy: f64,
 }
 
 /// Runs the generated N-vehicle mission (with a current, so it replans)
@@ -53,7 +57,9 @@ pub struct ScalingRow {
 pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) -> Result<Vec<ScalingRow>, Failure> {
     let mut rows = Vec::new();
     for &n in &TEAM_SIZES {
-        let text = format!("name = \"team-{n}\"\n[plan]\nauvs = {n}\n[current]\nsd_x = 0.05\nsd_y = 0.05\n[run]\ntrace = false\n");
+        let text = format!(
+            "name = \"team-{n}\"\n[plan]\nauvs = {n}\n[current]\nsd_x = 0.05\nsd_y = 0.05\n[run]\ntrace = false\n"
+        );
         let base = Scenario::from_toml(&text, Path::new(".")).map_err(|e| failed(e.0))?;
         let processes = n + 5;
         for &wait in waits {
@@ -72,13 +78,19 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                     rounds_per_s: 0.0,
                     episodes_per_s: 0.0,
                     round_us: None,
+                    cpu_s: 0.0,
+                    cores_busy: 0.0,
                 };
                 if wait == WaitMode::Spin && processes > 4 * cores() {
                     row.skipped = Some(format!(
                         "{processes} spinning processes on {} cores: a round waits for time slices",
                         cores()
                     ));
-                    eprintln!("scaling N={n} {} K={k}: skipped ({})", wait.name(), row.skipped.as_deref().unwrap_or(""));
+                    eprintln!(
+                        "scaling N={n} {} K={k}: skipped ({})",
+                        wait.name(),
+                        row.skipped.as_deref().unwrap_or("")
+                    );
                     rows.push(row);
                     continue;
                 }
@@ -86,9 +98,8 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                 s.episodes = episodes;
                 let run_dir = dir.join(format!("scaling-n{n}-{}-k{k}", wait.name()));
                 std::fs::create_dir_all(&run_dir).map_err(|e| failed(e.to_string()))?;
-                crate::campaign::Campaign::single(Arc::new(s))
-                    .save(&run_dir.join("campaign.json"))
-                    .map_err(|e| failed(e.to_string()))?;
+                let campaign = crate::campaign::Campaign::single(Arc::new(s));
+                campaign.save(&run_dir.join("campaign.json")).map_err(|e| failed(e.to_string()))?;
                 let opts = CoSimOptions {
                     prefix: fresh_prefix(),
                     wait,
@@ -106,6 +117,9 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                 row.rounds_per_s = report.rounds.count as f64 / (report.rounds.sum_us / 1e6).max(1e-9);
                 row.episodes_per_s = episodes as f64 / row.wall_s;
                 row.round_us = report.round_latency_us;
+                let parts = crate::ipc::parts::collect(&run_dir, &campaign).map_err(|e| failed(e.to_string()))?;
+                row.cpu_s = parts.measured.processes.iter().filter_map(|p| p.cpu_s).sum();
+                row.cores_busy = row.cpu_s / row.wall_s;
                 eprintln!(
                     "scaling N={n} {} K={k}: {:.0} rounds/s, {:.1} episodes/s, round p50 {:.0} µs",
                     wait.name(),
@@ -180,7 +194,8 @@ fn ours(n: usize, steps: usize, wait: WaitMode) -> Result<Vec<f64>, Failure> {
             .map_err(|e| failed(format!("cannot start a lock-step worker: {e}")))?;
         children.push(child);
     }
-    let result = crate::ipc::pingpong::lockstep_coordinator(&prefix, n, steps, wait).map_err(|e| failed(format!("{e:#}")));
+    let result =
+        crate::ipc::pingpong::lockstep_coordinator(&prefix, n, steps, wait).map_err(|e| failed(format!("{e:#}")));
     for c in &mut children {
         if result.is_err() {
             let _ = c.kill();
@@ -223,17 +238,18 @@ pub fn peer(dir: &Path, cores_list: &[String]) -> Result<Vec<PeerRow>, Failure> 
         let mut helics_rows = Vec::new();
         for core in cores_list {
             let r = helics(&script, n, steps, core);
-            eprintln!("peer N={n}: HELICS {core}: {}", r.as_ref().map_or_else(|e| e.clone(), |v| format!("{v:.0} steps/s")));
+            eprintln!(
+                "peer N={n}: HELICS {core}: {}",
+                r.as_ref().map_or_else(|e| e.clone(), |v| format!("{v:.0} steps/s"))
+            );
             let (v, why) = match r {
                 Ok(v) => (Some(v), None),
                 Err(e) => (None, Some(e)),
             };
             helics_rows.push((core.clone(), v, why));
         }
-        let fastest = helics_rows
-            .iter()
-            .filter_map(|(c, v, _)| v.map(|v| (c.clone(), v)))
-            .max_by(|a, b| a.1.total_cmp(&b.1));
+        let fastest =
+            helics_rows.iter().filter_map(|(c, v, _)| v.map(|v| (c.clone(), v))).max_by(|a, b| a.1.total_cmp(&b.1));
         rows.push(PeerRow {
             n,
             steps,
@@ -251,7 +267,9 @@ pub fn peer(dir: &Path, cores_list: &[String]) -> Result<Vec<PeerRow>, Failure> 
     for core in cores_list {
         let points: Vec<(f64, f64, f64)> = rows
             .iter()
-            .filter_map(|r| r.helics.iter().find(|(c, _, _)| c == core).and_then(|(_, v, _)| *v).map(|v| (r.n as f64, v, 0.0)))
+            .filter_map(|r| {
+                r.helics.iter().find(|(c, _, _)| c == core).and_then(|(_, v, _)| *v).map(|v| (r.n as f64, v, 0.0))
+            })
             .collect();
         if !points.is_empty() {
             series.push(Series { label: format!("HELICS {core}"), points });
@@ -271,13 +289,16 @@ pub fn peer(dir: &Path, cores_list: &[String]) -> Result<Vec<PeerRow>, Failure> 
 pub fn markdown(scaling: &[ScalingRow], peer: &[PeerRow]) -> String {
     let mut t = String::new();
     if !scaling.is_empty() {
-        t.push_str("| N AUVs | processes | wait | K | episodes | rounds/s | episodes/s | round p50 / p99 (µs) |\n");
-        t.push_str("|---|---|---|---|---|---|---|---|\n");
+        t.push_str("| N AUVs | processes | wait | K | episodes | rounds/s | episodes/s | round p50 / p99 (µs) | cores busy |\n");
+        t.push_str("|---|---|---|---|---|---|---|---|---|\n");
         for r in scaling {
             match &r.skipped {
-                Some(why) => t.push_str(&format!("| {} | {} | {} | {} | – | skipped: {why} | | |\n", r.n_auvs, r.processes, r.wait, r.in_flight)),
+                Some(why) => t.push_str(&format!(
+                    "| {} | {} | {} | {} | – | skipped: {why} | | |\n",
+                    r.n_auvs, r.processes, r.wait, r.in_flight
+                )),
                 None => t.push_str(&format!(
-                    "| {} | {} | {} | {} | {} | {:.0} | {:.1} | {:.0} / {:.0} |\n",
+                    "| {} | {} | {} | {} | {} | {:.0} | {:.1} | {:.0} / {:.0} | {:.2} |\n",
                     r.n_auvs,
                     r.processes,
                     r.wait,
@@ -286,7 +307,8 @@ pub fn markdown(scaling: &[ScalingRow], peer: &[PeerRow]) -> String {
                     r.rounds_per_s,
                     r.episodes_per_s,
                     r.round_us.map_or(0.0, |u| u[0]),
-                    r.round_us.map_or(0.0, |u| u[2])
+                    r.round_us.map_or(0.0, |u| u[2]),
+                    r.cores_busy
                 )),
             }
         }

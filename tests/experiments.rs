@@ -153,7 +153,7 @@ fn the_learning_experiment_is_identical_across_transports_and_writes_its_tables(
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(d("ipc").join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["learning"]["warmup"], 8);
     assert_eq!(s["learning"]["points"], 55);
-    for f in ["learning-V-B.png", "learning-V-C.svg", "learning-V-E.png", "learning-curves.png"] {
+    for f in ["learning-V-B.png", "learning-V-C.svg", "learning-V-E.png", "learning-curves.png", "timing.png"] {
         assert!(d("ipc").join(f).metadata().unwrap().len() > 1000, "{f}");
     }
 }

@@ -65,6 +65,13 @@ impl SatelliteGate {
         out.send(Role::Planner.id(), Body::Uplinked { uplink, session_end_us: end_us });
     }
 
+    /// Nobody is left to answer a crashed AUV's session: it ends unanswered.
+    fn crashed(&mut self, auv: u16, out: &mut Outbox) {
+        if self.sessions.remove(&auv).is_some() {
+            out.trace("session", || format!("auv:{auv} crashed; its session is dropped"));
+        }
+    }
+
     fn request(&mut self, auv: u16, uplink: Uplink, out: &mut Outbox) {
         self.stats.calls += 1;
         let k = self.calls.entry(auv).or_default();
@@ -115,10 +122,7 @@ impl Federate for SatelliteGate {
                 (Body::Reply { auv, order }, Role::Planner) => {
                     out.send(FedId::auv(auv), Body::Reply { auv, order });
                 }
-                // Nobody is left to answer: the session ends unanswered.
-                (Body::Crashed { .. }, Role::Auv(auv)) if self.sessions.remove(&auv).is_some() => {
-                    out.trace("session", || format!("auv:{auv} crashed; its session is dropped"));
-                }
+                (Body::Crashed { .. }, Role::Auv(auv)) => self.crashed(auv, out),
                 _ => {}
             }
         }

@@ -104,6 +104,13 @@ impl WifiGate {
         true
     }
 
+    /// A crashed AUV's radio went down with its mission computer.
+    fn crashed(&mut self, me: u16, out: &mut Outbox) {
+        if self.listeners.remove(&me).is_some() {
+            out.trace("expired", || format!("auv:{me} crashed; its listen is dropped"));
+        }
+    }
+
     fn listen(&mut self, me: u16, partner: Partners, position: DVec2, until_us: Micros, out: &mut Outbox) {
         self.stats.attempts += 1;
         let now = out.now.us;
@@ -149,10 +156,7 @@ impl Federate for WifiGate {
                 (Body::Listen { partner, position, until_us }, Role::Auv(me)) => {
                     self.listen(me, partner, position.into(), until_us, out)
                 }
-                // Its radio went down with its mission computer.
-                (Body::Crashed { .. }, Role::Auv(me)) if self.listeners.remove(&me).is_some() => {
-                    out.trace("expired", || format!("auv:{me} crashed; its listen is dropped"));
-                }
+                (Body::Crashed { .. }, Role::Auv(me)) => self.crashed(me, out),
                 _ => {}
             }
         }

@@ -252,6 +252,13 @@ fn run_one(exp: &Experiment, dir: &Path, args: &ExperimentArgs, interrupted: &Ar
             );
         }
         let ran = execute(&sub, &work, &args.exec, args.quiet, interrupted)?;
+        // Where this attempt's wall time went (docs/TIMING.md); never a result.
+        let timing = super::output::timing_report(&ran.output, &ran.meta);
+        write_atomic(&dir.join("timing.json"), &serde_json::to_vec_pretty(&timing).expect("plain data"))
+            .map_err(|e| failed(e.to_string()))?;
+        if let Err(e) = crate::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
+            eprintln!("warning: cannot draw timing.png: {e:#}");
+        }
         // Keep every complete cell, whatever happened.
         let mut by_cell: BTreeMap<u32, Vec<EpisodeRecord>> = BTreeMap::new();
         for mut r in ran.output.episodes.clone() {

@@ -225,9 +225,33 @@ fn helics(script: &Path, n: usize, steps: usize, core: &str) -> Result<f64, Stri
     v["steps_per_s"].as_f64().ok_or_else(|| format!("failed: {}", v["error"].as_str().unwrap_or("no steps_per_s")))
 }
 
+/// Whether HELICS can run here: its version, or why not.
+fn helics_available(script: &Path) -> Result<String, String> {
+    if !script.exists() {
+        return Err(format!("{} not found", script.display()));
+    }
+    let out = Command::new("python3")
+        .arg(script)
+        .args(["--list-cores", "--json"])
+        .stderr(Stdio::null())
+        .output()
+        .map_err(|e| format!("cannot run python3: {e}"))?;
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).map_err(|_| "no answer from lockstep.py".to_string())?;
+    match v["helics_version"].as_str() {
+        Some(version) => Ok(version.to_string()),
+        None => Err(v["reason"].as_str().unwrap_or("helics unavailable").to_string()),
+    }
+}
+
 /// The peer benchmark for every team size.
 pub fn peer(dir: &Path, cores_list: &[String]) -> Result<Vec<PeerRow>, Failure> {
     let script = super::source_root().join("bench/helics/lockstep.py");
+    let available = helics_available(&script);
+    match &available {
+        Ok(v) => eprintln!("peer: HELICS {v}"),
+        Err(why) => eprintln!("peer: HELICS skipped ({why}); install it with `bash bench/helics/install.sh`"),
+    }
     let mut rows = Vec::new();
     for &n in &TEAM_SIZES {
         let steps = steps_for(n);
@@ -237,7 +261,10 @@ pub fn peer(dir: &Path, cores_list: &[String]) -> Result<Vec<PeerRow>, Failure> 
         eprintln!("peer N={n}: ours {ours_steps_per_s:.0} steps/s (p50 {:.0} µs)", p[0]);
         let mut helics_rows = Vec::new();
         for core in cores_list {
-            let r = helics(&script, n, steps, core);
+            let r = match &available {
+                Ok(_) => helics(&script, n, steps, core),
+                Err(why) => Err(format!("skipped: {why}")),
+            };
             eprintln!(
                 "peer N={n}: HELICS {core}: {}",
                 r.as_ref().map_or_else(|e| e.clone(), |v| format!("{v:.0} steps/s"))

@@ -62,10 +62,12 @@ fn rt_factor_keeps_simulated_time_in_step_with_wall_time() {
         [(vec!["--rt-factor", "0"], "positive"), (vec!["--rt-factor", "2", "--transport", "inproc"], "iceoryx2")]
     {
         let path = tmp.path().join("rt.toml");
-        let mut args = vec!["run", path.to_str().unwrap(), "--quiet"];
+        let out = tmp.path().join("refused");
+        let mut args = vec!["run", path.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()];
         args.extend(bad);
         let o = auvsim(&args);
         assert_eq!(o.status.code(), Some(2));
         assert!(stderr(&o).contains(needle), "{}", stderr(&o));
+        assert!(!out.exists(), "a refused run writes nothing");
     }
 }

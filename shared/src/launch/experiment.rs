@@ -186,6 +186,7 @@ fn load_cells(dir: &Path) -> Result<BTreeMap<u32, CellResult>, Failure> {
 }
 
 fn run_one(exp: &Experiment, dir: &Path, args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+    super::check_exec(&args.exec)?;
     let full = exp.campaign(args.runs, args.seed).map_err(bad_input)?;
     let request = Request {
         name: exp.name.clone(),

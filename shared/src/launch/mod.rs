@@ -200,19 +200,9 @@ pub fn execute(
     interrupted: &Arc<AtomicBool>,
 ) -> Result<Executed, Failure> {
     let failed = |message: String| Failure { code: EXIT_FAILED, message };
+    check_exec(exec)?;
     campaign.save(&dir.join("campaign.json")).map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
-    if let Some(f) = exec.rt_factor {
-        if !(f.is_finite() && f > 0.0) {
-            return Err(bad_input(format!("--rt-factor: must be a positive number, got {f}")));
-        }
-        if exec.transport != Transport::Iceoryx2 {
-            return Err(bad_input("--rt-factor: paces the co-sim's clock; it needs --transport iceoryx2"));
-        }
-    }
     let prefix = exec.prefix.clone().unwrap_or_else(fresh_prefix);
-    if exec.transport == Transport::Iceoryx2 && !files_with_prefix(&prefix).is_empty() {
-        return Err(bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another")));
-    }
     let bar = progress_bar(campaign.episodes(), quiet);
     let total_cells = campaign.cells.len();
     let cells_done = std::sync::atomic::AtomicUsize::new(0);
@@ -292,8 +282,27 @@ pub fn execute(
     Ok(Executed { output, meta, failure })
 }
 
+/// Refuses execution flags that cannot work, before anything is written.
+pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
+    if let Some(f) = exec.rt_factor {
+        if !(f.is_finite() && f > 0.0) {
+            return Err(bad_input(format!("--rt-factor: must be a positive number, got {f}")));
+        }
+        if exec.transport != Transport::Iceoryx2 {
+            return Err(bad_input("--rt-factor: paces the co-sim's clock; it needs --transport iceoryx2"));
+        }
+    }
+    if let (Transport::Iceoryx2, Some(prefix)) = (exec.transport, &exec.prefix) {
+        if !files_with_prefix(prefix).is_empty() {
+            return Err(bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another")));
+        }
+    }
+    Ok(())
+}
+
 /// `auvsim run`: returns the out folder.
 pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Failure> {
+    check_exec(&args.exec)?;
     let scenario = load_scenario(args)?;
     let dir = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
     write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())

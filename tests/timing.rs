@@ -26,7 +26,9 @@ fn timing_is_recorded_and_well_formed_on_both_transports() {
         } else {
             assert_eq!(names.len(), 1, "{names:?}");
             assert!(names[0].starts_with("auvsim (in process"));
-            assert_eq!(t.round_latency_us.count, t.clock_rounds);
+            // In process one round in ROUND_SAMPLE is timed.
+            let sampled = t.round_latency_us.count;
+            assert!(sampled > 0 && sampled <= t.clock_rounds / auvsim::inproc::ROUND_SAMPLE + 1, "{sampled}");
         }
         for p in &t.processes {
             assert!(p.busy_s >= 0.0 && p.wait_s >= 0.0 && p.busy_s + p.wait_s <= t.wall_time_s + 1.0, "{p:?}");

@@ -28,7 +28,13 @@ pub struct Traffic {
 
 impl Traffic {
     pub fn count(&mut self, service: &str, n: u64) {
-        *self.messages.entry(service.to_string()).or_default() += n;
+        // No allocation for a service already counted (the clock counts every round).
+        match self.messages.get_mut(service) {
+            Some(v) => *v += n,
+            None => {
+                self.messages.insert(service.to_string(), n);
+            }
+        }
     }
 
     pub fn add(&mut self, other: &Traffic) {
@@ -56,6 +62,9 @@ pub struct RunOutput {
 pub fn inbox_service(id: FedId) -> String {
     format!("inbox/{id}")
 }
+
+/// In process, one clock round in this many is timed (timing.json).
+pub const ROUND_SAMPLE: u64 = 16;
 
 /// Episodes per unit of parallel work.
 const CHUNK: usize = 16;
@@ -123,12 +132,15 @@ fn run_work(
     let mut mailboxes: Vec<Mailbox> = roles.iter().map(|_| Mailbox::default()).collect();
     let mut finished: BTreeMap<(u32, u32), Vec<Finished>> = BTreeMap::new();
     let mut out = RunOutput::default();
-    for r in &roles {
-        out.traffic.count(&inbox_service(r.id()), 0);
-    }
+    // Counted in plain integers: naming a service per message would cost
+    // more than handling it.
+    let mut inbox_counts = vec![0u64; roles.len()];
+    let (mut grants, mut dones) = (0u64, 0u64);
     let mut sent = Vec::new();
     while let Some(round) = scheduler.next_round()? {
-        let t0 = std::time::Instant::now();
+        // A round here takes about a microsecond, so reading the clock for
+        // every one would cost a good part of it: every 16th is timed.
+        let t0 = (scheduler.rounds % ROUND_SAMPLE == 0).then(std::time::Instant::now);
         for (k, entries) in round.entries.iter().enumerate() {
             let id = FedId(k as u16);
             for entry in entries {
@@ -136,11 +148,11 @@ fn run_work(
                     GrantKind::Advance | GrantKind::Rejoin { .. } => mailboxes[k].take_due(entry.slot, entry.at),
                     _ => Vec::new(),
                 };
-                out.traffic.count(&inbox_service(id), inbound.len() as u64);
-                out.traffic.count("grant", 1);
+                inbox_counts[k] += inbound.len() as u64;
+                grants += 1;
                 match hosts[k].apply(entry, &inbound, &mut sent) {
                     Applied::Reported(report) => {
-                        out.traffic.count("done", 1);
+                        dones += 1;
                         scheduler.report(id, &report);
                     }
                     Applied::Finished(f) => finished.entry((f.cell, f.episode)).or_default().push(f),
@@ -150,7 +162,9 @@ fn run_work(
                 }
             }
         }
-        out.measured.rounds.add(t0.elapsed().as_secs_f64() * 1e6);
+        if let Some(t0) = t0 {
+            out.measured.rounds.add(t0.elapsed().as_secs_f64() * 1e6);
+        }
         for key in round.finished {
             let parts = finished.remove(&key).unwrap_or_default();
             let cell = campaign.cell(key.0);
@@ -161,6 +175,11 @@ fn run_work(
             out.trace.extend(parts.into_iter().flat_map(|f| f.trace));
         }
     }
+    for (r, n) in roles.iter().zip(&inbox_counts) {
+        out.traffic.count(&inbox_service(r.id()), *n);
+    }
+    out.traffic.count("grant", grants);
+    out.traffic.count("done", dones);
     out.traffic.rounds = scheduler.episode_rounds;
     out.traffic.clock_rounds = scheduler.rounds;
     for (role, host) in roles.iter().zip(&mut hosts) {

@@ -62,9 +62,18 @@ impl Partners {
         self.bits == 0
     }
 
-    /// The AUV ids, lowest first.
+    /// The AUV ids, lowest first (one step per member: the wifi gate walks
+    /// these on every listen).
     pub fn iter(self) -> impl Iterator<Item = u16> {
-        (1..=MAX_AUV_ID).filter(move |a| self.contains(*a))
+        let mut bits = self.bits;
+        std::iter::from_fn(move || {
+            if bits == 0 {
+                return None;
+            }
+            let a = bits.trailing_zeros() as u16;
+            bits &= bits - 1;
+            Some(a)
+        })
     }
 
     /// `auv:2`, or `auv:2, auv:3` (for traces).

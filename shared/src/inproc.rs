@@ -140,7 +140,7 @@ fn run_work(
     while let Some(round) = scheduler.next_round()? {
         // A round here takes about a microsecond, so reading the clock for
         // every one would cost a good part of it: every 16th is timed.
-        let t0 = (scheduler.rounds % ROUND_SAMPLE == 0).then(std::time::Instant::now);
+        let t0 = scheduler.rounds.is_multiple_of(ROUND_SAMPLE).then(std::time::Instant::now);
         for (k, entries) in round.entries.iter().enumerate() {
             let id = FedId(k as u16);
             for entry in entries {

@@ -116,7 +116,6 @@ enum Started {
 pub struct Auv {
     id: u16,
     scenario: Arc<Scenario>,
-    steps: Vec<Step>,
     episode: u32,
     pos: DVec2,
     pc: usize,
@@ -138,12 +137,10 @@ pub struct Auv {
 
 impl Auv {
     pub fn new(id: u16, scenario: Arc<Scenario>) -> Self {
-        let steps = scenario.plan.steps(id).to_vec();
         Auv {
             id,
             pos: scenario.starts[id as usize - 1],
             scenario,
-            steps,
             episode: 0,
             pc: 0,
             activity: Activity::Idle,
@@ -159,6 +156,11 @@ impl Auv {
         }
     }
 
+    /// This AUV's part of the team plan.
+    fn steps(&self) -> &[Step] {
+        self.scenario.plan.steps(self.id)
+    }
+
     fn current_task(&self) -> Task {
         let w = self.scenario.params.w_us();
         if let Some(r) = &self.recovery {
@@ -169,7 +171,7 @@ impl Auv {
                 Op::HoldUntil(t) => Task::HoldUntil(t),
             };
         }
-        match self.steps[self.pc].action {
+        match self.steps()[self.pc].action {
             Action::Initial => Task::Initial,
             Action::End => Task::End,
             Action::Goto(p) => Task::Move { to: p, submerged: false },
@@ -283,7 +285,7 @@ impl Auv {
 
     fn finish_step(&mut self, outcome: Outcome, out: &mut Outbox) {
         let step = self.pc;
-        match (self.steps[step].action, outcome) {
+        match (self.steps()[step].action, outcome) {
             // A plan SATELLITE step whose session failed is simply made again.
             (Action::Satellite, Outcome::Reply(Order::Failed)) => {}
             (Action::Connect(j), Outcome::Expired) => {
@@ -318,8 +320,10 @@ impl Auv {
     /// to Algorithm 1, otherwise the plan goes on.
     fn check_rationales(&mut self, step: usize, out: &mut Outbox) {
         let params = self.scenario.params;
-        let action = self.steps[step].action;
-        for r in self.steps[step].rationales.clone() {
+        // The plan lives in the shared scenario: no copy per episode or check.
+        let scenario = self.scenario.clone();
+        let action = scenario.plan.steps(self.id)[step].action;
+        for &r in &scenario.plan.steps(self.id)[step].rationales {
             let failure = match r {
                 Rationale::At(l) => (!at(self.pos, l, params.gps_tolerance)).then_some(Failure {
                     kind: RationaleKind::At,

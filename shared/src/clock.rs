@@ -355,10 +355,7 @@ impl Scheduler {
             let cell = self.cell_order[k];
             let Some(&episode) = self.queues[cell as usize].front() else { continue };
             let scenario = &self.cells[cell as usize];
-            let batch = match scenario.cost {
-                crate::scenario::CostFunction::Learned => episode / scenario.learning.exploration.batch.max(1),
-                _ => 0,
-            };
+            let batch = scenario.learning_batch(episode).unwrap_or(0);
             let (running, running_batch) = &mut self.running[cell as usize];
             if *running > 0 && *running_batch != batch {
                 continue;

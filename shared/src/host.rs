@@ -9,9 +9,7 @@ use crate::federates;
 use crate::ids::Role;
 use crate::learning::{CellLearner, CostTable};
 use crate::msg::Envelope;
-use crate::scenario::CostFunction;
 use crate::stats::FedStats;
-use crate::time::Instant;
 use std::sync::Arc;
 
 /// A finished episode as one federate saw it.
@@ -55,9 +53,7 @@ impl RoleHost {
     fn learner(&mut self, cell: u32) -> Option<&mut CellLearner> {
         let Role::Auv(auv) = self.role else { return None };
         let scenario = &self.campaign.cell(cell).scenario;
-        if scenario.cost != CostFunction::Learned {
-            return None;
-        }
+        scenario.learning_batch(0)?;
         let start = scenario.learning.start.get(&auv).cloned().unwrap_or_default();
         Some(self.learners.entry(cell).or_insert_with(|| CellLearner::new(start)))
     }
@@ -140,10 +136,7 @@ impl RoleHost {
         if scenario.has_process_deaths() {
             let (episode, now) = (inst.outbox.episode, inst.outbox.now);
             inst.outbox.messages.retain(|m| match Role::of(m.to) {
-                Role::Auv(a) => {
-                    !scenario.is_lost(episode, a, now.us)
-                        && scenario.restart_at(episode, a).is_none_or(|t| now != Instant::new(t, 0))
-                }
+                Role::Auv(a) => scenario.reaches(episode, a, now),
                 _ => true,
             });
         }

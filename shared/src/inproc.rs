@@ -82,7 +82,7 @@ pub fn run_campaign(
     // A cell with learned costs is one unit: its episodes learn from each other in order.
     let mut chunks: Vec<&[(u32, u32)]> = Vec::new();
     for cell_work in work.chunk_by(|a, b| a.0 == b.0) {
-        if campaign.cell(cell_work[0].0).scenario.cost == crate::scenario::CostFunction::Learned {
+        if campaign.cell(cell_work[0].0).scenario.learning_batch(0).is_some() {
             chunks.push(cell_work);
         } else {
             chunks.extend(cell_work.chunks(CHUNK));

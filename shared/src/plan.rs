@@ -58,10 +58,6 @@ impl Partners {
         Partners { bits: self.bits | (1u64 << auv) }
     }
 
-    pub fn is_empty(self) -> bool {
-        self.bits == 0
-    }
-
     /// The AUV ids, lowest first (one step per member: the wifi gate walks
     /// these on every listen).
     pub fn iter(self) -> impl Iterator<Item = u16> {

@@ -534,6 +534,19 @@ impl Scenario {
             .min()
     }
 
+    /// The learning batch of `episode` (`learned` costs only): the episodes of
+    /// a batch may run at once; each learns from all earlier batches.
+    pub fn learning_batch(&self, episode: u32) -> Option<u32> {
+        (self.cost == CostFunction::Learned).then(|| episode / self.learning.exploration.batch.max(1))
+    }
+
+    /// Whether a message sent to AUV `auv` at `at` reaches it: not once the
+    /// fault plan has lost it, nor at the instant its process is restarted.
+    pub fn reaches(&self, episode: u32, auv: u16, at: crate::time::Instant) -> bool {
+        !self.is_lost(episode, auv, at.us)
+            && self.restart_at(episode, auv).is_none_or(|t| at != crate::time::Instant::new(t, 0))
+    }
+
     /// When AUV `auv`'s process is restarted in `episode`, if the fault plan says so.
     pub fn restart_at(&self, episode: u32, auv: u16) -> Option<Micros> {
         self.restarts.iter().find(|r| r.auv == auv && r.episode == episode).map(|r| r.at_us)

@@ -182,34 +182,40 @@ pub fn cpu_seconds() -> Option<f64> {
     Some((utime + stime) / 100.0)
 }
 
-/// Busy and waiting wall time of a loop, accumulated.
+/// Busy and waiting wall time of a process's loop, accumulated. Shared
+/// borrows suffice (the clock waits inside closures it calls many times).
 #[derive(Clone, Debug)]
 pub struct BusyWait {
     started: std::time::Instant,
-    wait: std::time::Duration,
+    wait: std::cell::Cell<std::time::Duration>,
 }
 
 impl Default for BusyWait {
     fn default() -> Self {
-        BusyWait { started: std::time::Instant::now(), wait: std::time::Duration::ZERO }
+        BusyWait { started: std::time::Instant::now(), wait: Default::default() }
     }
 }
 
 impl BusyWait {
     /// Runs `f` counting its wall time as waiting.
-    pub fn waiting<T>(&mut self, f: impl FnOnce() -> T) -> T {
+    pub fn waiting<T>(&self, f: impl FnOnce() -> T) -> T {
         let t0 = std::time::Instant::now();
         let out = f();
-        self.wait += t0.elapsed();
+        self.add_wait(t0.elapsed());
         out
     }
 
+    /// Counts time spent waiting elsewhere (the clock's real-time pacing).
+    pub fn add_wait(&self, d: std::time::Duration) {
+        self.wait.set(self.wait.get() + d);
+    }
+
     pub fn report(&self, name: &str) -> ProcessTiming {
-        let total = self.started.elapsed();
+        let wait = self.wait.get();
         ProcessTiming {
             name: name.to_string(),
-            busy_s: total.saturating_sub(self.wait).as_secs_f64(),
-            wait_s: self.wait.as_secs_f64(),
+            busy_s: self.started.elapsed().saturating_sub(wait).as_secs_f64(),
+            wait_s: wait.as_secs_f64(),
             cpu_s: cpu_seconds(),
         }
     }

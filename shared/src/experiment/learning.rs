@@ -26,7 +26,8 @@ fn point(l: &CellLabel) -> Point {
     (l.experiment.clone(), l.param.clone(), l.value.unwrap_or(0.0).to_bits())
 }
 
-fn is_fixed(policy: &str) -> bool {
+/// Whether a row's policy is a fixed policy (not a cost function's row).
+pub fn is_fixed(policy: &str) -> bool {
     !COST_POLICIES.contains(&policy) && policy != ONLINE
 }
 
@@ -137,9 +138,11 @@ pub fn overall(rows: &[SummaryRow]) -> BTreeMap<String, f64> {
 /// `window` episodes), the learned completion time over the best fixed
 /// policy's on the same episode (same ocean draws), averaged over the grid's
 /// points. 1.0 means as good as the best fixed policy of each cell.
-pub fn curves(cells: &[CellEpisodes], rows: &[SummaryRow], window: usize) -> BTreeMap<String, Vec<(f64, f64)>> {
-    let best: BTreeMap<Point, String> =
-        regret(rows, cells).into_iter().map(|r| ((r.experiment, r.param, r.value.to_bits()), r.best_fixed)).collect();
+pub fn curves(cells: &[CellEpisodes], regrets: &[Regret], window: usize) -> BTreeMap<String, Vec<(f64, f64)>> {
+    let best: BTreeMap<Point, &str> = regrets
+        .iter()
+        .map(|r| ((r.experiment.clone(), r.param.clone(), r.value.to_bits()), r.best_fixed.as_str()))
+        .collect();
     let find = |p: &Point, policy: &str| {
         cells.iter().find(|c| &point(c.label) == p && c.label.policy == policy).map(|c| c.episodes)
     };

@@ -101,9 +101,8 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     };
     // Waits for one done sample from every federate in `expect`; `on_report`
     // sees each report. `at` only names the simulated time in errors.
-    // Wall time spent waiting for reports (the clock's "waiting"; the rest is busy).
-    let waited = std::cell::Cell::new(Duration::ZERO);
-    let started = std::time::Instant::now();
+    // Waiting for reports is the clock's "waiting"; the rest is busy.
+    let busy_wait = crate::timing::BusyWait::default();
     let mut collect = |expect: FedMask,
                        round: u64,
                        at: &str,
@@ -118,10 +117,7 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
                     (h, s.payload().to_vec())
                 }))
             };
-            let t0 = std::time::Instant::now();
-            let got = waiter.until(poll, budget, &mut parent_check);
-            waited.set(waited.get() + t0.elapsed());
-            match got? {
+            match busy_wait.waiting(|| waiter.until(poll, budget, &mut parent_check))? {
                 Some((h, reports)) => {
                     let bit = 1u64 << h.from.0;
                     anyhow::ensure!(
@@ -236,7 +232,7 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
         }
         if let Some(p) = &mut pacer {
             // Pacing is waiting too.
-            waited.set(waited.get() + p.before(&round));
+            busy_wait.add_wait(p.before(&round));
         }
         let t0 = std::time::Instant::now();
         let mut woken: FedMask = 0;
@@ -289,13 +285,7 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     collect(all & !dead, shutdown.round, "the end", round_budget, &mut |_, _| {})?;
     traffic.rounds = scheduler.episode_rounds;
     traffic.clock_rounds = scheduler.rounds;
-    let busy = started.elapsed().saturating_sub(waited.get());
-    let timing = crate::timing::ProcessTiming {
-        name: "clock".into(),
-        busy_s: busy.as_secs_f64(),
-        wait_s: waited.get().as_secs_f64(),
-        cpu_s: crate::timing::cpu_seconds(),
-    };
+    let timing = busy_wait.report("clock");
     let report = ClockReport {
         traffic,
         round_latency_us: percentiles(&mut latencies),

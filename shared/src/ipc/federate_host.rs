@@ -98,7 +98,7 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     };
     report(HELLO_ROUND, &[])?;
 
-    let mut busy_wait = crate::timing::BusyWait::default();
+    let busy_wait = crate::timing::BusyWait::default();
     let mut entries: Vec<GrantEntry> = Vec::new();
     let mut reports = Vec::new();
     let mut sent: Vec<Envelope> = Vec::new();

@@ -146,6 +146,32 @@ fn failed(message: impl Into<String>) -> Failure {
     Failure { code: EXIT_FAILED, message: message.into() }
 }
 
+/// Runs a campaign through the co-sim in `run_dir`: its wall time, process
+/// start-up included, and what the clock reported.
+pub(super) fn timed_cosim(
+    run_dir: &std::path::Path,
+    campaign: &crate::campaign::Campaign,
+    wait: WaitMode,
+    in_flight: usize,
+    interrupted: &Arc<AtomicBool>,
+) -> Result<(f64, ClockReport), Failure> {
+    std::fs::create_dir_all(run_dir).map_err(|e| failed(e.to_string()))?;
+    campaign.save(&run_dir.join("campaign.json")).map_err(|e| failed(e.to_string()))?;
+    let opts = CoSimOptions {
+        prefix: fresh_prefix(),
+        wait,
+        round_timeout_ms: 10_000,
+        in_flight,
+        bin_dir: own_bin_dir(),
+        rt_factor: None,
+    };
+    let t0 = std::time::Instant::now();
+    CoSim::run(run_dir, campaign.max_auvs(), &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;
+    let wall = t0.elapsed().as_secs_f64();
+    let report = read_clock_report(run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
+    Ok((wall, report))
+}
+
 /// The raw baseline: this process pings, a child `auvsim pingpong` pongs.
 fn raw_pingpong(mode: WaitMode, pings: usize) -> Result<Vec<f64>, Failure> {
     let prefix = fresh_prefix();
@@ -208,23 +234,8 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
         // throughput.
         let cosim = |k: usize, tag: &str| -> Result<(f64, ClockReport), Failure> {
             let run_dir = dir.join(format!("cosim-{}-{tag}", mode.name()));
-            std::fs::create_dir_all(&run_dir).map_err(|e| failed(e.to_string()))?;
-            crate::campaign::Campaign::single(Arc::new(s.clone()))
-                .save(&run_dir.join("campaign.json"))
-                .map_err(|e| failed(e.to_string()))?;
-            let opts = CoSimOptions {
-                prefix: fresh_prefix(),
-                wait: mode,
-                round_timeout_ms: 5000,
-                in_flight: k,
-                bin_dir: own_bin_dir(),
-                rt_factor: None,
-            };
-            let t0 = std::time::Instant::now();
-            CoSim::run(&run_dir, s.n_auvs(), &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;
-            let wall = t0.elapsed().as_secs_f64();
-            let report = read_clock_report(&run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
-            Ok((wall, report))
+            let campaign = crate::campaign::Campaign::single(Arc::new(s.clone()));
+            timed_cosim(&run_dir, &campaign, mode, k, interrupted)
         };
         let (wall1, report1) = cosim(1, "k1")?;
         let round = report1.round_latency_us.ok_or_else(|| failed("no rounds measured"))?;

@@ -404,7 +404,7 @@ fn learning_outputs(
         render(&fig, &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
             .map_err(|e| failed(format!("cannot draw {stem}: {e:#}")))?;
     }
-    let curves = l::curves(&view, &rows, 20);
+    let curves = l::curves(&view, &regrets, 20);
     let fig = Figure {
         title: "Learning curves: learned / best fixed policy, same episodes (moving mean of 20)".into(),
         x_label: "episodes seen in the cell".into(),
@@ -418,11 +418,8 @@ fn learning_outputs(
         .map_err(|e| failed(format!("cannot draw the learning curves: {e:#}")))?;
     let overall_mean_s = l::overall(&rows);
     let learned: Vec<f64> = regrets.iter().filter_map(|r| r.regret_pct.get("learned").copied()).collect();
-    let best_fixed_overall = overall_mean_s
-        .iter()
-        .filter(|(k, _)| !crate::experiment::COST_POLICIES.contains(&k.as_str()) && *k != l::ONLINE)
-        .map(|(_, v)| *v)
-        .fold(f64::INFINITY, f64::min);
+    let best_fixed_overall =
+        overall_mean_s.iter().filter(|(k, _)| l::is_fixed(k)).map(|(_, v)| *v).fold(f64::INFINITY, f64::min);
     let summary = LearningSummary {
         warmup,
         learned_within_5pct: learned.iter().filter(|r| **r <= 5.0).count(),

@@ -2,10 +2,9 @@
 //! size, the wait mode and the episodes in flight, and the lock-step pattern
 //! on our transport against HELICS on the same machine, in the same run.
 
-use super::supervisor::{fresh_prefix, own_bin_dir, CoSim, CoSimOptions};
+use super::supervisor::fresh_prefix;
 use super::Failure;
 use crate::ipc::clock_host::percentiles;
-use crate::ipc::parts::read_clock_report;
 use crate::ipc::wait::WaitMode;
 use crate::plot::{render, Figure, Series};
 use crate::scenario::Scenario;
@@ -97,21 +96,9 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                 let mut s = base.clone();
                 s.episodes = episodes;
                 let run_dir = dir.join(format!("scaling-n{n}-{}-k{k}", wait.name()));
-                std::fs::create_dir_all(&run_dir).map_err(|e| failed(e.to_string()))?;
                 let campaign = crate::campaign::Campaign::single(Arc::new(s));
-                campaign.save(&run_dir.join("campaign.json")).map_err(|e| failed(e.to_string()))?;
-                let opts = CoSimOptions {
-                    prefix: fresh_prefix(),
-                    wait,
-                    round_timeout_ms: 10_000,
-                    in_flight: k,
-                    bin_dir: own_bin_dir(),
-                    rt_factor: None,
-                };
-                let t0 = std::time::Instant::now();
-                CoSim::run(&run_dir, n, &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;
-                row.wall_s = t0.elapsed().as_secs_f64();
-                let report = read_clock_report(&run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
+                let (wall_s, report) = super::bench::timed_cosim(&run_dir, &campaign, wait, k, interrupted)?;
+                row.wall_s = wall_s;
                 row.clock_rounds = report.traffic.clock_rounds;
                 // Rounds per second of round time: process start-up is not a round.
                 row.rounds_per_s = report.rounds.count as f64 / (report.rounds.sum_us / 1e6).max(1e-9);

@@ -174,6 +174,8 @@ pub enum TimeLimit {
         "cell {cell} episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing"
     )]
     Exceeded { cell: u32, episode: u32, limit_s: f64, at: Instant },
+    #[error("cell {cell} episode {episode} reached a simulated time that cannot be represented ({why}) at {at}; the scenario's speeds, distances or costs are out of range")]
+    Unrepresentable { cell: u32, episode: u32, at: Instant, why: &'static str },
     #[error("{fed} was lost (fault plan) at simulated time {at_s} s of cell {cell} episode {episode}; on_vehicle_loss = \"abort\" ends the run")]
     VehicleLost { fed: FedId, cell: u32, episode: u32, at_s: f64 },
 }
@@ -376,6 +378,14 @@ impl Scheduler {
             let (cell, episode) = (*cell, *episode);
             let Some(g) = tk.next_grant() else { return Ok(None) };
             let limit = self.cells[cell as usize].max_sim_time_us;
+            if !crate::time::representable(g.at.us) || g.at.micro == u32::MAX {
+                let why = if g.at.micro == u32::MAX {
+                    "more than 2^32 microsteps at one instant: a loop that takes no time"
+                } else {
+                    "beyond 2^53 µs"
+                };
+                return Err(TimeLimit::Unrepresentable { cell, episode, at: g.at, why });
+            }
             if g.at.us > limit {
                 return Err(TimeLimit::Exceeded { cell, episode, limit_s: crate::time::us_to_secs(limit), at: g.at });
             }

@@ -16,9 +16,45 @@ pub type Micros = i64;
 /// ends at `t` (MODEL.md §3).
 pub const LATE_PHASE: u32 = 1 << 20;
 
-/// Converts seconds to microseconds, rounding to the nearest microsecond.
+/// The largest simulated time the co-sim represents: 2^53 µs (about 9.0e9 s,
+/// 285 years), the range in which seconds and microseconds convert exactly
+/// through `f64`. Scenario values beyond it are refused at input; a time
+/// computed beyond it at run time becomes [`NEVER`].
+pub const MAX_SIM_US: Micros = 1 << 53;
+/// [`MAX_SIM_US`] in seconds.
+pub const MAX_SIM_SECS: f64 = MAX_SIM_US as f64 / 1e6;
+
+/// A time that cannot be represented (a duration or instant computed beyond
+/// [`MAX_SIM_US`], or from a non-finite number). It compares after every
+/// representable time, so the scheduler meets it at the time limit and ends
+/// the run naming it, instead of wrapping around to a plausible small number.
+pub const NEVER: Micros = Micros::MAX;
+
+/// Converts seconds to microseconds, rounding to the nearest microsecond, or
+/// `None` if the value is not finite, negative or beyond [`MAX_SIM_SECS`].
+pub fn checked_secs_to_us(s: f64) -> Option<Micros> {
+    let us = (s * 1e6).round();
+    (us.is_finite() && (0.0..=MAX_SIM_US as f64).contains(&us)).then_some(us as Micros)
+}
+
+/// Converts a duration computed at run time to microseconds: [`NEVER`] if it
+/// cannot be represented (see [`checked_secs_to_us`]).
 pub fn secs_to_us(s: f64) -> Micros {
-    (s * 1e6).round() as Micros
+    checked_secs_to_us(s).unwrap_or(NEVER)
+}
+
+/// `t + d` on simulated time: [`NEVER`] once either is, or the sum leaves
+/// the representable range (checked, never wrapping).
+pub fn later(t: Micros, d: Micros) -> Micros {
+    match t.checked_add(d) {
+        Some(sum) if sum <= MAX_SIM_US && t != NEVER && d != NEVER => sum,
+        _ => NEVER,
+    }
+}
+
+/// Whether `t` is a representable simulated time.
+pub fn representable(t: Micros) -> bool {
+    (0..=MAX_SIM_US).contains(&t)
 }
 
 /// Converts microseconds to seconds.
@@ -42,8 +78,10 @@ impl Instant {
     }
 
     /// The next microstep of the same instant: when a message sent now arrives.
+    /// Saturates at `u32::MAX`, which the scheduler refuses to grant (a
+    /// zero-time loop), so it never wraps to an earlier instant.
     pub fn next_micro(self) -> Self {
-        Instant { us: self.us, micro: self.micro + 1 }
+        Instant { us: self.us, micro: self.micro.saturating_add(1) }
     }
 
     /// When an event due at time `us`, decided now, takes place: at microstep 0 of
@@ -84,6 +122,22 @@ mod tests {
         assert!(Instant::new(10, 1000) < Instant::new(10, LATE_PHASE));
         assert!(Instant::new(10, LATE_PHASE) < Instant::new(11, 0));
         assert_eq!(Instant::new(10, LATE_PHASE).schedule(10), Instant::new(10, LATE_PHASE + 1));
+    }
+
+    #[test]
+    fn unrepresentable_times_become_never_and_never_wrap() {
+        assert_eq!(checked_secs_to_us(MAX_SIM_SECS), Some(MAX_SIM_US));
+        assert_eq!(checked_secs_to_us(MAX_SIM_SECS * 1.01), None);
+        assert_eq!(checked_secs_to_us(f64::INFINITY), None);
+        assert_eq!(checked_secs_to_us(f64::NAN), None);
+        assert_eq!(checked_secs_to_us(-1.0), None);
+        assert_eq!(secs_to_us(1e300), NEVER);
+        assert_eq!(later(MAX_SIM_US, 1), NEVER);
+        assert_eq!(later(NEVER, 5), NEVER);
+        assert_eq!(later(5, NEVER), NEVER);
+        assert_eq!(later(Micros::MAX - 1, Micros::MAX - 1), NEVER);
+        assert_eq!(later(5, 7), 12);
+        assert_eq!(Instant::new(0, u32::MAX).next_micro().micro, u32::MAX);
     }
 
     #[test]

@@ -15,7 +15,7 @@ use crate::policy::{self, Op, PolicyInput, PolicyKind};
 use crate::rng::{stream, Purpose};
 use crate::scenario::Scenario;
 use crate::stats::{AuvStats, FedStats};
-use crate::time::{Instant, Micros};
+use crate::time::{later, Instant, Micros};
 use glam::DVec2;
 use rand::Rng;
 use std::collections::VecDeque;
@@ -222,13 +222,13 @@ impl Auv {
                     self.activity = Activity::Idle;
                     return Started::Inline(Outcome::Completed);
                 }
-                self.timer = Some(out.now.schedule(out.now.us + dt));
+                self.timer = Some(out.now.schedule(later(out.now.us, dt)));
                 Started::Waiting
             }
             Task::Connect { partner, limit_us } => {
                 self.link = Partners::NONE;
                 self.activity = Activity::Listening;
-                let until_us = out.now.us + limit_us;
+                let until_us = later(out.now.us, limit_us);
                 out.trace("connect", || {
                     format!("listening for {} until {:.6} s", partner.names(), until_us as f64 / 1e6)
                 });

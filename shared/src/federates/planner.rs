@@ -11,7 +11,7 @@ use crate::msg::{Body, Envelope, MissionLog, Order, Uplink};
 use crate::plan::RationaleKind;
 use crate::scenario::Scenario;
 use crate::stats::{FedStats, PlannerStats};
-use crate::time::{Instant, Micros};
+use crate::time::{later, Instant, Micros};
 use glam::DVec2;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -96,7 +96,7 @@ impl Planner {
             let partner_holding =
                 members.iter().filter(|m| **m != up.auv).any(|m| rv.hold_until.get(m).is_some_and(|h| *h >= t));
             if p.wifi_range > 0.0 && partner_holding {
-                rv.hold_until.insert(up.auv, t + p.w_us());
+                rv.hold_until.insert(up.auv, later(t, p.w_us()));
                 self.stats.holds += 1;
                 hold
             } else {
@@ -105,7 +105,7 @@ impl Planner {
                 Order::ProceedAt { t_rel_us: t.max(latest) }
             }
         } else if i_from_p {
-            rv.hold_until.insert(up.auv, t + p.w_us());
+            rv.hold_until.insert(up.auv, later(t, p.w_us()));
             self.stats.holds += 1;
             hold
         } else {

@@ -13,7 +13,7 @@ use crate::msg::{Body, Envelope, Order, Uplink};
 use crate::rng::{stream, Purpose};
 use crate::scenario::{OutageMode, Scenario};
 use crate::stats::{FedStats, SatelliteStats};
-use crate::time::Instant;
+use crate::time::{later, Instant};
 use rand::Rng;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -58,8 +58,8 @@ impl SatelliteGate {
     }
 
     fn open(&mut self, auv: u16, uplink: Uplink, out: &mut Outbox) {
-        let end_us = out.now.us + self.scenario.params.s_us();
-        self.stats.busy_us += self.scenario.params.s_us();
+        let end_us = later(out.now.us, self.scenario.params.s_us());
+        self.stats.busy_us = later(self.stats.busy_us, self.scenario.params.s_us());
         self.sessions.insert(auv, Session::Open { end: out.now.schedule(end_us) });
         out.trace("session", || format!("auv:{auv} opens a session until {end_us} µs"));
         out.send(Role::Planner.id(), Body::Uplinked { uplink, session_end_us: end_us });
@@ -78,7 +78,7 @@ impl SatelliteGate {
         let counter = *k;
         *k += 1;
         let ch = &self.scenario.channels;
-        let end = out.now.schedule(out.now.us + self.scenario.params.s_us());
+        let end = out.now.schedule(later(out.now.us, self.scenario.params.s_us()));
         if let Some((w, mode)) = ch.sat_outage(self.episode, out.now.us) {
             match mode {
                 OutageMode::Wait => {
@@ -88,7 +88,7 @@ impl SatelliteGate {
                 }
                 OutageMode::Fail => {
                     out.trace("outage", || format!("auv:{auv}'s session will fail (outage)"));
-                    self.stats.busy_us += self.scenario.params.s_us();
+                    self.stats.busy_us = later(self.stats.busy_us, self.scenario.params.s_us());
                     self.sessions.insert(auv, Session::Failing { end });
                 }
             }
@@ -98,7 +98,7 @@ impl SatelliteGate {
             let mut rng = stream(self.scenario.seed, self.episode as u64, auv as u64, Purpose::SatDrop, counter);
             if rng.random::<f64>() < ch.sat_drop {
                 out.trace("dropped", || format!("auv:{auv}'s session is lost"));
-                self.stats.busy_us += self.scenario.params.s_us();
+                self.stats.busy_us = later(self.stats.busy_us, self.scenario.params.s_us());
                 self.sessions.insert(auv, Session::Failing { end });
                 return;
             }

@@ -15,7 +15,7 @@ use crate::plan::Partners;
 use crate::rng::{stream, Purpose};
 use crate::scenario::Scenario;
 use crate::stats::{FedStats, WifiStats};
-use crate::time::{Instant, Micros};
+use crate::time::{later, Instant, Micros};
 use glam::DVec2;
 use rand::Rng;
 use std::collections::BTreeMap;
@@ -92,7 +92,7 @@ impl WifiGate {
         }
         let pairs = members.len() * (members.len() - 1) / 2;
         self.stats.links += pairs as u32;
-        let complete_us = out.now.us + self.scenario.params.cw_us();
+        let complete_us = later(out.now.us, self.scenario.params.cw_us());
         let others = Partners { bits: group.bits & !Partners::one(me).bits };
         out.trace("link", || format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()));
         let order = std::iter::once(me).chain(members.iter().copied().filter(|a| *a != me));

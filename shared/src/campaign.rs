@@ -58,9 +58,10 @@ impl Campaign {
         self.cells.iter().map(|c| c.runs() as u64).sum()
     }
 
-    /// Every (cell, episode) in campaign order: the order episodes are started.
-    pub fn work(&self) -> Vec<(u32, u32)> {
-        self.cells.iter().flat_map(|c| (0..c.runs()).map(move |e| (c.index, e))).collect()
+    /// Every cell's episodes in campaign order (the order episodes are
+    /// started), as ranges: nothing here grows with the number of episodes.
+    pub fn work(&self) -> Vec<(u32, std::ops::Range<u32>)> {
+        self.cells.iter().map(|c| (c.index, 0..c.runs())).collect()
     }
 
     /// The largest team over all cells (service sizes depend on it).

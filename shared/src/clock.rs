@@ -10,7 +10,6 @@ use crate::ids::{FedId, Role};
 use crate::scenario::{OnVehicleLoss, Scenario};
 use crate::time::{Instant, Micros};
 use iceoryx2::prelude::ZeroCopySend;
-use std::collections::VecDeque;
 use std::sync::Arc;
 
 /// Bitmask of federates (dense ids < 64).
@@ -135,6 +134,9 @@ pub enum GrantKind {
     Rejoin { cell: u32, episode: u32 },
     /// The episode is over: record its statistics.
     End,
+    /// The episode failed (time limit, a loss with `abort`, the whole team
+    /// lost): hand over its trace so far, record no statistics.
+    Abandon,
 }
 
 /// One federate's work for one slot in one round.
@@ -158,18 +160,20 @@ pub struct Report {
     pub sent_to: FedMask,
     /// Its process must be replaced by a fresh one, which rejoins at `next`.
     pub restart: bool,
+    /// It has finished its part of the episode (an AUV at END).
+    pub finished: bool,
 }
 
 impl GrantKind {
     /// Whether the federate answers this entry with a [`Report`].
     pub fn reports(self) -> bool {
-        !matches!(self, GrantKind::End)
+        !matches!(self, GrantKind::End | GrantKind::Abandon)
     }
 }
 
 /// Why the scheduler stopped a campaign.
 #[derive(Debug, Clone, thiserror::Error)]
-pub enum TimeLimit {
+pub enum CampaignError {
     #[error(
         "cell {cell} episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing"
     )]
@@ -178,6 +182,28 @@ pub enum TimeLimit {
     Unrepresentable { cell: u32, episode: u32, at: Instant, why: &'static str },
     #[error("{fed} was lost (fault plan) at simulated time {at_s} s of cell {cell} episode {episode}; on_vehicle_loss = \"abort\" ends the run")]
     VehicleLost { fed: FedId, cell: u32, episode: u32, at_s: f64 },
+    #[error("every vehicle of cell {cell} episode {episode} was lost (fault plan) before it finished: the mission cannot complete")]
+    TeamLost { cell: u32, episode: u32 },
+    #[error("{role}: cell {cell} episode {episode}: {what}")]
+    BadStatistics { role: Role, cell: u32, episode: u32, what: String },
+    /// The transport itself could not run (no episode is at fault).
+    #[error("{0}")]
+    Host(String),
+}
+
+impl CampaignError {
+    /// The episode that failed: a failed run keeps only the episodes before
+    /// it in campaign order, on every transport.
+    pub fn episode(&self) -> Option<(u32, u32)> {
+        Some(match *self {
+            CampaignError::Exceeded { cell, episode, .. }
+            | CampaignError::Unrepresentable { cell, episode, .. }
+            | CampaignError::VehicleLost { cell, episode, .. }
+            | CampaignError::TeamLost { cell, episode }
+            | CampaignError::BadStatistics { cell, episode, .. } => (cell, episode),
+            CampaignError::Host(_) => return None,
+        })
+    }
 }
 
 enum Slot {
@@ -189,6 +215,10 @@ enum Slot {
         granted: Instant,
         /// Federates whose next entry is a `Rejoin` (their process was restarted).
         rejoin: FedMask,
+        /// Federates lost in this episode (fault plan), before they finished.
+        lost: FedMask,
+        /// Federates that have finished their part (a later loss does not count).
+        finished: FedMask,
     },
 }
 
@@ -210,8 +240,9 @@ pub struct Round {
 pub struct Scheduler {
     n_feds: usize,
     slots: Vec<Slot>,
-    /// Episodes not yet begun, per cell, in work order.
-    queues: Vec<VecDeque<u32>>,
+    /// Episodes not yet begun, per cell, as a range (the work is streamed:
+    /// memory does not grow with the number of episodes).
+    queues: Vec<std::ops::Range<u32>>,
     /// Cells in the order their first episode appears in the work.
     cell_order: Vec<u32>,
     /// Cells before this position in `cell_order` have nothing left to begin.
@@ -222,6 +253,8 @@ pub struct Scheduler {
     cells: Vec<Arc<Scenario>>,
     /// Federates lost so far (they are never granted again).
     dead: FedMask,
+    /// The slot whose episode made the campaign fail, for [`Scheduler::abandon`].
+    failed_slot: Option<usize>,
     /// Clock rounds issued.
     pub rounds: u64,
     /// Advance grants summed over episodes (what K = 1 would need as rounds).
@@ -229,15 +262,17 @@ pub struct Scheduler {
 }
 
 impl Scheduler {
-    pub fn new(n_feds: usize, in_flight: usize, work: Vec<(u32, u32)>, cells: Vec<Arc<Scenario>>) -> Self {
+    /// `work`: per cell, the episodes to run, in the order cells start.
+    pub fn new(n_feds: usize, in_flight: usize, work: Vec<(u32, std::ops::Range<u32>)>, cells: Vec<Arc<Scenario>>) -> Self {
         let k = in_flight.clamp(1, u16::MAX as usize);
-        let mut queues: Vec<VecDeque<u32>> = vec![VecDeque::new(); cells.len()];
+        let mut queues: Vec<std::ops::Range<u32>> = vec![0..0; cells.len()];
         let mut cell_order = Vec::new();
-        for (cell, episode) in work {
-            if queues[cell as usize].is_empty() && !cell_order.contains(&cell) {
+        for (cell, episodes) in work {
+            debug_assert!(queues[cell as usize].is_empty(), "one range per cell");
+            if !episodes.is_empty() {
                 cell_order.push(cell);
+                queues[cell as usize] = episodes;
             }
-            queues[cell as usize].push_back(episode);
         }
         Scheduler {
             n_feds,
@@ -248,15 +283,17 @@ impl Scheduler {
             first_open: 0,
             cells,
             dead: 0,
+            failed_slot: None,
             rounds: 0,
             episode_rounds: 0,
         }
     }
 
-    /// Whether `fed` is lost at time `t` of an episode (fault plan).
-    fn lost(&self, cell: u32, episode: u32, fed: FedId, t: Micros) -> bool {
+    /// Whether `fed` is lost at time `t` of an episode (fault plan): only a
+    /// vehicle that has not finished yet (`finished`) can be.
+    fn lost(&self, cell: u32, episode: u32, fed: FedId, t: Micros, finished: FedMask) -> bool {
         match Role::of(fed) {
-            Role::Auv(a) => self.cells[cell as usize].is_lost(episode, a, t),
+            Role::Auv(a) => finished & (1u64 << fed.0) == 0 && self.cells[cell as usize].is_lost(episode, a, t),
             _ => false,
         }
     }
@@ -269,9 +306,16 @@ impl Scheduler {
         episode: u32,
         fed: FedId,
         t: Micros,
-    ) -> Result<(), TimeLimit> {
+    ) -> Result<(), CampaignError> {
         if self.cells[cell as usize].on_vehicle_loss == OnVehicleLoss::Abort {
-            return Err(TimeLimit::VehicleLost { fed, cell, episode, at_s: crate::time::us_to_secs(t) });
+            return Err(CampaignError::VehicleLost { fed, cell, episode, at_s: crate::time::us_to_secs(t) });
+        }
+        for slot in &mut self.slots {
+            if let Slot::Running { cell: c, episode: e, lost, .. } = slot {
+                if (*c, *e) == (cell, episode) {
+                    *lost |= 1u64 << fed.0;
+                }
+            }
         }
         if self.dead & (1u64 << fed.0) == 0 {
             self.dead |= 1u64 << fed.0;
@@ -280,13 +324,17 @@ impl Scheduler {
         Ok(())
     }
 
-    /// The next round, or `None` when the campaign is done.
-    pub fn next_round(&mut self) -> Result<Option<Round>, TimeLimit> {
+    /// The next round, or `None` when the campaign is done. On an error,
+    /// [`Scheduler::abandon`] gives the round that hands the failed
+    /// episode's trace over.
+    pub fn next_round(&mut self) -> Result<Option<Round>, CampaignError> {
         let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
         for s in 0..self.slots.len() {
             let s16 = s as u16;
             if let Slot::Running { cell, episode, .. } = self.slots[s] {
-                match self.advance_slot(s, &mut round)? {
+                let advanced = self.advance_slot(s, &mut round);
+                let advanced = advanced.inspect_err(|_| self.failed_slot = Some(s))?;
+                match advanced {
                     Some(g) => {
                         let Slot::Running { rejoin, .. } = &mut self.slots[s] else { unreachable!() };
                         for id in ids_of(g.woken) {
@@ -302,37 +350,32 @@ impl Scheduler {
                         continue;
                     }
                     None => {
-                        let Slot::Running { granted, .. } = self.slots[s] else { unreachable!() };
-                        round.finished.push((cell, episode));
-                        self.running[cell as usize].0 -= 1;
-                        for k in 0..self.n_feds {
-                            let id = FedId(k as u16);
-                            if self.lost(cell, episode, id, granted.us) {
-                                self.declare_lost(&mut round, cell, episode, id, granted.us)?;
-                            } else {
-                                round.entries[k].push(GrantEntry { slot: s16, at: granted, kind: GrantKind::End });
-                            }
-                        }
-                        self.slots[s] = Slot::Idle;
+                        self.end_slot(s, &mut round).inspect_err(|_| self.failed_slot = Some(s))?;
                     }
                 }
             }
             if let Some((cell, episode)) = self.next_episode() {
                 for k in 0..self.n_feds {
                     let id = FedId(k as u16);
-                    if self.lost(cell, episode, id, 0) {
+                    if self.lost(cell, episode, id, 0, 0) {
                         self.declare_lost(&mut round, cell, episode, id, 0)?;
                     } else {
                         let kind = GrantKind::Begin { cell, episode };
                         round.entries[k].push(GrantEntry { slot: s16, at: Instant::ZERO, kind });
                     }
                 }
+                let lost = (0..self.n_feds)
+                    .map(|k| FedId(k as u16))
+                    .filter(|id| self.lost(cell, episode, *id, 0, 0))
+                    .fold(0, |m, id| m | (1u64 << id.0));
                 self.slots[s] = Slot::Running {
                     cell,
                     episode,
                     tk: TimeKeeper::new(self.n_feds),
                     granted: Instant::ZERO,
                     rejoin: 0,
+                    lost,
+                    finished: 0,
                 };
             }
         }
@@ -342,6 +385,52 @@ impl Scheduler {
         self.rounds += 1;
         Ok(Some(round))
     }
+
+    /// Ends the episode of slot `s`: `End` to every federate not lost in it.
+    /// An episode whose every vehicle was lost before it finished is not a
+    /// completed mission: the campaign fails.
+    fn end_slot(&mut self, s: usize, round: &mut Round) -> Result<(), CampaignError> {
+        let Slot::Running { cell, episode, granted, finished, .. } = self.slots[s] else { return Ok(()) };
+        for k in 0..self.n_feds {
+            let id = FedId(k as u16);
+            if self.lost(cell, episode, id, granted.us, finished) {
+                self.declare_lost(round, cell, episode, id, granted.us)?;
+            }
+        }
+        let Slot::Running { lost, .. } = self.slots[s] else { unreachable!() };
+        let team = self.cells[cell as usize].n_auvs();
+        let team_mask: FedMask = (1..=team as u16).map(|a| Role::Auv(a).id()).fold(0, |m, id| m | (1u64 << id.0));
+        if team_mask != 0 && lost & team_mask == team_mask {
+            return Err(CampaignError::TeamLost { cell, episode });
+        }
+        round.finished.push((cell, episode));
+        self.running[cell as usize].0 -= 1;
+        for k in 0..self.n_feds {
+            if lost & (1u64 << k) == 0 {
+                round.entries[k].push(GrantEntry { slot: s as u16, at: granted, kind: GrantKind::End });
+            }
+        }
+        self.slots[s] = Slot::Idle;
+        Ok(())
+    }
+
+    /// After an error: the round that asks every federate not lost in the
+    /// failed episode for its trace so far (`Abandon`), so the failure can be
+    /// read; `None` if no episode was running.
+    pub fn abandon(&mut self) -> Option<(Round, (u32, u32))> {
+        let s = self.failed_slot.take()?;
+        let Slot::Running { cell, episode, granted, lost, .. } = self.slots[s] else { return None };
+        let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
+        for k in 0..self.n_feds {
+            if lost & (1u64 << k) == 0 && self.dead & (1u64 << k) == 0 {
+                round.entries[k].push(GrantEntry { slot: s as u16, at: granted, kind: GrantKind::Abandon });
+            }
+        }
+        self.slots[s] = Slot::Idle;
+        self.rounds += 1;
+        Some((round, (cell, episode)))
+    }
+
 
     /// The next episode to begin: the first in work order whose cell allows
     /// it. A learning cell begins no episode of a new batch while episodes of
@@ -355,7 +444,7 @@ impl Scheduler {
         }
         for k in self.first_open..self.cell_order.len() {
             let cell = self.cell_order[k];
-            let Some(&episode) = self.queues[cell as usize].front() else { continue };
+            let Some(episode) = self.queues[cell as usize].clone().next() else { continue };
             let scenario = &self.cells[cell as usize];
             let batch = scenario.learning_batch(episode).unwrap_or(0);
             let (running, running_batch) = &mut self.running[cell as usize];
@@ -364,7 +453,7 @@ impl Scheduler {
             }
             *running += 1;
             *running_batch = batch;
-            self.queues[cell as usize].pop_front();
+            self.queues[cell as usize].start += 1;
             return Some((cell, episode));
         }
         None
@@ -372,10 +461,10 @@ impl Scheduler {
 
     /// The running slot's next grant, without the federates lost by then;
     /// `None` when the episode is over.
-    fn advance_slot(&mut self, s: usize, round: &mut Round) -> Result<Option<Grant>, TimeLimit> {
+    fn advance_slot(&mut self, s: usize, round: &mut Round) -> Result<Option<Grant>, CampaignError> {
         loop {
-            let Slot::Running { cell, episode, tk, .. } = &mut self.slots[s] else { return Ok(None) };
-            let (cell, episode) = (*cell, *episode);
+            let Slot::Running { cell, episode, tk, finished, .. } = &mut self.slots[s] else { return Ok(None) };
+            let (cell, episode, finished) = (*cell, *episode, *finished);
             let Some(g) = tk.next_grant() else { return Ok(None) };
             let limit = self.cells[cell as usize].max_sim_time_us;
             if !crate::time::representable(g.at.us) || g.at.micro == u32::MAX {
@@ -384,10 +473,15 @@ impl Scheduler {
                 } else {
                     "beyond 2^53 µs"
                 };
-                return Err(TimeLimit::Unrepresentable { cell, episode, at: g.at, why });
+                return Err(CampaignError::Unrepresentable { cell, episode, at: g.at, why });
             }
             if g.at.us > limit {
-                return Err(TimeLimit::Exceeded { cell, episode, limit_s: crate::time::us_to_secs(limit), at: g.at });
+                return Err(CampaignError::Exceeded {
+                    cell,
+                    episode,
+                    limit_s: crate::time::us_to_secs(limit),
+                    at: g.at,
+                });
             }
             // A vehicle lost by now is dropped (and reported) at its loss time,
             // whether or not it had anything due.
@@ -395,7 +489,7 @@ impl Scheduler {
             if !self.cells[cell as usize].losses.is_empty() {
                 for k in 0..self.n_feds {
                     let id = FedId(k as u16);
-                    if self.lost(cell, episode, id, g.at.us) {
+                    if self.lost(cell, episode, id, g.at.us, finished) {
                         let at = match Role::of(id) {
                             Role::Auv(a) => self.cells[cell as usize].lost_at(episode, a).unwrap_or(g.at.us),
                             _ => g.at.us,
@@ -419,6 +513,7 @@ impl Scheduler {
         }
     }
 
+
     /// The (cell, episode) a slot is running, if any.
     pub fn slot_of(&self, slot: u16) -> Option<(u32, u32)> {
         match self.slots.get(slot as usize) {
@@ -429,10 +524,13 @@ impl Scheduler {
 
     /// Records a federate's report for a slot granted in the current round.
     pub fn report(&mut self, fed: FedId, r: &Report) {
-        if let Some(Slot::Running { tk, granted, rejoin, .. }) = self.slots.get_mut(r.slot as usize) {
+        if let Some(Slot::Running { tk, granted, rejoin, finished, .. }) = self.slots.get_mut(r.slot as usize) {
             tk.report(fed, *granted, r.has_next.then_some(r.next), r.sent_to);
             if r.restart {
                 *rejoin |= 1u64 << fed.0;
+            }
+            if r.finished {
+                *finished |= 1u64 << fed.0;
             }
         }
     }
@@ -463,7 +561,7 @@ mod tests {
     #[test]
     fn scheduler_keeps_k_episodes_in_flight_and_refills_slots() {
         // Two federates; federate 0 has one timer at 5 s in every episode.
-        let work = vec![(0, 0), (0, 1), (0, 2)];
+        let work = vec![(0, 0..3)];
         let cell = Arc::new(Scenario::default_mission());
         let mut sch = Scheduler::new(2, 2, work, vec![cell]);
         let r = sch.next_round().unwrap().unwrap();
@@ -471,13 +569,13 @@ mod tests {
         for e in &r.entries[0] {
             sch.report(
                 FedId(0),
-                &Report { slot: e.slot, has_next: true, next: Instant::new(5, 0), sent_to: 0, restart: false },
+                &Report { slot: e.slot, has_next: true, next: Instant::new(5, 0), sent_to: 0, restart: false, finished: false },
             );
         }
         for e in &r.entries[1] {
             sch.report(
                 FedId(1),
-                &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false },
+                &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false, finished: false },
             );
         }
         let r = sch.next_round().unwrap().unwrap();
@@ -486,7 +584,7 @@ mod tests {
         for e in &r.entries[0] {
             sch.report(
                 FedId(0),
-                &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false },
+                &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false, finished: false },
             );
         }
         let r = sch.next_round().unwrap().unwrap();

@@ -132,6 +132,13 @@ pub trait Federate {
     /// The federate's own next event (timer), if any.
     fn next_event(&self) -> Option<Instant>;
 
+    /// Whether it has finished its part of the episode (an AUV at END): a
+    /// loss the fault plan schedules after that no longer takes effect in
+    /// this episode (docs/FAULTS.md).
+    fn finished(&self) -> bool {
+        false
+    }
+
     /// The episode's statistics, once it has ended.
     fn episode_stats(&self) -> FedStats;
 }

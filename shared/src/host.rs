@@ -19,6 +19,8 @@ pub struct Finished {
     pub episode: u32,
     pub stats: FedStats,
     pub trace: Vec<TraceEvent>,
+    /// The episode failed (`Abandon`): only its trace so far counts.
+    pub abandoned: bool,
 }
 
 /// What applying a grant entry produced.
@@ -127,6 +129,16 @@ impl RoleHost {
                     episode: inst.outbox.episode,
                     stats: inst.fed.episode_stats(),
                     trace: std::mem::take(&mut inst.outbox.trace),
+                    abandoned: false,
+                });
+            }
+            GrantKind::Abandon => {
+                return Applied::Finished(Finished {
+                    cell: inst.cell,
+                    episode: inst.outbox.episode,
+                    stats: FedStats::Idle,
+                    trace: std::mem::take(&mut inst.outbox.trace),
+                    abandoned: true,
                 });
             }
         }
@@ -150,6 +162,7 @@ impl RoleHost {
             next: next.unwrap_or_default(),
             sent_to,
             restart,
+            finished: inst.fed.finished(),
         })
     }
 }

@@ -4,7 +4,7 @@
 //! they do not depend on the number of threads.
 
 use crate::campaign::Campaign;
-use crate::clock::{GrantKind, Scheduler, TimeLimit};
+use crate::clock::{CampaignError, GrantKind, Scheduler};
 use crate::federate::TraceEvent;
 use crate::host::{Applied, Finished, Mailbox, RoleHost};
 use crate::ids::{FedId, Role};
@@ -67,64 +67,79 @@ pub fn inbox_service(id: FedId) -> String {
 pub const ROUND_SAMPLE: u64 = 16;
 
 /// Episodes per unit of parallel work.
-const CHUNK: usize = 16;
+const CHUNK: u32 = 16;
 
 /// Runs a whole campaign on `threads` threads; `on_episode` sees each record.
-/// Chunks not yet started when `stop` is set are skipped (Ctrl-C): the output
-/// then holds whole chunks only.
+///
+/// The work is streamed in waves of chunks, so memory for the work does not
+/// grow with the number of episodes. When `stop` is set (a signal), every
+/// chunk stops after its current round and no new one starts: the output
+/// holds every episode that finished. On an error, the output holds the
+/// episodes before the failed one in campaign order (whatever the number of
+/// threads) and the failed episode's trace so far.
 pub fn run_campaign(
     campaign: &Arc<Campaign>,
     threads: usize,
     stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
-) -> Result<RunOutput, TimeLimit> {
-    let work = campaign.work();
-    // A cell with learned costs is one unit: its episodes learn from each other in order.
-    let mut chunks: Vec<&[(u32, u32)]> = Vec::new();
-    for cell_work in work.chunk_by(|a, b| a.0 == b.0) {
-        if campaign.cell(cell_work[0].0).scenario.learning_batch(0).is_some() {
-            chunks.push(cell_work);
-        } else {
-            chunks.extend(cell_work.chunks(CHUNK));
+) -> (RunOutput, Option<CampaignError>) {
+    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build() {
+        Ok(pool) => pool,
+        Err(e) => {
+            return (RunOutput::default(), Some(CampaignError::Host(format!("cannot start {threads} threads: {e}"))))
+        }
+    };
+    let wave = threads.max(1) * 8;
+    let mut chunks = chunks(campaign).peekable();
+    let mut out = RunOutput::default();
+    while chunks.peek().is_some() && !stop.load(std::sync::atomic::Ordering::SeqCst) {
+        let batch: Vec<(u32, std::ops::Range<u32>)> = chunks.by_ref().take(wave).collect();
+        let parts: Vec<(RunOutput, Option<CampaignError>)> =
+            pool.install(|| batch.into_par_iter().map(|c| run_work(campaign, vec![c], stop, on_episode)).collect());
+        for (p, error) in parts {
+            out.episodes.extend(p.episodes);
+            out.trace.extend(p.trace);
+            out.traffic.add(&p.traffic);
+            out.learned.add(p.learned);
+            out.measured.rounds.merge(&p.measured.rounds);
+            if error.is_some() {
+                // Later chunks ran too, but a failed run keeps only what
+                // precedes the failure, as the co-sim does.
+                return (out, error);
+            }
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("thread pool");
-    let parts: Vec<Result<RunOutput, TimeLimit>> = pool.install(|| {
-        chunks
-            .par_iter()
-            .map(|c| {
-                if stop.load(std::sync::atomic::Ordering::SeqCst) {
-                    Ok(RunOutput::default())
-                } else {
-                    run_work(campaign, c.to_vec(), on_episode)
-                }
-            })
-            .collect()
-    });
-    let mut out = RunOutput::default();
-    for p in parts {
-        let p = p?;
-        out.episodes.extend(p.episodes);
-        out.trace.extend(p.trace);
-        out.traffic.add(&p.traffic);
-        out.learned.add(p.learned);
-        out.measured.rounds.merge(&p.measured.rounds);
-    }
-    Ok(out)
+    (out, None)
+}
+
+/// The campaign's episodes as units of parallel work, in campaign order. A
+/// cell with learned costs is one unit: its episodes learn from each other in order.
+fn chunks(campaign: &Campaign) -> impl Iterator<Item = (u32, std::ops::Range<u32>)> + '_ {
+    campaign.work().into_iter().flat_map(move |(cell, episodes)| {
+        let step = if campaign.cell(cell).scenario.learning_batch(0).is_some() { u32::MAX } else { CHUNK };
+        let end = episodes.end;
+        episodes.step_by(step as usize).map(move |from| (cell, from..from.saturating_add(step).min(end)))
+    })
 }
 
 /// Runs one scenario's episodes in this thread (a campaign of one cell).
-pub fn run(scenario: &Arc<crate::scenario::Scenario>) -> Result<RunOutput, TimeLimit> {
+pub fn run(scenario: &Arc<crate::scenario::Scenario>) -> Result<RunOutput, CampaignError> {
     let campaign = Arc::new(Campaign::single(scenario.clone()));
-    run_work(&campaign, campaign.work(), &|_| {})
+    let never = std::sync::atomic::AtomicBool::new(false);
+    match run_work(&campaign, campaign.work(), &never, &|_| {}) {
+        (out, None) => Ok(out),
+        (_, Some(e)) => Err(e),
+    }
 }
 
-/// Runs the given episodes one at a time through the scheduler.
+/// Runs the given episodes one at a time through the scheduler, until done,
+/// stopped or failed (see [`run_campaign`]).
 fn run_work(
     campaign: &Arc<Campaign>,
-    work: Vec<(u32, u32)>,
+    work: Vec<(u32, std::ops::Range<u32>)>,
+    stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
-) -> Result<RunOutput, TimeLimit> {
+) -> (RunOutput, Option<CampaignError>) {
     let roles = Role::all(campaign.max_auvs());
     let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
     let mut scheduler = Scheduler::new(roles.len(), 1, work, cells);
@@ -137,7 +152,30 @@ fn run_work(
     let mut inbox_counts = vec![0u64; roles.len()];
     let (mut grants, mut dones) = (0u64, 0u64);
     let mut sent = Vec::new();
-    while let Some(round) = scheduler.next_round()? {
+    let mut failure = None;
+    loop {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            break;
+        }
+        let round = match scheduler.next_round() {
+            Ok(Some(round)) => round,
+            Ok(None) => break,
+            Err(e) => {
+                // Hand the failed episode's trace over, then stop.
+                if let Some((round, _)) = scheduler.abandon() {
+                    for (k, entries) in round.entries.iter().enumerate() {
+                        for entry in entries {
+                            if let Applied::Finished(f) = hosts[k].apply(entry, &[], &mut sent) {
+                                out.trace.extend(f.trace);
+                            }
+                            sent.clear();
+                        }
+                    }
+                }
+                failure = Some(e);
+                break;
+            }
+        };
         // A round here takes about a microsecond, so reading the clock for
         // every one would cost a good part of it: every 16th is timed.
         let t0 = scheduler.rounds.is_multiple_of(ROUND_SAMPLE).then(std::time::Instant::now);
@@ -155,7 +193,13 @@ fn run_work(
                         dones += 1;
                         scheduler.report(id, &report);
                     }
-                    Applied::Finished(f) => finished.entry((f.cell, f.episode)).or_default().push(f),
+                    Applied::Finished(f) => {
+                        if let Err(what) = f.stats.check_finite() {
+                            let (cell, episode) = (f.cell, f.episode);
+                            failure.get_or_insert(CampaignError::BadStatistics { role: roles[k], cell, episode, what });
+                        }
+                        finished.entry((f.cell, f.episode)).or_default().push(f)
+                    }
                 }
                 for m in sent.drain(..) {
                     mailboxes[m.to.index()].put(m);
@@ -164,6 +208,9 @@ fn run_work(
         }
         if let Some(t0) = t0 {
             out.measured.rounds.add(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        if failure.is_some() {
+            break;
         }
         for key in round.finished {
             let parts = finished.remove(&key).unwrap_or_default();
@@ -187,5 +234,5 @@ fn run_work(
             out.learned.add_auv(*a, host.learned_tables());
         }
     }
-    Ok(out)
+    (out, failure)
 }

@@ -64,6 +64,21 @@ pub enum FedStats {
     Idle,
 }
 
+impl FedStats {
+    /// Refuses a statistic that is not a finite number (JSON would write it
+    /// as `null`, and a merge could not read it back): names the field.
+    pub fn check_finite(&self) -> Result<(), String> {
+        if let FedStats::Auv { id, stats } = self {
+            for (name, v) in [("surfaced_km", stats.surfaced_km), ("submerged_km", stats.submerged_km)] {
+                if !v.is_finite() {
+                    return Err(format!("AUV {id}'s {name} is {v}, not a finite number"));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl AuvStats {
     pub fn count_policy(&mut self, kind: PolicyKind) {
         self.policy_runs[kind.index()] += 1;

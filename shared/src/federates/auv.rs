@@ -731,6 +731,10 @@ impl Federate for Auv {
         std::mem::take(&mut self.experience)
     }
 
+    fn finished(&self) -> bool {
+        self.activity == Activity::Done
+    }
+
     fn next_event(&self) -> Option<Instant> {
         match self.crash_at {
             Some(t) if self.activity != Activity::Done => {

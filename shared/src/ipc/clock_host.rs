@@ -4,6 +4,7 @@
 
 use super::parts::{clock_error_path, parts_dir, write_clock_report, ClockReport};
 use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
+use super::control::{ClockLine, ControlOut};
 use super::wait::{waitset, WaitMode, Waiter};
 use super::wire::{DoneHeader, GrantEntry, GrantHeader, Report, HELLO_ROUND};
 use super::Ctx;
@@ -16,8 +17,8 @@ use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
-use std::io::Write;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// Default number of episodes kept in flight.
@@ -45,14 +46,54 @@ pub struct ClockArgs {
     pub rt_factor: Option<f64>,
 }
 
-/// Runs the clock; on failure writes the reason to `parts/clock.error`.
+/// The launcher asked the clock to end the run in order (SIGTERM).
+#[derive(Debug, thiserror::Error)]
+#[error("stopped on the launcher's request")]
+pub struct StopRequested;
+
+/// Runs the clock; on failure writes the reason to `parts/clock.error`. A
+/// stop the launcher asked for (SIGTERM) ends the run in order and is not a
+/// failure. If the launcher is gone, nobody else can remove the run's
+/// shared-memory files: the clock does, once its peers have exited.
 pub fn run(args: &ClockArgs) -> anyhow::Result<()> {
-    let result = run_inner(args);
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+    let launcher = std::os::unix::process::parent_id();
+    let result = run_inner(args, &stop);
+    let result = match result {
+        Err(e) if e.downcast_ref::<StopRequested>().is_some() => Ok(()),
+        other => other,
+    };
     if let Err(e) = &result {
         let _ = std::fs::create_dir_all(parts_dir(&args.run_dir));
         let _ = std::fs::write(clock_error_path(&args.run_dir), format!("{e:#}"));
     }
+    if std::os::unix::process::parent_id() != launcher {
+        clean_up_orphaned_run(&args.prefix);
+    }
     result
+}
+
+/// The launcher died without tearing the run down: wait (a few seconds at
+/// most) until no other process of the run lives, then remove its files.
+fn clean_up_orphaned_run(prefix: &str) {
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while others_with_prefix(prefix) && std::time::Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    super::cleanup::remove_prefix_files(prefix);
+}
+
+/// Whether a process other than this one has the run's prefix on its command line.
+fn others_with_prefix(prefix: &str) -> bool {
+    let me = std::process::id();
+    let Ok(entries) = std::fs::read_dir("/proc") else { return false };
+    entries.flatten().any(|e| {
+        let pid: Option<u32> = e.file_name().to_str().and_then(|s| s.parse().ok());
+        pid.is_some_and(|p| p != me)
+            && std::fs::read(e.path().join("cmdline"))
+                .is_ok_and(|c| c.split(|b| *b == 0).any(|arg| arg == prefix.as_bytes()))
+    })
 }
 
 struct Link {
@@ -60,7 +101,124 @@ struct Link {
     notifier: Notifier<Srv>,
 }
 
-fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
+/// The clock's iceoryx2 ends: grants out, reports in.
+struct Ports<'a, 'g, 'ws, 'att> {
+    links: &'a [Link],
+    dones: &'a iceoryx2::port::subscriber::Subscriber<Srv, [Report], DoneHeader>,
+    waiter: &'a Waiter<'g, 'ws, 'att>,
+    cfg: &'a iceoryx2::config::Config,
+    wait: WaitMode,
+    /// Waiting for reports is the clock's "waiting"; the rest is busy.
+    busy_wait: &'a crate::timing::BusyWait,
+}
+
+/// What the clock does while it waits: say it is alive, notice that the
+/// launcher is gone, and (outside the shutdown) honour a stop request.
+struct Watch<'a> {
+    control: &'a mut ControlOut,
+    stop: &'a AtomicBool,
+    launcher: u32,
+    honour_stop: bool,
+}
+
+impl Watch<'_> {
+    fn idle(&mut self) -> anyhow::Result<()> {
+        self.control.alive();
+        anyhow::ensure!(std::os::unix::process::parent_id() == self.launcher, "clock: the launcher is gone, exiting");
+        if self.honour_stop && self.stop.load(Ordering::SeqCst) {
+            return Err(StopRequested.into());
+        }
+        Ok(())
+    }
+
+    /// Sleeps `d` in heartbeat-sized naps (pacing, the fault plan's `slow`).
+    fn nap(&mut self, d: Duration) -> anyhow::Result<()> {
+        let until = std::time::Instant::now().checked_add(d);
+        loop {
+            self.idle()?;
+            let now = std::time::Instant::now();
+            let left = until.map_or(Duration::MAX, |u| u.saturating_duration_since(now));
+            if left.is_zero() {
+                return Ok(());
+            }
+            std::thread::sleep(left.min(self.control.heartbeat()));
+        }
+    }
+}
+
+impl Ports<'_, '_, '_, '_> {
+    /// Waits for one done sample from every federate in `expect`;
+    /// `on_report` sees each report. `at` only names the simulated time in
+    /// errors. In the shutdown (`stale_ok`), reports of an earlier round
+    /// (a round cut short by a stop) are skipped.
+    #[allow(clippy::too_many_arguments)]
+    fn collect(
+        &self,
+        expect: FedMask,
+        round: u64,
+        at: &str,
+        budget: Duration,
+        watch: &mut Watch,
+        stale_ok: bool,
+        on_report: &mut dyn FnMut(FedId, &Report),
+    ) -> anyhow::Result<()> {
+        let mut pending = expect;
+        while pending != 0 {
+            let poll = || {
+                Ok(self.dones.receive().ctx("receive done")?.map(|s| {
+                    let h: DoneHeader = *s.user_header();
+                    (h, s.payload().to_vec())
+                }))
+            };
+            match self.busy_wait.waiting(|| self.waiter.until(poll, budget, &mut || watch.idle()))? {
+                Some((h, _)) if stale_ok && h.round != round => continue,
+                Some((h, reports)) => {
+                    let bit = 1u64 << h.from.0;
+                    anyhow::ensure!(
+                        h.round == round && pending & bit != 0,
+                        "protocol error: {} answered round {} while the clock waited for round {round}",
+                        h.from,
+                        h.round
+                    );
+                    pending &= !bit;
+                    for r in &reports {
+                        on_report(h.from, r);
+                    }
+                }
+                None => {
+                    let missing: Vec<String> = crate::clock::ids_of(pending).map(|f| f.to_string()).collect();
+                    let dead = dead_nodes(self.cfg);
+                    let phase = if round == HELLO_ROUND { "start-up".to_string() } else { format!("round {round}") };
+                    anyhow::bail!(
+                        "{} did not answer within {} ms at simulated time {at} ({phase}){}",
+                        missing.join(", "),
+                        budget.as_millis(),
+                        if dead.is_empty() {
+                            String::new()
+                        } else {
+                            format!("; dead iceoryx2 nodes: {}", dead.join(", "))
+                        }
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn grant(&self, header: GrantHeader, entries: &[GrantEntry], id: FedId) -> anyhow::Result<()> {
+        let link = &self.links[id.index()];
+        let reached = send_slice(&link.publisher, header, entries)?;
+        anyhow::ensure!(reached == 1, "{id} is not listening for grants (process gone?)");
+        if self.wait.notifies() {
+            link.notifier.notify().ctx("notify federate")?;
+        }
+        Ok(())
+    }
+}
+
+fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
+    let round_budget = Duration::from_millis(args.round_timeout_ms);
+    let startup_budget = Duration::from_millis(args.startup_timeout_ms);
     let campaign = Campaign::load(&args.run_dir.join("campaign.json"))?;
     let roles = Role::all(campaign.max_auvs());
     let sizing = Sizing::new(campaign.max_auvs());
@@ -85,156 +243,167 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
     let ws = waitset()?;
     let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
+    let busy_wait = crate::timing::BusyWait::default();
+    let ports = Ports { links: &links, dones: &dones, waiter: &waiter, cfg: &cfg, wait: args.wait, busy_wait: &busy_wait };
 
     // Tell the launcher the clock's services exist: federates may start.
-    println!("READY");
-    std::io::stdout().flush()?;
+    let mut control = ControlOut::new(round_budget);
+    control.send(ClockLine::Ready);
+    let launcher = std::os::unix::process::parent_id();
+    let mut watch = Watch { control: &mut control, stop, launcher, honour_stop: true };
 
     let all: FedMask = roles.iter().fold(0, |m, r| m | (1u64 << r.id().0));
-    let round_budget = Duration::from_millis(args.round_timeout_ms);
-    let mut parent_check = {
-        let parent = std::os::unix::process::parent_id();
-        move || {
-            anyhow::ensure!(std::os::unix::process::parent_id() == parent, "clock: the launcher is gone, exiting");
-            Ok(())
-        }
+    ports.collect(all, HELLO_ROUND, "0 s", startup_budget, &mut watch, false, &mut |_, _| {})?;
+
+    let mut clock = Clock::new(&campaign, roles.len(), args);
+    let outcome = clock.run(&ports, &mut watch, round_budget, startup_budget);
+
+    // Whatever ended the rounds, every living federate is told to shut
+    // down, so it writes what it has and exits by itself. After a failure
+    // this is best effort, briefly.
+    watch.honour_stop = false;
+    let shutdown = GrantHeader { round: clock.scheduler.rounds + 1, shutdown: true, delay_us: 0 };
+    let living = all & !clock.dead;
+    let budget = if outcome.is_ok() { round_budget } else { round_budget.min(Duration::from_millis(500)) };
+    let mut ended = crate::clock::ids_of(living).try_for_each(|id| ports.grant(shutdown, &[], id));
+    if ended.is_ok() {
+        ended = ports.collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut |_, _| {});
+    }
+    clock.traffic.rounds = clock.scheduler.episode_rounds;
+    clock.traffic.clock_rounds = clock.scheduler.rounds;
+    let report = ClockReport {
+        traffic: clock.traffic,
+        round_latency_us: percentiles(&mut clock.latencies),
+        in_flight: clock.in_flight,
+        timing: Some(busy_wait.report("clock")),
+        rounds: clock.rounds_hist,
+        realtime: clock.pacer.map(|p| p.report),
+        failed_episode: clock.failed_episode,
     };
-    // Waits for one done sample from every federate in `expect`; `on_report`
-    // sees each report. `at` only names the simulated time in errors.
-    // Waiting for reports is the clock's "waiting"; the rest is busy.
-    let busy_wait = crate::timing::BusyWait::default();
-    let mut collect = |expect: FedMask,
-                       round: u64,
-                       at: &str,
-                       budget: Duration,
-                       on_report: &mut dyn FnMut(FedId, &Report)|
-     -> anyhow::Result<()> {
-        let mut pending = expect;
-        while pending != 0 {
-            let poll = || {
-                Ok(dones.receive().ctx("receive done")?.map(|s| {
-                    let h: DoneHeader = *s.user_header();
-                    (h, s.payload().to_vec())
-                }))
+    write_clock_report(&args.run_dir, &report)?;
+    outcome.and(ended)
+}
+
+/// The clock's state over the rounds of a campaign.
+struct Clock<'c> {
+    campaign: &'c Campaign,
+    scheduler: Scheduler,
+    in_flight: usize,
+    /// Federates lost for good (never granted again).
+    dead: FedMask,
+    traffic: Traffic,
+    latencies: Vec<f64>,
+    rounds_hist: crate::timing::LatencyHistogram,
+    pacer: Option<Pacer>,
+    cell_left: Vec<u32>,
+    /// Wall-clock faults (pause, slow) fired so far: once each, when their
+    /// episode reaches their time.
+    fired: std::collections::BTreeSet<(u32, usize)>,
+    delays: Vec<u64>,
+    clock_delay: Duration,
+    has_wall_faults: bool,
+    /// The episode whose failure ended the run.
+    failed_episode: Option<(u32, u32)>,
+}
+
+impl<'c> Clock<'c> {
+    fn new(campaign: &'c Campaign, n_feds: usize, args: &ClockArgs) -> Self {
+        let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
+        // A killed process takes every episode in flight with it: with a fault
+        // plan, episodes run one at a time so the loss happens at its simulated time only.
+        let in_flight =
+            if campaign.cells.iter().any(|c| c.scenario.has_process_deaths()) || args.rt_factor.is_some() {
+                1
+            } else {
+                args.in_flight
             };
-            match busy_wait.waiting(|| waiter.until(poll, budget, &mut parent_check))? {
-                Some((h, reports)) => {
-                    let bit = 1u64 << h.from.0;
-                    anyhow::ensure!(
-                        h.round == round && pending & bit != 0,
-                        "protocol error: {} answered round {} while the clock waited for round {round}",
-                        h.from,
-                        h.round
-                    );
-                    pending &= !bit;
-                    for r in &reports {
-                        on_report(h.from, r);
-                    }
-                }
-                None => {
-                    let missing: Vec<String> = crate::clock::ids_of(pending).map(|f| f.to_string()).collect();
-                    let dead = dead_nodes(&cfg);
-                    let phase = if round == HELLO_ROUND { "start-up".to_string() } else { format!("round {round}") };
-                    anyhow::bail!(
-                        "{} did not answer within {} ms at simulated time {at} ({phase}){}",
-                        missing.join(", "),
-                        budget.as_millis(),
-                        if dead.is_empty() {
-                            String::new()
-                        } else {
-                            format!("; dead iceoryx2 nodes: {}", dead.join(", "))
-                        }
-                    );
-                }
-            }
+        Clock {
+            campaign,
+            scheduler: Scheduler::new(n_feds, in_flight, campaign.work(), cells),
+            in_flight,
+            dead: 0,
+            traffic: Traffic::default(),
+            latencies: Vec::new(),
+            rounds_hist: Default::default(),
+            pacer: args.rt_factor.map(Pacer::new),
+            cell_left: campaign.cells.iter().map(|c| c.runs()).collect(),
+            fired: Default::default(),
+            delays: vec![0; n_feds],
+            clock_delay: Duration::ZERO,
+            has_wall_faults: campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty()),
+            failed_episode: None,
         }
-        Ok(())
-    };
-    let grant = |link: &Link, header: GrantHeader, entries: &[GrantEntry], id: FedId| -> anyhow::Result<()> {
-        let reached = send_slice(&link.publisher, header, entries)?;
-        anyhow::ensure!(reached == 1, "{id} is not listening for grants (process gone?)");
-        if args.wait.notifies() {
-            link.notifier.notify().ctx("notify federate")?;
-        }
-        Ok(())
-    };
+    }
 
-    collect(all, HELLO_ROUND, "0 s", Duration::from_millis(args.startup_timeout_ms), &mut |_, _| {})?;
-
-    let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
-    // A killed process takes every episode in flight with it: with a fault
-    // plan, episodes run one at a time so the loss happens at its simulated time only.
-    let in_flight = if campaign.cells.iter().any(|c| c.scenario.has_process_deaths()) || args.rt_factor.is_some() {
-        1
-    } else {
-        args.in_flight
-    };
-    let mut pacer = args.rt_factor.map(Pacer::new);
-    let mut rounds_hist = crate::timing::LatencyHistogram::default();
-    let mut scheduler = Scheduler::new(roles.len(), in_flight, campaign.work(), cells);
-    let mut dead: FedMask = 0;
-    let mut traffic = Traffic::default();
-    let mut latencies: Vec<f64> = Vec::new();
-    let mut cell_left: Vec<u32> = campaign.cells.iter().map(|c| c.runs()).collect();
-    let mut out = std::io::stdout().lock();
-    // Wall-clock faults (pause, slow): fired once, when their episode reaches their time.
-    let mut fired: std::collections::BTreeSet<(u32, usize)> = Default::default();
-    let mut delays: Vec<u64> = vec![0; roles.len()];
-    let mut clock_delay: u64 = 0;
-    let has_wall_faults = campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty());
-    // A scheduler error (time limit, a vehicle lost with `abort`) still shuts
-    // the federates down in order, so they flush what they finished.
-    let mut failure = None;
-    loop {
-        let round = match scheduler.next_round() {
-            Ok(Some(round)) => round,
-            Ok(None) => break,
-            Err(e) => {
-                failure = Some(e);
-                break;
+    /// Runs rounds until the campaign is done, fails, or a stop is asked for.
+    fn run(
+        &mut self,
+        ports: &Ports<'_, '_, '_, '_>,
+        watch: &mut Watch,
+        round_budget: Duration,
+        startup_budget: Duration,
+    ) -> anyhow::Result<()> {
+        loop {
+            watch.idle()?;
+            let round = match self.scheduler.next_round() {
+                Ok(Some(round)) => round,
+                Ok(None) => return Ok(()),
+                Err(e) => {
+                    // Federates still hand over the failed episode's trace.
+                    self.failed_episode = e.episode();
+                    if let Some((round, _)) = self.scheduler.abandon() {
+                        let number = self.scheduler.rounds;
+                        let _ = self.exchange(&round, number, ports, watch, round_budget);
+                    }
+                    return Err(e.into());
+                }
+            };
+            let number = self.scheduler.rounds;
+            if self.has_wall_faults {
+                self.fire_wall_faults(&round, watch.control);
             }
-        };
-        let number = scheduler.rounds;
-        for entries in round.entries.iter().filter(|_| has_wall_faults) {
-            for e in entries {
-                let Some((cell, episode)) = scheduler.slot_of(e.slot) else { continue };
-                for (k, f) in campaign.cell(cell).scenario.wall_faults.iter().enumerate() {
-                    if f.episode != episode || f.at_us > e.at.us || !fired.insert((cell, k)) {
-                        continue;
-                    }
-                    match f.kind {
-                        WallFaultKind::Pause { seconds } => writeln!(out, "FAULT pause {} {seconds}", f.target)?,
-                        WallFaultKind::Slow { millis } => {
-                            let us = (millis * 1000.0).round() as u64;
-                            match f.target {
-                                FaultTarget::Clock => clock_delay = us,
-                                FaultTarget::Federate(r) => delays[r.id().index()] = us,
-                            }
-                        }
-                    }
-                    out.flush()?;
+            if !self.clock_delay.is_zero() {
+                watch.nap(self.clock_delay)?;
+            }
+            self.restarts(&round, ports, watch, startup_budget)?;
+            if let Some(p) = &mut self.pacer {
+                // Pacing is waiting too.
+                let hold = p.before(&round);
+                ports.busy_wait.add_wait(hold);
+                watch.nap(hold)?;
+            }
+            let t0 = std::time::Instant::now();
+            self.exchange(&round, number, ports, watch, round_budget)?;
+            let us = t0.elapsed().as_secs_f64() * 1e6;
+            self.latencies.push(us);
+            self.rounds_hist.add(us);
+            for fed in &round.lost {
+                // Killed only now, after the round: its process has flushed
+                // every episode it finished (an `End` may be in this round).
+                self.dead |= 1u64 << fed.0;
+                watch.control.send(ClockLine::Kill(Role::of(*fed)));
+            }
+            // Progress for the launcher (not a result).
+            for (cell, _) in &round.finished {
+                watch.control.send(ClockLine::Episode);
+                let left = &mut self.cell_left[*cell as usize];
+                *left -= 1;
+                if *left == 0 {
+                    watch.control.send(ClockLine::Cell(*cell));
                 }
             }
         }
-        if clock_delay > 0 {
-            std::thread::sleep(Duration::from_micros(clock_delay));
-        }
-        for (k, entries) in round.entries.iter().enumerate() {
-            if let Some(e) = entries.iter().find(|e| matches!(e.kind, crate::clock::GrantKind::Rejoin { .. })) {
-                // The fault plan's restart: the launcher kills the process and
-                // starts a fresh one; simulated time waits for its hello.
-                let fed = FedId(k as u16);
-                writeln!(out, "FAULT restart {fed}")?;
-                out.flush()?;
-                let at = format!("{:.6} s", e.at.secs());
-                collect(1u64 << k, HELLO_ROUND, &at, Duration::from_millis(args.startup_timeout_ms), &mut |_, _| {})?;
-            }
-        }
-        if let Some(p) = &mut pacer {
-            // Pacing is waiting too.
-            busy_wait.add_wait(p.before(&round));
-        }
-        let t0 = std::time::Instant::now();
+    }
+
+    /// Grants a round to every federate with entries and collects their reports.
+    fn exchange(
+        &mut self,
+        round: &crate::clock::Round,
+        number: u64,
+        ports: &Ports<'_, '_, '_, '_>,
+        watch: &mut Watch,
+        budget: Duration,
+    ) -> anyhow::Result<()> {
         let mut woken: FedMask = 0;
         let mut latest = crate::time::Instant::ZERO;
         for (k, entries) in round.entries.iter().enumerate() {
@@ -243,61 +412,67 @@ fn run_inner(args: &ClockArgs) -> anyhow::Result<()> {
             }
             woken |= 1u64 << k;
             latest = entries.iter().map(|e| e.at).fold(latest, |a, b| a.max(b));
-            traffic.count("grant", entries.len() as u64);
-            let header = GrantHeader { round: number, shutdown: false, delay_us: delays[k] };
-            grant(&links[k], header, entries, FedId(k as u16))?;
-        }
-        for fed in &round.lost {
-            // The launcher kills the process; it is never granted again.
-            dead |= 1u64 << fed.0;
-            writeln!(out, "FAULT kill {fed}")?;
-            out.flush()?;
+            self.traffic.count("grant", entries.len() as u64);
+            let header = GrantHeader { round: number, shutdown: false, delay_us: self.delays[k] };
+            ports.grant(header, entries, FedId(k as u16))?;
         }
         let at = format!("{:.6} s", latest.secs());
         let mut reports = 0u64;
-        collect(woken, number, &at, round_budget, &mut |from, r| {
+        let scheduler = &mut self.scheduler;
+        ports.collect(woken, number, &at, budget, watch, false, &mut |from, r| {
             reports += 1;
             scheduler.report(from, r);
         })?;
-        traffic.count("done", reports);
-        latencies.push(t0.elapsed().as_secs_f64() * 1e6);
-        rounds_hist.add(t0.elapsed().as_secs_f64() * 1e6);
+        self.traffic.count("done", reports);
+        Ok(())
+    }
 
-        // Progress for the launcher (not a result).
-        for (cell, _) in &round.finished {
-            writeln!(out, "EPISODE")?;
-            let left = &mut cell_left[*cell as usize];
-            *left -= 1;
-            if *left == 0 {
-                writeln!(out, "CELL {cell}")?;
+    /// The fault plan's `pause` and `slow`, when their episode reaches their time.
+    fn fire_wall_faults(&mut self, round: &crate::clock::Round, control: &mut ControlOut) {
+        for entries in &round.entries {
+            for e in entries {
+                let Some((cell, episode)) = self.scheduler.slot_of(e.slot) else { continue };
+                for (k, f) in self.campaign.cell(cell).scenario.wall_faults.iter().enumerate() {
+                    if f.episode != episode || f.at_us > e.at.us || !self.fired.insert((cell, k)) {
+                        continue;
+                    }
+                    match f.kind {
+                        WallFaultKind::Pause { seconds } => {
+                            control.send(ClockLine::Pause { target: f.target.to_string(), seconds })
+                        }
+                        WallFaultKind::Slow { millis } => {
+                            let d = Duration::try_from_secs_f64(millis / 1000.0).unwrap_or(Duration::MAX);
+                            match f.target {
+                                FaultTarget::Clock => self.clock_delay = d,
+                                FaultTarget::Federate(r) => {
+                                    self.delays[r.id().index()] = d.as_micros().min(u64::MAX as u128) as u64
+                                }
+                            }
+                        }
+                    }
+                }
             }
         }
-        if !round.finished.is_empty() {
-            out.flush()?;
-        }
     }
-    let shutdown = GrantHeader { round: scheduler.rounds + 1, shutdown: true, delay_us: 0 };
-    for (k, link) in links.iter().enumerate() {
-        if dead & (1u64 << k) == 0 {
-            grant(link, shutdown, &[], FedId(k as u16))?;
+
+    /// The fault plan's restart: the launcher kills the process and starts a
+    /// fresh one; simulated time waits for its hello.
+    fn restarts(
+        &mut self,
+        round: &crate::clock::Round,
+        ports: &Ports<'_, '_, '_, '_>,
+        watch: &mut Watch,
+        budget: Duration,
+    ) -> anyhow::Result<()> {
+        for (k, entries) in round.entries.iter().enumerate() {
+            if let Some(e) = entries.iter().find(|e| matches!(e.kind, crate::clock::GrantKind::Rejoin { .. })) {
+                let fed = FedId(k as u16);
+                watch.control.send(ClockLine::Restart(Role::of(fed)));
+                let at = format!("{:.6} s", e.at.secs());
+                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut |_, _| {})?;
+            }
         }
-    }
-    collect(all & !dead, shutdown.round, "the end", round_budget, &mut |_, _| {})?;
-    traffic.rounds = scheduler.episode_rounds;
-    traffic.clock_rounds = scheduler.rounds;
-    let timing = busy_wait.report("clock");
-    let report = ClockReport {
-        traffic,
-        round_latency_us: percentiles(&mut latencies),
-        in_flight,
-        timing: Some(timing),
-        rounds: rounds_hist,
-        realtime: pacer.map(|p| p.report),
-    };
-    write_clock_report(&args.run_dir, &report)?;
-    match failure {
-        Some(e) => Err(e.into()),
-        None => Ok(()),
+        Ok(())
     }
 }
 
@@ -319,7 +494,7 @@ impl Pacer {
         }
     }
 
-    /// Returns how long it held the round back.
+    /// Returns how long to hold the round back (the caller sleeps).
     fn before(&mut self, round: &crate::clock::Round) -> Duration {
         use crate::clock::GrantKind;
         let entries = || round.entries.iter().flatten();
@@ -333,11 +508,12 @@ impl Pacer {
         let Some(at) = entries().filter(|e| e.kind == GrantKind::Advance).map(|e| e.at).max() else {
             return Duration::ZERO;
         };
-        let target = self.episode_start + Duration::from_secs_f64(at.secs() / self.report.factor);
+        // Checked: an extreme factor must not overflow the wall clock.
+        let ahead = Duration::try_from_secs_f64(at.secs() / self.report.factor).unwrap_or(Duration::MAX);
         let now = std::time::Instant::now();
         self.report.rounds += 1;
+        let Some(target) = self.episode_start.checked_add(ahead) else { return ahead };
         if target > now {
-            std::thread::sleep(target - now);
             target - now
         } else {
             let lag = (now - target).as_secs_f64();

@@ -136,7 +136,12 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             traffic.inbox_messages += inbound.len() as u64;
             match host.apply(entry, &inbound, &mut sent) {
                 Applied::Reported(r) => reports.push(r),
-                Applied::Finished(f) => parts.episode(f)?,
+                Applied::Finished(f) => {
+                    if let Err(what) = f.stats.check_finite() {
+                        anyhow::bail!("{role}: cell {} episode {}: {what}", f.cell, f.episode);
+                    }
+                    parts.episode(f)?
+                }
             }
         }
         // One sample per receiver, with everything sent to it this round.
@@ -151,10 +156,8 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             anyhow::ensure!(reached == 1, "{role}: messages to {to} were not delivered (inbox full or gone)");
         }
         sent.clear();
-        if reports.iter().any(|r| r.restart) {
-            // This process is about to be replaced: keep what it finished.
-            parts.flush()?;
-        }
+        // Before the report: what the clock counts as finished is on disk.
+        parts.flush_if_dirty()?;
         if header.delay_us > 0 {
             // The fault plan's `slow`: wall time only, never a result.
             std::thread::sleep(Duration::from_micros(header.delay_us));

@@ -5,6 +5,7 @@
 
 pub mod cleanup;
 pub mod clock_host;
+pub mod control;
 pub mod federate_host;
 pub mod parts;
 pub mod pingpong;

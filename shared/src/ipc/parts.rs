@@ -15,7 +15,7 @@ use crate::stats::FedStats;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs::{self, File};
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 #[derive(Serialize, Deserialize)]
@@ -49,6 +49,10 @@ pub struct ClockReport {
     pub rounds: crate::timing::LatencyHistogram,
     #[serde(default)]
     pub realtime: Option<crate::timing::RealTime>,
+    /// The (cell, episode) whose failure ended the run: the merge keeps
+    /// only the episodes before it, and its trace so far.
+    #[serde(default)]
+    pub failed_episode: Option<(u32, u32)>,
 }
 
 pub fn parts_dir(run_dir: &Path) -> PathBuf {
@@ -75,9 +79,6 @@ pub struct PartsWriter {
     unflushed: usize,
 }
 
-/// Episodes between flushes of the part files.
-const FLUSH_EVERY: usize = 64;
-
 impl PartsWriter {
     pub fn create(run_dir: &Path, role: Role, incarnation: u32, tracing: bool) -> std::io::Result<Self> {
         let dir = parts_dir(run_dir);
@@ -95,9 +96,10 @@ impl PartsWriter {
         })
     }
 
-    /// Records one finished episode. Lines are flushed in batches and at the
-    /// end, so a crash loses at most the last few episodes' lines, which the
-    /// merge then ignores as unfinished.
+    /// Records one finished episode (an abandoned one: its trace only). The
+    /// host calls [`PartsWriter::flush`] before it reports the round to the
+    /// clock, so every episode the clock counts as finished is on disk even
+    /// if the process is SIGKILLed the next moment.
     pub fn episode(&mut self, f: Finished) -> std::io::Result<()> {
         if let Some(w) = &mut self.trace {
             for e in &f.trace {
@@ -105,10 +107,18 @@ impl PartsWriter {
                 w.write_all(b"\n")?;
             }
         }
-        serde_json::to_writer(&mut self.stats, &StatsLine { cell: f.cell, episode: f.episode, stats: f.stats })?;
-        self.stats.write_all(b"\n")?;
+        if !f.abandoned {
+            serde_json::to_writer(&mut self.stats, &StatsLine { cell: f.cell, episode: f.episode, stats: f.stats })?;
+            self.stats.write_all(b"\n")?;
+        }
         self.unflushed += 1;
-        if self.unflushed >= FLUSH_EVERY {
+        Ok(())
+    }
+
+    /// Flushes whatever was written since the last flush: trace before
+    /// stats, so a stats line never precedes its trace.
+    pub fn flush_if_dirty(&mut self) -> std::io::Result<()> {
+        if self.unflushed > 0 {
             self.flush()?;
         }
         Ok(())
@@ -150,8 +160,10 @@ pub fn clock_error_path(run_dir: &Path) -> PathBuf {
 }
 
 /// Merges all parts into one run output. Only episodes every federate
-/// finished are kept, in (cell, episode) order; a torn last line (a process
-/// killed mid-write) is ignored with the episode it belonged to.
+/// finished are kept, in (cell, episode) order; after a failure, only those
+/// before the failed episode, plus the failed episode's trace so far. A torn
+/// last line (a process killed mid-write) is ignored with the episode it
+/// belonged to; any other line that cannot be read is an error naming it.
 pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput> {
     let dir = parts_dir(run_dir);
     let roles = Role::all(campaign.max_auvs());
@@ -169,15 +181,11 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
     }
     for (role, incarnation) in processes {
         let stem = file_stem(role, incarnation);
-        for line in read_lines(&dir.join(format!("{stem}.stats.jsonl")))? {
-            if let Ok(l) = serde_json::from_str::<StatsLine>(&line) {
-                by_episode.entry((l.cell, l.episode)).or_default().push(l.stats);
-            }
+        for l in read_records::<StatsLine>(&dir.join(format!("{stem}.stats.jsonl")))? {
+            by_episode.entry((l.cell, l.episode)).or_default().push(l.stats);
         }
-        for line in read_lines(&dir.join(format!("{stem}.trace.jsonl")))? {
-            if let Ok(e) = serde_json::from_str::<TraceEvent>(&line) {
-                trace.entry((e.cell, e.episode)).or_default().push(e);
-            }
+        for e in read_records::<TraceEvent>(&dir.join(format!("{stem}.trace.jsonl")))? {
+            trace.entry((e.cell, e.episode)).or_default().push(e);
         }
         if let (Role::Auv(a), Ok(bytes)) = (role, fs::read(dir.join(format!("{stem}.learned.json")))) {
             let tables = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
@@ -194,7 +202,12 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
             }
         }
     }
+    let clock = read_clock_report(run_dir);
+    let failed = clock.as_ref().and_then(|c| c.failed_episode);
     for ((cell, episode), stats) in by_episode {
+        if failed.is_some_and(|f| (cell, episode) >= f) {
+            continue;
+        }
         let s = &campaign.cell(cell).scenario;
         // Every role must have reported, except vehicles the fault plan kills.
         let may_be_missing =
@@ -205,7 +218,10 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
         out.episodes.push(EpisodeRecord::from_stats(cell, episode, s.seed, s.n_auvs(), &stats));
         out.trace.extend(trace.remove(&(cell, episode)).unwrap_or_default());
     }
-    if let Some(clock) = read_clock_report(run_dir) {
+    if let Some(f) = failed {
+        out.trace.extend(trace.remove(&f).unwrap_or_default());
+    }
+    if let Some(clock) = clock {
         out.measured.processes.extend(clock.timing.clone());
         out.measured.rounds = clock.rounds.clone();
         out.measured.realtime = clock.realtime.clone();
@@ -219,10 +235,29 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
     Ok(out)
 }
 
-fn read_lines(path: &Path) -> std::io::Result<Vec<String>> {
-    match File::open(path) {
-        Ok(f) => BufReader::new(f).lines().filter(|l| !l.as_ref().is_ok_and(|l| l.is_empty())).collect(),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
-        Err(e) => Err(e),
+/// The records of a part file, one JSON value per line. Only the last line
+/// may be unreadable, and only if it is torn (no newline: its writer died
+/// mid-write); any other unreadable line is an error naming the file and line.
+fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<Vec<T>> {
+    let text = match fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e),
+    };
+    let torn = !text.is_empty() && !text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for (k, line) in lines.iter().enumerate() {
+        if line.is_empty() {
+            continue;
+        }
+        match serde_json::from_str(line) {
+            Ok(v) => out.push(v),
+            Err(_) if torn && k + 1 == lines.len() => {}
+            Err(e) => {
+                return Err(std::io::Error::other(format!("{} line {}: cannot be read: {e}", path.display(), k + 1)))
+            }
+        }
     }
+    Ok(out)
 }

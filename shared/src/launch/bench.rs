@@ -215,7 +215,10 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     let s = Arc::new(s);
     let t0 = std::time::Instant::now();
     let campaign = Arc::new(crate::campaign::Campaign::single(s.clone()));
-    let out = inproc::run_campaign(&campaign, 1, interrupted, &|_| {}).map_err(|e| failed(e.to_string()))?;
+    let out = match inproc::run_campaign(&campaign, 1, interrupted, &|_| {}) {
+        (out, None) => out,
+        (_, Some(e)) => return Err(failed(e.to_string())),
+    };
     let inproc_eps = s.episodes as f64 / t0.elapsed().as_secs_f64();
     let completions: Vec<f64> = out.episodes.iter().map(|r| r.team_completion_s()).collect();
     eprintln!("inproc: {} episodes, {inproc_eps:.0} episodes/s", s.episodes);

@@ -5,6 +5,7 @@ pub mod bench;
 pub mod experiment;
 pub mod output;
 pub mod scaling;
+pub mod signals;
 pub mod supervisor;
 
 use crate::campaign::Campaign;
@@ -30,10 +31,22 @@ pub fn default_scenario() -> Result<Scenario, String> {
     Scenario::from_toml(DEFAULT_SCENARIO, configs).map_err(|e| format!("built-in default scenario: {}", e.0))
 }
 
-/// Exit statuses.
+/// Exit statuses (a stopping signal exits with 128 + its number: 130
+/// SIGINT, 143 SIGTERM, 129 SIGHUP; see [`signals::Stop`]).
 pub const EXIT_FAILED: i32 = 1;
 pub const EXIT_BAD_INPUT: i32 = 2;
-pub const EXIT_INTERRUPTED: i32 = 130;
+
+/// Limits on what a launch may ask for: beyond them a machine runs out of
+/// memory or threads long before a result (refused with exit 2).
+pub const MAX_THREADS: usize = 256;
+/// Episodes per launch; their records are held until the outputs are written.
+pub const MAX_EPISODES: u64 = 10_000_000;
+/// Episodes per launch with `trace.jsonl` (every event is held until written).
+pub const MAX_TRACED_EPISODES: u64 = 200_000;
+/// Round budget bounds, ms.
+pub const ROUND_TIMEOUT_MS: std::ops::RangeInclusive<u64> = 10..=3_600_000;
+/// `--rt-factor` bounds: below, a simulated second takes over 11 wall days.
+pub const RT_FACTOR: std::ops::RangeInclusive<f64> = 1e-6..=1e12;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -201,6 +214,7 @@ pub fn execute(
 ) -> Result<Executed, Failure> {
     let failed = |message: String| Failure { code: EXIT_FAILED, message };
     check_exec(exec)?;
+    check_size(campaign)?;
     campaign.save(&dir.join("campaign.json")).map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
     let prefix = exec.prefix.clone().unwrap_or_else(fresh_prefix);
     let bar = progress_bar(campaign.episodes(), quiet);
@@ -227,21 +241,21 @@ pub fn execute(
         }
     };
     let (output, processes, failure) = match exec.transport {
-        Transport::Inproc => match inproc::run_campaign(campaign, threads, interrupted, &on_record) {
-            Ok(out) if interrupted.load(std::sync::atomic::Ordering::SeqCst) => {
-                (out, Vec::new(), Some(Failure { code: EXIT_INTERRUPTED, message: "interrupted (Ctrl-C)".into() }))
-            }
-            Ok(mut out) => {
-                out.measured.processes.push(crate::timing::ProcessTiming {
-                    name: format!("auvsim (in process, {threads} threads)"),
-                    busy_s: started.elapsed().as_secs_f64(),
-                    wait_s: 0.0,
-                    cpu_s: crate::timing::cpu_seconds(),
-                });
-                (out, Vec::new(), None)
-            }
-            Err(e) => (inproc::RunOutput::default(), Vec::new(), Some(failed(e.to_string()))),
-        },
+        Transport::Inproc => {
+            let (mut out, error) = inproc::run_campaign(campaign, threads, interrupted, &on_record);
+            out.measured.processes.push(crate::timing::ProcessTiming {
+                name: format!("auvsim (in process, {threads} threads)"),
+                busy_s: started.elapsed().as_secs_f64(),
+                wait_s: 0.0,
+                cpu_s: crate::timing::cpu_seconds(),
+            });
+            let failure = match (error, signals::Stop::received(interrupted)) {
+                (Some(e), _) => Some(failed(e.to_string())),
+                (None, Some(stop)) => Some(Failure { code: stop.exit_code(), message: stop.describe().into() }),
+                (None, None) => None,
+            };
+            (out, Vec::new(), failure)
+        }
         Transport::Iceoryx2 => {
             let opts = CoSimOptions {
                 prefix,
@@ -259,7 +273,7 @@ pub fn execute(
             let mut processes = vec!["clock".to_string()];
             processes.extend(crate::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));
             let failure = result.err().map(|f| Failure {
-                code: if f.interrupted { EXIT_INTERRUPTED } else { EXIT_FAILED },
+                code: f.stopped_by.map_or(EXIT_FAILED, signals::Stop::exit_code),
                 message: f.message,
             });
             let out = parts::collect(dir, campaign).map_err(|e| failed(format!("cannot read the run's parts: {e}")))?;
@@ -284,9 +298,29 @@ pub fn execute(
 
 /// Refuses execution flags that cannot work, before anything is written.
 pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
+    if let Some(t) = exec.threads {
+        if !(1..=MAX_THREADS).contains(&t) {
+            return Err(bad_input(format!("--threads: 1 to {MAX_THREADS}, got {t}")));
+        }
+    }
+    if !(1..=u16::MAX as usize).contains(&exec.in_flight) {
+        return Err(bad_input(format!("--in-flight: 1 to {}, got {}", u16::MAX, exec.in_flight)));
+    }
+    if !ROUND_TIMEOUT_MS.contains(&exec.round_timeout_ms) {
+        return Err(bad_input(format!(
+            "--round-timeout-ms: {} to {} ms, got {}",
+            ROUND_TIMEOUT_MS.start(),
+            ROUND_TIMEOUT_MS.end(),
+            exec.round_timeout_ms
+        )));
+    }
     if let Some(f) = exec.rt_factor {
-        if !(f.is_finite() && f > 0.0) {
-            return Err(bad_input(format!("--rt-factor: must be a positive number, got {f}")));
+        if !(f.is_finite() && RT_FACTOR.contains(&f)) {
+            return Err(bad_input(format!(
+                "--rt-factor: a number from {:e} to {:e}, got {f}",
+                RT_FACTOR.start(),
+                RT_FACTOR.end()
+            )));
         }
         if exec.transport != Transport::Iceoryx2 {
             return Err(bad_input("--rt-factor: paces the co-sim's clock; it needs --transport iceoryx2"));
@@ -300,10 +334,27 @@ pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
     Ok(())
 }
 
+/// Refuses a campaign too large to hold its results in memory.
+pub fn check_size(campaign: &Campaign) -> Result<(), Failure> {
+    let episodes = campaign.episodes();
+    let (limit, what) = if campaign.tracing() {
+        (MAX_TRACED_EPISODES, "with the trace on (`--no-trace` or `[run] trace = false` allows more)")
+    } else {
+        (MAX_EPISODES, "per launch")
+    };
+    if episodes > limit {
+        return Err(bad_input(format!(
+            "episodes: {episodes} asked for, at most {limit} {what}; split the campaign into several launches (seeds or --shard)"
+        )));
+    }
+    Ok(())
+}
+
 /// `auvsim run`: returns the out folder.
 pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Failure> {
     check_exec(&args.exec)?;
     let scenario = load_scenario(args)?;
+    check_size(&Campaign::single(Arc::new(scenario.clone())))?;
     let dir = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
     write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
         .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
@@ -372,9 +423,9 @@ pub fn source_root() -> std::path::PathBuf {
 /// Runs the launcher's command line; returns the exit status.
 pub fn main_with(cli: Cli) -> i32 {
     let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        let _ = ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst));
+    if let Err(e) = signals::install(&interrupted) {
+        eprintln!("error: cannot install the signal handlers: {e}");
+        return EXIT_FAILED;
     }
     let result = match &cli.command {
         Command::Run(args) => run(args, &interrupted).map(|_| ()),

@@ -5,15 +5,17 @@
 //! [`CoSim`] kills whatever still runs and removes the run's shared-memory
 //! files, on success, on error and on interrupt alike.
 
+use super::signals::Stop;
 use crate::ids::Role;
 use crate::ipc::cleanup::remove_prefix_files;
+use crate::ipc::control::ClockLine;
 use crate::ipc::parts::clock_error_path;
 use crate::ipc::wait::WaitMode;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -41,9 +43,13 @@ pub enum Progress {
 /// Why a co-sim run ended early.
 #[derive(Debug)]
 pub struct RunFailure {
-    pub interrupted: bool,
+    /// The signal that stopped it, if one did.
+    pub stopped_by: Option<Stop>,
     pub message: String,
 }
+
+/// How long processes asked to end in order get before they are SIGKILLed.
+pub const GRACE: Duration = Duration::from_secs(2);
 
 struct Proc {
     name: String,
@@ -102,6 +108,27 @@ impl CoSim {
         remove_prefix_files(&self.prefix);
     }
 
+    /// Asks the clock to end the run in order (SIGTERM: it tells every
+    /// federate to shut down, so each flushes what it finished and exits),
+    /// and waits up to `grace` for every process to exit by itself; the
+    /// teardown SIGKILLs what is left.
+    fn end_in_order(&mut self, grace: Duration) {
+        if let Some(clock) = self.procs.first_mut() {
+            if matches!(clock.child.try_wait(), Ok(None)) {
+                signal(clock.child.id(), "-TERM");
+            }
+        }
+        self.wait_all(grace);
+    }
+
+    /// Waits up to `grace` for every process to exit by itself.
+    fn wait_all(&mut self, grace: Duration) {
+        let deadline = Instant::now() + grace;
+        while Instant::now() < deadline && self.procs.iter_mut().any(|p| matches!(p.child.try_wait(), Ok(None))) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
     /// Runs the co-sim to its end. `progress` sees each finished episode.
     pub fn run(
         run_dir: &Path,
@@ -110,7 +137,7 @@ impl CoSim {
         interrupted: &AtomicBool,
         mut progress: impl FnMut(Progress),
     ) -> Result<(), RunFailure> {
-        let fail = |message: String| RunFailure { interrupted: false, message };
+        let fail = |message: String| RunFailure { stopped_by: None, message };
         let mut cosim = CoSim { procs: Vec::new(), prefix: opts.prefix.clone() };
         let common = |cmd: &mut Command| {
             cmd.arg("--run-dir")
@@ -145,7 +172,7 @@ impl CoSim {
             .args(opts.rt_factor.map(|f| ["--rt-factor".to_string(), f.to_string()]).into_iter().flatten())
             .stdout(Stdio::piped());
         let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
-        let stdout = child.stdout.take().expect("piped");
+        let Some(stdout) = child.stdout.take() else { return Err(fail("the clock has no stdout".into())) };
         cosim.procs.push(Proc { name: "clock".into(), child, faulted: false, incarnation: 0 });
         let (lines_tx, lines) = mpsc::channel::<String>();
         std::thread::spawn(move || {
@@ -155,8 +182,8 @@ impl CoSim {
                 }
             }
         });
-        match lines.recv_timeout(Duration::from_secs(20)) {
-            Ok(l) if l == "READY" => {}
+        match lines.recv_timeout(Duration::from_secs(20)).map(|l| l.parse::<ClockLine>()) {
+            Ok(Ok(ClockLine::Ready)) => {}
             _ => {
                 return Err(fail(clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into())));
             }
@@ -172,73 +199,128 @@ impl CoSim {
             cosim.procs.push(Proc { name: role.to_string(), child, faulted: false, incarnation: 0 });
         }
 
+        // The launcher's watchdog of the clock: the clock says something at
+        // least every heartbeat while it runs, so silence for a whole round
+        // budget means it is stopped or hung (its own watchdog covers the
+        // federates).
+        let budget = Duration::from_millis(opts.round_timeout_ms);
+        let mut heard = Instant::now();
         // Processes stopped by a `pause` fault, with when to continue them.
         let mut paused: Vec<(Instant, u32)> = Vec::new();
         loop {
+            let clock_pid = cosim.procs[0].child.id();
             paused.retain(|(when, pid)| {
                 let due = Instant::now() >= *when;
                 if due {
                     signal(*pid, "-CONT");
+                    if *pid == clock_pid {
+                        heard = Instant::now();
+                    }
                 }
                 !due
             });
-            if interrupted.load(Ordering::SeqCst) {
-                return Err(RunFailure { interrupted: true, message: "interrupted (Ctrl-C)".into() });
+            if let Some(stop) = Stop::received(interrupted) {
+                cosim.end_in_order(GRACE);
+                return Err(RunFailure { stopped_by: Some(stop), message: stop.describe().into() });
             }
-            while let Ok(line) = lines.try_recv() {
-                if line == "EPISODE" {
-                    progress(Progress::Episode);
-                } else if let Some(c) = line.strip_prefix("CELL ").and_then(|n| n.parse().ok()) {
-                    progress(Progress::Cell(c));
-                } else if let Some(rest) = line.strip_prefix("FAULT pause ") {
-                    // SIGSTOP now, SIGCONT after the given wall seconds.
-                    let mut it = rest.split_whitespace();
-                    let (name, secs) = (it.next().unwrap_or(""), it.next().and_then(|s| s.parse::<f64>().ok()));
-                    if let (Some(p), Some(secs)) = (cosim.procs.iter().find(|p| p.name == name), secs) {
-                        let pid = p.child.id();
-                        signal(pid, "-STOP");
-                        paused.push((Instant::now() + Duration::from_secs_f64(secs), pid));
+            // Everything the clock said since the last look.
+            let mut next = lines.recv_timeout(Duration::from_millis(5)).ok();
+            while let Some(line) = next.take() {
+                heard = Instant::now();
+                let line = match line.parse::<ClockLine>() {
+                    Ok(l) => l,
+                    Err(e) => {
+                        cosim.end_in_order(GRACE);
+                        return Err(fail(format!("protocol error: {e}")));
                     }
-                } else if let Some(name) = line.strip_prefix("FAULT restart ") {
-                    // SIGKILL, reap, and start a fresh process, which the clock awaits.
-                    let role: Role = name.parse().map_err(|e| fail(format!("clock asked to restart {name}: {e}")))?;
-                    if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
-                        let _ = p.child.kill();
-                        let _ = p.child.wait();
-                        p.incarnation += 1;
-                        p.child = spawn_federate(role, p.incarnation)?;
+                };
+                match line {
+                    ClockLine::Ready | ClockLine::Alive => {}
+                    ClockLine::Episode => progress(Progress::Episode),
+                    ClockLine::Cell(c) => progress(Progress::Cell(c)),
+                    ClockLine::Pause { target, seconds } => {
+                        // SIGSTOP now, SIGCONT after the given wall seconds.
+                        if let Some(p) = cosim.procs.iter().find(|p| p.name == target) {
+                            let pid = p.child.id();
+                            let hold = Duration::try_from_secs_f64(seconds).unwrap_or(Duration::MAX);
+                            let when = Instant::now().checked_add(hold).unwrap_or_else(|| Instant::now() + budget);
+                            signal(pid, "-STOP");
+                            paused.push((when, pid));
+                        }
                     }
-                } else if let Some(name) = line.strip_prefix("FAULT kill ") {
-                    // The fault plan: the clock has stopped granting it; kill it for real.
-                    if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
-                        p.faulted = true;
-                        let _ = p.child.kill();
+                    ClockLine::Restart(role) => {
+                        // SIGKILL, reap, and start a fresh process, which the clock awaits.
+                        let name = role.to_string();
+                        if let Some(k) = cosim.procs.iter().position(|p| p.name == name) {
+                            let p = &mut cosim.procs[k];
+                            let _ = p.child.kill();
+                            let _ = p.child.wait();
+                            p.incarnation += 1;
+                            let incarnation = p.incarnation;
+                            match spawn_federate(role, incarnation) {
+                                Ok(child) => cosim.procs[k].child = child,
+                                Err(e) => {
+                                    cosim.end_in_order(GRACE);
+                                    return Err(e);
+                                }
+                            }
+                        }
+                    }
+                    ClockLine::Kill(role) => {
+                        // The fault plan: the clock has stopped granting it; kill it for real.
+                        let name = role.to_string();
+                        if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
+                            p.faulted = true;
+                            let _ = p.child.kill();
+                        }
                     }
                 }
+                next = lines.try_recv().ok();
             }
             let clock_status = cosim.procs[0].child.try_wait().map_err(|e| fail(e.to_string()))?;
             if let Some(status) = clock_status {
                 if status.success() {
                     return cosim.wait_federates(Duration::from_secs(5)).map_err(fail);
                 }
+                // The clock has told the federates to shut down: they flush and exit.
                 let why = clock_error(run_dir).unwrap_or_else(|| format!("the clock {}", describe_status(status)));
+                if status.code().is_some() {
+                    cosim.wait_all(GRACE);
+                }
                 return Err(fail(why));
+            }
+            let clock_paused = paused.iter().any(|(_, pid)| *pid == clock_pid);
+            if !clock_paused && heard.elapsed() > budget {
+                // SIGKILL works on a stopped process; the federates have
+                // flushed every episode they reported, and without a clock
+                // they cannot end by themselves.
+                let _ = cosim.procs[0].child.kill();
+                return Err(fail(format!(
+                    "the clock (pid {clock_pid}) did not finish a round within {} ms (stopped or hung)",
+                    budget.as_millis()
+                )));
             }
             // A federate exits with success only after the clock's shutdown; the
             // clock notices one that exits early. Anything else is a failure.
+            let mut died = None;
             for p in &mut cosim.procs[1..] {
                 if let Some(status) = p.child.try_wait().map_err(|e| fail(e.to_string()))? {
                     if !status.success() && !p.faulted {
-                        return Err(fail(format!(
+                        died = Some(format!(
                             "process {} (pid {}) {} during the run",
                             p.name,
                             p.child.id(),
                             describe_status(status)
-                        )));
+                        ));
+                        break;
                     }
                 }
             }
-            std::thread::sleep(Duration::from_millis(5));
+            if let Some(message) = died {
+                // The others end in order and keep what they finished.
+                cosim.end_in_order(GRACE);
+                return Err(fail(message));
+            }
         }
     }
 

@@ -60,9 +60,10 @@ fn rt_factor_keeps_simulated_time_in_step_with_wall_time() {
     assert!(off > -0.01 && off < 0.05, "paced {} s for a {} s target: {rt:?}", rt.paced_wall_s, rt.target_wall_s);
     assert_eq!(summary(&out)["in_flight"], 1, "pacing keeps one episode in flight");
 
-    for (bad, needle) in
-        [(vec!["--rt-factor", "0"], "positive"), (vec!["--rt-factor", "2", "--transport", "inproc"], "iceoryx2")]
-    {
+    for (bad, needle) in [
+        (vec!["--rt-factor", "0"], "--rt-factor: a number from"),
+        (vec!["--rt-factor", "2", "--transport", "inproc"], "iceoryx2"),
+    ] {
         let path = tmp.path().join("rt.toml");
         let out = tmp.path().join("refused");
         let mut args = vec!["run", path.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()];

@@ -263,7 +263,12 @@ pub struct Scheduler {
 
 impl Scheduler {
     /// `work`: per cell, the episodes to run, in the order cells start.
-    pub fn new(n_feds: usize, in_flight: usize, work: Vec<(u32, std::ops::Range<u32>)>, cells: Vec<Arc<Scenario>>) -> Self {
+    pub fn new(
+        n_feds: usize,
+        in_flight: usize,
+        work: Vec<(u32, std::ops::Range<u32>)>,
+        cells: Vec<Arc<Scenario>>,
+    ) -> Self {
         let k = in_flight.clamp(1, u16::MAX as usize);
         let mut queues: Vec<std::ops::Range<u32>> = vec![0..0; cells.len()];
         let mut cell_order = Vec::new();
@@ -431,7 +436,6 @@ impl Scheduler {
         Some((round, (cell, episode)))
     }
 
-
     /// The next episode to begin: the first in work order whose cell allows
     /// it. A learning cell begins no episode of a new batch while episodes of
     /// the previous batch still run (`learning.rs`), so what an episode learns
@@ -513,7 +517,6 @@ impl Scheduler {
         }
     }
 
-
     /// The (cell, episode) a slot is running, if any.
     pub fn slot_of(&self, slot: u16) -> Option<(u32, u32)> {
         match self.slots.get(slot as usize) {
@@ -569,13 +572,27 @@ mod tests {
         for e in &r.entries[0] {
             sch.report(
                 FedId(0),
-                &Report { slot: e.slot, has_next: true, next: Instant::new(5, 0), sent_to: 0, restart: false, finished: false },
+                &Report {
+                    slot: e.slot,
+                    has_next: true,
+                    next: Instant::new(5, 0),
+                    sent_to: 0,
+                    restart: false,
+                    finished: false,
+                },
             );
         }
         for e in &r.entries[1] {
             sch.report(
                 FedId(1),
-                &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false, finished: false },
+                &Report {
+                    slot: e.slot,
+                    has_next: false,
+                    next: Instant::ZERO,
+                    sent_to: 0,
+                    restart: false,
+                    finished: false,
+                },
             );
         }
         let r = sch.next_round().unwrap().unwrap();
@@ -584,7 +601,14 @@ mod tests {
         for e in &r.entries[0] {
             sch.report(
                 FedId(0),
-                &Report { slot: e.slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false, finished: false },
+                &Report {
+                    slot: e.slot,
+                    has_next: false,
+                    next: Instant::ZERO,
+                    sent_to: 0,
+                    restart: false,
+                    finished: false,
+                },
             );
         }
         let r = sch.next_round().unwrap().unwrap();

@@ -2,9 +2,9 @@
 //! episodes in flight, each with its own time), and watches every round with
 //! a wall-clock budget.
 
+use super::control::{ClockLine, ControlOut};
 use super::parts::{clock_error_path, parts_dir, write_clock_report, ClockReport};
 use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
-use super::control::{ClockLine, ControlOut};
 use super::wait::{waitset, WaitMode, Waiter};
 use super::wire::{DoneHeader, GrantEntry, GrantHeader, Report, HELLO_ROUND};
 use super::Ctx;
@@ -113,7 +113,8 @@ struct Ports<'a, 'g, 'ws, 'att> {
 }
 
 /// What the clock does while it waits: say it is alive, notice that the
-/// launcher is gone, and (outside the shutdown) honour a stop request.
+/// launcher is gone, and between rounds (outside the shutdown) honour a
+/// stop request.
 struct Watch<'a> {
     control: &'a mut ControlOut,
     stop: &'a AtomicBool,
@@ -125,6 +126,13 @@ impl Watch<'_> {
     fn idle(&mut self) -> anyhow::Result<()> {
         self.control.alive();
         anyhow::ensure!(std::os::unix::process::parent_id() == self.launcher, "clock: the launcher is gone, exiting");
+        Ok(())
+    }
+
+    /// Between rounds only: a round cut short would leave federates sending
+    /// to peers that have already shut down.
+    fn between_rounds(&mut self) -> anyhow::Result<()> {
+        self.idle()?;
         if self.honour_stop && self.stop.load(Ordering::SeqCst) {
             return Err(StopRequested.into());
         }
@@ -135,7 +143,7 @@ impl Watch<'_> {
     fn nap(&mut self, d: Duration) -> anyhow::Result<()> {
         let until = std::time::Instant::now().checked_add(d);
         loop {
-            self.idle()?;
+            self.between_rounds()?;
             let now = std::time::Instant::now();
             let left = until.map_or(Duration::MAX, |u| u.saturating_duration_since(now));
             if left.is_zero() {
@@ -244,7 +252,8 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
     let busy_wait = crate::timing::BusyWait::default();
-    let ports = Ports { links: &links, dones: &dones, waiter: &waiter, cfg: &cfg, wait: args.wait, busy_wait: &busy_wait };
+    let ports =
+        Ports { links: &links, dones: &dones, waiter: &waiter, cfg: &cfg, wait: args.wait, busy_wait: &busy_wait };
 
     // Tell the launcher the clock's services exist: federates may start.
     let mut control = ControlOut::new(round_budget);
@@ -311,12 +320,11 @@ impl<'c> Clock<'c> {
         let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
         // A killed process takes every episode in flight with it: with a fault
         // plan, episodes run one at a time so the loss happens at its simulated time only.
-        let in_flight =
-            if campaign.cells.iter().any(|c| c.scenario.has_process_deaths()) || args.rt_factor.is_some() {
-                1
-            } else {
-                args.in_flight
-            };
+        let in_flight = if campaign.cells.iter().any(|c| c.scenario.has_process_deaths()) || args.rt_factor.is_some() {
+            1
+        } else {
+            args.in_flight
+        };
         Clock {
             campaign,
             scheduler: Scheduler::new(n_feds, in_flight, campaign.work(), cells),
@@ -344,7 +352,7 @@ impl<'c> Clock<'c> {
         startup_budget: Duration,
     ) -> anyhow::Result<()> {
         loop {
-            watch.idle()?;
+            watch.between_rounds()?;
             let round = match self.scheduler.next_round() {
                 Ok(Some(round)) => round,
                 Ok(None) => return Ok(()),

@@ -168,7 +168,14 @@ pub fn lockstep_worker(prefix: &str, index: usize, n: usize, mode: WaitMode) -> 
     let waiter = Waiter { mode, waitset: &ws, guard: &guard, listener: &listener };
     let mut idle = || Ok(());
     // The small message: one report, as a federate sends the clock.
-    let reply = crate::clock::Report { slot: 0, has_next: true, next: Instant::ZERO, sent_to: 0, restart: false, finished: false };
+    let reply = crate::clock::Report {
+        slot: 0,
+        has_next: true,
+        next: Instant::ZERO,
+        sent_to: 0,
+        restart: false,
+        finished: false,
+    };
     loop {
         let poll = || Ok(grants.receive().ctx("receive")?.map(|s| *s.user_header()));
         let h: GrantHeader = waiter

@@ -3,6 +3,16 @@
 use crate::time::{secs_to_us, Micros};
 use serde::{Deserialize, Serialize};
 
+/// The largest coordinate a position may have, km (team starts and plan
+/// points): a thousand times the Earth's diameter, so no input can make a
+/// position or a distance non-finite at run time (docs/DECISIONS.md).
+pub const MAX_COORDINATE_KM: f64 = 1.0e6;
+
+/// The largest displacement one surfacing may get from the current, km (its
+/// mean, standard deviation or scripted `dx`/`dy`; a variance up to its
+/// square): a quarter of the Earth's circumference.
+pub const MAX_DISPLACEMENT_KM: f64 = 1.0e4;
+
 /// Physical and communication constants of one scenario.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {

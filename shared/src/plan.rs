@@ -17,7 +17,12 @@
 //! the AUV is linked with every listed partner, and `CANCONNECT(j, k, …)`
 //! holds when it is (docs/DECISIONS.md, N-vehicle teams). [`table1_for`]
 //! generates Table I's path flown by N vehicles.
+//!
+//! Parsing refuses a plan that could never run to END: unmatched CONNECTs,
+//! a CONNECT to oneself, coordinates beyond ±`MAX_COORDINATE_KM`, and
+//! rendezvous orders that deadlock (the error names the wait-for cycle).
 
+use crate::params::MAX_COORDINATE_KM;
 use glam::DVec2;
 use iceoryx2::prelude::ZeroCopySend;
 use serde::Serialize;
@@ -180,13 +185,26 @@ pub struct TeamPlan {
 }
 
 /// A plan that could not be read, with the line (and column) it fails at.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("plan line {line}, column {column}: {message}")]
+/// Column 0: the problem spans several lines, which the message names
+/// (`line` is the first of them).
+#[derive(Clone, Debug, PartialEq)]
 pub struct PlanError {
     pub line: usize,
     pub column: usize,
     pub message: String,
 }
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.column == 0 {
+            f.write_str(&self.message)
+        } else {
+            write!(f, "plan line {}, column {}: {}", self.line, self.column, self.message)
+        }
+    }
+}
+
+impl std::error::Error for PlanError {}
 
 fn err(line: usize, column: usize, message: impl Into<String>) -> PlanError {
     PlanError { line, column, message: message.into() }
@@ -241,7 +259,9 @@ impl TeamPlan {
         validate_steps(&auvs)?;
         let steps: Vec<Vec<Step>> = auvs.into_iter().map(|(_, s)| s).collect();
         let (rendezvous, connect_index) = pair_connects(&steps)?;
-        Ok(TeamPlan { auvs: steps, rendezvous, connect_index })
+        let plan = TeamPlan { auvs: steps, rendezvous, connect_index };
+        plan.check_rendezvous_order()?;
+        Ok(plan)
     }
 
     pub fn n_auvs(&self) -> usize {
@@ -255,6 +275,66 @@ impl TeamPlan {
     /// The rendezvous a CONNECT step belongs to.
     pub fn rendezvous_of(&self, auv: u16, step: usize) -> Option<&Rendezvous> {
         self.connect_index.get(&(auv, step)).map(|id| &self.rendezvous[*id as usize])
+    }
+
+    /// Refuses rendezvous orders that can never complete. Steps through every
+    /// AUV's sequence of rendezvous, completing one when all its members have
+    /// reached their CONNECT of it; if the AUVs get stuck before their last,
+    /// each stuck AUV waits for a member that is stuck at an earlier one, and
+    /// the error names a cycle of that wait-for graph with the plan lines.
+    fn check_rendezvous_order(&self) -> Result<(), PlanError> {
+        let n = self.n_auvs();
+        // AUV i's rendezvous ids in plan order (`connect_index` is ordered by (auv, step)).
+        let mut order: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (&(auv, _), &id) in &self.connect_index {
+            order[auv as usize - 1].push(id);
+        }
+        let mut at = vec![0usize; n];
+        let current = |at: &[usize], auv: u16| order[auv as usize - 1].get(at[auv as usize - 1]).copied();
+        loop {
+            let mut progress = false;
+            for r in &self.rendezvous {
+                if r.members.iter().all(|m| current(&at, *m) == Some(r.id)) {
+                    for m in &r.members {
+                        at[*m as usize - 1] += 1;
+                    }
+                    progress = true;
+                }
+            }
+            if !progress {
+                break;
+            }
+        }
+        // A stuck AUV, at rendezvous r: it waits for the lowest member not at r.
+        // That member has not passed r either (r never completed), so it is stuck too.
+        let waits = |auv: u16| -> Option<(usize, u16)> {
+            let r = &self.rendezvous[current(&at, auv)? as usize];
+            let me = r.members.iter().position(|m| *m == auv).expect("a member");
+            let other = *r.members.iter().find(|m| **m != auv && current(&at, **m) != Some(r.id))?;
+            Some((self.steps(auv)[r.steps[me]].line, other))
+        };
+        let Some(first) = (1..=n as u16).find(|a| waits(*a).is_some()) else { return Ok(()) };
+        let mut path = vec![first];
+        let cycle = loop {
+            let (_, next) = waits(*path.last().expect("non-empty")).expect("a stuck AUV waits for a stuck one");
+            if let Some(k) = path.iter().position(|a| *a == next) {
+                break path.split_off(k);
+            }
+            path.push(next);
+        };
+        let low = (0..cycle.len()).min_by_key(|k| cycle[*k]).expect("non-empty");
+        let cycle: Vec<u16> = cycle[low..].iter().chain(&cycle[..low]).copied().collect();
+        let mut message = String::from("the rendezvous can never complete: ");
+        for (k, auv) in cycle.iter().enumerate() {
+            let (line, other) = waits(*auv).expect("stuck");
+            if k > 0 {
+                message.push_str(", which");
+            } else {
+                message.push_str(&format!("AUV {auv}"));
+            }
+            message.push_str(&format!(" waits (line {line}) for AUV {other}"));
+        }
+        Err(err(waits(cycle[0]).expect("stuck").0, 0, message))
     }
 
     /// The canonical text, as it is delivered to the AUVs.
@@ -292,10 +372,12 @@ fn parse_step(body: &str, line: usize) -> Result<Step, PlanError> {
         let w = args[k];
         let col = action_text.find(w).unwrap_or(0) + 1;
         let v: f64 = w.parse().map_err(|_| err(line, col, format!("`{w}` is not a number")))?;
-        if v.is_finite() {
-            Ok(v)
-        } else {
+        if !v.is_finite() {
             Err(err(line, col, format!("`{w}` is not a finite number")))
+        } else if v.abs() > MAX_COORDINATE_KM {
+            Err(err(line, col, format!("`{w}` is beyond ±{MAX_COORDINATE_KM} km")))
+        } else {
+            Ok(v)
         }
     };
     let arity = |k: usize| -> Result<(), PlanError> {
@@ -364,11 +446,10 @@ fn parse_rationale(text: &str, line: usize, col: usize) -> Result<Rationale, Pla
             return Err(err(line, col, format!("{} takes {k} argument(s), found {}", name.trim(), args.len())));
         }
         args.iter()
-            .map(|a| {
-                a.parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| err(line, col, format!("`{a}` is not a finite number")))
+            .map(|a| match a.parse::<f64>() {
+                Ok(v) if v.is_finite() && v.abs() <= MAX_COORDINATE_KM => Ok(v),
+                Ok(v) if v.is_finite() => Err(err(line, col, format!("`{a}` is beyond ±{MAX_COORDINATE_KM} km"))),
+                _ => Err(err(line, col, format!("`{a}` is not a finite number"))),
             })
             .collect()
     };
@@ -470,12 +551,18 @@ fn validate_steps(auvs: &[(usize, Vec<Step>)]) -> Result<(), PlanError> {
             }
             let partner_ok = |p: Partners| p.iter().all(|j| j != me && j <= n);
             if let Action::Connect(j) = step.action {
+                if j.contains(me) {
+                    return Err(err(step.line, 1, format!("AUV {me} cannot CONNECT to itself")));
+                }
                 if !partner_ok(j) {
                     return Err(err(step.line, 1, format!("CONNECT {j}: no such partner for AUV {me} (team of {n})")));
                 }
             }
             for r in &step.rationales {
                 if let Rationale::CanConnect(j) = r {
+                    if j.contains(me) {
+                        return Err(err(step.line, 1, format!("{r}: AUV {me} cannot CONNECT to itself")));
+                    }
                     if !partner_ok(*j) {
                         return Err(err(step.line, 1, format!("{r}: no such partner for AUV {me}")));
                     }
@@ -673,6 +760,83 @@ mod tests {
         let bad = "AUV 1\nINITIAL\nCONNECT 2 3\nEND\nAUV 2\nINITIAL\nCONNECT 1 3\nEND\nAUV 3\nINITIAL\nEND\n";
         let e = TeamPlan::parse(bad).unwrap_err();
         assert!(e.message.contains("no matching CONNECT 1 2 in AUV 3's plan"), "{e}");
+    }
+
+    #[test]
+    fn a_connect_to_oneself_is_named_as_such() {
+        let text = "AUV 1\nINITIAL\nCONNECT 1\nEND\nAUV 2\nINITIAL\nEND\n";
+        let e = TeamPlan::parse(text).unwrap_err();
+        assert_eq!(e.to_string(), "plan line 3, column 1: AUV 1 cannot CONNECT to itself");
+        let text = "AUV 1\nINITIAL\nCONNECT 2\nEND\nAUV 2\nINITIAL\nCONNECT 1 2\nEND\n";
+        assert_eq!(
+            TeamPlan::parse(text).unwrap_err().to_string(),
+            "plan line 7, column 1: AUV 2 cannot CONNECT to itself"
+        );
+        let text = "AUV 1\nINITIAL\nYOYO 1 1; CANCONNECT(1)\nEND\nAUV 2\nINITIAL\nEND\n";
+        let e = TeamPlan::parse(text).unwrap_err();
+        assert_eq!(e.to_string(), "plan line 3, column 1: CANCONNECT(1): AUV 1 cannot CONNECT to itself");
+    }
+
+    const CYCLE3: &str = "AUV 1\nINITIAL\nCONNECT 2\nYOYO 2 2\nCONNECT 3\nEND\n\
+                          AUV 2\nINITIAL\nCONNECT 3\nCONNECT 1\nEND\n\
+                          AUV 3\nINITIAL\nGOTO 1 1\nCONNECT 1\nCONNECT 2\nEND\n";
+
+    #[test]
+    fn a_rendezvous_order_that_can_never_complete_names_its_cycle() {
+        let e = TeamPlan::parse(CYCLE3).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "the rendezvous can never complete: AUV 1 waits (line 3) for AUV 2, \
+             which waits (line 9) for AUV 3, which waits (line 15) for AUV 1"
+        );
+        assert_eq!(e.line, 3);
+        // A two-cycle through a three-way rendezvous: AUV 3 is at it, AUV 1 is not.
+        let text = "AUV 1\nINITIAL\nCONNECT 2\nCONNECT 2 3\nEND\n\
+                    AUV 2\nINITIAL\nCONNECT 1 3\nCONNECT 1\nEND\n\
+                    AUV 3\nINITIAL\nCONNECT 1 2\nEND\n";
+        let e = TeamPlan::parse(text).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "the rendezvous can never complete: AUV 1 waits (line 3) for AUV 2, which waits (line 8) for AUV 1"
+        );
+        // Only the cycle is named, not a stuck AUV waiting on it (AUV 1 on AUV 2).
+        let text = "AUV 1\nINITIAL\nCONNECT 2\nEND\n\
+                    AUV 2\nINITIAL\nCONNECT 3\nCONNECT 1\nCONNECT 4\nEND\n\
+                    AUV 3\nINITIAL\nCONNECT 4\nCONNECT 2\nEND\n\
+                    AUV 4\nINITIAL\nCONNECT 2\nCONNECT 3\nEND\n";
+        assert_eq!(
+            TeamPlan::parse(text).unwrap_err().to_string(),
+            "the rendezvous can never complete: AUV 2 waits (line 7) for AUV 3, \
+             which waits (line 13) for AUV 4, which waits (line 18) for AUV 2"
+        );
+    }
+
+    #[test]
+    fn rendezvous_orders_that_can_complete_pass() {
+        // Interleaved but completable: 1-2, then 1-3, then 2-3.
+        let text = "AUV 1\nINITIAL\nCONNECT 2\nCONNECT 3\nEND\n\
+                    AUV 2\nINITIAL\nCONNECT 1\nCONNECT 3\nEND\n\
+                    AUV 3\nINITIAL\nCONNECT 1\nCONNECT 2\nEND\n";
+        assert_eq!(TeamPlan::parse(text).unwrap().rendezvous.len(), 3);
+        // Pairs and the whole team mixed, as in tests/cosim.rs's three-AUV plan.
+        let text = "AUV 1\nINITIAL\nCONNECT 2\nCONNECT 2 3\nEND\n\
+                    AUV 2\nINITIAL\nCONNECT 1\nCONNECT 1 3\nEND\n\
+                    AUV 3\nINITIAL\nGOTO 1 5\nCONNECT 1 2\nEND\n";
+        TeamPlan::parse(text).unwrap();
+        TeamPlan::parse(TABLE1).unwrap();
+        for n in [2, 3, 8, 60] {
+            TeamPlan::parse(&table1_for(n)).unwrap();
+        }
+    }
+
+    #[test]
+    fn plan_coordinates_are_bounded() {
+        let e = TeamPlan::parse("AUV 1\nINITIAL\nGOTO 1 2e6\nEND\n").unwrap_err();
+        assert_eq!((e.line, e.column), (3, 8));
+        assert!(e.message.contains("beyond ±1000000 km"), "{e}");
+        let e = TeamPlan::parse("AUV 1\nINITIAL\nGOTO 1 2; AT(-1e7, 0)\nEND\n").unwrap_err();
+        assert!(e.message.contains("`-1e7` is beyond ±1000000 km"), "{e}");
+        TeamPlan::parse("AUV 1\nINITIAL\nGOTO -1e6 1e6; AT(-1e6, 1e6)\nEND\n").unwrap();
     }
 
     proptest::proptest! {

@@ -31,7 +31,7 @@ pub struct Cell {
 
 impl Cell {
     pub fn runs(&self) -> u32 {
-        self.scenario.episodes
+        self.scenario.episodes()
     }
 }
 

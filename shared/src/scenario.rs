@@ -5,10 +5,10 @@
 //! message naming the key (or plan line), never silently ignored.
 
 use crate::current::CurrentModel;
-use crate::params::Params;
+use crate::params::{Params, MAX_COORDINATE_KM, MAX_DISPLACEMENT_KM};
 use crate::plan::{RationaleKind, TeamPlan};
 use crate::policy::{PolicyKind, PolicySpec};
-use crate::time::{secs_to_us, Micros};
+use crate::time::{checked_secs_to_us, Micros, MAX_SIM_SECS};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -160,8 +160,9 @@ pub struct ConstantsFile {
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TeamFile {
-    /// Start position of AUV i at index i-1, `[x, y]` in km.
-    pub start: Option<Vec<[f64; 2]>>,
+    /// Start position of AUV i at index i-1, `[x, y]` in km (exactly two
+    /// numbers each: checked in `resolve`, which names the entry).
+    pub start: Option<Vec<Vec<f64>>>,
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -296,7 +297,8 @@ pub struct Learning {
 pub struct Scenario {
     pub name: String,
     pub seed: u64,
-    pub episodes: u32,
+    /// Set only through [`Scenario::set_episodes`], which checks the fault plan.
+    episodes: u32,
     pub params: Params,
     pub starts: Vec<DVec2>,
     #[serde(skip)]
@@ -358,9 +360,18 @@ impl Scenario {
         let params = Params {
             speed: positive("constants.speed_km_s", c.speed_km_s, d.speed)?,
             wifi_range: non_negative("constants.wifi_range_km", c.wifi_range_km, d.wifi_range)?,
-            satellite_cost: non_negative("constants.satellite_cost_s", c.satellite_cost_s, d.satellite_cost)?,
-            wifi_attempt_cost: positive("constants.wifi_attempt_cost_s", c.wifi_attempt_cost_s, d.wifi_attempt_cost)?,
-            max_wifi_wait: positive("constants.max_wifi_wait_s", c.max_wifi_wait_s, d.max_wifi_wait)?,
+            satellite_cost: sim_duration(
+                "constants.satellite_cost_s",
+                non_negative("constants.satellite_cost_s", c.satellite_cost_s, d.satellite_cost)?,
+            )?,
+            wifi_attempt_cost: sim_duration(
+                "constants.wifi_attempt_cost_s",
+                positive("constants.wifi_attempt_cost_s", c.wifi_attempt_cost_s, d.wifi_attempt_cost)?,
+            )?,
+            max_wifi_wait: sim_duration(
+                "constants.max_wifi_wait_s",
+                positive("constants.max_wifi_wait_s", c.max_wifi_wait_s, d.max_wifi_wait)?,
+            )?,
             gps_tolerance: non_negative("constants.gps_tolerance_km", c.gps_tolerance_km, d.gps_tolerance)?,
         };
 
@@ -399,34 +410,48 @@ impl Scenario {
                 if list.len() != n {
                     return Err(bad(format!("team.start: {} positions for a plan of {n} AUVs", list.len())));
                 }
-                for (k, [x, y]) in list.iter().enumerate() {
+                let mut starts = Vec::with_capacity(n);
+                for (k, xy) in list.iter().enumerate() {
+                    let &[x, y] = xy.as_slice() else {
+                        return Err(bad(format!(
+                            "team.start[{k}]: a position is two numbers [x, y] in km, got {}",
+                            xy.len()
+                        )));
+                    };
                     if !x.is_finite() || !y.is_finite() {
                         return Err(bad(format!("team.start[{k}]: coordinates must be finite")));
                     }
+                    if x.abs() > MAX_COORDINATE_KM || y.abs() > MAX_COORDINATE_KM {
+                        return Err(bad(format!(
+                            "team.start[{k}]: [{}, {}] is beyond ±{MAX_COORDINATE_KM} km",
+                            show(x),
+                            show(y)
+                        )));
+                    }
+                    starts.push(DVec2::new(x, y));
                 }
-                list.iter().map(|[x, y]| DVec2::new(*x, *y)).collect()
+                starts
             }
         };
+        check_speed(&plan, &starts, params.speed)?;
 
         let current = resolve_current(file.current.unwrap_or_default(), n)?;
         let (policies, cost, learning) = resolve_replan(file.replan.unwrap_or_default(), &plan, base)?;
 
-        let fault_plan = resolve_faults(file.faults.clone().unwrap_or_default(), n, params.satellite_cost)?;
+        let run = file.run.unwrap_or_default();
+        let max_sim = sim_duration("run.max_sim_time_s", positive("run.max_sim_time_s", run.max_sim_time_s, 1.0e7)?)?;
+        let max_sim_time_us = checked_secs_to_us(max_sim).expect("checked by sim_duration");
+        let fault_plan =
+            resolve_faults(file.faults.clone().unwrap_or_default(), n, params.satellite_cost, max_sim_time_us)?;
         if cost == CostFunction::Learned && !fault_plan.restarts.is_empty() {
             return Err(bad(
                 "faults: a restart cannot be combined with replan.cost = \"learned\" (the fresh process would lose the learned table)",
             ));
         }
-        let run = file.run.unwrap_or_default();
-        let max_sim = positive("run.max_sim_time_s", run.max_sim_time_s, 1.0e7)?;
-        let episodes = file.episodes.unwrap_or(1);
-        if episodes == 0 {
-            return Err(bad("episodes: must be at least 1"));
-        }
-        Ok(Scenario {
+        let mut scenario = Scenario {
             name: file.name.unwrap_or_else(|| "unnamed".into()),
             seed: file.seed.unwrap_or(1),
-            episodes,
+            episodes: 1,
             params,
             starts,
             plan,
@@ -446,8 +471,34 @@ impl Scenario {
                 "continue" => OnVehicleLoss::Continue,
                 other => return Err(bad(format!("run.on_vehicle_loss: `{other}` (expected abort or continue)"))),
             },
-            max_sim_time_us: secs_to_us(max_sim),
-        })
+            max_sim_time_us,
+        };
+        scenario.set_episodes(file.episodes.unwrap_or(1))?;
+        Ok(scenario)
+    }
+
+    /// Episodes per run (a cell's runs).
+    pub fn episodes(&self) -> u32 {
+        self.episodes
+    }
+
+    /// Sets the episodes per run: the scenario's own `episodes`, and every
+    /// override (`--episodes`, an experiment's runs, the benchmarks) goes
+    /// through here, so a fault in an episode the run does not have is always
+    /// refused, naming it.
+    pub fn set_episodes(&mut self, n: u32) -> Result<(), ScenarioError> {
+        if n == 0 {
+            return Err(bad("episodes: must be at least 1"));
+        }
+        for (k, f) in self.fault_files.iter().enumerate() {
+            if let Some(e) = f.episode.filter(|e| *e >= n) {
+                return Err(bad(format!(
+                    "faults[{k}].episode: episode {e} is beyond a run of {n} episode(s) (they count from 0), so the fault could never fire"
+                )));
+            }
+        }
+        self.episodes = n;
+        Ok(())
     }
 
     /// The scenario as a self-contained file (inline plan): what the launcher
@@ -484,7 +535,7 @@ impl Scenario {
                 max_wifi_wait_s: Some(p.max_wifi_wait),
                 gps_tolerance_km: Some(p.gps_tolerance),
             }),
-            team: Some(TeamFile { start: Some(self.starts.iter().map(|s| [s.x, s.y]).collect()) }),
+            team: Some(TeamFile { start: Some(self.starts.iter().map(|s| vec![s.x, s.y]).collect()) }),
             plan: Some(PlanFile { file: None, inline: Some(self.plan_text.clone()), auvs: None }),
             current: Some(current),
             replan: Some(ReplanFile {
@@ -603,6 +654,102 @@ fn non_negative(key: &str, v: Option<f64>, default: f64) -> Result<f64, Scenario
     }
 }
 
+/// A number for a message: as Rust prints it, or in scientific notation when
+/// it is very large or small (`1e300`, not 301 digits).
+fn show(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e16).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// A simulated duration or instant in seconds, refused unless the co-sim can
+/// represent it (`time::checked_secs_to_us`).
+fn sim_duration(key: &str, seconds: f64) -> Result<f64, ScenarioError> {
+    match checked_secs_to_us(seconds) {
+        Some(_) => Ok(seconds),
+        None => Err(bad(format!(
+            "{key}: {} s is beyond the simulated time range (at most {MAX_SIM_SECS} s, about 285 years)",
+            show(seconds)
+        ))),
+    }
+}
+
+/// Refuses a speed at which the plan's longest leg (straight lines from the
+/// start through the plan's GOTO and YOYO points) takes longer than simulated
+/// time can represent.
+fn check_speed(plan: &TeamPlan, starts: &[DVec2], speed: f64) -> Result<(), ScenarioError> {
+    let mut longest: Option<(f64, u16, usize)> = None;
+    for (k, steps) in plan.auvs.iter().enumerate() {
+        let mut at = starts[k];
+        for step in steps {
+            if let crate::plan::Action::Goto(p) | crate::plan::Action::Yoyo(p) = step.action {
+                let d = at.distance(p);
+                if longest.is_none_or(|(l, _, _)| d > l) {
+                    longest = Some((d, k as u16 + 1, step.line));
+                }
+                at = p;
+            }
+        }
+    }
+    match longest {
+        Some((d, auv, line)) if checked_secs_to_us(d / speed).is_none() => Err(bad(format!(
+            "constants.speed_km_s: at {} km/s the plan's longest leg ({} km, AUV {auv}, plan line {line}) takes {} s, \
+             beyond the simulated time range (at most {MAX_SIM_SECS} s)",
+            show(speed),
+            show(d),
+            show(d / speed)
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// A current displacement (km), bounded by [`MAX_DISPLACEMENT_KM`].
+fn displacement(key: &str, v: f64) -> Result<f64, ScenarioError> {
+    let v = finite(key, v)?;
+    if v.abs() <= MAX_DISPLACEMENT_KM {
+        Ok(v)
+    } else {
+        Err(bad(format!("{key}: {} km is beyond the ±{MAX_DISPLACEMENT_KM} km a surfacing may be displaced", show(v))))
+    }
+}
+
+/// The longest a `pause` fault may stop a process, wall seconds (a day).
+pub const MAX_PAUSE_S: f64 = 86_400.0;
+/// The most wall time a `slow` fault may add to each step, ms (a minute).
+pub const MAX_DELAY_MS: f64 = 60_000.0;
+
+/// The optional fields each fault kind uses (the table of docs/FAULTS.md);
+/// any other field given is refused. `target` and `kind` are always required.
+pub const FAULT_FIELDS: [(&str, &[&str]); 7] = [
+    ("kill", &["at", "episode"]),
+    ("restart", &["at", "episode"]),
+    ("pause", &["at", "episode", "duration_s"]),
+    ("slow", &["at", "episode", "delay_ms"]),
+    ("outage", &["at", "until", "episode", "mode"]),
+    ("blackout", &["at", "until", "episode"]),
+    ("drop", &["probability"]),
+];
+
+impl FaultFile {
+    /// The optional fields given, by their names in the file.
+    fn given(&self) -> impl Iterator<Item = &'static str> {
+        [
+            ("at", self.at.is_some()),
+            ("until", self.until.is_some()),
+            ("episode", self.episode.is_some()),
+            ("duration_s", self.duration_s.is_some()),
+            ("delay_ms", self.delay_ms.is_some()),
+            ("mode", self.mode.is_some()),
+            ("probability", self.probability.is_some()),
+        ]
+        .into_iter()
+        .filter(|(_, given)| *given)
+        .map(|(name, _)| name)
+    }
+}
+
 /// The resolved fault plan.
 struct FaultPlan {
     losses: Vec<VehicleLoss>,
@@ -613,6 +760,25 @@ struct FaultPlan {
 
 /// A simulated time given as seconds or as a string like `"12000s"`.
 fn sim_time(key: &str, v: Option<&toml::Value>) -> Result<Micros, ScenarioError> {
+    let seconds = sim_seconds(key, v)?;
+    Ok(checked_secs_to_us(sim_duration(key, seconds)?).expect("checked by sim_duration"))
+}
+
+/// A fault's `at`: a simulated time no later than `run.max_sim_time_s`.
+fn fault_at(key: &str, v: Option<&toml::Value>, max_sim_us: Micros) -> Result<Micros, ScenarioError> {
+    let at_us = sim_time(key, v)?;
+    if at_us > max_sim_us {
+        return Err(bad(format!(
+            "{key}: {} s is after run.max_sim_time_s = {} s, so the fault could never fire",
+            show(sim_seconds(key, v)?),
+            show(crate::time::us_to_secs(max_sim_us))
+        )));
+    }
+    Ok(at_us)
+}
+
+/// The seconds of a simulated time as written, not negative.
+fn sim_seconds(key: &str, v: Option<&toml::Value>) -> Result<f64, ScenarioError> {
     let seconds = match v {
         None => return Err(bad(format!("{key}: required"))),
         Some(toml::Value::Float(v)) => *v,
@@ -626,13 +792,20 @@ fn sim_time(key: &str, v: Option<&toml::Value>) -> Result<Micros, ScenarioError>
             .map_err(|_| bad(format!("{key}: `{s}` is not a simulated time (e.g. \"12000s\" or 12000)")))?,
         Some(other) => return Err(bad(format!("{key}: `{other}` is not a simulated time"))),
     };
-    Ok(secs_to_us(non_negative(key, Some(seconds), 0.0)?))
+    non_negative(key, Some(seconds), 0.0)
 }
 
-fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Result<FaultPlan, ScenarioError> {
+fn resolve_faults(
+    faults: Vec<FaultFile>,
+    n: usize,
+    satellite_cost: f64,
+    max_sim_us: Micros,
+) -> Result<FaultPlan, ScenarioError> {
     use crate::ids::Role;
     let mut plan =
         FaultPlan { losses: Vec::new(), restarts: Vec::new(), wall: Vec::new(), channels: ChannelFaults::default() };
+    // The channels that have a drop fault, and which fault it is.
+    let (mut drops, mut drop_keys) = (Vec::new(), Vec::new());
     for (k, f) in faults.into_iter().enumerate() {
         let key = format!("faults[{k}]");
         let target = if f.target == "clock" {
@@ -645,14 +818,17 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                 return Err(bad(format!("{key}.target: no AUV {a} in a team of {n}")));
             }
         }
-        let episode = f.episode.unwrap_or(0);
-        let unused = |field: &str, present: bool| -> Result<(), ScenarioError> {
-            if present {
-                Err(bad(format!("{key}.{field}: not used by kind `{}`", f.kind)))
-            } else {
-                Ok(())
-            }
+        let Some((_, fields)) = FAULT_FIELDS.iter().find(|(kind, _)| *kind == f.kind) else {
+            return Err(bad(format!(
+                "{key}.kind: unknown fault `{}` (expected kill, restart, pause, slow, outage, blackout or drop)",
+                f.kind
+            )));
         };
+        if let Some(field) = f.given().find(|g| !fields.contains(g)) {
+            return Err(bad(format!("{key}.{field}: not used by kind `{}` (it uses {})", f.kind, fields.join(", "))));
+        }
+        let episode = f.episode.unwrap_or(0);
+        let at = || fault_at(&format!("{key}.at"), f.at.as_ref(), max_sim_us);
         match f.kind.as_str() {
             "kill" => {
                 let FaultTarget::Federate(Role::Auv(auv)) = target else {
@@ -661,7 +837,7 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                         f.target
                     )));
                 };
-                plan.losses.push(VehicleLoss { auv, episode, at_us: sim_time(&format!("{key}.at"), f.at.as_ref())? });
+                plan.losses.push(VehicleLoss { auv, episode, at_us: at()? });
             }
             "restart" => {
                 let FaultTarget::Federate(Role::Auv(auv)) = target else {
@@ -673,29 +849,33 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                 if plan.restarts.iter().any(|r| r.auv == auv && r.episode == episode) {
                     return Err(bad(format!("{key}: auv:{auv} is already restarted in episode {episode}")));
                 }
-                let at_us = sim_time(&format!("{key}.at"), f.at.as_ref())?;
+                let at_us = at()?;
                 if at_us == 0 {
                     return Err(bad(format!("{key}.at: a restart must come after 0 s (the process has just started)")));
                 }
                 plan.restarts.push(VehicleRestart { auv, episode, at_us });
             }
             "pause" | "slow" => {
-                let at_us = sim_time(&format!("{key}.at"), f.at.as_ref())?;
-                let required = |field: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
+                let at_us = at()?;
+                // Wall time, bounded so that a `Duration` can always hold it.
+                let required = |field: &str, v: Option<f64>, max: f64, unit: &str| -> Result<f64, ScenarioError> {
                     let v = v.ok_or_else(|| bad(format!("{key}.{field}: required for `{}`", f.kind)))?;
-                    positive(&format!("{key}.{field}"), Some(v), 0.0)
+                    let v = positive(&format!("{key}.{field}"), Some(v), 0.0)?;
+                    if v > max {
+                        let v = show(v);
+                        return Err(bad(format!("{key}.{field}: {v} {unit} is more than the {max} {unit} allowed")));
+                    }
+                    Ok(v)
                 };
                 let kind = if f.kind == "pause" {
-                    unused("delay_ms", f.delay_ms.is_some())?;
-                    WallFaultKind::Pause { seconds: required("duration_s", f.duration_s)? }
+                    WallFaultKind::Pause { seconds: required("duration_s", f.duration_s, MAX_PAUSE_S, "s")? }
                 } else {
-                    unused("duration_s", f.duration_s.is_some())?;
-                    WallFaultKind::Slow { millis: required("delay_ms", f.delay_ms)? }
+                    WallFaultKind::Slow { millis: required("delay_ms", f.delay_ms, MAX_DELAY_MS, "ms")? }
                 };
                 plan.wall.push(WallFault { target, episode, at_us, kind });
             }
             "outage" | "blackout" => {
-                let from_us = sim_time(&format!("{key}.at"), f.at.as_ref())?;
+                let from_us = at()?;
                 let until_us = sim_time(&format!("{key}.until"), f.until.as_ref())?;
                 if until_us <= from_us {
                     return Err(bad(format!("{key}.until: must be after `at`")));
@@ -728,6 +908,14 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                 if p >= 1.0 {
                     return Err(bad(format!("{key}.probability: must be below 1, or nothing ever gets through")));
                 }
+                if let Some(j) = drops.iter().position(|t| *t == target) {
+                    return Err(bad(format!(
+                        "{key}: the {} channel already has a drop fault (faults[{}])",
+                        f.target, drop_keys[j]
+                    )));
+                }
+                drops.push(target);
+                drop_keys.push(k);
                 match target {
                     FaultTarget::Federate(Role::Wifi) => plan.channels.wifi_drop = p,
                     FaultTarget::Federate(Role::Satellite) if satellite_cost > 0.0 => plan.channels.sat_drop = p,
@@ -737,11 +925,7 @@ fn resolve_faults(faults: Vec<FaultFile>, n: usize, satellite_cost: f64) -> Resu
                     _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),
                 }
             }
-            other => {
-                return Err(bad(format!(
-                "{key}.kind: unknown fault `{other}` (expected kill, restart, pause, slow, outage, blackout or drop)"
-            )))
-            }
+            _ => unreachable!("every kind of FAULT_FIELDS is handled"),
         }
     }
     Ok(plan)
@@ -774,15 +958,29 @@ fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioErr
                     (Some(_), Some(_)) => {
                         Err(bad(format!("current: give sd_{axis} (km) or variance_{axis} (km²), never both")))
                     }
-                    (Some(s), None) => non_negative(&format!("current.sd_{axis}"), Some(s), 0.0),
-                    (None, Some(v)) => non_negative(&format!("current.variance_{axis}"), Some(v), 0.0).map(f64::sqrt),
+                    (Some(s), None) => {
+                        let key = format!("current.sd_{axis}");
+                        displacement(&key, non_negative(&key, Some(s), 0.0)?)
+                    }
+                    (None, Some(v)) => {
+                        let key = format!("current.variance_{axis}");
+                        let v = non_negative(&key, Some(v), 0.0)?;
+                        let max = MAX_DISPLACEMENT_KM * MAX_DISPLACEMENT_KM;
+                        if v > max {
+                            return Err(bad(format!(
+                                "{key}: {} km² is beyond the {max} km² (a spread of {MAX_DISPLACEMENT_KM} km) allowed",
+                                show(v)
+                            )));
+                        }
+                        Ok(v.sqrt())
+                    }
                     (None, None) => Ok(0.0),
                 }
             };
             Ok(CurrentModel::Gaussian {
                 mean: DVec2::new(
-                    finite("current.mean_x", c.mean_x.unwrap_or(0.0))?,
-                    finite("current.mean_y", c.mean_y.unwrap_or(0.0))?,
+                    displacement("current.mean_x", c.mean_x.unwrap_or(0.0))?,
+                    displacement("current.mean_y", c.mean_y.unwrap_or(0.0))?,
                 ),
                 sd: DVec2::new(spread("x", c.sd_x, c.variance_x)?, spread("y", c.sd_y, c.variance_y)?),
             })
@@ -800,7 +998,8 @@ fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioErr
                 if e.surfacing == 0 {
                     return Err(bad(format!("{key}.surfacing: counts from 1")));
                 }
-                let d = DVec2::new(finite(&format!("{key}.dx"), e.dx)?, finite(&format!("{key}.dy"), e.dy)?);
+                let d =
+                    DVec2::new(displacement(&format!("{key}.dx"), e.dx)?, displacement(&format!("{key}.dy"), e.dy)?);
                 if map.insert((e.auv, e.surfacing), d).is_some() {
                     return Err(bad(format!("{key}: AUV {} surfacing {} is listed twice", e.auv, e.surfacing)));
                 }
@@ -973,6 +1172,209 @@ mod tests {
     fn variance_is_read_as_km_squared() {
         let s = parse("[current]\nvariance_x = 0.25").unwrap();
         assert_eq!(s.current, CurrentModel::Gaussian { mean: DVec2::ZERO, sd: DVec2::new(0.5, 0.0) });
+    }
+
+    fn refused(text: &str) -> String {
+        match parse(text) {
+            Ok(_) => panic!("`{text}` was accepted"),
+            Err(e) => e.0,
+        }
+    }
+
+    #[test]
+    fn a_start_is_exactly_two_numbers() {
+        let e = refused("[team]\nstart = [[1.0, 3.0], [1.0, 3.0, 5.0]]");
+        assert!(e.starts_with("team.start[1]: a position is two numbers [x, y] in km, got 3"), "{e}");
+        assert!(refused("[team]\nstart = [[1.0], [1.0, 3.0]]").starts_with("team.start[0]:"));
+        let s = parse("[team]\nstart = [[1, 3], [2.5, -4.0]]").unwrap();
+        assert_eq!(s.starts, vec![DVec2::new(1.0, 3.0), DVec2::new(2.5, -4.0)]);
+        assert_eq!(parse(&s.to_toml()).unwrap(), s);
+    }
+
+    /// A valid fault of each kind, with only the fields it needs.
+    const FAULT_OF: [(&str, &str); 7] = [
+        ("kill", "target = \"auv:2\"\nkind = \"kill\"\nat = 10"),
+        ("restart", "target = \"auv:2\"\nkind = \"restart\"\nat = 10"),
+        ("pause", "target = \"wifi\"\nkind = \"pause\"\nat = 10\nduration_s = 0.1"),
+        ("slow", "target = \"clock\"\nkind = \"slow\"\nat = 10\ndelay_ms = 1"),
+        ("outage", "target = \"satellite\"\nkind = \"outage\"\nat = 10\nuntil = 20"),
+        ("blackout", "target = \"wifi\"\nkind = \"blackout\"\nat = 10\nuntil = 20"),
+        ("drop", "target = \"wifi\"\nkind = \"drop\"\nprobability = 0.1"),
+    ];
+
+    /// Each optional field with a value valid for the kinds that use it.
+    const FIELD_VALUES: [(&str, &str); 7] = [
+        ("at", "at = 5"),
+        ("until", "until = 30"),
+        ("episode", "episode = 0"),
+        ("duration_s", "duration_s = 0.2"),
+        ("delay_ms", "delay_ms = 2"),
+        ("mode", "mode = \"fail\""),
+        ("probability", "probability = 0.2"),
+    ];
+
+    #[test]
+    fn a_fault_field_its_kind_does_not_use_is_refused() {
+        let fault = |body: &str| format!("episodes = 2\n[[faults]]\n{body}\n");
+        for (kind, body) in FAULT_OF {
+            let uses = FAULT_FIELDS.iter().find(|(k, _)| *k == kind).unwrap().1;
+            parse(&fault(body)).unwrap_or_else(|e| panic!("{kind}: {e}"));
+            for (field, value) in FIELD_VALUES {
+                // The kind's own field, given again or for the first time, is fine.
+                let without: String =
+                    body.lines().filter(|l| !l.starts_with(&format!("{field} "))).collect::<Vec<_>>().join("\n");
+                let text = fault(&format!("{without}\n{value}"));
+                if uses.contains(&field) {
+                    parse(&text).unwrap_or_else(|e| panic!("{kind} with {field}: {e}"));
+                } else {
+                    let e = refused(&text);
+                    let want = format!("faults[0].{field}: not used by kind `{kind}`");
+                    assert!(e.starts_with(&want), "{kind} with {field}: `{e}`, expected `{want}`");
+                }
+            }
+        }
+        // The table and `given` cover every kind and every optional field of FaultFile.
+        let all = FaultFile {
+            target: "wifi".into(),
+            kind: "drop".into(),
+            at: Some(toml::Value::Integer(1)),
+            until: Some(toml::Value::Integer(2)),
+            episode: Some(0),
+            duration_s: Some(1.0),
+            delay_ms: Some(1.0),
+            mode: Some("wait".into()),
+            probability: Some(0.1),
+        };
+        let table = toml::Table::try_from(&all).unwrap();
+        let mut keys: Vec<&str> =
+            table.keys().map(String::as_str).filter(|k| !["target", "kind"].contains(k)).collect();
+        let mut given: Vec<&str> = all.given().collect();
+        keys.sort();
+        given.sort();
+        assert_eq!(keys, given);
+        let kinds: Vec<&str> = FAULT_FIELDS.iter().map(|(k, _)| *k).collect();
+        assert_eq!(kinds, FAULT_OF.map(|(k, _)| k));
+        assert!(refused("[[faults]]\ntarget = \"wifi\"\nkind = \"reboot\"\nprobability = 0.1")
+            .starts_with("faults[0].kind: unknown fault `reboot`"));
+    }
+
+    #[test]
+    fn a_second_drop_on_one_channel_is_refused() {
+        let drop = |t: &str| format!("[[faults]]\ntarget = \"{t}\"\nkind = \"drop\"\nprobability = 0.1\n");
+        let e = refused(&format!("{}{}", drop("wifi"), drop("wifi")));
+        assert_eq!(e, "faults[1]: the wifi channel already has a drop fault (faults[0])");
+        let zero = |t: &str| format!("[[faults]]\ntarget = \"{t}\"\nkind = \"drop\"\nprobability = 0.0\n");
+        assert!(refused(&format!("{}{}", zero("satellite"), drop("satellite"))).starts_with("faults[1]:"));
+        parse(&format!("{}{}", drop("wifi"), drop("satellite"))).unwrap();
+    }
+
+    #[test]
+    fn a_fault_in_an_episode_beyond_the_run_is_refused_also_after_an_override() {
+        let kill = "[[faults]]\ntarget = \"auv:2\"\nkind = \"kill\"\nat = 10\nepisode = 2\n";
+        let e = refused(&format!("episodes = 2\n{kill}"));
+        assert!(e.starts_with("faults[0].episode: episode 2 is beyond a run of 2 episode(s)"), "{e}");
+        assert!(refused(kill).starts_with("faults[0].episode: episode 2 is beyond a run of 1 episode(s)"));
+        let mut s = parse(&format!("episodes = 3\n{kill}")).unwrap();
+        assert_eq!(s.episodes(), 3);
+        let e = s.set_episodes(2).unwrap_err();
+        assert!(e.0.starts_with("faults[0].episode"), "{e}");
+        assert_eq!(s.episodes(), 3, "a refused override changes nothing");
+        assert!(s.set_episodes(0).unwrap_err().0.starts_with("episodes:"));
+        s.set_episodes(7).unwrap();
+        assert_eq!(s.episodes(), 7);
+        // A channel window too; without `episode` it applies to every episode.
+        let window = "[[faults]]\ntarget = \"wifi\"\nkind = \"blackout\"\nat = 10\nuntil = 20\n";
+        assert!(refused(&format!("{window}episode = 1\n")).starts_with("faults[0].episode"));
+        parse(window).unwrap().set_episodes(100).unwrap();
+    }
+
+    #[test]
+    fn a_fault_after_the_time_limit_is_refused_naming_both_values() {
+        let e = refused(
+            "[run]\nmax_sim_time_s = 50000\n[[faults]]\ntarget = \"auv:1\"\nkind = \"kill\"\nat = \"60000s\"\n",
+        );
+        assert_eq!(e, "faults[0].at: 60000 s is after run.max_sim_time_s = 50000 s, so the fault could never fire");
+        let e = refused("[[faults]]\ntarget = \"satellite\"\nkind = \"outage\"\nat = 2e7\nuntil = 3e7\n");
+        assert!(e.starts_with("faults[0].at: 20000000 s is after run.max_sim_time_s = 10000000 s"), "{e}");
+        // At the limit itself, and a window running past it, are fine.
+        parse("[[faults]]\ntarget = \"wifi\"\nkind = \"blackout\"\nat = 1e7\nuntil = 3e7\n").unwrap();
+    }
+
+    #[test]
+    fn simulated_times_must_be_representable() {
+        for (text, key) in [
+            ("[constants]\nsatellite_cost_s = 1e300", "constants.satellite_cost_s"),
+            ("[constants]\nwifi_attempt_cost_s = 1e10", "constants.wifi_attempt_cost_s"),
+            ("[constants]\nmax_wifi_wait_s = 1e16", "constants.max_wifi_wait_s"),
+            ("[run]\nmax_sim_time_s = 1e300", "run.max_sim_time_s"),
+            ("[[faults]]\ntarget = \"wifi\"\nkind = \"blackout\"\nat = 10\nuntil = 1e300", "faults[0].until"),
+            ("[[faults]]\ntarget = \"wifi\"\nkind = \"blackout\"\nat = \"1e300s\"\nuntil = 20", "faults[0].at"),
+        ] {
+            let e = refused(text);
+            assert!(
+                e.starts_with(&format!("{key}: ")) && e.contains("beyond the simulated time range"),
+                "`{text}` gave `{e}`"
+            );
+        }
+        parse(&format!("[constants]\nmax_wifi_wait_s = {MAX_SIM_SECS}\n[run]\nmax_sim_time_s = {MAX_SIM_SECS}"))
+            .unwrap();
+    }
+
+    #[test]
+    fn wall_clock_fault_values_are_bounded() {
+        let e = refused("[[faults]]\ntarget = \"wifi\"\nkind = \"pause\"\nat = 10\nduration_s = 1e300");
+        assert!(e.starts_with("faults[0].duration_s: 1e300 s is more than the 86400 s allowed"), "{e}");
+        let e = refused("[[faults]]\ntarget = \"wifi\"\nkind = \"slow\"\nat = 10\ndelay_ms = 60001");
+        assert!(e.starts_with("faults[0].delay_ms: 60001 ms is more than the 60000 ms allowed"), "{e}");
+        parse("[[faults]]\ntarget = \"wifi\"\nkind = \"pause\"\nat = 10\nduration_s = 86400").unwrap();
+    }
+
+    #[test]
+    fn a_speed_too_slow_for_the_longest_leg_is_refused() {
+        // Table I's legs are sqrt(50) km (7.07 km), the start's first leg too.
+        let e = refused("[constants]\nspeed_km_s = 1e-12");
+        assert!(
+            e.starts_with("constants.speed_km_s: at 1e-12 km/s the plan's longest leg (7.0710678118654755 km"),
+            "{e}"
+        );
+        assert!(e.contains("AUV 1, plan line"), "{e}");
+        // A start far away makes the first leg the longest.
+        let far = "[team]\nstart = [[1.0, 3.0], [1.0e6, 3.0]]\n[constants]\nspeed_km_s = 1e-4";
+        assert!(refused(far).contains("AUV 2"), "{}", refused(far));
+        parse("[constants]\nspeed_km_s = 1e-9").unwrap();
+    }
+
+    #[test]
+    fn positions_and_the_current_are_bounded() {
+        for (text, key) in [
+            ("[team]\nstart = [[1.0, 3.0], [1.0, 2e6]]", "team.start[1]: [1, 2000000] is beyond ±1000000 km"),
+            ("[current]\nsd_x = 1e300", "current.sd_x: 1e300 km is beyond the ±10000 km"),
+            ("[current]\nmean_y = -2e4", "current.mean_y: -20000 km is beyond"),
+            ("[current]\nvariance_y = 1.5e8", "current.variance_y: 150000000 km² is beyond"),
+            (
+                "[current]\nmodel = \"scripted\"\n[[current.script]]\nauv = 1\nsurfacing = 1\ndx = 0\ndy = 1e5",
+                "current.script[0].dy: 100000 km is beyond",
+            ),
+            ("[plan]\ninline = \"AUV 1\\nINITIAL\\nGOTO 1 2e6\\nEND\"", "plan: plan line 3, column 8: `2e6` is beyond"),
+        ] {
+            let e = refused(text);
+            assert!(e.starts_with(key), "`{text}` gave `{e}`, expected `{key}`");
+        }
+        parse("[current]\nsd_x = 1e4\nvariance_y = 1e8\n[team]\nstart = [[-1e6, 1e6], [1, 3]]").unwrap();
+    }
+
+    #[test]
+    fn a_rendezvous_order_that_can_never_complete_is_refused() {
+        let text = "[plan]\ninline = \"\"\"\nAUV 1\nINITIAL\nCONNECT 2\nCONNECT 3\nEND\n\
+                    AUV 2\nINITIAL\nCONNECT 3\nCONNECT 1\nEND\nAUV 3\nINITIAL\nCONNECT 1\nCONNECT 2\nEND\n\"\"\"\n";
+        assert_eq!(
+            refused(text),
+            "plan: the rendezvous can never complete: AUV 1 waits (line 3) for AUV 2, \
+             which waits (line 8) for AUV 3, which waits (line 13) for AUV 1"
+        );
+        for n in [2, 3, 8, 60] {
+            parse(&format!("[plan]\nauvs = {n}")).unwrap();
+        }
     }
 
     proptest::proptest! {

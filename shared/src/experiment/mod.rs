@@ -140,8 +140,9 @@ impl Experiment {
                 return Err(format!("policies: unknown policy `{p}` (or one of predicted, learned)"));
             }
         }
-        // Every cell must be a valid scenario: building the campaign checks it.
-        self.campaign(Some(1), None).map(|_| ())
+        // Every cell must be a valid scenario with the file's runs (a fault
+        // may name any of its episodes): building the campaign checks it.
+        self.campaign(None, None).map(|_| ())
     }
 
     /// The cells in order: first parameter outermost, policies innermost.

@@ -211,14 +211,14 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     // In-process throughput.
     let mut s = base.clone();
     s.trace = false;
-    s.episodes = args.inproc_episodes;
+    s.set_episodes(args.inproc_episodes).map_err(|e| super::bad_input(format!("--inproc-episodes: {}", e.0)))?;
     let s = Arc::new(s);
     let t0 = std::time::Instant::now();
     let campaign = Arc::new(crate::campaign::Campaign::single(s.clone()));
     let out = inproc::run_campaign(&campaign, 1, interrupted, &|_| {}).map_err(|e| failed(e.to_string()))?;
-    let inproc_eps = s.episodes as f64 / t0.elapsed().as_secs_f64();
+    let inproc_eps = s.episodes() as f64 / t0.elapsed().as_secs_f64();
     let completions: Vec<f64> = out.episodes.iter().map(|r| r.team_completion_s()).collect();
-    eprintln!("inproc: {} episodes, {inproc_eps:.0} episodes/s", s.episodes);
+    eprintln!("inproc: {} episodes, {inproc_eps:.0} episodes/s", s.episodes());
 
     let mut modes = Vec::new();
     for &mode in &args.wait {
@@ -228,7 +228,7 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
 
         let mut s = base.clone();
         s.trace = false;
-        s.episodes = args.episodes;
+        s.set_episodes(args.episodes).map_err(|e| super::bad_input(format!("--episodes: {}", e.0)))?;
         // One episode in flight: a round is then the protocol's own cost,
         // comparable with the raw round trip. Then the default batching, for
         // throughput.
@@ -245,8 +245,8 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
             mode.name(),
             round[0],
             round[2],
-            s.episodes as f64 / wall1,
-            s.episodes as f64 / wall,
+            s.episodes() as f64 / wall1,
+            s.episodes() as f64 / wall,
             args.in_flight
         );
         modes.push(ModeResult {
@@ -255,8 +255,8 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
             round_us: round,
             round_over_raw_p50: round[0] / raw[0],
             round_over_raw_p99: round[2] / raw[2],
-            cosim_episodes_per_s_k1: s.episodes as f64 / wall1,
-            cosim_episodes_per_s: s.episodes as f64 / wall,
+            cosim_episodes_per_s_k1: s.episodes() as f64 / wall1,
+            cosim_episodes_per_s: s.episodes() as f64 / wall,
             in_flight: args.in_flight,
             cosim_clock_rounds: report.traffic.clock_rounds,
             cosim_wall_s: wall,

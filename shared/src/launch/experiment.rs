@@ -187,7 +187,12 @@ fn load_cells(dir: &Path) -> Result<BTreeMap<u32, CellResult>, Failure> {
 
 fn run_one(exp: &Experiment, dir: &Path, args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
     super::check_exec(&args.exec)?;
-    let full = exp.campaign(args.runs, args.seed).map_err(bad_input)?;
+    // The file's own runs were checked when it was loaded: a refusal here is
+    // the --runs override's (e.g. a fault in an episode the cells no longer have).
+    let full = exp.campaign(args.runs, args.seed).map_err(|e| match args.runs {
+        Some(r) => bad_input(format!("--runs {r}: {e}")),
+        None => bad_input(e),
+    })?;
     let request = Request {
         name: exp.name.clone(),
         id: exp.file.id.clone(),

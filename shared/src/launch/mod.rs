@@ -146,7 +146,7 @@ pub fn load_scenario(args: &RunArgs) -> Result<Scenario, Failure> {
         if n == 0 {
             return Err(bad_input("--episodes: must be at least 1"));
         }
-        s.episodes = n;
+        s.set_episodes(n).map_err(|e| bad_input(format!("--episodes {n}: {}", e.0)))?;
     }
     if let Some(seed) = args.seed {
         s.seed = seed;
@@ -349,7 +349,7 @@ pub fn check(path: &Path) -> Result<(), Failure> {
         path.display(),
         s.n_auvs(),
         s.plan.rendezvous.len(),
-        s.episodes,
+        s.episodes(),
         s.seed,
         s.policies.iter().map(|p| p.kind.name()).collect::<Vec<_>>().join(", "),
         with,

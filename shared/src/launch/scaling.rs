@@ -94,7 +94,7 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                     continue;
                 }
                 let mut s = base.clone();
-                s.episodes = episodes;
+                s.set_episodes(episodes).map_err(|e| Failure { code: super::EXIT_FAILED, message: e.0 })?;
                 let run_dir = dir.join(format!("scaling-n{n}-{}-k{k}", wait.name()));
                 let campaign = crate::campaign::Campaign::single(Arc::new(s));
                 let (wall_s, report) = super::bench::timed_cosim(&run_dir, &campaign, wait, k, interrupted)?;

@@ -1,12 +1,15 @@
 //! The files of a run's out folder, written the same way for every transport:
 //! `episodes.csv`, `trace.jsonl`, `summary.json`, plus the resolved `scenario.toml`.
+//!
+//! Every result file is written atomically ([`write_atomic`], [`AtomicWriter`]):
+//! a reader, or a crash, sees the old file or the whole new one, never half.
 
 use crate::inproc::RunOutput;
 use crate::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
 use crate::scenario::Scenario;
 use serde::Serialize;
 use std::fs;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// How a run was made (the parts of the summary that are not results).
@@ -164,9 +167,9 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
     }
     let trace_hash = if scenario.trace {
         merge_trace(&mut out.trace);
-        let tmp = dir.join("trace.jsonl.partial");
-        let hash = write_trace(&out.trace, BufWriter::new(fs::File::create(&tmp)?))?;
-        fs::rename(&tmp, dir.join("trace.jsonl"))?;
+        let mut file = AtomicWriter::create(&dir.join("trace.jsonl"))?;
+        let hash = write_trace(&out.trace, &mut file)?;
+        file.commit()?;
         Some(hash)
     } else {
         None
@@ -233,11 +236,62 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
     Ok(summary)
 }
 
-/// Writes through a temporary name, so a reader never sees half a file.
+/// Writes a whole file atomically: a reader, or a crash, sees the old file
+/// or the whole new one, never half of it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension("partial");
-    fs::write(&tmp, bytes)?;
-    fs::rename(&tmp, path)
+    let mut file = AtomicWriter::create(path)?;
+    file.write_all(bytes)?;
+    file.commit()
+}
+
+/// A file written in a stream and put in place only by [`AtomicWriter::commit`]:
+/// it goes to a unique temporary name in the same folder, is synced to disk,
+/// renamed over `path`, and the folder is synced. Dropped without a commit,
+/// the temporary file is removed and `path` is untouched.
+pub struct AtomicWriter {
+    path: PathBuf,
+    file: BufWriter<tempfile::NamedTempFile>,
+}
+
+impl AtomicWriter {
+    pub fn create(path: &Path) -> std::io::Result<AtomicWriter> {
+        use std::os::unix::fs::PermissionsExt;
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        // `.summary.json.XXXXXX.tmp`: hidden, and no reader of `*.json` takes it for a result.
+        let tmp = tempfile::Builder::new()
+            .prefix(&format!(".{name}."))
+            .suffix(".tmp")
+            // As std::fs::write: what the umask allows (tempfile's default is 0600).
+            .permissions(fs::Permissions::from_mode(0o666))
+            .tempfile_in(folder_of(path))?;
+        Ok(AtomicWriter { path: path.to_path_buf(), file: BufWriter::new(tmp) })
+    }
+
+    pub fn commit(self) -> std::io::Result<()> {
+        let tmp = self.file.into_inner().map_err(|e| e.into_error())?;
+        tmp.as_file().sync_all()?;
+        tmp.persist(&self.path).map_err(|e| e.error)?;
+        fs::File::open(folder_of(&self.path))?.sync_all()
+    }
+}
+
+impl Write for AtomicWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.file.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.file.write_all(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
 }
 
 /// The short human summary printed at the end of a run.

@@ -12,7 +12,7 @@ use super::{bad_input, execute, ExecArgs, Failure, EXIT_FAILED};
 use crate::campaign::{Campaign, CellLabel};
 use crate::experiment::summary::{self, SummaryRow};
 use crate::experiment::{all_in, Experiment};
-use crate::launch::output::write_atomic;
+use crate::launch::output::{lock_out_dir, lock_prefix, write_atomic, FolderLock, LOCK_FILE};
 use crate::plot::{render, Figure, Series};
 use crate::results::{episodes_csv, EpisodeRecord};
 use serde::{Deserialize, Serialize};
@@ -159,9 +159,17 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
             std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
         PathBuf::from(format!("runs/experiment-{}-{stamp}", if nested { "all" } else { &experiments[0].name }))
     });
-    for exp in &experiments {
+    super::check_exec(&args.exec)?;
+    let campaigns: Vec<Campaign> =
+        experiments.iter().map(|e| e.campaign(args.runs, args.seed)).collect::<Result<_, _>>().map_err(bad_input)?;
+    // Held until every experiment is done.
+    let _prefix_lock = lock_prefix(&args.exec)?;
+    let _root_lock = lock_new_or_own(&root)?;
+    for (exp, full) in experiments.iter().zip(campaigns) {
         let dir = if nested { root.join(&exp.name) } else { root.clone() };
-        run_one(exp, &dir, args, interrupted)?;
+        // With `all`, each subfolder is locked too (against a run given it as --out).
+        let _dir_lock = if nested { Some(lock_new_or_own(&dir)?) } else { None };
+        run_one(exp, full, &dir, args, interrupted)?;
     }
     if !args.quiet && nested {
         println!("all experiments written under {}", root.display());
@@ -169,25 +177,68 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
     Ok(())
 }
 
-fn load_cells(dir: &Path) -> Result<BTreeMap<u32, CellResult>, Failure> {
+/// Creates the out folder `dir` if need be and locks it.
+fn lock_new_or_own(dir: &Path) -> Result<FolderLock, Failure> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| bad_input(format!("--out {}: cannot create the folder: {e}", dir.display())))?;
+    lock_out_dir(dir, "--out").map_err(bad_input)
+}
+
+/// The finished cells of an experiment folder. A cell file that cannot be read,
+/// is not a finished cell of `full`, or sits under another cell's name is an
+/// error naming it (temporary files of an interrupted write are skipped).
+fn load_cells(dir: &Path, full: &Campaign) -> Result<BTreeMap<u32, CellResult>, String> {
     let mut cells = BTreeMap::new();
-    let Ok(entries) = std::fs::read_dir(dir.join("cells")) else { return Ok(cells) };
-    for e in entries.flatten() {
-        let path = e.path();
+    let folder = dir.join("cells");
+    let entries = match std::fs::read_dir(&folder) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(cells),
+        Err(e) => return Err(format!("{}: {e}", folder.display())),
+    };
+    let mut paths = Vec::new();
+    for e in entries {
+        paths.push(e.map_err(|e| format!("{}: {e}", folder.display()))?.path());
+    }
+    paths.sort();
+    for path in paths {
         if path.extension().is_none_or(|x| x != "json") {
             continue;
         }
-        let bytes = std::fs::read(&path).map_err(|e| failed(format!("{}: {e}", path.display())))?;
+        let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         let c: CellResult = serde_json::from_slice(&bytes)
-            .map_err(|e| failed(format!("{}: not a cell result: {e}", path.display())))?;
+            .map_err(|e| format!("{}: not a cell result ({e}); delete it to run that cell again", path.display()))?;
+        let named = path.file_stem().and_then(|s| s.to_str()).and_then(|s| s.parse::<u32>().ok());
+        if named != Some(c.index) {
+            return Err(format!("{}: holds cell {}, not the cell of its name", path.display(), c.index));
+        }
+        let Some(cell) = full.cells.get(c.index as usize) else {
+            return Err(format!(
+                "{}: cell {} is not in this experiment ({} cells)",
+                path.display(),
+                c.index,
+                full.cells.len()
+            ));
+        };
+        if c.episodes.len() != cell.runs() as usize {
+            return Err(format!(
+                "{}: {} episodes, but a finished cell has {}",
+                path.display(),
+                c.episodes.len(),
+                cell.runs()
+            ));
+        }
         cells.insert(c.index, c);
     }
     Ok(cells)
 }
 
-fn run_one(exp: &Experiment, dir: &Path, args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
-    super::check_exec(&args.exec)?;
-    let full = exp.campaign(args.runs, args.seed).map_err(bad_input)?;
+fn run_one(
+    exp: &Experiment,
+    full: Campaign,
+    dir: &Path,
+    args: &ExperimentArgs,
+    interrupted: &Arc<AtomicBool>,
+) -> Result<(), Failure> {
     let request = Request {
         name: exp.name.clone(),
         id: exp.file.id.clone(),
@@ -214,7 +265,7 @@ fn run_one(exp: &Experiment, dir: &Path, args: &ExperimentArgs, interrupted: &Ar
                 dir.display()
             )));
         }
-        load_cells(dir)?
+        load_cells(dir, &full).map_err(|e| bad_input(format!("--resume: {e}")))?
     } else {
         std::fs::create_dir_all(dir.join("cells"))
             .map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
@@ -275,7 +326,7 @@ fn run_one(exp: &Experiment, dir: &Path, args: &ExperimentArgs, interrupted: &Ar
             }
         }
         if let Some(f) = &ran.failure {
-            let finished = load_cells(dir)?.len();
+            let finished = load_cells(dir, &full).map_err(failed)?.len();
             let share = full.cells.iter().filter(|c| args.shard.is_none_or(|s| s.takes(c.index))).count();
             let resume = format!(
                 "./run.sh experiment {} --out {} --resume{}{}{}",
@@ -297,7 +348,7 @@ fn run_one(exp: &Experiment, dir: &Path, args: &ExperimentArgs, interrupted: &Ar
         executed = Some(ran.meta);
     }
     let _ = std::fs::remove_dir_all(&work);
-    let cells = load_cells(dir)?;
+    let cells = load_cells(dir, &full).map_err(failed)?;
     let s = write_outputs(exp, &full, dir, cells.into_values().collect(), args.shard, executed.as_ref())?;
     if !args.quiet {
         println!("{s}");
@@ -469,8 +520,10 @@ pub struct MergeArgs {
     pub out: PathBuf,
 }
 
-/// `auvsim merge`: combines shards into exactly the unsharded outputs.
+/// `auvsim merge`: combines shards into exactly the unsharded outputs, in a
+/// new or empty folder that is none of the shards, in none and holds none.
 pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
+    check_merge_out(args)?;
     // experiment name -> the folders holding its shards
     let mut groups: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
     let mut nested = false;
@@ -492,6 +545,8 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
             }
         }
     }
+    // Every group is checked before anything is written.
+    let mut merged = Vec::new();
     for (name, dirs) in groups {
         let requests: Vec<Request> = dirs.iter().map(|d| read_request(d)).collect::<Result<_, _>>()?;
         let first = &requests[0];
@@ -502,9 +557,13 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
                 return Err(bad_input(format!("{}: a shard of another run of {name} (settings differ)", d.display())));
             }
         }
+        let file: crate::experiment::ExperimentFile =
+            toml::from_str(&first.config).map_err(|e| failed(format!("{name}: stored config: {e}")))?;
+        let exp = Experiment { file, dir: experiments_dir(), name: name.clone() };
+        let full = exp.campaign(Some(first.runs), Some(first.seed)).map_err(bad_input)?;
         let mut cells: BTreeMap<u32, CellResult> = BTreeMap::new();
         for d in &dirs {
-            for (i, c) in load_cells(d)? {
+            for (i, c) in load_cells(d, &full).map_err(bad_input)? {
                 if cells.insert(i, c).is_some() {
                     return Err(bad_input(format!("cell {i} of {name} is in more than one shard")));
                 }
@@ -519,14 +578,15 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
                 missing[0]
             )));
         }
-        let file: crate::experiment::ExperimentFile =
-            toml::from_str(&first.config).map_err(|e| failed(format!("{name}: stored config: {e}")))?;
-        let exp = Experiment { file, dir: experiments_dir(), name: name.clone() };
-        let full = exp.campaign(Some(first.runs), Some(first.seed)).map_err(bad_input)?;
-        let out = if nested { args.out.join(&name) } else { args.out.clone() };
+        merged.push((exp, full, cells, Request { shard: None, ..first.clone() }));
+    }
+    let _lock = lock_new_or_own(&args.out)?;
+    // Checked again under the lock: another merge may have written it meanwhile.
+    check_merge_out(args)?;
+    for (exp, full, cells, request) in merged {
+        let out = if nested { args.out.join(&exp.name) } else { args.out.clone() };
         std::fs::create_dir_all(out.join("cells")).map_err(|e| failed(e.to_string()))?;
-        let merged = Request { shard: None, ..first.clone() };
-        write_atomic(&out.join("experiment.json"), &serde_json::to_vec_pretty(&merged).expect("plain data"))
+        write_atomic(&out.join("experiment.json"), &serde_json::to_vec_pretty(&request).expect("plain data"))
             .map_err(|e| failed(e.to_string()))?;
         for c in cells.values() {
             write_atomic(
@@ -538,6 +598,75 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
         println!("{}", write_outputs(&exp, &full, &out, cells.into_values().collect(), None, None)?);
     }
     Ok(())
+}
+
+/// `merge --out` must be new or empty (but for its lock file), and neither
+/// be, lie inside, nor contain a shard folder.
+fn check_merge_out(args: &MergeArgs) -> Result<(), Failure> {
+    let out = &args.out;
+    let refuse = |why: String| {
+        bad_input(format!("--out {}: {why}; merge writes only into a new or empty folder", out.display()))
+    };
+    let at = resolved(out);
+    for shard in &args.shards {
+        let s = resolved(shard);
+        let relation = if at == s {
+            "is"
+        } else if at.starts_with(&s) {
+            "is inside"
+        } else if s.starts_with(&at) {
+            "contains"
+        } else {
+            continue;
+        };
+        return Err(refuse(format!("{relation} the shard folder {}", shard.display())));
+    }
+    match std::fs::read_dir(out) {
+        Ok(mut entries) => {
+            if entries.any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE)) {
+                return Err(refuse("the folder is not empty".into()));
+            }
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) if out.exists() => return Err(refuse(format!("cannot read it ({e})"))),
+        Err(e) => return Err(refuse(e.to_string())),
+    }
+    Ok(())
+}
+
+/// `path` made absolute with symbolic links and `..` resolved, as far as it exists.
+fn resolved(path: &Path) -> PathBuf {
+    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut rest = Vec::new();
+    let mut base = abs.as_path();
+    let real = loop {
+        if let Ok(real) = base.canonicalize() {
+            break real;
+        }
+        match (base.parent(), base.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                base = parent;
+            }
+            _ => break base.to_path_buf(),
+        }
+    };
+    let mut out = real;
+    for name in rest.into_iter().rev() {
+        out.push(name);
+    }
+    // What does not exist yet can still say `..`.
+    let mut clean = PathBuf::new();
+    for c in out.components() {
+        match c {
+            std::path::Component::ParentDir => {
+                clean.pop();
+            }
+            std::path::Component::CurDir => {}
+            c => clean.push(c),
+        }
+    }
+    clean
 }
 
 fn read_request(dir: &Path) -> Result<Request, Failure> {

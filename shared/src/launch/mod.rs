@@ -9,7 +9,6 @@ pub mod supervisor;
 
 use crate::campaign::Campaign;
 use crate::inproc;
-use crate::ipc::cleanup::files_with_prefix;
 use crate::ipc::parts;
 use crate::ipc::wait::WaitMode;
 use crate::scenario::Scenario;
@@ -292,11 +291,6 @@ pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
             return Err(bad_input("--rt-factor: paces the co-sim's clock; it needs --transport iceoryx2"));
         }
     }
-    if let (Transport::Iceoryx2, Some(prefix)) = (exec.transport, &exec.prefix) {
-        if !files_with_prefix(prefix).is_empty() {
-            return Err(bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another")));
-        }
-    }
     Ok(())
 }
 
@@ -304,7 +298,9 @@ pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
 pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Failure> {
     check_exec(&args.exec)?;
     let scenario = load_scenario(args)?;
-    let dir = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
+    // Both held until the run ends.
+    let _prefix_lock = output::lock_prefix(&args.exec)?;
+    let (dir, _out_lock) = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
     write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
         .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
     let scenario = Arc::new(scenario);

@@ -3,6 +3,7 @@
 //!
 //! Every result file is written atomically ([`write_atomic`], [`AtomicWriter`]):
 //! a reader, or a crash, sees the old file or the whole new one, never half.
+//! An out folder has one writer at a time ([`lock_folder`]).
 
 use crate::inproc::RunOutput;
 use crate::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
@@ -134,8 +135,9 @@ pub fn timing_report(out: &RunOutput, meta: &RunMeta) -> crate::timing::TimingRe
 }
 
 /// Picks the out folder: the one given (refused if it already holds a run), or
-/// a fresh one under `runs/` named after `name`.
-pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<PathBuf, String> {
+/// a fresh one under `runs/` named after `name`, and locks it for as long as
+/// the returned lock lives.
+pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<(PathBuf, FolderLock), String> {
     let dir = match given {
         Some(d) => d.to_path_buf(),
         None => {
@@ -145,11 +147,115 @@ pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<PathBuf, Stri
             PathBuf::from(base)
         }
     };
+    fs::create_dir_all(&dir).map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
+    // The lock first, then the check: two runs started at once cannot both pass it.
+    let lock = lock_out_dir(&dir, "--out")?;
     if dir.join("summary.json").exists() || dir.join("episodes.csv").exists() || dir.join("parts").exists() {
         return Err(format!("--out {}: the folder already holds a run; choose another folder", dir.display()));
     }
-    fs::create_dir_all(&dir).map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
-    Ok(dir)
+    Ok((dir, lock))
+}
+
+/// The name of the lock file of an out folder.
+pub const LOCK_FILE: &str = ".auvsim.lock";
+
+/// Locks the out folder `dir` (which exists), with a message naming `what`
+/// (`--out`, `recover`) when another run holds it or the folder cannot be written.
+pub fn lock_out_dir(dir: &Path, what: &str) -> Result<FolderLock, String> {
+    lock_folder(&dir.join(LOCK_FILE)).map_err(|e| match e {
+        LockError::Busy(pid) => format!(
+            "{what} {}: another auvsim run{} is writing into this folder",
+            dir.display(),
+            pid.map(|p| format!(" (pid {p})")).unwrap_or_default()
+        ),
+        LockError::Io(e) => format!("{what} {}: cannot write into the folder: {e}", dir.display()),
+    })
+}
+
+/// An exclusive lock on a lock file, which holds the holder's pid. Dropping it
+/// removes the file (while still holding it) and lets go.
+#[derive(Debug)]
+pub struct FolderLock {
+    path: PathBuf,
+    file: fs::File,
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        // Removed before the lock is let go: whoever opened the old file
+        // meanwhile sees it is no longer at the path and takes a fresh one.
+        let _ = fs::remove_file(&self.path);
+        let _ = self.file.unlock();
+    }
+}
+
+#[derive(Debug)]
+pub enum LockError {
+    /// Another process holds it (its pid, when it could be read).
+    Busy(Option<u32>),
+    Io(std::io::Error),
+}
+
+/// Takes the lock file `path` (creating it), without waiting; writes our pid into it.
+pub fn lock_folder(path: &Path) -> Result<FolderLock, LockError> {
+    use std::os::unix::fs::MetadataExt;
+    loop {
+        // Not truncated on open: the holder's pid stays readable.
+        let file = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .map_err(LockError::Io)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(fs::TryLockError::WouldBlock) => return Err(LockError::Busy(holder_pid(path))),
+            Err(fs::TryLockError::Error(e)) => return Err(LockError::Io(e)),
+        }
+        // The file we locked may have been removed by its last holder as it let go.
+        let same = match (file.metadata(), fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        };
+        if !same {
+            continue;
+        }
+        file.set_len(0).map_err(LockError::Io)?;
+        (&file).write_all(std::process::id().to_string().as_bytes()).map_err(LockError::Io)?;
+        return Ok(FolderLock { path: path.to_path_buf(), file });
+    }
+}
+
+/// Takes the lock of an iceoryx2 prefix given with `--prefix`, held for the
+/// command's duration (a per-run prefix needs none), and refuses a prefix
+/// another co-sim holds or has left files under.
+pub fn lock_prefix(exec: &super::ExecArgs) -> Result<Option<FolderLock>, super::Failure> {
+    let (super::Transport::Iceoryx2, Some(prefix)) = (exec.transport, &exec.prefix) else { return Ok(None) };
+    let in_use = || super::bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another"));
+    // In the temporary folder, not /dev/shm: a lock file is not iceoryx2's.
+    let path = std::env::temp_dir().join(format!("auvsim-prefix-{}.lock", prefix.replace('/', "_")));
+    let lock = lock_folder(&path).map_err(|e| match e {
+        LockError::Busy(_) => in_use(),
+        LockError::Io(e) => {
+            super::Failure { code: super::EXIT_FAILED, message: format!("cannot lock {}: {e}", path.display()) }
+        }
+    })?;
+    if !crate::ipc::cleanup::files_with_prefix(prefix).is_empty() {
+        return Err(in_use());
+    }
+    Ok(Some(lock))
+}
+
+/// The pid in a held lock file; it is written just after the lock is taken, so wait a little for it.
+fn holder_pid(path: &Path) -> Option<u32> {
+    for _ in 0..50 {
+        if let Some(pid) = fs::read_to_string(path).ok().and_then(|s| s.trim().parse().ok()) {
+            return Some(pid);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    None
 }
 
 fn sanitize(name: &str) -> String {

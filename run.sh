@@ -7,6 +7,7 @@
 #   ./run.sh check SCENARIO.toml                          validates a scenario
 #   ./run.sh experiment (CONFIG | all) [--runs N] [--seed S] [--transport T] [--out DIR] [--shard I/N] [--resume]
 #   ./run.sh merge SHARD_DIR... --out DIR                 merges experiment shards
+#   ./run.sh recover RUN_DIR                              rebuilds the results of a run whose launcher was killed
 #   ./run.sh test                                          the test suite (same as the README)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -20,6 +21,6 @@ fi
 (cd "$here" && cargo build --release --workspace --bins --quiet)
 bin="$here/target/release/auvsim"
 case "${1:-}" in
-    run | bench | check | experiment | merge | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
+    run | bench | check | experiment | merge | recover | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
     *) exec "$bin" run "$@" ;;
 esac

@@ -1,6 +1,6 @@
 //! The out folder: atomic result files, one writer per folder and per
 //! iceoryx2 prefix, merges that never overwrite, unwritable folders refused
-//! up front.
+//! up front, and `auvsim recover` after a SIGKILLed launcher.
 
 mod common;
 use common::*;
@@ -300,4 +300,102 @@ fn an_out_folder_that_cannot_be_written_is_refused_before_running() {
         assert_refused(&o, &[&format!("--out {out}")]);
     }
     std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).unwrap();
+}
+
+/// A long co-sim in the background (as in tests/cosim.rs).
+struct LongRun {
+    launcher: Option<Child>,
+    out: PathBuf,
+    prefix: String,
+    _tmp: tempfile::TempDir,
+}
+
+impl LongRun {
+    fn start(tag: &str) -> LongRun {
+        let tmp = tempfile::tempdir().unwrap();
+        let prefix = format!("auvsimtest_{tag}_{}_", std::process::id());
+        let scenario = tmp.path().join("long.toml");
+        std::fs::write(&scenario, "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n").unwrap();
+        let out = tmp.path().join("out");
+        let launcher =
+            spawn(&["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--prefix", &prefix]);
+        LongRun { launcher: Some(launcher), out, prefix, _tmp: tmp }
+    }
+
+    /// Waits until a few episodes are in the part files.
+    fn wait_for_episodes(&self) {
+        let start = Instant::now();
+        while std::fs::read_to_string(self.out.join("parts/auv-2.stats.jsonl")).map(|s| s.lines().count()).unwrap_or(0)
+            < 3
+        {
+            assert!(start.elapsed() < Duration::from_secs(30), "the co-sim did not start");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for LongRun {
+    fn drop(&mut self) {
+        if let Some(mut l) = self.launcher.take() {
+            let _ = Command::new("kill").args(["-INT", &l.id().to_string()]).status();
+            let _ = l.wait();
+        }
+    }
+}
+
+#[test]
+fn recover_rebuilds_the_results_of_a_run_whose_launcher_was_killed() {
+    let run = LongRun::start("recover");
+    run.wait_for_episodes();
+    let out = run.out.to_str().unwrap().to_string();
+    // While the run goes, its folder is refused.
+    let busy = auvsim(&["recover", &out]);
+    assert_refused(&busy, &[&out, "another auvsim run (pid"]);
+
+    let mut run = run;
+    let mut launcher = run.launcher.take().unwrap();
+    assert!(Command::new("kill").args(["-9", &launcher.id().to_string()]).status().unwrap().success());
+    launcher.wait().unwrap();
+    // The children notice the launcher is gone and end by themselves.
+    let start = Instant::now();
+    while !processes_mentioning(&run.prefix).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(10), "processes of the killed run are left");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(!run.out.join("summary.json").exists());
+    let o = auvsim(&["recover", &out]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s = summary(&run.out);
+    assert_eq!(s["complete"], false);
+    assert_eq!(s["reason"], "recovered from part files: the launcher ended before writing the results");
+    let episodes = s["episodes"].as_u64().unwrap();
+    assert!(episodes >= 1, "{s}");
+    assert_eq!(completions(&run.out).len() as u64, episodes);
+    assert!(run.out.join("timing.json").exists());
+    // Once recovered, the folder holds a run.
+    assert_refused(&auvsim(&["recover", &out]), &[&out, "summary.json"]);
+    // What the killed launcher could not remove (the clock's files, the prefix's lock file).
+    auvsim::ipc::cleanup::remove_prefix_files(&run.prefix);
+    let _ = std::fs::remove_file(std::env::temp_dir().join(format!("auvsim-prefix-{}.lock", run.prefix)));
+}
+
+#[test]
+fn recover_refuses_folders_that_are_not_a_killed_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let e = empty.to_str().unwrap();
+    assert_refused(&auvsim(&["recover", e]), &[e, "campaign.json"]);
+    assert_eq!(std::fs::read_dir(&empty).unwrap().count(), 0, "nothing written");
+    // An in-process run has no parts/.
+    let done = tmp.path().join("done");
+    let o = auvsim(&["run", "--transport", "inproc", "--episodes", "2", "--quiet", "--out", done.to_str().unwrap()]);
+    assert!(o.status.success());
+    let d = done.to_str().unwrap();
+    assert_refused(&auvsim(&["recover", d]), &[d, "summary.json"]);
+    std::fs::remove_file(done.join("summary.json")).unwrap();
+    assert_refused(&auvsim(&["recover", d]), &[d, "parts"]);
+    let missing = tmp.path().join("nowhere");
+    let m = missing.to_str().unwrap();
+    assert_refused(&auvsim(&["recover", m]), &[m]);
 }

@@ -58,6 +58,11 @@ pub enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Merge shard folders of an experiment into the unsharded result.
     Merge(experiment::MergeArgs),
+    /// Rebuild the results of a co-sim run whose launcher was killed, from its part files.
+    Recover {
+        /// The run's out folder (holds campaign.json, scenario.toml and parts/).
+        dir: PathBuf,
+    },
     /// Measure round latency, the raw iceoryx2 baseline and episodes/s (see BENCHMARKS.md).
     Bench(bench::BenchArgs),
     /// (internal) one end of the raw iceoryx2 ping-pong baseline.
@@ -378,6 +383,7 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Bench(args) => bench::run(args, &interrupted),
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
+        Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
         Command::Pingpong { prefix, end, wait } => crate::ipc::pingpong::run(prefix, *end, *wait, 0)
             .map(|_| ())
             .map_err(|e| Failure { code: EXIT_FAILED, message: format!("{e:#}") }),

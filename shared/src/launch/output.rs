@@ -400,6 +400,72 @@ fn folder_of(path: &Path) -> &Path {
     }
 }
 
+/// `summary.json`'s reason for a run rebuilt by `auvsim recover`.
+pub const RECOVERED: &str = "recovered from part files: the launcher ended before writing the results";
+
+/// `auvsim recover DIR`: rebuilds the outputs of a co-sim run whose launcher
+/// ended (SIGKILL, a crash) before writing them, from `campaign.json`,
+/// `scenario.toml` and the processes' `parts/`, marked incomplete.
+pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
+    let refuse = |why: String| super::bad_input(format!("recover {}: {why}", dir.display()));
+    let failed =
+        |why: String| super::Failure { code: super::EXIT_FAILED, message: format!("recover {}: {why}", dir.display()) };
+    if !dir.is_dir() {
+        return Err(refuse("no such folder".into()));
+    }
+    let has_results = || dir.join("summary.json").exists();
+    if has_results() {
+        return Err(refuse("the folder already holds the run's results (summary.json); nothing to recover".into()));
+    }
+    for needed in ["campaign.json", "scenario.toml", "parts"] {
+        if !dir.join(needed).exists() {
+            return Err(refuse(format!("no {needed}: not the folder of a co-sim run (`auvsim run`)")));
+        }
+    }
+    let _lock = lock_out_dir(dir, "recover").map_err(super::bad_input)?;
+    if has_results() {
+        return Err(refuse("the folder already holds the run's results (summary.json); nothing to recover".into()));
+    }
+    let campaign = crate::campaign::Campaign::load(&dir.join("campaign.json"))
+        .map_err(|e| refuse(format!("campaign.json: {e:#}")))?;
+    if campaign.cells.len() != 1 {
+        return Err(refuse(format!(
+            "campaign.json holds {} cells: recover rebuilds the folder of an `auvsim run`, not of an experiment",
+            campaign.cells.len()
+        )));
+    }
+    let scenario = Scenario::load(&dir.join("scenario.toml")).map_err(|e| refuse(e.0))?;
+    let out = crate::ipc::parts::collect(dir, &campaign).map_err(|e| failed(format!("cannot read parts/: {e}")))?;
+    let n_auvs = campaign.max_auvs();
+    let mut processes = vec!["clock".to_string()];
+    processes.extend(crate::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));
+    let meta = RunMeta {
+        transport: "iceoryx2".into(),
+        wait_mode: None,
+        in_flight: crate::ipc::parts::read_clock_report(dir).map(|c| c.in_flight),
+        threads: None,
+        processes,
+        wall_time_s: written_span_s(dir),
+        complete: false,
+        reason: Some(RECOVERED.into()),
+    };
+    write_run(dir, &scenario, out, meta).map_err(|e| failed(format!("cannot write the results: {e}")))
+}
+
+/// About how long the run went: from `campaign.json` to the last part file written.
+fn written_span_s(dir: &Path) -> f64 {
+    let modified = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
+    let Some(start) = modified(&dir.join("campaign.json")) else { return 0.0 };
+    let last = fs::read_dir(dir.join("parts"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| modified(&e.path()))
+        .max()
+        .unwrap_or(start);
+    last.duration_since(start).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+}
+
 /// The short human summary printed at the end of a run.
 pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
     let mut t = String::new();

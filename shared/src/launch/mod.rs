@@ -10,7 +10,6 @@ pub mod supervisor;
 
 use crate::campaign::Campaign;
 use crate::inproc;
-use crate::ipc::cleanup::files_with_prefix;
 use crate::ipc::parts;
 use crate::ipc::wait::WaitMode;
 use crate::scenario::Scenario;
@@ -72,6 +71,11 @@ pub enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Merge shard folders of an experiment into the unsharded result.
     Merge(experiment::MergeArgs),
+    /// Rebuild the results of a co-sim run whose launcher was killed, from its part files.
+    Recover {
+        /// The run's out folder (holds campaign.json, scenario.toml and parts/).
+        dir: PathBuf,
+    },
     /// Measure round latency, the raw iceoryx2 baseline and episodes/s (see BENCHMARKS.md).
     Bench(bench::BenchArgs),
     /// (internal) one end of the raw iceoryx2 ping-pong baseline.
@@ -326,11 +330,6 @@ pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
             return Err(bad_input("--rt-factor: paces the co-sim's clock; it needs --transport iceoryx2"));
         }
     }
-    if let (Transport::Iceoryx2, Some(prefix)) = (exec.transport, &exec.prefix) {
-        if !files_with_prefix(prefix).is_empty() {
-            return Err(bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another")));
-        }
-    }
     Ok(())
 }
 
@@ -355,7 +354,9 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
     check_exec(&args.exec)?;
     let scenario = load_scenario(args)?;
     check_size(&Campaign::single(Arc::new(scenario.clone())))?;
-    let dir = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
+    // Both held until the run ends.
+    let _prefix_lock = output::lock_prefix(&args.exec)?;
+    let (dir, _out_lock) = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
     write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
         .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
     let scenario = Arc::new(scenario);
@@ -433,6 +434,7 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Bench(args) => bench::run(args, &interrupted),
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
+        Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
         Command::Pingpong { prefix, end, wait } => crate::ipc::pingpong::run(prefix, *end, *wait, 0)
             .map(|_| ())
             .map_err(|e| Failure { code: EXIT_FAILED, message: format!("{e:#}") }),

@@ -1,12 +1,16 @@
 //! The files of a run's out folder, written the same way for every transport:
 //! `episodes.csv`, `trace.jsonl`, `summary.json`, plus the resolved `scenario.toml`.
+//!
+//! Every result file is written atomically ([`write_atomic`], [`AtomicWriter`]):
+//! a reader, or a crash, sees the old file or the whole new one, never half.
+//! An out folder has one writer at a time ([`lock_folder`]).
 
 use crate::inproc::RunOutput;
 use crate::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
 use crate::scenario::Scenario;
 use serde::Serialize;
 use std::fs;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 /// How a run was made (the parts of the summary that are not results).
@@ -131,8 +135,9 @@ pub fn timing_report(out: &RunOutput, meta: &RunMeta) -> crate::timing::TimingRe
 }
 
 /// Picks the out folder: the one given (refused if it already holds a run), or
-/// a fresh one under `runs/` named after `name`.
-pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<PathBuf, String> {
+/// a fresh one under `runs/` named after `name`, and locks it for as long as
+/// the returned lock lives.
+pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<(PathBuf, FolderLock), String> {
     let dir = match given {
         Some(d) => d.to_path_buf(),
         None => {
@@ -142,11 +147,115 @@ pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<PathBuf, Stri
             PathBuf::from(base)
         }
     };
+    fs::create_dir_all(&dir).map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
+    // The lock first, then the check: two runs started at once cannot both pass it.
+    let lock = lock_out_dir(&dir, "--out")?;
     if dir.join("summary.json").exists() || dir.join("episodes.csv").exists() || dir.join("parts").exists() {
         return Err(format!("--out {}: the folder already holds a run; choose another folder", dir.display()));
     }
-    fs::create_dir_all(&dir).map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
-    Ok(dir)
+    Ok((dir, lock))
+}
+
+/// The name of the lock file of an out folder.
+pub const LOCK_FILE: &str = ".auvsim.lock";
+
+/// Locks the out folder `dir` (which exists), with a message naming `what`
+/// (`--out`, `recover`) when another run holds it or the folder cannot be written.
+pub fn lock_out_dir(dir: &Path, what: &str) -> Result<FolderLock, String> {
+    lock_folder(&dir.join(LOCK_FILE)).map_err(|e| match e {
+        LockError::Busy(pid) => format!(
+            "{what} {}: another auvsim run{} is writing into this folder",
+            dir.display(),
+            pid.map(|p| format!(" (pid {p})")).unwrap_or_default()
+        ),
+        LockError::Io(e) => format!("{what} {}: cannot write into the folder: {e}", dir.display()),
+    })
+}
+
+/// An exclusive lock on a lock file, which holds the holder's pid. Dropping it
+/// removes the file (while still holding it) and lets go.
+#[derive(Debug)]
+pub struct FolderLock {
+    path: PathBuf,
+    file: fs::File,
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        // Removed before the lock is let go: whoever opened the old file
+        // meanwhile sees it is no longer at the path and takes a fresh one.
+        let _ = fs::remove_file(&self.path);
+        let _ = self.file.unlock();
+    }
+}
+
+#[derive(Debug)]
+pub enum LockError {
+    /// Another process holds it (its pid, when it could be read).
+    Busy(Option<u32>),
+    Io(std::io::Error),
+}
+
+/// Takes the lock file `path` (creating it), without waiting; writes our pid into it.
+pub fn lock_folder(path: &Path) -> Result<FolderLock, LockError> {
+    use std::os::unix::fs::MetadataExt;
+    loop {
+        // Not truncated on open: the holder's pid stays readable.
+        let file = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .map_err(LockError::Io)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(fs::TryLockError::WouldBlock) => return Err(LockError::Busy(holder_pid(path))),
+            Err(fs::TryLockError::Error(e)) => return Err(LockError::Io(e)),
+        }
+        // The file we locked may have been removed by its last holder as it let go.
+        let same = match (file.metadata(), fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        };
+        if !same {
+            continue;
+        }
+        file.set_len(0).map_err(LockError::Io)?;
+        (&file).write_all(std::process::id().to_string().as_bytes()).map_err(LockError::Io)?;
+        return Ok(FolderLock { path: path.to_path_buf(), file });
+    }
+}
+
+/// Takes the lock of an iceoryx2 prefix given with `--prefix`, held for the
+/// command's duration (a per-run prefix needs none), and refuses a prefix
+/// another co-sim holds or has left files under.
+pub fn lock_prefix(exec: &super::ExecArgs) -> Result<Option<FolderLock>, super::Failure> {
+    let (super::Transport::Iceoryx2, Some(prefix)) = (exec.transport, &exec.prefix) else { return Ok(None) };
+    let in_use = || super::bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another"));
+    // In the temporary folder, not /dev/shm: a lock file is not iceoryx2's.
+    let path = std::env::temp_dir().join(format!("auvsim-prefix-{}.lock", prefix.replace('/', "_")));
+    let lock = lock_folder(&path).map_err(|e| match e {
+        LockError::Busy(_) => in_use(),
+        LockError::Io(e) => {
+            super::Failure { code: super::EXIT_FAILED, message: format!("cannot lock {}: {e}", path.display()) }
+        }
+    })?;
+    if !crate::ipc::cleanup::files_with_prefix(prefix).is_empty() {
+        return Err(in_use());
+    }
+    Ok(Some(lock))
+}
+
+/// The pid in a held lock file; it is written just after the lock is taken, so wait a little for it.
+fn holder_pid(path: &Path) -> Option<u32> {
+    for _ in 0..50 {
+        if let Some(pid) = fs::read_to_string(path).ok().and_then(|s| s.trim().parse().ok()) {
+            return Some(pid);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    None
 }
 
 fn sanitize(name: &str) -> String {
@@ -164,9 +273,9 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
     }
     let trace_hash = if scenario.trace {
         merge_trace(&mut out.trace);
-        let tmp = dir.join("trace.jsonl.partial");
-        let hash = write_trace(&out.trace, BufWriter::new(fs::File::create(&tmp)?))?;
-        fs::rename(&tmp, dir.join("trace.jsonl"))?;
+        let mut file = AtomicWriter::create(&dir.join("trace.jsonl"))?;
+        let hash = write_trace(&out.trace, &mut file)?;
+        file.commit()?;
         Some(hash)
     } else {
         None
@@ -233,11 +342,128 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
     Ok(summary)
 }
 
-/// Writes through a temporary name, so a reader never sees half a file.
+/// Writes a whole file atomically: a reader, or a crash, sees the old file
+/// or the whole new one, never half of it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension("partial");
-    fs::write(&tmp, bytes)?;
-    fs::rename(&tmp, path)
+    let mut file = AtomicWriter::create(path)?;
+    file.write_all(bytes)?;
+    file.commit()
+}
+
+/// A file written in a stream and put in place only by [`AtomicWriter::commit`]:
+/// it goes to a unique temporary name in the same folder, is synced to disk,
+/// renamed over `path`, and the folder is synced. Dropped without a commit,
+/// the temporary file is removed and `path` is untouched.
+pub struct AtomicWriter {
+    path: PathBuf,
+    file: BufWriter<tempfile::NamedTempFile>,
+}
+
+impl AtomicWriter {
+    pub fn create(path: &Path) -> std::io::Result<AtomicWriter> {
+        use std::os::unix::fs::PermissionsExt;
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        // `.summary.json.XXXXXX.tmp`: hidden, and no reader of `*.json` takes it for a result.
+        let tmp = tempfile::Builder::new()
+            .prefix(&format!(".{name}."))
+            .suffix(".tmp")
+            // As std::fs::write: what the umask allows (tempfile's default is 0600).
+            .permissions(fs::Permissions::from_mode(0o666))
+            .tempfile_in(folder_of(path))?;
+        Ok(AtomicWriter { path: path.to_path_buf(), file: BufWriter::new(tmp) })
+    }
+
+    pub fn commit(self) -> std::io::Result<()> {
+        let tmp = self.file.into_inner().map_err(|e| e.into_error())?;
+        tmp.as_file().sync_all()?;
+        tmp.persist(&self.path).map_err(|e| e.error)?;
+        fs::File::open(folder_of(&self.path))?.sync_all()
+    }
+}
+
+impl Write for AtomicWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.file.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.file.write_all(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// `summary.json`'s reason for a run rebuilt by `auvsim recover`.
+pub const RECOVERED: &str = "recovered from part files: the launcher ended before writing the results";
+
+/// `auvsim recover DIR`: rebuilds the outputs of a co-sim run whose launcher
+/// ended (SIGKILL, a crash) before writing them, from `campaign.json`,
+/// `scenario.toml` and the processes' `parts/`, marked incomplete.
+pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
+    let refuse = |why: String| super::bad_input(format!("recover {}: {why}", dir.display()));
+    let failed =
+        |why: String| super::Failure { code: super::EXIT_FAILED, message: format!("recover {}: {why}", dir.display()) };
+    if !dir.is_dir() {
+        return Err(refuse("no such folder".into()));
+    }
+    let has_results = || dir.join("summary.json").exists();
+    if has_results() {
+        return Err(refuse("the folder already holds the run's results (summary.json); nothing to recover".into()));
+    }
+    for needed in ["campaign.json", "scenario.toml", "parts"] {
+        if !dir.join(needed).exists() {
+            return Err(refuse(format!("no {needed}: not the folder of a co-sim run (`auvsim run`)")));
+        }
+    }
+    let _lock = lock_out_dir(dir, "recover").map_err(super::bad_input)?;
+    if has_results() {
+        return Err(refuse("the folder already holds the run's results (summary.json); nothing to recover".into()));
+    }
+    let campaign = crate::campaign::Campaign::load(&dir.join("campaign.json"))
+        .map_err(|e| refuse(format!("campaign.json: {e:#}")))?;
+    if campaign.cells.len() != 1 {
+        return Err(refuse(format!(
+            "campaign.json holds {} cells: recover rebuilds the folder of an `auvsim run`, not of an experiment",
+            campaign.cells.len()
+        )));
+    }
+    let scenario = Scenario::load(&dir.join("scenario.toml")).map_err(|e| refuse(e.0))?;
+    let out = crate::ipc::parts::collect(dir, &campaign).map_err(|e| failed(format!("cannot read parts/: {e}")))?;
+    let n_auvs = campaign.max_auvs();
+    let mut processes = vec!["clock".to_string()];
+    processes.extend(crate::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));
+    let meta = RunMeta {
+        transport: "iceoryx2".into(),
+        wait_mode: None,
+        in_flight: crate::ipc::parts::read_clock_report(dir).map(|c| c.in_flight),
+        threads: None,
+        processes,
+        wall_time_s: written_span_s(dir),
+        complete: false,
+        reason: Some(RECOVERED.into()),
+    };
+    write_run(dir, &scenario, out, meta).map_err(|e| failed(format!("cannot write the results: {e}")))
+}
+
+/// About how long the run went: from `campaign.json` to the last part file written.
+fn written_span_s(dir: &Path) -> f64 {
+    let modified = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
+    let Some(start) = modified(&dir.join("campaign.json")) else { return 0.0 };
+    let last = fs::read_dir(dir.join("parts"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| modified(&e.path()))
+        .max()
+        .unwrap_or(start);
+    last.duration_since(start).map(|d| d.as_secs_f64()).unwrap_or(0.0)
 }
 
 /// The short human summary printed at the end of a run.

@@ -21,6 +21,7 @@ fi
 (cd "$here" && cargo build --release --workspace --bins --quiet)
 bin="$here/target/release/auvsim"
 case "${1:-}" in
-    run | bench | check | experiment | merge | recover | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
+    bench) shift; exec "$here/target/release/auvsim-bench" "$@" ;;
+    run | check | experiment | merge | recover | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
     *) exec "$bin" run "$@" ;;
 esac

@@ -2,7 +2,7 @@
 //! the in-process engine, and a clean lifecycle.
 
 mod common;
-use auvsim::ipc::cleanup::files_with_prefix;
+use auvsim_ipc::cleanup::files_with_prefix;
 use common::*;
 use std::time::{Duration, Instant};
 
@@ -46,7 +46,7 @@ fn iceoryx2_and_inproc_agree_byte_for_byte_on_50_noisy_episodes() {
     let (a, b) = (summary(&ipc), summary(&inproc));
     assert_eq!(a["trace_hash"], b["trace_hash"]);
     assert!(a["trace_hash"].is_string());
-    assert_eq!(a["rounds"], b["rounds"]);
+    assert_eq!(a["instants_granted"], b["instants_granted"]);
     assert_eq!(a["messages_per_service"], b["messages_per_service"]);
     assert_eq!(a["episodes"], 50);
     // The noise really made the AUVs replan, and episodes differ from one another.

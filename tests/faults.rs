@@ -3,7 +3,7 @@
 //! transports, and nothing left behind.
 
 mod common;
-use auvsim::ipc::cleanup::files_with_prefix;
+use auvsim_ipc::cleanup::files_with_prefix;
 use common::*;
 
 const KILL_AUV2: &str = "episodes = 3\n[current]\nsd_x = 0.05\nsd_y = 0.05\n\
@@ -111,7 +111,7 @@ fn a_satellite_outage_delays_the_calls_made_inside_it() {
     // In `fail` mode the calls inside it fail after S, and the AUVs call again.
     let failing = text.replace("mode = \"wait\"", "mode = \"fail\"");
     let s = scenario(&failing);
-    let out = auvsim::inproc::run(&s).unwrap();
+    let out = auvsim_inproc::run(&s).unwrap();
     assert!(out.episodes[0].sat.failed >= 2, "{:?}", out.episodes[0].sat);
     assert!(out.episodes[0].team_completion_s() > exact_baseline_s() + 900.0);
 }

@@ -3,8 +3,8 @@
 //! policy is clearly best, and saved and loaded through learned.json.
 
 mod common;
-use auvsim::learning::LearnedFile;
-use auvsim::policy::PolicyKind;
+use auvsim_core::learning::LearnedFile;
+use auvsim_core::policy::PolicyKind;
 use common::*;
 
 const LEARNED: &str = "episodes = 48\nseed = 5\n[current]\nsd_x = 0.1\nsd_y = 0.1\n\

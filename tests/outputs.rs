@@ -44,7 +44,7 @@ fn spawn(args: &[&str]) -> Child {
 
 #[test]
 fn write_atomic_never_shows_half_a_file_even_with_concurrent_writers() {
-    use auvsim::launch::output::write_atomic;
+    use auvsim_launch::output::write_atomic;
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("summary.json");
     // Payloads of different sizes, each a single repeated byte: a torn or
@@ -230,7 +230,7 @@ fn two_cosims_with_one_prefix_the_second_is_refused() {
         assert!(!out(l).exists(), "round {round}: the refused run wrote nothing");
         assert_eq!(summary(&out(w))["episodes"], 10000);
         assert!(!lock.exists(), "the prefix's lock file is removed at the end");
-        assert_eq!(auvsim::ipc::cleanup::files_with_prefix(&prefix), Vec::<PathBuf>::new());
+        assert_eq!(auvsim_ipc::cleanup::files_with_prefix(&prefix), Vec::<PathBuf>::new());
     }
 }
 
@@ -375,7 +375,7 @@ fn recover_rebuilds_the_results_of_a_run_whose_launcher_was_killed() {
     // Once recovered, the folder holds a run.
     assert_refused(&auvsim(&["recover", &out]), &[&out, "summary.json"]);
     // What the killed launcher could not remove (the clock's files, the prefix's lock file).
-    auvsim::ipc::cleanup::remove_prefix_files(&run.prefix);
+    auvsim_ipc::cleanup::remove_prefix_files(&run.prefix);
     let _ = std::fs::remove_file(std::env::temp_dir().join(format!("auvsim-prefix-{}.lock", run.prefix)));
 }
 

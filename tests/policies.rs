@@ -2,14 +2,14 @@
 //! trace of scripted episodes (in process: the transports agree, tests/cosim.rs).
 
 mod common;
-use auvsim::federate::TraceEvent;
-use auvsim::ids::{FedId, Role};
+use auvsim_core::federate::TraceEvent;
+use auvsim_core::ids::{FedId, Role};
 use common::*;
 
-fn trace(text: &str) -> (Vec<TraceEvent>, auvsim::results::EpisodeRecord) {
+fn trace(text: &str) -> (Vec<TraceEvent>, auvsim_core::results::EpisodeRecord) {
     let s = scenario(text);
-    let mut out = auvsim::inproc::run(&s).expect("episode finishes");
-    auvsim::results::merge_trace(&mut out.trace);
+    let mut out = auvsim_inproc::run(&s).expect("episode finishes");
+    auvsim_core::results::merge_trace(&mut out.trace);
     (out.trace, out.episodes.remove(0))
 }
 

@@ -4,7 +4,7 @@
 //! transports (issue 10).
 
 mod common;
-use auvsim::ipc::cleanup::files_with_prefix;
+use auvsim_ipc::cleanup::files_with_prefix;
 use common::*;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -197,16 +197,16 @@ fn a_sigkilled_launcher_leaves_no_process_and_no_shared_memory_file() {
 fn a_part_line_that_cannot_be_read_fails_the_merge_unless_it_is_a_torn_last_line() {
     let tmp = tempfile::tempdir().unwrap();
     let out = run_scenario(tmp.path(), "parts", "episodes = 4\n", &[]);
-    let campaign = auvsim::campaign::Campaign::load(&out.join("campaign.json")).unwrap();
+    let campaign = auvsim_core::campaign::Campaign::load(&out.join("campaign.json")).unwrap();
     let path = out.join("parts/auv-1.stats.jsonl");
     let text = std::fs::read_to_string(&path).unwrap();
-    assert_eq!(auvsim::ipc::parts::collect(&out, &campaign).unwrap().episodes.len(), 4);
+    assert_eq!(auvsim_ipc::parts::collect(&out, &campaign).unwrap().episodes.len(), 4);
 
     // A torn last line (a process killed mid-write): that episode is not kept.
     let torn = text.trim_end_matches('\n');
     let torn = &torn[..torn.len() - 10];
     std::fs::write(&path, torn).unwrap();
-    assert_eq!(auvsim::ipc::parts::collect(&out, &campaign).unwrap().episodes.len(), 3);
+    assert_eq!(auvsim_ipc::parts::collect(&out, &campaign).unwrap().episodes.len(), 3);
 
     // Anything else that cannot be read is an error naming file and line,
     // never an episode silently dropped (a `null` where a number belongs).
@@ -215,13 +215,13 @@ fn a_part_line_that_cannot_be_read_fails_the_merge_unless_it_is_a_torn_last_line
     assert_ne!(nulled, lines[1], "the test edits a real field");
     let broken = format!("{}\n{}\n{}\n{}\n", lines[0], nulled, lines[2], lines[3]);
     std::fs::write(&path, broken).unwrap();
-    let err = auvsim::ipc::parts::collect(&out, &campaign).unwrap_err().to_string();
+    let err = auvsim_ipc::parts::collect(&out, &campaign).unwrap_err().to_string();
     assert!(err.contains("auv-1.stats.jsonl line 2"), "{err}");
 }
 
 #[test]
 fn statistics_that_are_not_finite_are_refused_not_written_as_null() {
-    use auvsim::stats::{AuvStats, FedStats};
+    use auvsim_core::stats::{AuvStats, FedStats};
     let bad = FedStats::Auv { id: 2, stats: AuvStats { surfaced_km: f64::INFINITY, ..Default::default() } };
     let err = bad.check_finite().unwrap_err();
     assert!(err.contains("AUV 2") && err.contains("surfaced_km"), "{err}");

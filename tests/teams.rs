@@ -35,7 +35,7 @@ fn an_eight_vehicle_team_completes_with_every_vehicle_at_end() {
         assert!(rows.iter().all(|r| !r[col].is_empty()), "auv {auv} reaches END in every episode");
     }
     // Seven whole-team rendezvous without current: 7 × 28 pair links.
-    let calm = auvsim::inproc::run(&scenario("[plan]\nauvs = 8\n")).unwrap();
+    let calm = auvsim_inproc::run(&scenario("[plan]\nauvs = 8\n")).unwrap();
     assert_eq!(calm.episodes[0].wifi.links, 7 * 28);
     assert!((calm.episodes[0].team_completion_s() - exact_baseline_s()).abs() < 1e-6);
 }

@@ -2,7 +2,7 @@
 //! transports, and real-time pacing with `--rt-factor`.
 
 mod common;
-use auvsim::timing::TimingReport;
+use auvsim_core::timing::TimingReport;
 use common::*;
 
 fn timing(out: &std::path::Path) -> TimingReport {
@@ -28,7 +28,7 @@ fn timing_is_recorded_and_well_formed_on_both_transports() {
             assert!(names[0].starts_with("auvsim (in process"));
             // In process one round in ROUND_SAMPLE is timed.
             let sampled = t.round_latency_us.count;
-            assert!(sampled > 0 && sampled <= t.clock_rounds / auvsim::inproc::ROUND_SAMPLE + 1, "{sampled}");
+            assert!(sampled > 0 && sampled <= t.clock_rounds / auvsim_inproc::ROUND_SAMPLE + 1, "{sampled}");
         }
         for p in &t.processes {
             assert!(p.busy_s >= 0.0 && p.wait_s >= 0.0 && p.busy_s + p.wait_s <= t.wall_time_s + 1.0, "{p:?}");
@@ -39,9 +39,9 @@ fn timing_is_recorded_and_well_formed_on_both_transports() {
         assert_eq!(r.histogram.iter().map(|b| b.count).sum::<u64>(), r.count);
         assert!(t.simulated_time_s > 6.0 * 33_000.0 && t.sim_to_wall > 1.0, "{t:?}");
         let grant = t.services.iter().find(|s| s.name == "grant").unwrap();
-        assert_eq!(grant.bytes, grant.messages * std::mem::size_of::<auvsim::clock::GrantEntry>() as u64);
+        assert_eq!(grant.bytes, grant.messages * std::mem::size_of::<auvsim_core::clock::GrantEntry>() as u64);
         let inbox = t.services.iter().find(|s| s.name == "inbox/auv:1").unwrap();
-        assert_eq!(inbox.bytes, inbox.messages * std::mem::size_of::<auvsim::msg::Envelope>() as u64);
+        assert_eq!(inbox.bytes, inbox.messages * std::mem::size_of::<auvsim_core::msg::Envelope>() as u64);
         assert!(out.join("timing.png").metadata().unwrap().len() > 10_000);
         assert!(out.join("timing.svg").exists());
         assert!(s["timing"]["round_p99_us"].as_f64().unwrap() > 0.0);

@@ -133,7 +133,7 @@ fn a_runs_override_cannot_drop_a_faults_episode() {
     )
     .unwrap();
     // The file itself is fine: its cells have episodes 0..3.
-    let exp = auvsim::experiment::Experiment::load(&path).unwrap();
+    let exp = auvsim_core::experiment::Experiment::load(&path).unwrap();
     assert_eq!(exp.campaign(None, None).unwrap().cell(0).runs(), 3);
     let out = tmp.path().join("out");
     let (p, o) = (path.to_str().unwrap(), out.to_str().unwrap());

@@ -1,7 +1,7 @@
 //! Shared helpers of the integration tests.
 #![allow(dead_code)]
 
-use auvsim::scenario::Scenario;
+use auvsim_core::scenario::Scenario;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -38,7 +38,7 @@ pub fn exact_baseline_s() -> f64 {
 /// Team completion (s) of one in-process episode.
 pub fn inproc_completion(text: &str) -> f64 {
     let s = scenario(text);
-    let out = auvsim::inproc::run(&s).expect("episode finishes");
+    let out = auvsim_inproc::run(&s).expect("episode finishes");
     out.episodes[0].team_completion_s()
 }
 

@@ -1,0 +1,39 @@
+//! One timed co-sim, shared by the round bench and the scaling study.
+
+use auvsim_ipc::parts::{read_clock_report, ClockReport};
+use auvsim_ipc::wait::WaitMode;
+use auvsim_launch::supervisor::{fresh_prefix, own_bin_dir, CoSim, CoSimOptions};
+use auvsim_launch::{Failure, EXIT_FAILED};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+fn fail(message: impl Into<String>) -> Failure {
+    Failure { code: EXIT_FAILED, message: message.into() }
+}
+
+/// Runs a campaign through the co-sim in `run_dir`: its wall time, process
+/// start-up included, and what the clock reported.
+pub fn timed_cosim(
+    run_dir: &std::path::Path,
+    campaign: &auvsim_core::campaign::Campaign,
+    wait: WaitMode,
+    in_flight: usize,
+    interrupted: &Arc<AtomicBool>,
+) -> Result<(f64, ClockReport), Failure> {
+    std::fs::create_dir_all(run_dir).map_err(|e| fail(e.to_string()))?;
+    auvsim_launch::output::write_atomic(&run_dir.join("campaign.json"), &campaign.to_json())
+        .map_err(|e| fail(e.to_string()))?;
+    let opts = CoSimOptions {
+        prefix: fresh_prefix(),
+        wait,
+        round_timeout_ms: 10_000,
+        in_flight,
+        bin_dir: own_bin_dir(),
+        rt_factor: None,
+    };
+    let t0 = std::time::Instant::now();
+    CoSim::run(run_dir, campaign.max_auvs(), &opts, interrupted, |_| {}).map_err(|f| fail(f.message))?;
+    let wall = t0.elapsed().as_secs_f64();
+    let report = read_clock_report(run_dir).ok_or_else(|| fail("the clock wrote no report"))?;
+    Ok((wall, report))
+}

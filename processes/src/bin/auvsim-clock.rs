@@ -1,0 +1,11 @@
+//! `auvsim-clock`: the clock-master process; grants simulated time to the federates.
+use clap::Parser;
+
+fn main() {
+    auvsim_ipc::logging::init();
+    let args = auvsim_ipc::clock_host::ClockArgs::parse();
+    if let Err(e) = auvsim_ipc::clock_host::run(&args) {
+        eprintln!("error: clock: {e:#}");
+        std::process::exit(3);
+    }
+}

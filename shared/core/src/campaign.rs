@@ -1,0 +1,102 @@
+//! A campaign: the cells a launch runs, each a scenario and a number of runs.
+//!
+//! A plain run is a campaign of one cell; a paper experiment is a grid of
+//! cells. The co-sim keeps many episodes of a campaign in flight at once, so
+//! every process knows every cell (`campaign.json` in the run folder) and
+//! builds the federate of a cell when an episode of it begins.
+
+use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+/// What a cell is in its experiment's grid (empty for a plain run).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CellLabel {
+    pub experiment: String,
+    pub param: String,
+    pub value: Option<f64>,
+    pub param2: String,
+    pub value2: Option<f64>,
+    pub policy: String,
+}
+
+/// One cell: a scenario run `runs` times (episodes `0..runs`).
+#[derive(Clone, Debug)]
+pub struct Cell {
+    pub index: u32,
+    pub label: CellLabel,
+    pub scenario: Arc<Scenario>,
+}
+
+impl Cell {
+    pub fn runs(&self) -> u32 {
+        self.scenario.episodes()
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Campaign {
+    pub cells: Vec<Cell>,
+}
+
+/// The file form: each cell's scenario as self-contained TOML.
+#[derive(Serialize, Deserialize)]
+struct CellFile {
+    index: u32,
+    label: CellLabel,
+    scenario: String,
+}
+
+impl Campaign {
+    /// A plain run of one scenario.
+    pub fn single(scenario: Arc<Scenario>) -> Campaign {
+        Campaign { cells: vec![Cell { index: 0, label: CellLabel::default(), scenario }] }
+    }
+
+    pub fn episodes(&self) -> u64 {
+        self.cells.iter().map(|c| c.runs() as u64).sum()
+    }
+
+    /// Every cell's episodes in campaign order (the order episodes are
+    /// started), as ranges: nothing here grows with the number of episodes.
+    pub fn work(&self) -> Vec<(u32, std::ops::Range<u32>)> {
+        self.cells.iter().map(|c| (c.index, 0..c.runs())).collect()
+    }
+
+    /// The largest team over all cells (service sizes depend on it).
+    pub fn max_auvs(&self) -> usize {
+        self.cells.iter().map(|c| c.scenario.n_auvs()).max().unwrap_or(0)
+    }
+
+    pub fn cell(&self, index: u32) -> &Cell {
+        &self.cells[index as usize]
+    }
+
+    pub fn tracing(&self) -> bool {
+        self.cells.iter().any(|c| c.scenario.trace)
+    }
+
+    /// The file form (`campaign.json`, which every process reads); the
+    /// launcher writes it (the core writes no files).
+    pub fn to_json(&self) -> Vec<u8> {
+        let cells: Vec<CellFile> = self
+            .cells
+            .iter()
+            .map(|c| CellFile { index: c.index, label: c.label.clone(), scenario: c.scenario.to_toml() })
+            .collect();
+        serde_json::to_vec(&cells).expect("plain data")
+    }
+
+    pub fn load(path: &Path) -> anyhow::Result<Campaign> {
+        let cells: Vec<CellFile> = serde_json::from_slice(&std::fs::read(path)?)?;
+        let mut out = Vec::with_capacity(cells.len());
+        for (k, c) in cells.into_iter().enumerate() {
+            anyhow::ensure!(c.index as usize == k, "campaign cells out of order");
+            let scenario = Scenario::from_toml(&c.scenario, Path::new("."))
+                .map_err(|e| anyhow::anyhow!("campaign cell {k}: {}", e.0))?;
+            out.push(Cell { index: c.index, label: c.label, scenario: Arc::new(scenario) });
+        }
+        Ok(Campaign { cells: out })
+    }
+}

@@ -1,0 +1,619 @@
+//! Conservative next-event time management (the clock-master's core, sans-IO).
+//!
+//! Each federate reports its own next event (timer) after every grant, and the
+//! clock knows which federates were sent messages: a message sent at `(t, m)`
+//! is due at `(t, m + 1)`. The next grant is the least due instant; only
+//! federates with work at that instant are woken. Nothing can arrive earlier
+//! than the grant, so no federate ever sees its past change.
+
+use crate::ids::{FedId, Role};
+use crate::scenario::{OnVehicleLoss, Scenario};
+use crate::time::{Instant, Micros};
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use std::sync::Arc;
+
+/// Bitmask of federates (dense ids < 64).
+pub type FedMask = u64;
+
+pub fn mask_of(ids: impl IntoIterator<Item = FedId>) -> FedMask {
+    ids.into_iter().fold(0, |m, id| m | (1u64 << id.0))
+}
+
+/// The federates in a mask, lowest id first (one step per set bit: the clock
+/// calls this for every report of every episode in flight).
+pub fn ids_of(mut mask: FedMask) -> impl Iterator<Item = FedId> {
+    std::iter::from_fn(move || {
+        if mask == 0 {
+            return None;
+        }
+        let i = mask.trailing_zeros() as u16;
+        mask &= mask - 1;
+        Some(FedId(i))
+    })
+}
+
+/// One grant: the instant, and who is woken at it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Grant {
+    pub at: Instant,
+    pub woken: FedMask,
+}
+
+#[derive(Clone, Debug)]
+pub struct TimeKeeper {
+    /// Each federate's own next event, packed (see [`pack`]); `NONE` if none.
+    timers: Vec<u128>,
+    /// Earliest undelivered message per federate, packed.
+    inbound: Vec<u128>,
+}
+
+/// No event.
+const NONE: u128 = u128::MAX;
+
+/// An instant as one integer with the same order: the clock compares these
+/// for every federate of every episode in flight, every round.
+fn pack(i: Instant) -> u128 {
+    debug_assert!(i.us >= 0);
+    ((i.us as u64 as u128) << 32) | i.micro as u128
+}
+
+fn unpack(k: u128) -> Instant {
+    Instant { us: (k >> 32) as u64 as i64, micro: k as u32 }
+}
+
+impl TimeKeeper {
+    pub fn new(n_feds: usize) -> Self {
+        assert!(n_feds <= 64, "wake-up masks hold at most 64 federates");
+        TimeKeeper { timers: vec![NONE; n_feds], inbound: vec![NONE; n_feds] }
+    }
+
+    /// Drops a federate: it has no timer and no mail any more.
+    pub fn forget(&mut self, fed: FedId) {
+        self.timers[fed.index()] = NONE;
+        self.inbound[fed.index()] = NONE;
+    }
+
+    /// Forgets everything, for a new episode.
+    pub fn reset(&mut self) {
+        self.timers.iter_mut().for_each(|t| *t = NONE);
+        self.inbound.iter_mut().for_each(|t| *t = NONE);
+    }
+
+    /// Records what `fed` reported after handling `at`: its next timer and the
+    /// federates it sent messages to.
+    pub fn report(&mut self, fed: FedId, at: Instant, next_timer: Option<Instant>, sent_to: FedMask) {
+        if let Some(t) = next_timer {
+            debug_assert!(t > at, "{fed} asked for {t}, not after {at}");
+        }
+        self.timers[fed.index()] = next_timer.map_or(NONE, pack);
+        let due = pack(at.next_micro());
+        for to in ids_of(sent_to) {
+            let slot = &mut self.inbound[to.index()];
+            *slot = (*slot).min(due);
+        }
+    }
+
+    /// The next grant, or `None` when no federate has anything left to do.
+    pub fn next_grant(&mut self) -> Option<Grant> {
+        // One pass: the least due instant and who has it.
+        let mut at = NONE;
+        let mut woken = 0u64;
+        for (k, (t, m)) in self.timers.iter().zip(&self.inbound).enumerate() {
+            let d = (*t).min(*m);
+            if d < at {
+                at = d;
+                woken = 1u64 << k;
+            } else if d == at && d != NONE {
+                woken |= 1u64 << k;
+            }
+        }
+        if at == NONE {
+            return None;
+        }
+        for k in ids_of(woken) {
+            if self.inbound[k.index()] == at {
+                self.inbound[k.index()] = NONE;
+            }
+        }
+        Some(Grant { at: unpack(at), woken })
+    }
+}
+
+/// What a grant asks of a federate for one episode slot.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
+pub enum GrantKind {
+    /// Reset for episode `episode` of cell `cell`, at time zero.
+    Begin { cell: u32, episode: u32 },
+    /// Handle everything due at the entry's instant.
+    Advance,
+    /// A fresh process takes over the slot mid-episode at the entry's instant
+    /// (the fault plan's `restart`).
+    Rejoin { cell: u32, episode: u32 },
+    /// The episode is over: record its statistics.
+    End,
+    /// The episode failed (time limit, a loss with `abort`, the whole team
+    /// lost): hand over its trace so far, record no statistics.
+    Abandon,
+}
+
+/// One federate's work for one slot in one round.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
+pub struct GrantEntry {
+    pub slot: u16,
+    pub at: Instant,
+    pub kind: GrantKind,
+}
+
+/// A federate's answer to a `Begin` or `Advance` entry.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
+pub struct Report {
+    pub slot: u16,
+    pub has_next: bool,
+    /// Its own next event, if `has_next`.
+    pub next: Instant,
+    /// Who it sent messages to.
+    pub sent_to: FedMask,
+    /// Its process must be replaced by a fresh one, which rejoins at `next`.
+    pub restart: bool,
+    /// It has finished its part of the episode (an AUV at END).
+    pub finished: bool,
+}
+
+impl GrantKind {
+    /// Whether the federate answers this entry with a [`Report`].
+    pub fn reports(self) -> bool {
+        !matches!(self, GrantKind::End | GrantKind::Abandon)
+    }
+}
+
+/// Why the scheduler stopped a campaign.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum CampaignError {
+    #[error(
+        "cell {cell} episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing"
+    )]
+    Exceeded { cell: u32, episode: u32, limit_s: f64, at: Instant },
+    #[error("cell {cell} episode {episode} reached a simulated time that cannot be represented ({why}) at {at}; the scenario's speeds, distances or costs are out of range")]
+    Unrepresentable { cell: u32, episode: u32, at: Instant, why: &'static str },
+    #[error("{fed} was lost (fault plan) at simulated time {at_s} s of cell {cell} episode {episode}; on_vehicle_loss = \"abort\" ends the run")]
+    VehicleLost { fed: FedId, cell: u32, episode: u32, at_s: f64 },
+    #[error("every vehicle of cell {cell} episode {episode} was lost (fault plan) before it finished: the mission cannot complete")]
+    TeamLost { cell: u32, episode: u32 },
+    #[error("{role}: cell {cell} episode {episode}: {what}")]
+    BadStatistics { role: Role, cell: u32, episode: u32, what: String },
+    /// The transport itself could not run (no episode is at fault).
+    #[error("{0}")]
+    Host(String),
+}
+
+impl CampaignError {
+    /// The episode that failed: a failed run keeps only the episodes before
+    /// it in campaign order, on every transport.
+    pub fn episode(&self) -> Option<(u32, u32)> {
+        Some(match *self {
+            CampaignError::Exceeded { cell, episode, .. }
+            | CampaignError::Unrepresentable { cell, episode, .. }
+            | CampaignError::VehicleLost { cell, episode, .. }
+            | CampaignError::TeamLost { cell, episode }
+            | CampaignError::BadStatistics { cell, episode, .. } => (cell, episode),
+            CampaignError::Host(_) => return None,
+        })
+    }
+}
+
+enum Slot {
+    Idle,
+    Running {
+        cell: u32,
+        episode: u32,
+        tk: TimeKeeper,
+        granted: Instant,
+        /// Federates whose next entry is a `Rejoin` (their process was restarted).
+        rejoin: FedMask,
+        /// Federates lost in this episode (fault plan), before they finished.
+        lost: FedMask,
+        /// Federates that have finished their part (a later loss does not count).
+        finished: FedMask,
+    },
+}
+
+/// One round: per federate, the entries granted to it, in slot order.
+#[derive(Debug, Default)]
+pub struct Round {
+    pub entries: Vec<Vec<GrantEntry>>,
+    /// Episodes whose `End` is in this round.
+    pub finished: Vec<(u32, u32)>,
+    /// Federates lost (fault plan) for the first time in this round.
+    pub lost: Vec<FedId>,
+}
+
+/// Keeps up to K episodes in flight, each with its own [`TimeKeeper`]: in one
+/// round every in-flight episode advances to its own next instant, so the
+/// rounds needed grow with the longest episode, not with K. Episodes start in
+/// campaign order as slots free up; results do not depend on K, because an
+/// episode only ever sees its own grants and messages.
+pub struct Scheduler {
+    n_feds: usize,
+    slots: Vec<Slot>,
+    /// Episodes not yet begun, per cell, as a range (the work is streamed:
+    /// memory does not grow with the number of episodes).
+    queues: Vec<std::ops::Range<u32>>,
+    /// Cells in the order their first episode appears in the work.
+    cell_order: Vec<u32>,
+    /// Cells before this position in `cell_order` have nothing left to begin.
+    first_open: usize,
+    /// Per cell: episodes running, and the learning batch they belong to.
+    running: Vec<(u32, u32)>,
+    /// Each cell's scenario: its time limit and fault plan.
+    cells: Vec<Arc<Scenario>>,
+    /// Federates lost so far (they are never granted again).
+    dead: FedMask,
+    /// The slot whose episode made the campaign fail, for [`Scheduler::abandon`].
+    failed_slot: Option<usize>,
+    /// Clock rounds issued (each serves every episode in flight).
+    pub clock_rounds: u64,
+    /// Instants granted, summed over episodes (what K = 1 would need as rounds).
+    pub instants_granted: u64,
+}
+
+impl Scheduler {
+    /// `work`: per cell, the episodes to run, in the order cells start.
+    pub fn new(
+        n_feds: usize,
+        in_flight: usize,
+        work: Vec<(u32, std::ops::Range<u32>)>,
+        cells: Vec<Arc<Scenario>>,
+    ) -> Self {
+        let k = in_flight.clamp(1, u16::MAX as usize);
+        let mut queues: Vec<std::ops::Range<u32>> = vec![0..0; cells.len()];
+        let mut cell_order = Vec::new();
+        for (cell, episodes) in work {
+            debug_assert!(queues[cell as usize].is_empty(), "one range per cell");
+            if !episodes.is_empty() {
+                cell_order.push(cell);
+                queues[cell as usize] = episodes;
+            }
+        }
+        Scheduler {
+            n_feds,
+            slots: (0..k).map(|_| Slot::Idle).collect(),
+            running: vec![(0, 0); cells.len()],
+            queues,
+            cell_order,
+            first_open: 0,
+            cells,
+            dead: 0,
+            failed_slot: None,
+            clock_rounds: 0,
+            instants_granted: 0,
+        }
+    }
+
+    /// Whether `fed` is lost at time `t` of an episode (fault plan): only a
+    /// vehicle that has not finished yet (`finished`) can be.
+    fn lost(&self, cell: u32, episode: u32, fed: FedId, t: Micros, finished: FedMask) -> bool {
+        match Role::of(fed) {
+            Role::Auv(a) => finished & (1u64 << fed.0) == 0 && self.cells[cell as usize].is_lost(episode, a, t),
+            _ => false,
+        }
+    }
+
+    /// Takes note of a loss: the run ends (abort) or the federate is dropped.
+    fn declare_lost(
+        &mut self,
+        round: &mut Round,
+        cell: u32,
+        episode: u32,
+        fed: FedId,
+        t: Micros,
+    ) -> Result<(), CampaignError> {
+        if self.cells[cell as usize].on_vehicle_loss == OnVehicleLoss::Abort {
+            return Err(CampaignError::VehicleLost { fed, cell, episode, at_s: crate::time::us_to_secs(t) });
+        }
+        for slot in &mut self.slots {
+            if let Slot::Running { cell: c, episode: e, lost, .. } = slot {
+                if (*c, *e) == (cell, episode) {
+                    *lost |= 1u64 << fed.0;
+                }
+            }
+        }
+        if self.dead & (1u64 << fed.0) == 0 {
+            self.dead |= 1u64 << fed.0;
+            round.lost.push(fed);
+        }
+        Ok(())
+    }
+
+    /// The next round, or `None` when the campaign is done. On an error,
+    /// [`Scheduler::abandon`] gives the round that hands the failed
+    /// episode's trace over.
+    pub fn next_round(&mut self) -> Result<Option<Round>, CampaignError> {
+        let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
+        for s in 0..self.slots.len() {
+            let s16 = s as u16;
+            if let Slot::Running { cell, episode, .. } = self.slots[s] {
+                let advanced = self.advance_slot(s, &mut round);
+                let advanced = advanced.inspect_err(|_| self.failed_slot = Some(s))?;
+                match advanced {
+                    Some(g) => {
+                        let Slot::Running { rejoin, .. } = &mut self.slots[s] else { unreachable!() };
+                        for id in ids_of(g.woken) {
+                            let bit = 1u64 << id.0;
+                            let kind = if *rejoin & bit != 0 {
+                                *rejoin &= !bit;
+                                GrantKind::Rejoin { cell, episode }
+                            } else {
+                                GrantKind::Advance
+                            };
+                            round.entries[id.index()].push(GrantEntry { slot: s16, at: g.at, kind });
+                        }
+                        continue;
+                    }
+                    None => {
+                        self.end_slot(s, &mut round).inspect_err(|_| self.failed_slot = Some(s))?;
+                    }
+                }
+            }
+            if let Some((cell, episode)) = self.next_episode() {
+                for k in 0..self.n_feds {
+                    let id = FedId(k as u16);
+                    if self.lost(cell, episode, id, 0, 0) {
+                        self.declare_lost(&mut round, cell, episode, id, 0)?;
+                    } else {
+                        let kind = GrantKind::Begin { cell, episode };
+                        round.entries[k].push(GrantEntry { slot: s16, at: Instant::ZERO, kind });
+                    }
+                }
+                let lost = (0..self.n_feds)
+                    .map(|k| FedId(k as u16))
+                    .filter(|id| self.lost(cell, episode, *id, 0, 0))
+                    .fold(0, |m, id| m | (1u64 << id.0));
+                self.slots[s] = Slot::Running {
+                    cell,
+                    episode,
+                    tk: TimeKeeper::new(self.n_feds),
+                    granted: Instant::ZERO,
+                    rejoin: 0,
+                    lost,
+                    finished: 0,
+                };
+            }
+        }
+        if round.entries.iter().all(Vec::is_empty) && round.lost.is_empty() {
+            return Ok(None);
+        }
+        self.clock_rounds += 1;
+        Ok(Some(round))
+    }
+
+    /// Ends the episode of slot `s`: `End` to every federate not lost in it.
+    /// An episode whose every vehicle was lost before it finished is not a
+    /// completed mission: the campaign fails.
+    fn end_slot(&mut self, s: usize, round: &mut Round) -> Result<(), CampaignError> {
+        let Slot::Running { cell, episode, granted, finished, .. } = self.slots[s] else { return Ok(()) };
+        for k in 0..self.n_feds {
+            let id = FedId(k as u16);
+            if self.lost(cell, episode, id, granted.us, finished) {
+                self.declare_lost(round, cell, episode, id, granted.us)?;
+            }
+        }
+        let Slot::Running { lost, .. } = self.slots[s] else { unreachable!() };
+        let team = self.cells[cell as usize].n_auvs();
+        let team_mask: FedMask = (1..=team as u16).map(|a| Role::Auv(a).id()).fold(0, |m, id| m | (1u64 << id.0));
+        if team_mask != 0 && lost & team_mask == team_mask {
+            return Err(CampaignError::TeamLost { cell, episode });
+        }
+        round.finished.push((cell, episode));
+        self.running[cell as usize].0 -= 1;
+        for k in 0..self.n_feds {
+            if lost & (1u64 << k) == 0 {
+                round.entries[k].push(GrantEntry { slot: s as u16, at: granted, kind: GrantKind::End });
+            }
+        }
+        self.slots[s] = Slot::Idle;
+        Ok(())
+    }
+
+    /// After an error: the round that asks every federate not lost in the
+    /// failed episode for its trace so far (`Abandon`), so the failure can be
+    /// read; `None` if no episode was running.
+    pub fn abandon(&mut self) -> Option<(Round, (u32, u32))> {
+        let s = self.failed_slot.take()?;
+        let Slot::Running { cell, episode, granted, lost, .. } = self.slots[s] else { return None };
+        let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
+        for k in 0..self.n_feds {
+            if lost & (1u64 << k) == 0 && self.dead & (1u64 << k) == 0 {
+                round.entries[k].push(GrantEntry { slot: s as u16, at: granted, kind: GrantKind::Abandon });
+            }
+        }
+        self.slots[s] = Slot::Idle;
+        self.clock_rounds += 1;
+        Some((round, (cell, episode)))
+    }
+
+    /// The next episode to begin: the first in work order whose cell allows
+    /// it. A learning cell begins no episode of a new batch while episodes of
+    /// the previous batch still run (`learning.rs`), so what an episode learns
+    /// from never depends on how many run at once.
+    fn next_episode(&mut self) -> Option<(u32, u32)> {
+        while self.first_open < self.cell_order.len()
+            && self.queues[self.cell_order[self.first_open] as usize].is_empty()
+        {
+            self.first_open += 1;
+        }
+        for k in self.first_open..self.cell_order.len() {
+            let cell = self.cell_order[k];
+            let Some(episode) = self.queues[cell as usize].clone().next() else { continue };
+            let scenario = &self.cells[cell as usize];
+            let batch = scenario.learning_batch(episode).unwrap_or(0);
+            let (running, running_batch) = &mut self.running[cell as usize];
+            if *running > 0 && *running_batch != batch {
+                continue;
+            }
+            *running += 1;
+            *running_batch = batch;
+            self.queues[cell as usize].start += 1;
+            return Some((cell, episode));
+        }
+        None
+    }
+
+    /// The running slot's next grant, without the federates lost by then;
+    /// `None` when the episode is over.
+    fn advance_slot(&mut self, s: usize, round: &mut Round) -> Result<Option<Grant>, CampaignError> {
+        loop {
+            let Slot::Running { cell, episode, tk, finished, .. } = &mut self.slots[s] else { return Ok(None) };
+            let (cell, episode, finished) = (*cell, *episode, *finished);
+            let Some(g) = tk.next_grant() else { return Ok(None) };
+            let limit = self.cells[cell as usize].max_sim_time_us;
+            if !crate::time::representable(g.at.us) || g.at.micro == u32::MAX {
+                let why = if g.at.micro == u32::MAX {
+                    "more than 2^32 microsteps at one instant: a loop that takes no time"
+                } else {
+                    "beyond 2^53 µs"
+                };
+                return Err(CampaignError::Unrepresentable { cell, episode, at: g.at, why });
+            }
+            if g.at.us > limit {
+                return Err(CampaignError::Exceeded {
+                    cell,
+                    episode,
+                    limit_s: crate::time::us_to_secs(limit),
+                    at: g.at,
+                });
+            }
+            // A vehicle lost by now is dropped (and reported) at its loss time,
+            // whether or not it had anything due.
+            let mut woken = g.woken;
+            if !self.cells[cell as usize].losses.is_empty() {
+                for k in 0..self.n_feds {
+                    let id = FedId(k as u16);
+                    if self.lost(cell, episode, id, g.at.us, finished) {
+                        let at = match Role::of(id) {
+                            Role::Auv(a) => self.cells[cell as usize].lost_at(episode, a).unwrap_or(g.at.us),
+                            _ => g.at.us,
+                        };
+                        self.declare_lost(round, cell, episode, id, at)?;
+                        woken &= !(1u64 << id.0);
+                        if let Slot::Running { tk, .. } = &mut self.slots[s] {
+                            tk.forget(id);
+                        }
+                    }
+                }
+            }
+            if woken == 0 {
+                continue;
+            }
+            if let Slot::Running { granted, .. } = &mut self.slots[s] {
+                *granted = g.at;
+            }
+            self.instants_granted += 1;
+            return Ok(Some(Grant { at: g.at, woken }));
+        }
+    }
+
+    /// The (cell, episode) a slot is running, if any.
+    pub fn slot_of(&self, slot: u16) -> Option<(u32, u32)> {
+        match self.slots.get(slot as usize) {
+            Some(Slot::Running { cell, episode, .. }) => Some((*cell, *episode)),
+            _ => None,
+        }
+    }
+
+    /// Records a federate's report for a slot granted in the current round.
+    pub fn report(&mut self, fed: FedId, r: &Report) {
+        if let Some(Slot::Running { tk, granted, rejoin, finished, .. }) = self.slots.get_mut(r.slot as usize) {
+            tk.report(fed, *granted, r.has_next.then_some(r.next), r.sent_to);
+            if r.restart {
+                *rejoin |= 1u64 << fed.0;
+            }
+            if r.finished {
+                *finished |= 1u64 << fed.0;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grants_the_least_due_instant_to_exactly_its_federates() {
+        let mut tk = TimeKeeper::new(4);
+        tk.report(FedId(0), Instant::ZERO, Some(Instant::new(10, 0)), 0);
+        tk.report(FedId(1), Instant::ZERO, Some(Instant::new(5, 0)), mask_of([FedId(2)]));
+        tk.report(FedId(3), Instant::ZERO, Some(Instant::new(5, 0)), 0);
+        let g = tk.next_grant().unwrap();
+        assert_eq!(g, Grant { at: Instant::new(0, 1), woken: mask_of([FedId(2)]) });
+        tk.report(FedId(2), g.at, None, 0);
+        let g = tk.next_grant().unwrap();
+        assert_eq!(g, Grant { at: Instant::new(5, 0), woken: mask_of([FedId(1), FedId(3)]) });
+        tk.report(FedId(1), g.at, None, 0);
+        tk.report(FedId(3), g.at, None, 0);
+        assert_eq!(tk.next_grant().unwrap().at, Instant::new(10, 0));
+        tk.report(FedId(0), Instant::new(10, 0), None, 0);
+        assert_eq!(tk.next_grant(), None);
+    }
+
+    #[test]
+    fn scheduler_keeps_k_episodes_in_flight_and_refills_slots() {
+        // Two federates; federate 0 has one timer at 5 s in every episode.
+        let work = vec![(0, 0..3)];
+        let cell = Arc::new(Scenario::default_mission());
+        let mut sch = Scheduler::new(2, 2, work, vec![cell]);
+        let r = sch.next_round().unwrap().unwrap();
+        assert_eq!(r.entries[0].len(), 2, "two episodes begin at once");
+        for e in &r.entries[0] {
+            sch.report(
+                FedId(0),
+                &Report {
+                    slot: e.slot,
+                    has_next: true,
+                    next: Instant::new(5, 0),
+                    sent_to: 0,
+                    restart: false,
+                    finished: false,
+                },
+            );
+        }
+        for e in &r.entries[1] {
+            sch.report(
+                FedId(1),
+                &Report {
+                    slot: e.slot,
+                    has_next: false,
+                    next: Instant::ZERO,
+                    sent_to: 0,
+                    restart: false,
+                    finished: false,
+                },
+            );
+        }
+        let r = sch.next_round().unwrap().unwrap();
+        assert_eq!(r.entries[0].len(), 2, "both slots advance in one round");
+        assert!(r.entries[1].is_empty(), "only federates with work are woken");
+        for e in &r.entries[0] {
+            sch.report(
+                FedId(0),
+                &Report {
+                    slot: e.slot,
+                    has_next: false,
+                    next: Instant::ZERO,
+                    sent_to: 0,
+                    restart: false,
+                    finished: false,
+                },
+            );
+        }
+        let r = sch.next_round().unwrap().unwrap();
+        assert_eq!(r.finished, vec![(0, 0), (0, 1)]);
+        // Slot 0 ends episode 0 and begins episode 2 in the same round.
+        let kinds: Vec<GrantKind> = r.entries[1].iter().map(|e| e.kind).collect();
+        assert_eq!(kinds, vec![GrantKind::End, GrantKind::Begin { cell: 0, episode: 2 }, GrantKind::End]);
+    }
+}

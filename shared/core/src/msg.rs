@@ -1,0 +1,166 @@
+//! Messages between federates. These exact types travel through iceoryx2 shared
+//! memory (`#[repr(C)]`, fixed size, `ZeroCopySend`) and through the in-process
+//! engine, so both transports carry byte-identical content.
+
+use crate::ids::FedId;
+use crate::plan::{Partners, RationaleKind};
+use crate::time::{Instant, Micros};
+use glam::DVec2;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+
+/// A 2-D position on the wire.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+pub struct Pos {
+    pub x: f64,
+    pub y: f64,
+}
+
+impl From<DVec2> for Pos {
+    fn from(v: DVec2) -> Self {
+        Pos { x: v.x, y: v.y }
+    }
+}
+impl From<Pos> for DVec2 {
+    fn from(p: Pos) -> Self {
+        DVec2::new(p.x, p.y)
+    }
+}
+
+/// The rationale an AUV reports as failing over the satellite.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+pub struct Failing {
+    pub kind: RationaleKind,
+    /// The location the rationale wants (P, or the AT/NEAR location).
+    pub target: Pos,
+    /// CANCONNECT partners (none otherwise).
+    pub partner: Partners,
+    /// Rendezvous id of a CANCONNECT (u32::MAX otherwise).
+    pub rendezvous: u32,
+}
+
+/// What survives a crash of an AUV's mission computer (the fault plan's
+/// `restart`): the hull's position from its navigation unit, and the mission
+/// log kept in non-volatile memory. The planner holds it and hands it back to
+/// the fresh process over the satellite (docs/FAULTS.md).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+pub struct MissionLog {
+    /// The plan step in progress; it is run again from its start.
+    pub step: u32,
+    pub position: Pos,
+    /// Counters of the random streams, so a restart never replays a draw.
+    pub surfacings: u32,
+    pub star_draws: u32,
+    /// The episode's statistics so far.
+    pub replans: u32,
+    pub policy_runs: [u32; 5],
+    pub surfaced_km: f64,
+    pub submerged_km: f64,
+}
+
+/// What the AUV tells the planner over the satellite.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+pub struct Uplink {
+    pub auv: u16,
+    /// A fresh process asking for its plan and position after a restart.
+    pub rejoin: bool,
+    pub position: Pos,
+    /// False for a plan SATELLITE step with nothing failing.
+    pub has_failure: bool,
+    pub failing: Failing,
+}
+
+/// The planner's order in a satellite reply (MODEL.md §7).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+pub enum Order {
+    /// Hold: listen for the partner for W.
+    Connect { partner: Partners, limit_us: Micros },
+    /// Go: GOTO P, then listen for the partner for W.
+    GotoConnect { target: Pos, partner: Partners, limit_us: Micros },
+    /// Stay surfaced until `t_rel`, then go on after the rendezvous.
+    ProceedAt { t_rel_us: Micros },
+    /// GOTO the location, then go on.
+    GotoGoOn { target: Pos },
+    /// No reply: the session failed (satellite outage or a dropped session).
+    Failed,
+    /// To a restarted AUV: where it is and where its plan resumes.
+    Resume { log: MissionLog },
+}
+
+/// The content of a message.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+pub enum Body {
+    /// AUV → ocean: the AUV surfaces at the end of a YOYO aimed at `target`.
+    Surfacing { target: Pos, count: u32 },
+    /// Ocean → AUV: where the current left it.
+    Surfaced { position: Pos },
+    /// AUV → wifi: start listening for `partner` (every one of them) until `until_us` (inclusive).
+    Listen { partner: Partners, position: Pos, until_us: Micros },
+    /// Wifi → AUV: linked with every one of `partner`; the CONNECT completes at `complete_us`.
+    Linked { partner: Partners, complete_us: Micros },
+    /// Wifi → AUV: the listen ended without a link to every partner.
+    ListenExpired { partner: Partners },
+    /// AUV → satellite: open a session.
+    SatRequest { uplink: Uplink },
+    /// Satellite → planner: the uplink, at the session's start.
+    Uplinked { uplink: Uplink, session_end_us: Micros },
+    /// Satellite → planner: the session of `auv` ends now; reply.
+    SessionEnd { auv: u16 },
+    /// Planner → satellite, and satellite → AUV: the reply.
+    Reply { auv: u16, order: Order },
+    /// A crashing AUV → planner, wifi and satellite: its mission computer is
+    /// going down (the fault plan's `restart`). The gates drop its listen and
+    /// session; the planner keeps the log for the rejoin.
+    Crashed { log: MissionLog },
+}
+
+/// A message with its routing and ordering key.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+pub struct Envelope {
+    /// The episode slot this message belongs to (episodes in flight are independent).
+    pub slot: u16,
+    pub episode: u32,
+    pub from: FedId,
+    pub to: FedId,
+    /// When it was sent; it is delivered at the next microstep.
+    pub sent: Instant,
+    /// Sender's counter within the episode: the last tie-break.
+    pub seq: u32,
+    pub body: Body,
+}
+
+impl Envelope {
+    /// Delivery order: (time, microstep, sender, sequence).
+    pub fn order_key(&self) -> (Instant, FedId, u32) {
+        (self.sent, self.from, self.seq)
+    }
+
+    pub fn delivery(&self) -> Instant {
+        self.sent.next_micro()
+    }
+}
+
+impl Body {
+    /// Short name for traces and per-kind counters.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Body::Surfacing { .. } => "surfacing",
+            Body::Surfaced { .. } => "surfaced",
+            Body::Listen { .. } => "listen",
+            Body::Linked { .. } => "linked",
+            Body::ListenExpired { .. } => "listen_expired",
+            Body::SatRequest { .. } => "sat_request",
+            Body::Uplinked { .. } => "uplinked",
+            Body::SessionEnd { .. } => "session_end",
+            Body::Reply { .. } => "reply",
+            Body::Crashed { .. } => "crashed",
+        }
+    }
+}

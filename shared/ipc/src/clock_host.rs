@@ -1,0 +1,566 @@
+//! The clock-master process: runs the [`Scheduler`] over iceoryx2 (many
+//! episodes in flight, each with its own time), and watches every round with
+//! a wall-clock budget.
+
+use super::control::{ClockLine, ControlOut};
+use super::parts::{clock_error_path, parts_dir, write_clock_report, ClockReport};
+use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
+use super::wait::{waitset, WaitMode, Waiter};
+use super::wire::{DoneHeader, GrantEntry, GrantHeader, Report, HELLO_ROUND};
+use super::Ctx;
+use auvsim_core::campaign::Campaign;
+use auvsim_core::clock::{FedMask, Scheduler};
+use auvsim_core::ids::{FedId, Role};
+use auvsim_core::run_output::Traffic;
+use auvsim_core::scenario::{FaultTarget, WallFaultKind};
+use iceoryx2::node::NodeView;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Default number of episodes kept in flight.
+pub const DEFAULT_IN_FLIGHT: usize = 4096;
+
+#[derive(Clone, Debug, clap::Parser)]
+pub struct ClockArgs {
+    #[arg(long)]
+    pub run_dir: PathBuf,
+    #[arg(long)]
+    pub prefix: String,
+    #[arg(long, value_enum, default_value = "block")]
+    pub wait: WaitMode,
+    /// Wall-clock budget for one round; a federate that has not answered by then is reported hung.
+    #[arg(long, default_value_t = 2000)]
+    pub round_timeout_ms: u64,
+    /// Wall-clock budget for every process to start and say hello.
+    #[arg(long, default_value_t = 20000)]
+    pub startup_timeout_ms: u64,
+    /// Episodes in flight at once.
+    #[arg(long, default_value_t = DEFAULT_IN_FLIGHT)]
+    pub in_flight: usize,
+    /// Keep simulated time at most F × wall time (one episode in flight).
+    #[arg(long)]
+    pub rt_factor: Option<f64>,
+}
+
+/// The launcher asked the clock to end the run in order (SIGTERM).
+#[derive(Debug, thiserror::Error)]
+#[error("stopped on the launcher's request")]
+pub struct StopRequested;
+
+/// Runs the clock; on failure writes the reason to `parts/clock.error`. A
+/// stop the launcher asked for (SIGTERM) ends the run in order and is not a
+/// failure. If the launcher is gone, nobody else can remove the run's
+/// shared-memory files: the clock does, once its peers have exited.
+pub fn run(args: &ClockArgs) -> anyhow::Result<()> {
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
+    let launcher = std::os::unix::process::parent_id();
+    let result = run_inner(args, &stop);
+    let result = match result {
+        Err(e) if e.downcast_ref::<StopRequested>().is_some() => Ok(()),
+        other => other,
+    };
+    if let Err(e) = &result {
+        let _ = std::fs::create_dir_all(parts_dir(&args.run_dir));
+        let _ = std::fs::write(clock_error_path(&args.run_dir), format!("{e:#}"));
+    }
+    if std::os::unix::process::parent_id() != launcher {
+        clean_up_orphaned_run(&args.prefix);
+    }
+    result
+}
+
+/// The launcher died without tearing the run down: wait (a few seconds at
+/// most) until no other process of the run lives, then remove its files.
+fn clean_up_orphaned_run(prefix: &str) {
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while others_with_prefix(prefix) && std::time::Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    super::cleanup::remove_prefix_files(prefix);
+}
+
+/// Whether a process other than this one has the run's prefix on its command line.
+fn others_with_prefix(prefix: &str) -> bool {
+    let me = std::process::id();
+    let Ok(entries) = std::fs::read_dir("/proc") else { return false };
+    entries.flatten().any(|e| {
+        let pid: Option<u32> = e.file_name().to_str().and_then(|s| s.parse().ok());
+        pid.is_some_and(|p| p != me)
+            && std::fs::read(e.path().join("cmdline"))
+                .is_ok_and(|c| c.split(|b| *b == 0).any(|arg| arg == prefix.as_bytes()))
+    })
+}
+
+struct Link {
+    publisher: Publisher<Srv, [GrantEntry], GrantHeader>,
+    notifier: Notifier<Srv>,
+}
+
+/// The clock's iceoryx2 ends: grants out, reports in.
+struct Ports<'a, 'g, 'ws, 'att> {
+    links: &'a [Link],
+    dones: &'a iceoryx2::port::subscriber::Subscriber<Srv, [Report], DoneHeader>,
+    waiter: &'a Waiter<'g, 'ws, 'att>,
+    cfg: &'a iceoryx2::config::Config,
+    wait: WaitMode,
+    /// Waiting for reports is the clock's "waiting"; the rest is busy.
+    busy_wait: &'a crate::wall::BusyWait,
+}
+
+/// What the clock does while it waits: say it is alive, notice that the
+/// launcher is gone, and between rounds (outside the shutdown) honour a
+/// stop request.
+struct Watch<'a> {
+    control: &'a mut ControlOut,
+    stop: &'a AtomicBool,
+    launcher: u32,
+    honour_stop: bool,
+}
+
+impl Watch<'_> {
+    fn idle(&mut self) -> anyhow::Result<()> {
+        self.control.alive();
+        anyhow::ensure!(std::os::unix::process::parent_id() == self.launcher, "clock: the launcher is gone, exiting");
+        Ok(())
+    }
+
+    /// Between rounds only: a round cut short would leave federates sending
+    /// to peers that have already shut down.
+    fn between_rounds(&mut self) -> anyhow::Result<()> {
+        self.idle()?;
+        if self.honour_stop && self.stop.load(Ordering::SeqCst) {
+            return Err(StopRequested.into());
+        }
+        Ok(())
+    }
+
+    /// Sleeps `d` in heartbeat-sized naps (pacing, the fault plan's `slow`).
+    fn nap(&mut self, d: Duration) -> anyhow::Result<()> {
+        let until = std::time::Instant::now().checked_add(d);
+        loop {
+            self.between_rounds()?;
+            let now = std::time::Instant::now();
+            let left = until.map_or(Duration::MAX, |u| u.saturating_duration_since(now));
+            if left.is_zero() {
+                return Ok(());
+            }
+            std::thread::sleep(left.min(self.control.heartbeat()));
+        }
+    }
+}
+
+impl Ports<'_, '_, '_, '_> {
+    /// Waits for one done sample from every federate in `expect`;
+    /// `on_report` sees each report. `at` only names the simulated time in
+    /// errors. In the shutdown (`stale_ok`), reports of an earlier round
+    /// (a round cut short by a stop) are skipped.
+    #[allow(clippy::too_many_arguments)]
+    fn collect(
+        &self,
+        expect: FedMask,
+        round: u64,
+        at: &str,
+        budget: Duration,
+        watch: &mut Watch,
+        stale_ok: bool,
+        on_report: &mut dyn FnMut(FedId, &Report),
+    ) -> anyhow::Result<()> {
+        let mut pending = expect;
+        while pending != 0 {
+            let poll = || {
+                Ok(self.dones.receive().ctx("receive done")?.map(|s| {
+                    let h: DoneHeader = *s.user_header();
+                    (h, s.payload().to_vec())
+                }))
+            };
+            match self.busy_wait.waiting(|| self.waiter.until(poll, budget, &mut || watch.idle()))? {
+                Some((h, _)) if stale_ok && h.round != round => continue,
+                Some((h, reports)) => {
+                    let bit = 1u64 << h.from.0;
+                    anyhow::ensure!(
+                        h.round == round && pending & bit != 0,
+                        "protocol error: {} answered round {} while the clock waited for round {round}",
+                        h.from,
+                        h.round
+                    );
+                    pending &= !bit;
+                    for r in &reports {
+                        on_report(h.from, r);
+                    }
+                }
+                None => {
+                    let missing: Vec<String> = auvsim_core::clock::ids_of(pending).map(|f| f.to_string()).collect();
+                    let dead = dead_nodes(self.cfg);
+                    let phase = if round == HELLO_ROUND { "start-up".to_string() } else { format!("round {round}") };
+                    anyhow::bail!(
+                        "{} did not answer within {} ms at simulated time {at} ({phase}){}",
+                        missing.join(", "),
+                        budget.as_millis(),
+                        if dead.is_empty() {
+                            String::new()
+                        } else {
+                            format!("; dead iceoryx2 nodes: {}", dead.join(", "))
+                        }
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn grant(&self, header: GrantHeader, entries: &[GrantEntry], id: FedId) -> anyhow::Result<()> {
+        let link = &self.links[id.index()];
+        let reached = send_slice(&link.publisher, header, entries)?;
+        anyhow::ensure!(reached == 1, "{id} is not listening for grants (process gone?)");
+        if self.wait.notifies() {
+            link.notifier.notify().ctx("notify federate")?;
+        }
+        Ok(())
+    }
+}
+
+fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
+    let round_budget = Duration::from_millis(args.round_timeout_ms);
+    let startup_budget = Duration::from_millis(args.startup_timeout_ms);
+    let campaign = Campaign::load(&args.run_dir.join("campaign.json"))?;
+    let roles = Role::all(campaign.max_auvs());
+    let sizing = Sizing::new(campaign.max_auvs());
+    let cfg = config(&args.prefix)?;
+    let node = node(&cfg, "clock")?;
+
+    let mut links = Vec::new();
+    let mut keep_alive = Vec::new();
+    for r in &roles {
+        let ps = sizing.grant(&node, r.id())?;
+        let ev = sizing.grant_event(&node, r.id())?;
+        links.push(Link {
+            publisher: slice_publisher(&ps)?,
+            notifier: ev.notifier_builder().create().ctx("grant notifier")?,
+        });
+        keep_alive.push((ps, ev));
+    }
+    let done_service = sizing.done(&node)?;
+    let dones = done_service.subscriber_builder().create().ctx("done subscriber")?;
+    let done_event = sizing.done_event(&node)?;
+    let done_listener = done_event.listener_builder().create().ctx("done listener")?;
+    let ws = waitset()?;
+    let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
+    let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
+    let busy_wait = crate::wall::BusyWait::default();
+    let ports =
+        Ports { links: &links, dones: &dones, waiter: &waiter, cfg: &cfg, wait: args.wait, busy_wait: &busy_wait };
+
+    // Tell the launcher the clock's services exist: federates may start.
+    let mut control = ControlOut::new(round_budget);
+    control.send(ClockLine::Ready);
+    let launcher = std::os::unix::process::parent_id();
+    let mut watch = Watch { control: &mut control, stop, launcher, honour_stop: true };
+
+    let all: FedMask = roles.iter().fold(0, |m, r| m | (1u64 << r.id().0));
+    ports.collect(all, HELLO_ROUND, "0 s", startup_budget, &mut watch, false, &mut |_, _| {})?;
+
+    let mut clock = Clock::new(&campaign, roles.len(), args);
+    let outcome = clock.run(&ports, &mut watch, round_budget, startup_budget);
+
+    // Whatever ended the rounds, every living federate is told to shut
+    // down, so it writes what it has and exits by itself. After a failure
+    // this is best effort, briefly.
+    watch.honour_stop = false;
+    let shutdown = GrantHeader { round: clock.scheduler.clock_rounds + 1, shutdown: true, delay_us: 0 };
+    let living = all & !clock.dead;
+    let budget = if outcome.is_ok() { round_budget } else { round_budget.min(Duration::from_millis(500)) };
+    let mut ended = auvsim_core::clock::ids_of(living).try_for_each(|id| ports.grant(shutdown, &[], id));
+    if ended.is_ok() {
+        ended = ports.collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut |_, _| {});
+    }
+    clock.traffic.instants_granted = clock.scheduler.instants_granted;
+    clock.traffic.clock_rounds = clock.scheduler.clock_rounds;
+    let report = ClockReport {
+        traffic: clock.traffic,
+        round_latency_us: percentiles(&mut clock.latencies),
+        in_flight: clock.in_flight,
+        timing: Some(busy_wait.report("clock")),
+        round_histogram: clock.rounds_hist,
+        realtime: clock.pacer.map(|p| p.report),
+        failed_episode: clock.failed_episode,
+    };
+    write_clock_report(&args.run_dir, &report)?;
+    outcome.and(ended)
+}
+
+/// The clock's state over the rounds of a campaign.
+struct Clock<'c> {
+    campaign: &'c Campaign,
+    scheduler: Scheduler,
+    in_flight: usize,
+    /// Federates lost for good (never granted again).
+    dead: FedMask,
+    traffic: Traffic,
+    latencies: Vec<f64>,
+    rounds_hist: auvsim_core::timing::LatencyHistogram,
+    pacer: Option<Pacer>,
+    cell_left: Vec<u32>,
+    /// Wall-clock faults (pause, slow) fired so far: once each, when their
+    /// episode reaches their time.
+    fired: std::collections::BTreeSet<(u32, usize)>,
+    delays: Vec<u64>,
+    clock_delay: Duration,
+    has_wall_faults: bool,
+    /// The episode whose failure ended the run.
+    failed_episode: Option<(u32, u32)>,
+}
+
+impl<'c> Clock<'c> {
+    fn new(campaign: &'c Campaign, n_feds: usize, args: &ClockArgs) -> Self {
+        let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
+        // A killed process takes every episode in flight with it: with a fault
+        // plan, episodes run one at a time so the loss happens at its simulated time only.
+        let in_flight = if campaign.cells.iter().any(|c| c.scenario.has_process_deaths()) || args.rt_factor.is_some() {
+            1
+        } else {
+            args.in_flight
+        };
+        Clock {
+            campaign,
+            scheduler: Scheduler::new(n_feds, in_flight, campaign.work(), cells),
+            in_flight,
+            dead: 0,
+            traffic: Traffic::default(),
+            latencies: Vec::new(),
+            rounds_hist: Default::default(),
+            pacer: args.rt_factor.map(Pacer::new),
+            cell_left: campaign.cells.iter().map(|c| c.runs()).collect(),
+            fired: Default::default(),
+            delays: vec![0; n_feds],
+            clock_delay: Duration::ZERO,
+            has_wall_faults: campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty()),
+            failed_episode: None,
+        }
+    }
+
+    /// Runs rounds until the campaign is done, fails, or a stop is asked for.
+    fn run(
+        &mut self,
+        ports: &Ports<'_, '_, '_, '_>,
+        watch: &mut Watch,
+        round_budget: Duration,
+        startup_budget: Duration,
+    ) -> anyhow::Result<()> {
+        loop {
+            watch.between_rounds()?;
+            let round = match self.scheduler.next_round() {
+                Ok(Some(round)) => round,
+                Ok(None) => return Ok(()),
+                Err(e) => {
+                    // Federates still hand over the failed episode's trace.
+                    self.failed_episode = e.episode();
+                    if let Some((round, _)) = self.scheduler.abandon() {
+                        let number = self.scheduler.clock_rounds;
+                        let _ = self.exchange(&round, number, ports, watch, round_budget);
+                    }
+                    return Err(e.into());
+                }
+            };
+            let number = self.scheduler.clock_rounds;
+            if self.has_wall_faults {
+                self.fire_wall_faults(&round, watch.control);
+            }
+            if !self.clock_delay.is_zero() {
+                watch.nap(self.clock_delay)?;
+            }
+            self.restarts(&round, ports, watch, startup_budget)?;
+            if let Some(p) = &mut self.pacer {
+                // Pacing is waiting too.
+                let hold = p.before(&round);
+                ports.busy_wait.add_wait(hold);
+                watch.nap(hold)?;
+            }
+            let t0 = std::time::Instant::now();
+            self.exchange(&round, number, ports, watch, round_budget)?;
+            let us = t0.elapsed().as_secs_f64() * 1e6;
+            self.latencies.push(us);
+            self.rounds_hist.add(us);
+            for fed in &round.lost {
+                // Killed only now, after the round: its process has flushed
+                // every episode it finished (an `End` may be in this round).
+                self.dead |= 1u64 << fed.0;
+                watch.control.send(ClockLine::Kill(Role::of(*fed)));
+            }
+            // Progress for the launcher (not a result).
+            for (cell, _) in &round.finished {
+                watch.control.send(ClockLine::Episode);
+                let left = &mut self.cell_left[*cell as usize];
+                *left -= 1;
+                if *left == 0 {
+                    watch.control.send(ClockLine::Cell(*cell));
+                }
+            }
+        }
+    }
+
+    /// Grants a round to every federate with entries and collects their reports.
+    fn exchange(
+        &mut self,
+        round: &auvsim_core::clock::Round,
+        number: u64,
+        ports: &Ports<'_, '_, '_, '_>,
+        watch: &mut Watch,
+        budget: Duration,
+    ) -> anyhow::Result<()> {
+        let mut woken: FedMask = 0;
+        let mut latest = auvsim_core::time::Instant::ZERO;
+        for (k, entries) in round.entries.iter().enumerate() {
+            if entries.is_empty() {
+                continue;
+            }
+            woken |= 1u64 << k;
+            latest = entries.iter().map(|e| e.at).fold(latest, |a, b| a.max(b));
+            self.traffic.count("grant", entries.len() as u64);
+            let header = GrantHeader { round: number, shutdown: false, delay_us: self.delays[k] };
+            ports.grant(header, entries, FedId(k as u16))?;
+        }
+        let at = format!("{:.6} s", latest.secs());
+        let mut reports = 0u64;
+        let scheduler = &mut self.scheduler;
+        ports.collect(woken, number, &at, budget, watch, false, &mut |from, r| {
+            reports += 1;
+            scheduler.report(from, r);
+        })?;
+        self.traffic.count("done", reports);
+        Ok(())
+    }
+
+    /// The fault plan's `pause` and `slow`, when their episode reaches their time.
+    fn fire_wall_faults(&mut self, round: &auvsim_core::clock::Round, control: &mut ControlOut) {
+        for entries in &round.entries {
+            for e in entries {
+                let Some((cell, episode)) = self.scheduler.slot_of(e.slot) else { continue };
+                for (k, f) in self.campaign.cell(cell).scenario.wall_faults.iter().enumerate() {
+                    if f.episode != episode || f.at_us > e.at.us || !self.fired.insert((cell, k)) {
+                        continue;
+                    }
+                    match f.kind {
+                        WallFaultKind::Pause { seconds } => {
+                            control.send(ClockLine::Pause { target: f.target.to_string(), seconds })
+                        }
+                        WallFaultKind::Slow { millis } => {
+                            let d = Duration::try_from_secs_f64(millis / 1000.0).unwrap_or(Duration::MAX);
+                            match f.target {
+                                FaultTarget::Clock => self.clock_delay = d,
+                                FaultTarget::Federate(r) => {
+                                    self.delays[r.id().index()] = d.as_micros().min(u64::MAX as u128) as u64
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The fault plan's restart: the launcher kills the process and starts a
+    /// fresh one; simulated time waits for its hello.
+    fn restarts(
+        &mut self,
+        round: &auvsim_core::clock::Round,
+        ports: &Ports<'_, '_, '_, '_>,
+        watch: &mut Watch,
+        budget: Duration,
+    ) -> anyhow::Result<()> {
+        for (k, entries) in round.entries.iter().enumerate() {
+            if let Some(e) = entries.iter().find(|e| matches!(e.kind, auvsim_core::clock::GrantKind::Rejoin { .. })) {
+                let fed = FedId(k as u16);
+                watch.control.send(ClockLine::Restart(Role::of(fed)));
+                let at = format!("{:.6} s", e.at.secs());
+                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut |_, _| {})?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `--rt-factor F`: holds each grant until wall time has caught up with
+/// simulated time / F (from the episode's begin), and records how late the
+/// grants came when the co-sim cannot keep up. One episode is in flight.
+struct Pacer {
+    report: auvsim_core::timing::RealTime,
+    episode_start: std::time::Instant,
+    warned: bool,
+}
+
+impl Pacer {
+    fn new(factor: f64) -> Pacer {
+        Pacer {
+            report: auvsim_core::timing::RealTime { factor, ..Default::default() },
+            episode_start: std::time::Instant::now(),
+            warned: false,
+        }
+    }
+
+    /// Returns how long to hold the round back (the caller sleeps).
+    fn before(&mut self, round: &auvsim_core::clock::Round) -> Duration {
+        use auvsim_core::clock::GrantKind;
+        let entries = || round.entries.iter().flatten();
+        if let Some(end) = entries().find(|e| e.kind == GrantKind::End) {
+            self.report.paced_wall_s += self.episode_start.elapsed().as_secs_f64();
+            self.report.target_wall_s += end.at.secs() / self.report.factor;
+        }
+        if entries().any(|e| matches!(e.kind, GrantKind::Begin { .. })) {
+            self.episode_start = std::time::Instant::now();
+        }
+        let Some(at) = entries().filter(|e| e.kind == GrantKind::Advance).map(|e| e.at).max() else {
+            return Duration::ZERO;
+        };
+        // Checked: an extreme factor must not overflow the wall clock.
+        let ahead = Duration::try_from_secs_f64(at.secs() / self.report.factor).unwrap_or(Duration::MAX);
+        let now = std::time::Instant::now();
+        self.report.paced_grants += 1;
+        let Some(target) = self.episode_start.checked_add(ahead) else { return ahead };
+        if target > now {
+            target - now
+        } else {
+            let lag = (now - target).as_secs_f64();
+            self.report.max_lag_s = self.report.max_lag_s.max(lag);
+            if lag > 1e-3 {
+                self.report.late_grants += 1;
+            }
+            if lag > 1.0 && !self.warned {
+                self.warned = true;
+                eprintln!(
+                    "warning: --rt-factor {}: the co-sim is {lag:.1} s behind at simulated {:.1} s",
+                    self.report.factor,
+                    at.secs()
+                );
+            }
+            Duration::ZERO
+        }
+    }
+}
+
+/// p50, p90, p99 and max of wall-clock samples.
+pub fn percentiles(xs: &mut [f64]) -> Option<[f64; 4]> {
+    if xs.is_empty() {
+        return None;
+    }
+    xs.sort_by(f64::total_cmp);
+    let at = |p: f64| xs[((xs.len() - 1) as f64 * p).round() as usize];
+    Some([at(0.5), at(0.9), at(0.99), xs[xs.len() - 1]])
+}
+
+/// Names of this run's iceoryx2 nodes whose process has died.
+pub fn dead_nodes(cfg: &iceoryx2::config::Config) -> Vec<String> {
+    let mut dead = Vec::new();
+    let _ = Node::<Srv>::list(cfg, |state| {
+        if let NodeState::Dead(view) = state {
+            let name = view.details().as_ref().map(|d| d.name().to_string()).unwrap_or_else(|| "unnamed node".into());
+            dead.push(name);
+        }
+        CallbackProgression::Continue
+    });
+    dead
+}

@@ -1,0 +1,263 @@
+//! Per-process result files in `<out>/parts/`, and their merge.
+//!
+//! Each federate process appends, at the end of every episode, one stats line
+//! and its trace events; the launcher merges them into the run's outputs in a
+//! fixed order, so results do not depend on which process wrote first. Parts
+//! written before a crash survive it (partial results).
+
+use auvsim_core::campaign::Campaign;
+use auvsim_core::federate::TraceEvent;
+use auvsim_core::host::Finished;
+use auvsim_core::ids::Role;
+use auvsim_core::results::EpisodeRecord;
+use auvsim_core::run_output::{inbox_service, RunOutput, Traffic};
+use auvsim_core::stats::FedStats;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+#[derive(Serialize, Deserialize)]
+struct StatsLine {
+    cell: u32,
+    episode: u32,
+    stats: FedStats,
+}
+
+/// What a federate process counted, written when it shuts down.
+#[derive(Serialize, Deserialize, Default)]
+pub struct FedTraffic {
+    pub inbox_messages: u64,
+    /// Its busy and waiting wall time, and CPU time.
+    #[serde(default)]
+    pub timing: Option<auvsim_core::timing::ProcessTiming>,
+}
+
+/// What the clock process counted.
+#[derive(Serialize, Deserialize, Default, Clone, Debug)]
+pub struct ClockReport {
+    pub traffic: Traffic,
+    /// Wall-clock latency of clock rounds, µs: p50, p90, p99, max.
+    pub round_latency_us: Option<[f64; 4]>,
+    /// Episodes kept in flight.
+    pub in_flight: usize,
+    #[serde(default)]
+    pub timing: Option<auvsim_core::timing::ProcessTiming>,
+    /// Wall latency of every clock round.
+    #[serde(default)]
+    pub round_histogram: auvsim_core::timing::LatencyHistogram,
+    #[serde(default)]
+    pub realtime: Option<auvsim_core::timing::RealTime>,
+    /// The (cell, episode) whose failure ended the run: the merge keeps
+    /// only the episodes before it, and its trace so far.
+    #[serde(default)]
+    pub failed_episode: Option<(u32, u32)>,
+}
+
+pub fn parts_dir(run_dir: &Path) -> PathBuf {
+    run_dir.join("parts")
+}
+
+/// The files of one process: `auv-2`, and `auv-2.r1`, `auv-2.r2` … for the
+/// fresh processes of the fault plan's restarts (each writes its own).
+fn file_stem(role: Role, incarnation: u32) -> String {
+    let base = role.to_string().replace(':', "-");
+    if incarnation == 0 {
+        base
+    } else {
+        format!("{base}.r{incarnation}")
+    }
+}
+
+/// A federate process's writer.
+pub struct PartsWriter {
+    stats: BufWriter<File>,
+    trace: Option<BufWriter<File>>,
+    traffic_path: PathBuf,
+    learned_path: PathBuf,
+    unflushed: usize,
+}
+
+impl PartsWriter {
+    pub fn create(run_dir: &Path, role: Role, incarnation: u32, tracing: bool) -> std::io::Result<Self> {
+        let dir = parts_dir(run_dir);
+        fs::create_dir_all(&dir)?;
+        let stem = file_stem(role, incarnation);
+        let stats = BufWriter::new(File::create(dir.join(format!("{stem}.stats.jsonl")))?);
+        let trace =
+            if tracing { Some(BufWriter::new(File::create(dir.join(format!("{stem}.trace.jsonl")))?)) } else { None };
+        Ok(PartsWriter {
+            stats,
+            trace,
+            traffic_path: dir.join(format!("{stem}.traffic.json")),
+            learned_path: dir.join(format!("{stem}.learned.json")),
+            unflushed: 0,
+        })
+    }
+
+    /// Records one finished episode (an abandoned one: its trace only). The
+    /// host calls [`PartsWriter::flush`] before it reports the round to the
+    /// clock, so every episode the clock counts as finished is on disk even
+    /// if the process is SIGKILLed the next moment.
+    pub fn episode(&mut self, f: Finished) -> std::io::Result<()> {
+        if let Some(w) = &mut self.trace {
+            for e in &f.trace {
+                serde_json::to_writer(&mut *w, e)?;
+                w.write_all(b"\n")?;
+            }
+        }
+        if !f.abandoned {
+            serde_json::to_writer(&mut self.stats, &StatsLine { cell: f.cell, episode: f.episode, stats: f.stats })?;
+            self.stats.write_all(b"\n")?;
+        }
+        self.unflushed += 1;
+        Ok(())
+    }
+
+    /// Flushes whatever was written since the last flush: trace before
+    /// stats, so a stats line never precedes its trace.
+    pub fn flush_if_dirty(&mut self) -> std::io::Result<()> {
+        if self.unflushed > 0 {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Flushes trace before stats, so a stats line never precedes its trace.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(w) = &mut self.trace {
+            w.flush()?;
+        }
+        self.unflushed = 0;
+        self.stats.flush()
+    }
+
+    /// An AUV's learned tables by cell, at the end (nothing if it learned nothing).
+    pub fn learned(&self, tables: &BTreeMap<u32, auvsim_core::learning::CostTable>) -> std::io::Result<()> {
+        if tables.is_empty() {
+            return Ok(());
+        }
+        fs::write(&self.learned_path, serde_json::to_vec(tables)?)
+    }
+
+    pub fn finish(mut self, traffic: &FedTraffic) -> std::io::Result<()> {
+        self.flush()?;
+        fs::write(&self.traffic_path, serde_json::to_vec(traffic)?)
+    }
+}
+
+pub fn write_clock_report(run_dir: &Path, report: &ClockReport) -> std::io::Result<()> {
+    fs::write(parts_dir(run_dir).join("clock.json"), serde_json::to_vec_pretty(report)?)
+}
+
+pub fn read_clock_report(run_dir: &Path) -> Option<ClockReport> {
+    serde_json::from_slice(&fs::read(parts_dir(run_dir).join("clock.json")).ok()?).ok()
+}
+
+pub fn clock_error_path(run_dir: &Path) -> PathBuf {
+    parts_dir(run_dir).join("clock.error")
+}
+
+/// Merges all parts into one run output. Only episodes every federate
+/// finished are kept, in (cell, episode) order; after a failure, only those
+/// before the failed episode, plus the failed episode's trace so far. A torn
+/// last line (a process killed mid-write) is ignored with the episode it
+/// belonged to; any other line that cannot be read is an error naming it.
+pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput> {
+    let dir = parts_dir(run_dir);
+    let roles = Role::all(campaign.max_auvs());
+    let mut by_episode: BTreeMap<(u32, u32), Vec<FedStats>> = BTreeMap::new();
+    let mut trace: BTreeMap<(u32, u32), Vec<TraceEvent>> = BTreeMap::new();
+    let mut out = RunOutput::default();
+    // Every role has its first process; restarted ones have more.
+    let mut fed_timings = Vec::new();
+    let mut processes = Vec::new();
+    for role in &roles {
+        processes.push((*role, 0));
+        for i in (1..).take_while(|i| dir.join(format!("{}.stats.jsonl", file_stem(*role, *i))).exists()) {
+            processes.push((*role, i));
+        }
+    }
+    for (role, incarnation) in processes {
+        let stem = file_stem(role, incarnation);
+        for l in read_records::<StatsLine>(&dir.join(format!("{stem}.stats.jsonl")))? {
+            by_episode.entry((l.cell, l.episode)).or_default().push(l.stats);
+        }
+        for e in read_records::<TraceEvent>(&dir.join(format!("{stem}.trace.jsonl")))? {
+            trace.entry((e.cell, e.episode)).or_default().push(e);
+        }
+        if let (Role::Auv(a), Ok(bytes)) = (role, fs::read(dir.join(format!("{stem}.learned.json")))) {
+            let tables = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
+            out.learned.add_auv(a, tables);
+        }
+        if let Ok(bytes) = fs::read(dir.join(format!("{stem}.traffic.json"))) {
+            let t: FedTraffic = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
+            out.traffic.count(&inbox_service(role.id()), t.inbox_messages);
+            if let Some(mut timing) = t.timing {
+                if incarnation > 0 {
+                    timing.name = format!("{} (restart {incarnation})", timing.name);
+                }
+                fed_timings.push(timing);
+            }
+        }
+    }
+    let clock = read_clock_report(run_dir);
+    let failed = clock.as_ref().and_then(|c| c.failed_episode);
+    for ((cell, episode), stats) in by_episode {
+        if failed.is_some_and(|f| (cell, episode) >= f) {
+            continue;
+        }
+        let s = &campaign.cell(cell).scenario;
+        // Every role must have reported, except vehicles the fault plan kills.
+        let may_be_missing =
+            roles.iter().filter(|r| matches!(r, Role::Auv(a) if s.lost_at(episode, *a).is_some())).count();
+        if stats.len() + may_be_missing < roles.len() {
+            continue;
+        }
+        out.episodes.push(EpisodeRecord::from_stats(cell, episode, s.seed, s.n_auvs(), &stats));
+        out.trace.extend(trace.remove(&(cell, episode)).unwrap_or_default());
+    }
+    if let Some(f) = failed {
+        out.trace.extend(trace.remove(&f).unwrap_or_default());
+    }
+    if let Some(clock) = clock {
+        out.measured.processes.extend(clock.timing.clone());
+        out.measured.round_histogram = clock.round_histogram.clone();
+        out.measured.realtime = clock.realtime.clone();
+        out.traffic.instants_granted = clock.traffic.instants_granted;
+        out.traffic.clock_rounds = clock.traffic.clock_rounds;
+        for (k, v) in clock.traffic.messages {
+            out.traffic.count(&k, v);
+        }
+    }
+    out.measured.processes.extend(fed_timings);
+    Ok(out)
+}
+
+/// The records of a part file, one JSON value per line. Only the last line
+/// may be unreadable, and only if it is torn (no newline: its writer died
+/// mid-write); any other unreadable line is an error naming the file and line.
+fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<Vec<T>> {
+    let text = match fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e),
+    };
+    let torn = !text.is_empty() && !text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for (k, line) in lines.iter().enumerate() {
+        if line.is_empty() {
+            continue;
+        }
+        match serde_json::from_str(line) {
+            Ok(v) => out.push(v),
+            Err(_) if torn && k + 1 == lines.len() => {}
+            Err(e) => {
+                return Err(std::io::Error::other(format!("{} line {}: cannot be read: {e}", path.display(), k + 1)))
+            }
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,155 @@
+//! Service names, sizes and port construction, in one place so every process
+//! opens every service with the same settings.
+//!
+//! Services (a pub/sub service has an event service of the same name beside
+//! it where the receiver must be woken):
+//! - `auvsim/grant/<fed>`: clock → federate, one per federate (pub/sub + event);
+//! - `auvsim/done`: federates → clock (pub/sub + event);
+//! - `auvsim/inbox/<fed>`: any federate → federate (pub/sub only: the grant wakes).
+//!
+//! Every payload is a slice (one sample per receiver per round, however many
+//! episodes are in flight) with a small `#[repr(C)]` header.
+
+use super::wire::{DoneHeader, GrantEntry, GrantHeader, Report};
+use super::Ctx;
+use auvsim_core::ids::{FedId, Role};
+use auvsim_core::msg::Envelope;
+use iceoryx2::config::Config;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::fmt::Debug;
+
+pub type Srv = ipc::Service;
+
+/// The iceoryx2 config of a run: its own prefix, so runs never collide.
+pub fn config(prefix: &str) -> anyhow::Result<Config> {
+    let mut cfg = Config::default();
+    cfg.global.prefix = FileName::new(prefix.as_bytes()).ctx("iceoryx2 prefix")?;
+    Ok(cfg)
+}
+
+/// A node with iceoryx2's own signal handling off (the launcher owns signals).
+pub fn node(cfg: &Config, name: &str) -> anyhow::Result<Node<Srv>> {
+    NodeBuilder::new()
+        .name(&NodeName::new(name).ctx("node name")?)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .config(cfg)
+        .create::<Srv>()
+        .ctx("create iceoryx2 node")
+}
+
+/// Samples a subscriber may hold per publisher. Every federate drains its
+/// queues whenever it is granted, and a sender sends at most one sample per
+/// receiver per round, so a handful is plenty.
+const QUEUE: usize = 8;
+
+/// Slice length a publisher starts with; it grows (power of two) on demand.
+const INITIAL_SLICE: usize = 64;
+
+const DONE: &str = "auvsim/done";
+
+/// Service sizes for a team, set explicitly (iceoryx2's defaults are small).
+#[derive(Clone, Copy, Debug)]
+pub struct Sizing {
+    pub n_feds: usize,
+}
+
+impl Sizing {
+    pub fn new(n_auvs: usize) -> Self {
+        Sizing { n_feds: Role::all(n_auvs).len() }
+    }
+
+    /// Every federate process plus the clock, plus room for a benchmark probe.
+    fn max_nodes(&self) -> usize {
+        self.n_feds + 3
+    }
+
+    fn pubsub<T: Debug + ZeroCopySend, H: Debug + ZeroCopySend>(
+        &self,
+        node: &Node<Srv>,
+        name: &str,
+        max_publishers: usize,
+    ) -> anyhow::Result<PubSubFactory<Srv, [T], H>> {
+        node.service_builder(&ServiceName::new(name).ctx("service name")?)
+            .publish_subscribe::<[T]>()
+            .user_header::<H>()
+            .max_publishers(max_publishers)
+            .max_subscribers(1)
+            .max_nodes(self.max_nodes())
+            .subscriber_max_buffer_size(QUEUE)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(false)
+            .open_or_create()
+            .ctx(name)
+    }
+
+    fn event(&self, node: &Node<Srv>, name: &str, max_notifiers: usize) -> anyhow::Result<EventFactory<Srv>> {
+        node.service_builder(&ServiceName::new(name).ctx("service name")?)
+            .event()
+            .max_notifiers(max_notifiers)
+            .max_listeners(1)
+            .max_nodes(self.max_nodes())
+            .open_or_create()
+            .ctx(name)
+    }
+
+    pub fn grant(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [GrantEntry], GrantHeader>> {
+        self.pubsub(node, &grant_name(fed), 1)
+    }
+
+    pub fn grant_event(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<EventFactory<Srv>> {
+        self.event(node, &grant_name(fed), 1)
+    }
+
+    pub fn done(&self, node: &Node<Srv>) -> anyhow::Result<PubSubFactory<Srv, [Report], DoneHeader>> {
+        self.pubsub(node, DONE, self.n_feds)
+    }
+
+    pub fn done_event(&self, node: &Node<Srv>) -> anyhow::Result<EventFactory<Srv>> {
+        self.event(node, DONE, self.n_feds)
+    }
+
+    pub fn inbox(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [Envelope], ()>> {
+        self.pubsub(node, &inbox_name(fed), self.n_feds)
+    }
+}
+
+/// A publisher of slices that grows its samples as needed and never blocks
+/// (a sample that reaches nobody is reported by [`send_slice`]'s count).
+pub fn slice_publisher<T: Debug + ZeroCopySend, H: Debug + ZeroCopySend>(
+    factory: &PubSubFactory<Srv, [T], H>,
+) -> anyhow::Result<Publisher<Srv, [T], H>> {
+    factory
+        .publisher_builder()
+        .initial_max_slice_len(INITIAL_SLICE)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .backpressure_strategy(BackpressureStrategy::DiscardData)
+        .create()
+        .ctx("publisher")
+}
+
+/// Sends one slice with its header; returns how many subscribers it reached.
+pub fn send_slice<T: Debug + ZeroCopySend + Copy, H: Debug + ZeroCopySend + Copy + Default>(
+    publisher: &Publisher<Srv, [T], H>,
+    header: H,
+    items: &[T],
+) -> anyhow::Result<usize> {
+    let mut sample = publisher.loan_slice_uninit(items.len()).ctx("loan sample")?;
+    *sample.user_header_mut() = header;
+    sample.write_from_slice(items).send().ctx("send sample")
+}
+
+fn slug(fed: FedId) -> String {
+    fed.to_string().replace(':', "-")
+}
+
+pub fn grant_name(fed: FedId) -> String {
+    format!("auvsim/grant/{}", slug(fed))
+}
+
+pub fn inbox_name(fed: FedId) -> String {
+    format!("auvsim/inbox/{}", slug(fed))
+}

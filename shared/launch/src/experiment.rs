@@ -1,0 +1,686 @@
+//! `auvsim experiment` and `auvsim merge`: the paper's experiments through the
+//! co-sim (or in process), with per-cell results kept on disk as they finish,
+//! so an interrupted run resumes and shards merge into exactly the unsharded
+//! result.
+//!
+//! An experiment folder holds `experiment.json` (what was asked), `cells/`
+//! (one JSON per finished cell, with its episodes), and once every cell of the
+//! run is done: `summary.csv`, `episodes.csv`, the figure (PNG, SVG) and
+//! `summary.json`.
+
+use super::{bad_input, execute, ExecArgs, Failure, EXIT_FAILED};
+use crate::output::{lock_out_dir, lock_prefix, write_atomic, FolderLock, LOCK_FILE};
+use auvsim_core::campaign::{Campaign, CellLabel};
+use auvsim_core::experiment::summary::{self, SummaryRow};
+use auvsim_core::experiment::{all_in, Experiment};
+use auvsim_core::results::{episodes_csv, EpisodeRecord};
+use auvsim_plots::{render, Figure, Series};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// `I/N`: this run does the cells whose index is I modulo N.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (i, n) = s.split_once('/').ok_or("expected I/N, e.g. 0/4")?;
+        let (index, count): (u32, u32) =
+            (i.trim().parse().map_err(|_| "I must be a number")?, n.trim().parse().map_err(|_| "N must be a number")?);
+        if count == 0 || index >= count {
+            return Err(format!("shard {index}/{count}: need 0 <= I < N"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    pub fn takes(&self, cell: u32) -> bool {
+        cell % self.count == self.index
+    }
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct ExperimentArgs {
+    /// An experiment file (configs/experiments/*.toml), or `all`.
+    pub config: String,
+    /// Runs per cell (default: the paper's, from the file).
+    #[arg(long)]
+    pub runs: Option<u32>,
+    /// Seed (default: the file's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Out folder (default: a fresh folder under runs/); with `all`, one subfolder per experiment.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Run only the cells whose index is I modulo N (merge the shards with `auvsim merge`).
+    #[arg(long)]
+    pub shard: Option<Shard>,
+    /// Continue the interrupted run in --out, keeping its finished cells.
+    #[arg(long)]
+    pub resume: bool,
+    #[command(flatten)]
+    pub exec: ExecArgs,
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// What an experiment folder was asked to do (`experiment.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Request {
+    pub name: String,
+    pub id: String,
+    pub runs: u32,
+    pub seed: u64,
+    pub cells: u32,
+    pub shard: Option<Shard>,
+    /// The experiment file's content, so a merge can check shards agree.
+    pub config: String,
+}
+
+/// One finished cell on disk.
+#[derive(Serialize, Deserialize)]
+struct CellResult {
+    index: u32,
+    label: CellLabel,
+    episodes: Vec<EpisodeRecord>,
+}
+
+/// `summary.json` of an experiment folder.
+#[derive(Serialize)]
+struct ExperimentSummary<'a> {
+    complete: bool,
+    experiment: &'a str,
+    figure: &'a str,
+    cells: usize,
+    episodes: usize,
+    runs_per_cell: u32,
+    seed: u64,
+    shard: Option<Shard>,
+    transport: Option<String>,
+    in_flight: Option<usize>,
+    threads: Option<usize>,
+    wall_time_s: Option<f64>,
+    episodes_per_s: Option<f64>,
+    summary_csv_hash: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    learning: Option<LearningSummary>,
+}
+
+/// What the learning experiment adds to `summary.json` (docs/LEARNING.md).
+#[derive(Serialize)]
+struct LearningSummary {
+    /// Episodes per cell before the reported means start.
+    warmup: u32,
+    /// Per policy row, the mean over all points of the cells' means.
+    overall_mean_s: BTreeMap<String, f64>,
+    /// Points where `learned` is within 5 % of the best fixed policy, and all points.
+    learned_within_5pct: usize,
+    points: usize,
+    learned_max_regret_pct: f64,
+    /// Whether `learned`'s overall mean is below every fixed policy's.
+    learned_beats_every_fixed_overall: bool,
+}
+
+fn failed(message: impl Into<String>) -> Failure {
+    Failure { code: EXIT_FAILED, message: message.into() }
+}
+
+/// The configs folder: `configs/experiments` under the working directory, or in the source tree.
+fn experiments_dir() -> PathBuf {
+    let local = PathBuf::from("configs/experiments");
+    if local.is_dir() {
+        local
+    } else {
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/experiments"))
+    }
+}
+
+pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+    if let Some(0) = args.runs {
+        return Err(bad_input("--runs: must be at least 1"));
+    }
+    let (files, nested) = if args.config == "all" {
+        (all_in(&experiments_dir()).map_err(bad_input)?, true)
+    } else {
+        (vec![PathBuf::from(&args.config)], false)
+    };
+    let experiments: Vec<Experiment> =
+        files.iter().map(|f| Experiment::load(f)).collect::<Result<_, _>>().map_err(bad_input)?;
+    let root = args.out.clone().unwrap_or_else(|| {
+        let stamp =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+        PathBuf::from(format!("runs/experiment-{}-{stamp}", if nested { "all" } else { &experiments[0].name }))
+    });
+    super::check_exec(&args.exec)?;
+    // The files' own runs were checked when they were loaded: a refusal here is
+    // the --runs override's (e.g. a fault in an episode the cells no longer have).
+    let campaigns: Vec<Campaign> =
+        experiments.iter().map(|e| e.campaign(args.runs, args.seed)).collect::<Result<_, _>>().map_err(
+            |e| match args.runs {
+                Some(r) => bad_input(format!("--runs {r}: {e}")),
+                None => bad_input(e),
+            },
+        )?;
+    for c in &campaigns {
+        super::check_size(c)?;
+    }
+    // Held until every experiment is done.
+    let _prefix_lock = lock_prefix(&args.exec)?;
+    let _root_lock = lock_new_or_own(&root)?;
+    for (exp, full) in experiments.iter().zip(campaigns) {
+        let dir = if nested { root.join(&exp.name) } else { root.clone() };
+        // With `all`, each subfolder is locked too (against a run given it as --out).
+        let _dir_lock = if nested { Some(lock_new_or_own(&dir)?) } else { None };
+        run_one(exp, full, &dir, args, interrupted)?;
+    }
+    if !args.quiet && nested {
+        println!("all experiments written under {}", root.display());
+    }
+    Ok(())
+}
+
+/// Creates the out folder `dir` if need be and locks it.
+fn lock_new_or_own(dir: &Path) -> Result<FolderLock, Failure> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| bad_input(format!("--out {}: cannot create the folder: {e}", dir.display())))?;
+    lock_out_dir(dir, "--out").map_err(bad_input)
+}
+
+/// The finished cells of an experiment folder. A cell file that cannot be read,
+/// is not a finished cell of `full`, or sits under another cell's name is an
+/// error naming it (temporary files of an interrupted write are skipped).
+fn load_cells(dir: &Path, full: &Campaign) -> Result<BTreeMap<u32, CellResult>, String> {
+    let mut cells = BTreeMap::new();
+    let folder = dir.join("cells");
+    let entries = match std::fs::read_dir(&folder) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(cells),
+        Err(e) => return Err(format!("{}: {e}", folder.display())),
+    };
+    let mut paths = Vec::new();
+    for e in entries {
+        paths.push(e.map_err(|e| format!("{}: {e}", folder.display()))?.path());
+    }
+    paths.sort();
+    for path in paths {
+        if path.extension().is_none_or(|x| x != "json") {
+            continue;
+        }
+        let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let c: CellResult = serde_json::from_slice(&bytes)
+            .map_err(|e| format!("{}: not a cell result ({e}); delete it to run that cell again", path.display()))?;
+        let named = path.file_stem().and_then(|s| s.to_str()).and_then(|s| s.parse::<u32>().ok());
+        if named != Some(c.index) {
+            return Err(format!("{}: holds cell {}, not the cell of its name", path.display(), c.index));
+        }
+        let Some(cell) = full.cells.get(c.index as usize) else {
+            return Err(format!(
+                "{}: cell {} is not in this experiment ({} cells)",
+                path.display(),
+                c.index,
+                full.cells.len()
+            ));
+        };
+        if c.episodes.len() != cell.runs() as usize {
+            return Err(format!(
+                "{}: {} episodes, but a finished cell has {}",
+                path.display(),
+                c.episodes.len(),
+                cell.runs()
+            ));
+        }
+        cells.insert(c.index, c);
+    }
+    Ok(cells)
+}
+
+fn run_one(
+    exp: &Experiment,
+    full: Campaign,
+    dir: &Path,
+    args: &ExperimentArgs,
+    interrupted: &Arc<AtomicBool>,
+) -> Result<(), Failure> {
+    let request = Request {
+        name: exp.name.clone(),
+        id: exp.file.id.clone(),
+        runs: args.runs.unwrap_or(exp.file.runs),
+        seed: args.seed.unwrap_or(exp.file.seed),
+        cells: full.cells.len() as u32,
+        shard: args.shard,
+        config: toml::to_string(&exp.file).unwrap_or_default(),
+    };
+    let request_path = dir.join("experiment.json");
+    let done = if request_path.exists() {
+        let before: Request = serde_json::from_slice(&std::fs::read(&request_path).map_err(|e| failed(e.to_string()))?)
+            .map_err(|e| failed(format!("{}: {e}", request_path.display())))?;
+        if !args.resume {
+            return Err(bad_input(format!(
+                "--out {}: the folder already holds a run of {}; add --resume to continue it, or choose another folder",
+                dir.display(),
+                before.name
+            )));
+        }
+        if before != request {
+            return Err(bad_input(format!(
+                "--resume: {} was started with other settings (experiment, runs, seed, shard or config differ)",
+                dir.display()
+            )));
+        }
+        load_cells(dir, &full).map_err(|e| bad_input(format!("--resume: {e}")))?
+    } else {
+        std::fs::create_dir_all(dir.join("cells"))
+            .map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
+        write_atomic(&request_path, &serde_json::to_vec_pretty(&request).expect("plain data"))
+            .map_err(|e| failed(e.to_string()))?;
+        BTreeMap::new()
+    };
+
+    // The cells still to run, re-indexed for this attempt.
+    let todo: Vec<u32> = full
+        .cells
+        .iter()
+        .map(|c| c.index)
+        .filter(|i| args.shard.is_none_or(|s| s.takes(*i)) && !done.contains_key(i))
+        .collect();
+    let mut sub = Campaign::default();
+    for (k, orig) in todo.iter().enumerate() {
+        let mut cell = full.cell(*orig).clone();
+        cell.index = k as u32;
+        sub.cells.push(cell);
+    }
+    let sub = Arc::new(sub);
+    let work = dir.join("work");
+    let _ = std::fs::remove_dir_all(&work);
+    let mut executed = None;
+    if !sub.cells.is_empty() {
+        std::fs::create_dir_all(&work).map_err(|e| failed(e.to_string()))?;
+        if !args.quiet {
+            eprintln!(
+                "{} ({}): {} cells × {} runs{}",
+                exp.file.id,
+                exp.name,
+                sub.cells.len(),
+                request.runs,
+                if done.is_empty() { String::new() } else { format!(" ({} cells already done)", done.len()) }
+            );
+        }
+        let ran = execute(&sub, &work, &args.exec, args.quiet, interrupted)?;
+        // Where this attempt's wall time went (docs/TIMING.md); never a result.
+        let timing = super::output::timing_report(&ran.output, &ran.meta);
+        write_atomic(&dir.join("timing.json"), &serde_json::to_vec_pretty(&timing).expect("plain data"))
+            .map_err(|e| failed(e.to_string()))?;
+        if let Err(e) = auvsim_plots::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
+            eprintln!("warning: cannot draw timing.png: {e:#}");
+        }
+        // Keep every complete cell, whatever happened.
+        let mut by_cell: BTreeMap<u32, Vec<EpisodeRecord>> = BTreeMap::new();
+        for mut r in ran.output.episodes.clone() {
+            let orig = todo[r.cell as usize];
+            r.cell = orig;
+            by_cell.entry(orig).or_default().push(r);
+        }
+        for (orig, episodes) in by_cell {
+            if episodes.len() as u32 == full.cell(orig).runs() {
+                let c = CellResult { index: orig, label: full.cell(orig).label.clone(), episodes };
+                let path = dir.join("cells").join(format!("{orig:05}.json"));
+                write_atomic(&path, &serde_json::to_vec(&c).expect("plain data")).map_err(|e| failed(e.to_string()))?;
+            }
+        }
+        if let Some(f) = &ran.failure {
+            let finished = load_cells(dir, &full).map_err(failed)?.len();
+            let share = full.cells.iter().filter(|c| args.shard.is_none_or(|s| s.takes(c.index))).count();
+            let resume = format!(
+                "./run.sh experiment {} --out {} --resume{}{}{}",
+                args.config,
+                dir.display(),
+                args.runs.map(|r| format!(" --runs {r}")).unwrap_or_default(),
+                args.seed.map(|s| format!(" --seed {s}")).unwrap_or_default(),
+                args.shard.map(|s| format!(" --shard {}/{}", s.index, s.count)).unwrap_or_default()
+            );
+            return Err(Failure {
+                code: f.code,
+                message: format!(
+                    "{}; {finished} of {share} cells are kept in {}; resume with: {resume}",
+                    f.message,
+                    dir.display()
+                ),
+            });
+        }
+        executed = Some(ran.meta);
+    }
+    let _ = std::fs::remove_dir_all(&work);
+    let cells = load_cells(dir, &full).map_err(failed)?;
+    let s = write_outputs(exp, &full, dir, cells.into_values().collect(), args.shard, executed.as_ref())?;
+    if !args.quiet {
+        println!("{s}");
+    }
+    Ok(())
+}
+
+/// Writes summary.csv, episodes.csv, the figure and summary.json from cell results.
+fn write_outputs(
+    exp: &Experiment,
+    full: &Campaign,
+    dir: &Path,
+    cells: Vec<CellResult>,
+    shard: Option<Shard>,
+    meta: Option<&super::output::RunMeta>,
+) -> Result<String, Failure> {
+    let io = |e: std::io::Error| failed(format!("cannot write to {}: {e}", dir.display()));
+    let mut cells = cells;
+    for c in &mut cells {
+        c.episodes.sort_by_key(|e| e.episode);
+    }
+    let runs = full.cells.first().map(|c| c.runs()).unwrap_or(0);
+    let (rows, learning) = if exp.file.grids.is_empty() {
+        (cells.iter().map(|c| SummaryRow::of(&c.label, &c.episodes)).collect::<Vec<_>>(), None)
+    } else {
+        // A smaller --runs than the file's warm-up keeps a third for the warm-up.
+        let warmup = if exp.file.warmup < runs { exp.file.warmup } else { runs / 3 };
+        let (rows, summary) = learning_outputs(exp, dir, &cells, warmup)?;
+        (rows, Some(summary))
+    };
+    let summary_csv = summary::csv(&rows);
+    write_atomic(&dir.join("summary.csv"), &summary_csv).map_err(io)?;
+    let records: Vec<EpisodeRecord> = cells.iter().flat_map(|c| c.episodes.iter().cloned()).collect();
+    write_atomic(&dir.join("episodes.csv"), &episodes_csv(&records, full.max_auvs(), Some(full))).map_err(io)?;
+    let stem = exp.name.clone();
+    if learning.is_none() {
+        let fig = figure(exp, &rows);
+        render(&fig, &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
+            .map_err(|e| failed(format!("cannot draw {stem}: {e:#}")))?;
+    }
+    let episodes = records.len();
+    let summary = ExperimentSummary {
+        complete: true,
+        experiment: &exp.file.id,
+        figure: &exp.file.figure,
+        cells: rows.len(),
+        episodes,
+        runs_per_cell: runs,
+        seed: full.cells.first().map(|c| c.scenario.seed).unwrap_or(0),
+        shard,
+        transport: meta.map(|m| m.transport.clone()),
+        in_flight: meta.and_then(|m| m.in_flight),
+        threads: meta.and_then(|m| m.threads),
+        wall_time_s: meta.map(|m| m.wall_time_s),
+        episodes_per_s: meta.map(|m| episodes as f64 / m.wall_time_s),
+        summary_csv_hash: auvsim_core::results::sha256_hex(&summary_csv),
+        learning,
+    };
+    write_atomic(&dir.join("summary.json"), &serde_json::to_vec_pretty(&summary).expect("plain data")).map_err(io)?;
+    let files = if exp.file.grids.is_empty() {
+        format!("{stem}.png,{stem}.svg")
+    } else {
+        "regret.csv,learning-*.png,learning-curves.png".to_string()
+    };
+    Ok(format!(
+        "{} ({}): {} cells, {} episodes{} → {}/{{summary.csv,episodes.csv,{files}}}",
+        exp.file.id,
+        exp.file.figure,
+        cells.len(),
+        episodes,
+        meta.map(|m| format!(
+            ", {:.1} s wall ({:.0} episodes/s, {})",
+            m.wall_time_s,
+            episodes as f64 / m.wall_time_s,
+            m.transport
+        ))
+        .unwrap_or_default(),
+        dir.display()
+    ))
+}
+
+/// The learning experiment's files besides summary.csv: regret.csv, one
+/// figure per grid with the learned and predicted lines, and the learning
+/// curves. Returns the summary rows and what summary.json adds.
+fn learning_outputs(
+    exp: &Experiment,
+    dir: &Path,
+    cells: &[CellResult],
+    warmup: u32,
+) -> Result<(Vec<SummaryRow>, LearningSummary), Failure> {
+    use auvsim_core::experiment::learning as l;
+    let io = |e: std::io::Error| failed(format!("cannot write to {}: {e}", dir.display()));
+    let view: Vec<l::CellEpisodes> =
+        cells.iter().map(|c| l::CellEpisodes { label: &c.label, episodes: &c.episodes }).collect();
+    let rows = l::rows(&view, warmup);
+    let regrets = l::regret(&rows, &view);
+    write_atomic(&dir.join("regret.csv"), &l::regret_csv(&regrets)).map_err(io)?;
+    for g in &exp.file.grids {
+        let sub = Experiment::load(&exp.dir.join(g)).map_err(bad_input)?;
+        let mine: Vec<SummaryRow> = rows.iter().filter(|r| r.label.experiment == sub.file.id).cloned().collect();
+        let mut fig = figure(&sub, &mine);
+        fig.title = format!("{} with learned costs (episodes {warmup}..)", sub.file.id);
+        let stem = format!("learning-{}", sub.file.id);
+        render(&fig, &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
+            .map_err(|e| failed(format!("cannot draw {stem}: {e:#}")))?;
+    }
+    let curves = l::curves(&view, &regrets, 20);
+    let fig = Figure {
+        title: "Learning curves: learned / best fixed policy, same episodes (moving mean of 20)".into(),
+        x_label: "episodes seen in the cell".into(),
+        y_label: "team completion time / best fixed policy's".into(),
+        series: curves
+            .into_iter()
+            .map(|(exp, pts)| Series { label: exp, points: pts.into_iter().map(|(x, y)| (x, y, 0.0)).collect() })
+            .collect(),
+    };
+    render(&fig, &dir.join("learning-curves.png"), &dir.join("learning-curves.svg"))
+        .map_err(|e| failed(format!("cannot draw the learning curves: {e:#}")))?;
+    let overall_mean_s = l::overall(&rows);
+    let learned: Vec<f64> = regrets.iter().filter_map(|r| r.regret_pct.get("learned").copied()).collect();
+    let best_fixed_overall =
+        overall_mean_s.iter().filter(|(k, _)| l::is_fixed(k)).map(|(_, v)| *v).fold(f64::INFINITY, f64::min);
+    let summary = LearningSummary {
+        warmup,
+        learned_within_5pct: learned.iter().filter(|r| **r <= 5.0).count(),
+        points: regrets.len(),
+        learned_max_regret_pct: learned.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        learned_beats_every_fixed_overall: overall_mean_s.get("learned").is_some_and(|v| *v < best_fixed_overall),
+        overall_mean_s,
+    };
+    Ok((rows, summary))
+}
+
+/// The paper-style figure: x = the first varied parameter; one line per
+/// policy, or per value of the second parameter (V-D).
+fn figure(exp: &Experiment, rows: &[SummaryRow]) -> Figure {
+    let f = &exp.file;
+    let mut series: Vec<Series> = Vec::new();
+    let mut push = |label: String, x: f64, r: &SummaryRow| match series.iter_mut().find(|s| s.label == label) {
+        Some(s) => s.points.push((x, r.mean_s, r.sd_s)),
+        None => series.push(Series { label, points: vec![(x, r.mean_s, r.sd_s)] }),
+    };
+    for r in rows {
+        let x = r.label.value.unwrap_or(0.0);
+        let label = match (f.vary.get(1), r.label.value2) {
+            (Some(v), Some(y)) => format!("{} = {y} {}", v.param, v.unit).trim_end().to_string(),
+            _ => r.label.policy.clone(),
+        };
+        push(label, x, r);
+    }
+    for s in &mut series {
+        s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    Figure {
+        title: f.title.clone(),
+        x_label: f.vary[0].label.clone(),
+        y_label: "team plan completion time (s)".into(),
+        series,
+    }
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct MergeArgs {
+    /// Shard out folders (each an experiment folder, or an `all` folder of them).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    /// Where the merged result goes.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// `auvsim merge`: combines shards into exactly the unsharded outputs, in a
+/// new or empty folder that is none of the shards, in none and holds none.
+pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
+    check_merge_out(args)?;
+    // experiment name -> the folders holding its shards
+    let mut groups: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
+    let mut nested = false;
+    for d in &args.shards {
+        if d.join("experiment.json").exists() {
+            groups.entry(read_request(d)?.name).or_default().push(d.clone());
+        } else {
+            let entries = std::fs::read_dir(d).map_err(|e| bad_input(format!("{}: {e}", d.display())))?;
+            let mut any = false;
+            for e in entries.flatten() {
+                if e.path().join("experiment.json").exists() {
+                    groups.entry(read_request(&e.path())?.name).or_default().push(e.path());
+                    any = true;
+                    nested = true;
+                }
+            }
+            if !any {
+                return Err(bad_input(format!("{}: not an experiment folder (no experiment.json)", d.display())));
+            }
+        }
+    }
+    // Every group is checked before anything is written.
+    let mut merged = Vec::new();
+    for (name, dirs) in groups {
+        let requests: Vec<Request> = dirs.iter().map(|d| read_request(d)).collect::<Result<_, _>>()?;
+        let first = &requests[0];
+        for (r, d) in requests.iter().zip(&dirs) {
+            if (&r.id, r.runs, r.seed, r.cells, &r.config)
+                != (&first.id, first.runs, first.seed, first.cells, &first.config)
+            {
+                return Err(bad_input(format!("{}: a shard of another run of {name} (settings differ)", d.display())));
+            }
+        }
+        let file: auvsim_core::experiment::ExperimentFile =
+            toml::from_str(&first.config).map_err(|e| failed(format!("{name}: stored config: {e}")))?;
+        let exp = Experiment { file, dir: experiments_dir(), name: name.clone() };
+        let full = exp.campaign(Some(first.runs), Some(first.seed)).map_err(bad_input)?;
+        let mut cells: BTreeMap<u32, CellResult> = BTreeMap::new();
+        for d in &dirs {
+            for (i, c) in load_cells(d, &full).map_err(bad_input)? {
+                if cells.insert(i, c).is_some() {
+                    return Err(bad_input(format!("cell {i} of {name} is in more than one shard")));
+                }
+            }
+        }
+        let missing: Vec<u32> = (0..first.cells).filter(|i| !cells.contains_key(i)).collect();
+        if !missing.is_empty() {
+            return Err(bad_input(format!(
+                "{name}: {} of {} cells missing (e.g. cell {}): not every shard is finished or given",
+                missing.len(),
+                first.cells,
+                missing[0]
+            )));
+        }
+        merged.push((exp, full, cells, Request { shard: None, ..first.clone() }));
+    }
+    let _lock = lock_new_or_own(&args.out)?;
+    // Checked again under the lock: another merge may have written it meanwhile.
+    check_merge_out(args)?;
+    for (exp, full, cells, request) in merged {
+        let out = if nested { args.out.join(&exp.name) } else { args.out.clone() };
+        std::fs::create_dir_all(out.join("cells")).map_err(|e| failed(e.to_string()))?;
+        write_atomic(&out.join("experiment.json"), &serde_json::to_vec_pretty(&request).expect("plain data"))
+            .map_err(|e| failed(e.to_string()))?;
+        for c in cells.values() {
+            write_atomic(
+                &out.join("cells").join(format!("{:05}.json", c.index)),
+                &serde_json::to_vec(c).expect("plain data"),
+            )
+            .map_err(|e| failed(e.to_string()))?;
+        }
+        println!("{}", write_outputs(&exp, &full, &out, cells.into_values().collect(), None, None)?);
+    }
+    Ok(())
+}
+
+/// `merge --out` must be new or empty (but for its lock file), and neither
+/// be, lie inside, nor contain a shard folder.
+fn check_merge_out(args: &MergeArgs) -> Result<(), Failure> {
+    let out = &args.out;
+    let refuse = |why: String| {
+        bad_input(format!("--out {}: {why}; merge writes only into a new or empty folder", out.display()))
+    };
+    let at = resolved(out);
+    for shard in &args.shards {
+        let s = resolved(shard);
+        let relation = if at == s {
+            "is"
+        } else if at.starts_with(&s) {
+            "is inside"
+        } else if s.starts_with(&at) {
+            "contains"
+        } else {
+            continue;
+        };
+        return Err(refuse(format!("{relation} the shard folder {}", shard.display())));
+    }
+    match std::fs::read_dir(out) {
+        Ok(mut entries) => {
+            if entries.any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE)) {
+                return Err(refuse("the folder is not empty".into()));
+            }
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) if out.exists() => return Err(refuse(format!("cannot read it ({e})"))),
+        Err(e) => return Err(refuse(e.to_string())),
+    }
+    Ok(())
+}
+
+/// `path` made absolute with symbolic links and `..` resolved, as far as it exists.
+fn resolved(path: &Path) -> PathBuf {
+    let abs = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut rest = Vec::new();
+    let mut base = abs.as_path();
+    let real = loop {
+        if let Ok(real) = base.canonicalize() {
+            break real;
+        }
+        match (base.parent(), base.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                base = parent;
+            }
+            _ => break base.to_path_buf(),
+        }
+    };
+    let mut out = real;
+    for name in rest.into_iter().rev() {
+        out.push(name);
+    }
+    // What does not exist yet can still say `..`.
+    let mut clean = PathBuf::new();
+    for c in out.components() {
+        match c {
+            std::path::Component::ParentDir => {
+                clean.pop();
+            }
+            std::path::Component::CurDir => {}
+            c => clean.push(c),
+        }
+    }
+    clean
+}
+
+fn read_request(dir: &Path) -> Result<Request, Failure> {
+    let p = dir.join("experiment.json");
+    serde_json::from_slice(&std::fs::read(&p).map_err(|e| bad_input(format!("{}: {e}", p.display())))?)
+        .map_err(|e| bad_input(format!("{}: {e}", p.display())))
+}

@@ -1,0 +1,420 @@
+//! The launcher's commands (`auvsim run | check | bench`), kept in the library
+//! so the binary is a one-liner and tests can call them.
+
+pub mod experiment;
+pub mod output;
+pub mod signals;
+pub mod supervisor;
+
+use auvsim_core::campaign::Campaign;
+use auvsim_core::scenario::Scenario;
+use auvsim_inproc as inproc;
+use auvsim_ipc::parts;
+use auvsim_ipc::wait::WaitMode;
+use clap::{Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use output::{human_summary, prepare_out_dir, write_atomic, write_run, RunMeta};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use supervisor::{fresh_prefix, own_bin_dir, CoSim, CoSimOptions, Progress};
+
+/// The scenario `./run.sh` runs when given none.
+pub const DEFAULT_SCENARIO: &str = include_str!("../../../configs/default.toml");
+
+/// The built-in default scenario (its plan file is found in the source tree's configs/).
+pub fn default_scenario() -> Result<Scenario, String> {
+    let configs = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"));
+    Scenario::from_toml(DEFAULT_SCENARIO, configs).map_err(|e| format!("built-in default scenario: {}", e.0))
+}
+
+/// Exit statuses (a stopping signal exits with 128 + its number: 130
+/// SIGINT, 143 SIGTERM, 129 SIGHUP; see [`signals::Stop`]).
+pub const EXIT_FAILED: i32 = 1;
+pub const EXIT_BAD_INPUT: i32 = 2;
+
+/// Limits on what a launch may ask for: beyond them a machine runs out of
+/// memory or threads long before a result (refused with exit 2).
+pub const MAX_THREADS: usize = 256;
+/// Episodes per launch; their records are held until the outputs are written.
+pub const MAX_EPISODES: u64 = 10_000_000;
+/// Episodes per launch with `trace.jsonl` (every event is held until written).
+pub const MAX_TRACED_EPISODES: u64 = 200_000;
+/// Round budget bounds, ms.
+pub const ROUND_TIMEOUT_MS: std::ops::RangeInclusive<u64> = 10..=3_600_000;
+/// `--rt-factor` bounds: below, a simulated second takes over 11 wall days.
+pub const RT_FACTOR: std::ops::RangeInclusive<f64> = 1e-6..=1e12;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "auvsim",
+    version,
+    about = "Co-simulation of AUV teams that repair their own team plan (Cooksey & Veloso)"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run a scenario (default: configs/default.toml) through the co-sim.
+    Run(RunArgs),
+    /// Check a scenario and print it resolved, without running it.
+    Check {
+        /// Scenario TOML file.
+        scenario: PathBuf,
+    },
+    /// Run a paper experiment (configs/experiments/*.toml) or `all` of them.
+    Experiment(experiment::ExperimentArgs),
+    /// Merge shard folders of an experiment into the unsharded result.
+    Merge(experiment::MergeArgs),
+    /// Rebuild the results of a co-sim run whose launcher was killed, from its part files.
+    Recover {
+        /// The run's out folder (holds campaign.json, scenario.toml and parts/).
+        dir: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Transport {
+    /// One OS process per federate over iceoryx2 shared memory.
+    Iceoryx2,
+    /// All federates in this process (same results, faster).
+    Inproc,
+}
+
+impl Transport {
+    pub fn name(self) -> &'static str {
+        match self {
+            Transport::Iceoryx2 => "iceoryx2",
+            Transport::Inproc => "inproc",
+        }
+    }
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Scenario TOML file (default: the built-in configs/default.toml).
+    pub scenario: Option<PathBuf>,
+    /// Number of episodes (overrides the scenario).
+    #[arg(long)]
+    pub episodes: Option<u32>,
+    /// Run seed (overrides the scenario).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Out folder (default: a fresh folder under runs/). Must not hold a run.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub exec: ExecArgs,
+    /// Do not write trace.jsonl.
+    #[arg(long)]
+    pub no_trace: bool,
+    /// Print only the out folder.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// A command's failure: its exit status and one clear message.
+#[derive(Debug)]
+pub struct Failure {
+    pub code: i32,
+    pub message: String,
+}
+
+pub fn bad_input(message: impl Into<String>) -> Failure {
+    Failure { code: EXIT_BAD_INPUT, message: message.into() }
+}
+
+/// Loads the scenario a run asks for, with its command-line overrides.
+pub fn load_scenario(args: &RunArgs) -> Result<Scenario, Failure> {
+    let mut s = match &args.scenario {
+        Some(path) => Scenario::load(path).map_err(|e| bad_input(e.0))?,
+        None => default_scenario().map_err(bad_input)?,
+    };
+    if let Some(n) = args.episodes {
+        if n == 0 {
+            return Err(bad_input("--episodes: must be at least 1"));
+        }
+        s.set_episodes(n).map_err(|e| bad_input(format!("--episodes {n}: {}", e.0)))?;
+    }
+    if let Some(seed) = args.seed {
+        s.seed = seed;
+    }
+    if args.no_trace {
+        s.trace = false;
+    }
+    Ok(s)
+}
+
+/// How to execute a campaign: the transport and its knobs.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ExecArgs {
+    #[arg(long, value_enum, default_value = "iceoryx2")]
+    pub transport: Transport,
+    /// How processes wait for messages (iceoryx2 only).
+    #[arg(long, value_enum, default_value = "block")]
+    pub wait: WaitMode,
+    /// Episodes kept in flight at once by the co-sim (iceoryx2 only); results do not depend on it.
+    #[arg(long, default_value_t = auvsim_ipc::clock_host::DEFAULT_IN_FLIGHT)]
+    pub in_flight: usize,
+    /// Threads of the in-process transport (default: all cores); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Wall-clock budget of one clock round before a process counts as hung.
+    #[arg(long, default_value_t = 2000)]
+    pub round_timeout_ms: u64,
+    /// iceoryx2 prefix of the run (default: unique per run).
+    #[arg(long, hide = true)]
+    pub prefix: Option<String>,
+    /// Keep simulated time at most F × wall time, for demos and hardware in the
+    /// loop (iceoryx2 only; one episode in flight); lag is reported in timing.json.
+    #[arg(long)]
+    pub rt_factor: Option<f64>,
+}
+
+/// What executing a campaign produced.
+pub struct Executed {
+    pub output: auvsim_core::run_output::RunOutput,
+    pub meta: RunMeta,
+    pub failure: Option<Failure>,
+}
+
+/// Runs a campaign on the chosen transport, with a progress bar over episodes.
+/// The campaign is written to `dir/campaign.json` first (the processes read it).
+pub fn execute(
+    campaign: &Arc<Campaign>,
+    dir: &Path,
+    exec: &ExecArgs,
+    quiet: bool,
+    interrupted: &Arc<AtomicBool>,
+) -> Result<Executed, Failure> {
+    let failed = |message: String| Failure { code: EXIT_FAILED, message };
+    check_exec(exec)?;
+    check_size(campaign)?;
+    write_atomic(&dir.join("campaign.json"), &campaign.to_json())
+        .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
+    let prefix = exec.prefix.clone().unwrap_or_else(fresh_prefix);
+    let bar = progress_bar(campaign.episodes(), quiet);
+    let total_cells = campaign.cells.len();
+    let cells_done = std::sync::atomic::AtomicUsize::new(0);
+    let cell_finished = |bar: &ProgressBar| {
+        let n = cells_done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+        if total_cells > 1 {
+            bar.set_message(format!("cells {n}/{total_cells}"));
+        }
+    };
+    if total_cells > 1 {
+        bar.set_message(format!("cells 0/{total_cells}"));
+    }
+    let started = std::time::Instant::now();
+    let threads = exec.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    // In process, a cell is done when its last episode is.
+    let left: Vec<std::sync::atomic::AtomicU32> =
+        campaign.cells.iter().map(|c| std::sync::atomic::AtomicU32::new(c.runs())).collect();
+    let on_record = |r: &auvsim_core::results::EpisodeRecord| {
+        bar.inc(1);
+        if left[r.cell as usize].fetch_sub(1, std::sync::atomic::Ordering::SeqCst) == 1 {
+            cell_finished(&bar);
+        }
+    };
+    let (output, processes, failure) = match exec.transport {
+        Transport::Inproc => {
+            let (mut out, error) = inproc::run_campaign(campaign, threads, interrupted, &on_record);
+            out.measured.processes.push(auvsim_core::timing::ProcessTiming {
+                name: format!("auvsim (in process, {threads} threads)"),
+                busy_s: started.elapsed().as_secs_f64(),
+                wait_s: 0.0,
+                cpu_s: auvsim_ipc::wall::cpu_seconds(),
+            });
+            let failure = match (error, signals::Stop::received(interrupted)) {
+                (Some(e), _) => Some(failed(e.to_string())),
+                (None, Some(stop)) => Some(Failure { code: stop.exit_code(), message: stop.describe().into() }),
+                (None, None) => None,
+            };
+            (out, Vec::new(), failure)
+        }
+        Transport::Iceoryx2 => {
+            let opts = CoSimOptions {
+                prefix,
+                wait: exec.wait,
+                round_timeout_ms: exec.round_timeout_ms,
+                in_flight: exec.in_flight,
+                bin_dir: own_bin_dir(),
+                rt_factor: exec.rt_factor,
+            };
+            let n_auvs = campaign.max_auvs();
+            let result = CoSim::run(dir, n_auvs, &opts, interrupted, |p| match p {
+                Progress::Episode => bar.inc(1),
+                Progress::Cell(_) => cell_finished(&bar),
+            });
+            let mut processes = vec!["clock".to_string()];
+            processes.extend(auvsim_core::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));
+            let failure = result.err().map(|f| Failure {
+                code: f.stopped_by.map_or(EXIT_FAILED, signals::Stop::exit_code),
+                message: f.message,
+            });
+            let out = parts::collect(dir, campaign).map_err(|e| failed(format!("cannot read the run's parts: {e}")))?;
+            (out, processes, failure)
+        }
+    };
+    bar.finish_and_clear();
+    let meta = RunMeta {
+        transport: exec.transport.name().into(),
+        wait_mode: (exec.transport == Transport::Iceoryx2).then(|| exec.wait.name().to_string()),
+        // What the clock really ran with (a fault plan with a kill forces 1).
+        in_flight: (exec.transport == Transport::Iceoryx2)
+            .then(|| parts::read_clock_report(dir).map_or(exec.in_flight, |c| c.in_flight)),
+        threads: (exec.transport == Transport::Inproc).then_some(threads),
+        processes,
+        wall_time_s: started.elapsed().as_secs_f64(),
+        complete: failure.is_none(),
+        reason: failure.as_ref().map(|f| f.message.clone()),
+    };
+    Ok(Executed { output, meta, failure })
+}
+
+/// Refuses execution flags that cannot work, before anything is written.
+pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
+    if let Some(t) = exec.threads {
+        if !(1..=MAX_THREADS).contains(&t) {
+            return Err(bad_input(format!("--threads: 1 to {MAX_THREADS}, got {t}")));
+        }
+    }
+    if !(1..=u16::MAX as usize).contains(&exec.in_flight) {
+        return Err(bad_input(format!("--in-flight: 1 to {}, got {}", u16::MAX, exec.in_flight)));
+    }
+    if !ROUND_TIMEOUT_MS.contains(&exec.round_timeout_ms) {
+        return Err(bad_input(format!(
+            "--round-timeout-ms: {} to {} ms, got {}",
+            ROUND_TIMEOUT_MS.start(),
+            ROUND_TIMEOUT_MS.end(),
+            exec.round_timeout_ms
+        )));
+    }
+    if let Some(f) = exec.rt_factor {
+        if !(f.is_finite() && RT_FACTOR.contains(&f)) {
+            return Err(bad_input(format!(
+                "--rt-factor: a number from {:e} to {:e}, got {f}",
+                RT_FACTOR.start(),
+                RT_FACTOR.end()
+            )));
+        }
+        if exec.transport != Transport::Iceoryx2 {
+            return Err(bad_input("--rt-factor: paces the co-sim's clock; it needs --transport iceoryx2"));
+        }
+    }
+    Ok(())
+}
+
+/// Refuses a campaign too large to hold its results in memory.
+pub fn check_size(campaign: &Campaign) -> Result<(), Failure> {
+    let episodes = campaign.episodes();
+    let (limit, what) = if campaign.tracing() {
+        (MAX_TRACED_EPISODES, "with the trace on (`--no-trace` or `[run] trace = false` allows more)")
+    } else {
+        (MAX_EPISODES, "per launch")
+    };
+    if episodes > limit {
+        return Err(bad_input(format!(
+            "episodes: {episodes} asked for, at most {limit} {what}; split the campaign into several launches (seeds or --shard)"
+        )));
+    }
+    Ok(())
+}
+
+/// `auvsim run`: returns the out folder.
+pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Failure> {
+    check_exec(&args.exec)?;
+    let scenario = load_scenario(args)?;
+    check_size(&Campaign::single(Arc::new(scenario.clone())))?;
+    // Both held until the run ends.
+    let _prefix_lock = output::lock_prefix(&args.exec)?;
+    let (dir, _out_lock) = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
+    write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
+        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
+    let scenario = Arc::new(scenario);
+    let campaign = Arc::new(Campaign::single(scenario.clone()));
+    let done = execute(&campaign, &dir, &args.exec, args.quiet, interrupted)?;
+    let summary = write_run(&dir, &scenario, done.output, done.meta).map_err(|e| Failure {
+        code: EXIT_FAILED,
+        message: format!("cannot write results to {}: {e}", dir.display()),
+    })?;
+    if args.quiet {
+        println!("{}", dir.display());
+    } else {
+        print!("{}", human_summary(&summary, &dir));
+    }
+    match done.failure {
+        Some(mut f) => {
+            f.message = format!("{}; partial results kept in {}", f.message, dir.display());
+            Err(f)
+        }
+        None => Ok(dir),
+    }
+}
+
+fn progress_bar(episodes: u64, quiet: bool) -> ProgressBar {
+    if quiet || episodes < 2 {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(episodes);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {msg} episodes {pos}/{len} [{bar:30}] {per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// `auvsim check`.
+pub fn check(path: &Path) -> Result<(), Failure> {
+    let s = Scenario::load(path).map_err(|e| bad_input(e.0))?;
+    let (with, without) = s.plan.encoded_bytes();
+    println!(
+        "{}: ok — {} AUVs, {} rendezvous, {} episode(s), seed {}, policies {}; plan {} bytes with rationales, {} without",
+        path.display(),
+        s.n_auvs(),
+        s.plan.rendezvous.len(),
+        s.episodes(),
+        s.seed,
+        s.policies.iter().map(|p| p.kind.name()).collect::<Vec<_>>().join(", "),
+        with,
+        without
+    );
+    Ok(())
+}
+
+/// The source tree's root: the working directory if it holds `bench/` and
+/// `configs/`, else the tree this binary was built from.
+pub fn source_root() -> std::path::PathBuf {
+    let here = std::path::PathBuf::from(".");
+    if here.join("bench").is_dir() && here.join("configs").is_dir() {
+        here
+    } else {
+        std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
+    }
+}
+
+/// Runs the launcher's command line; returns the exit status.
+pub fn main_with(cli: Cli) -> i32 {
+    let interrupted = Arc::new(AtomicBool::new(false));
+    if let Err(e) = signals::install(&interrupted) {
+        eprintln!("error: cannot install the signal handlers: {e}");
+        return EXIT_FAILED;
+    }
+    let result = match &cli.command {
+        Command::Run(args) => run(args, &interrupted).map(|_| ()),
+        Command::Check { scenario } => check(scenario),
+        Command::Experiment(args) => experiment::run(args, &interrupted),
+        Command::Merge(args) => experiment::merge(args),
+        Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            f.code
+        }
+    }
+}

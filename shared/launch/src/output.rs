@@ -1,0 +1,530 @@
+//! The files of a run's out folder, written the same way for every transport:
+//! `episodes.csv`, `trace.jsonl`, `summary.json`, plus the resolved `scenario.toml`.
+//!
+//! Every result file is written atomically ([`write_atomic`], [`AtomicWriter`]):
+//! a reader, or a crash, sees the old file or the whole new one, never half.
+//! An out folder has one writer at a time ([`lock_folder`]).
+
+use auvsim_core::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
+use auvsim_core::run_output::RunOutput;
+use auvsim_core::scenario::Scenario;
+use serde::Serialize;
+use std::fs;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// How a run was made (the parts of the summary that are not results).
+#[derive(Clone, Debug, Serialize)]
+pub struct RunMeta {
+    pub transport: String,
+    pub wait_mode: Option<String>,
+    pub in_flight: Option<usize>,
+    pub threads: Option<usize>,
+    pub processes: Vec<String>,
+    pub wall_time_s: f64,
+    pub complete: bool,
+    pub reason: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Moments {
+    pub mean: f64,
+    pub sd: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Moments {
+    pub fn of(xs: &[f64]) -> Option<Moments> {
+        if xs.is_empty() {
+            return None;
+        }
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = if xs.len() > 1 { xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+        Some(Moments {
+            mean,
+            sd: var.sqrt(),
+            min: xs.iter().copied().fold(f64::INFINITY, f64::min),
+            max: xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        })
+    }
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PlanBytes {
+    pub with_rationales: usize,
+    pub without_rationales: usize,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub complete: bool,
+    pub reason: Option<String>,
+    pub scenario_name: String,
+    pub transport: String,
+    pub wait_mode: Option<String>,
+    pub in_flight: Option<usize>,
+    pub threads: Option<usize>,
+    pub processes: Vec<String>,
+    pub seed: u64,
+    pub episodes: usize,
+    pub trace_hash: Option<String>,
+    pub episodes_csv_hash: String,
+    pub wall_time_s: f64,
+    /// Grants of a simulated instant, summed over episodes.
+    pub instants_granted: u64,
+    /// Clock rounds made (each serves every episode in flight).
+    pub clock_rounds: u64,
+    pub messages_per_service: std::collections::BTreeMap<String, u64>,
+    pub plan_bytes: PlanBytes,
+    pub team_completion_s: Option<Moments>,
+    pub sat_calls_mean: f64,
+    pub wifi_links_mean: f64,
+    pub replans_mean: f64,
+    /// Mean runs per episode of each policy that ran at all.
+    pub policy_runs_mean: std::collections::BTreeMap<String, f64>,
+    /// The gist of timing.json (wall time: never a result).
+    pub timing: TimingBrief,
+    pub scenario: auvsim_core::scenario::ScenarioFile,
+}
+
+/// What the printed summary says of `timing.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct TimingBrief {
+    pub round_p50_us: f64,
+    pub round_p99_us: f64,
+    pub sim_to_wall: f64,
+    /// The process with the most busy wall time, and that time.
+    pub busiest: Option<(String, f64)>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<auvsim_core::timing::RealTime>,
+}
+
+/// Builds `timing.json` from what the transport measured and what the run sent.
+pub fn timing_report(out: &RunOutput, meta: &RunMeta) -> auvsim_core::timing::TimingReport {
+    use auvsim_core::timing::ServiceTraffic;
+    let element = |service: &str| -> usize {
+        if service.starts_with("inbox/") {
+            std::mem::size_of::<auvsim_core::msg::Envelope>()
+        } else if service == "grant" {
+            std::mem::size_of::<auvsim_core::clock::GrantEntry>()
+        } else {
+            std::mem::size_of::<auvsim_core::clock::Report>()
+        }
+    };
+    let simulated_time_s: f64 = out.episodes.iter().map(EpisodeRecord::team_completion_s).sum();
+    auvsim_core::timing::TimingReport {
+        transport: meta.transport.clone(),
+        wait_mode: meta.wait_mode.clone(),
+        wall_time_s: meta.wall_time_s,
+        simulated_time_s,
+        sim_to_wall: simulated_time_s / meta.wall_time_s.max(1e-9),
+        clock_rounds: out.traffic.clock_rounds,
+        round_latency_us: out.measured.round_histogram.stats(),
+        processes: out.measured.processes.clone(),
+        services: out
+            .traffic
+            .messages
+            .iter()
+            .map(|(name, n)| ServiceTraffic { name: name.clone(), messages: *n, bytes: *n * element(name) as u64 })
+            .collect(),
+        realtime: out.measured.realtime.clone(),
+    }
+}
+
+/// Picks the out folder: the one given (refused if it already holds a run), or
+/// a fresh one under `runs/` named after `name`, and locks it for as long as
+/// the returned lock lives.
+pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<(PathBuf, FolderLock), String> {
+    let dir = match given {
+        Some(d) => d.to_path_buf(),
+        None => {
+            let stamp =
+                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+            let base = format!("runs/{}-{}-{}", sanitize(name), stamp, std::process::id());
+            PathBuf::from(base)
+        }
+    };
+    fs::create_dir_all(&dir).map_err(|e| format!("--out {}: cannot create the folder: {e}", dir.display()))?;
+    // The lock first, then the check: two runs started at once cannot both pass it.
+    let lock = lock_out_dir(&dir, "--out")?;
+    if dir.join("summary.json").exists() || dir.join("episodes.csv").exists() || dir.join("parts").exists() {
+        return Err(format!("--out {}: the folder already holds a run; choose another folder", dir.display()));
+    }
+    Ok((dir, lock))
+}
+
+/// The name of the lock file of an out folder.
+pub const LOCK_FILE: &str = ".auvsim.lock";
+
+/// Locks the out folder `dir` (which exists), with a message naming `what`
+/// (`--out`, `recover`) when another run holds it or the folder cannot be written.
+pub fn lock_out_dir(dir: &Path, what: &str) -> Result<FolderLock, String> {
+    lock_folder(&dir.join(LOCK_FILE)).map_err(|e| match e {
+        LockError::Busy(pid) => format!(
+            "{what} {}: another auvsim run{} is writing into this folder",
+            dir.display(),
+            pid.map(|p| format!(" (pid {p})")).unwrap_or_default()
+        ),
+        LockError::Io(e) => format!("{what} {}: cannot write into the folder: {e}", dir.display()),
+    })
+}
+
+/// An exclusive lock on a lock file, which holds the holder's pid. Dropping it
+/// removes the file (while still holding it) and lets go.
+#[derive(Debug)]
+pub struct FolderLock {
+    path: PathBuf,
+    file: fs::File,
+}
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        // Removed before the lock is let go: whoever opened the old file
+        // meanwhile sees it is no longer at the path and takes a fresh one.
+        let _ = fs::remove_file(&self.path);
+        let _ = self.file.unlock();
+    }
+}
+
+#[derive(Debug)]
+pub enum LockError {
+    /// Another process holds it (its pid, when it could be read).
+    Busy(Option<u32>),
+    Io(std::io::Error),
+}
+
+/// Takes the lock file `path` (creating it), without waiting; writes our pid into it.
+pub fn lock_folder(path: &Path) -> Result<FolderLock, LockError> {
+    use std::os::unix::fs::MetadataExt;
+    loop {
+        // Not truncated on open: the holder's pid stays readable.
+        let file = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .map_err(LockError::Io)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(fs::TryLockError::WouldBlock) => return Err(LockError::Busy(holder_pid(path))),
+            Err(fs::TryLockError::Error(e)) => return Err(LockError::Io(e)),
+        }
+        // The file we locked may have been removed by its last holder as it let go.
+        let same = match (file.metadata(), fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        };
+        if !same {
+            continue;
+        }
+        file.set_len(0).map_err(LockError::Io)?;
+        (&file).write_all(std::process::id().to_string().as_bytes()).map_err(LockError::Io)?;
+        return Ok(FolderLock { path: path.to_path_buf(), file });
+    }
+}
+
+/// Takes the lock of an iceoryx2 prefix given with `--prefix`, held for the
+/// command's duration (a per-run prefix needs none), and refuses a prefix
+/// another co-sim holds or has left files under.
+pub fn lock_prefix(exec: &super::ExecArgs) -> Result<Option<FolderLock>, super::Failure> {
+    let (super::Transport::Iceoryx2, Some(prefix)) = (exec.transport, &exec.prefix) else { return Ok(None) };
+    let in_use = || super::bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another"));
+    // In the temporary folder, not /dev/shm: a lock file is not iceoryx2's.
+    let path = std::env::temp_dir().join(format!("auvsim-prefix-{}.lock", prefix.replace('/', "_")));
+    let lock = lock_folder(&path).map_err(|e| match e {
+        LockError::Busy(_) => in_use(),
+        LockError::Io(e) => {
+            super::Failure { code: super::EXIT_FAILED, message: format!("cannot lock {}: {e}", path.display()) }
+        }
+    })?;
+    if !auvsim_ipc::cleanup::files_with_prefix(prefix).is_empty() {
+        return Err(in_use());
+    }
+    Ok(Some(lock))
+}
+
+/// The pid in a held lock file; it is written just after the lock is taken, so wait a little for it.
+fn holder_pid(path: &Path) -> Option<u32> {
+    for _ in 0..50 {
+        if let Some(pid) = fs::read_to_string(path).ok().and_then(|s| s.trim().parse().ok()) {
+            return Some(pid);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    None
+}
+
+fn sanitize(name: &str) -> String {
+    name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+}
+
+/// Writes every output file and returns the summary.
+pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunMeta) -> std::io::Result<Summary> {
+    let n = scenario.n_auvs();
+    let csv = episodes_csv(&out.episodes, n, None);
+    write_atomic(&dir.join("episodes.csv"), &csv)?;
+    if !out.learned.is_empty() {
+        // Load it back with `replan.table = "…/learned.json"`.
+        write_atomic(&dir.join("learned.json"), &serde_json::to_vec_pretty(&out.learned)?)?;
+    }
+    let trace_hash = if scenario.trace {
+        merge_trace(&mut out.trace);
+        let mut file = AtomicWriter::create(&dir.join("trace.jsonl"))?;
+        let hash = write_trace(&out.trace, &mut file)?;
+        file.commit()?;
+        Some(hash)
+    } else {
+        None
+    };
+    let timing = timing_report(&out, &meta);
+    write_atomic(&dir.join("timing.json"), &serde_json::to_vec_pretty(&timing).expect("plain data"))?;
+    if let Err(e) = auvsim_plots::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
+        // A figure is not worth losing a run's results over.
+        eprintln!("warning: cannot draw timing.png: {e:#}");
+    }
+    let (with, without) = scenario.plan.encoded_bytes();
+    let completions: Vec<f64> = out.episodes.iter().map(EpisodeRecord::team_completion_s).collect();
+    let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
+        if out.episodes.is_empty() {
+            0.0
+        } else {
+            out.episodes.iter().map(f).sum::<f64>() / out.episodes.len() as f64
+        }
+    };
+    let summary = Summary {
+        complete: meta.complete,
+        reason: meta.reason,
+        scenario_name: scenario.name.clone(),
+        transport: meta.transport,
+        wait_mode: meta.wait_mode,
+        in_flight: meta.in_flight,
+        threads: meta.threads,
+        processes: meta.processes,
+        seed: scenario.seed,
+        episodes: out.episodes.len(),
+        trace_hash,
+        episodes_csv_hash: sha256_hex(&csv),
+        wall_time_s: meta.wall_time_s,
+        instants_granted: out.traffic.instants_granted,
+        clock_rounds: out.traffic.clock_rounds,
+        messages_per_service: out.traffic.messages.clone(),
+        plan_bytes: PlanBytes { with_rationales: with, without_rationales: without },
+        team_completion_s: Moments::of(&completions),
+        sat_calls_mean: mean(&|r| r.sat.calls as f64),
+        wifi_links_mean: mean(&|r| r.wifi.links as f64),
+        replans_mean: mean(&|r| r.replans() as f64),
+        policy_runs_mean: auvsim_core::policy::PolicyKind::ALL
+            .iter()
+            .map(|p| (p.name().to_string(), mean(&|r| r.policy_runs(*p) as f64)))
+            .filter(|(_, m)| *m > 0.0)
+            .collect(),
+        timing: TimingBrief {
+            round_p50_us: timing.round_latency_us.p50_us,
+            round_p99_us: timing.round_latency_us.p99_us,
+            sim_to_wall: timing.sim_to_wall,
+            busiest: timing
+                .processes
+                .iter()
+                .max_by(|a, b| a.busy_s.total_cmp(&b.busy_s))
+                .map(|p| (p.name.clone(), p.busy_s)),
+            realtime: timing.realtime.clone(),
+        },
+        scenario: scenario.to_file(),
+    };
+    let json = serde_json::to_vec_pretty(&summary).expect("plain data");
+    write_atomic(&dir.join("summary.json"), &json)?;
+    // The run's scenario, self-contained, so it can be rerun as is.
+    write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())?;
+    Ok(summary)
+}
+
+/// Writes a whole file atomically: a reader, or a crash, sees the old file
+/// or the whole new one, never half of it.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut file = AtomicWriter::create(path)?;
+    file.write_all(bytes)?;
+    file.commit()
+}
+
+/// A file written in a stream and put in place only by [`AtomicWriter::commit`]:
+/// it goes to a unique temporary name in the same folder, is synced to disk,
+/// renamed over `path`, and the folder is synced. Dropped without a commit,
+/// the temporary file is removed and `path` is untouched.
+pub struct AtomicWriter {
+    path: PathBuf,
+    file: BufWriter<tempfile::NamedTempFile>,
+}
+
+impl AtomicWriter {
+    pub fn create(path: &Path) -> std::io::Result<AtomicWriter> {
+        use std::os::unix::fs::PermissionsExt;
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        // `.summary.json.XXXXXX.tmp`: hidden, and no reader of `*.json` takes it for a result.
+        let tmp = tempfile::Builder::new()
+            .prefix(&format!(".{name}."))
+            .suffix(".tmp")
+            // As std::fs::write: what the umask allows (tempfile's default is 0600).
+            .permissions(fs::Permissions::from_mode(0o666))
+            .tempfile_in(folder_of(path))?;
+        Ok(AtomicWriter { path: path.to_path_buf(), file: BufWriter::new(tmp) })
+    }
+
+    pub fn commit(self) -> std::io::Result<()> {
+        let tmp = self.file.into_inner().map_err(|e| e.into_error())?;
+        tmp.as_file().sync_all()?;
+        tmp.persist(&self.path).map_err(|e| e.error)?;
+        fs::File::open(folder_of(&self.path))?.sync_all()
+    }
+}
+
+impl Write for AtomicWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.file.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
+        self.file.write_all(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// `summary.json`'s reason for a run rebuilt by `auvsim recover`.
+pub const RECOVERED: &str = "recovered from part files: the launcher ended before writing the results";
+
+/// `auvsim recover DIR`: rebuilds the outputs of a co-sim run whose launcher
+/// ended (SIGKILL, a crash) before writing them, from `campaign.json`,
+/// `scenario.toml` and the processes' `parts/`, marked incomplete.
+pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
+    let refuse = |why: String| super::bad_input(format!("recover {}: {why}", dir.display()));
+    let failed =
+        |why: String| super::Failure { code: super::EXIT_FAILED, message: format!("recover {}: {why}", dir.display()) };
+    if !dir.is_dir() {
+        return Err(refuse("no such folder".into()));
+    }
+    let has_results = || dir.join("summary.json").exists();
+    if has_results() {
+        return Err(refuse("the folder already holds the run's results (summary.json); nothing to recover".into()));
+    }
+    for needed in ["campaign.json", "scenario.toml", "parts"] {
+        if !dir.join(needed).exists() {
+            return Err(refuse(format!("no {needed}: not the folder of a co-sim run (`auvsim run`)")));
+        }
+    }
+    let _lock = lock_out_dir(dir, "recover").map_err(super::bad_input)?;
+    if has_results() {
+        return Err(refuse("the folder already holds the run's results (summary.json); nothing to recover".into()));
+    }
+    let campaign = auvsim_core::campaign::Campaign::load(&dir.join("campaign.json"))
+        .map_err(|e| refuse(format!("campaign.json: {e:#}")))?;
+    if campaign.cells.len() != 1 {
+        return Err(refuse(format!(
+            "campaign.json holds {} cells: recover rebuilds the folder of an `auvsim run`, not of an experiment",
+            campaign.cells.len()
+        )));
+    }
+    let scenario = Scenario::load(&dir.join("scenario.toml")).map_err(|e| refuse(e.0))?;
+    let out = auvsim_ipc::parts::collect(dir, &campaign).map_err(|e| failed(format!("cannot read parts/: {e}")))?;
+    let n_auvs = campaign.max_auvs();
+    let mut processes = vec!["clock".to_string()];
+    processes.extend(auvsim_core::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));
+    let meta = RunMeta {
+        transport: "iceoryx2".into(),
+        wait_mode: None,
+        in_flight: auvsim_ipc::parts::read_clock_report(dir).map(|c| c.in_flight),
+        threads: None,
+        processes,
+        wall_time_s: written_span_s(dir),
+        complete: false,
+        reason: Some(RECOVERED.into()),
+    };
+    write_run(dir, &scenario, out, meta).map_err(|e| failed(format!("cannot write the results: {e}")))
+}
+
+/// About how long the run went: from `campaign.json` to the last part file written.
+fn written_span_s(dir: &Path) -> f64 {
+    let modified = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
+    let Some(start) = modified(&dir.join("campaign.json")) else { return 0.0 };
+    let last = fs::read_dir(dir.join("parts"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| modified(&e.path()))
+        .max()
+        .unwrap_or(start);
+    last.duration_since(start).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+}
+
+/// The short human summary printed at the end of a run.
+pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
+    let mut t = String::new();
+    let procs = if s.processes.is_empty() { String::new() } else { format!(", {} processes", s.processes.len()) };
+    t.push_str(&format!(
+        "{}: {} episode(s), seed {}, transport {}{}{}\n",
+        s.scenario_name,
+        s.episodes,
+        s.seed,
+        s.transport,
+        s.wait_mode.as_ref().map(|w| format!(" ({w} wait)")).unwrap_or_default(),
+        procs
+    ));
+    if let Some(m) = &s.team_completion_s {
+        t.push_str(&format!(
+            "  team completion  mean {:.1} s, sd {:.1} s, min {:.1} s, max {:.1} s\n",
+            m.mean, m.sd, m.min, m.max
+        ));
+    }
+    t.push_str(&format!(
+        "  per episode      {:.2} satellite calls, {:.2} wifi links, {:.2} replans\n",
+        s.sat_calls_mean, s.wifi_links_mean, s.replans_mean
+    ));
+    if !s.policy_runs_mean.is_empty() {
+        let runs: Vec<String> = s.policy_runs_mean.iter().map(|(p, m)| format!("{p} {m:.2}")).collect();
+        t.push_str(&format!("  policy runs      {} per episode\n", runs.join(", ")));
+    }
+    t.push_str(&format!(
+        "  plan size        {} bytes with rationales, {} without\n",
+        s.plan_bytes.with_rationales, s.plan_bytes.without_rationales
+    ));
+    let msgs: u64 = s.messages_per_service.values().sum();
+    t.push_str(&format!(
+        "  co-sim           {} instants granted in {} clock rounds, {} messages, {:.3} s wall\n",
+        s.instants_granted, s.clock_rounds, msgs, s.wall_time_s
+    ));
+    let tb = &s.timing;
+    t.push_str(&format!(
+        "  timing           round p50 {:.1} µs, p99 {:.1} µs; simulated/wall {:.0}×{}\n",
+        tb.round_p50_us,
+        tb.round_p99_us,
+        tb.sim_to_wall,
+        tb.busiest.as_ref().map(|(n, b)| format!("; busiest {n} ({b:.3} s busy)")).unwrap_or_default()
+    ));
+    if let Some(rt) = &tb.realtime {
+        t.push_str(&format!(
+            "  real time        F = {}: {:.3} s wall for {:.3} s target; worst lag {:.3} s, {} of {} grants late\n",
+            rt.factor, rt.paced_wall_s, rt.target_wall_s, rt.max_lag_s, rt.late_grants, rt.paced_grants
+        ));
+    }
+    if let Some(h) = &s.trace_hash {
+        t.push_str(&format!("  trace hash       {h}\n"));
+    }
+    if !s.complete {
+        t.push_str(&format!("  INCOMPLETE: {}\n", s.reason.as_deref().unwrap_or("unknown reason")));
+    }
+    t.push_str(&format!(
+        "  outputs          {}/{{episodes.csv,trace.jsonl,summary.json,timing.json,timing.png}}\n",
+        out_dir.display()
+    ));
+    t
+}

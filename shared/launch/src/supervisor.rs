@@ -1,0 +1,354 @@
+//! Spawning, supervising and tearing down the processes of one co-sim.
+//!
+//! The children run in their own process group, so a terminal Ctrl-C reaches
+//! only the launcher, which then tears everything down in order. Dropping a
+//! [`CoSim`] kills whatever still runs and removes the run's shared-memory
+//! files, on success, on error and on interrupt alike.
+
+use super::signals::Stop;
+use auvsim_core::ids::Role;
+use auvsim_ipc::cleanup::remove_prefix_files;
+use auvsim_ipc::control::ClockLine;
+use auvsim_ipc::parts::clock_error_path;
+use auvsim_ipc::wait::WaitMode;
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::AtomicBool;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// How the co-sim is run.
+#[derive(Clone, Debug)]
+pub struct CoSimOptions {
+    pub prefix: String,
+    pub wait: WaitMode,
+    pub round_timeout_ms: u64,
+    /// Episodes in flight at once.
+    pub in_flight: usize,
+    /// Folder holding the process binaries.
+    pub bin_dir: PathBuf,
+    /// `--rt-factor`: keep simulated time at most F × wall time.
+    pub rt_factor: Option<f64>,
+}
+
+/// What the clock reports as the run goes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Progress {
+    Episode,
+    Cell(u32),
+}
+
+/// Why a co-sim run ended early.
+#[derive(Debug)]
+pub struct RunFailure {
+    /// The signal that stopped it, if one did.
+    pub stopped_by: Option<Stop>,
+    pub message: String,
+}
+
+/// How long processes asked to end in order get before they are SIGKILLed.
+pub const GRACE: Duration = Duration::from_secs(2);
+
+struct Proc {
+    name: String,
+    child: Child,
+    /// Killed on the clock's word (fault plan): its end is not a failure.
+    faulted: bool,
+    /// How many times the fault plan has restarted it.
+    incarnation: u32,
+}
+
+/// The processes of one run.
+pub struct CoSim {
+    procs: Vec<Proc>,
+    prefix: String,
+}
+
+impl Drop for CoSim {
+    fn drop(&mut self) {
+        self.teardown();
+    }
+}
+
+/// A unique prefix for a run's iceoryx2 files.
+pub fn fresh_prefix() -> String {
+    let nanos =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    format!("auvsim_{}_{:08x}_", std::process::id(), nanos)
+}
+
+/// The folder of the running executable (where the sibling binaries are).
+pub fn own_bin_dir() -> PathBuf {
+    std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| ".".into())
+}
+
+pub fn describe_status(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exited with status {c}"),
+        (None, Some(9)) => "was killed (SIGKILL)".into(),
+        (None, Some(15)) => "was terminated (SIGTERM)".into(),
+        (None, Some(11)) => "crashed (SIGSEGV)".into(),
+        (None, Some(6)) => "aborted (SIGABRT)".into(),
+        (None, Some(s)) => format!("was killed by signal {s}"),
+        _ => "ended".into(),
+    }
+}
+
+impl CoSim {
+    fn teardown(&mut self) {
+        for p in &mut self.procs {
+            if matches!(p.child.try_wait(), Ok(None)) {
+                let _ = p.child.kill();
+            }
+            let _ = p.child.wait();
+        }
+        self.procs.clear();
+        remove_prefix_files(&self.prefix);
+    }
+
+    /// Asks the clock to end the run in order (SIGTERM: it tells every
+    /// federate to shut down, so each flushes what it finished and exits),
+    /// and waits up to `grace` for every process to exit by itself; the
+    /// teardown SIGKILLs what is left.
+    fn end_in_order(&mut self, grace: Duration) {
+        if let Some(clock) = self.procs.first_mut() {
+            if matches!(clock.child.try_wait(), Ok(None)) {
+                signal(clock.child.id(), "-TERM");
+            }
+        }
+        self.wait_all(grace);
+    }
+
+    /// Waits up to `grace` for every process to exit by itself.
+    fn wait_all(&mut self, grace: Duration) {
+        let deadline = Instant::now() + grace;
+        while Instant::now() < deadline && self.procs.iter_mut().any(|p| matches!(p.child.try_wait(), Ok(None))) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Runs the co-sim to its end. `progress` sees each finished episode.
+    pub fn run(
+        run_dir: &Path,
+        n_auvs: usize,
+        opts: &CoSimOptions,
+        interrupted: &AtomicBool,
+        mut progress: impl FnMut(Progress),
+    ) -> Result<(), RunFailure> {
+        let fail = |message: String| RunFailure { stopped_by: None, message };
+        let mut cosim = CoSim { procs: Vec::new(), prefix: opts.prefix.clone() };
+        let common = |cmd: &mut Command| {
+            cmd.arg("--run-dir")
+                .arg(run_dir)
+                .arg("--prefix")
+                .arg(&opts.prefix)
+                .arg("--wait")
+                .arg(opts.wait.name())
+                .stdin(Stdio::null())
+                .process_group(0);
+        };
+        let binary = |name: &str| -> Result<PathBuf, RunFailure> {
+            let p = opts.bin_dir.join(name);
+            if p.exists() {
+                Ok(p)
+            } else {
+                Err(fail(format!(
+                    "missing process binary {} (build them with `cargo build --release --workspace`)",
+                    p.display()
+                )))
+            }
+        };
+
+        // The clock first: its READY line says its services exist.
+        let mut clock = Command::new(binary("auvsim-clock")?);
+        common(&mut clock);
+        clock
+            .arg("--round-timeout-ms")
+            .arg(opts.round_timeout_ms.to_string())
+            .arg("--in-flight")
+            .arg(opts.in_flight.to_string())
+            .args(opts.rt_factor.map(|f| ["--rt-factor".to_string(), f.to_string()]).into_iter().flatten())
+            .stdout(Stdio::piped());
+        let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
+        let Some(stdout) = child.stdout.take() else { return Err(fail("the clock has no stdout".into())) };
+        cosim.procs.push(Proc { name: "clock".into(), child, faulted: false, incarnation: 0 });
+        let (lines_tx, lines) = mpsc::channel::<String>();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if lines_tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        match lines.recv_timeout(Duration::from_secs(20)).map(|l| l.parse::<ClockLine>()) {
+            Ok(Ok(ClockLine::Ready)) => {}
+            _ => {
+                return Err(fail(clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into())));
+            }
+        }
+        let spawn_federate = |role: Role, incarnation: u32| -> Result<Child, RunFailure> {
+            // One binary for every federate role; one OS process per federate.
+            let mut cmd = Command::new(binary("auvsim-federate")?);
+            common(&mut cmd);
+            cmd.arg("--role").arg(role.to_string()).arg("--incarnation").arg(incarnation.to_string());
+            cmd.stdout(Stdio::null()).spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))
+        };
+        for role in Role::all(n_auvs) {
+            let child = spawn_federate(role, 0)?;
+            cosim.procs.push(Proc { name: role.to_string(), child, faulted: false, incarnation: 0 });
+        }
+
+        // The launcher's watchdog of the clock: the clock says something at
+        // least every heartbeat while it runs, so silence for a whole round
+        // budget means it is stopped or hung (its own watchdog covers the
+        // federates).
+        let budget = Duration::from_millis(opts.round_timeout_ms);
+        let mut heard = Instant::now();
+        // Processes stopped by a `pause` fault, with when to continue them.
+        let mut paused: Vec<(Instant, u32)> = Vec::new();
+        loop {
+            let clock_pid = cosim.procs[0].child.id();
+            paused.retain(|(when, pid)| {
+                let due = Instant::now() >= *when;
+                if due {
+                    signal(*pid, "-CONT");
+                    if *pid == clock_pid {
+                        heard = Instant::now();
+                    }
+                }
+                !due
+            });
+            if let Some(stop) = Stop::received(interrupted) {
+                cosim.end_in_order(GRACE);
+                return Err(RunFailure { stopped_by: Some(stop), message: stop.describe().into() });
+            }
+            // Everything the clock said since the last look.
+            let mut next = lines.recv_timeout(Duration::from_millis(5)).ok();
+            while let Some(line) = next.take() {
+                heard = Instant::now();
+                let line = match line.parse::<ClockLine>() {
+                    Ok(l) => l,
+                    Err(e) => {
+                        cosim.end_in_order(GRACE);
+                        return Err(fail(format!("protocol error: {e}")));
+                    }
+                };
+                match line {
+                    ClockLine::Ready | ClockLine::Alive => {}
+                    ClockLine::Episode => progress(Progress::Episode),
+                    ClockLine::Cell(c) => progress(Progress::Cell(c)),
+                    ClockLine::Pause { target, seconds } => {
+                        // SIGSTOP now, SIGCONT after the given wall seconds.
+                        if let Some(p) = cosim.procs.iter().find(|p| p.name == target) {
+                            let pid = p.child.id();
+                            let hold = Duration::try_from_secs_f64(seconds).unwrap_or(Duration::MAX);
+                            let when = Instant::now().checked_add(hold).unwrap_or_else(|| Instant::now() + budget);
+                            signal(pid, "-STOP");
+                            paused.push((when, pid));
+                        }
+                    }
+                    ClockLine::Restart(role) => {
+                        // SIGKILL, reap, and start a fresh process, which the clock awaits.
+                        let name = role.to_string();
+                        if let Some(k) = cosim.procs.iter().position(|p| p.name == name) {
+                            let p = &mut cosim.procs[k];
+                            let _ = p.child.kill();
+                            let _ = p.child.wait();
+                            p.incarnation += 1;
+                            let incarnation = p.incarnation;
+                            match spawn_federate(role, incarnation) {
+                                Ok(child) => cosim.procs[k].child = child,
+                                Err(e) => {
+                                    cosim.end_in_order(GRACE);
+                                    return Err(e);
+                                }
+                            }
+                        }
+                    }
+                    ClockLine::Kill(role) => {
+                        // The fault plan: the clock has stopped granting it; kill it for real.
+                        let name = role.to_string();
+                        if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
+                            p.faulted = true;
+                            let _ = p.child.kill();
+                        }
+                    }
+                }
+                next = lines.try_recv().ok();
+            }
+            let clock_status = cosim.procs[0].child.try_wait().map_err(|e| fail(e.to_string()))?;
+            if let Some(status) = clock_status {
+                if status.success() {
+                    return cosim.wait_federates(Duration::from_secs(5)).map_err(fail);
+                }
+                // The clock has told the federates to shut down: they flush and exit.
+                let why = clock_error(run_dir).unwrap_or_else(|| format!("the clock {}", describe_status(status)));
+                if status.code().is_some() {
+                    cosim.wait_all(GRACE);
+                }
+                return Err(fail(why));
+            }
+            let clock_paused = paused.iter().any(|(_, pid)| *pid == clock_pid);
+            if !clock_paused && heard.elapsed() > budget {
+                // SIGKILL works on a stopped process; the federates have
+                // flushed every episode they reported, and without a clock
+                // they cannot end by themselves.
+                let _ = cosim.procs[0].child.kill();
+                return Err(fail(format!(
+                    "the clock (pid {clock_pid}) did not finish a round within {} ms (stopped or hung)",
+                    budget.as_millis()
+                )));
+            }
+            // A federate exits with success only after the clock's shutdown; the
+            // clock notices one that exits early. Anything else is a failure.
+            let mut died = None;
+            for p in &mut cosim.procs[1..] {
+                if let Some(status) = p.child.try_wait().map_err(|e| fail(e.to_string()))? {
+                    if !status.success() && !p.faulted {
+                        died = Some(format!(
+                            "process {} (pid {}) {} during the run",
+                            p.name,
+                            p.child.id(),
+                            describe_status(status)
+                        ));
+                        break;
+                    }
+                }
+            }
+            if let Some(message) = died {
+                // The others end in order and keep what they finished.
+                cosim.end_in_order(GRACE);
+                return Err(fail(message));
+            }
+        }
+    }
+
+    fn wait_federates(&mut self, budget: Duration) -> Result<(), String> {
+        let start = Instant::now();
+        for p in &mut self.procs[1..] {
+            loop {
+                match p.child.try_wait() {
+                    Ok(Some(s)) if s.success() || p.faulted => break,
+                    Ok(Some(s)) => return Err(format!("process {} {} at shutdown", p.name, describe_status(s))),
+                    Ok(None) if start.elapsed() > budget => {
+                        return Err(format!("process {} did not exit within {} s of the end", p.name, budget.as_secs()))
+                    }
+                    Ok(None) => std::thread::sleep(Duration::from_millis(2)),
+                    Err(e) => return Err(e.to_string()),
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Sends a signal with the system's `kill` (std offers only SIGKILL).
+fn signal(pid: u32, sig: &str) {
+    let _ = Command::new("kill").arg(sig).arg(pid.to_string()).stdout(Stdio::null()).stderr(Stdio::null()).status();
+}
+
+fn clock_error(run_dir: &Path) -> Option<String> {
+    std::fs::read_to_string(clock_error_path(run_dir)).ok().map(|s| format!("clock: {s}"))
+}

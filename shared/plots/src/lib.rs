@@ -1,0 +1,997 @@
+//! Paper-style line figures (mean ± 1 sd bands) rendered to PNG and SVG.
+//!
+//! Built on `plotters` for the PNG and SVG backends. Text, lines and markers
+//! in the PNG are anti-aliased by this module itself, with DejaVu Sans
+//! embedded from the `dejavu` crate and rasterised by `ab_glyph` (plotters'
+//! own `ab_glyph` text drops glyph side bearings, giving uneven spacing).
+//! Nothing needs fontconfig, freetype or an installed font, at build time or
+//! at run time. The SVG names `DejaVu Sans, sans-serif` and leaves text
+//! rendering to the viewer.
+//!
+//! Cargo dependencies:
+//!
+//! ```toml
+//! plotters = { version = "0.3", default-features = false, features = ["bitmap_backend", "bitmap_encoder", "svg_backend"] }
+//! ab_glyph = "0.2"
+//! dejavu = "2.37"
+//! anyhow = "1"
+//! ```
+//!
+//! Data handling:
+//! - points with a non-finite x or mean are dropped, a non-finite sd counts
+//!   as 0 and a negative sd as its absolute value; points are sorted by x;
+//! - a series without usable points is listed in the legend with
+//!   "(no data)" and draws nothing; a series with one point gets an error bar
+//!   instead of a band;
+//! - a figure without any usable point is not an error: it renders an empty
+//!   frame (title, axis labels, 0–1 axes) with "no data" in the middle.
+//!
+//! Layout: x spans exactly the data; y spans every band plus 5 %. Up to six
+//! series, the legend goes inside the axes at the first of upper left, upper
+//! right, lower left, lower right, centre left, centre right, upper centre,
+//! lower centre that crosses no line and covers little band area (least band
+//! area wins); otherwise it goes outside, right of the axes. Colours are
+//! matplotlib's tab10; series 11–20 reuse them with square markers, 21–30
+//! with triangles.
+
+pub mod timing_plot;
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
+use anyhow::{anyhow, Context, Result};
+use plotters::coord::Shift;
+use plotters::element::{Drawable, PointCollection};
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use plotters::style::FontTransform;
+
+/// One line of a figure: the mean at each x, with a shaded ±1 sd band.
+pub struct Series {
+    pub label: String,
+    /// (x, mean, sd), sorted by x.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+pub struct Figure {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+}
+
+/// Renders the figure to a PNG (1200x800) and an SVG of the same layout.
+pub fn render(fig: &Figure, png: &std::path::Path, svg: &std::path::Path) -> anyhow::Result<()> {
+    let fonts = fonts()?;
+    let prepared = Prepared::new(fig);
+    {
+        let root = BitMapBackend::new(png, (WIDTH, HEIGHT)).into_drawing_area();
+        let painter = Painter { area: &root, raster: true, fonts };
+        draw_figure(&painter, &prepared)
+            .and_then(|()| root.present().map_err(Into::into))
+            .with_context(|| format!("rendering PNG {}", png.display()))?;
+    }
+    {
+        let root = SVGBackend::new(svg, (WIDTH, HEIGHT)).into_drawing_area();
+        let painter = Painter { area: &root, raster: false, fonts };
+        draw_figure(&painter, &prepared)
+            .and_then(|()| root.present().map_err(Into::into))
+            .with_context(|| format!("rendering SVG {}", svg.display()))?;
+    }
+    ensure_written(png)?;
+    ensure_written(svg)
+}
+
+/// Canvas width in pixels (PNG) or user units (SVG).
+const WIDTH: u32 = 1200;
+/// Canvas height in pixels (PNG) or user units (SVG).
+const HEIGHT: u32 = 800;
+
+/// SVG `font-family`; the PNG always uses the embedded DejaVu Sans.
+const FONT: &str = "DejaVu Sans, sans-serif";
+/// Font sizes (em, in pixels).
+pub(crate) const TITLE_EM: f64 = 21.0;
+pub(crate) const AXIS_LABEL_EM: f64 = 17.0;
+pub(crate) const TICK_EM: f64 = 14.0;
+pub(crate) const LEGEND_EM: f64 = 14.0;
+/// Cap height of DejaVu Sans in em, used to centre text vertically.
+const CAP_HEIGHT: f64 = 0.73;
+/// Where plotters' SVG backend puts the baseline for `VPos::Top` (em).
+const SVG_TOP_BASELINE: f64 = 0.76;
+
+/// Opacity of the ±1 sd bands.
+const BAND_ALPHA: f64 = 0.18;
+/// Opacity of the legend's white background.
+const LEGEND_ALPHA: f64 = 0.85;
+/// Line width of the mean lines.
+const LINE_WIDTH: f64 = 2.0;
+/// Marker radius (half side for squares).
+const MARKER_RADIUS: f64 = 4.0;
+/// Relative y padding above and below the bands (matplotlib's 5 %).
+const Y_MARGIN: f64 = 0.05;
+/// Up to this many series the legend may be placed inside the axes.
+const MAX_INSIDE_LEGEND: usize = 6;
+/// An inside legend may cover at most this fraction of its area with bands.
+const MAX_BAND_COVER: f64 = 0.1;
+
+/// Matplotlib's "tab10" palette.
+pub(crate) const PALETTE: [RGBColor; 10] = [
+    RGBColor(0x1f, 0x77, 0xb4),
+    RGBColor(0xff, 0x7f, 0x0e),
+    RGBColor(0x2c, 0xa0, 0x2c),
+    RGBColor(0xd6, 0x27, 0x28),
+    RGBColor(0x94, 0x67, 0xbd),
+    RGBColor(0x8c, 0x56, 0x4b),
+    RGBColor(0xe3, 0x77, 0xc2),
+    RGBColor(0x7f, 0x7f, 0x7f),
+    RGBColor(0xbc, 0xbd, 0x22),
+    RGBColor(0x17, 0xbe, 0xcf),
+];
+pub(crate) const GRID: RGBColor = RGBColor(0xe0, 0xe0, 0xe0);
+pub(crate) const LEGEND_EDGE: RGBColor = RGBColor(0xcc, 0xcc, 0xcc);
+const TEXT: RGBColor = RGBColor(0x1a, 0x1a, 0x1a);
+pub(crate) const MUTED: RGBColor = RGBColor(0x88, 0x88, 0x88);
+
+/// The embedded fonts.
+pub(crate) struct Fonts {
+    regular: FontRef<'static>,
+    bold: FontRef<'static>,
+}
+
+/// Parses the embedded DejaVu Sans once per process.
+pub(crate) fn fonts() -> Result<&'static Fonts> {
+    static FONTS: OnceLock<Result<Fonts, String>> = OnceLock::new();
+    FONTS
+        .get_or_init(|| {
+            let parse = |bytes| FontRef::try_from_slice(bytes).map_err(|e| format!("embedded DejaVu Sans: {e}"));
+            Ok(Fonts { regular: parse(dejavu::sans::regular())?, bold: parse(dejavu::sans::bold())? })
+        })
+        .as_ref()
+        .map_err(|e| anyhow!("{e}"))
+}
+
+/// Fails unless `path` exists and is non-empty.
+pub(crate) fn ensure_written(path: &Path) -> Result<()> {
+    let len = std::fs::metadata(path).with_context(|| format!("{} was not written", path.display()))?.len();
+    anyhow::ensure!(len > 0, "{} is empty", path.display());
+    Ok(())
+}
+
+/// Marker shape of a series.
+#[derive(Clone, Copy)]
+enum Marker {
+    Circle,
+    Square,
+    Triangle,
+}
+
+impl Marker {
+    /// Whether the offset `(dx, dy)` from the centre lies inside the marker.
+    fn contains(self, dx: f64, dy: f64) -> bool {
+        let r = MARKER_RADIUS;
+        match self {
+            Marker::Circle => dx * dx + dy * dy <= r * r,
+            Marker::Square => dx.abs() <= r * 0.9 && dy.abs() <= r * 0.9,
+            // Upward triangle with its centroid at the centre.
+            Marker::Triangle => {
+                let h = 1.25 * r;
+                dy <= 0.5 * h && dy >= -h && dx.abs() <= (h - dy) * 0.577
+            }
+        }
+    }
+}
+
+/// Vertical text alignment relative to the anchor point.
+#[derive(Clone, Copy)]
+pub(crate) enum VAlign {
+    /// Cap height touches the anchor.
+    Top,
+    /// Cap height is centred on the anchor.
+    Center,
+}
+
+/// How to draw one piece of text.
+#[derive(Clone, Copy)]
+pub(crate) struct TextSpec {
+    pub(crate) em: f64,
+    pub(crate) bold: bool,
+    pub(crate) h: HPos,
+    pub(crate) v: VAlign,
+    /// Rotated 90° counter-clockwise (reading upwards).
+    pub(crate) rotated: bool,
+    pub(crate) color: RGBColor,
+}
+
+impl TextSpec {
+    /// Upright text.
+    pub(crate) fn new(em: f64, h: HPos, v: VAlign) -> Self {
+        Self { em, bold: false, h, v, rotated: false, color: TEXT }
+    }
+}
+
+/// Draws primitives on a backend: anti-aliased by hand on bitmaps, as
+/// native elements on SVG.
+pub(crate) struct Painter<'a, DB: DrawingBackend> {
+    pub(crate) area: &'a DrawingArea<DB, Shift>,
+    pub(crate) raster: bool,
+    pub(crate) fonts: &'static Fonts,
+}
+
+impl<DB: DrawingBackend> Painter<'_, DB>
+where
+    DB::ErrorType: 'static,
+{
+    /// Draws any plotters element.
+    pub(crate) fn draw<'e, E>(&self, element: &'e E) -> Result<()>
+    where
+        &'e E: PointCollection<'e, (i32, i32)>,
+        E: Drawable<DB>,
+    {
+        self.area.draw(element)?;
+        Ok(())
+    }
+
+    /// Blends `color` at `alpha` into one pixel (bitmap only).
+    fn blend(&self, x: i32, y: i32, color: RGBColor, alpha: f64) -> Result<()> {
+        if alpha > 0.0 {
+            self.area.draw_pixel((x, y), &color.mix(alpha.min(1.0)))?;
+        }
+        Ok(())
+    }
+
+    /// Advance width of `text` in pixels.
+    pub(crate) fn text_width(&self, text: &str, em: f64, bold: bool) -> f64 {
+        let font = if bold { &self.fonts.bold } else { &self.fonts.regular };
+        let scaled = font.as_scaled(px_scale(font, em));
+        let mut width = 0.0;
+        let mut prev = None;
+        for c in text.chars() {
+            let id = scaled.glyph_id(c);
+            if let Some(p) = prev {
+                width += scaled.kern(p, id);
+            }
+            width += scaled.h_advance(id);
+            prev = Some(id);
+        }
+        f64::from(width)
+    }
+
+    /// Draws `text` anchored at `(x, y)`.
+    pub(crate) fn text(&self, text: &str, (x, y): (i32, i32), spec: TextSpec) -> Result<()> {
+        let baseline = match spec.v {
+            VAlign::Top => CAP_HEIGHT * spec.em,
+            VAlign::Center => 0.5 * CAP_HEIGHT * spec.em,
+        };
+        if !self.raster {
+            // plotters' SVG text: `VPos::Top` puts the baseline 0.76 em below
+            // the anchor, and font-size is size / 1.24.
+            let shift = (baseline - SVG_TOP_BASELINE * spec.em).round() as i32;
+            let style = if spec.bold { FontStyle::Bold } else { FontStyle::Normal };
+            let mut ts = TextStyle::from((FONT, spec.em * 1.24, style).into_font())
+                .color(&spec.color)
+                .pos(Pos::new(spec.h, VPos::Top));
+            let at = if spec.rotated {
+                ts = ts.transform(FontTransform::Rotate270);
+                (x + shift, y)
+            } else {
+                (x, y + shift)
+            };
+            return self.draw(&Text::new(text, at, ts));
+        }
+
+        let font = if spec.bold { &self.fonts.bold } else { &self.fonts.regular };
+        let scale = px_scale(font, spec.em);
+        let scaled = font.as_scaled(scale);
+        let width = self.text_width(text, spec.em, spec.bold);
+        let mut pen = match spec.h {
+            HPos::Left => 0.0,
+            HPos::Center => -width / 2.0,
+            HPos::Right => -width,
+        } as f32;
+        let mut prev = None;
+        let mut pixels = Vec::new();
+        for c in text.chars() {
+            let id = scaled.glyph_id(c);
+            if let Some(p) = prev {
+                pen += scaled.kern(p, id);
+            }
+            let glyph = id.with_scale_and_position(scale, point(pen, baseline as f32));
+            if let Some(outline) = font.outline_glyph(glyph) {
+                let b = outline.px_bounds();
+                let (bx, by) = (b.min.x as i32, b.min.y as i32);
+                outline.draw(|gx, gy, cov| pixels.push((bx + gx as i32, by + gy as i32, cov)));
+            }
+            pen += scaled.h_advance(id);
+            prev = Some(id);
+        }
+        for (lx, ly, cov) in pixels {
+            // Local text coordinates to device pixels.
+            let (px, py) = if spec.rotated { (x + ly, y - lx - 1) } else { (x + lx, y + ly) };
+            self.blend(px, py, spec.color, f64::from(cov))?;
+        }
+        Ok(())
+    }
+
+    /// Draws a polyline of the given width through `pts`.
+    pub(crate) fn polyline(&self, pts: &[(f64, f64)], color: RGBColor, width: f64) -> Result<()> {
+        if pts.is_empty() {
+            return Ok(());
+        }
+        if !self.raster {
+            let path: Vec<_> = pts.iter().map(|&p| round(p)).collect();
+            return self.draw(&PathElement::new(path, color.stroke_width(width.round() as u32)));
+        }
+        // Coverage = distance to the nearest segment, taking the maximum
+        // over segments so joints are not blended twice.
+        let half = width / 2.0;
+        let fold = |f: fn(f64, f64) -> f64, init: f64, pick: fn(&(f64, f64)) -> f64| pts.iter().map(pick).fold(init, f);
+        let x0 = (fold(f64::min, f64::INFINITY, |p| p.0) - half - 1.0).floor() as i32;
+        let x1 = (fold(f64::max, f64::NEG_INFINITY, |p| p.0) + half + 1.0).ceil() as i32;
+        let y0 = (fold(f64::min, f64::INFINITY, |p| p.1) - half - 1.0).floor() as i32;
+        let y1 = (fold(f64::max, f64::NEG_INFINITY, |p| p.1) + half + 1.0).ceil() as i32;
+        let cols = (x1 - x0 + 1) as usize;
+        let mut cover = vec![0f32; cols * (y1 - y0 + 1) as usize];
+        let segments: Vec<_> =
+            if pts.len() == 1 { vec![(pts[0], pts[0])] } else { pts.windows(2).map(|w| (w[0], w[1])).collect() };
+        for (a, b) in segments {
+            let sx0 = (a.0.min(b.0) - half - 1.0).floor() as i32;
+            let sx1 = (a.0.max(b.0) + half + 1.0).ceil() as i32;
+            let sy0 = (a.1.min(b.1) - half - 1.0).floor() as i32;
+            let sy1 = (a.1.max(b.1) + half + 1.0).ceil() as i32;
+            for py in sy0..=sy1 {
+                for px in sx0..=sx1 {
+                    let d = dist_to_segment((f64::from(px) + 0.5, f64::from(py) + 0.5), a, b);
+                    let c = (half + 0.5 - d).clamp(0.0, 1.0) as f32;
+                    let cell = &mut cover[(py - y0) as usize * cols + (px - x0) as usize];
+                    *cell = cell.max(c);
+                }
+            }
+        }
+        for (i, &c) in cover.iter().enumerate() {
+            let (px, py) = (x0 + (i % cols) as i32, y0 + (i / cols) as i32);
+            self.blend(px, py, color, f64::from(c))?;
+        }
+        Ok(())
+    }
+
+    /// Draws one filled marker centred at `(x, y)`.
+    fn marker(&self, marker: Marker, (x, y): (f64, f64), color: RGBColor) -> Result<()> {
+        let r = MARKER_RADIUS;
+        if !self.raster {
+            let (cx, cy) = round((x, y));
+            let s = r.round() as i32;
+            let style = color.filled();
+            return match marker {
+                Marker::Circle => self.draw(&Circle::new((cx, cy), s, style)),
+                Marker::Square => {
+                    let s = (r * 0.9).round() as i32;
+                    self.draw(&Rectangle::new([(cx - s, cy - s), (cx + s, cy + s)], style))
+                }
+                Marker::Triangle => {
+                    let h = 1.25 * r;
+                    let pts = [(0.0, -h), (-1.5 * h * 0.577, 0.5 * h), (1.5 * h * 0.577, 0.5 * h)];
+                    let pts: Vec<_> = pts.iter().map(|&(dx, dy)| round((x + dx, y + dy))).collect();
+                    self.draw(&Polygon::new(pts, style))
+                }
+            };
+        }
+        // 4x4 supersampled coverage.
+        let n = 4;
+        for py in (y - r - 1.0).floor() as i32..=(y + r + 1.0).ceil() as i32 {
+            for px in (x - r - 1.0).floor() as i32..=(x + r + 1.0).ceil() as i32 {
+                let mut hits = 0;
+                for sy in 0..n {
+                    for sx in 0..n {
+                        let dx = f64::from(px) + (f64::from(sx) + 0.5) / f64::from(n) - x;
+                        let dy = f64::from(py) + (f64::from(sy) + 0.5) / f64::from(n) - y;
+                        hits += i32::from(marker.contains(dx, dy));
+                    }
+                }
+                self.blend(px, py, color, f64::from(hits) / f64::from(n * n))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Pixel scale for a font size given in em pixels.
+fn px_scale(font: &FontRef<'static>, em: f64) -> PxScale {
+    let units = font.units_per_em().unwrap_or(2048.0);
+    PxScale::from(em as f32 * font.height_unscaled() / units)
+}
+
+/// Rounds a point to whole pixels.
+pub(crate) fn round((x, y): (f64, f64)) -> (i32, i32) {
+    (x.round() as i32, y.round() as i32)
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+fn dist_to_segment(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 { (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let (qx, qy) = (a.0 + t * dx - p.0, a.1 + t * dy - p.1);
+    (qx * qx + qy * qy).sqrt()
+}
+
+/// A series cleaned up for drawing.
+struct Line {
+    label: String,
+    color: RGBColor,
+    marker: Marker,
+    /// (x, mean, sd) with finite values and sd >= 0, sorted by x.
+    points: Vec<(f64, f64, f64)>,
+}
+
+impl Line {
+    /// Mean, lower and upper band edge at `x`, interpolated linearly;
+    /// `None` outside the series' x range.
+    fn at(&self, x: f64) -> Option<(f64, f64, f64)> {
+        let (first, last) = (self.points.first()?, self.points.last()?);
+        if x < first.0 || x > last.0 {
+            return None;
+        }
+        let i = self.points.partition_point(|p| p.0 < x).max(1);
+        let (a, b) = match self.points.get(i) {
+            Some(&b) => (self.points[i - 1], b),
+            None => (*last, *last),
+        };
+        let t = if b.0 > a.0 { (x - a.0) / (b.0 - a.0) } else { 1.0 };
+        let mean = a.1 + t * (b.1 - a.1);
+        let sd = a.2 + t * (b.2 - a.2);
+        Some((mean, mean - sd, mean + sd))
+    }
+
+    /// Legend text.
+    fn legend_label(&self) -> String {
+        if self.points.is_empty() {
+            format!("{} (no data)", self.label)
+        } else {
+            self.label.clone()
+        }
+    }
+}
+
+/// One axis: its data range and labelled ticks.
+pub(crate) struct Axis {
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
+    pub(crate) ticks: Vec<(f64, String)>,
+}
+
+impl Axis {
+    /// Builds an axis over `lo..hi` with "nice" ticks.
+    pub(crate) fn new(lo: f64, hi: f64, ends_matter: bool) -> Self {
+        let step = tick_step(lo, hi, ends_matter);
+        let fmt = TickFormat::new(lo, hi, step);
+        let ticks = tick_values(lo, hi, step).into_iter().map(|v| (v, fmt.format(v))).collect();
+        Self { lo, hi, ticks }
+    }
+}
+
+/// Everything derived from the figure before drawing.
+struct Prepared<'a> {
+    fig: &'a Figure,
+    lines: Vec<Line>,
+    x: Axis,
+    y: Axis,
+    has_data: bool,
+}
+
+impl<'a> Prepared<'a> {
+    /// Cleans the data and computes the axis ranges and ticks.
+    fn new(fig: &'a Figure) -> Self {
+        let lines: Vec<Line> = fig
+            .series
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let mut points: Vec<_> = s
+                    .points
+                    .iter()
+                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .map(|&(x, m, sd)| (x, m, if sd.is_finite() { sd.abs() } else { 0.0 }))
+                    .collect();
+                points.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let marker = match (i / PALETTE.len()) % 3 {
+                    0 => Marker::Circle,
+                    1 => Marker::Square,
+                    _ => Marker::Triangle,
+                };
+                Line { label: s.label.clone(), color: PALETTE[i % PALETTE.len()], marker, points }
+            })
+            .collect();
+
+        let all = || lines.iter().flat_map(|l| l.points.iter());
+        let has_data = all().next().is_some();
+        let (x, y) = if has_data {
+            let range = |f: fn(&(f64, f64, f64)) -> f64| {
+                all().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+            };
+            let (x_lo, x_hi) = widen_if_flat(range(|p| p.0));
+            let (y_lo, _) = range(|p| p.1 - p.2);
+            let (_, y_hi) = range(|p| p.1 + p.2);
+            let (y_lo, y_hi) = widen_if_flat((y_lo, y_hi));
+            let pad = (y_hi - y_lo) * Y_MARGIN;
+            (Axis::new(x_lo, x_hi, true), Axis::new(y_lo - pad, y_hi + pad, false))
+        } else {
+            (Axis::new(0.0, 1.0, true), Axis::new(0.0, 1.0, true))
+        };
+        Self { fig, lines, x, y, has_data }
+    }
+}
+
+/// Gives a zero-width range some width so it can be mapped.
+fn widen_if_flat((lo, hi): (f64, f64)) -> (f64, f64) {
+    if hi > lo {
+        (lo, hi)
+    } else {
+        let d = if lo == 0.0 { 1.0 } else { lo.abs() * 0.05 };
+        (lo - d, hi + d)
+    }
+}
+
+/// Picks a tick step of 1, 2, 2.5 or 5 × 10^k aiming at about 8 ticks. With
+/// `ends_matter`, a step giving 4–13 ticks that hits both ends is preferred.
+fn tick_step(lo: f64, hi: f64, ends_matter: bool) -> f64 {
+    let span = hi - lo;
+    let mag = 10f64.powf((span / 8.0).log10().floor());
+    let candidates = [0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 2.5, 5.0, 10.0, 20.0].map(|m| m * mag);
+    if ends_matter {
+        let on_grid = |v: f64, step: f64| ((v / step) - (v / step).round()).abs() < 1e-6;
+        let fitting = candidates.iter().rev().find(|&&step| {
+            let n = (span / step).round() + 1.0;
+            (4.0..=13.0).contains(&n) && on_grid(lo, step) && on_grid(hi, step)
+        });
+        if let Some(&step) = fitting {
+            return step;
+        }
+    }
+    let raw = span / 8.0;
+    candidates.into_iter().find(|&s| s >= raw * (1.0 - 1e-9)).unwrap_or(raw)
+}
+
+/// Multiples of `step` within `lo..=hi`; values within rounding error of an
+/// end (or of zero) are snapped onto it.
+fn tick_values(lo: f64, hi: f64, step: f64) -> Vec<f64> {
+    let eps = step * 1e-6;
+    let first = ((lo - eps) / step).ceil() as i64;
+    let last = ((hi + eps) / step).floor() as i64;
+    (first..=last)
+        .map(|k| {
+            let v = k as f64 * step;
+            [lo, hi, 0.0].into_iter().find(|e| (v - e).abs() <= eps).unwrap_or(v)
+        })
+        .collect()
+}
+
+/// Tick label format shared by all ticks of an axis.
+enum TickFormat {
+    /// Fixed-point with this many decimals.
+    Fixed(usize),
+    /// Scientific with this many mantissa decimals.
+    Sci(usize),
+}
+
+impl TickFormat {
+    /// Chooses the format from the axis range and tick step.
+    fn new(lo: f64, hi: f64, step: f64) -> Self {
+        let top = lo.abs().max(hi.abs());
+        if top > 0.0 && !(1e-3..1e6).contains(&top) {
+            let exp = top.log10().floor();
+            TickFormat::Sci(decimals(step / 10f64.powf(exp)))
+        } else {
+            TickFormat::Fixed(decimals(step))
+        }
+    }
+
+    /// Formats one tick value (never as "-0").
+    fn format(&self, v: f64) -> String {
+        let v = if v == 0.0 { 0.0 } else { v };
+        match *self {
+            TickFormat::Fixed(d) => format!("{v:.d$}"),
+            TickFormat::Sci(d) => format!("{v:.d$e}"),
+        }
+    }
+}
+
+/// Smallest number of decimals that writes `step` exactly (at most 10).
+fn decimals(step: f64) -> usize {
+    (0..10)
+        .find(|&d| {
+            let scaled = step * 10f64.powi(d as i32);
+            (scaled - scaled.round()).abs() < 1e-6 * scaled.abs().max(1.0)
+        })
+        .unwrap_or(10)
+}
+
+/// Pixel rectangle, `x0 < x1`, `y0 < y1`.
+#[derive(Clone, Copy)]
+pub(crate) struct Rect {
+    pub(crate) x0: i32,
+    pub(crate) y0: i32,
+    pub(crate) x1: i32,
+    pub(crate) y1: i32,
+}
+
+/// Maps data coordinates into the plot rectangle.
+pub(crate) struct Mapper<'a> {
+    pub(crate) rect: Rect,
+    pub(crate) x: &'a Axis,
+    pub(crate) y: &'a Axis,
+}
+
+impl Mapper<'_> {
+    /// Data to (sub-)pixel coordinates.
+    pub(crate) fn map(&self, x: f64, y: f64) -> (f64, f64) {
+        let r = self.rect;
+        let fx = (x - self.x.lo) / (self.x.hi - self.x.lo);
+        let fy = (y - self.y.lo) / (self.y.hi - self.y.lo);
+        (f64::from(r.x0) + fx * f64::from(r.x1 - r.x0), f64::from(r.y1) - fy * f64::from(r.y1 - r.y0))
+    }
+
+    /// Pixel column to data x.
+    fn unmap_x(&self, px: f64) -> f64 {
+        let r = self.rect;
+        self.x.lo + (px - f64::from(r.x0)) / f64::from(r.x1 - r.x0) * (self.x.hi - self.x.lo)
+    }
+}
+
+/// Legend geometry.
+struct Legend {
+    rect: Rect,
+    row: i32,
+    em: f64,
+}
+
+const LEGEND_PAD: i32 = 10;
+const SWATCH_W: i32 = 34;
+const SWATCH_GAP: i32 = 8;
+
+/// Draws the whole figure.
+fn draw_figure<DB: DrawingBackend>(p: &Painter<DB>, fig: &Prepared) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    p.area.fill(&WHITE)?;
+    let (w, h) = (WIDTH as i32, HEIGHT as i32);
+
+    let mut title = TextSpec::new(TITLE_EM, HPos::Center, VAlign::Center);
+    title.bold = true;
+    p.text(&fig.fig.title, (w / 2, 28), title)?;
+
+    // Plot rectangle: room for the rotated y label and the y tick labels.
+    let y_tick_w = fig.y.ticks.iter().map(|(_, s)| p.text_width(s, TICK_EM, false)).fold(0.0, f64::max).ceil() as i32;
+    let mut rect = Rect { x0: 16 + AXIS_LABEL_EM as i32 + 14 + y_tick_w + 10, y0: 58, x1: w - 30, y1: h - 78 };
+
+    // Legend size: rows shrink if there are very many series.
+    let n = fig.lines.len() as i32;
+    let row = 24.min((rect.y1 - rect.y0 - 2 * LEGEND_PAD) / n.max(1)).max(8);
+    let em = LEGEND_EM.min(f64::from(row) * 0.6);
+    let label_w =
+        fig.lines.iter().map(|l| p.text_width(&l.legend_label(), em, false)).fold(0.0, f64::max).ceil() as i32;
+    let legend_w = 2 * LEGEND_PAD + SWATCH_W + SWATCH_GAP + label_w;
+    let legend_h = 2 * LEGEND_PAD + n * row - (row - em as i32);
+
+    let legend = if n == 0 {
+        None
+    } else {
+        let inside = if fig.lines.len() <= MAX_INSIDE_LEGEND {
+            let m = Mapper { rect, x: &fig.x, y: &fig.y };
+            best_inside(&m, &fig.lines, legend_w, legend_h)
+        } else {
+            None
+        };
+        Some(inside.unwrap_or_else(|| {
+            rect.x1 = w - 20 - legend_w - 16;
+            Rect { x0: rect.x1 + 16, y0: rect.y0, x1: rect.x1 + 16 + legend_w, y1: rect.y0 + legend_h }
+        }))
+    };
+    let m = Mapper { rect, x: &fig.x, y: &fig.y };
+
+    draw_axes(p, &m, fig)?;
+    draw_data(p, &m, &fig.lines)?;
+    // Frame on top of the data, like matplotlib's spines.
+    p.draw(&Rectangle::new([(rect.x0, rect.y0), (rect.x1, rect.y1)], BLACK.stroke_width(1)))?;
+    if !fig.has_data {
+        let mut spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
+        spec.color = MUTED;
+        let centre = ((rect.x0 + rect.x1) / 2, (rect.y0 + rect.y1) / 2);
+        p.text("no data", centre, spec)?;
+    }
+    if let Some(rect) = legend {
+        draw_legend(p, &Legend { rect, row, em }, &fig.lines)?;
+    }
+    Ok(())
+}
+
+/// Grid, tick marks, tick labels and axis labels.
+fn draw_axes<DB: DrawingBackend>(p: &Painter<DB>, m: &Mapper, fig: &Prepared) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let r = m.rect;
+    let grid = GRID.stroke_width(1);
+    let tick = BLACK.stroke_width(1);
+    for (v, label) in &fig.x.ticks {
+        let px = m.map(*v, fig.y.lo).0.round() as i32;
+        p.draw(&PathElement::new(vec![(px, r.y0), (px, r.y1)], grid))?;
+        p.draw(&PathElement::new(vec![(px, r.y1), (px, r.y1 + 5)], tick))?;
+        let spec = TextSpec::new(TICK_EM, HPos::Center, VAlign::Top);
+        p.text(label, (px, r.y1 + 10), spec)?;
+    }
+    for (v, label) in &fig.y.ticks {
+        let py = m.map(fig.x.lo, *v).1.round() as i32;
+        p.draw(&PathElement::new(vec![(r.x0, py), (r.x1, py)], grid))?;
+        p.draw(&PathElement::new(vec![(r.x0 - 5, py), (r.x0, py)], tick))?;
+        let spec = TextSpec::new(TICK_EM, HPos::Right, VAlign::Center);
+        p.text(label, (r.x0 - 9, py), spec)?;
+    }
+    let spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
+    p.text(&fig.fig.x_label, ((r.x0 + r.x1) / 2, r.y1 + 52), spec)?;
+    let spec = TextSpec { rotated: true, ..spec };
+    p.text(&fig.fig.y_label, (16, (r.y0 + r.y1) / 2), spec)?;
+    Ok(())
+}
+
+/// Bands first (all series), then lines and markers on top.
+fn draw_data<DB: DrawingBackend>(p: &Painter<DB>, m: &Mapper, lines: &[Line]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for line in lines {
+        match line.points.as_slice() {
+            [] => {}
+            [(x, mean, sd)] => {
+                // A lone point gets an error bar instead of a band.
+                let bar = [m.map(*x, mean - sd), m.map(*x, mean + sd)];
+                let faded = mix_white(line.color, 0.5);
+                p.polyline(&bar, faded, LINE_WIDTH)?;
+            }
+            pts => {
+                let upper = pts.iter().map(|&(x, mean, sd)| m.map(x, mean + sd));
+                let lower = pts.iter().rev().map(|&(x, mean, sd)| m.map(x, mean - sd));
+                let outline: Vec<_> = upper.chain(lower).map(round).collect();
+                p.draw(&Polygon::new(outline, line.color.mix(BAND_ALPHA).filled()))?;
+            }
+        }
+    }
+    for line in lines {
+        let path: Vec<_> = line.points.iter().map(|&(x, y, _)| m.map(x, y)).collect();
+        if path.len() > 1 {
+            p.polyline(&path, line.color, LINE_WIDTH)?;
+        }
+        for &pt in &path {
+            p.marker(line.marker, pt, line.color)?;
+        }
+    }
+    Ok(())
+}
+
+/// `color` blended with white: `t` = 0 keeps it, 1 gives white.
+pub(crate) fn mix_white(color: RGBColor, t: f64) -> RGBColor {
+    let f = |c: u8| (f64::from(c) + (255.0 - f64::from(c)) * t).round() as u8;
+    RGBColor(f(color.0), f(color.1), f(color.2))
+}
+
+/// Legend box: band swatch, line, marker and label per series.
+fn draw_legend<DB: DrawingBackend>(p: &Painter<DB>, legend: &Legend, lines: &[Line]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let r = legend.rect;
+    let corners = [(r.x0, r.y0), (r.x1, r.y1)];
+    p.draw(&Rectangle::new(corners, WHITE.mix(LEGEND_ALPHA).filled()))?;
+    p.draw(&Rectangle::new(corners, LEGEND_EDGE.stroke_width(1)))?;
+    let half_band = (legend.row / 3).max(3);
+    for (i, line) in lines.iter().enumerate() {
+        let cy = r.y0 + LEGEND_PAD + legend.row * i as i32 + legend.em as i32 / 2;
+        let (sx0, sx1) = (r.x0 + LEGEND_PAD, r.x0 + LEGEND_PAD + SWATCH_W);
+        p.draw(&Rectangle::new([(sx0, cy - half_band), (sx1, cy + half_band)], line.color.mix(BAND_ALPHA).filled()))?;
+        let (y, a, b) = (f64::from(cy), f64::from(sx0), f64::from(sx1));
+        p.polyline(&[(a, y), (b, y)], line.color, LINE_WIDTH)?;
+        p.marker(line.marker, ((a + b) / 2.0, y), line.color)?;
+        let spec = TextSpec::new(legend.em, HPos::Left, VAlign::Center);
+        p.text(&line.legend_label(), (sx1 + SWATCH_GAP, cy), spec)?;
+    }
+    Ok(())
+}
+
+/// Best legend rectangle inside the axes: among candidates (in matplotlib's
+/// preference order) that cross no line and are at most lightly covered by
+/// bands, the first with the least band cover; `None` if there is none.
+fn best_inside(m: &Mapper, lines: &[Line], w: i32, h: i32) -> Option<Rect> {
+    let r = m.rect;
+    let inset = 10;
+    if w + 2 * inset > r.x1 - r.x0 || h + 2 * inset > r.y1 - r.y0 {
+        return None;
+    }
+    let (left, right) = (r.x0 + inset, r.x1 - inset - w);
+    let (top, bottom) = (r.y0 + inset, r.y1 - inset - h);
+    let (cx, cy) = ((r.x0 + r.x1 - w) / 2, (r.y0 + r.y1 - h) / 2);
+    let candidates =
+        [(left, top), (right, top), (left, bottom), (right, bottom), (left, cy), (right, cy), (cx, top), (cx, bottom)];
+    let max_cover = MAX_BAND_COVER * f64::from(w) * f64::from(h);
+    let mut best: Option<(f64, Rect)> = None;
+    for (x0, y0) in candidates {
+        let rect = Rect { x0, y0, x1: x0 + w, y1: y0 + h };
+        if crosses_line(m, lines, rect) {
+            continue;
+        }
+        let cover = band_cover(m, lines, rect);
+        if cover <= max_cover && best.is_none_or(|(c, _)| cover < c - 1e-9) {
+            best = Some((cover, rect));
+        }
+    }
+    best.map(|(_, rect)| rect)
+}
+
+/// Whether any mean line or marker comes within a few pixels of `rect`.
+fn crosses_line(m: &Mapper, lines: &[Line], rect: Rect) -> bool {
+    let pad = MARKER_RADIUS + 3.0;
+    let bounds =
+        (f64::from(rect.x0) - pad, f64::from(rect.y0) - pad, f64::from(rect.x1) + pad, f64::from(rect.y1) + pad);
+    lines.iter().any(|line| {
+        let pts: Vec<_> = line.points.iter().map(|&(x, y, _)| m.map(x, y)).collect();
+        match pts.as_slice() {
+            [] => false,
+            [p] => segment_hits_box(*p, *p, bounds),
+            _ => pts.windows(2).any(|s| segment_hits_box(s[0], s[1], bounds)),
+        }
+    })
+}
+
+/// Liang–Barsky test: does segment `a`–`b` touch the box `(x0, y0, x1, y1)`?
+fn segment_hits_box(a: (f64, f64), b: (f64, f64), (x0, y0, x1, y1): (f64, f64, f64, f64)) -> bool {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {
+        if p.abs() < 1e-12 {
+            if q < 0.0 {
+                return false;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Approximate band area (px²) under `rect`, summed over series.
+fn band_cover(m: &Mapper, lines: &[Line], rect: Rect) -> f64 {
+    let step = 3;
+    let mut area = 0.0;
+    for px in (rect.x0..=rect.x1).step_by(step) {
+        let x = m.unmap_x(f64::from(px));
+        for (_, lo, hi) in lines.iter().filter_map(|l| l.at(x)) {
+            let top = m.map(x, hi).1.max(f64::from(rect.y0));
+            let bottom = m.map(x, lo).1.min(f64::from(rect.y1));
+            area += (bottom - top).max(0.0) * step as f64;
+        }
+    }
+    area
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    /// A fresh, unique directory under the system temp dir.
+    fn temp_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!(
+            "plot-test-{}-{}-{name}",
+            std::process::id(),
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos()
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// Renders `fig` into a temp dir, checks both files, returns their sizes.
+    fn render_ok(fig: &Figure, name: &str) -> (u64, u64) {
+        let dir = temp_dir(name);
+        let (png, svg) = (dir.join("fig.png"), dir.join("fig.svg"));
+        render(fig, &png, &svg).unwrap();
+        let png_len = std::fs::metadata(&png).unwrap().len();
+        let svg_len = std::fs::metadata(&svg).unwrap().len();
+        let head = std::fs::read(&png).unwrap();
+        assert_eq!(&head[1..4], b"PNG");
+        let svg_text = std::fs::read_to_string(&svg).unwrap();
+        assert!(svg_text.contains("<svg") && svg_text.contains(&fig.title));
+        std::fs::remove_dir_all(&dir).unwrap();
+        (png_len, svg_len)
+    }
+
+    fn series(label: &str, f: impl Fn(f64) -> (f64, f64)) -> Series {
+        let points = (0..=12)
+            .map(|i| {
+                let x = f64::from(i) * 150.0;
+                let (mean, sd) = f(x);
+                (x, mean, sd)
+            })
+            .collect();
+        Series { label: label.into(), points }
+    }
+
+    fn figure(series: Vec<Series>) -> Figure {
+        Figure {
+            title: "Total completion time vs satellite cost".into(),
+            x_label: "satellite cost (s)".into(),
+            y_label: "completion time (s)".into(),
+            series,
+        }
+    }
+
+    #[test]
+    fn renders_png_and_svg() {
+        let fig = figure(vec![
+            series("R-SATELLITE", |x| (34_000.0 + 3.0 * x, 300.0 + 0.4 * x)),
+            series("R-GOTO", |_| (36_500.0, 800.0)),
+            series("R-STAR-GOTO", |x| (37_800.0 - 0.2 * x, f64::NAN)),
+        ]);
+        let (png, svg) = render_ok(&fig, "basic");
+        assert!(png > 10 * 1024, "PNG only {png} bytes");
+        assert!(svg > 1024, "SVG only {svg} bytes");
+    }
+
+    #[test]
+    fn many_series_put_legend_outside() {
+        let all: Vec<_> =
+            (1..=12).map(|w| series(&format!("W = {} s", 30 * w), move |x| (f64::from(w) * 1e3 + x, 50.0))).collect();
+        let (png, _) = render_ok(&figure(all), "many");
+        assert!(png > 10 * 1024);
+    }
+
+    #[test]
+    fn empty_inputs_do_not_panic() {
+        render_ok(&figure(vec![]), "none");
+        let empty = Series { label: "empty".into(), points: vec![] };
+        render_ok(&figure(vec![empty]), "empty");
+        let odd = vec![
+            Series { label: "single".into(), points: vec![(5.0, 2.0, f64::NAN)] },
+            Series { label: "nan".into(), points: vec![(f64::NAN, 1.0, 1.0), (5.0, f64::INFINITY, 0.0)] },
+        ];
+        render_ok(&figure(odd), "odd");
+    }
+
+    #[test]
+    fn legend_avoids_lines() {
+        let lines = |pts: Vec<(f64, f64, f64)>| {
+            let fig = figure(vec![Series { label: "a".into(), points: pts }]);
+            let p = Prepared::new(&fig);
+            let rect = Rect { x0: 0, y0: 0, x1: 1000, y1: 600 };
+            let m = Mapper { rect, x: &p.x, y: &p.y };
+            best_inside(&m, &p.lines, 200, 100).map(|r| (r.x0, r.y0))
+        };
+        // Falling line: upper left is taken, upper right is free.
+        assert_eq!(lines(vec![(0.0, 10.0, 0.1), (1.0, 0.0, 0.1)]), Some((790, 10)));
+        // Rising line: upper left is free.
+        assert_eq!(lines(vec![(0.0, 0.0, 0.1), (1.0, 10.0, 0.1)]), Some((10, 10)));
+        // A band over everything leaves no room inside.
+        assert_eq!(lines(vec![(0.0, 5.0, 5.0), (1.0, 5.0, 5.0)]), None);
+    }
+
+    #[test]
+    fn ticks_are_nice() {
+        let x = Axis::new(0.0, 1800.0, true);
+        let labels: Vec<_> = x.ticks.iter().map(|t| t.1.as_str()).collect();
+        assert_eq!(labels.first(), Some(&"0"));
+        assert_eq!(labels.last(), Some(&"1800"));
+        let x = Axis::new(0.0, 0.24, true);
+        assert_eq!(x.ticks.last().unwrap().1, "0.24");
+        assert!(x.ticks.iter().all(|t| t.1.len() == 4));
+        let y = Axis::new(32_650.0, 41_230.0, false);
+        assert!(y.ticks.iter().all(|t| !t.1.contains('.')));
+        assert!(y.ticks.len() >= 4 && y.ticks.len() <= 12);
+    }
+}

@@ -16,12 +16,14 @@ use std::sync::Arc;
 /// Bitmask of federates (dense ids < 64).
 pub type FedMask = u64;
 
+#[inline]
 pub fn mask_of(ids: impl IntoIterator<Item = FedId>) -> FedMask {
     ids.into_iter().fold(0, |m, id| m | (1u64 << id.0))
 }
 
 /// The federates in a mask, lowest id first (one step per set bit: the clock
 /// calls this for every report of every episode in flight).
+#[inline]
 pub fn ids_of(mut mask: FedMask) -> impl Iterator<Item = FedId> {
     std::iter::from_fn(move || {
         if mask == 0 {
@@ -517,6 +519,7 @@ impl Scheduler {
     }
 
     /// The (cell, episode) a slot is running, if any.
+    #[inline]
     pub fn slot_of(&self, slot: u16) -> Option<(u32, u32)> {
         match self.slots.get(slot as usize) {
             Some(Slot::Running { cell, episode, .. }) => Some((*cell, *episode)),
@@ -525,6 +528,7 @@ impl Scheduler {
     }
 
     /// Records a federate's report for a slot granted in the current round.
+    #[inline]
     pub fn report(&mut self, fed: FedId, r: &Report) {
         if let Some(Slot::Running { tk, granted, rejoin, finished, .. }) = self.slots.get_mut(r.slot as usize) {
             tk.report(fed, *granted, r.has_next.then_some(r.next), r.sent_to);

@@ -79,81 +79,6 @@ fn a_run_leaves_no_process_and_no_shared_memory_file() {
     assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new());
 }
 
-/// A long co-sim in the background, with the pid of one of its processes.
-struct LongRun {
-    /// Taken by `finish`; killed on drop if a test fails first, so no co-sim outlives it.
-    launcher: Option<std::process::Child>,
-    out: std::path::PathBuf,
-    prefix: String,
-    _tmp: tempfile::TempDir,
-}
-
-impl LongRun {
-    fn start(tag: &str, extra: &[&str]) -> LongRun {
-        let tmp = tempfile::tempdir().unwrap();
-        let prefix = format!("auvsimtest_{tag}_{}_", std::process::id());
-        let scenario = tmp.path().join("long.toml");
-        std::fs::write(&scenario, "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n").unwrap();
-        let out = tmp.path().join("out");
-        let mut args =
-            vec!["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--prefix", &prefix];
-        args.extend_from_slice(extra);
-        let launcher = std::process::Command::new(bin_dir().join("auvsim"))
-            .args(&args)
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        LongRun { launcher: Some(launcher), out, prefix: prefix.clone(), _tmp: tmp }
-    }
-
-    /// The pid of the process playing `role`, once a few episodes are done.
-    fn pid_of(&self, role: &str) -> u32 {
-        let start = Instant::now();
-        loop {
-            let pids: Vec<u32> = processes_mentioning(&self.prefix)
-                .into_iter()
-                .filter(|p| {
-                    let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-                    String::from_utf8_lossy(&cmd)
-                        .split('\0')
-                        .any(|a| a == role || a.ends_with(&format!("auvsim-{role}")))
-                })
-                .collect();
-            let done = std::fs::read_to_string(self.out.join("parts/auv-2.stats.jsonl"))
-                .map(|s| s.lines().count())
-                .unwrap_or(0);
-            if let (Some(p), true) = (pids.first(), done >= 3) {
-                return *p;
-            }
-            assert!(start.elapsed() < Duration::from_secs(30), "the co-sim did not start");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn signal(pid: u32, sig: &str) {
-        assert!(std::process::Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
-    }
-
-    /// Waits for the launcher; checks nothing of the run is left on the machine.
-    fn finish(mut self) -> (Option<i32>, String, serde_json::Value) {
-        let output = self.launcher.take().unwrap().wait_with_output().unwrap();
-        assert_eq!(files_with_prefix(&self.prefix), Vec::<std::path::PathBuf>::new());
-        assert_eq!(processes_mentioning(&self.prefix), Vec::<u32>::new());
-        (output.status.code(), String::from_utf8_lossy(&output.stderr).into_owned(), summary(&self.out))
-    }
-}
-
-impl Drop for LongRun {
-    fn drop(&mut self) {
-        // Interrupt (not kill), so the launcher still tears its co-sim down.
-        if let Some(mut l) = self.launcher.take() {
-            let _ = std::process::Command::new("kill").args(["-INT", &l.id().to_string()]).status();
-            let _ = l.wait();
-        }
-    }
-}
-
 #[test]
 fn a_killed_auv_ends_the_run_with_its_name_and_leaves_nothing_behind() {
     let run = LongRun::start("kill", &[]);
@@ -185,7 +110,7 @@ fn a_hung_process_is_named_by_the_clock_watchdog() {
 #[test]
 fn ctrl_c_tears_everything_down_and_keeps_finished_episodes() {
     let run = LongRun::start("int", &[]);
-    let launcher = run.launcher.as_ref().unwrap().id();
+    let launcher = run.launcher_pid();
     run.pid_of("clock");
     LongRun::signal(launcher, "-INT");
     let (code, err, summary) = run.finish();

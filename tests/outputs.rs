@@ -302,51 +302,10 @@ fn an_out_folder_that_cannot_be_written_is_refused_before_running() {
     std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).unwrap();
 }
 
-/// A long co-sim in the background (as in tests/cosim.rs).
-struct LongRun {
-    launcher: Option<Child>,
-    out: PathBuf,
-    prefix: String,
-    _tmp: tempfile::TempDir,
-}
-
-impl LongRun {
-    fn start(tag: &str) -> LongRun {
-        let tmp = tempfile::tempdir().unwrap();
-        let prefix = format!("auvsimtest_{tag}_{}_", std::process::id());
-        let scenario = tmp.path().join("long.toml");
-        std::fs::write(&scenario, "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n").unwrap();
-        let out = tmp.path().join("out");
-        let launcher =
-            spawn(&["run", scenario.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--prefix", &prefix]);
-        LongRun { launcher: Some(launcher), out, prefix, _tmp: tmp }
-    }
-
-    /// Waits until a few episodes are in the part files.
-    fn wait_for_episodes(&self) {
-        let start = Instant::now();
-        while std::fs::read_to_string(self.out.join("parts/auv-2.stats.jsonl")).map(|s| s.lines().count()).unwrap_or(0)
-            < 3
-        {
-            assert!(start.elapsed() < Duration::from_secs(30), "the co-sim did not start");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for LongRun {
-    fn drop(&mut self) {
-        if let Some(mut l) = self.launcher.take() {
-            let _ = Command::new("kill").args(["-INT", &l.id().to_string()]).status();
-            let _ = l.wait();
-        }
-    }
-}
-
 #[test]
 fn recover_rebuilds_the_results_of_a_run_whose_launcher_was_killed() {
-    let run = LongRun::start("recover");
-    run.wait_for_episodes();
+    let run = LongRun::start("recover", &[]);
+    run.wait_for_episodes(3);
     let out = run.out.to_str().unwrap().to_string();
     // While the run goes, its folder is refused.
     let busy = auvsim(&["recover", &out]);

@@ -7,98 +7,9 @@ mod common;
 use auvsim_ipc::cleanup::files_with_prefix;
 use common::*;
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// A long co-sim in the background (killed with SIGKILL on drop if a test fails first).
-struct Background {
-    launcher: Option<Child>,
-    out: PathBuf,
-    prefix: String,
-    _tmp: tempfile::TempDir,
-}
-
-impl Background {
-    fn start(tag: &str, extra: &[&str]) -> Background {
-        let tmp = tempfile::tempdir().unwrap();
-        let prefix = format!("auvsimtest_{tag}_{}_", std::process::id());
-        let scenario = tmp.path().join("long.toml");
-        std::fs::write(&scenario, "episodes = 1000000\n[run]\ntrace = false\n[current]\nsd_x = 0.1\n").unwrap();
-        let out = tmp.path().join("out");
-        let mut args = vec![
-            "run".to_string(),
-            scenario.to_str().unwrap().into(),
-            "--out".into(),
-            out.to_str().unwrap().into(),
-            "--quiet".into(),
-            "--prefix".into(),
-            prefix.clone(),
-        ];
-        args.extend(extra.iter().map(|s| s.to_string()));
-        let launcher = Command::new(bin_dir().join("auvsim"))
-            .args(&args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        Background { launcher: Some(launcher), out, prefix, _tmp: tmp }
-    }
-
-    fn launcher_pid(&self) -> u32 {
-        self.launcher.as_ref().unwrap().id()
-    }
-
-    /// Waits until every federate has finished a few episodes.
-    fn wait_for_episodes(&self, n: usize) {
-        let start = Instant::now();
-        while stats_lines(&self.out, "auv-2") < n {
-            assert!(start.elapsed() < Duration::from_secs(30), "the co-sim did not start");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// The pid of the process whose command line ends with `binary`.
-    fn pid_of(&self, binary: &str) -> u32 {
-        processes_mentioning(&self.prefix)
-            .into_iter()
-            .find(|p| {
-                let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-                String::from_utf8_lossy(&cmd).split('\0').next().is_some_and(|a| a.ends_with(binary))
-            })
-            .unwrap_or_else(|| panic!("no {binary} process"))
-    }
-
-    /// Waits (at most `limit`) for the launcher; returns its status and stderr.
-    fn finish_within(&mut self, limit: Duration) -> (Option<i32>, String) {
-        let mut launcher = self.launcher.take().unwrap();
-        let start = Instant::now();
-        while launcher.try_wait().unwrap().is_none() {
-            if start.elapsed() > limit {
-                let _ = launcher.kill();
-                let _ = launcher.wait();
-                panic!("the launcher did not end within {limit:?}");
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let output = launcher.wait_with_output().unwrap();
-        (output.status.code(), String::from_utf8_lossy(&output.stderr).into_owned())
-    }
-
-    fn assert_nothing_left(&self) {
-        assert_eq!(files_with_prefix(&self.prefix), Vec::<PathBuf>::new(), "shared-memory files left");
-        assert_eq!(processes_mentioning(&self.prefix), Vec::<u32>::new(), "processes left");
-    }
-}
-
-impl Drop for Background {
-    fn drop(&mut self) {
-        if let Some(mut l) = self.launcher.take() {
-            let _ = Command::new("kill").args(["-INT", &l.id().to_string()]).status();
-            let _ = l.wait();
-        }
-    }
-}
 
 fn kill(pid: u32, sig: &str) {
     assert!(Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
@@ -135,7 +46,7 @@ fn finished_by_every_process(out: &Path) -> BTreeSet<(u64, u64)> {
 #[test]
 fn every_stopping_signal_ends_the_run_in_order_and_keeps_every_finished_episode() {
     for (sig, code, words) in [("-INT", 130, "SIGINT"), ("-TERM", 143, "SIGTERM"), ("-HUP", 129, "SIGHUP")] {
-        let mut run = Background::start(&format!("sig{}", &sig[1..]), &[]);
+        let mut run = LongRun::start(&format!("sig{}", &sig[1..]), &[]);
         run.wait_for_episodes(5);
         kill(run.launcher_pid(), sig);
         let (status, err) = run.finish_within(Duration::from_secs(10));
@@ -160,9 +71,9 @@ fn every_stopping_signal_ends_the_run_in_order_and_keeps_every_finished_episode(
 
 #[test]
 fn a_stopped_clock_is_named_by_the_launchers_watchdog() {
-    let mut run = Background::start("clockstop", &["--round-timeout-ms", "500"]);
+    let mut run = LongRun::start("clockstop", &["--round-timeout-ms", "500"]);
     run.wait_for_episodes(3);
-    let clock = run.pid_of("auvsim-clock");
+    let clock = run.pid_of("clock");
     let stopped = Instant::now();
     kill(clock, "-STOP");
     let (status, err) = run.finish_within(Duration::from_secs(10));
@@ -175,7 +86,7 @@ fn a_stopped_clock_is_named_by_the_launchers_watchdog() {
 
 #[test]
 fn a_sigkilled_launcher_leaves_no_process_and_no_shared_memory_file() {
-    let run = Background::start("launcherkill", &[]);
+    let run = LongRun::start("launcherkill", &[]);
     run.wait_for_episodes(3);
     kill(run.launcher_pid(), "-KILL");
     // The children notice and end the run in order by themselves.

@@ -1,6 +1,10 @@
 //! Shared helpers of the integration tests.
 #![allow(dead_code)]
 
+mod long_run;
+#[allow(unused_imports)] // not every test binary uses it
+pub use long_run::LongRun;
+
 use auvsim_core::scenario::Scenario;
 use std::path::Path;
 use std::sync::Arc;

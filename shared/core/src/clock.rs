@@ -564,6 +564,11 @@ mod tests {
         assert_eq!(tk.next_grant(), None);
     }
 
+    /// A report with nothing further to do.
+    fn done(slot: u16) -> Report {
+        Report { slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false, finished: false }
+    }
+
     #[test]
     fn scheduler_keeps_k_episodes_in_flight_and_refills_slots() {
         // Two federates; federate 0 has one timer at 5 s in every episode.
@@ -586,33 +591,13 @@ mod tests {
             );
         }
         for e in &r.entries[1] {
-            sch.report(
-                FedId(1),
-                &Report {
-                    slot: e.slot,
-                    has_next: false,
-                    next: Instant::ZERO,
-                    sent_to: 0,
-                    restart: false,
-                    finished: false,
-                },
-            );
+            sch.report(FedId(1), &done(e.slot));
         }
         let r = sch.next_round().unwrap().unwrap();
         assert_eq!(r.entries[0].len(), 2, "both slots advance in one round");
         assert!(r.entries[1].is_empty(), "only federates with work are woken");
         for e in &r.entries[0] {
-            sch.report(
-                FedId(0),
-                &Report {
-                    slot: e.slot,
-                    has_next: false,
-                    next: Instant::ZERO,
-                    sent_to: 0,
-                    restart: false,
-                    finished: false,
-                },
-            );
+            sch.report(FedId(0), &done(e.slot));
         }
         let r = sch.next_round().unwrap().unwrap();
         assert_eq!(r.finished, vec![(0, 0), (0, 1)]);

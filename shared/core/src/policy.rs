@@ -101,6 +101,11 @@ pub struct PolicyInput {
     /// For R-STAR-GOTO: a uniform phase in [0, 1) and a uniform first point in 0..5.
     pub star_phase: f64,
     pub star_first: usize,
+    /// Radius of R-STAR-GOTO's circle, km: the wifi range R unless
+    /// `readings.star_radius_km` says otherwise ([`Scenario::star_radius_km`]).
+    ///
+    /// [`Scenario::star_radius_km`]: crate::scenario::Scenario::star_radius_km
+    pub star_radius_km: f64,
 }
 
 /// Number of points of R-STAR-GOTO's circle.
@@ -118,7 +123,7 @@ pub fn program(kind: PolicyKind, input: &PolicyInput, params: &Params) -> Vec<Op
         PolicyKind::ConnectGoto => vec![attempt, goto_p, wait],
         PolicyKind::StarGoto => {
             let mut ops = vec![attempt];
-            for p in star_points(input.position, params.wifi_range, input.star_phase, input.star_first) {
+            for p in star_points(input.position, input.star_radius_km, input.star_phase, input.star_first) {
                 ops.push(Op::Goto(p));
                 ops.push(attempt);
             }
@@ -197,6 +202,7 @@ mod tests {
             position: DVec2::new(8.3, 4.0),
             star_phase: 0.25,
             star_first: 3,
+            star_radius_km: params.wifi_range,
         };
         assert_eq!(program(PolicyKind::Satellite, &input, &params), vec![Op::Satellite]);
         assert_eq!(program(PolicyKind::GotoSatellite, &input, &params), vec![Op::Goto(input.target), Op::Satellite]);

@@ -57,6 +57,7 @@ mod tests {
             position: DVec2::new(8.128, 4.0),
             star_phase: 0.7,
             star_first: 2,
+            star_radius_km: p.wifi_range,
         };
         let leg = 0.128 / p.speed; // 100 s
         let close = |a: f64, b: f64| (a - b).abs() < 1e-9;

@@ -39,6 +39,9 @@ pub struct ScenarioFile {
     pub current: Option<CurrentFile>,
     pub replan: Option<ReplanFile>,
     pub run: Option<RunFile>,
+    /// Readings of the paper as switches (docs/DECISIONS.md 59–61); absent:
+    /// MODEL.md's readings.
+    pub readings: Option<ReadingsFile>,
     /// The fault plan (FAULTS.md).
     pub faults: Option<Vec<FaultFile>>,
 }
@@ -144,6 +147,74 @@ impl ChannelFaults {
     pub fn wifi_blackout(&self, episode: u32, t: Micros) -> Option<Window> {
         self.wifi_blackouts.iter().copied().find(|w| w.contains(episode, t))
     }
+}
+
+/// The `[readings]` table: where the paper can be read two ways, which way.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReadingsFile {
+    /// Radius of R-STAR-GOTO's circle, km; absent: the wifi range R (MODEL.md §6).
+    pub star_radius_km: Option<f64>,
+    /// How a spread written as `current.sd_x`/`sd_y` is read: `sd` (MODEL.md §4)
+    /// or `variance` (km², sd = its square root).
+    pub variance_as: Option<String>,
+    /// How the planner holds the AUV that waits at P in eq. 5's case:
+    /// `connect` (MODEL.md §7); `satellite` is refused (not implemented).
+    pub eq5_hold: Option<String>,
+}
+
+/// How the paper's "variance" numbers are read (docs/DECISIONS.md 60).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub enum VarianceAs {
+    /// As the standard deviation, km (MODEL.md §4).
+    #[default]
+    Sd,
+    /// As the variance, km²: sd = sqrt(value).
+    Variance,
+}
+
+/// The resolved `[readings]` (default: MODEL.md's readings).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Readings {
+    /// R-STAR-GOTO's radius, km; `None`: the wifi range R.
+    pub star_radius_km: Option<f64>,
+    pub variance_as: VarianceAs,
+}
+
+impl Readings {
+    pub fn is_default(&self) -> bool {
+        *self == Readings::default()
+    }
+}
+
+fn resolve_readings(r: ReadingsFile) -> Result<Readings, ScenarioError> {
+    let star_radius_km = match r.star_radius_km {
+        None => None,
+        Some(v) => {
+            let key = "readings.star_radius_km";
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(format!("{key}: must be a positive number of km, got {}", show(v))));
+            }
+            Some(displacement(key, v)?)
+        }
+    };
+    let variance_as = match r.variance_as.as_deref() {
+        None | Some("sd") => VarianceAs::Sd,
+        Some("variance") => VarianceAs::Variance,
+        Some(other) => {
+            return Err(bad(format!("readings.variance_as: `{other}` (expected sd or variance)")));
+        }
+    };
+    match r.eq5_hold.as_deref() {
+        None | Some("connect") => {}
+        Some("satellite") => {
+            return Err(bad(
+                "readings.eq5_hold: `satellite` is not implemented (docs/DECISIONS.md 61); only `connect` is",
+            ))
+        }
+        Some(other) => return Err(bad(format!("readings.eq5_hold: `{other}` (expected connect)"))),
+    }
+    Ok(Readings { star_radius_km, variance_as })
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -315,6 +386,9 @@ pub struct Scenario {
     pub on_vehicle_loss: OnVehicleLoss,
     pub wall_faults: Vec<WallFault>,
     pub channels: ChannelFaults,
+    /// The `[readings]` switches.
+    #[serde(skip_serializing_if = "Readings::is_default")]
+    pub readings: Readings,
     /// The fault plan as written (echoed back by `to_file`).
     #[serde(skip)]
     pub fault_files: Vec<FaultFile>,
@@ -435,7 +509,8 @@ impl Scenario {
         };
         check_speed(&plan, &starts, params.speed)?;
 
-        let current = resolve_current(file.current.unwrap_or_default(), n)?;
+        let readings = resolve_readings(file.readings.unwrap_or_default())?;
+        let current = resolve_current(file.current.unwrap_or_default(), n, readings.variance_as)?;
         let (policies, cost, learning) = resolve_replan(file.replan.unwrap_or_default(), &plan, base)?;
 
         let run = file.run.unwrap_or_default();
@@ -465,6 +540,7 @@ impl Scenario {
             restarts: fault_plan.restarts,
             wall_faults: fault_plan.wall,
             channels: fault_plan.channels,
+            readings,
             fault_files: file.faults.clone().unwrap_or_default(),
             on_vehicle_loss: match run.on_vehicle_loss.as_deref().unwrap_or("abort") {
                 "abort" => OnVehicleLoss::Abort,
@@ -507,6 +583,15 @@ impl Scenario {
         let p = &self.params;
         let current = match &self.current {
             CurrentModel::None => CurrentFile { model: Some("none".into()), ..Default::default() },
+            CurrentModel::Gaussian { mean, sd } if self.readings.variance_as == VarianceAs::Variance => CurrentFile {
+                // sqrt(fl(sd²)) == sd exactly (correct rounding), so this round-trips.
+                model: Some("gaussian".into()),
+                mean_x: Some(mean.x),
+                mean_y: Some(mean.y),
+                variance_x: Some(sd.x * sd.x),
+                variance_y: Some(sd.y * sd.y),
+                ..Default::default()
+            },
             CurrentModel::Gaussian { mean, sd } => CurrentFile {
                 model: Some("gaussian".into()),
                 mean_x: Some(mean.x),
@@ -564,12 +649,28 @@ impl Scenario {
                     .into(),
                 ),
             }),
+            readings: (!self.readings.is_default()).then(|| ReadingsFile {
+                star_radius_km: self.readings.star_radius_km,
+                variance_as: Some(
+                    match self.readings.variance_as {
+                        VarianceAs::Sd => "sd",
+                        VarianceAs::Variance => "variance",
+                    }
+                    .into(),
+                ),
+                eq5_hold: None,
+            }),
             faults: (!self.fault_files.is_empty()).then(|| self.fault_files.clone()),
         }
     }
 
     pub fn to_toml(&self) -> String {
         toml::to_string(&self.to_file()).expect("a scenario always serialises")
+    }
+
+    /// R-STAR-GOTO's radius, km: `readings.star_radius_km`, else the wifi range R.
+    pub fn star_radius_km(&self) -> f64 {
+        self.readings.star_radius_km.unwrap_or(self.params.wifi_range)
     }
 
     pub fn n_auvs(&self) -> usize {
@@ -931,7 +1032,7 @@ fn resolve_faults(
     Ok(plan)
 }
 
-fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioError> {
+fn resolve_current(c: CurrentFile, n: usize, variance_as: VarianceAs) -> Result<CurrentModel, ScenarioError> {
     let model = c.model.clone().unwrap_or_else(|| {
         if c.script.is_some() {
             "scripted".into()
@@ -958,12 +1059,18 @@ fn resolve_current(c: CurrentFile, n: usize) -> Result<CurrentModel, ScenarioErr
                     (Some(_), Some(_)) => {
                         Err(bad(format!("current: give sd_{axis} (km) or variance_{axis} (km²), never both")))
                     }
-                    (Some(s), None) => {
+                    (Some(s), None) if variance_as == VarianceAs::Sd => {
                         let key = format!("current.sd_{axis}");
                         displacement(&key, non_negative(&key, Some(s), 0.0)?)
                     }
-                    (None, Some(v)) => {
-                        let key = format!("current.variance_{axis}");
+                    // readings.variance_as = "variance": the number written as
+                    // sd is the paper's "variance", km² (docs/DECISIONS.md 60).
+                    (Some(v), None) | (None, Some(v)) => {
+                        let key = if sd.is_some() {
+                            format!("current.sd_{axis} (read as a variance)")
+                        } else {
+                            format!("current.variance_{axis}")
+                        };
                         let v = non_negative(&key, Some(v), 0.0)?;
                         let max = MAX_DISPLACEMENT_KM * MAX_DISPLACEMENT_KM;
                         if v > max {

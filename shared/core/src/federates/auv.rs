@@ -422,6 +422,7 @@ impl Auv {
                 position: self.pos,
                 star_phase: 0.0,
                 star_first: 0,
+                star_radius_km: self.scenario.star_radius_km(),
             },
             table: self.costs.as_deref(),
             episode: self.episode,
@@ -461,6 +462,7 @@ impl Auv {
             position: self.pos,
             star_phase,
             star_first,
+            star_radius_km: self.scenario.star_radius_km(),
         };
         r.program = policy::program(kind, &input, &params);
         r.op = 0;

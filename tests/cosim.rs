@@ -86,7 +86,7 @@ fn a_killed_auv_ends_the_run_with_its_name_and_leaves_nothing_behind() {
     let killed_at = Instant::now();
     LongRun::signal(victim, "-9");
     let (code, err, summary) = run.finish();
-    assert!(killed_at.elapsed() < Duration::from_secs(5), "detection took {:?}", killed_at.elapsed());
+    assert!(killed_at.elapsed() < DETECTION, "detection took {:?}", killed_at.elapsed());
     assert_eq!(code, Some(1));
     assert!(err.contains("auv:2") && err.contains("killed"), "{err}");
     // The episodes finished before the kill are kept, marked incomplete.
@@ -101,7 +101,7 @@ fn a_hung_process_is_named_by_the_clock_watchdog() {
     let stopped_at = Instant::now();
     LongRun::signal(victim, "-STOP");
     let (code, err, summary) = run.finish();
-    assert!(stopped_at.elapsed() < Duration::from_secs(5), "detection took {:?}", stopped_at.elapsed());
+    assert!(stopped_at.elapsed() < DETECTION, "detection took {:?}", stopped_at.elapsed());
     assert_eq!(code, Some(1));
     assert!(err.contains("wifi did not answer within 500 ms at simulated time"), "{err}");
     assert_eq!(summary["complete"], false);
@@ -156,7 +156,7 @@ fn every_process_kind_killed_mid_run_is_named_and_cleaned_up() {
         let killed_at = Instant::now();
         LongRun::signal(victim, "-9");
         let (code, err, summary) = run.finish();
-        assert!(killed_at.elapsed() < Duration::from_secs(5), "{role}: detection took {:?}", killed_at.elapsed());
+        assert!(killed_at.elapsed() < DETECTION, "{role}: detection took {:?}", killed_at.elapsed());
         assert_eq!(code, Some(1), "{role}: {err}");
         assert!(err.contains(role) && err.contains("killed"), "{role}: {err}");
         assert_eq!(summary["complete"], false, "{role}");

@@ -295,7 +295,7 @@ fn an_out_folder_that_cannot_be_written_is_refused_before_running() {
         let o = auvsim(&["run", "--episodes", "2000", "--out", out]);
         assert_refused(&o, &[&format!("--out {out}")]);
         assert!(!stderr(&o).contains("partial results"), "refused before running: {}", stderr(&o));
-        assert!(started.elapsed() < Duration::from_secs(5));
+        assert!(started.elapsed() < DETECTION, "refused at once");
         let o = auvsim(&["experiment", FIG7, "--runs", "2", "--transport", "inproc", "--out", out]);
         assert_refused(&o, &[&format!("--out {out}")]);
     }

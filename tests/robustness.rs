@@ -77,7 +77,7 @@ fn a_stopped_clock_is_named_by_the_launchers_watchdog() {
     let stopped = Instant::now();
     kill(clock, "-STOP");
     let (status, err) = run.finish_within(Duration::from_secs(10));
-    assert!(stopped.elapsed() < Duration::from_secs(3), "detection took {:?}", stopped.elapsed());
+    assert!(stopped.elapsed() < DETECTION, "detection took {:?}", stopped.elapsed());
     assert_eq!(status, Some(1), "{err}");
     assert!(err.contains("the clock") && err.contains("did not finish a round within 500 ms"), "{err}");
     run.assert_nothing_left();

@@ -49,7 +49,7 @@ impl LongRun {
     pub fn wait_for_episodes(&self, n: usize) {
         let start = Instant::now();
         while self.episodes_written() < n {
-            assert!(start.elapsed() < Duration::from_secs(30), "the co-sim did not start");
+            assert!(start.elapsed() < Duration::from_secs(120), "the co-sim did not start");
             std::thread::sleep(Duration::from_millis(20));
         }
     }

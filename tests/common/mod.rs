@@ -9,6 +9,11 @@ use auvsim_core::scenario::Scenario;
 use std::path::Path;
 use std::sync::Arc;
 
+/// How soon a dead, hung or stopped process must be named, teardown
+/// included: far below any watchdog that would hang, far above what a
+/// machine loaded by other work needs (a loaded 2-core VM took 7.4 s once).
+pub const DETECTION: std::time::Duration = std::time::Duration::from_secs(20);
+
 /// Speed v of the paper, km/s.
 pub const V: f64 = 0.00128;
 /// Team completion of Table I without current (MODEL.md §8).

@@ -4,7 +4,7 @@
 mod common;
 use auvsim_ipc::cleanup::files_with_prefix;
 use common::*;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 #[test]
 fn model_numbers_through_iceoryx2() {

@@ -5,20 +5,10 @@
 mod common;
 use common::*;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 const FIG7: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/experiments/fig7-wifi-range.toml");
-
-/// Exit status 2 and exactly one `error:` line containing every needle.
-fn assert_refused(o: &Output, needles: &[&str]) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "expected a refusal: {err}");
-    for n in needles {
-        assert!(err.contains(n), "expected `{n}` in: {err}");
-    }
-    assert_eq!(err.lines().filter(|l| l.starts_with("error: ")).count(), 1, "one clear message: {err}");
-}
 
 /// Every file below `dir` with its bytes, to check a folder is untouched.
 fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {

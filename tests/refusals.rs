@@ -3,14 +3,6 @@
 mod common;
 use common::*;
 
-fn refused(args: &[&str], needle: &str) {
-    let o = auvsim(args);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-    let err = stderr(&o);
-    assert!(err.contains(needle), "{args:?}: expected `{needle}` in: {err}");
-    assert_eq!(err.lines().filter(|l| l.starts_with("error")).count(), 1, "one clear message: {err}");
-}
-
 #[test]
 fn bad_scenarios_are_refused_with_status_2() {
     let tmp = tempfile::tempdir().unwrap();

@@ -139,11 +139,10 @@ fn statistics_that_are_not_finite_are_refused_not_written_as_null() {
     assert!(FedStats::Auv { id: 1, stats: AuvStats::default() }.check_finite().is_ok());
 }
 
-fn refused(args: &[&str], needle: &str) {
+/// Refused at once, not after running.
+fn refused_fast(args: &[&str], needle: &str) {
     let start = Instant::now();
-    let o = auvsim(args);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-    assert!(stderr(&o).contains(needle), "{args:?}: expected `{needle}` in {}", stderr(&o));
+    refused(args, needle);
     assert!(start.elapsed() < Duration::from_secs(10), "{args:?}: refusing took {:?}", start.elapsed());
 }
 
@@ -152,16 +151,16 @@ fn launches_sized_beyond_the_machine_are_refused_before_anything_runs() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
     let out = out.to_str().unwrap();
-    refused(&["run", "--episodes", "4000000000", "--out", out], "episodes: 4000000000 asked for");
-    refused(&["run", "--episodes", "300000", "--out", out], "with the trace on");
-    refused(&["run", "--episodes", "20000000", "--no-trace", "--out", out], "at most 10000000");
-    refused(&["run", "--threads", "100000", "--transport", "inproc", "--out", out], "--threads");
-    refused(&["run", "--threads", "0", "--transport", "inproc", "--out", out], "--threads");
-    refused(&["run", "--in-flight", "0", "--out", out], "--in-flight");
-    refused(&["run", "--in-flight", "70000", "--out", out], "--in-flight");
-    refused(&["run", "--round-timeout-ms", "0", "--out", out], "--round-timeout-ms");
-    refused(&["run", "--rt-factor", "1e-300", "--out", out], "--rt-factor");
-    refused(&["run", "--rt-factor", "inf", "--out", out], "--rt-factor");
+    refused_fast(&["run", "--episodes", "4000000000", "--out", out], "episodes: 4000000000 asked for");
+    refused_fast(&["run", "--episodes", "300000", "--out", out], "with the trace on");
+    refused_fast(&["run", "--episodes", "20000000", "--no-trace", "--out", out], "at most 10000000");
+    refused_fast(&["run", "--threads", "100000", "--transport", "inproc", "--out", out], "--threads");
+    refused_fast(&["run", "--threads", "0", "--transport", "inproc", "--out", out], "--threads");
+    refused_fast(&["run", "--in-flight", "0", "--out", out], "--in-flight");
+    refused_fast(&["run", "--in-flight", "70000", "--out", out], "--in-flight");
+    refused_fast(&["run", "--round-timeout-ms", "0", "--out", out], "--round-timeout-ms");
+    refused_fast(&["run", "--rt-factor", "1e-300", "--out", out], "--rt-factor");
+    refused_fast(&["run", "--rt-factor", "inf", "--out", out], "--rt-factor");
     assert!(!Path::new(out).exists(), "nothing is written for a refused launch");
 }
 

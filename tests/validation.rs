@@ -7,15 +7,6 @@ use common::*;
 use std::path::Path;
 
 /// `auvsim args` must be refused: status 2, `needle` in its one error line.
-fn refused(args: &[&str], needle: &str) {
-    let o = auvsim(args);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
-    assert_eq!(lines.len(), 1, "one clear message: {err}");
-    assert!(lines[0].starts_with("error: ") && lines[0].contains(needle), "{args:?}: expected `{needle}` in: {err}");
-}
-
 /// Both `run` (nothing written) and `check` refuse the scenario `text`.
 fn refused_scenario(dir: &Path, name: &str, text: &str, needle: &str) {
     let path = dir.join(format!("{name}.toml"));

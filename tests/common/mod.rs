@@ -80,6 +80,25 @@ pub fn auvsim(args: &[&str]) -> Output {
     Command::new(bin_dir().join("auvsim")).args(args).output().expect("run auvsim")
 }
 
+/// Exit status 2 and exactly one `error: ` line, which names every needle.
+pub fn assert_refused(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "expected a refusal: {err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
+    assert_eq!(lines.len(), 1, "one clear message: {err}");
+    assert!(lines[0].starts_with("error: "), "{err}");
+    for n in needles {
+        assert!(lines[0].contains(n), "expected `{n}` in: {err}");
+    }
+}
+
+/// Runs the launcher and asserts it refuses `args`, naming `needle`.
+pub fn refused(args: &[&str], needle: &str) -> Output {
+    let o = auvsim(args);
+    assert_refused(&o, &[needle]);
+    o
+}
+
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }

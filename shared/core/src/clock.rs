@@ -423,9 +423,9 @@ impl Scheduler {
     /// After an error: the round that asks every federate not lost in the
     /// failed episode for its trace so far (`Abandon`), so the failure can be
     /// read; `None` if no episode was running.
-    pub fn abandon(&mut self) -> Option<(Round, (u32, u32))> {
+    pub fn abandon(&mut self) -> Option<Round> {
         let s = self.failed_slot.take()?;
-        let Slot::Running { cell, episode, granted, lost, .. } = self.slots[s] else { return None };
+        let Slot::Running { granted, lost, .. } = self.slots[s] else { return None };
         let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
         for k in 0..self.n_feds {
             if lost & (1u64 << k) == 0 && self.dead & (1u64 << k) == 0 {
@@ -434,7 +434,7 @@ impl Scheduler {
         }
         self.slots[s] = Slot::Idle;
         self.clock_rounds += 1;
-        Some((round, (cell, episode)))
+        Some(round)
     }
 
     /// The next episode to begin: the first in work order whose cell allows

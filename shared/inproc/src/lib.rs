@@ -112,7 +112,7 @@ fn run_work(
             Ok(None) => break,
             Err(e) => {
                 // Hand the failed episode's trace over, then stop.
-                if let Some((round, _)) = scheduler.abandon() {
+                if let Some(round) = scheduler.abandon() {
                     for (k, entries) in round.entries.iter().enumerate() {
                         for entry in entries {
                             if let Applied::Finished(f) = hosts[k].apply(entry, &[], &mut sent) {

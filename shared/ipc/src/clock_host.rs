@@ -359,7 +359,7 @@ impl<'c> Clock<'c> {
                 Err(e) => {
                     // Federates still hand over the failed episode's trace.
                     self.failed_episode = e.episode();
-                    if let Some((round, _)) = self.scheduler.abandon() {
+                    if let Some(round) = self.scheduler.abandon() {
                         let number = self.scheduler.clock_rounds;
                         let _ = self.exchange(&round, number, ports, watch, round_budget);
                     }

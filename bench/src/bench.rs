@@ -77,6 +77,7 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
                 round_timeout_ms: 5000,
                 prefix: None,
                 rt_factor: None,
+                federates: Vec::new(),
             },
             quiet: true,
         };

@@ -3,10 +3,9 @@
 //! with the cheapest possible round trip measured in the same run.
 
 use auvsim_core::ids::FedId;
-use auvsim_core::time::Instant;
 use auvsim_ipc::services::{config, node, send_slice, slice_publisher, Sizing};
 use auvsim_ipc::wait::{waitset, WaitMode, Waiter};
-use auvsim_ipc::wire::{GrantEntry, GrantHeader, GrantKind};
+use auvsim_ipc::wire::{grant_kind, report_flags, GrantHeader, WireGrantEntry, WireReport, PROTOCOL_VERSION};
 use auvsim_ipc::Ctx;
 use iceoryx2::prelude::*;
 use std::time::Duration;
@@ -45,8 +44,9 @@ pub fn run(prefix: &str, end: End, mode: WaitMode, iterations: usize) -> anyhow:
     }
     // The same sample the clock sends a federate for one episode in flight.
     let send = |round: u64, shutdown: bool| -> anyhow::Result<()> {
-        let entry = GrantEntry { slot: 0, at: Instant::ZERO, kind: GrantKind::Advance };
-        send_slice(&publisher, GrantHeader { round, shutdown, delay_us: 0 }, &[entry])?;
+        let entry = WireGrantEntry { kind: grant_kind::ADVANCE, ..Default::default() };
+        let header = if shutdown { GrantHeader::shutdown(round) } else { GrantHeader::round(round, 0) };
+        send_slice(&publisher, header, &[entry])?;
         if mode.notifies() {
             notifier.notify().ctx("notify")?;
         }
@@ -73,7 +73,7 @@ pub fn run(prefix: &str, end: End, mode: WaitMode, iterations: usize) -> anyhow:
         }
         End::Pong => loop {
             let m = recv(&mut idle)?;
-            if m.shutdown {
+            if m.is_shutdown() {
                 break;
             }
             send(m.round, false)?;
@@ -116,10 +116,11 @@ pub fn lockstep_coordinator(prefix: &str, n: usize, steps: usize, mode: WaitMode
         anyhow::ensure!(start.elapsed() < Duration::from_secs(30), "not every lock-step worker came");
         std::thread::sleep(Duration::from_millis(1));
     }
-    let entry = GrantEntry { slot: 0, at: Instant::ZERO, kind: GrantKind::Advance };
+    let entry = WireGrantEntry { kind: grant_kind::ADVANCE, ..Default::default() };
     let grant_all = |round: u64, shutdown: bool| -> anyhow::Result<()> {
         for (p, notifier) in &links {
-            send_slice(p, GrantHeader { round, shutdown, delay_us: 0 }, &[entry])?;
+            let header = if shutdown { GrantHeader::shutdown(round) } else { GrantHeader::round(round, 0) };
+            send_slice(p, header, &[entry])?;
             if mode.notifies() {
                 notifier.notify().ctx("notify")?;
             }
@@ -168,23 +169,16 @@ pub fn lockstep_worker(prefix: &str, index: usize, n: usize, mode: WaitMode) -> 
     let waiter = Waiter { mode, waitset: &ws, guard: &guard, listener: &listener };
     let mut idle = || Ok(());
     // The small message: one report, as a federate sends the clock.
-    let reply = auvsim_core::clock::Report {
-        slot: 0,
-        has_next: true,
-        next: Instant::ZERO,
-        sent_to: 0,
-        restart: false,
-        finished: false,
-    };
+    let reply = WireReport { flags: report_flags::HAS_NEXT, next_us: 1, ..Default::default() };
     loop {
         let poll = || Ok(grants.receive().ctx("receive")?.map(|s| *s.user_header()));
         let h: GrantHeader = waiter
             .until(poll, Duration::from_secs(60), &mut idle)?
             .ok_or_else(|| anyhow::anyhow!("worker {index}: no grant"))?;
-        if h.shutdown {
+        if h.is_shutdown() {
             return Ok(());
         }
-        send_slice(&done, DoneHeader { from: me, round: h.round }, &[reply])?;
+        send_slice(&done, DoneHeader { from: me.0, round: h.round, pad0: 0, protocol: PROTOCOL_VERSION }, &[reply])?;
         if mode.notifies() {
             notifier.notify().ctx("notify")?;
         }

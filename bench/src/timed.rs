@@ -30,6 +30,7 @@ pub fn timed_cosim(
         in_flight,
         bin_dir: own_bin_dir(),
         rt_factor: None,
+        external: Default::default(),
     };
     let t0 = std::time::Instant::now();
     CoSim::run(run_dir, campaign.max_auvs(), &opts, interrupted, |_| {}).map_err(|f| fail(f.message))?;

@@ -36,6 +36,8 @@ struct Instance {
     cell: u32,
     fed: Box<dyn Federate>,
     outbox: Outbox,
+    /// Trace events of the episode already handed to the live tap.
+    tapped: usize,
 }
 
 pub struct RoleHost {
@@ -65,6 +67,20 @@ impl RoleHost {
         self.learners.iter_mut().map(|(cell, l)| (*cell, l.final_table())).collect()
     }
 
+    /// The trace events of `slot` traced since the last call (for the live
+    /// tap, which sees them round by round; the trace itself is handed over
+    /// whole when the episode ends).
+    pub fn untapped_trace(&mut self, slot: u16) -> &[TraceEvent] {
+        match self.slots.get_mut(slot as usize) {
+            Some(Some(inst)) => {
+                let from = inst.tapped.min(inst.outbox.trace.len());
+                inst.tapped = inst.outbox.trace.len();
+                &inst.outbox.trace[from..]
+            }
+            _ => &[],
+        }
+    }
+
     /// Applies one entry. `inbound` are this slot's messages due now, sorted by
     /// [`Envelope::order_key`]; what the federate sends is appended to `sent`.
     /// Returns the report owed to the clock, or the finished episode for `End`.
@@ -83,6 +99,7 @@ impl RoleHost {
                         cell,
                         fed: federates::build(self.role, scenario.clone()),
                         outbox: Outbox::new(me, entry.slot, scenario.trace),
+                        tapped: 0,
                     });
                 }
                 let batch = scenario.learning.exploration.batch;
@@ -92,6 +109,7 @@ impl RoleHost {
                     inst.fed.set_costs(t);
                 }
                 inst.outbox.begin_episode(cell, episode);
+                inst.tapped = 0;
                 inst.fed.begin_episode(episode, &mut inst.outbox);
             }
             GrantKind::Rejoin { cell, episode } => {
@@ -102,6 +120,7 @@ impl RoleHost {
                     cell,
                     fed: federates::build(self.role, scenario.clone()),
                     outbox: Outbox::new(me, entry.slot, scenario.trace),
+                    tapped: 0,
                 };
                 inst.outbox.begin_episode(cell, episode);
                 inst.outbox.now = entry.at;

@@ -96,8 +96,11 @@ pub enum Order {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 pub enum Body {
-    /// AUV → ocean: the AUV surfaces at the end of a YOYO aimed at `target`.
-    Surfacing { target: Pos, count: u32 },
+    /// AUV → ocean: the AUV surfaces at the end of a YOYO aimed at `target`
+    /// (its `count`-th surfacing), a dive from `from` that took `dive_us`
+    /// (so it began at `sent - dive_us`): what an ocean whose current varies
+    /// in space and time needs (docs/PROTOCOL.md).
+    Surfacing { target: Pos, count: u32, from: Pos, dive_us: Micros },
     /// Ocean → AUV: where the current left it.
     Surfaced { position: Pos },
     /// AUV → wifi: start listening for `partner` (every one of them) until `until_us` (inclusive).

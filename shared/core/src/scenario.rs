@@ -44,6 +44,9 @@ pub struct ScenarioFile {
     pub readings: Option<ReadingsFile>,
     /// The fault plan (FAULTS.md).
     pub faults: Option<Vec<FaultFile>>,
+    /// Outside programs that play a role instead of the built-in federate
+    /// (`ocean = "python3 examples/python/ocean.py"`; docs/PROTOCOL.md).
+    pub federates: Option<BTreeMap<String, String>>,
 }
 
 /// One fault of the fault plan, as written.
@@ -392,6 +395,10 @@ pub struct Scenario {
     /// The fault plan as written (echoed back by `to_file`).
     #[serde(skip)]
     pub fault_files: Vec<FaultFile>,
+    /// `[federates]`: role name (`ocean`, `auv:2` …) → the command line of
+    /// the outside program that plays it in the co-sim.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub federates: BTreeMap<String, String>,
 }
 
 /// Default start of every AUV (MODEL.md §2's reading).
@@ -509,6 +516,7 @@ impl Scenario {
         };
         check_speed(&plan, &starts, params.speed)?;
 
+        let federates = resolve_federates(file.federates.clone().unwrap_or_default(), n)?;
         let readings = resolve_readings(file.readings.unwrap_or_default())?;
         let current = resolve_current(file.current.unwrap_or_default(), n, readings.variance_as)?;
         let (policies, cost, learning) = resolve_replan(file.replan.unwrap_or_default(), &plan, base)?;
@@ -542,6 +550,7 @@ impl Scenario {
             channels: fault_plan.channels,
             readings,
             fault_files: file.faults.clone().unwrap_or_default(),
+            federates,
             on_vehicle_loss: match run.on_vehicle_loss.as_deref().unwrap_or("abort") {
                 "abort" => OnVehicleLoss::Abort,
                 "continue" => OnVehicleLoss::Continue,
@@ -661,6 +670,7 @@ impl Scenario {
                 eq5_hold: None,
             }),
             faults: (!self.fault_files.is_empty()).then(|| self.fault_files.clone()),
+            federates: (!self.federates.is_empty()).then(|| self.federates.clone()),
         }
     }
 
@@ -1030,6 +1040,27 @@ fn resolve_faults(
         }
     }
     Ok(plan)
+}
+
+/// `[federates]`: every key a role of this team, every command non-empty.
+pub fn resolve_federates(
+    map: BTreeMap<String, String>,
+    n_auvs: usize,
+) -> Result<BTreeMap<String, String>, ScenarioError> {
+    let mut out = BTreeMap::new();
+    for (key, command) in map {
+        let role: crate::ids::Role = key.parse().map_err(|e| bad(format!("federates.{key}: {e}")))?;
+        if let crate::ids::Role::Auv(i) = role {
+            if i as usize > n_auvs {
+                return Err(bad(format!("federates.{key}: the team has only {n_auvs} AUVs")));
+            }
+        }
+        if command.trim().is_empty() {
+            return Err(bad(format!("federates.{key}: the command is empty")));
+        }
+        out.insert(role.to_string(), command);
+    }
+    Ok(out)
 }
 
 fn resolve_current(c: CurrentFile, n: usize, variance_as: VarianceAs) -> Result<CurrentModel, ScenarioError> {

@@ -2,11 +2,12 @@
 //! episodes in flight, each with its own time), and watches every round with
 //! a wall-clock budget.
 
+use super::codec;
 use super::control::{ClockLine, ControlOut};
 use super::parts::{clock_error_path, parts_dir, write_clock_report, ClockReport};
 use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
 use super::wait::{waitset, WaitMode, Waiter};
-use super::wire::{DoneHeader, GrantEntry, GrantHeader, Report, HELLO_ROUND};
+use super::wire::{DoneHeader, GrantHeader, WireGrantEntry, WireReport, HELLO_ROUND, PROTOCOL_VERSION};
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{FedMask, Scheduler};
@@ -97,14 +98,16 @@ fn others_with_prefix(prefix: &str) -> bool {
 }
 
 struct Link {
-    publisher: Publisher<Srv, [GrantEntry], GrantHeader>,
+    publisher: Publisher<Srv, [WireGrantEntry], GrantHeader>,
     notifier: Notifier<Srv>,
 }
 
 /// The clock's iceoryx2 ends: grants out, reports in.
 struct Ports<'a, 'g, 'ws, 'att> {
     links: &'a [Link],
-    dones: &'a iceoryx2::port::subscriber::Subscriber<Srv, [Report], DoneHeader>,
+    dones: &'a iceoryx2::port::subscriber::Subscriber<Srv, [WireReport], DoneHeader>,
+    /// Every federate of the team (a bit per id).
+    team: FedMask,
     waiter: &'a Waiter<'g, 'ws, 'att>,
     cfg: &'a iceoryx2::config::Config,
     wait: WaitMode,
@@ -168,7 +171,7 @@ impl Ports<'_, '_, '_, '_> {
         budget: Duration,
         watch: &mut Watch,
         stale_ok: bool,
-        on_report: &mut dyn FnMut(FedId, &Report),
+        on_report: &mut dyn FnMut(FedId, &[WireReport]) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
         let mut pending = expect;
         while pending != 0 {
@@ -181,17 +184,27 @@ impl Ports<'_, '_, '_, '_> {
             match self.busy_wait.waiting(|| self.waiter.until(poll, budget, &mut || watch.idle()))? {
                 Some((h, _)) if stale_ok && h.round != round => continue,
                 Some((h, reports)) => {
-                    let bit = 1u64 << h.from.0;
+                    // Checked before use: a federate written elsewhere may send anything.
+                    anyhow::ensure!(
+                        h.from < 64 && self.team & (1u64 << h.from) != 0,
+                        "protocol error: a done sample names federate {} (field `from`), which is not in this team",
+                        h.from
+                    );
+                    let from = FedId(h.from);
+                    anyhow::ensure!(
+                        h.protocol == PROTOCOL_VERSION,
+                        "{from} speaks auvsim protocol {} but this clock speaks protocol {PROTOCOL_VERSION} \
+                         (field `protocol` of its done header)",
+                        h.protocol
+                    );
+                    let bit = 1u64 << h.from;
                     anyhow::ensure!(
                         h.round == round && pending & bit != 0,
-                        "protocol error: {} answered round {} while the clock waited for round {round}",
-                        h.from,
+                        "protocol error: {from} answered round {} while the clock waited for round {round}",
                         h.round
                     );
                     pending &= !bit;
-                    for r in &reports {
-                        on_report(h.from, r);
-                    }
+                    on_report(from, &reports)?;
                 }
                 None => {
                     let missing: Vec<String> = auvsim_core::clock::ids_of(pending).map(|f| f.to_string()).collect();
@@ -213,7 +226,7 @@ impl Ports<'_, '_, '_, '_> {
         Ok(())
     }
 
-    fn grant(&self, header: GrantHeader, entries: &[GrantEntry], id: FedId) -> anyhow::Result<()> {
+    fn grant(&self, header: GrantHeader, entries: &[WireGrantEntry], id: FedId) -> anyhow::Result<()> {
         let link = &self.links[id.index()];
         let reached = send_slice(&link.publisher, header, entries)?;
         anyhow::ensure!(reached == 1, "{id} is not listening for grants (process gone?)");
@@ -252,8 +265,16 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
     let busy_wait = crate::wall::BusyWait::default();
-    let ports =
-        Ports { links: &links, dones: &dones, waiter: &waiter, cfg: &cfg, wait: args.wait, busy_wait: &busy_wait };
+    let all: FedMask = roles.iter().fold(0, |m, r| m | (1u64 << r.id().0));
+    let ports = Ports {
+        links: &links,
+        dones: &dones,
+        team: all,
+        waiter: &waiter,
+        cfg: &cfg,
+        wait: args.wait,
+        busy_wait: &busy_wait,
+    };
 
     // Tell the launcher the clock's services exist: federates may start.
     let mut control = ControlOut::new(round_budget);
@@ -261,8 +282,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     let launcher = std::os::unix::process::parent_id();
     let mut watch = Watch { control: &mut control, stop, launcher, honour_stop: true };
 
-    let all: FedMask = roles.iter().fold(0, |m, r| m | (1u64 << r.id().0));
-    ports.collect(all, HELLO_ROUND, "0 s", startup_budget, &mut watch, false, &mut |_, _| {})?;
+    ports.collect(all, HELLO_ROUND, "0 s", startup_budget, &mut watch, false, &mut |_, _| Ok(()))?;
 
     let mut clock = Clock::new(&campaign, roles.len(), args);
     let outcome = clock.run(&ports, &mut watch, round_budget, startup_budget);
@@ -271,12 +291,12 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     // down, so it writes what it has and exits by itself. After a failure
     // this is best effort, briefly.
     watch.honour_stop = false;
-    let shutdown = GrantHeader { round: clock.scheduler.clock_rounds + 1, shutdown: true, delay_us: 0 };
+    let shutdown = GrantHeader::shutdown(clock.scheduler.clock_rounds + 1);
     let living = all & !clock.dead;
     let budget = if outcome.is_ok() { round_budget } else { round_budget.min(Duration::from_millis(500)) };
     let mut ended = auvsim_core::clock::ids_of(living).try_for_each(|id| ports.grant(shutdown, &[], id));
     if ended.is_ok() {
-        ended = ports.collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut |_, _| {});
+        ended = ports.collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut |_, _| Ok(()));
     }
     clock.traffic.instants_granted = clock.scheduler.instants_granted;
     clock.traffic.clock_rounds = clock.scheduler.clock_rounds;
@@ -313,6 +333,8 @@ struct Clock<'c> {
     has_wall_faults: bool,
     /// The episode whose failure ended the run.
     failed_episode: Option<(u32, u32)>,
+    /// Reused buffer of a round's grant entries in wire form.
+    wire: Vec<WireGrantEntry>,
 }
 
 impl<'c> Clock<'c> {
@@ -340,6 +362,7 @@ impl<'c> Clock<'c> {
             clock_delay: Duration::ZERO,
             has_wall_faults: campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty()),
             failed_episode: None,
+            wire: Vec::new(),
         }
     }
 
@@ -421,15 +444,37 @@ impl<'c> Clock<'c> {
             woken |= 1u64 << k;
             latest = entries.iter().map(|e| e.at).fold(latest, |a, b| a.max(b));
             self.traffic.count("grant", entries.len() as u64);
-            let header = GrantHeader { round: number, shutdown: false, delay_us: self.delays[k] };
-            ports.grant(header, entries, FedId(k as u16))?;
+            self.wire.clear();
+            self.wire.extend(entries.iter().map(codec::encode_entry));
+            ports.grant(GrantHeader::round(number, self.delays[k]), &self.wire, FedId(k as u16))?;
         }
         let at = format!("{:.6} s", latest.secs());
         let mut reports = 0u64;
         let scheduler = &mut self.scheduler;
-        ports.collect(woken, number, &at, budget, watch, false, &mut |from, r| {
-            reports += 1;
-            scheduler.report(from, r);
+        let team = ports.team;
+        ports.collect(woken, number, &at, budget, watch, false, &mut |from, answers| {
+            // One report per entry that asks for one, in the entries' order.
+            let mut asked = round.entries[from.index()].iter().filter(|e| e.kind.reports());
+            let n_asked = asked.clone().count();
+            anyhow::ensure!(
+                answers.len() == n_asked,
+                "{from} sent {} reports for {n_asked} grant entries that ask for one (round {number})",
+                answers.len()
+            );
+            for w in answers {
+                let entry = asked.next().expect("counted");
+                anyhow::ensure!(
+                    w.slot == entry.slot,
+                    "{from}: a report for slot {} answers the entry of slot {} (field `slot`)",
+                    w.slot,
+                    entry.slot
+                );
+                let r =
+                    codec::decode_report(w, entry.at, team).map_err(|e| anyhow::anyhow!("{from}: a report: {e}"))?;
+                reports += 1;
+                scheduler.report(from, &r);
+            }
+            Ok(())
         })?;
         self.traffic.count("done", reports);
         Ok(())
@@ -477,7 +522,7 @@ impl<'c> Clock<'c> {
                 let fed = FedId(k as u16);
                 watch.control.send(ClockLine::Restart(Role::of(fed)));
                 let at = format!("{:.6} s", e.at.secs());
-                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut |_, _| {})?;
+                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut |_, _| Ok(()))?;
             }
         }
         Ok(())

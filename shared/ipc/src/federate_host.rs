@@ -3,12 +3,15 @@
 //! federates sent, report to the clock. Nothing here decides anything about
 //! the simulation.
 
+use super::codec;
 use super::parts::{FedTraffic, PartsWriter};
 use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
+use super::tap::{TapEvent, TapWriter};
 use super::wait::{waitset, WaitMode, Waiter};
-use super::wire::{DoneHeader, GrantEntry, GrantHeader, GrantKind, HELLO_ROUND};
+use super::wire::{DoneHeader, GrantHeader, WireEnvelope, WireGrantEntry, WireReport, HELLO_ROUND, PROTOCOL_VERSION};
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
+use auvsim_core::clock::{GrantEntry, GrantKind};
 use auvsim_core::host::{Applied, Mailbox, RoleHost};
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::msg::Envelope;
@@ -72,13 +75,18 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     let done = slice_publisher(&done_service)?;
     let done_event = sizing.done_event(&node)?;
     let done_notifier = done_event.notifier_builder().create().ctx("done notifier")?;
+    let mut tap = match campaign.tracing() {
+        true => Some(TapWriter::create(&crate::tap::service(&node, sizing.n_feds)?)?),
+        false => None,
+    };
+    let n_auvs = campaign.max_auvs() as u16;
 
     let ws = waitset()?;
     let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
 
     // Publishers to other inboxes, made on first use.
-    let mut outs: BTreeMap<FedId, Publisher<Srv, [Envelope], ()>> = BTreeMap::new();
+    let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
     let mut host = RoleHost::new(role, campaign.clone());
     let mut mailbox = Mailbox::default();
     let mut parts = PartsWriter::create(&args.run_dir, role, args.incarnation, campaign.tracing())?;
@@ -88,8 +96,9 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
         anyhow::ensure!(std::os::unix::process::parent_id() == parent, "{role}: the launcher is gone, exiting");
         Ok(())
     };
-    let report = |round: u64, reports: &[auvsim_core::clock::Report]| -> anyhow::Result<()> {
-        let reached = send_slice(&done, DoneHeader { from: me, round }, reports)?;
+    let report = |round: u64, reports: &[WireReport]| -> anyhow::Result<()> {
+        let header = DoneHeader { round, from: me.0, pad0: 0, protocol: PROTOCOL_VERSION };
+        let reached = send_slice(&done, header, reports)?;
         anyhow::ensure!(reached == 1, "{role}: the clock did not receive its report (clock gone or queue full)");
         if args.wait.notifies() {
             done_notifier.notify().ctx("notify clock")?;
@@ -102,18 +111,34 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     let mut entries: Vec<GrantEntry> = Vec::new();
     let mut reports = Vec::new();
     let mut sent: Vec<Envelope> = Vec::new();
+    let mut wire_out: Vec<WireEnvelope> = Vec::new();
     loop {
         let poll = || {
             Ok(grants.receive().ctx("receive grant")?.map(|s| {
                 entries.clear();
-                entries.extend_from_slice(s.payload());
-                *s.user_header()
+                let decoded = s.payload().iter().map(|w: &WireGrantEntry| codec::decode_entry(w));
+                let bad = decoded.fold(None, |bad, e| match e {
+                    Ok(e) => {
+                        entries.push(e);
+                        bad
+                    }
+                    Err(e) => bad.or(Some(e)),
+                });
+                (*s.user_header(), bad)
             }))
         };
-        let header: GrantHeader = busy_wait
+        let (header, bad): (GrantHeader, _) = busy_wait
             .waiting(|| waiter.until(poll, Duration::MAX, &mut idle))?
             .ok_or_else(|| anyhow::anyhow!("{role}: no grant"))?;
-        if header.shutdown {
+        anyhow::ensure!(
+            header.protocol == PROTOCOL_VERSION,
+            "{role}: the clock speaks auvsim protocol {}, this federate speaks {PROTOCOL_VERSION}",
+            header.protocol
+        );
+        if let Some(e) = bad {
+            anyhow::bail!("{role}: a malformed grant from the clock: {e}");
+        }
+        if header.is_shutdown() {
             if let Role::Auv(_) = role {
                 parts.learned(&host.learned_tables())?;
             }
@@ -123,8 +148,12 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             return Ok(());
         }
         while let Some(sample) = inbox.receive().ctx("receive inbox")? {
-            for m in sample.payload() {
-                mailbox.put(*m);
+            for w in sample.payload() {
+                // Validated on receipt: a federate written elsewhere may send anything.
+                let m = codec::decode(w, me, n_auvs).map_err(|e| {
+                    anyhow::anyhow!("{role}: a malformed message from {}: {e}", auvsim_core::ids::FedId(w.from))
+                })?;
+                mailbox.put(m);
             }
         }
         reports.clear();
@@ -134,9 +163,27 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
                 _ => Vec::new(),
             };
             traffic.inbox_messages += inbound.len() as u64;
+            if let Some(m) = inbound.iter().find(|m| m.delivery() < entry.at) {
+                anyhow::bail!(
+                    "{role}: a message from {} ({}) was sent at {}, before the instant it could reach {role} \
+                     ({}): field `sent_us` is a time in the past",
+                    m.from,
+                    m.body.name(),
+                    m.sent,
+                    entry.at
+                );
+            }
             match host.apply(entry, &inbound, &mut sent) {
-                Applied::Reported(r) => reports.push(r),
+                Applied::Reported(r) => {
+                    reports.push(codec::encode_report(&r));
+                    if let Some(tap) = &mut tap {
+                        tap.record(host.untapped_trace(entry.slot));
+                    }
+                }
                 Applied::Finished(f) => {
+                    if let (Some(tap), Role::Planner) = (&mut tap, role) {
+                        tap.push(TapEvent::episode_end(&f, entry.at, me));
+                    }
                     if let Err(what) = f.stats.check_finite() {
                         anyhow::bail!("{role}: cell {} episode {}: {what}", f.cell, f.episode);
                     }
@@ -152,10 +199,15 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
                 std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
                 std::collections::btree_map::Entry::Vacant(v) => v.insert(slice_publisher(&sizing.inbox(&node, to)?)?),
             };
-            let reached = send_slice(publisher, (), group)?;
+            wire_out.clear();
+            wire_out.extend(group.iter().map(codec::encode));
+            let reached = send_slice(publisher, (), &wire_out)?;
             anyhow::ensure!(reached == 1, "{role}: messages to {to} were not delivered (inbox full or gone)");
         }
         sent.clear();
+        if let Some(tap) = &mut tap {
+            tap.publish()?;
+        }
         // Before the report: what the clock counts as finished is on disk.
         parts.flush_if_dirty()?;
         if header.delay_us > 0 {

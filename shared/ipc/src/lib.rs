@@ -10,11 +10,13 @@
 
 pub mod cleanup;
 pub mod clock_host;
+pub mod codec;
 pub mod control;
 pub mod federate_host;
 pub mod logging;
 pub mod parts;
 pub mod services;
+pub mod tap;
 pub mod wait;
 pub mod wall;
 pub mod wire;

@@ -5,15 +5,17 @@
 //! it where the receiver must be woken):
 //! - `auvsim/grant/<fed>`: clock → federate, one per federate (pub/sub + event);
 //! - `auvsim/done`: federates → clock (pub/sub + event);
-//! - `auvsim/inbox/<fed>`: any federate → federate (pub/sub only: the grant wakes).
+//! - `auvsim/inbox/<fed>`: any federate → federate (pub/sub only: the grant wakes);
+//! - `auvsim/tap`: every federate → any number of readers ([`crate::tap`]).
+//!
+//! The payload types are the wire contract of [`crate::wire`] (docs/PROTOCOL.md).
 //!
 //! Every payload is a slice (one sample per receiver per round, however many
 //! episodes are in flight) with a small `#[repr(C)]` header.
 
-use super::wire::{DoneHeader, GrantEntry, GrantHeader, Report};
+use super::wire::{DoneHeader, GrantHeader, WireEnvelope, WireGrantEntry, WireReport};
 use super::Ctx;
 use auvsim_core::ids::{FedId, Role};
-use auvsim_core::msg::Envelope;
 use iceoryx2::config::Config;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
@@ -96,7 +98,11 @@ impl Sizing {
             .ctx(name)
     }
 
-    pub fn grant(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [GrantEntry], GrantHeader>> {
+    pub fn grant(
+        &self,
+        node: &Node<Srv>,
+        fed: FedId,
+    ) -> anyhow::Result<PubSubFactory<Srv, [WireGrantEntry], GrantHeader>> {
         self.pubsub(node, &grant_name(fed), 1)
     }
 
@@ -104,7 +110,7 @@ impl Sizing {
         self.event(node, &grant_name(fed), 1)
     }
 
-    pub fn done(&self, node: &Node<Srv>) -> anyhow::Result<PubSubFactory<Srv, [Report], DoneHeader>> {
+    pub fn done(&self, node: &Node<Srv>) -> anyhow::Result<PubSubFactory<Srv, [WireReport], DoneHeader>> {
         self.pubsub(node, DONE, self.n_feds)
     }
 
@@ -112,7 +118,7 @@ impl Sizing {
         self.event(node, DONE, self.n_feds)
     }
 
-    pub fn inbox(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [Envelope], ()>> {
+    pub fn inbox(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [WireEnvelope], ()>> {
         self.pubsub(node, &inbox_name(fed), self.n_feds)
     }
 }

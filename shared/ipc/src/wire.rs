@@ -1,31 +1,389 @@
-//! What travels between the clock and the federate processes, besides the
-//! federates' own messages: per round, one grant sample to each woken
-//! federate (a slice of [`GrantEntry`], one or two per episode slot) and one
-//! done sample back (a slice of [`Report`]).
+//! The published wire contract (docs/PROTOCOL.md): every sample that crosses
+//! a process boundary, as flat `#[repr(C)]` structs of fixed-size integers and
+//! floats only. No `bool`, no Rust enum: a field that chooses is an explicit
+//! integer tag, a yes/no is a bit in a `flags` word, and every struct spells
+//! its padding out as named fields, so a C struct or a Python `ctypes`
+//! structure with the same fields in the same order has the same layout on
+//! any 64-bit little-endian machine. Each type carries an iceoryx2 type name
+//! (`auvsim::…`), which iceoryx2 checks, with size and alignment, when a
+//! process opens a service.
+//!
+//! [`LAYOUT`] lists every field's offset and size; `docs/protocol/layout.json`
+//! is generated from it and checked by a Rust test and by the Python SDK's
+//! test, so the two languages cannot drift. Conversion to the model's own
+//! types, with the validation of everything a foreign federate sends, is in
+//! [`crate::codec`].
 
-use auvsim_core::ids::FedId;
 use iceoryx2::prelude::ZeroCopySend;
+use std::mem::{offset_of, size_of};
 
-pub use auvsim_core::clock::{GrantEntry, GrantKind, Report};
+/// The protocol version a federate states in its hello. The clock ends the
+/// run, naming both numbers, when a federate speaks another one.
+pub const PROTOCOL_VERSION: u32 = 1;
 
-/// Header of a grant sample.
+/// The round number of the start-up hello (and of a restarted process's hello).
+pub const HELLO_ROUND: u64 = u64::MAX;
+
+/// Header of a grant sample (clock → federate).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auvsim::GrantHeader")]
 pub struct GrantHeader {
     pub round: u64,
-    /// Exit after answering (the entries are empty).
-    pub shutdown: bool,
     /// Wall microseconds to stall before answering (the fault plan's `slow`).
     pub delay_us: u64,
+    /// [`grant_flags`].
+    pub flags: u32,
+    /// The clock's [`PROTOCOL_VERSION`].
+    pub protocol: u32,
 }
 
-/// Header of a done sample.
+/// Bits of [`GrantHeader::flags`].
+pub mod grant_flags {
+    /// Write your results, answer with an empty done sample, and exit.
+    pub const SHUTDOWN: u32 = 1;
+}
+
+impl GrantHeader {
+    pub fn round(round: u64, delay_us: u64) -> Self {
+        GrantHeader { round, delay_us, flags: 0, protocol: PROTOCOL_VERSION }
+    }
+    pub fn shutdown(round: u64) -> Self {
+        GrantHeader { round, delay_us: 0, flags: grant_flags::SHUTDOWN, protocol: PROTOCOL_VERSION }
+    }
+    pub fn is_shutdown(&self) -> bool {
+        self.flags & grant_flags::SHUTDOWN != 0
+    }
+}
+
+/// Header of a done sample (federate → clock); with round [`HELLO_ROUND`]
+/// and no entries it is the hello.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auvsim::DoneHeader")]
 pub struct DoneHeader {
-    pub from: FedId,
     pub round: u64,
+    /// The sender's federate id.
+    pub from: u16,
+    pub pad0: u16,
+    /// The sender's [`PROTOCOL_VERSION`].
+    pub protocol: u32,
 }
 
-/// The round number of the start-up hello.
-pub const HELLO_ROUND: u64 = u64::MAX;
+/// Tags of [`WireGrantEntry::kind`].
+pub mod grant_kind {
+    /// Reset for episode (`cell`, `episode`) at time zero; report.
+    pub const BEGIN: u16 = 1;
+    /// Handle everything due at `at`; report.
+    pub const ADVANCE: u16 = 2;
+    /// A fresh process takes over the slot mid-episode at `at`; report.
+    pub const REJOIN: u16 = 3;
+    /// The episode is over: write its statistics. No report.
+    pub const END: u16 = 4;
+    /// The episode failed: write its trace so far, no statistics. No report.
+    pub const ABANDON: u16 = 5;
+}
+
+/// One federate's work for one episode slot in one round.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("auvsim::GrantEntry")]
+pub struct WireGrantEntry {
+    pub at_us: i64,
+    pub at_micro: u32,
+    pub slot: u16,
+    /// [`grant_kind`].
+    pub kind: u16,
+    /// Meaningful for BEGIN and REJOIN only (zero otherwise).
+    pub cell: u32,
+    pub episode: u32,
+}
+
+/// Bits of [`WireReport::flags`].
+pub mod report_flags {
+    /// `next_us`/`next_micro` hold the federate's own next event.
+    pub const HAS_NEXT: u16 = 1;
+    /// Replace this process by a fresh one, which rejoins at `next`.
+    pub const RESTART: u16 = 2;
+    /// It has finished its part of the episode (an AUV at END).
+    pub const FINISHED: u16 = 4;
+    pub const ALL: u16 = HAS_NEXT | RESTART | FINISHED;
+}
+
+/// A federate's answer to a BEGIN, ADVANCE or REJOIN entry.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("auvsim::Report")]
+pub struct WireReport {
+    pub next_us: i64,
+    pub next_micro: u32,
+    pub slot: u16,
+    /// [`report_flags`].
+    pub flags: u16,
+    /// Bit k: it sent messages to federate k in this entry.
+    pub sent_to: u64,
+}
+
+/// A 2-D position, km.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auvsim::Pos")]
+pub struct WirePos {
+    pub x: f64,
+    pub y: f64,
+}
+
+/// Tags of [`WireEnvelope::body`]: which message it is.
+pub mod body_tag {
+    /// AUV → ocean: surfacing at the end of a YOYO dive.
+    pub const SURFACING: u16 = 1;
+    /// Ocean → AUV: where the current left it (`pos`).
+    pub const SURFACED: u16 = 2;
+    /// AUV → wifi: listen for `partner` at `pos` until `time_us` (inclusive).
+    pub const LISTEN: u16 = 3;
+    /// Wifi → AUV: linked with `partner`; the CONNECT completes at `time_us`.
+    pub const LINKED: u16 = 4;
+    /// Wifi → AUV: the listen for `partner` ended without a link.
+    pub const LISTEN_EXPIRED: u16 = 5;
+    /// AUV → satellite: open a session (the uplink fields).
+    pub const SAT_REQUEST: u16 = 6;
+    /// Satellite → planner: the uplink; the session ends at `time_us`.
+    pub const UPLINKED: u16 = 7;
+    /// Satellite → planner: the session of `auv` ends now; reply.
+    pub const SESSION_END: u16 = 8;
+    /// Planner → satellite → AUV: the reply to `auv` (`order`).
+    pub const REPLY: u16 = 9;
+    /// A crashing AUV → planner, wifi, satellite (the log fields).
+    pub const CRASHED: u16 = 10;
+}
+
+/// Tags of [`WireEnvelope::order`] in a REPLY.
+pub mod order_tag {
+    /// Hold: listen for `partner` for `time_us` (W).
+    pub const CONNECT: u16 = 1;
+    /// GOTO `pos`, then listen for `partner` for `time_us` (W).
+    pub const GOTO_CONNECT: u16 = 2;
+    /// Stay surfaced until `time_us`, then go on after the rendezvous.
+    pub const PROCEED_AT: u16 = 3;
+    /// GOTO `pos`, then go on.
+    pub const GOTO_GO_ON: u16 = 4;
+    /// No reply: the session failed.
+    pub const FAILED: u16 = 5;
+    /// To a restarted AUV: its mission log (the log fields).
+    pub const RESUME: u16 = 6;
+}
+
+/// Bits of [`WireEnvelope::flags`] (SAT_REQUEST and UPLINKED).
+pub mod uplink_flags {
+    /// A fresh process asking for its plan and position after a restart.
+    pub const REJOIN: u32 = 1;
+    /// The `failing_*` fields hold the failing rationale.
+    pub const HAS_FAILURE: u32 = 2;
+    pub const ALL: u32 = REJOIN | HAS_FAILURE;
+}
+
+/// Tags of [`WireEnvelope::failing_kind`].
+pub mod rationale_tag {
+    pub const AT: u32 = 1;
+    pub const NEAR: u32 = 2;
+    pub const CANCONNECT: u32 = 3;
+}
+
+/// One message between federates, flat: a routing header, the `body` tag,
+/// and one field group per kind of content. Fields a message does not use
+/// are zero. Which fields each tag uses is in docs/PROTOCOL.md.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("auvsim::Envelope")]
+pub struct WireEnvelope {
+    // Routing and ordering.
+    /// When it was sent; it is delivered at the next microstep.
+    pub sent_us: i64,
+    pub sent_micro: u32,
+    /// Sender's counter within the episode: the last tie-break.
+    pub seq: u32,
+    pub episode: u32,
+    pub slot: u16,
+    pub from: u16,
+    pub to: u16,
+    /// [`body_tag`].
+    pub body: u16,
+    /// [`order_tag`] (REPLY only).
+    pub order: u16,
+    /// The AUV a satellite message is about (SESSION_END, REPLY).
+    pub auv: u16,
+    /// SURFACING: the AUV's count of surfacings, 1-based.
+    pub count: u32,
+    /// [`uplink_flags`].
+    pub flags: u32,
+    /// The one time a message carries (see the tags), µs.
+    pub time_us: i64,
+    /// A partner set: bit k is AUV k.
+    pub partner: u64,
+    /// The one position a message carries (see the tags), km.
+    pub pos: WirePos,
+    // SURFACING: the dive that ends: from `dive_from`, planned to end at
+    // `pos`, `dive_us` long (it began at `sent_us - dive_us`).
+    pub dive_from: WirePos,
+    pub dive_us: i64,
+    // SAT_REQUEST and UPLINKED: the uplink.
+    pub uplink_auv: u16,
+    pub pad0: u16,
+    /// [`rationale_tag`], if `flags` has HAS_FAILURE.
+    pub failing_kind: u32,
+    pub uplink_pos: WirePos,
+    pub failing_target: WirePos,
+    pub failing_partner: u64,
+    /// Rendezvous id of a failing CANCONNECT (u32::MAX otherwise).
+    pub failing_rendezvous: u32,
+    // CRASHED and RESUME: the mission log.
+    pub log_step: u32,
+    pub log_pos: WirePos,
+    pub log_surfacings: u32,
+    pub log_star_draws: u32,
+    pub log_replans: u32,
+    pub log_policy_runs: [u32; 5],
+    pub log_surfaced_km: f64,
+    pub log_submerged_km: f64,
+}
+
+/// One field of a wire type: name, byte offset, byte size, and its scalar
+/// type (`u16`, `f64`, `[u32; 5]` …).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Field {
+    pub name: &'static str,
+    pub offset: usize,
+    pub size: usize,
+    pub ty: &'static str,
+}
+
+/// One wire type: its iceoryx2 type name, size, alignment and fields.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TypeLayout {
+    pub type_name: &'static str,
+    pub size: usize,
+    pub align: usize,
+    pub fields: Vec<Field>,
+}
+
+macro_rules! layout {
+    ($t:ty { $($f:ident : $ty:literal),* $(,)? }) => {{
+        #[allow(unused)]
+        fn size_of_field<T, F>(_: impl Fn(&T) -> &F) -> usize { size_of::<F>() }
+        TypeLayout {
+            // SAFETY: the derive's `type_name` only returns the literal.
+            type_name: unsafe { <$t as ZeroCopySend>::type_name() },
+            size: size_of::<$t>(),
+            align: std::mem::align_of::<$t>(),
+            fields: vec![$(Field {
+                name: stringify!($f),
+                offset: offset_of!($t, $f),
+                size: size_of_field(|v: &$t| &v.$f),
+                ty: $ty,
+            }),*],
+        }
+    }};
+}
+
+/// Every wire type's layout, in the order docs/PROTOCOL.md lists them.
+pub fn layout() -> Vec<TypeLayout> {
+    vec![
+        layout!(GrantHeader { round: "u64", delay_us: "u64", flags: "u32", protocol: "u32" }),
+        layout!(DoneHeader { round: "u64", from: "u16", pad0: "u16", protocol: "u32" }),
+        layout!(WireGrantEntry {
+            at_us: "i64",
+            at_micro: "u32",
+            slot: "u16",
+            kind: "u16",
+            cell: "u32",
+            episode: "u32"
+        }),
+        layout!(WireReport { next_us: "i64", next_micro: "u32", slot: "u16", flags: "u16", sent_to: "u64" }),
+        layout!(WirePos { x: "f64", y: "f64" }),
+        layout!(WireEnvelope {
+            sent_us: "i64",
+            sent_micro: "u32",
+            seq: "u32",
+            episode: "u32",
+            slot: "u16",
+            from: "u16",
+            to: "u16",
+            body: "u16",
+            order: "u16",
+            auv: "u16",
+            count: "u32",
+            flags: "u32",
+            time_us: "i64",
+            partner: "u64",
+            pos: "auvsim::Pos",
+            dive_from: "auvsim::Pos",
+            dive_us: "i64",
+            uplink_auv: "u16",
+            pad0: "u16",
+            failing_kind: "u32",
+            uplink_pos: "auvsim::Pos",
+            failing_target: "auvsim::Pos",
+            failing_partner: "u64",
+            failing_rendezvous: "u32",
+            log_step: "u32",
+            log_pos: "auvsim::Pos",
+            log_surfacings: "u32",
+            log_star_draws: "u32",
+            log_replans: "u32",
+            log_policy_runs: "[u32; 5]",
+            log_surfaced_km: "f64",
+            log_submerged_km: "f64",
+        }),
+        layout!(crate::tap::TapEvent {
+            t_us: "i64",
+            t_micro: "u32",
+            cell: "u32",
+            episode: "u32",
+            fed: "u16",
+            kind: "u16",
+            x: "f64",
+            y: "f64",
+            event: "[u8; 24]",
+            detail: "[u8; 200]",
+        }),
+    ]
+}
+
+/// The layout table as docs/protocol/layout.json holds it.
+pub fn layout_json() -> String {
+    let doc = serde_json::json!({ "protocol": PROTOCOL_VERSION, "types": layout() });
+    serde_json::to_string_pretty(&doc).expect("layout serialises") + "\n"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// No implicit padding anywhere: the fields tile each struct exactly,
+    /// so another language's struct with the same fields matches it.
+    #[test]
+    fn fields_tile_every_struct_without_hidden_padding() {
+        for t in layout() {
+            let mut at = 0;
+            for f in &t.fields {
+                assert_eq!(f.offset, at, "{}.{} starts at {} (expected {at})", t.type_name, f.name, f.offset);
+                at += f.size;
+            }
+            assert_eq!(at, t.size, "{}: fields end at {at}, size {}", t.type_name, t.size);
+            assert_eq!(t.size % t.align, 0, "{}", t.type_name);
+        }
+    }
+
+    /// The checked-in table is what the code says (regenerate with
+    /// `AUVSIM_BLESS=1 cargo test -p auvsim-ipc layout`).
+    #[test]
+    fn layout_json_in_docs_matches_the_code() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/protocol/layout.json");
+        let now = layout_json();
+        if std::env::var_os("AUVSIM_BLESS").is_some() {
+            std::fs::write(path, &now).unwrap();
+        }
+        let kept = std::fs::read_to_string(path).unwrap_or_default();
+        assert!(kept == now, "docs/protocol/layout.json is stale: rerun with AUVSIM_BLESS=1");
+    }
+}

@@ -14,6 +14,7 @@ use auvsim_ipc::wait::WaitMode;
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use output::{human_summary, prepare_out_dir, write_atomic, write_run, RunMeta};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -172,6 +173,40 @@ pub struct ExecArgs {
     /// loop (iceoryx2 only; one episode in flight); lag is reported in timing.json.
     #[arg(long)]
     pub rt_factor: Option<f64>,
+    /// `ROLE=COMMAND`: an outside program plays ROLE (`ocean`, `planner`,
+    /// `wifi`, `satellite`, `auv:N`) instead of the built-in federate; it is
+    /// started with the co-sim's federate arguments appended (docs/PROTOCOL.md).
+    /// Repeatable; overrides the scenario's `[federates]` (iceoryx2 only).
+    #[arg(long = "federate", value_name = "ROLE=COMMAND")]
+    pub federates: Vec<String>,
+}
+
+/// The outside programs of a run: the scenario's `[federates]` (the same in
+/// every cell), then `--federate` flags over them.
+pub fn external_federates(campaign: &Campaign, exec: &ExecArgs) -> Result<BTreeMap<String, String>, Failure> {
+    let mut map = campaign.cells.first().map(|c| c.scenario.federates.clone()).unwrap_or_default();
+    if campaign.cells.iter().any(|c| c.scenario.federates != map) {
+        return Err(bad_input("[federates]: every cell of a campaign must name the same outside programs"));
+    }
+    for flag in &exec.federates {
+        let Some((role, command)) = flag.split_once('=') else {
+            return Err(bad_input(format!(
+                "--federate `{flag}`: expected ROLE=COMMAND (e.g. ocean=\"python3 ocean.py\")"
+            )));
+        };
+        let one = BTreeMap::from([(role.trim().to_string(), command.to_string())]);
+        let checked = auvsim_core::scenario::resolve_federates(one, campaign.max_auvs())
+            .map_err(|e| bad_input(format!("--federate: {}", e.0)))?;
+        map.extend(checked);
+    }
+    if !map.is_empty() && exec.transport != Transport::Iceoryx2 {
+        let names: Vec<&str> = map.keys().map(String::as_str).collect();
+        return Err(bad_input(format!(
+            "outside federates ({}) join through iceoryx2; they need --transport iceoryx2",
+            names.join(", ")
+        )));
+    }
+    Ok(map)
 }
 
 /// What executing a campaign produced.
@@ -193,6 +228,7 @@ pub fn execute(
     let failed = |message: String| Failure { code: EXIT_FAILED, message };
     check_exec(exec)?;
     check_size(campaign)?;
+    let external = external_federates(campaign, exec)?;
     write_atomic(&dir.join("campaign.json"), &campaign.to_json())
         .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
     let prefix = exec.prefix.clone().unwrap_or_else(fresh_prefix);
@@ -243,6 +279,7 @@ pub fn execute(
                 in_flight: exec.in_flight,
                 bin_dir: own_bin_dir(),
                 rt_factor: exec.rt_factor,
+                external: external.clone(),
             };
             let n_auvs = campaign.max_auvs();
             let result = CoSim::run(dir, n_auvs, &opts, interrupted, |p| match p {
@@ -250,7 +287,10 @@ pub fn execute(
                 Progress::Cell(_) => cell_finished(&bar),
             });
             let mut processes = vec!["clock".to_string()];
-            processes.extend(auvsim_core::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));
+            processes.extend(auvsim_core::ids::Role::all(n_auvs).iter().map(|r| match external.get(&r.to_string()) {
+                Some(command) => format!("{r} (outside: {command})"),
+                None => r.to_string(),
+            }));
             let failure = result.err().map(|f| Failure {
                 code: f.stopped_by.map_or(EXIT_FAILED, signals::Stop::exit_code),
                 message: f.message,

@@ -31,6 +31,8 @@ pub struct CoSimOptions {
     pub bin_dir: PathBuf,
     /// `--rt-factor`: keep simulated time at most F × wall time.
     pub rt_factor: Option<f64>,
+    /// Role name → command line of an outside program that plays it.
+    pub external: std::collections::BTreeMap<String, String>,
 }
 
 /// What the clock reports as the run goes.
@@ -190,7 +192,17 @@ impl CoSim {
         }
         let spawn_federate = |role: Role, incarnation: u32| -> Result<Child, RunFailure> {
             // One binary for every federate role; one OS process per federate.
-            let mut cmd = Command::new(binary("auvsim-federate")?);
+            // An outside program gets the same arguments, appended to its
+            // command line by the shell, which it replaces (`exec`), so its
+            // pid is the one supervised and killed.
+            let mut cmd = match opts.external.get(&role.to_string()) {
+                Some(command) => {
+                    let mut c = Command::new("/bin/sh");
+                    c.arg("-c").arg(format!("exec {command} \"$@\"")).arg(role.to_string());
+                    c
+                }
+                None => Command::new(binary("auvsim-federate")?),
+            };
             common(&mut cmd);
             cmd.arg("--role").arg(role.to_string()).arg("--incarnation").arg(incarnation.to_string());
             cmd.stdout(Stdio::null()).spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))

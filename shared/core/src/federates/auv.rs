@@ -664,7 +664,11 @@ impl Auv {
             Activity::Moving { to, submerged: true } => {
                 self.surfacings += 1;
                 self.activity = Activity::Surfacing;
-                out.send(Role::Ocean.id(), Body::Surfacing { target: to.into(), count: self.surfacings });
+                let dive_us = self.scenario.params.travel_us(self.pos.distance(to));
+                out.send(
+                    Role::Ocean.id(),
+                    Body::Surfacing { target: to.into(), count: self.surfacings, from: self.pos.into(), dive_us },
+                );
                 return;
             }
             Activity::Moving { to, submerged: false } => {

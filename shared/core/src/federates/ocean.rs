@@ -29,7 +29,7 @@ impl Federate for Ocean {
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
         for m in inbox {
-            if let Body::Surfacing { target, count } = m.body {
+            if let Body::Surfacing { target, count, .. } = m.body {
                 let Role::Auv(auv) = Role::of(m.from) else {
                     continue;
                 };

@@ -1,0 +1,103 @@
+"""The sans-IO federate interface, as in Rust (`shared/core/src/federate.rs`).
+
+A federate is a deterministic state machine: the host hands it a granted
+instant and the messages due then; it returns messages (through the
+`Outbox`) and its own next event time. No I/O and no clock inside, so the
+same federate runs the same under any scheduling.
+"""
+
+from typing import Optional, Tuple
+
+from . import wire
+
+Instant = Tuple[int, int]  # (microseconds, microstep), ordered as a tuple
+
+
+def schedule(now: Instant, us: int) -> Instant:
+    """When an event due at time `us`, decided now, takes place (as Rust's `Instant::schedule`)."""
+    return (us, 0) if us > now[0] else (now[0], now[1] + 1)
+
+
+class TraceEvent:
+    __slots__ = ("cell", "episode", "t_us", "micro", "fed", "seq", "event", "detail")
+
+    def __init__(self, cell, episode, t_us, micro, fed, seq, event, detail):
+        self.cell, self.episode, self.t_us, self.micro = cell, episode, t_us, micro
+        self.fed, self.seq, self.event, self.detail = fed, seq, event, detail
+
+    def to_json(self) -> dict:
+        return {"cell": self.cell, "episode": self.episode, "t_us": self.t_us, "micro": self.micro,
+                "fed": self.fed, "seq": self.seq, "event": self.event, "detail": self.detail}
+
+
+class Outbox:
+    """What a federate emits while it handles one grant entry."""
+
+    def __init__(self, me: int, slot: int, tracing: bool):
+        self.me, self.slot, self.tracing = me, slot, tracing
+        self.now: Instant = (0, 0)
+        self.cell = 0
+        self.episode = 0
+        self.messages = []
+        self.trace_events = []
+        self._seq = 0
+        self._trace_seq = 0
+
+    def begin_episode(self, cell: int, episode: int) -> None:
+        self.cell, self.episode, self.now = cell, episode, (0, 0)
+        self._seq = 0
+        self._trace_seq = 0
+
+    def send(self, to: int, body: int, **fields) -> wire.WireEnvelope:
+        """Sends message `body` (a `wire` tag) to federate `to`; `fields` set its content."""
+        m = wire.WireEnvelope()
+        m.sent_us, m.sent_micro = self.now
+        m.seq = self._seq
+        m.episode = self.episode
+        m.slot = self.slot
+        setattr(m, "from", self.me)
+        m.to = to
+        m.body = body
+        for k, v in fields.items():
+            if k in ("pos", "dive_from", "uplink_pos", "failing_target", "log_pos"):
+                getattr(m, k).x, getattr(m, k).y = v
+            else:
+                setattr(m, k, v)
+        self._seq += 1
+        self.messages.append(m)
+        return m
+
+    def trace(self, event: str, detail) -> None:
+        """Records a trace event; `detail` may be a callable, called only when tracing."""
+        if not self.tracing:
+            return
+        text = detail() if callable(detail) else detail
+        self.trace_events.append(TraceEvent(self.cell, self.episode, self.now[0], self.now[1],
+                                            self.me, self._trace_seq, event, text))
+        self._trace_seq += 1
+
+
+class Federate:
+    """Subclass this; the host calls these exactly as the Rust hosts call the Rust trait."""
+
+    def begin_episode(self, episode: int, out: Outbox) -> None:
+        """Resets all state for a new episode at time zero; may send messages."""
+
+    def advance(self, inbox: list, out: Outbox) -> None:
+        """Handles everything due at `out.now`: `inbox` (sorted by delivery order) and its own timer."""
+
+    def rejoin(self, episode: int, out: Outbox) -> None:
+        """A fresh process takes over mid-episode at `out.now` (the fault plan's restart)."""
+        self.begin_episode(episode, out)
+
+    def next_event(self) -> Optional[Instant]:
+        """Its own next event, strictly after the instant it was granted, or None."""
+        return None
+
+    def finished(self) -> bool:
+        """Whether it has finished its part of the episode (an AUV at END)."""
+        return False
+
+    def episode_stats(self) -> dict:
+        """The episode's statistics in the part-file form, e.g. {"Ocean": {"surfacings": 3}}."""
+        return "Idle"

@@ -1,0 +1,383 @@
+"""The host loop of an outside federate: speaks the contract of docs/PROTOCOL.md.
+
+It does what `shared/ipc/src/federate_host.rs` does for the built-in
+federates: say hello, wait for each round's grant, hand every entry to the
+federate instance of its episode slot with the messages due for it, publish
+what the federate sent (one sample per receiver), write the part files, and
+report to the clock. Everything the clock or a peer sends is checked on
+receipt; anything wrong ends the process with one message naming the field.
+"""
+
+import argparse
+import ctypes
+import json
+import os
+import sys
+import time
+from typing import Callable, Dict, List, Optional
+
+import iceoryx2 as iox2
+
+from . import campaign as campaign_file
+from . import wire
+from .federate import Federate, Outbox
+
+# Service settings: the same numbers as shared/ipc/src/services.rs (an
+# opener's requirements must not exceed what the creator set).
+QUEUE = 8
+INITIAL_SLICE = 64
+IDLE_CHECK_MS = 50
+
+
+class ProtocolError(Exception):
+    """A sample that breaks the contract."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments the launcher appends to every federate's command line."""
+    parser.add_argument("--run-dir", required=True)
+    parser.add_argument("--prefix", required=True)
+    parser.add_argument("--role", required=True)
+    parser.add_argument("--wait", default="block", choices=["block", "spin", "hybrid"])
+    parser.add_argument("--incarnation", type=int, default=0)
+
+
+def main(make: Callable[[str, "campaign_file.Cell"], Federate], parser: Optional[argparse.ArgumentParser] = None):
+    """Parses the launcher's arguments and runs until the clock says shut down.
+
+    `make(role, cell)` builds a fresh federate for an episode slot of `cell`.
+    On any failure: one line `error: <role> process: <why>` and exit status 1.
+    """
+    parser = parser or argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args()
+    try:
+        Host(args, make).run()
+    except Exception as e:  # every failure is named, never a traceback dump
+        print(f"error: {args.role} process: {e}", file=sys.stderr)
+        sys.exit(1)
+
+
+def _copy_out(sample, t) -> list:
+    """Copies a received slice out of shared memory into ctypes values.
+
+    The element count is the sample header's `number_of_elements`: in the
+    iceoryx2 0.10.0 Python bindings, `payload().len()` of a slice counts bytes.
+    """
+    n = sample.header.number_of_elements
+    size = ctypes.sizeof(t)
+    raw = ctypes.string_at(sample.payload_ptr, n * size) if n else b""
+    return [t.from_buffer_copy(raw, k * size) for k in range(n)]
+
+
+class _Slot:
+    __slots__ = ("cell", "fed", "outbox", "tapped")
+
+    def __init__(self, cell, fed, outbox):
+        self.cell, self.fed, self.outbox, self.tapped = cell, fed, outbox, 0
+
+
+class Parts:
+    """The part files of this process, in the format `shared/ipc/src/parts.rs` reads."""
+
+    def __init__(self, run_dir: str, role: str, incarnation: int, tracing: bool):
+        d = os.path.join(run_dir, "parts")
+        os.makedirs(d, exist_ok=True)
+        stem = role.replace(":", "-") + (f".r{incarnation}" if incarnation else "")
+        self.stats = open(os.path.join(d, f"{stem}.stats.jsonl"), "w", encoding="utf-8")
+        self.trace = open(os.path.join(d, f"{stem}.trace.jsonl"), "w", encoding="utf-8") if tracing else None
+        self.traffic_path = os.path.join(d, f"{stem}.traffic.json")
+        self.dirty = False
+
+    @staticmethod
+    def _line(value) -> str:
+        return json.dumps(value, separators=(",", ":"), ensure_ascii=False, allow_nan=False) + "\n"
+
+    def episode(self, cell: int, episode: int, stats, trace: list, abandoned: bool) -> None:
+        if self.trace is not None:
+            for e in trace:
+                self.trace.write(self._line(e.to_json()))
+        if not abandoned:
+            self.stats.write(self._line({"cell": cell, "episode": episode, "stats": stats}))
+        self.dirty = True
+
+    def flush(self) -> None:
+        """Trace before stats, so a stats line never precedes its trace."""
+        if self.trace is not None:
+            self.trace.flush()
+        self.stats.flush()
+        self.dirty = False
+
+    def finish(self, traffic: dict) -> None:
+        self.flush()
+        with open(self.traffic_path, "w", encoding="utf-8") as f:
+            json.dump(traffic, f)
+
+
+class Host:
+    def __init__(self, args, make):
+        self.args = args
+        self.make = make
+        self.role = args.role
+        self.me = wire.role_id(args.role)
+        self.cells = campaign_file.load(os.path.join(args.run_dir, "campaign.json"))
+        self.n_auvs = max((c.n_auvs for c in self.cells), default=0)
+        self.n_feds = 4 + self.n_auvs
+        if self.me >= self.n_feds:
+            raise ProtocolError(f"the campaign's teams have only {self.n_auvs} AUVs")
+        for c in self.cells:
+            for f in c.scenario.get("faults", []):
+                if f.get("kind") in ("kill", "restart"):
+                    raise ProtocolError(
+                        f"cell {c.index}: the Python SDK does not implement the fault plan's kill and restart "
+                        "delivery rules yet; run this scenario with the built-in federates")
+        self.tracing = any(c.tracing for c in self.cells)
+        self.slots: Dict[int, _Slot] = {}
+        self.mailbox: Dict[int, List[wire.WireEnvelope]] = {}
+        self.inbox_messages = 0
+        self.busy_s = 0.0
+        self.wait_s = 0.0
+
+    # ---- iceoryx2 --------------------------------------------------------
+
+    def _pubsub(self, name: str, t, header, max_publishers: int, max_subscribers: int = 1, buffer: int = QUEUE,
+                safe_overflow: bool = False):
+        b = self.node.service_builder(iox2.ServiceName.new(name)).publish_subscribe(iox2.Slice[t])
+        if header is not None:
+            b = b.user_header(header)
+        b = (b.max_publishers(max_publishers).max_subscribers(max_subscribers).max_nodes(self.n_feds + 3
+             + (8 if name == "auvsim/tap" else 0))
+             .subscriber_max_buffer_size(buffer).subscriber_max_borrowed_samples(2).history_size(0)
+             .enable_safe_overflow(safe_overflow))
+        return b.open_or_create()
+
+    def _event(self, name: str, max_notifiers: int):
+        return (self.node.service_builder(iox2.ServiceName.new(name)).event().max_notifiers(max_notifiers)
+                .max_listeners(1).max_nodes(self.n_feds + 3).open_or_create())
+
+    @staticmethod
+    def _publisher(service):
+        return (service.publisher_builder().initial_max_slice_len(INITIAL_SLICE)
+                .allocation_strategy(iox2.AllocationStrategy.PowerOfTwo)
+                .backpressure_strategy(iox2.BackpressureStrategy.DiscardData).create())
+
+    @staticmethod
+    def _send(publisher, header, items: list, t) -> int:
+        sample = publisher.loan_slice_uninit(len(items))
+        if header is not None:
+            ctypes.memmove(sample.user_header_ptr, ctypes.byref(header), ctypes.sizeof(header))
+        if items:
+            buf = (t * len(items))(*items)
+            ctypes.memmove(sample.payload_ptr, buf, ctypes.sizeof(buf))
+        return sample.assume_init().send()
+
+    def _connect(self):
+        cfg = iox2.config.default()
+        cfg.global_cfg.prefix = iox2.FileName.new(self.args.prefix)
+        self.node = (iox2.NodeBuilder.new().name(iox2.NodeName.new(self.role)).config(cfg)
+                     .signal_handling_mode(iox2.SignalHandlingMode.Disabled).create(iox2.ServiceType.Ipc))
+        if self.args.incarnation > 0:
+            # The process this one replaces was SIGKILLed: free its ports first.
+            iox2.Node.blocking_cleanup_dead_nodes(iox2.ServiceType.Ipc, cfg, iox2.Duration.from_secs(2))
+        slug = self.role.replace(":", "-")
+        self.grant_service = self._pubsub(f"auvsim/grant/{slug}", wire.WireGrantEntry, wire.GrantHeader, 1)
+        self.grants = self.grant_service.subscriber_builder().create()
+        self.grant_event = self._event(f"auvsim/grant/{slug}", 1)
+        self.grant_listener = self.grant_event.listener_builder().create()
+        self.inbox_service = self._pubsub(f"auvsim/inbox/{slug}", wire.WireEnvelope, None, self.n_feds)
+        self.inbox = self.inbox_service.subscriber_builder().create()
+        self.done_service = self._pubsub("auvsim/done", wire.WireReport, wire.DoneHeader, self.n_feds)
+        self.done = self._publisher(self.done_service)
+        self.done_event = self._event("auvsim/done", self.n_feds)
+        self.done_notifier = self.done_event.notifier_builder().create()
+        self.outs = {}
+        self.tap = None
+        if self.tracing:
+            tap = self._pubsub("auvsim/tap", wire.TapEvent, None, self.n_feds, 8, 64, True)
+            self.tap_service = tap
+            self.tap = self._publisher(tap)
+
+    def _out(self, to: int):
+        if to not in self.outs:
+            slug = wire.role_name(to).replace(":", "-")
+            service = self._pubsub(f"auvsim/inbox/{slug}", wire.WireEnvelope, None, self.n_feds)
+            self.outs[to] = (service, self._publisher(service))
+        return self.outs[to][1]
+
+    def _report(self, round_: int, reports: list) -> None:
+        header = wire.DoneHeader(round=round_, pad0=0, protocol=wire.PROTOCOL_VERSION)
+        setattr(header, "from", self.me)
+        reached = self._send(self.done, header, reports, wire.WireReport)
+        if reached != 1:
+            raise ProtocolError("the clock did not receive its report (clock gone or queue full)")
+        if self.args.wait != "spin":
+            self.done_notifier.notify()
+
+    def _wait_grant(self):
+        parent = self._parent
+        while True:
+            sample = self.grants.receive()
+            if sample is not None:
+                header = wire.GrantHeader.from_buffer_copy(ctypes.string_at(sample.user_header_ptr,
+                                                                            ctypes.sizeof(wire.GrantHeader)))
+                entries = _copy_out(sample, wire.WireGrantEntry)
+                return header, entries
+            if self.args.wait == "spin":
+                continue
+            self.grant_listener.try_wait()
+            sample = self.grants.receive()
+            if sample is not None:
+                header = wire.GrantHeader.from_buffer_copy(ctypes.string_at(sample.user_header_ptr,
+                                                                            ctypes.sizeof(wire.GrantHeader)))
+                return header, _copy_out(sample, wire.WireGrantEntry)
+            self.grant_listener.timed_wait(iox2.Duration.from_millis(IDLE_CHECK_MS))
+            if os.getppid() != parent:
+                raise ProtocolError("the launcher is gone, exiting")
+
+    # ---- validation ----------------------------------------------------------
+
+    def _check_message(self, m: wire.WireEnvelope) -> None:
+        sender = m.sender
+        who = f"a malformed message from federate {sender}"
+        if sender >= self.n_feds:
+            raise ProtocolError(f"{who}: field `from` = {sender} is not a federate of this team (0..{self.n_feds})")
+        who = f"a malformed message from {wire.role_name(sender)}"
+        if m.to != self.me:
+            raise ProtocolError(f"{who}: field `to` = {m.to} but the message arrived at {self.role} ({self.me})")
+        if m.body not in wire.BODY_NAMES:
+            raise ProtocolError(f"{who}: field `body` = {m.body} is not a message kind (1..=10)")
+        if not (0 <= m.sent_us <= wire.MAX_SIM_US or m.sent_us == wire.NEVER):
+            raise ProtocolError(f"{who}: field `sent_us` = {m.sent_us} µs is outside 0..=2^53")
+
+    # ---- the loop --------------------------------------------------------
+
+    def _apply(self, entry: wire.WireGrantEntry, inbound: list, sent: list):
+        slot = entry.slot
+        at = (entry.at_us, entry.at_micro)
+        if entry.kind in (wire.BEGIN, wire.REJOIN):
+            if entry.cell >= len(self.cells):
+                raise ProtocolError(f"a grant for cell {entry.cell}: the campaign has {len(self.cells)} cells")
+            cell = self.cells[entry.cell]
+            inst = self.slots.get(slot)
+            if entry.kind == wire.REJOIN or inst is None or inst.cell != entry.cell:
+                inst = _Slot(entry.cell, self.make(self.role, cell), Outbox(self.me, slot, cell.tracing))
+                self.slots[slot] = inst
+            inst.outbox.begin_episode(entry.cell, entry.episode)
+            inst.tapped = 0
+            if entry.kind == wire.BEGIN:
+                inst.fed.begin_episode(entry.episode, inst.outbox)
+            else:
+                inst.outbox.now = at
+                inst.fed.rejoin(entry.episode, inst.outbox)
+        inst = self.slots.get(slot)
+        if inst is None:
+            raise ProtocolError(f"a grant for slot {slot}, which no BEGIN started")
+        if entry.kind == wire.ADVANCE:
+            inst.outbox.now = at
+            inst.fed.advance(inbound, inst.outbox)
+        elif entry.kind in (wire.END, wire.ABANDON):
+            abandoned = entry.kind == wire.ABANDON
+            stats = "Idle" if abandoned else inst.fed.episode_stats()
+            self.parts.episode(inst.cell, inst.outbox.episode, stats, inst.outbox.trace_events, abandoned)
+            if self.tap is not None and self.role == "planner":
+                self._tap_end(inst, at, abandoned)
+            inst.outbox.trace_events = []
+            return None
+        elif entry.kind not in (wire.BEGIN, wire.REJOIN):
+            raise ProtocolError(f"a malformed grant from the clock: field `kind` = {entry.kind} is not a grant kind")
+        if self.tap is not None:
+            self._tap_trace(inst)
+        nxt = inst.fed.next_event()
+        report = wire.WireReport(slot=slot, flags=0, sent_to=0)
+        if nxt is not None:
+            if tuple(nxt) <= at:
+                raise ProtocolError(f"the federate asked for its next event at {tuple(nxt)}, not after {at}")
+            report.next_us, report.next_micro = nxt
+            report.flags |= wire.HAS_NEXT
+        if inst.fed.finished():
+            report.flags |= wire.FINISHED
+        for m in inst.outbox.messages:
+            report.sent_to |= 1 << m.to
+        sent.extend(inst.outbox.messages)
+        inst.outbox.messages = []
+        return report
+
+    def _tap_trace(self, inst: _Slot) -> None:
+        for e in inst.outbox.trace_events[inst.tapped:]:
+            t = wire.TapEvent(t_us=e.t_us, t_micro=e.micro, cell=e.cell, episode=e.episode, fed=e.fed,
+                              kind=wire.TAP_TRACE, x=float("nan"), y=float("nan"))
+            t.event[:] = bytes(e.event.encode()[:23]).ljust(24, b"\0")
+            t.detail[:] = bytes(e.detail.encode()[:199]).ljust(200, b"\0")
+            self.tap_batch.append(t)
+        inst.tapped = len(inst.outbox.trace_events)
+
+    def _tap_end(self, inst: _Slot, at, abandoned: bool) -> None:
+        t = wire.TapEvent(t_us=at[0], t_micro=at[1], cell=inst.cell, episode=inst.outbox.episode, fed=self.me,
+                          kind=wire.TAP_EPISODE_END, x=float("nan"), y=float("nan"))
+        t.event[:] = b"episode_end".ljust(24, b"\0")
+        t.detail[:] = (b"abandoned" if abandoned else b"completed").ljust(200, b"\0")
+        self.tap_batch.append(t)
+
+    def run(self) -> None:
+        self._parent = os.getppid()
+        self._connect()
+        self.parts = Parts(self.args.run_dir, self.role, self.args.incarnation, self.tracing)
+        self.tap_batch = []
+        self._report(wire.HELLO_ROUND, [])
+        t_mark = time.perf_counter()
+        while True:
+            header, entries = self._wait_grant()
+            now = time.perf_counter()
+            self.wait_s += now - t_mark
+            t_mark = now
+            if header.protocol != wire.PROTOCOL_VERSION:
+                raise ProtocolError(f"the clock speaks auvsim protocol {header.protocol}, "
+                                    f"this federate speaks {wire.PROTOCOL_VERSION}")
+            if header.flags & wire.SHUTDOWN:
+                self.busy_s += time.perf_counter() - t_mark
+                cpu = time.process_time()
+                self.parts.finish({"inbox_messages": self.inbox_messages,
+                                   "timing": {"name": self.role, "busy_s": self.busy_s, "wait_s": self.wait_s,
+                                              "cpu_s": cpu}})
+                self._report(header.round, [])
+                return
+            while True:
+                sample = self.inbox.receive()
+                if sample is None:
+                    break
+                for m in _copy_out(sample, wire.WireEnvelope):
+                    self._check_message(m)
+                    self.mailbox.setdefault(m.slot, []).append(m)
+            reports, sent = [], []
+            for entry in entries:
+                at = (entry.at_us, entry.at_micro)
+                inbound = []
+                if entry.kind in (wire.ADVANCE, wire.REJOIN):
+                    waiting = self.mailbox.get(entry.slot, [])
+                    inbound = [m for m in waiting if m.delivery() <= at]
+                    self.mailbox[entry.slot] = [m for m in waiting if m.delivery() > at]
+                    inbound.sort(key=wire.WireEnvelope.order_key)
+                    for m in inbound:
+                        if m.delivery() < at:
+                            raise ProtocolError(
+                                f"a message from {wire.role_name(m.sender)} ({m.name()}) was sent at {m.sent}, "
+                                f"before the instant it could reach {self.role} ({at}): field `sent_us` is a time "
+                                "in the past")
+                self.inbox_messages += len(inbound)
+                r = self._apply(entry, inbound, sent)
+                if r is not None:
+                    reports.append(r)
+            for to in sorted({m.to for m in sent}):
+                group = [m for m in sent if m.to == to]
+                if self._send(self._out(to), None, group, wire.WireEnvelope) != 1:
+                    raise ProtocolError(f"messages to {wire.role_name(to)} were not delivered (inbox full or gone)")
+            if self.tap is not None and self.tap_batch:
+                self._send(self.tap, None, self.tap_batch, wire.TapEvent)
+                self.tap_batch = []
+            if self.parts.dirty:
+                self.parts.flush()
+            if header.delay_us > 0:
+                time.sleep(header.delay_us / 1e6)
+            self.busy_s += time.perf_counter() - t_mark
+            t_mark = time.perf_counter()
+            self._report(header.round, reports)

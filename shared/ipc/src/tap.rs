@@ -1,0 +1,190 @@
+//! The live tap: a read-only telemetry service (`auvsim/tap`) that any
+//! number of outside processes may open while a run goes (`auvsim watch`,
+//! the Python SDK's `auvsim_fed.tap`).
+//!
+//! Every federate process publishes, after each round in which it traced
+//! something, one slice of [`TapEvent`]s: its trace events of that round
+//! (vehicle moves and surfacings with positions, rationale failures, policy
+//! runs, links, satellite sessions, episode ends). The service is bounded
+//! and lossy by design: a reader's queue holds [`READER_QUEUE`] samples and
+//! the oldest is overwritten when a reader falls behind (iceoryx2's safe
+//! overflow), and the publisher never waits, so a slow, absent or stuck
+//! reader can neither slow the run nor change it. The tap carries what the
+//! trace carries, so it is on exactly when the run traces.
+
+use crate::services::Srv;
+use crate::Ctx;
+use auvsim_core::federate::TraceEvent;
+use auvsim_core::host::Finished;
+use auvsim_core::ids::FedId;
+use auvsim_core::time::Instant;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+pub const TAP: &str = "auvsim/tap";
+
+/// Readers that may be attached at once.
+pub const MAX_READERS: usize = 8;
+
+/// Samples a reader's queue holds before the oldest is overwritten.
+pub const READER_QUEUE: usize = 64;
+
+/// Tags of [`TapEvent::kind`].
+pub mod tap_kind {
+    /// A trace event; `x`, `y` are the position its detail names (NaN if none).
+    pub const TRACE: u16 = 1;
+    /// An episode ended (from the planner: one per episode); `detail` is
+    /// `completed` or `abandoned`.
+    pub const EPISODE_END: u16 = 2;
+}
+
+/// One telemetry record, with fixed-size, NUL-padded UTF-8 text (cut at a
+/// character boundary when longer).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("auvsim::TapEvent")]
+pub struct TapEvent {
+    pub t_us: i64,
+    pub t_micro: u32,
+    pub cell: u32,
+    pub episode: u32,
+    /// The federate id it comes from.
+    pub fed: u16,
+    /// [`tap_kind`].
+    pub kind: u16,
+    pub x: f64,
+    pub y: f64,
+    /// The trace event's name (`surfaced`, `policy`, `linked`, …).
+    pub event: [u8; 24],
+    pub detail: [u8; 200],
+}
+
+/// Copies `s` into a NUL-padded buffer, cutting at a character boundary.
+fn text<const N: usize>(s: &str) -> [u8; N] {
+    let mut buf = [0u8; N];
+    let mut end = s.len().min(N - 1);
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    buf[..end].copy_from_slice(&s.as_bytes()[..end]);
+    buf
+}
+
+/// The first `(x, y)` pair a detail text names, as the trace writes them.
+fn first_position(detail: &str) -> Option<(f64, f64)> {
+    let open = detail.find('(')?;
+    let rest = &detail[open + 1..];
+    let close = rest.find(')')?;
+    let (x, y) = rest[..close].split_once(',')?;
+    Some((x.trim().parse().ok()?, y.trim().parse().ok()?))
+}
+
+impl TapEvent {
+    pub fn of(e: &TraceEvent) -> TapEvent {
+        let (x, y) = first_position(&e.detail).unwrap_or((f64::NAN, f64::NAN));
+        TapEvent {
+            t_us: e.t_us,
+            t_micro: e.micro,
+            cell: e.cell,
+            episode: e.episode,
+            fed: e.fed.0,
+            kind: tap_kind::TRACE,
+            x,
+            y,
+            event: text(&e.event),
+            detail: text(&e.detail),
+        }
+    }
+
+    pub fn episode_end(f: &Finished, at: Instant, fed: FedId) -> TapEvent {
+        TapEvent {
+            t_us: at.us,
+            t_micro: at.micro,
+            cell: f.cell,
+            episode: f.episode,
+            fed: fed.0,
+            kind: tap_kind::EPISODE_END,
+            x: f64::NAN,
+            y: f64::NAN,
+            event: text("episode_end"),
+            detail: text(if f.abandoned { "abandoned" } else { "completed" }),
+        }
+    }
+
+    pub fn event_str(&self) -> String {
+        until_nul(&self.event)
+    }
+
+    pub fn detail_str(&self) -> String {
+        until_nul(&self.detail)
+    }
+}
+
+fn until_nul(b: &[u8]) -> String {
+    let end = b.iter().position(|c| *c == 0).unwrap_or(b.len());
+    String::from_utf8_lossy(&b[..end]).into_owned()
+}
+
+/// Opens (or creates) the tap service with the run's settings.
+pub fn service(node: &Node<Srv>, n_feds: usize) -> anyhow::Result<PubSubFactory<Srv, [TapEvent], ()>> {
+    node.service_builder(&ServiceName::new(TAP).ctx("service name")?)
+        .publish_subscribe::<[TapEvent]>()
+        .max_publishers(n_feds)
+        .max_subscribers(MAX_READERS)
+        .max_nodes(n_feds + 3 + MAX_READERS)
+        .subscriber_max_buffer_size(READER_QUEUE)
+        .subscriber_max_borrowed_samples(2)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .ctx(TAP)
+}
+
+/// A federate's tap end.
+pub struct TapWriter {
+    publisher: Publisher<Srv, [TapEvent], ()>,
+    batch: Vec<TapEvent>,
+}
+
+impl TapWriter {
+    pub fn create(factory: &PubSubFactory<Srv, [TapEvent], ()>) -> anyhow::Result<Self> {
+        Ok(TapWriter { publisher: crate::services::slice_publisher(factory)?, batch: Vec::new() })
+    }
+
+    pub fn push(&mut self, e: TapEvent) {
+        self.batch.push(e);
+    }
+
+    pub fn record(&mut self, events: &[TraceEvent]) {
+        self.batch.extend(events.iter().map(TapEvent::of));
+    }
+
+    /// Publishes what was recorded this round; reaching no reader is fine.
+    pub fn publish(&mut self) -> anyhow::Result<()> {
+        if !self.batch.is_empty() {
+            crate::services::send_slice(&self.publisher, (), &self.batch)?;
+            self.batch.clear();
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_is_cut_at_a_character_boundary_and_nul_padded() {
+        let b: [u8; 6] = text("ab€cd");
+        assert_eq!(until_nul(&b), "ab€");
+        let b: [u8; 4] = text("abcdef");
+        assert_eq!(until_nul(&b), "abc");
+    }
+
+    #[test]
+    fn positions_are_read_from_the_detail() {
+        assert_eq!(first_position("at (0.500000, -1.250000)"), Some((0.5, -1.25)));
+        assert_eq!(first_position("CONNECT with auv:2 complete"), None);
+    }
+}

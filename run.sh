@@ -12,11 +12,22 @@
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 
+# The Python SDK's venv (.venv), for federates written in Python
+# (docs/PROTOCOL.md); the Rust co-sim runs without it.
+python_venv() {
+    [[ -n "${AUVSIM_NO_PYTHON:-}" ]] && return 0
+    "$here/python/setup-venv.sh" --quiet ||
+        echo "warning: could not set up the Python venv (.venv); Python federates and their tests are unavailable" >&2
+}
+
 if [[ "${1:-}" == "test" ]]; then
     shift
     cd "$here"
+    python_venv
     exec cargo test --workspace --release "$@"
 fi
+
+python_venv
 
 (cd "$here" && cargo build --release --workspace --bins --quiet)
 bin="$here/target/release/auvsim"

@@ -47,6 +47,9 @@ pub fn process_main() {
     let args = <FederateArgs as clap::Parser>::parse();
     if let Err(e) = run(&args) {
         eprintln!("error: {} process: {e:#}", args.role);
+        // For the launcher's message (best effort: the folder may be gone).
+        let path = crate::parts::federate_error_path(&args.run_dir, args.role, args.incarnation);
+        let _ = std::fs::write(path, format!("{e:#}"));
         std::process::exit(1);
     }
 }

@@ -155,6 +155,11 @@ pub fn read_clock_report(run_dir: &Path) -> Option<ClockReport> {
     serde_json::from_slice(&fs::read(parts_dir(run_dir).join("clock.json")).ok()?).ok()
 }
 
+/// Where a federate process writes why it failed (the launcher names it).
+pub fn federate_error_path(run_dir: &Path, role: Role, incarnation: u32) -> PathBuf {
+    parts_dir(run_dir).join(format!("{}.error", file_stem(role, incarnation)))
+}
+
 pub fn clock_error_path(run_dir: &Path) -> PathBuf {
     parts_dir(run_dir).join("clock.error")
 }

@@ -319,11 +319,16 @@ impl CoSim {
             for p in &mut cosim.procs[1..] {
                 if let Some(status) = p.child.try_wait().map_err(|e| fail(e.to_string()))? {
                     if !status.success() && !p.faulted {
+                        let why = p.name.parse::<Role>().ok().and_then(|r| {
+                            let path = auvsim_ipc::parts::federate_error_path(run_dir, r, p.incarnation);
+                            std::fs::read_to_string(path).ok()
+                        });
                         died = Some(format!(
-                            "process {} (pid {}) {} during the run",
+                            "process {} (pid {}) {} during the run{}",
                             p.name,
                             p.child.id(),
-                            describe_status(status)
+                            describe_status(status),
+                            why.map(|w| format!(": {}", w.trim())).unwrap_or_default()
                         ));
                         break;
                     }

@@ -1,0 +1,51 @@
+"""The scripted ocean, made to break the contract on purpose (tests/federation.rs).
+
+    misbehaving_ocean.py --mode MODE [co-sim arguments]
+
+MODE, each at the first surfacing unless said otherwise:
+- `die`: the process SIGKILLs itself;
+- `hang`: it stops answering (sleeps for an hour);
+- `nan`: its reply carries a position of NaN;
+- `tag`: its reply carries an unknown message tag;
+- `version`: it speaks protocol 99 from its hello on.
+"""
+
+import argparse
+import os
+import signal
+import sys
+import time
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "examples", "python"))
+
+from auvsim_fed import wire  # noqa: E402
+from auvsim_fed.host import main  # noqa: E402
+from ocean import ScriptedOcean  # noqa: E402
+
+
+class Misbehaving(ScriptedOcean):
+    def __init__(self, scenario, mode):
+        super().__init__(scenario)
+        self.mode = mode
+
+    def advance(self, inbox, out):
+        surfacing = any(m.body == wire.SURFACING for m in inbox)
+        if surfacing and self.mode == "die":
+            os.kill(os.getpid(), signal.SIGKILL)
+        if surfacing and self.mode == "hang":
+            time.sleep(3600)
+        super().advance(inbox, out)
+        for m in out.messages:
+            if self.mode == "nan":
+                m.pos.x = float("nan")
+            if self.mode == "tag":
+                m.body = 77
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--mode", required=True, choices=["die", "hang", "nan", "tag", "version"])
+    mode = parser.parse_known_args()[0].mode
+    if mode == "version":
+        wire.PROTOCOL_VERSION = 99
+    main(lambda role, cell: Misbehaving(cell.scenario, mode), parser)

@@ -1,0 +1,171 @@
+//! The open federation (docs/PROTOCOL.md): federates written elsewhere join
+//! a run through the published contract, give the same bytes as the
+//! built-in ones, and are named and cleaned up like them when they break it.
+//!
+//! The Python tests need the project's venv (`python/setup-venv.sh`, which
+//! `./run.sh` and `.ci/run` run). Without it they say so and pass, unless
+//! `AUVSIM_REQUIRE_PYTHON=1` (set by `.ci/run`), which makes a missing venv
+//! a failure.
+
+mod common;
+
+use auvsim_ipc::cleanup::files_with_prefix;
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The venv's python, or `None` (with the reason printed) when there is none.
+fn python() -> Option<PathBuf> {
+    let py = repo().join(".venv/bin/python");
+    let ok = py.exists()
+        && Command::new(&py).args(["-c", "import iceoryx2, auvsim_fed"]).output().is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(py);
+    }
+    assert!(
+        std::env::var_os("AUVSIM_REQUIRE_PYTHON").is_none(),
+        "AUVSIM_REQUIRE_PYTHON is set but {} cannot import the SDK (run python/setup-venv.sh)",
+        py.display()
+    );
+    eprintln!("skipped: no Python venv with the SDK at {} (run python/setup-venv.sh)", py.display());
+    None
+}
+
+fn scripted() -> String {
+    repo().join("configs/scripted-current.toml").to_string_lossy().into_owned()
+}
+
+fn run(out: &Path, extra: &[&str]) -> std::process::Output {
+    let scenario = scripted();
+    let mut args = vec!["run", &scenario, "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    Command::new(bin_dir().join("auvsim")).args(&args).current_dir(repo()).output().expect("run auvsim")
+}
+
+#[test]
+fn the_layout_table_is_checked_from_python_too() {
+    let Some(py) = python() else { return };
+    let o = Command::new(py)
+        .args(["-m", "unittest", "discover", "-s", "python/tests", "-p", "test_*.py"])
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "python layout tests failed: {}", stderr(&o));
+}
+
+#[test]
+fn the_python_scripted_ocean_gives_the_rust_oceans_bytes() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let (rust, python) = (tmp.path().join("rust"), tmp.path().join("python"));
+    let o = run(&rust, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ocean = format!("ocean={} examples/python/ocean.py", py.display());
+    let o = run(&python, &["--federate", &ocean]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for file in ["episodes.csv", "trace.jsonl"] {
+        let (a, b) = (std::fs::read(rust.join(file)).unwrap(), std::fs::read(python.join(file)).unwrap());
+        assert!(a == b, "{file} differs between the Rust and the Python ocean");
+    }
+    assert_eq!(summary(&rust)["trace_hash"], summary(&python)["trace_hash"]);
+    // The scenario does displace: the comparison is not of two empty oceans.
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("displaced by (0.128000, -0.031000) km"), "the scripted current did not act");
+}
+
+/// A Python ocean that breaks the contract (python/tests/misbehaving_ocean.py)
+/// ends the run with exit 1 and one final message naming what went wrong;
+/// nothing of the run is left.
+fn misbehaves(mode: &str, needles: &[&str]) {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let prefix = format!("auvsimtest_fed_{mode}_{}_", std::process::id());
+    let ocean = format!("ocean={} python/tests/misbehaving_ocean.py --mode {mode}", py.display());
+    let started = std::time::Instant::now();
+    let o = run(&tmp.path().join("out"), &["--federate", &ocean, "--prefix", &prefix, "--round-timeout-ms", "1000"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{mode}: {err}");
+    let last = err.lines().rfind(|l| l.starts_with("error: ")).unwrap_or_default();
+    for n in needles {
+        assert!(last.contains(n), "{mode}: expected `{n}` in the final message: {err}");
+    }
+    assert!(started.elapsed() < DETECTION, "{mode}: took {:?}", started.elapsed());
+    assert_eq!(files_with_prefix(&prefix), Vec::<PathBuf>::new(), "{mode}: shared-memory files left");
+    assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new(), "{mode}: processes left");
+}
+
+#[test]
+fn a_killed_python_federate_is_named() {
+    misbehaves("die", &["process ocean", "killed (SIGKILL)"]);
+}
+
+#[test]
+fn a_hung_python_federate_is_caught_by_the_watchdog() {
+    misbehaves("hang", &["ocean did not answer within 1000 ms"]);
+}
+
+#[test]
+fn a_python_federate_sending_a_non_finite_position_is_named_with_the_field() {
+    misbehaves("nan", &["malformed message from ocean", "field `pos`", "not a finite position"]);
+}
+
+#[test]
+fn a_python_federate_sending_an_unknown_tag_is_named_with_the_field() {
+    misbehaves("tag", &["malformed message from ocean", "field `body` = 77"]);
+}
+
+#[test]
+fn a_python_federate_speaking_another_protocol_version_is_named_with_both_versions() {
+    misbehaves("version", &["ocean speaks auvsim protocol 99", "this clock speaks protocol 1"]);
+}
+
+#[test]
+fn the_gyre_ocean_moves_vehicles_the_built_in_ocean_cannot() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("gyre");
+    let ocean = format!("ocean={} examples/python/gyre_ocean.py --amplitude 2e-5", py.display());
+    let o = run(&out, &["--federate", &ocean]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let trace = std::fs::read_to_string(out.join("trace.jsonl")).unwrap();
+    let drifts: Vec<&str> = trace.lines().filter(|l| l.contains("double gyre over a")).collect();
+    assert!(!drifts.is_empty(), "no gyre drift traced");
+    assert!(drifts.iter().all(|l| !l.contains("displaced by (0.000000, 0.000000)")), "a dive without drift");
+    // A current that depends on where and when: the surfacings differ.
+    let distinct: std::collections::BTreeSet<&str> =
+        drifts.iter().filter_map(|l| l.split("displaced by ").nth(1)).collect();
+    assert!(distinct.len() > 1, "every dive drifted the same: {distinct:?}");
+}
+
+#[test]
+fn outside_federates_are_refused_where_they_cannot_work() {
+    let s = scripted();
+    refused(&["run", &s, "--federate", "boat=python3 x.py"], "unknown federate `boat`");
+    refused(&["run", &s, "--federate", "auv:9=python3 x.py"], "only 2 AUVs");
+    refused(&["run", &s, "--federate", "ocean"], "expected ROLE=COMMAND");
+    refused(&["run", &s, "--federate", "ocean= "], "the command is empty");
+    refused(&["run", &s, "--transport", "inproc", "--federate", "ocean=python3 x.py"], "need --transport iceoryx2");
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, "[federates]\nsubmarine = \"python3 x.py\"\n").unwrap();
+    refused(&["run", bad.to_str().unwrap()], "federates.submarine");
+}
+
+#[test]
+fn a_scenario_can_name_an_outside_federate() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(scripted()).unwrap().replace("file = \"table1.plan\"", "");
+    let plan = std::fs::read_to_string(repo().join("configs/table1.plan")).unwrap();
+    let scenario =
+        format!("{text}\n[federates]\nocean = \"{} {}/examples/python/ocean.py\"\n", py.display(), repo().display())
+            .replace("[plan]\n", &format!("[plan]\ninline = \"\"\"\n{plan}\"\"\"\n"));
+    let out = run_scenario(tmp.path(), "outside", &scenario, &[]);
+    let s = summary(&out);
+    let procs = s["processes"].to_string();
+    assert!(procs.contains("ocean (outside: "), "{procs}");
+}

@@ -50,6 +50,11 @@ pub struct BenchArgs {
     /// Instead (or with --scaling): the lock-step peer benchmark against HELICS, N = 2 … 32.
     #[arg(long)]
     pub peer: bool,
+    /// Instead: a Python ocean (examples/python/ocean.py, the project venv)
+    /// against the built-in Rust ocean on configs/scripted-current.toml,
+    /// alternating, `--episodes` each: round cost and episodes/s.
+    #[arg(long)]
+    pub federation: bool,
     /// HELICS core types the peer benchmark runs (`bench/helics/lockstep.py --list-cores`).
     #[arg(long, value_delimiter = ',', default_value = "zmq,tcp,tcp_ss,ipc,inproc")]
     pub helics_cores: Vec<String>,
@@ -182,6 +187,9 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     if args.scaling || args.peer {
         return studies(args, &dir, interrupted);
     }
+    if args.federation {
+        return crate::federation::run(args.episodes, &dir, interrupted);
+    }
 
     // In-process throughput.
     let mut s = base.clone();
@@ -214,7 +222,7 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
         let cosim = |k: usize, tag: &str| -> Result<(f64, ClockReport), Failure> {
             let run_dir = dir.join(format!("cosim-{}-{tag}", mode.name()));
             let campaign = auvsim_core::campaign::Campaign::single(Arc::new(s.clone()));
-            crate::timed::timed_cosim(&run_dir, &campaign, mode, k, interrupted)
+            crate::timed::timed_cosim(&run_dir, &campaign, mode, k, &Default::default(), interrupted)
         };
         let (wall1, report1) = cosim(1, "k1")?;
         let round = report1.round_latency_us.ok_or_else(|| failed("no rounds measured"))?;

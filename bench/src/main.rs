@@ -2,6 +2,7 @@
 //! the user's CLI. See BENCHMARKS.md and docs/TIMING.md.
 
 mod bench;
+mod federation;
 mod pingpong;
 mod scaling;
 mod timed;

@@ -97,7 +97,8 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                 s.set_episodes(episodes).map_err(|e| Failure { code: auvsim_launch::EXIT_FAILED, message: e.0 })?;
                 let run_dir = dir.join(format!("scaling-n{n}-{}-k{k}", wait.name()));
                 let campaign = auvsim_core::campaign::Campaign::single(Arc::new(s));
-                let (wall_s, report) = crate::timed::timed_cosim(&run_dir, &campaign, wait, k, interrupted)?;
+                let (wall_s, report) =
+                    crate::timed::timed_cosim(&run_dir, &campaign, wait, k, &Default::default(), interrupted)?;
                 row.wall_s = wall_s;
                 row.clock_rounds = report.traffic.clock_rounds;
                 // Rounds per second of round time: process start-up is not a round.

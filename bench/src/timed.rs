@@ -18,6 +18,7 @@ pub fn timed_cosim(
     campaign: &auvsim_core::campaign::Campaign,
     wait: WaitMode,
     in_flight: usize,
+    external: &std::collections::BTreeMap<String, String>,
     interrupted: &Arc<AtomicBool>,
 ) -> Result<(f64, ClockReport), Failure> {
     std::fs::create_dir_all(run_dir).map_err(|e| fail(e.to_string()))?;
@@ -30,7 +31,7 @@ pub fn timed_cosim(
         in_flight,
         bin_dir: own_bin_dir(),
         rt_factor: None,
-        external: Default::default(),
+        external: external.clone(),
     };
     let t0 = std::time::Instant::now();
     CoSim::run(run_dir, campaign.max_auvs(), &opts, interrupted, |_| {}).map_err(|f| fail(f.message))?;

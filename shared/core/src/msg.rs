@@ -90,6 +90,10 @@ pub enum Order {
     Failed,
     /// To a restarted AUV: where it is and where its plan resumes.
     Resume { log: MissionLog },
+    /// Hold by satellite (`[readings] eq5_hold = "satellite"`, docs/DECISIONS.md
+    /// 61): call the planner again from here; that call is answered once every
+    /// partner has reported from P.
+    CallAgain,
 }
 
 /// The content of a message.

@@ -159,8 +159,19 @@ pub struct ReadingsFile {
     /// or `variance` (km², sd = its square root).
     pub variance_as: Option<String>,
     /// How the planner holds the AUV that waits at P in eq. 5's case:
-    /// `connect` (MODEL.md §7); `satellite` is refused (not implemented).
+    /// `connect` (MODEL.md §7) or `satellite` (a second call).
     pub eq5_hold: Option<String>,
+}
+
+/// How the planner holds an AUV that has reported from P while a partner has
+/// not (MODEL.md §7 case 2; docs/DECISIONS.md 61).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub enum Eq5Hold {
+    /// A wifi CONNECT of W (MODEL.md §7).
+    #[default]
+    Connect,
+    /// A second satellite call, answered once every partner has reported.
+    Satellite,
 }
 
 /// How the paper's "variance" numbers are read (docs/DECISIONS.md 60).
@@ -179,6 +190,7 @@ pub struct Readings {
     /// R-STAR-GOTO's radius, km; `None`: the wifi range R.
     pub star_radius_km: Option<f64>,
     pub variance_as: VarianceAs,
+    pub eq5_hold: Eq5Hold,
 }
 
 impl Readings {
@@ -205,16 +217,14 @@ fn resolve_readings(r: ReadingsFile) -> Result<Readings, ScenarioError> {
             return Err(bad(format!("readings.variance_as: `{other}` (expected sd or variance)")));
         }
     };
-    match r.eq5_hold.as_deref() {
-        None | Some("connect") => {}
-        Some("satellite") => {
-            return Err(bad(
-                "readings.eq5_hold: `satellite` is not implemented (docs/DECISIONS.md 61); only `connect` is",
-            ))
+    let eq5_hold = match r.eq5_hold.as_deref() {
+        None | Some("connect") => Eq5Hold::Connect,
+        Some("satellite") => Eq5Hold::Satellite,
+        Some(other) => {
+            return Err(bad(format!("readings.eq5_hold: `{other}` (expected connect or satellite)")));
         }
-        Some(other) => return Err(bad(format!("readings.eq5_hold: `{other}` (expected connect)"))),
-    }
-    Ok(Readings { star_radius_km, variance_as })
+    };
+    Ok(Readings { star_radius_km, variance_as, eq5_hold })
 }
 
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
@@ -658,7 +668,9 @@ impl Scenario {
                     }
                     .into(),
                 ),
-                eq5_hold: None,
+                // Echoed only when not the default, so the files of the
+                // other readings' runs stay as they were.
+                eq5_hold: (self.readings.eq5_hold == Eq5Hold::Satellite).then(|| "satellite".into()),
             }),
             faults: (!self.fault_files.is_empty()).then(|| self.fault_files.clone()),
         }

@@ -53,6 +53,15 @@ pub fn later(t: Micros, d: Micros) -> Micros {
     }
 }
 
+/// The time from `from` to `to` (`to − from`): zero if `to` is not later,
+/// [`NEVER`] once either is (checked, never wrapping).
+pub fn elapsed(from: Micros, to: Micros) -> Micros {
+    if from == NEVER || to == NEVER {
+        return NEVER;
+    }
+    to.checked_sub(from).map_or(NEVER, |d| d.max(0))
+}
+
 /// Whether `t` is a representable simulated time.
 pub fn representable(t: Micros) -> bool {
     (0..=MAX_SIM_US).contains(&t)
@@ -139,6 +148,11 @@ mod tests {
         assert_eq!(later(Micros::MAX - 1, Micros::MAX - 1), NEVER);
         assert_eq!(later(5, 7), 12);
         assert_eq!(Instant::new(0, u32::MAX).next_micro().micro, u32::MAX);
+        assert_eq!(elapsed(5, 12), 7);
+        assert_eq!(elapsed(12, 5), 0);
+        assert_eq!(elapsed(NEVER, 5), NEVER);
+        assert_eq!(elapsed(5, NEVER), NEVER);
+        assert_eq!(elapsed(Micros::MIN, MAX_SIM_US), NEVER);
     }
 
     #[test]

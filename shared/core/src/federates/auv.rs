@@ -491,6 +491,9 @@ impl Auv {
                     }
                     Order::ProceedAt { t_rel_us } => (vec![Op::HoldUntil(t_rel_us)], true),
                     Order::GotoGoOn { target } => (vec![Op::Goto(target.into())], true),
+                    // Hold by satellite (docs/DECISIONS.md 61): the reply to
+                    // this second call replaces the program.
+                    Order::CallAgain => (vec![Op::Satellite], false),
                     Order::Failed => unreachable!("handled above"),
                     Order::Resume { .. } => unreachable!("the planner resumes only a rejoining AUV"),
                 };

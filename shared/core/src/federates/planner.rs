@@ -4,16 +4,21 @@
 //! of each such member's latest session, and until when it ordered each member
 //! to hold. The uplink is recorded when the session starts; the reply is decided
 //! from what the planner knows when the session ends.
+//!
+//! Under `[readings] eq5_hold = "satellite"` (docs/DECISIONS.md 61) the hold
+//! is a second call (`Order::CallAgain`), and the planner answers that call
+//! only once every partner has reported from P (or is lost): until then the
+//! call waits in `waiting`, so a zero-length session never repeats.
 
 use crate::federate::{Federate, Outbox};
 use crate::ids::Role;
 use crate::msg::{Body, Envelope, MissionLog, Order, Uplink};
 use crate::plan::RationaleKind;
-use crate::scenario::Scenario;
+use crate::scenario::{Eq5Hold, Scenario};
 use crate::stats::{FedStats, PlannerStats};
 use crate::time::{later, Instant, Micros};
 use glam::DVec2;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 
 #[derive(Default)]
@@ -22,6 +27,8 @@ struct RendezvousState {
     reported: BTreeMap<u16, Micros>,
     /// Member -> end of the hold the planner last ordered.
     hold_until: BTreeMap<u16, Micros>,
+    /// Members ordered to call again (`eq5_hold = "satellite"`).
+    called_again: BTreeSet<u16>,
 }
 
 pub struct Planner {
@@ -32,6 +39,9 @@ pub struct Planner {
     open: BTreeMap<u16, Uplink>,
     /// Mission logs of crashed AUVs, handed back when they rejoin.
     logs: BTreeMap<u16, MissionLog>,
+    /// Calls answered only once every partner has reported (`eq5_hold =
+    /// "satellite"`), by AUV; empty under MODEL.md's reading.
+    waiting: BTreeMap<u16, Uplink>,
     stats: PlannerStats,
 }
 
@@ -43,6 +53,7 @@ impl Planner {
             rendezvous: BTreeMap::new(),
             open: BTreeMap::new(),
             logs: BTreeMap::new(),
+            waiting: BTreeMap::new(),
             stats: PlannerStats::default(),
         }
     }
@@ -61,6 +72,48 @@ impl Planner {
             rv.reported.insert(up.auv, session_end_us);
         }
         self.open.insert(up.auv, up);
+    }
+
+    /// Whether the call `up` ending at `t` must wait for its answer: under
+    /// `eq5_hold = "satellite"`, the AUV was already ordered to call again at
+    /// this rendezvous, it calls from P, some partner has not reported from
+    /// P, and no partner is lost.
+    fn must_wait(&self, up: &Uplink, t: Micros) -> bool {
+        if self.scenario.readings.eq5_hold != Eq5Hold::Satellite
+            || up.rejoin
+            || !up.has_failure
+            || up.failing.kind != RationaleKind::CanConnect
+            || !self.reported_from_p(up)
+        {
+            return false;
+        }
+        let Some(rv) = self.rendezvous.get(&up.failing.rendezvous) else {
+            return false;
+        };
+        let others =
+            || self.scenario.plan.rendezvous[up.failing.rendezvous as usize].members.iter().filter(|m| **m != up.auv);
+        // A lost partner releases the call at once (as in `decide`).
+        rv.called_again.contains(&up.auv)
+            && !others().any(|m| self.scenario.is_lost(self.episode, *m, t))
+            && others().any(|m| !rv.reported.contains_key(m))
+    }
+
+    /// Answers every waiting call whose partners have now all reported (or
+    /// one is lost), at `out.now`.
+    fn answer_waiting(&mut self, out: &mut Outbox) {
+        let now = out.now.us;
+        let ready: Vec<u16> =
+            self.waiting.iter().filter(|(_, up)| !self.must_wait(up, now)).map(|(auv, _)| *auv).collect();
+        for auv in ready {
+            let up = self.waiting.remove(&auv).expect("listed above");
+            self.reply(auv, &up, out);
+        }
+    }
+
+    fn reply(&mut self, auv: u16, up: &Uplink, out: &mut Outbox) {
+        let order = self.decide(up, out.now.us);
+        out.trace("reply", || format!("to auv:{auv}: {}", describe(&order)));
+        out.send(Role::Satellite.id(), Body::Reply { auv, order });
     }
 
     /// The reply to `up` at time `t`.
@@ -104,6 +157,12 @@ impl Planner {
                 self.stats.proceeds += 1;
                 Order::ProceedAt { t_rel_us: t.max(latest) }
             }
+        } else if i_from_p && self.scenario.readings.eq5_hold == Eq5Hold::Satellite {
+            // The reading of docs/DECISIONS.md 61: the hold is a second call,
+            // answered once every partner has reported (`must_wait`).
+            rv.called_again.insert(up.auv);
+            self.stats.holds += 1;
+            Order::CallAgain
         } else if i_from_p {
             rv.hold_until.insert(up.auv, later(t, p.w_us()));
             self.stats.holds += 1;
@@ -121,6 +180,7 @@ impl Federate for Planner {
         self.rendezvous.clear();
         self.open.clear();
         self.logs.clear();
+        self.waiting.clear();
         self.stats = PlannerStats::default();
     }
 
@@ -132,23 +192,44 @@ impl Federate for Planner {
                     let Role::Auv(auv) = Role::of(m.from) else { continue };
                     out.trace("crash_log", || format!("auv:{auv} crashed at step {}", log.step));
                     self.open.remove(&auv);
+                    self.waiting.remove(&auv);
                     self.logs.insert(auv, log);
                 }
                 Body::SessionEnd { auv } => {
                     let Some(up) = self.open.remove(&auv) else {
                         continue;
                     };
-                    let order = self.decide(&up, out.now.us);
-                    out.trace("reply", || format!("to auv:{auv}: {}", describe(&order)));
-                    out.send(Role::Satellite.id(), Body::Reply { auv, order });
+                    if self.must_wait(&up, out.now.us) {
+                        out.trace("call_waits", || {
+                            format!("auv:{auv}'s call is answered once every partner has reported")
+                        });
+                        self.waiting.insert(auv, up);
+                        continue;
+                    }
+                    self.reply(auv, &up, out);
                 }
                 _ => {}
             }
         }
+        if !self.waiting.is_empty() {
+            self.answer_waiting(out);
+        }
     }
 
     fn next_event(&self) -> Option<Instant> {
-        None
+        // A waiting call is answered when its last partner reports (a
+        // message) or when a partner is lost to a fault (this timer).
+        self.waiting
+            .values()
+            .flat_map(|up| {
+                self.scenario.plan.rendezvous[up.failing.rendezvous as usize]
+                    .members
+                    .iter()
+                    .filter(move |m| **m != up.auv)
+                    .filter_map(|m| self.scenario.lost_at(self.episode, *m))
+            })
+            .min()
+            .map(|t| Instant::new(t, 0))
     }
 
     fn episode_stats(&self) -> FedStats {
@@ -171,5 +252,6 @@ pub fn describe(order: &Order) -> String {
         Order::Resume { log } => {
             format!("resume at step {} at ({:.6}, {:.6})", log.step, log.position.x, log.position.y)
         }
+        Order::CallAgain => "hold: call the satellite again".to_string(),
     }
 }

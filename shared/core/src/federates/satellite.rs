@@ -6,6 +6,11 @@
 //! either waits for its end or fails after S; a dropped session fails after S
 //! (seeded: the same seed drops the same sessions). A failed session reaches
 //! no planner and answers `Failed`.
+//!
+//! A session's channel time is S, plus the time its line stays open after
+//! that for the planner's answer: zero under MODEL.md, whose planner answers
+//! at the session's end; a second call under `[readings] eq5_hold =
+//! "satellite"` waits for its partner's report (docs/DECISIONS.md 61).
 
 use crate::federate::{Federate, Outbox};
 use crate::ids::{FedId, Role};
@@ -13,7 +18,7 @@ use crate::msg::{Body, Envelope, Order, Uplink};
 use crate::rng::{stream, Purpose};
 use crate::scenario::{OutageMode, Scenario};
 use crate::stats::{FedStats, SatelliteStats};
-use crate::time::{later, Instant};
+use crate::time::{elapsed, later, Instant, Micros};
 use rand::Rng;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -43,6 +48,8 @@ pub struct SatelliteGate {
     sessions: BTreeMap<u16, Session>,
     /// Calls per AUV in the episode: the counter of the drop stream.
     calls: BTreeMap<u16, u64>,
+    /// Sessions whose end the planner was told of and has not answered yet: when.
+    unanswered: BTreeMap<u16, Micros>,
     stats: SatelliteStats,
 }
 
@@ -53,6 +60,7 @@ impl SatelliteGate {
             episode: 0,
             sessions: BTreeMap::new(),
             calls: BTreeMap::new(),
+            unanswered: BTreeMap::new(),
             stats: SatelliteStats::default(),
         }
     }
@@ -67,6 +75,7 @@ impl SatelliteGate {
 
     /// Nobody is left to answer a crashed AUV's session: it ends unanswered.
     fn crashed(&mut self, auv: u16, out: &mut Outbox) {
+        self.unanswered.remove(&auv);
         if self.sessions.remove(&auv).is_some() {
             out.trace("session", || format!("auv:{auv} crashed; its session is dropped"));
         }
@@ -112,6 +121,7 @@ impl Federate for SatelliteGate {
         self.episode = episode;
         self.sessions.clear();
         self.calls.clear();
+        self.unanswered.clear();
         self.stats = SatelliteStats::default();
     }
 
@@ -120,6 +130,10 @@ impl Federate for SatelliteGate {
             match (m.body, Role::of(m.from)) {
                 (Body::SatRequest { uplink }, Role::Auv(auv)) => self.request(auv, uplink, out),
                 (Body::Reply { auv, order }, Role::Planner) => {
+                    if let Some(end) = self.unanswered.remove(&auv) {
+                        // The line stayed open from the session's end until now.
+                        self.stats.busy_us = later(self.stats.busy_us, elapsed(end, out.now.us));
+                    }
                     out.send(FedId::auv(auv), Body::Reply { auv, order });
                 }
                 (Body::Crashed { .. }, Role::Auv(auv)) => self.crashed(auv, out),
@@ -132,7 +146,10 @@ impl Federate for SatelliteGate {
             self.sessions.remove(&auv);
             match session {
                 Session::Waiting { uplink, .. } => self.open(auv, uplink, out),
-                Session::Open { .. } => out.send(Role::Planner.id(), Body::SessionEnd { auv }),
+                Session::Open { .. } => {
+                    self.unanswered.insert(auv, out.now.us);
+                    out.send(Role::Planner.id(), Body::SessionEnd { auv });
+                }
                 Session::Failing { .. } => {
                     self.stats.failed += 1;
                     out.send(FedId::auv(auv), Body::Reply { auv, order: Order::Failed });

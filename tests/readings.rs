@@ -104,6 +104,8 @@ fn readings_round_trip_and_the_default_is_not_echoed() {
         "[current]\nsd_x = 0.3\n[readings]\nvariance_as = \"variance\"\nstar_radius_km = 0.1\n",
         "[current]\nsd_x = 0.07\nsd_y = 0.11\n[readings]\nvariance_as = \"variance\"\n",
         "[readings]\nstar_radius_km = 0.25\n",
+        "[readings]\neq5_hold = \"satellite\"\n",
+        "[readings]\neq5_hold = \"satellite\"\nstar_radius_km = 0.1\n",
     ] {
         let s = scenario(text);
         let again = scenario(&s.to_toml());
@@ -124,8 +126,8 @@ fn invalid_readings_are_refused_with_exit_2() {
         ("nan", "star_radius_km = nan", "readings.star_radius_km: must be a positive"),
         ("huge", "star_radius_km = 1e9", "readings.star_radius_km"),
         ("word", "variance_as = \"km\"", "readings.variance_as: `km` (expected sd or variance)"),
-        ("hold", "eq5_hold = \"satellite\"", "readings.eq5_hold: `satellite` is not implemented"),
-        ("hold2", "eq5_hold = \"wait\"", "readings.eq5_hold: `wait`"),
+        ("hold", "eq5_hold = \"wait\"", "readings.eq5_hold: `wait` (expected connect or satellite)"),
+        ("hold2", "eq5_hold = 1", "readings.eq5_hold"),
         ("unknown", "star_radius = 0.1", "unknown field `star_radius`"),
     ] {
         let path = tmp.path().join(format!("{name}.toml"));
@@ -142,9 +144,10 @@ fn invalid_readings_are_refused_with_exit_2() {
     assert!(stderr(&o).contains("current.sd_x (read as a variance): 150000000 km²"), "{}", stderr(&o));
 }
 
-/// MODEL.md §8's eq. 5 / eq. 6 rows and R-GOTO's way back under each reading
-/// (they use scripted currents and R-SATELLITE / R-GOTO, so neither implemented
-/// reading may change them: the claim of docs/REPRODUCTION.md, tested).
+/// MODEL.md §8's eq. 5 / eq. 6 rows and R-GOTO's way back under the star and
+/// variance readings (they use scripted currents and R-SATELLITE / R-GOTO, so
+/// neither reading may change them: the claim of docs/REPRODUCTION.md, tested).
+/// The eq5_hold reading changes some by design: its own test is below.
 #[test]
 fn model_numbers_hold_under_each_reading() {
     let readings = ["[readings]\nstar_radius_km = 0.1\n", "[readings]\nvariance_as = \"variance\"\n"];
@@ -166,7 +169,7 @@ fn model_numbers_hold_under_each_reading() {
 #[test]
 fn reading_experiment_files_carry_their_reading_to_every_cell() {
     use auvsim_core::experiment::Experiment;
-    use auvsim_core::scenario::VarianceAs;
+    use auvsim_core::scenario::{Eq5Hold, VarianceAs};
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/experiments/readings");
     let mut n = 0;
     for e in std::fs::read_dir(&dir).unwrap().flatten() {
@@ -176,17 +179,24 @@ fn reading_experiment_files_carry_their_reading_to_every_cell() {
         }
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
         let exp = Experiment::load(&path).unwrap();
-        let plain = Experiment::load(&dir.join(format!("../{}.toml", name.split_once('-').unwrap().1))).unwrap();
+        let (reading, figure) = name.split_at(name.find("-fig").unwrap());
+        let plain = Experiment::load(&dir.join(format!("../{}.toml", &figure[1..]))).unwrap();
         assert_eq!(exp.file.runs, plain.file.runs, "{name}: the paper's run counts");
         let (cells, plain_cells) = (exp.campaign(None, None).unwrap().cells, plain.campaign(None, None).unwrap().cells);
         assert_eq!(cells.len(), plain_cells.len(), "{name}");
         for (c, p) in cells.iter().zip(&plain_cells) {
             let r = c.scenario.readings;
-            if name.starts_with("star-") {
-                assert_eq!((r.star_radius_km, r.variance_as), (Some(0.1), VarianceAs::Sd), "{name}");
+            let expected = match reading {
+                "star" => (Some(0.1), VarianceAs::Sd, Eq5Hold::Connect),
+                "satellite" => (None, VarianceAs::Sd, Eq5Hold::Satellite),
+                "star-satellite" => (Some(0.1), VarianceAs::Sd, Eq5Hold::Satellite),
+                "variance" => (None, VarianceAs::Variance, Eq5Hold::Connect),
+                other => panic!("{name}: unknown reading {other}"),
+            };
+            assert_eq!((r.star_radius_km, r.variance_as, r.eq5_hold), expected, "{name}");
+            if reading != "variance" {
                 assert_eq!(c.scenario.current, p.scenario.current, "{name}");
             } else {
-                assert_eq!((r.star_radius_km, r.variance_as), (None, VarianceAs::Variance), "{name}");
                 let (CurrentModel::Gaussian { sd, .. }, CurrentModel::Gaussian { sd: psd, .. }) =
                     (&c.scenario.current, &p.scenario.current)
                 else {
@@ -197,5 +207,161 @@ fn reading_experiment_files_carry_their_reading_to_every_cell() {
         }
         n += 1;
     }
-    assert_eq!(n, 8, "Figs. 4-7 under two readings");
+    assert_eq!(n, 16, "Figs. 4-7 under four readings (star, variance, satellite, star + satellite)");
+}
+
+const SATELLITE_HOLD: &str = "[readings]\neq5_hold = \"satellite\"\n";
+
+/// One in-process episode: (extra over the zero-current mission, s; satellite
+/// calls; satellite seconds; wifi links).
+fn episode(text: &str) -> (f64, u32, f64, u32) {
+    let out = auvsim_inproc::run(&scenario(text)).expect("episode finishes");
+    let e = &out.episodes[0];
+    (e.team_completion_s() - exact_baseline_s(), e.sat.calls, e.sat.busy_us as f64 / 1e6, e.wifi.links)
+}
+
+fn assert_episode(text: &str, extra: f64, calls: u32, sat_s: f64) {
+    let (got, got_calls, got_sat_s, _) = episode(text);
+    assert!((got - extra).abs() < 0.01, "expected extra {extra} s, got {got} s for\n{text}");
+    assert_eq!(got_calls, calls, "satellite calls for\n{text}");
+    assert!((got_sat_s - sat_s).abs() < 1e-6, "expected {sat_s} satellite s, got {got_sat_s} for\n{text}");
+}
+
+/// `eq5_hold = "satellite"` on MODEL.md §8's set-ups (docs/DECISIONS.md 61,
+/// every number derived by hand there before the reading was built).
+/// S = 600, W = 300, c_w = 3.
+#[test]
+fn satellite_hold_reading_on_model_numbers() {
+    // Eq. 5: AUV 1 at P listens W (plan CONNECT) and calls (S): AUV 2 has not
+    // reported from P, so it calls again. AUV 2 calls from afar (S), goes back
+    // (T1) and listens W in vain (AUV 1 is on the satellite), then calls from P:
+    // AUV 1's second call is answered then, both proceed at the end of AUV 2's
+    // call: S + T1 + W + S, no link (− c_w). Four calls; channel time 4 S plus
+    // the wait of AUV 1's open line past its end (W + 2S) until AUV 2 reports
+    // (S + T1 + W), when T1 > S.
+    for t1 in [100.0, 299.0, 450.0, 599.0, 650.0, 899.0, 900.0, 1200.0] {
+        let open_wait = f64::max(0.0, t1 - 600.0);
+        assert_episode(
+            &format!("{}{SATELLITE_HOLD}", displaced(0.0, t1 * V, &["R-SATELLITE"])),
+            t1 + 1200.0 + 300.0 - 3.0,
+            4,
+            2400.0 + open_wait,
+        );
+    }
+    // Eq. 6 without a hold: unchanged (max + S with a link; (100, 500): AUV 1's
+    // call from P ends after AUV 2 has reported from P).
+    for ((t1, t2), extra, calls) in
+        [((100.0, 200.0), 800.0, 2), ((150.0, 400.0), 1000.0, 2), ((100.0, 500.0), 1997.0, 4)]
+    {
+        assert_episode(
+            &format!("{}{SATELLITE_HOLD}", displaced(t1 * V, -t2 * V, &["R-SATELLITE"])),
+            extra,
+            calls,
+            calls as f64 * 600.0,
+        );
+    }
+    // (100, 1000): AUV 1 reports from P at 1000 s, its call ends at 1600 before
+    // AUV 2 (back at 1600) has reported: it calls again (1600-2200); AUV 2
+    // listens until 1900, calls from P until 2500. max + 2S + W − c_w = 2497;
+    // five calls, no open wait (AUV 2 reported at 1900, before 2200).
+    assert_episode(
+        &format!("{}{SATELLITE_HOLD}", displaced(100.0 * V, -1000.0 * V, &["R-SATELLITE"])),
+        2497.0,
+        5,
+        3000.0,
+    );
+    // R-GOTO never calls: unchanged.
+    assert_episode(
+        &format!("{}{SATELLITE_HOLD}", displaced(0.0, 200.0 * V, &["R-GOTO", "R-SATELLITE"])),
+        200.0,
+        0,
+        0.0,
+    );
+    // And the default is MODEL.md's: a wifi hold (eq. 5, T1 = 100: W + S, two calls).
+    assert_episode(&displaced(0.0, 100.0 * V, &["R-SATELLITE"]), 900.0, 2, 1200.0);
+    assert_episode(
+        &format!("{}[readings]\neq5_hold = \"connect\"\n", displaced(0.0, 100.0 * V, &["R-SATELLITE"])),
+        900.0,
+        2,
+        1200.0,
+    );
+}
+
+/// S = 0: the second call is a session of length zero, answered only once the
+/// partner has reported, so the same instant never repeats.
+#[test]
+fn satellite_hold_at_s_zero_terminates_with_bounded_calls() {
+    let s0 = "[constants]\nsatellite_cost_s = 0.0\n";
+    // T1 = 400: AUV 1 listens 0-300, calls at 300 and again at 300, and
+    // waits on the line; AUV 2 calls at 0, is back at 400, listens until 700,
+    // calls: both proceed at 700 (T1 + W − c_w = 697). Four calls; AUV 1's
+    // line is open 300-700 (400 s). Under MODEL.md's hold, AUV 2 meets AUV 1's
+    // wifi hold at 400 (extra T1, two calls).
+    assert_episode(&format!("{}{s0}{SATELLITE_HOLD}", displaced(0.0, 400.0 * V, &["R-SATELLITE"])), 697.0, 4, 400.0);
+    assert_episode(&format!("{}{s0}", displaced(0.0, 400.0 * V, &["R-SATELLITE"])), 400.0, 2, 0.0);
+    // T1 = 1200: the line stays open 300-1500; still four calls.
+    assert_episode(&format!("{}{s0}{SATELLITE_HOLD}", displaced(0.0, 1200.0 * V, &["R-SATELLITE"])), 1497.0, 4, 1200.0);
+    // Random currents at S = 0: every episode ends, and no AUV calls more than
+    // three times per rendezvous (from afar, from P, once again): 3 × 2 × 7.
+    for policies in ["\"R-SATELLITE\"", "\"R-GOTO-SATELLITE\"", "\"R-GOTO\", \"R-SATELLITE\""] {
+        let text = format!(
+            "episodes = 40\n{s0}[current]\nsd_x = 0.3\nsd_y = 0.3\n[replan]\npolicies = [{policies}]\n{SATELLITE_HOLD}"
+        );
+        let out = auvsim_inproc::run(&scenario(&text)).expect("every episode finishes");
+        assert_eq!(out.episodes.len(), 40);
+        let calls: Vec<u32> = out.episodes.iter().map(|e| e.sat.calls).collect();
+        assert!(calls.iter().all(|c| *c <= 42), "{policies}: {calls:?}");
+        assert!(calls.iter().any(|c| *c > 0), "{policies}: the current makes them call");
+        let waits = out.trace.iter().filter(|t| t.event == "call_waits").count();
+        assert!(waits > 0, "{policies}: some second call waits for its partner");
+    }
+}
+
+/// A partner lost to a fault releases a waiting second call at the loss.
+#[test]
+fn satellite_hold_waiting_call_is_released_when_the_partner_is_lost() {
+    // Eq. 5, T1 = 650: AUV 1's second call ends at 7027.27 s and waits; AUV 2
+    // (back at P at 6777.27, listening until 7077.27) is killed at 7050 s.
+    let text = format!(
+        "{}{SATELLITE_HOLD}[run]\non_vehicle_loss = \"continue\"\n\
+         [[faults]]\ntarget = \"auv:2\"\nat = \"7050s\"\nkind = \"kill\"\n",
+        displaced(0.0, 650.0 * V, &["R-SATELLITE"])
+    );
+    let out = auvsim_inproc::run(&scenario(&text)).expect("the survivor finishes");
+    let replies: Vec<(i64, String)> = out
+        .trace
+        .iter()
+        .filter(|t| t.event == "reply" && t.detail.starts_with("to auv:1"))
+        .map(|t| (t.t_us, t.detail.clone()))
+        .collect();
+    assert!(replies.contains(&(7_050_000_000, "to auv:1: proceed at 7050 s".to_string())), "{replies:#?}");
+    assert_eq!(out.episodes[0].lost_auvs(), 1);
+}
+
+/// The reading through the 7-process iceoryx2 co-sim: the same bytes as in process.
+#[test]
+fn satellite_hold_is_byte_identical_on_both_transports() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, text) in [
+        ("eq5", format!("{}{SATELLITE_HOLD}", displaced(0.0, 650.0 * V, &["R-SATELLITE"]))),
+        (
+            "noisy",
+            format!(
+                "seed = 3\nepisodes = 30\n[current]\nsd_x = 0.1\nsd_y = 0.1\n[replan]\npolicies = [\"R-SATELLITE\"]\n{SATELLITE_HOLD}"
+            ),
+        ),
+        (
+            "s0",
+            format!(
+                "episodes = 10\n[constants]\nsatellite_cost_s = 0.0\n[current]\nsd_x = 0.15\n[replan]\npolicies = [\"R-SATELLITE\"]\n{SATELLITE_HOLD}"
+            ),
+        ),
+    ] {
+        let ipc = run_scenario(tmp.path(), name, &text, &[]);
+        let inproc = run_scenario(tmp.path(), &format!("{name}-inproc"), &text, &["--transport", "inproc"]);
+        let csv = |d: &std::path::Path| std::fs::read(d.join("episodes.csv")).unwrap();
+        assert_eq!(csv(&ipc), csv(&inproc), "{name}");
+        assert_eq!(summary(&ipc)["trace_hash"], summary(&inproc)["trace_hash"], "{name}");
+        assert!(std::fs::read_to_string(ipc.join("trace.jsonl")).unwrap().contains("call the satellite again"), "{name}");
+    }
 }

@@ -280,6 +280,7 @@ pub fn encode(m: &Envelope) -> WireEnvelope {
                     w.order = order_tag::RESUME;
                     put_log(&mut w, &log);
                 }
+                Order::CallAgain => w.order = order_tag::CALL_AGAIN,
             }
         }
         Body::Crashed { log } => {
@@ -334,7 +335,8 @@ pub fn decode(w: &WireEnvelope, me: FedId, n_auvs: u16) -> Result<Envelope, Wire
                 order_tag::GOTO_GO_ON => Order::GotoGoOn { target: finite_pos("pos", w.pos)? },
                 order_tag::FAILED => Order::Failed,
                 order_tag::RESUME => Order::Resume { log: get_log(w)? },
-                k => return Err(bad("order", format!("= {k} is not an order (1..=6)"))),
+                order_tag::CALL_AGAIN => Order::CallAgain,
+                k => return Err(bad("order", format!("= {k} is not an order (1..=7)"))),
             };
             Body::Reply { auv: auv_id("auv", w.auv, n_auvs)?, order }
         }
@@ -401,6 +403,7 @@ mod tests {
             Order::GotoGoOn { target: p },
             Order::Failed,
             Order::Resume { log: log() },
+            Order::CallAgain,
         ] {
             v.push(env(Body::Reply { auv: 1, order }, 3, 4));
         }

@@ -171,6 +171,8 @@ pub mod order_tag {
     pub const FAILED: u16 = 5;
     /// To a restarted AUV: its mission log (the log fields).
     pub const RESUME: u16 = 6;
+    /// `[readings] eq5_hold = "satellite"`: call the planner again from here.
+    pub const CALL_AGAIN: u16 = 7;
 }
 
 /// Bits of [`WireEnvelope::flags`] (SAT_REQUEST and UPLINKED).

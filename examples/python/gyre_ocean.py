@@ -21,8 +21,8 @@ import argparse
 import math
 import sys
 
-from auvsim_fed import Federate, wire
 from auvsim_fed.host import main
+from auvsim_fed.ocean import Ocean
 
 
 class DoubleGyre:
@@ -63,28 +63,16 @@ class DoubleGyre:
         return dx, dy
 
 
-class GyreOcean(Federate):
+class GyreOcean(Ocean):
     def __init__(self, gyre, steps):
-        self.gyre, self.steps, self.surfacings = gyre, steps, 0
+        super().__init__()
+        self.gyre, self.steps = gyre, steps
 
-    def begin_episode(self, episode, out):
-        self.surfacings = 0
-
-    def advance(self, inbox, out):
-        for m in inbox:
-            if m.body != wire.SURFACING or m.sender < 4:
-                continue
-            auv, count = m.sender - 3, m.count
-            t0 = (m.sent_us - m.dive_us) / 1e6
-            dx, dy = self.gyre.drift((m.dive_from.x, m.dive_from.y), (m.pos.x, m.pos.y), t0, m.dive_us / 1e6,
-                                     self.steps)
-            self.surfacings += 1
-            out.trace("current", lambda: f"auv:{auv} surfacing #{count} displaced by ({dx:.6f}, {dy:.6f}) km "
-                                         f"(double gyre over a {m.dive_us / 1e6:.1f} s dive)")
-            out.send(m.sender, wire.SURFACED, pos=(m.pos.x + dx, m.pos.y + dy))
-
-    def episode_stats(self):
-        return {"Ocean": {"surfacings": self.surfacings}}
+    def displace(self, m):
+        t0 = (m.sent_us - m.dive_us) / 1e6
+        start, target = (m.dive_from.x, m.dive_from.y), (m.pos.x, m.pos.y)
+        dx, dy = self.gyre.drift(start, target, t0, m.dive_us / 1e6, self.steps)
+        return dx, dy, f" (double gyre over a {m.dive_us / 1e6:.1f} s dive)"
 
 
 def positive(name):

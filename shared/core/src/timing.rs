@@ -6,17 +6,23 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Bins per decade of the latency histogram (percentiles are read off it:
-/// within 10^(1/40) ≈ 6 % of the true value).
-pub const BINS_PER_DECADE: usize = 40;
-/// The histogram spans 0.1 µs to 100 s.
-const LOW_US: f64 = 0.1;
-const DECADES: usize = 9;
+/// Bins per decade of the histogram `timing.json` lists (and
+/// `timing.png` draws); percentiles come from the full-resolution record.
+pub const BINS_PER_DECADE: usize = 10;
+/// The record spans 1 ns to 100 s, with 3 significant digits (0.1 %).
+const HIGH_NS: u64 = 100_000_000_000;
+const SIGNIFICANT_DIGITS: u8 = 3;
 
-/// A mergeable histogram of wall latencies (µs), log-spaced.
+/// A mergeable record of wall latencies (µs): an HDR histogram (Gil Tene's
+/// HdrHistogram, the `hdrhistogram` crate) with 0.1 % resolution from 1 ns
+/// to 100 s, plus the exact count, sum and maximum. Every percentile the
+/// project prints (`timing.json`, `summary.json`, `bench`) is read off one
+/// of these, so they agree. It travels between processes in the HDR V2
+/// encoding (hex), so a clock's record merges with any other.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LatencyHistogram {
-    pub counts: Vec<u64>,
+    #[serde(with = "hdr_hex")]
+    pub hdr: hdrhistogram::Histogram<u64>,
     pub count: u64,
     pub sum_us: f64,
     pub max_us: f64,
@@ -24,54 +30,86 @@ pub struct LatencyHistogram {
 
 impl Default for LatencyHistogram {
     fn default() -> Self {
-        LatencyHistogram { counts: vec![0; DECADES * BINS_PER_DECADE], count: 0, sum_us: 0.0, max_us: 0.0 }
+        LatencyHistogram {
+            hdr: hdrhistogram::Histogram::new_with_bounds(1, HIGH_NS, SIGNIFICANT_DIGITS).expect("valid bounds"),
+            count: 0,
+            sum_us: 0.0,
+            max_us: 0.0,
+        }
+    }
+}
+
+mod hdr_hex {
+    use hdrhistogram::serialization::{Deserializer, Serializer, V2Serializer};
+    use hdrhistogram::Histogram;
+
+    pub fn serialize<S: serde::Serializer>(h: &Histogram<u64>, s: S) -> Result<S::Ok, S::Error> {
+        let mut bytes = Vec::new();
+        V2Serializer::new().serialize(h, &mut bytes).map_err(serde::ser::Error::custom)?;
+        s.serialize_str(&hex::encode(bytes))
+    }
+
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Histogram<u64>, D::Error> {
+        let text: String = serde::Deserialize::deserialize(d)?;
+        let bytes = hex::decode(text).map_err(serde::de::Error::custom)?;
+        Deserializer::new().deserialize(&mut bytes.as_slice()).map_err(serde::de::Error::custom)
     }
 }
 
 impl LatencyHistogram {
-    fn bin(us: f64) -> usize {
-        let k = ((us.max(LOW_US) / LOW_US).log10() * BINS_PER_DECADE as f64).floor() as usize;
-        k.min(DECADES * BINS_PER_DECADE - 1)
-    }
-
-    /// The lower edge of bin `k`, µs.
-    pub fn edge(k: usize) -> f64 {
-        LOW_US * 10f64.powf(k as f64 / BINS_PER_DECADE as f64)
+    /// A record of the given samples (µs).
+    pub fn of(samples: &[f64]) -> Self {
+        let mut h = LatencyHistogram::default();
+        samples.iter().for_each(|us| h.add(*us));
+        h
     }
 
     pub fn add(&mut self, us: f64) {
-        self.counts[Self::bin(us)] += 1;
+        let ns = (us * 1000.0).round();
+        let ns = if ns.is_finite() { ns.clamp(1.0, HIGH_NS as f64) as u64 } else { HIGH_NS };
+        self.hdr.saturating_record(ns);
         self.count += 1;
         self.sum_us += us;
         self.max_us = self.max_us.max(us);
     }
 
     pub fn merge(&mut self, other: &LatencyHistogram) {
-        for (a, b) in self.counts.iter_mut().zip(&other.counts) {
-            *a += b;
-        }
+        // Same bounds on both sides: adding cannot fail.
+        let _ = self.hdr.add(&other.hdr);
         self.count += other.count;
         self.sum_us += other.sum_us;
         self.max_us = self.max_us.max(other.max_us);
     }
 
-    /// The `p` quantile (0..1), as the geometric middle of its bin.
+    /// The `p` quantile (0..1), µs, within 0.1 %; never above the maximum.
     pub fn quantile(&self, p: f64) -> f64 {
         if self.count == 0 {
             return 0.0;
         }
-        let target = (p * self.count as f64).ceil().max(1.0) as u64;
-        let mut seen = 0;
-        for (k, c) in self.counts.iter().enumerate() {
-            seen += c;
-            if seen >= target {
-                return (Self::edge(k) * Self::edge(k + 1)).sqrt().min(self.max_us);
-            }
-        }
-        self.max_us
+        (self.hdr.value_at_quantile(p) as f64 / 1000.0).min(self.max_us)
+    }
+
+    /// p50, p90, p99 and max, µs (the form `bench` prints).
+    pub fn percentiles(&self) -> Option<[f64; 4]> {
+        (self.count > 0).then(|| [self.quantile(0.5), self.quantile(0.9), self.quantile(0.99), self.max_us])
     }
 
     pub fn stats(&self) -> LatencyStats {
+        let step = 10f64.powf(1.0 / BINS_PER_DECADE as f64);
+        let mut from_us = 0.0;
+        let mut histogram = Vec::new();
+        if self.count > 0 {
+            for v in self.hdr.iter_log(1000, step) {
+                let to_us = v.value_iterated_to() as f64 / 1000.0;
+                if from_us == 0.0 {
+                    from_us = to_us / step; // the first bin: one step wide, like the rest
+                }
+                if v.count_since_last_iteration() > 0 {
+                    histogram.push(Bin { from_us, to_us, count: v.count_since_last_iteration() });
+                }
+                from_us = to_us;
+            }
+        }
         LatencyStats {
             count: self.count,
             mean_us: if self.count > 0 { self.sum_us / self.count as f64 } else { 0.0 },
@@ -79,13 +117,7 @@ impl LatencyHistogram {
             p90_us: self.quantile(0.9),
             p99_us: self.quantile(0.99),
             max_us: self.max_us,
-            histogram: self
-                .counts
-                .iter()
-                .enumerate()
-                .filter(|(_, c)| **c > 0)
-                .map(|(k, c)| Bin { from_us: Self::edge(k), to_us: Self::edge(k + 1), count: *c })
-                .collect(),
+            histogram,
         }
     }
 }
@@ -175,7 +207,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn quantiles_come_within_a_bin_of_the_truth() {
+    fn quantiles_come_within_a_thousandth_of_the_truth_and_survive_the_file_form() {
         let mut h = LatencyHistogram::default();
         for k in 1..=1000 {
             h.add(k as f64);
@@ -184,7 +216,7 @@ mod tests {
         assert_eq!(s.count, 1000);
         assert!((s.mean_us - 500.5).abs() < 1e-9);
         for (q, truth) in [(s.p50_us, 500.0), (s.p90_us, 900.0), (s.p99_us, 990.0)] {
-            assert!((q / truth - 1.0).abs() < 0.06, "{q} vs {truth}");
+            assert!((q / truth - 1.0).abs() < 0.001, "{q} vs {truth}");
         }
         assert_eq!(s.max_us, 1000.0);
         let mut two = LatencyHistogram::default();
@@ -192,5 +224,9 @@ mod tests {
         two.merge(&h);
         assert_eq!(two.count, 2000);
         assert_eq!(two.quantile(0.5), h.quantile(0.5));
+        assert_eq!(s.histogram.iter().map(|b| b.count).sum::<u64>(), 1000);
+        let back: LatencyHistogram = serde_json::from_str(&serde_json::to_string(&h).unwrap()).unwrap();
+        assert_eq!(back, h);
+        assert_eq!(LatencyHistogram::of(&[3.0, 1.0, 2.0]).percentiles(), Some([2.0, 3.0, 3.0, 3.0]));
     }
 }

@@ -302,7 +302,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     clock.traffic.clock_rounds = clock.scheduler.clock_rounds;
     let report = ClockReport {
         traffic: clock.traffic,
-        round_latency_us: percentiles(&mut clock.latencies),
+        round_latency_us: clock.rounds_hist.percentiles(),
         in_flight: clock.in_flight,
         timing: Some(busy_wait.report("clock")),
         round_histogram: clock.rounds_hist,
@@ -321,7 +321,6 @@ struct Clock<'c> {
     /// Federates lost for good (never granted again).
     dead: FedMask,
     traffic: Traffic,
-    latencies: Vec<f64>,
     rounds_hist: auvsim_core::timing::LatencyHistogram,
     pacer: Option<Pacer>,
     cell_left: Vec<u32>,
@@ -353,7 +352,6 @@ impl<'c> Clock<'c> {
             in_flight,
             dead: 0,
             traffic: Traffic::default(),
-            latencies: Vec::new(),
             rounds_hist: Default::default(),
             pacer: args.rt_factor.map(Pacer::new),
             cell_left: campaign.cells.iter().map(|c| c.runs()).collect(),
@@ -406,7 +404,6 @@ impl<'c> Clock<'c> {
             let t0 = std::time::Instant::now();
             self.exchange(&round, number, ports, watch, round_budget)?;
             let us = t0.elapsed().as_secs_f64() * 1e6;
-            self.latencies.push(us);
             self.rounds_hist.add(us);
             for fed in &round.lost {
                 // Killed only now, after the round: its process has flushed
@@ -587,14 +584,10 @@ impl Pacer {
     }
 }
 
-/// p50, p90, p99 and max of wall-clock samples.
+/// p50, p90, p99 and max of wall-clock samples, read off the same HDR
+/// record as every other percentile the project prints.
 pub fn percentiles(xs: &mut [f64]) -> Option<[f64; 4]> {
-    if xs.is_empty() {
-        return None;
-    }
-    xs.sort_by(f64::total_cmp);
-    let at = |p: f64| xs[((xs.len() - 1) as f64 * p).round() as usize];
-    Some([at(0.5), at(0.9), at(0.99), xs[xs.len() - 1]])
+    auvsim_core::timing::LatencyHistogram::of(xs).percentiles()
 }
 
 /// Names of this run's iceoryx2 nodes whose process has died.

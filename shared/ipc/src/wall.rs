@@ -3,16 +3,17 @@
 
 use auvsim_core::timing::ProcessTiming;
 
-/// CPU seconds (user + system) this process has used so far, if /proc says.
+/// CPU seconds (user + system) this process has used so far, at
+/// microsecond resolution (`getrusage`; /proc's ticks are 10 ms, too coarse
+/// for short runs).
 pub fn cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the command name (which may hold spaces) start after ')'.
-    let rest = stat.rsplit_once(')')?.1;
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let utime: f64 = f.get(11)?.parse().ok()?;
-    let stime: f64 = f.get(12)?.parse().ok()?;
-    // USER_HZ is 100 on every Linux this runs on.
-    Some((utime + stime) / 100.0)
+    let mut usage = std::mem::MaybeUninit::<libc::rusage>::zeroed();
+    // SAFETY: getrusage writes the struct it is given and nothing else.
+    let ok = unsafe { libc::getrusage(libc::RUSAGE_SELF, usage.as_mut_ptr()) } == 0;
+    // SAFETY: zero-initialised, and filled in by getrusage on success.
+    let u = unsafe { usage.assume_init() };
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 / 1e6;
+    ok.then(|| secs(u.ru_utime) + secs(u.ru_stime))
 }
 
 /// Busy and waiting wall time of a process's loop, accumulated. Shared
@@ -57,8 +58,16 @@ impl BusyWait {
 #[cfg(test)]
 mod tests {
     #[test]
-    fn cpu_time_is_read_from_proc() {
-        let t = super::cpu_seconds().expect("Linux /proc");
-        assert!(t >= 0.0);
+    fn cpu_time_has_microsecond_resolution() {
+        let t0 = super::cpu_seconds().expect("getrusage");
+        // About 3 ms of work: visible at µs resolution, zero at /proc's 10 ms ticks.
+        let until = std::time::Instant::now() + std::time::Duration::from_millis(3);
+        let mut x = 0u64;
+        while std::time::Instant::now() < until {
+            x = x.wrapping_add(1);
+        }
+        let t1 = super::cpu_seconds().unwrap();
+        assert!(t1 > t0 && x > 0, "{t0} → {t1}");
+        assert!(t1 - t0 < 1.0);
     }
 }

@@ -9,8 +9,16 @@ use crate::federates;
 use crate::ids::Role;
 use crate::learning::{CellLearner, CostTable};
 use crate::msg::Envelope;
+use crate::scenario::Scenario;
 use crate::stats::FedStats;
 use std::sync::Arc;
+
+/// Builds the federate that plays a role in a cell's scenario. It is called
+/// when a slot begins an episode of another cell than its last one, and for a
+/// rejoin: never per message. [`RoleHost::new`] uses [`federates::build`], the
+/// built-ins; [`RoleHost::with_factory`] takes a federate written elsewhere
+/// (examples/rust-federate).
+pub type Factory = Box<dyn Fn(Role, Arc<Scenario>) -> Box<dyn Federate>>;
 
 /// A finished episode as one federate saw it.
 #[derive(Debug)]
@@ -43,14 +51,22 @@ struct Instance {
 pub struct RoleHost {
     role: Role,
     campaign: Arc<Campaign>,
+    factory: Factory,
     slots: Vec<Option<Instance>>,
     /// Per cell with `learned` costs: this AUV's learner (shared by its slots).
     learners: std::collections::BTreeMap<u32, CellLearner>,
 }
 
 impl RoleHost {
+    /// The host of a built-in federate ([`federates::build`]).
     pub fn new(role: Role, campaign: Arc<Campaign>) -> Self {
-        RoleHost { role, campaign, slots: Vec::new(), learners: Default::default() }
+        // A function item is zero-sized: boxing it allocates nothing.
+        Self::with_factory(role, campaign, Box::new(federates::build))
+    }
+
+    /// The host of the federates `factory` builds (one per slot and cell).
+    pub fn with_factory(role: Role, campaign: Arc<Campaign>, factory: Factory) -> Self {
+        RoleHost { role, campaign, factory, slots: Vec::new(), learners: Default::default() }
     }
 
     /// This AUV's learner for a cell with `learned` costs.
@@ -97,7 +113,7 @@ impl RoleHost {
                 if !reuse {
                     self.slots[s] = Some(Instance {
                         cell,
-                        fed: federates::build(self.role, scenario.clone()),
+                        fed: (self.factory)(self.role, scenario.clone()),
                         outbox: Outbox::new(me, entry.slot, scenario.trace),
                         tapped: 0,
                     });
@@ -118,7 +134,7 @@ impl RoleHost {
                 let scenario = &self.campaign.cell(cell).scenario;
                 let mut inst = Instance {
                     cell,
-                    fed: federates::build(self.role, scenario.clone()),
+                    fed: (self.factory)(self.role, scenario.clone()),
                     outbox: Outbox::new(me, entry.slot, scenario.trace),
                     tapped: 0,
                 };

@@ -12,9 +12,11 @@ use super::wire::{DoneHeader, GrantHeader, WireEnvelope, WireGrantEntry, WireRep
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{GrantEntry, GrantKind};
-use auvsim_core::host::{Applied, Mailbox, RoleHost};
+use auvsim_core::federate::Federate;
+use auvsim_core::host::{Applied, Factory, Mailbox, RoleHost};
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::msg::Envelope;
+use auvsim_core::scenario::Scenario;
 use iceoryx2::port::publisher::Publisher;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -51,8 +53,46 @@ pub fn process_main() {
     }
 }
 
-/// Runs one federate process until the clock says shut down.
+/// The whole `main` of a process that plays a federate written outside this
+/// workspace: `factory` builds it (examples/rust-federate). Parses the
+/// launcher's arguments; exits 1 with the reason on failure.
+///
+/// ```no_run
+/// # struct MyOcean;
+/// # impl MyOcean { fn new(_: std::sync::Arc<auvsim_core::scenario::Scenario>) -> Self { MyOcean } }
+/// # impl auvsim_core::federate::Federate for MyOcean {
+/// #     fn begin_episode(&mut self, _: u32, _: &mut auvsim_core::federate::Outbox) {}
+/// #     fn advance(&mut self, _: &[auvsim_core::msg::Envelope], _: &mut auvsim_core::federate::Outbox) {}
+/// #     fn next_event(&self) -> Option<auvsim_core::time::Instant> { None }
+/// #     fn episode_stats(&self) -> auvsim_core::stats::FedStats { auvsim_core::stats::FedStats::Idle }
+/// # }
+/// fn main() {
+///     auvsim_ipc::federate_host::process_main_with(|_role, scenario| Box::new(MyOcean::new(scenario)));
+/// }
+/// ```
+pub fn process_main_with(factory: impl Fn(Role, Arc<Scenario>) -> Box<dyn Federate> + 'static) {
+    let args = <FederateArgs as clap::Parser>::parse();
+    main_with(&args, factory)
+}
+
+/// [`process_main_with`] for a program that parsed the arguments itself
+/// (with flags of its own: `#[command(flatten)] FederateArgs`).
+pub fn main_with(args: &FederateArgs, factory: impl Fn(Role, Arc<Scenario>) -> Box<dyn Federate> + 'static) {
+    crate::logging::init();
+    if let Err(e) = run_with(args, Box::new(factory)) {
+        eprintln!("error: {} process: {e:#}", args.role);
+        std::process::exit(1);
+    }
+}
+
+/// Runs one built-in federate process until the clock says shut down.
 pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
+    run_with(args, Box::new(auvsim_core::federates::build))
+}
+
+/// Runs one process of the federates `factory` builds until the clock says
+/// shut down.
+pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let campaign = Arc::new(Campaign::load(&args.run_dir.join("campaign.json"))?);
     let role = args.role;
     let me = role.id();
@@ -87,7 +127,7 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
 
     // Publishers to other inboxes, made on first use.
     let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
-    let mut host = RoleHost::new(role, campaign.clone());
+    let mut host = RoleHost::with_factory(role, campaign.clone(), factory);
     let mut mailbox = Mailbox::default();
     let mut parts = PartsWriter::create(&args.run_dir, role, args.incarnation, campaign.tracing())?;
     let mut traffic = FedTraffic::default();

@@ -3,9 +3,9 @@
 //! (`auvsim-ipc`). It plays the `ocean` role of a co-sim run:
 //!
 //! ```sh
-//! cargo build --release --manifest-path examples/rust-federate/Cargo.toml
+//! CARGO_TARGET_DIR=target cargo build --release --manifest-path examples/rust-federate/Cargo.toml
 //! ./target/release/auvsim run configs/scripted-current.toml \
-//!     --federate ocean="examples/rust-federate/target/release/tidal-ocean --tidal-amplitude 0.2"
+//!     --federate ocean="./target/release/tidal-ocean --tidal-amplitude 0.2"
 //! ```
 //!
 //! The launcher appends its own arguments (`--run-dir --prefix --wait --role

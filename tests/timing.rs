@@ -74,3 +74,31 @@ fn rt_factor_keeps_simulated_time_in_step_with_wall_time() {
         assert!(!out.exists(), "a refused run writes nothing");
     }
 }
+
+/// `timeline.json` is a Chrome trace Perfetto opens: a named track per
+/// process, spans, and every grant and report flow with both ends.
+#[test]
+fn a_traced_cosim_run_leaves_a_perfetto_timeline() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("tl");
+    let o = common::auvsim(&["run", "--episodes", "3", "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("timeline.json")).unwrap()).unwrap();
+    let events = doc["traceEvents"].as_array().unwrap();
+    let of = |ph: &str| events.iter().filter(|e| e["ph"] == ph).collect::<Vec<_>>();
+    let mut names: Vec<String> = of("M").iter().map(|e| e["args"]["name"].as_str().unwrap().to_string()).collect();
+    names.sort();
+    assert_eq!(names, ["auv:1", "auv:2", "clock", "ocean", "planner", "satellite", "wifi"]);
+    let rounds = common::summary(&out)["clock_rounds"].as_u64().unwrap();
+    let clock_spans = of("X").iter().filter(|e| e["pid"] == 0 && e["cat"] == "round").count() as u64;
+    assert_eq!(clock_spans, rounds, "one clock span per round");
+    let ids = |ph: &str| of(ph).iter().map(|e| e["id"].as_u64().unwrap()).collect::<std::collections::BTreeSet<_>>();
+    assert!(!ids("s").is_empty());
+    assert_eq!(ids("s"), ids("f"), "every flow has both ends");
+    assert!(of("X").iter().all(|e| e["dur"].as_f64().unwrap() >= 0.0 && e["ts"].as_f64().unwrap() >= 0.0));
+    // No timeline without a trace, and none in process.
+    let quiet = tmp.path().join("nt");
+    let o = common::auvsim(&["run", "--episodes", "2", "--no-trace", "--out", quiet.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success());
+    assert!(!quiet.join("timeline.json").exists());
+}

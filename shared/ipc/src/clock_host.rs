@@ -310,6 +310,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
         failed_episode: clock.failed_episode,
     };
     write_clock_report(&args.run_dir, &report)?;
+    clock.timeline.write(&crate::parts::timeline_path(&args.run_dir, None, 0), "clock")?;
     outcome.and(ended)
 }
 
@@ -334,6 +335,7 @@ struct Clock<'c> {
     failed_episode: Option<(u32, u32)>,
     /// Reused buffer of a round's grant entries in wire form.
     wire: Vec<WireGrantEntry>,
+    timeline: crate::timeline::Recorder,
 }
 
 impl<'c> Clock<'c> {
@@ -361,6 +363,7 @@ impl<'c> Clock<'c> {
             has_wall_faults: campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty()),
             failed_episode: None,
             wire: Vec::new(),
+            timeline: crate::timeline::Recorder::new(campaign.tracing(), 0),
         }
     }
 
@@ -432,6 +435,7 @@ impl<'c> Clock<'c> {
         watch: &mut Watch,
         budget: Duration,
     ) -> anyhow::Result<()> {
+        let t0 = crate::timeline::monotonic_us();
         let mut woken: FedMask = 0;
         let mut latest = auvsim_core::time::Instant::ZERO;
         for (k, entries) in round.entries.iter().enumerate() {
@@ -443,13 +447,16 @@ impl<'c> Clock<'c> {
             self.traffic.count("grant", entries.len() as u64);
             self.wire.clear();
             self.wire.extend(entries.iter().map(codec::encode_entry));
+            self.timeline.flow("grant", crate::timeline::flow_id(number, k as u16, false), true);
             ports.grant(GrantHeader::round(number, self.delays[k]), &self.wire, FedId(k as u16))?;
         }
         let at = format!("{:.6} s", latest.secs());
         let mut reports = 0u64;
         let scheduler = &mut self.scheduler;
+        let timeline = &mut self.timeline;
         let team = ports.team;
         ports.collect(woken, number, &at, budget, watch, false, &mut |from, answers| {
+            timeline.flow("report", crate::timeline::flow_id(number, from.0, true), false);
             // One report per entry that asks for one, in the entries' order.
             let mut asked = round.entries[from.index()].iter().filter(|e| e.kind.reports());
             let n_asked = asked.clone().count();
@@ -474,6 +481,8 @@ impl<'c> Clock<'c> {
             Ok(())
         })?;
         self.traffic.count("done", reports);
+        let args = serde_json::json!({ "woken": woken.count_ones(), "reports": reports, "at": at });
+        self.timeline.span(format!("round {number}"), "round", t0, crate::timeline::monotonic_us(), args);
         Ok(())
     }
 

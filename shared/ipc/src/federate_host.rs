@@ -151,6 +151,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     report(HELLO_ROUND, &[])?;
 
     let busy_wait = crate::wall::BusyWait::default();
+    let mut timeline = crate::timeline::Recorder::new(campaign.tracing(), me.0 as u32 + 1);
+    let mut wait_from = crate::timeline::monotonic_us();
     let mut entries: Vec<GrantEntry> = Vec::new();
     let mut reports = Vec::new();
     let mut sent: Vec<Envelope> = Vec::new();
@@ -186,10 +188,15 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                 parts.learned(&host.learned_tables())?;
             }
             traffic.timing = Some(busy_wait.report(&role.to_string()));
+            timeline
+                .write(&crate::parts::timeline_path(&args.run_dir, Some(role), args.incarnation), &role.to_string())?;
             parts.finish(&traffic)?;
             report(header.round, &[])?;
             return Ok(());
         }
+        let busy_from = crate::timeline::monotonic_us();
+        timeline.span("wait", "wait", wait_from, busy_from, serde_json::Value::Null);
+        timeline.flow("grant", crate::timeline::flow_id(header.round, me.0, false), false);
         while let Some(sample) = inbox.receive().ctx("receive inbox")? {
             for w in sample.payload() {
                 // Validated on receipt: a federate written elsewhere may send anything.
@@ -257,6 +264,10 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             // The fault plan's `slow`: wall time only, never a result.
             std::thread::sleep(Duration::from_micros(header.delay_us));
         }
+        timeline.flow("report", crate::timeline::flow_id(header.round, me.0, true), true);
         report(header.round, &reports)?;
+        wait_from = crate::timeline::monotonic_us();
+        let args = serde_json::json!({ "entries": entries.len(), "reports": reports.len() });
+        timeline.span(format!("round {}", header.round), "busy", busy_from, wait_from, args);
     }
 }

@@ -17,6 +17,7 @@ pub mod logging;
 pub mod parts;
 pub mod services;
 pub mod tap;
+pub mod timeline;
 pub mod wait;
 pub mod wall;
 pub mod wire;

@@ -155,6 +155,12 @@ pub fn read_clock_report(run_dir: &Path) -> Option<ClockReport> {
     serde_json::from_slice(&fs::read(parts_dir(run_dir).join("clock.json")).ok()?).ok()
 }
 
+/// Where a process writes its wall-clock timeline (`crate::timeline`).
+pub fn timeline_path(run_dir: &Path, role: Option<Role>, incarnation: u32) -> PathBuf {
+    let stem = role.map_or_else(|| "clock".to_string(), |r| file_stem(r, incarnation));
+    parts_dir(run_dir).join(format!("{stem}.timeline.json"))
+}
+
 /// Where a federate process writes why it failed (the launcher names it).
 pub fn federate_error_path(run_dir: &Path, role: Role, incarnation: u32) -> PathBuf {
     parts_dir(run_dir).join(format!("{}.error", file_stem(role, incarnation)))

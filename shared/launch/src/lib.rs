@@ -296,6 +296,13 @@ pub fn execute(
                 message: f.message,
             });
             let out = parts::collect(dir, campaign).map_err(|e| failed(format!("cannot read the run's parts: {e}")))?;
+            // Wall time only (docs/TIMING.md): the processes' spans, for Perfetto.
+            match auvsim_ipc::timeline::merge(&parts::parts_dir(dir)) {
+                Ok(Some(json)) => output::write_atomic(&dir.join("timeline.json"), &json)
+                    .map_err(|e| failed(format!("cannot write timeline.json: {e}")))?,
+                Ok(None) => {}
+                Err(e) => eprintln!("warning: no timeline.json: {e}"),
+            }
             (out, processes, failure)
         }
     };

@@ -522,9 +522,14 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
     if !s.complete {
         t.push_str(&format!("  INCOMPLETE: {}\n", s.reason.as_deref().unwrap_or("unknown reason")));
     }
-    t.push_str(&format!(
-        "  outputs          {}/{{episodes.csv,trace.jsonl,summary.json,timing.json,timing.png}}\n",
-        out_dir.display()
-    ));
+    // What this run left, in reading order.
+    let names = ["episodes.csv", "trace.jsonl", "summary.json", "timing.json", "timing.png", "timeline.json"];
+    let present: Vec<&str> = names.into_iter().filter(|n| out_dir.join(n).exists()).collect();
+    t.push_str(&format!("  outputs          {}/{{{}}}\n", out_dir.display(), present.join(",")));
+    if present.contains(&"timeline.json") {
+        t.push_str(
+            "  timeline         timeline.json opens in https://ui.perfetto.dev (wall time per process and round)\n",
+        );
+    }
     t
 }

@@ -258,8 +258,7 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
         modes,
         team_completion_s: Moments::of(&completions),
     };
-    let json = serde_json::to_string_pretty(&report).expect("plain data");
-    std::fs::write(dir.join("bench.json"), &json).map_err(|e| failed(e.to_string()))?;
+    std::fs::write(dir.join("bench.json"), auvsim_launch::stamp::json(&report)).map_err(|e| failed(e.to_string()))?;
     println!("machine: {}", report.machine);
     println!("in-process: {:.0} episodes/s ({} episodes)", report.inproc_episodes_per_s, report.episodes_inproc);
     println!("| wait | raw RTT p50 / p99 (µs) | round p50 / p99 (µs), K = 1 | round/raw p50 | round/raw p99 | co-sim episodes/s, K = 1 | co-sim episodes/s, K = {} | co-sim / in-process |", args.in_flight);
@@ -287,19 +286,19 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
 /// their figures, and prints the tables for BENCHMARKS.md.
 fn studies(args: &BenchArgs, dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
     use crate::scaling;
-    let write = |name: &str, json: String| -> Result<(), Failure> {
+    let write = |name: &str, json: Vec<u8>| -> Result<(), Failure> {
         std::fs::write(dir.join(name), json).map_err(|e| failed(e.to_string()))
     };
     let scaling_rows = if args.scaling {
         let rows = scaling::scaling(dir, &[WaitMode::Block, WaitMode::Spin, WaitMode::Hybrid], interrupted)?;
-        write("scaling.json", serde_json::to_string_pretty(&rows).expect("plain data"))?;
+        write("scaling.json", auvsim_launch::stamp::json_rows(&rows))?;
         rows
     } else {
         Vec::new()
     };
     let peer_rows = if args.peer {
         let rows = scaling::peer(dir, &args.helics_cores)?;
-        write("peer.json", serde_json::to_string_pretty(&rows).expect("plain data"))?;
+        write("peer.json", auvsim_launch::stamp::json_rows(&rows))?;
         rows
     } else {
         Vec::new()

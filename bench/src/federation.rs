@@ -72,7 +72,7 @@ pub fn run(episodes: u32, dir: &Path, interrupted: &Arc<AtomicBool>) -> Result<(
         }
     }
     let path = dir.join("federation.json");
-    std::fs::write(&path, serde_json::to_vec_pretty(&rows).expect("plain data"))
+    std::fs::write(&path, auvsim_launch::stamp::json_rows(&rows))
         .map_err(|e| failed(format!("cannot write {}: {e}", path.display())))?;
     println!("{}", path.display());
     Ok(())

@@ -143,8 +143,9 @@ impl Recorder {
 }
 
 /// Merges the processes' timelines in `parts/` into one Chrome trace, with
-/// times from the earliest event; `None` if no process recorded one.
-pub fn merge(parts_dir: &Path) -> std::io::Result<Option<Vec<u8>>> {
+/// times from the earliest event and `metadata` (the format's own key for
+/// facts about the trace); `None` if no process recorded one.
+pub fn merge(parts_dir: &Path, metadata: serde_json::Value) -> std::io::Result<Option<Vec<u8>>> {
     let mut files: Vec<_> = match std::fs::read_dir(parts_dir) {
         Ok(d) => d.flatten().map(|e| e.path()).filter(|p| p.to_string_lossy().ends_with(".timeline.json")).collect(),
         Err(_) => return Ok(None),
@@ -165,6 +166,6 @@ pub fn merge(parts_dir: &Path) -> std::io::Result<Option<Vec<u8>>> {
     }
     // Metadata first, then by time: the order viewers expect.
     events.sort_by(|a, b| (a.ph != "M").cmp(&(b.ph != "M")).then(a.ts.total_cmp(&b.ts)));
-    let doc = serde_json::json!({ "displayTimeUnit": "ms", "traceEvents": events });
+    let doc = serde_json::json!({ "displayTimeUnit": "ms", "metadata": metadata, "traceEvents": events });
     Ok(Some(serde_json::to_vec(&doc)?))
 }

@@ -316,8 +316,7 @@ fn run_one(
         let ran = execute(&sub, &work, &args.exec, args.quiet, interrupted)?;
         // Where this attempt's wall time went (docs/TIMING.md); never a result.
         let timing = super::output::timing_report(&ran.output, &ran.meta);
-        write_atomic(&dir.join("timing.json"), &serde_json::to_vec_pretty(&timing).expect("plain data"))
-            .map_err(|e| failed(e.to_string()))?;
+        write_atomic(&dir.join("timing.json"), &crate::stamp::json(&timing)).map_err(|e| failed(e.to_string()))?;
         if let Err(e) = auvsim_plots::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
             eprintln!("warning: cannot draw timing.png: {e:#}");
         }
@@ -417,7 +416,7 @@ fn write_outputs(
         summary_csv_hash: auvsim_core::results::sha256_hex(&summary_csv),
         learning,
     };
-    write_atomic(&dir.join("summary.json"), &serde_json::to_vec_pretty(&summary).expect("plain data")).map_err(io)?;
+    write_atomic(&dir.join("summary.json"), &crate::stamp::json(&summary)).map_err(io)?;
     let files = if exp.file.grids.is_empty() {
         format!("{stem}.png,{stem}.svg")
     } else {

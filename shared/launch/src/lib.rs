@@ -4,6 +4,7 @@
 pub mod experiment;
 pub mod output;
 pub mod signals;
+pub mod stamp;
 pub mod supervisor;
 
 use auvsim_core::campaign::Campaign;
@@ -297,7 +298,8 @@ pub fn execute(
             });
             let out = parts::collect(dir, campaign).map_err(|e| failed(format!("cannot read the run's parts: {e}")))?;
             // Wall time only (docs/TIMING.md): the processes' spans, for Perfetto.
-            match auvsim_ipc::timeline::merge(&parts::parts_dir(dir)) {
+            let stamp = serde_json::to_value(stamp::stamp()).expect("plain data");
+            match auvsim_ipc::timeline::merge(&parts::parts_dir(dir), stamp) {
                 Ok(Some(json)) => output::write_atomic(&dir.join("timeline.json"), &json)
                     .map_err(|e| failed(format!("cannot write timeline.json: {e}")))?,
                 Ok(None) => {}

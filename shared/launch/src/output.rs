@@ -281,7 +281,7 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         None
     };
     let timing = timing_report(&out, &meta);
-    write_atomic(&dir.join("timing.json"), &serde_json::to_vec_pretty(&timing).expect("plain data"))?;
+    write_atomic(&dir.join("timing.json"), &crate::stamp::json(&timing))?;
     if let Err(e) = auvsim_plots::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
         // A figure is not worth losing a run's results over.
         eprintln!("warning: cannot draw timing.png: {e:#}");
@@ -335,8 +335,7 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         },
         scenario: scenario.to_file(),
     };
-    let json = serde_json::to_vec_pretty(&summary).expect("plain data");
-    write_atomic(&dir.join("summary.json"), &json)?;
+    write_atomic(&dir.join("summary.json"), &crate::stamp::json(&summary))?;
     // The run's scenario, self-contained, so it can be rerun as is.
     write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())?;
     Ok(summary)

@@ -18,8 +18,13 @@ use auvsim_core::federate::TraceEvent;
 use auvsim_core::host::Finished;
 use auvsim_core::ids::FedId;
 use auvsim_core::time::Instant;
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 pub const TAP: &str = "auvsim/tap";
@@ -167,6 +172,108 @@ impl TapWriter {
             self.batch.clear();
         }
         Ok(())
+    }
+}
+
+/// Whether the run with this iceoryx2 prefix has its tap service.
+pub fn tap_exists(prefix: &str) -> anyhow::Result<bool> {
+    let cfg = crate::services::config(prefix)?;
+    let name = ServiceName::new(TAP).ctx("service name")?;
+    Srv::does_exist(&name, &cfg, MessagingPattern::PublishSubscribe).ctx("look up the tap")
+}
+
+/// How many live iceoryx2 nodes the run with this prefix has, leaving out `except`.
+pub fn live_nodes(prefix: &str, except: Option<&UniqueNodeId>) -> anyhow::Result<usize> {
+    let cfg = crate::services::config(prefix)?;
+    live_nodes_of(&cfg, except)
+}
+
+fn live_nodes_of(cfg: &iceoryx2::config::Config, except: Option<&UniqueNodeId>) -> anyhow::Result<usize> {
+    let mut n = 0;
+    Node::<Srv>::list(cfg, |state| {
+        if let NodeState::Alive(view) = state {
+            if Some(view.id()) != except {
+                n += 1;
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .ctx("list the run's iceoryx2 nodes")?;
+    Ok(n)
+}
+
+/// Why a tap could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum TapOpenError {
+    /// The run has no tap (not yet, or no longer).
+    #[error("the run has no tap")]
+    Missing,
+    /// Every reader place is taken.
+    #[error("the tap already has its {MAX_READERS} readers")]
+    Full,
+    #[error("{0:#}")]
+    Other(anyhow::Error),
+}
+
+/// A reader of a running co-sim's tap (`auvsim watch`): a subscriber only,
+/// so it can never slow the publishers down; what it does not read in time
+/// is overwritten in its own queue.
+pub struct TapReader {
+    // Dropped in this order: the port, then the service, then the node.
+    subscriber: Subscriber<Srv, [TapEvent], ()>,
+    service: PubSubFactory<Srv, [TapEvent], ()>,
+    node: Node<Srv>,
+    cfg: iceoryx2::config::Config,
+    seen_publisher: bool,
+}
+
+impl TapReader {
+    /// Attaches to the tap of the run with iceoryx2 prefix `prefix`.
+    pub fn open(prefix: &str) -> Result<TapReader, TapOpenError> {
+        let other = TapOpenError::Other;
+        if !tap_exists(prefix).map_err(other)? {
+            return Err(TapOpenError::Missing);
+        }
+        let cfg = crate::services::config(prefix).map_err(other)?;
+        let node = crate::services::node(&cfg, "watch").map_err(other)?;
+        let name = ServiceName::new(TAP).ctx("service name").map_err(other)?;
+        // Only the payload type (name, size, alignment) is required: the
+        // run set the sizes.
+        let service = match node.service_builder(&name).publish_subscribe::<[TapEvent]>().open() {
+            Ok(s) => s,
+            Err(PublishSubscribeOpenError::DoesNotExist) => return Err(TapOpenError::Missing),
+            Err(PublishSubscribeOpenError::ExceedsMaxNumberOfNodes) => return Err(TapOpenError::Full),
+            Err(e) => return Err(other(anyhow::anyhow!("open {TAP}: {e:?}"))),
+        };
+        let subscriber = match service.subscriber_builder().create() {
+            Ok(s) => s,
+            Err(SubscriberCreateError::ExceedsMaxSupportedSubscribers) => return Err(TapOpenError::Full),
+            Err(e) => return Err(other(anyhow::anyhow!("tap subscriber: {e:?}"))),
+        };
+        Ok(TapReader { subscriber, service, node, cfg, seen_publisher: false })
+    }
+
+    /// Moves every event waiting in the queue to `out`; returns how many it moved.
+    pub fn drain(&mut self, out: &mut Vec<TapEvent>) -> anyhow::Result<usize> {
+        let before = out.len();
+        while let Some(sample) = self.subscriber.receive().ctx("receive from the tap")? {
+            out.extend_from_slice(sample.payload());
+        }
+        Ok(out.len() - before)
+    }
+
+    /// Whether the run is over: every publisher of the tap is gone, or no
+    /// iceoryx2 node of the run lives but this reader's (federates that
+    /// were killed leave their publishers behind until the run is removed).
+    /// What is still queued can be drained after.
+    pub fn run_ended(&mut self) -> anyhow::Result<bool> {
+        let publishers = self.service.dynamic_config().number_of_publishers();
+        if publishers > 0 {
+            self.seen_publisher = true;
+        } else if self.seen_publisher {
+            return Ok(true);
+        }
+        Ok(live_nodes_of(&self.cfg, Some(self.node.id()))? == 0)
     }
 }
 

@@ -5,6 +5,7 @@ pub mod experiment;
 pub mod output;
 pub mod signals;
 pub mod supervisor;
+pub mod watch;
 
 use auvsim_core::campaign::Campaign;
 use auvsim_core::scenario::Scenario;
@@ -75,6 +76,8 @@ pub enum Command {
         /// The run's out folder (holds campaign.json, scenario.toml and parts/).
         dir: PathBuf,
     },
+    /// Print a running co-sim's live tap, one line per event, until it ends.
+    Watch(watch::WatchArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -272,6 +275,16 @@ pub fn execute(
             (out, Vec::new(), failure)
         }
         Transport::Iceoryx2 => {
+            // Where `auvsim watch DIR` finds the run, for as long as it runs.
+            let prefix_file = watch::PrefixFile::write(dir, &prefix)
+                .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
+            if !quiet {
+                eprintln!(
+                    "co-sim in {}, iceoryx2 prefix {prefix} (watch it: auvsim watch {})",
+                    dir.display(),
+                    dir.display()
+                );
+            }
             let opts = CoSimOptions {
                 prefix,
                 wait: exec.wait,
@@ -286,6 +299,8 @@ pub fn execute(
                 Progress::Episode => bar.inc(1),
                 Progress::Cell(_) => cell_finished(&bar),
             });
+            // The run's shared memory is gone: so is the way to watch it.
+            drop(prefix_file);
             let mut processes = vec!["clock".to_string()];
             processes.extend(auvsim_core::ids::Role::all(n_auvs).iter().map(|r| match external.get(&r.to_string()) {
                 Some(command) => format!("{r} (outside: {command})"),
@@ -449,6 +464,7 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
         Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
+        Command::Watch(args) => watch::watch(args, &interrupted),
     };
     match result {
         Ok(()) => 0,

@@ -435,6 +435,8 @@ pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
         )));
     }
     let scenario = Scenario::load(&dir.join("scenario.toml")).map_err(|e| refuse(e.0))?;
+    // The killed launcher's run is not live any more (`auvsim watch` finds none).
+    let _ = fs::remove_file(dir.join(super::watch::PREFIX_FILE));
     let out = auvsim_ipc::parts::collect(dir, &campaign).map_err(|e| failed(format!("cannot read parts/: {e}")))?;
     let n_auvs = campaign.max_auvs();
     let mut processes = vec!["clock".to_string()];

@@ -275,7 +275,6 @@ pub fn watch(args: &WatchArgs, interrupted: &AtomicBool) -> Result<(), Failure> 
             std::thread::sleep(POLL);
         }
     };
-    drop(print);
     drop(reader);
     let what = match end {
         End::RunEnded => "the run ended",

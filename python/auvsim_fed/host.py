@@ -26,6 +26,9 @@ from .federate import Federate, Outbox
 # opener's requirements must not exceed what the creator set).
 QUEUE = 8
 INITIAL_SLICE = 64
+# The tap (shared/ipc/src/tap.rs): at most TAP_SLICE events per sample, in
+# memory allocated once.
+TAP_SLICE = 256
 IDLE_CHECK_MS = 50
 
 
@@ -195,7 +198,9 @@ class Host:
         if self.tracing:
             tap = self._pubsub("auvsim/tap", wire.TapEvent, None, self.n_feds, 8, 64, True)
             self.tap_service = tap
-            self.tap = self._publisher(tap)
+            self.tap = (tap.publisher_builder().initial_max_slice_len(TAP_SLICE)
+                        .allocation_strategy(iox2.AllocationStrategy.Static).create())
+        self.tap_readers = False
 
     def _out(self, to: int):
         if to not in self.outs:
@@ -279,7 +284,7 @@ class Host:
             abandoned = entry.kind == wire.ABANDON
             stats = "Idle" if abandoned else inst.fed.episode_stats()
             self.parts.episode(inst.cell, inst.outbox.episode, stats, inst.outbox.trace_events, abandoned)
-            if self.tap is not None and self.role == "planner":
+            if self.tap_readers and self.role == "planner":
                 self._tap_end(inst, at, abandoned)
             inst.outbox.trace_events = []
             return None
@@ -303,6 +308,9 @@ class Host:
         return report
 
     def _tap_trace(self, inst: _Slot) -> None:
+        if not self.tap_readers:  # nobody reads: nothing to build
+            inst.tapped = len(inst.outbox.trace_events)
+            return
         for e in inst.outbox.trace_events[inst.tapped:]:
             t = wire.TapEvent(t_us=e.t_us, t_micro=e.micro, cell=e.cell, episode=e.episode, fed=e.fed,
                               kind=wire.TAP_TRACE, x=float("nan"), y=float("nan"))
@@ -349,6 +357,8 @@ class Host:
                     self._check_message(m)
                     self.mailbox.setdefault(m.slot, []).append(m)
             reports, sent = [], []
+            # Whether anybody reads the tap this round (one read of shared memory).
+            self.tap_readers = self.tap is not None and self.tap_service.dynamic_config.number_of_subscribers > 0
             for entry in entries:
                 at = (entry.at_us, entry.at_micro)
                 inbound = []
@@ -371,9 +381,9 @@ class Host:
                 group = [m for m in sent if m.to == to]
                 if self._send(self._out(to), None, group, wire.WireEnvelope) != 1:
                     raise ProtocolError(f"messages to {wire.role_name(to)} were not delivered (inbox full or gone)")
-            if self.tap is not None and self.tap_batch:
-                self._send(self.tap, None, self.tap_batch, wire.TapEvent)
-                self.tap_batch = []
+            for k in range(0, len(self.tap_batch), TAP_SLICE):
+                self._send(self.tap, None, self.tap_batch[k:k + TAP_SLICE], wire.TapEvent)
+            self.tap_batch = []
             if self.parts.dirty:
                 self.parts.flush()
             if header.delay_us > 0:

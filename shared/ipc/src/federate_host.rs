@@ -76,7 +76,7 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     let done_event = sizing.done_event(&node)?;
     let done_notifier = done_event.notifier_builder().create().ctx("done notifier")?;
     let mut tap = match campaign.tracing() {
-        true => Some(TapWriter::create(&crate::tap::service(&node, sizing.n_feds)?)?),
+        true => Some(TapWriter::create(crate::tap::service(&node, sizing.n_feds)?)?),
         false => None,
     };
     let n_auvs = campaign.max_auvs() as u16;
@@ -157,6 +157,9 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             }
         }
         reports.clear();
+        if let Some(tap) = &mut tap {
+            tap.begin_round();
+        }
         for entry in &entries {
             let inbound = match entry.kind {
                 GrantKind::Advance | GrantKind::Rejoin { .. } => mailbox.take_due(entry.slot, entry.at),

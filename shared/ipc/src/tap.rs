@@ -1,16 +1,22 @@
 //! The live tap: a read-only telemetry service (`auvsim/tap`) that any
-//! number of outside processes may open while a run goes (`auvsim watch`,
-//! the Python SDK's `auvsim_fed.tap`).
+//! number of outside processes (up to [`MAX_READERS`]) may open while a run
+//! goes (`auvsim watch`, the Python SDK's `auvsim_fed.tap`).
 //!
 //! Every federate process publishes, after each round in which it traced
-//! something, one slice of [`TapEvent`]s: its trace events of that round
+//! something, its trace events of that round as slices of [`TapEvent`]s
 //! (vehicle moves and surfacings with positions, rationale failures, policy
-//! runs, links, satellite sessions, episode ends). The service is bounded
-//! and lossy by design: a reader's queue holds [`READER_QUEUE`] samples and
-//! the oldest is overwritten when a reader falls behind (iceoryx2's safe
-//! overflow), and the publisher never waits, so a slow, absent or stuck
-//! reader can neither slow the run nor change it. The tap carries what the
-//! trace carries, so it is on exactly when the run traces.
+//! runs, links, satellite sessions), at most [`TAP_SLICE`] per sample; the
+//! planner adds one episode-end record per episode. The service is bounded
+//! and lossy by design: a reader's queue holds [`READER_QUEUE`] samples per
+//! publisher and the oldest is overwritten when a reader falls behind
+//! (iceoryx2's safe overflow), and the publisher never waits, so a slow,
+//! absent or stuck reader can neither slow the run nor change it. While no
+//! reader is attached a federate builds nothing: it only reads the reader
+//! count once per round. The tap carries what the trace carries, so it is
+//! on exactly when the run traces. The contract is docs/protocol/tap.md.
+//!
+//! [`TapReader`] is the reading end; [`tap_exists`] and [`live_nodes`] tell
+//! a starting run from one that is not there.
 
 use crate::services::Srv;
 use crate::Ctx;
@@ -146,31 +152,59 @@ pub fn service(node: &Node<Srv>, n_feds: usize) -> anyhow::Result<PubSubFactory<
         .ctx(TAP)
 }
 
-/// A federate's tap end.
+/// Events in one tap sample at most; a round with more is sent as several
+/// samples. It bounds what a reader's queue can hold ([`READER_QUEUE`]
+/// samples of at most 256 × 264 bytes per publisher, 4.3 MB), and the
+/// publisher's memory is allocated once, never grown.
+pub const TAP_SLICE: usize = 256;
+
+/// A federate's tap end. While no reader is attached it does nothing but
+/// look at the reader count once per round.
 pub struct TapWriter {
     publisher: Publisher<Srv, [TapEvent], ()>,
+    factory: PubSubFactory<Srv, [TapEvent], ()>,
     batch: Vec<TapEvent>,
+    /// Whether a reader was attached when the round began.
+    readers: bool,
 }
 
 impl TapWriter {
-    pub fn create(factory: &PubSubFactory<Srv, [TapEvent], ()>) -> anyhow::Result<Self> {
-        Ok(TapWriter { publisher: crate::services::slice_publisher(factory)?, batch: Vec::new() })
+    pub fn create(factory: PubSubFactory<Srv, [TapEvent], ()>) -> anyhow::Result<Self> {
+        let publisher = factory
+            .publisher_builder()
+            .initial_max_slice_len(TAP_SLICE)
+            .allocation_strategy(AllocationStrategy::Static)
+            .create()
+            .ctx("tap publisher")?;
+        let mut w = TapWriter { publisher, factory, batch: Vec::new(), readers: false };
+        w.begin_round();
+        Ok(w)
+    }
+
+    /// Looks whether anybody reads (one read of shared memory).
+    pub fn begin_round(&mut self) {
+        self.readers = self.factory.dynamic_config().number_of_subscribers() > 0;
     }
 
     pub fn push(&mut self, e: TapEvent) {
-        self.batch.push(e);
+        if self.readers {
+            self.batch.push(e);
+        }
     }
 
     pub fn record(&mut self, events: &[TraceEvent]) {
-        self.batch.extend(events.iter().map(TapEvent::of));
+        if self.readers {
+            self.batch.extend(events.iter().map(TapEvent::of));
+        }
     }
 
-    /// Publishes what was recorded this round; reaching no reader is fine.
+    /// Publishes what was recorded this round, [`TAP_SLICE`] events per
+    /// sample; reaching no reader is fine.
     pub fn publish(&mut self) -> anyhow::Result<()> {
-        if !self.batch.is_empty() {
-            crate::services::send_slice(&self.publisher, (), &self.batch)?;
-            self.batch.clear();
+        for chunk in self.batch.chunks(TAP_SLICE) {
+            crate::services::send_slice(&self.publisher, (), chunk)?;
         }
+        self.batch.clear();
         Ok(())
     }
 }

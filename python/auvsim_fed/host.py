@@ -21,6 +21,7 @@ import iceoryx2 as iox2
 from . import campaign as campaign_file
 from . import wire
 from .federate import Federate, Outbox
+from .tap import position_of
 
 # Service settings: the same numbers as shared/ipc/src/services.rs (an
 # opener's requirements must not exceed what the creator set).
@@ -312,8 +313,9 @@ class Host:
             inst.tapped = len(inst.outbox.trace_events)
             return
         for e in inst.outbox.trace_events[inst.tapped:]:
+            x, y = position_of(e.detail) or (float("nan"), float("nan"))
             t = wire.TapEvent(t_us=e.t_us, t_micro=e.micro, cell=e.cell, episode=e.episode, fed=e.fed,
-                              kind=wire.TAP_TRACE, x=float("nan"), y=float("nan"))
+                              kind=wire.TAP_TRACE, x=x, y=y)
             t.event[:] = bytes(e.event.encode()[:23]).ljust(24, b"\0")
             t.detail[:] = bytes(e.detail.encode()[:199]).ljust(200, b"\0")
             self.tap_batch.append(t)

@@ -86,16 +86,17 @@ impl Target {
         if !file.exists() {
             return Some(false);
         }
-        let pid = self
-            .lock_file
-            .as_ref()
-            .and_then(|l| std::fs::read_to_string(l).ok())
-            .and_then(|s| s.trim().parse::<u32>().ok());
-        Some(pid.is_some_and(|p| Path::new(&format!("/proc/{p}")).exists()))
+        Some(self.lock_file.as_deref().is_some_and(holder_alive))
     }
 }
 
-fn resolve(args: &WatchArgs) -> Result<Target, Failure> {
+/// Whether the pid a lock file holds is a live process.
+fn holder_alive(lock: &Path) -> bool {
+    let pid = std::fs::read_to_string(lock).ok().and_then(|s| s.trim().parse::<u32>().ok());
+    pid.is_some_and(|p| Path::new(&format!("/proc/{p}")).exists())
+}
+
+fn resolve(args: &WatchArgs, interrupted: &AtomicBool) -> Result<Target, Failure> {
     if let Some(prefix) = &args.prefix {
         return Ok(Target { prefix: prefix.clone(), prefix_file: None, lock_file: None });
     }
@@ -104,13 +105,27 @@ fn resolve(args: &WatchArgs) -> Result<Target, Failure> {
     if !dir.is_dir() {
         return Err(refuse("no such folder"));
     }
-    // A run writes its prefix into its folder; an experiment into its `work/`.
-    let Some(run_dir) = [dir.clone(), dir.join("work")].into_iter().find(|d| d.join(PREFIX_FILE).exists()) else {
-        return Err(refuse(if dir.join("summary.json").exists() {
-            "the run has ended (summary.json is written); nothing to watch"
-        } else {
-            "no co-sim is running there (no `prefix` file: not started, ended, or --transport inproc, which has no tap)"
-        }));
+    // A run writes its prefix into its folder; an experiment into its
+    // `work/`. A launcher that holds the folder is starting its run: wait.
+    let started = Instant::now();
+    let run_dir = loop {
+        if let Some(d) = [dir.clone(), dir.join("work")].into_iter().find(|d| d.join(PREFIX_FILE).exists()) {
+            break d;
+        }
+        if dir.join("summary.json").exists() {
+            return Err(refuse("the run has ended (summary.json is written); nothing to watch"));
+        }
+        if let Some(stop) = Stop::received(interrupted) {
+            return Err(Failure { code: stop.exit_code(), message: stop.describe().into() });
+        }
+        let starting = holder_alive(&dir.join(super::output::LOCK_FILE));
+        if !starting {
+            return Err(refuse("no co-sim is running there (no `prefix` file: not started, or ended)"));
+        }
+        if started.elapsed() > STARTUP {
+            return Err(refuse("a run is going there, but not through iceoryx2 (--transport inproc has no tap)"));
+        }
+        std::thread::sleep(Duration::from_millis(20));
     };
     let prefix = std::fs::read_to_string(run_dir.join(PREFIX_FILE))
         .map_err(|e| refuse(&format!("cannot read {PREFIX_FILE}: {e}")))?
@@ -188,7 +203,7 @@ pub fn watch(args: &WatchArgs, interrupted: &AtomicBool) -> Result<(), Failure> 
             return Err(bad_input(format!("--for: a positive number of seconds, got {s}")));
         }
     }
-    let target = resolve(args)?;
+    let target = resolve(args, interrupted)?;
     let started = Instant::now();
     let limit = args.for_s.and_then(|s| Duration::try_from_secs_f64(s).ok());
     let time_up = || limit.is_some_and(|l| started.elapsed() >= l);

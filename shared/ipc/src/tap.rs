@@ -1,16 +1,22 @@
 //! The live tap: a read-only telemetry service (`auvsim/tap`) that any
-//! number of outside processes may open while a run goes (`auvsim watch`,
-//! the Python SDK's `auvsim_fed.tap`).
+//! number of outside processes (up to [`MAX_READERS`]) may open while a run
+//! goes (`auvsim watch`, the Python SDK's `auvsim_fed.tap`).
 //!
 //! Every federate process publishes, after each round in which it traced
-//! something, one slice of [`TapEvent`]s: its trace events of that round
+//! something, its trace events of that round as slices of [`TapEvent`]s
 //! (vehicle moves and surfacings with positions, rationale failures, policy
-//! runs, links, satellite sessions, episode ends). The service is bounded
-//! and lossy by design: a reader's queue holds [`READER_QUEUE`] samples and
-//! the oldest is overwritten when a reader falls behind (iceoryx2's safe
-//! overflow), and the publisher never waits, so a slow, absent or stuck
-//! reader can neither slow the run nor change it. The tap carries what the
-//! trace carries, so it is on exactly when the run traces.
+//! runs, links, satellite sessions), at most [`TAP_SLICE`] per sample; the
+//! planner adds one episode-end record per episode. The service is bounded
+//! and lossy by design: a reader's queue holds [`READER_QUEUE`] samples per
+//! publisher and the oldest is overwritten when a reader falls behind
+//! (iceoryx2's safe overflow), and the publisher never waits, so a slow,
+//! absent or stuck reader can neither slow the run nor change it. While no
+//! reader is attached a federate builds nothing: it only reads the reader
+//! count once per round. The tap carries what the trace carries, so it is
+//! on exactly when the run traces. The contract is docs/protocol/tap.md.
+//!
+//! [`TapReader`] is the reading end; [`tap_exists`] and [`live_nodes`] tell
+//! a starting run from one that is not there.
 
 use crate::services::Srv;
 use crate::Ctx;
@@ -18,8 +24,13 @@ use auvsim_core::federate::TraceEvent;
 use auvsim_core::host::Finished;
 use auvsim_core::ids::FedId;
 use auvsim_core::time::Instant;
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 pub const TAP: &str = "auvsim/tap";
@@ -32,7 +43,7 @@ pub const READER_QUEUE: usize = 64;
 
 /// Tags of [`TapEvent::kind`].
 pub mod tap_kind {
-    /// A trace event; `x`, `y` are the position its detail names (NaN if none).
+    /// A trace event; `x`, `y` are the first position its detail names (NaN if none).
     pub const TRACE: u16 = 1;
     /// An episode ended (from the planner: one per episode); `detail` is
     /// `completed` or `abandoned`.
@@ -71,13 +82,26 @@ fn text<const N: usize>(s: &str) -> [u8; N] {
     buf
 }
 
-/// The first `(x, y)` pair a detail text names, as the trace writes them.
+/// The first `(x, y)` position a detail text names, as the trace writes
+/// them: the first parenthesised pair of numbers (`CANCONNECT(1)` and
+/// `NEAR(3, 3, 0.1, 0.1)` are not pairs) that is not a displacement
+/// (`displaced by (dx, dy)`).
 fn first_position(detail: &str) -> Option<(f64, f64)> {
-    let open = detail.find('(')?;
-    let rest = &detail[open + 1..];
-    let close = rest.find(')')?;
-    let (x, y) = rest[..close].split_once(',')?;
-    Some((x.trim().parse().ok()?, y.trim().parse().ok()?))
+    let mut from = 0;
+    while let Some(open) = detail[from..].find('(').map(|k| from + k) {
+        let rest = &detail[open + 1..];
+        let close = rest.find(')')?;
+        from = open + 1;
+        if detail[..open].ends_with("by ") {
+            continue;
+        }
+        let mut parts = rest[..close].split(',');
+        let (Some(x), Some(y), None) = (parts.next(), parts.next(), parts.next()) else { continue };
+        if let (Ok(x), Ok(y)) = (x.trim().parse(), y.trim().parse()) {
+            return Some((x, y));
+        }
+    }
+    None
 }
 
 impl TapEvent {
@@ -141,32 +165,162 @@ pub fn service(node: &Node<Srv>, n_feds: usize) -> anyhow::Result<PubSubFactory<
         .ctx(TAP)
 }
 
-/// A federate's tap end.
+/// Events in one tap sample at most; a round with more is sent as several
+/// samples. It bounds what a reader's queue can hold ([`READER_QUEUE`]
+/// samples of at most 256 × 264 bytes per publisher, 4.3 MB), and the
+/// publisher's memory is allocated once, never grown.
+pub const TAP_SLICE: usize = 256;
+
+/// A federate's tap end. While no reader is attached it does nothing but
+/// look at the reader count once per round.
 pub struct TapWriter {
     publisher: Publisher<Srv, [TapEvent], ()>,
+    factory: PubSubFactory<Srv, [TapEvent], ()>,
     batch: Vec<TapEvent>,
+    /// Whether a reader was attached when the round began.
+    readers: bool,
 }
 
 impl TapWriter {
-    pub fn create(factory: &PubSubFactory<Srv, [TapEvent], ()>) -> anyhow::Result<Self> {
-        Ok(TapWriter { publisher: crate::services::slice_publisher(factory)?, batch: Vec::new() })
+    pub fn create(factory: PubSubFactory<Srv, [TapEvent], ()>) -> anyhow::Result<Self> {
+        let publisher = factory
+            .publisher_builder()
+            .initial_max_slice_len(TAP_SLICE)
+            .allocation_strategy(AllocationStrategy::Static)
+            .create()
+            .ctx("tap publisher")?;
+        let mut w = TapWriter { publisher, factory, batch: Vec::new(), readers: false };
+        w.begin_round();
+        Ok(w)
+    }
+
+    /// Looks whether anybody reads (one read of shared memory).
+    pub fn begin_round(&mut self) {
+        self.readers = self.factory.dynamic_config().number_of_subscribers() > 0;
     }
 
     pub fn push(&mut self, e: TapEvent) {
-        self.batch.push(e);
+        if self.readers {
+            self.batch.push(e);
+        }
     }
 
     pub fn record(&mut self, events: &[TraceEvent]) {
-        self.batch.extend(events.iter().map(TapEvent::of));
+        if self.readers {
+            self.batch.extend(events.iter().map(TapEvent::of));
+        }
     }
 
-    /// Publishes what was recorded this round; reaching no reader is fine.
+    /// Publishes what was recorded this round, [`TAP_SLICE`] events per
+    /// sample; reaching no reader is fine.
     pub fn publish(&mut self) -> anyhow::Result<()> {
-        if !self.batch.is_empty() {
-            crate::services::send_slice(&self.publisher, (), &self.batch)?;
-            self.batch.clear();
+        for chunk in self.batch.chunks(TAP_SLICE) {
+            crate::services::send_slice(&self.publisher, (), chunk)?;
         }
+        self.batch.clear();
         Ok(())
+    }
+}
+
+/// Whether the run with this iceoryx2 prefix has its tap service.
+pub fn tap_exists(prefix: &str) -> anyhow::Result<bool> {
+    let cfg = crate::services::config(prefix)?;
+    let name = ServiceName::new(TAP).ctx("service name")?;
+    Srv::does_exist(&name, &cfg, MessagingPattern::PublishSubscribe).ctx("look up the tap")
+}
+
+/// How many live iceoryx2 nodes the run with this prefix has, leaving out `except`.
+pub fn live_nodes(prefix: &str, except: Option<&UniqueNodeId>) -> anyhow::Result<usize> {
+    let cfg = crate::services::config(prefix)?;
+    live_nodes_of(&cfg, except)
+}
+
+fn live_nodes_of(cfg: &iceoryx2::config::Config, except: Option<&UniqueNodeId>) -> anyhow::Result<usize> {
+    let mut n = 0;
+    Node::<Srv>::list(cfg, |state| {
+        if let NodeState::Alive(view) = state {
+            if Some(view.id()) != except {
+                n += 1;
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .ctx("list the run's iceoryx2 nodes")?;
+    Ok(n)
+}
+
+/// Why a tap could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum TapOpenError {
+    /// The run has no tap (not yet, or no longer).
+    #[error("the run has no tap")]
+    Missing,
+    /// Every reader place is taken.
+    #[error("the tap already has its {MAX_READERS} readers")]
+    Full,
+    #[error("{0:#}")]
+    Other(anyhow::Error),
+}
+
+/// A reader of a running co-sim's tap (`auvsim watch`): a subscriber only,
+/// so it can never slow the publishers down; what it does not read in time
+/// is overwritten in its own queue.
+pub struct TapReader {
+    // Dropped in this order: the port, then the service, then the node.
+    subscriber: Subscriber<Srv, [TapEvent], ()>,
+    service: PubSubFactory<Srv, [TapEvent], ()>,
+    node: Node<Srv>,
+    cfg: iceoryx2::config::Config,
+    seen_publisher: bool,
+}
+
+impl TapReader {
+    /// Attaches to the tap of the run with iceoryx2 prefix `prefix`.
+    pub fn open(prefix: &str) -> Result<TapReader, TapOpenError> {
+        let other = TapOpenError::Other;
+        if !tap_exists(prefix).map_err(other)? {
+            return Err(TapOpenError::Missing);
+        }
+        let cfg = crate::services::config(prefix).map_err(other)?;
+        let node = crate::services::node(&cfg, "watch").map_err(other)?;
+        let name = ServiceName::new(TAP).ctx("service name").map_err(other)?;
+        // Only the payload type (name, size, alignment) is required: the
+        // run set the sizes.
+        let service = match node.service_builder(&name).publish_subscribe::<[TapEvent]>().open() {
+            Ok(s) => s,
+            Err(PublishSubscribeOpenError::DoesNotExist) => return Err(TapOpenError::Missing),
+            Err(PublishSubscribeOpenError::ExceedsMaxNumberOfNodes) => return Err(TapOpenError::Full),
+            Err(e) => return Err(other(anyhow::anyhow!("open {TAP}: {e:?}"))),
+        };
+        let subscriber = match service.subscriber_builder().create() {
+            Ok(s) => s,
+            Err(SubscriberCreateError::ExceedsMaxSupportedSubscribers) => return Err(TapOpenError::Full),
+            Err(e) => return Err(other(anyhow::anyhow!("tap subscriber: {e:?}"))),
+        };
+        Ok(TapReader { subscriber, service, node, cfg, seen_publisher: false })
+    }
+
+    /// Moves every event waiting in the queue to `out`; returns how many it moved.
+    pub fn drain(&mut self, out: &mut Vec<TapEvent>) -> anyhow::Result<usize> {
+        let before = out.len();
+        while let Some(sample) = self.subscriber.receive().ctx("receive from the tap")? {
+            out.extend_from_slice(sample.payload());
+        }
+        Ok(out.len() - before)
+    }
+
+    /// Whether the run is over: every publisher of the tap is gone, or no
+    /// iceoryx2 node of the run lives but this reader's (federates that
+    /// were killed leave their publishers behind until the run is removed).
+    /// What is still queued can be drained after.
+    pub fn run_ended(&mut self) -> anyhow::Result<bool> {
+        let publishers = self.service.dynamic_config().number_of_publishers();
+        if publishers > 0 {
+            self.seen_publisher = true;
+        } else if self.seen_publisher {
+            return Ok(true);
+        }
+        Ok(live_nodes_of(&self.cfg, Some(self.node.id()))? == 0)
     }
 }
 
@@ -186,5 +340,9 @@ mod tests {
     fn positions_are_read_from_the_detail() {
         assert_eq!(first_position("at (0.500000, -1.250000)"), Some((0.5, -1.25)));
         assert_eq!(first_position("CONNECT with auv:2 complete"), None);
+        assert_eq!(first_position("CANCONNECT(1) at (0.79, 7.09), 0.22 km from its target"), Some((0.79, 7.09)));
+        assert_eq!(first_position("NEAR(3, 3, 0.1, 0.1) at (2.5, 3), 0.5 km"), Some((2.5, 3.0)));
+        assert_eq!(first_position("auv:1 surfacing #2 displaced by (0.003987, 0.085681) km"), None);
+        assert_eq!(first_position("go: GOTO (3, 3), then CONNECT auv:2"), Some((3.0, 3.0)));
     }
 }

@@ -77,6 +77,11 @@ impl Campaign {
         self.cells.iter().any(|c| c.scenario.trace)
     }
 
+    /// Episodes traced over all cells (their trace and tracks are held in memory).
+    pub fn traced_episodes(&self) -> u64 {
+        self.cells.iter().map(|c| c.scenario.traced_episodes() as u64).sum()
+    }
+
     /// The file form (`campaign.json`, which every process reads); the
     /// launcher writes it (the core writes no files).
     pub fn to_json(&self) -> Vec<u8> {

@@ -39,12 +39,15 @@ pub struct Outbox {
     pub episode: u32,
     pub messages: Vec<Envelope>,
     pub trace: Vec<TraceEvent>,
+    /// Vehicle track points (traced episodes only; `tracks.rs`).
+    pub tracks: Vec<crate::tracks::TrackPoint>,
     pub tracing: bool,
     /// Set by a federate whose process must now be replaced by a fresh one
     /// (the fault plan's `restart`); the host passes it on in its report.
     pub restart: bool,
     seq: u32,
     trace_seq: u32,
+    track_seq: u32,
 }
 
 impl Outbox {
@@ -57,10 +60,12 @@ impl Outbox {
             episode: 0,
             messages: Vec::new(),
             trace: Vec::new(),
+            tracks: Vec::new(),
             tracing,
             restart: false,
             seq: 0,
             trace_seq: 0,
+            track_seq: 0,
         }
     }
 
@@ -71,6 +76,7 @@ impl Outbox {
         self.now = Instant::ZERO;
         self.seq = 0;
         self.trace_seq = 0;
+        self.track_seq = 0;
     }
 
     pub fn send(&mut self, to: FedId, body: Body) {
@@ -102,6 +108,22 @@ impl Outbox {
             detail: detail(),
         });
         self.trace_seq += 1;
+    }
+
+    /// Records a vehicle track point (like the trace, only when tracing is on).
+    pub fn track(&mut self, track: impl FnOnce() -> crate::tracks::Track) {
+        if !self.tracing {
+            return;
+        }
+        self.tracks.push(crate::tracks::TrackPoint {
+            cell: self.cell,
+            episode: self.episode,
+            t_us: self.now.us,
+            micro: self.now.micro,
+            seq: self.track_seq,
+            track: track(),
+        });
+        self.track_seq += 1;
     }
 }
 

@@ -19,6 +19,8 @@ pub struct Finished {
     pub episode: u32,
     pub stats: FedStats,
     pub trace: Vec<TraceEvent>,
+    /// Its vehicle track points (an AUV's, in traced episodes).
+    pub tracks: Vec<crate::tracks::TrackPoint>,
     /// The episode failed (`Abandon`): only its trace so far counts.
     pub abandoned: bool,
 }
@@ -77,6 +79,7 @@ impl RoleHost {
         match entry.kind {
             GrantKind::Begin { cell, episode } => {
                 let scenario = &self.campaign.cell(cell).scenario;
+                let traced = scenario.traces(episode);
                 let reuse = matches!(&self.slots[s], Some(i) if i.cell == cell);
                 if !reuse {
                     self.slots[s] = Some(Instance {
@@ -92,6 +95,7 @@ impl RoleHost {
                     inst.fed.set_costs(t);
                 }
                 inst.outbox.begin_episode(cell, episode);
+                inst.outbox.tracing = traced;
                 inst.fed.begin_episode(episode, &mut inst.outbox);
             }
             GrantKind::Rejoin { cell, episode } => {
@@ -104,6 +108,7 @@ impl RoleHost {
                     outbox: Outbox::new(me, entry.slot, scenario.trace),
                 };
                 inst.outbox.begin_episode(cell, episode);
+                inst.outbox.tracing = scenario.traces(episode);
                 inst.outbox.now = entry.at;
                 inst.fed.rejoin(episode, &mut inst.outbox);
                 self.slots[s] = Some(inst);
@@ -129,6 +134,7 @@ impl RoleHost {
                     episode: inst.outbox.episode,
                     stats: inst.fed.episode_stats(),
                     trace: std::mem::take(&mut inst.outbox.trace),
+                    tracks: std::mem::take(&mut inst.outbox.tracks),
                     abandoned: false,
                 });
             }
@@ -138,6 +144,7 @@ impl RoleHost {
                     episode: inst.outbox.episode,
                     stats: FedStats::Idle,
                     trace: std::mem::take(&mut inst.outbox.trace),
+                    tracks: std::mem::take(&mut inst.outbox.tracks),
                     abandoned: true,
                 });
             }

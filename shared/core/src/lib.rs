@@ -36,3 +36,4 @@ pub mod selector;
 pub mod stats;
 pub mod time;
 pub mod timing;
+pub mod tracks;

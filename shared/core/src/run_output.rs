@@ -44,6 +44,8 @@ impl Traffic {
 pub struct RunOutput {
     pub episodes: Vec<EpisodeRecord>,
     pub trace: Vec<TraceEvent>,
+    /// Vehicle track points of the traced episodes (`tracks.csv`).
+    pub tracks: Vec<crate::tracks::TrackPoint>,
     pub traffic: Traffic,
     /// The learned tables of cells with `learned` costs (empty otherwise).
     pub learned: crate::learning::LearnedFile,

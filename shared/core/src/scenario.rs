@@ -297,8 +297,12 @@ pub struct ReplanFile {
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunFile {
-    /// Write `trace.jsonl` (default true).
+    /// Write `trace.jsonl` and `tracks.csv` (default true).
     pub trace: Option<bool>,
+    /// With the trace on, trace only the first N episodes of the run (or of
+    /// each experiment cell); default: every episode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace_episodes: Option<u32>,
     /// An episode that has not finished by this simulated time is an error.
     pub max_sim_time_s: Option<f64>,
     /// What a lost vehicle does to the run: `abort` (default) or `continue`.
@@ -380,6 +384,9 @@ pub struct Scenario {
     pub cost: CostFunction,
     pub learning: Learning,
     pub trace: bool,
+    /// `[run] trace_episodes`: only episodes below it are traced.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trace_episodes: Option<u32>,
     pub max_sim_time_us: Micros,
     pub losses: Vec<VehicleLoss>,
     pub restarts: Vec<VehicleRestart>,
@@ -536,6 +543,10 @@ impl Scenario {
             cost,
             learning,
             trace: run.trace.unwrap_or(true),
+            trace_episodes: match run.trace_episodes {
+                Some(0) => return Err(bad("run.trace_episodes: must be at least 1")),
+                n => n,
+            },
             losses: fault_plan.losses,
             restarts: fault_plan.restarts,
             wall_faults: fault_plan.wall,
@@ -640,6 +651,7 @@ impl Scenario {
             }),
             run: Some(RunFile {
                 trace: Some(self.trace),
+                trace_episodes: self.trace_episodes,
                 max_sim_time_s: Some(crate::time::us_to_secs(self.max_sim_time_us)),
                 on_vehicle_loss: Some(
                     match self.on_vehicle_loss {
@@ -697,6 +709,20 @@ impl Scenario {
     pub fn reaches(&self, episode: u32, auv: u16, at: crate::time::Instant) -> bool {
         !self.is_lost(episode, auv, at.us)
             && self.restart_at(episode, auv).is_none_or(|t| at != crate::time::Instant::new(t, 0))
+    }
+
+    /// Whether `episode` is traced (`trace.jsonl`, `tracks.csv`).
+    pub fn traces(&self, episode: u32) -> bool {
+        self.trace && self.trace_episodes.is_none_or(|n| episode < n)
+    }
+
+    /// How many episodes of a run are traced.
+    pub fn traced_episodes(&self) -> u32 {
+        if self.trace {
+            self.trace_episodes.map_or(self.episodes, |n| n.min(self.episodes))
+        } else {
+            0
+        }
     }
 
     /// When AUV `auv`'s process is restarted in `episode`, if the fault plan says so.

@@ -49,6 +49,7 @@ pub fn run_campaign(
         for (p, error) in parts {
             out.episodes.extend(p.episodes);
             out.trace.extend(p.trace);
+            out.tracks.extend(p.tracks);
             out.traffic.add(&p.traffic);
             out.learned.add(p.learned);
             out.measured.round_histogram.merge(&p.measured.round_histogram);
@@ -117,6 +118,7 @@ fn run_work(
                         for entry in entries {
                             if let Applied::Finished(f) = hosts[k].apply(entry, &[], &mut sent) {
                                 out.trace.extend(f.trace);
+                                out.tracks.extend(f.tracks);
                             }
                             sent.clear();
                         }
@@ -169,7 +171,10 @@ fn run_work(
             let record = EpisodeRecord::from_stats(key.0, key.1, cell.scenario.seed, cell.scenario.n_auvs(), &stats);
             on_episode(&record);
             out.episodes.push(record);
-            out.trace.extend(parts.into_iter().flat_map(|f| f.trace));
+            for f in parts {
+                out.trace.extend(f.trace);
+                out.tracks.extend(f.tracks);
+            }
         }
     }
     for (r, n) in roles.iter().zip(&inbox_counts) {

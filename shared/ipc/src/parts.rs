@@ -1,7 +1,7 @@
 //! Per-process result files in `<out>/parts/`, and their merge.
 //!
-//! Each federate process appends, at the end of every episode, one stats line
-//! and its trace events; the launcher merges them into the run's outputs in a
+//! Each federate process appends, at the end of every episode, one stats line,
+//! its trace events and (an AUV) its track points; the launcher merges them into the run's outputs in a
 //! fixed order, so results do not depend on which process wrote first. Parts
 //! written before a crash survive it (partial results).
 
@@ -12,6 +12,7 @@ use auvsim_core::ids::Role;
 use auvsim_core::results::EpisodeRecord;
 use auvsim_core::run_output::{inbox_service, RunOutput, Traffic};
 use auvsim_core::stats::FedStats;
+use auvsim_core::tracks::TrackPoint;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs::{self, File};
@@ -74,6 +75,7 @@ fn file_stem(role: Role, incarnation: u32) -> String {
 pub struct PartsWriter {
     stats: BufWriter<File>,
     trace: Option<BufWriter<File>>,
+    tracks: Option<BufWriter<File>>,
     traffic_path: PathBuf,
     learned_path: PathBuf,
     unflushed: usize,
@@ -87,9 +89,16 @@ impl PartsWriter {
         let stats = BufWriter::new(File::create(dir.join(format!("{stem}.stats.jsonl")))?);
         let trace =
             if tracing { Some(BufWriter::new(File::create(dir.join(format!("{stem}.trace.jsonl")))?)) } else { None };
+        // Only vehicles have tracks.
+        let tracks = if tracing && matches!(role, Role::Auv(_)) {
+            Some(BufWriter::new(File::create(dir.join(format!("{stem}.tracks.jsonl")))?))
+        } else {
+            None
+        };
         Ok(PartsWriter {
             stats,
             trace,
+            tracks,
             traffic_path: dir.join(format!("{stem}.traffic.json")),
             learned_path: dir.join(format!("{stem}.learned.json")),
             unflushed: 0,
@@ -107,6 +116,12 @@ impl PartsWriter {
                 w.write_all(b"\n")?;
             }
         }
+        if let Some(w) = &mut self.tracks {
+            for p in &f.tracks {
+                serde_json::to_writer(&mut *w, p)?;
+                w.write_all(b"\n")?;
+            }
+        }
         if !f.abandoned {
             serde_json::to_writer(&mut self.stats, &StatsLine { cell: f.cell, episode: f.episode, stats: f.stats })?;
             self.stats.write_all(b"\n")?;
@@ -115,8 +130,8 @@ impl PartsWriter {
         Ok(())
     }
 
-    /// Flushes whatever was written since the last flush: trace before
-    /// stats, so a stats line never precedes its trace.
+    /// Flushes whatever was written since the last flush: trace and tracks
+    /// before stats, so a stats line never precedes them.
     pub fn flush_if_dirty(&mut self) -> std::io::Result<()> {
         if self.unflushed > 0 {
             self.flush()?;
@@ -124,9 +139,12 @@ impl PartsWriter {
         Ok(())
     }
 
-    /// Flushes trace before stats, so a stats line never precedes its trace.
+    /// Flushes trace and tracks before stats, so a stats line never precedes them.
     pub fn flush(&mut self) -> std::io::Result<()> {
         if let Some(w) = &mut self.trace {
+            w.flush()?;
+        }
+        if let Some(w) = &mut self.tracks {
             w.flush()?;
         }
         self.unflushed = 0;
@@ -169,6 +187,7 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
     let roles = Role::all(campaign.max_auvs());
     let mut by_episode: BTreeMap<(u32, u32), Vec<FedStats>> = BTreeMap::new();
     let mut trace: BTreeMap<(u32, u32), Vec<TraceEvent>> = BTreeMap::new();
+    let mut tracks: BTreeMap<(u32, u32), Vec<TrackPoint>> = BTreeMap::new();
     let mut out = RunOutput::default();
     // Every role has its first process; restarted ones have more.
     let mut fed_timings = Vec::new();
@@ -186,6 +205,9 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
         }
         for e in read_records::<TraceEvent>(&dir.join(format!("{stem}.trace.jsonl")))? {
             trace.entry((e.cell, e.episode)).or_default().push(e);
+        }
+        for p in read_records::<TrackPoint>(&dir.join(format!("{stem}.tracks.jsonl")))? {
+            tracks.entry((p.cell, p.episode)).or_default().push(p);
         }
         if let (Role::Auv(a), Ok(bytes)) = (role, fs::read(dir.join(format!("{stem}.learned.json")))) {
             let tables = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
@@ -217,9 +239,11 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
         }
         out.episodes.push(EpisodeRecord::from_stats(cell, episode, s.seed, s.n_auvs(), &stats));
         out.trace.extend(trace.remove(&(cell, episode)).unwrap_or_default());
+        out.tracks.extend(tracks.remove(&(cell, episode)).unwrap_or_default());
     }
     if let Some(f) = failed {
         out.trace.extend(trace.remove(&f).unwrap_or_default());
+        out.tracks.extend(tracks.remove(&f).unwrap_or_default());
     }
     if let Some(clock) = clock {
         out.measured.processes.extend(clock.timing.clone());

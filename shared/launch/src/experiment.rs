@@ -679,6 +679,16 @@ fn resolved(path: &Path) -> PathBuf {
     clean
 }
 
+/// The whole campaign an experiment folder was asked to run, from its
+/// `experiment.json` (cell indices as in `tracks.csv`).
+pub fn stored_campaign(dir: &Path) -> Result<Campaign, Failure> {
+    let request = read_request(dir)?;
+    let file: auvsim_core::experiment::ExperimentFile = toml::from_str(&request.config)
+        .map_err(|e| bad_input(format!("{}: stored config: {e}", dir.join("experiment.json").display())))?;
+    let exp = Experiment { file, dir: experiments_dir(), name: request.name.clone() };
+    exp.campaign(Some(request.runs), Some(request.seed)).map_err(bad_input)
+}
+
 fn read_request(dir: &Path) -> Result<Request, Failure> {
     let p = dir.join("experiment.json");
     serde_json::from_slice(&std::fs::read(&p).map_err(|e| bad_input(format!("{}: {e}", p.display())))?)

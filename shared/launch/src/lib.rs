@@ -2,6 +2,7 @@
 //! so the binary is a one-liner and tests can call them.
 
 pub mod experiment;
+pub mod mission;
 pub mod output;
 pub mod signals;
 pub mod supervisor;
@@ -38,7 +39,7 @@ pub const EXIT_BAD_INPUT: i32 = 2;
 pub const MAX_THREADS: usize = 256;
 /// Episodes per launch; their records are held until the outputs are written.
 pub const MAX_EPISODES: u64 = 10_000_000;
-/// Episodes per launch with `trace.jsonl` (every event is held until written).
+/// Traced episodes per launch (`trace.jsonl`, `tracks.csv`: every event is held until written).
 pub const MAX_TRACED_EPISODES: u64 = 200_000;
 /// Round budget bounds, ms.
 pub const ROUND_TIMEOUT_MS: std::ops::RangeInclusive<u64> = 10..=3_600_000;
@@ -74,6 +75,8 @@ pub enum Command {
         /// The run's out folder (holds campaign.json, scenario.toml and parts/).
         dir: PathBuf,
     },
+    /// Draw the mission map of a traced episode (PNG and SVG) from a run's tracks.csv.
+    Show(mission::ShowArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -108,7 +111,7 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
     #[command(flatten)]
     pub exec: ExecArgs,
-    /// Do not write trace.jsonl.
+    /// Do not write trace.jsonl, tracks.csv, the mission map and replay.html.
     #[arg(long)]
     pub no_trace: bool,
     /// Print only the out folder.
@@ -311,14 +314,15 @@ pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
 /// Refuses a campaign too large to hold its results in memory.
 pub fn check_size(campaign: &Campaign) -> Result<(), Failure> {
     let episodes = campaign.episodes();
-    let (limit, what) = if campaign.tracing() {
-        (MAX_TRACED_EPISODES, "with the trace on (`--no-trace` or `[run] trace = false` allows more)")
+    let traced = campaign.traced_episodes();
+    let (n, limit, what) = if traced > MAX_TRACED_EPISODES {
+        (traced, MAX_TRACED_EPISODES, "with the trace on (`--no-trace` or `[run] trace = false` allows more)")
     } else {
-        (MAX_EPISODES, "per launch")
+        (episodes, MAX_EPISODES, "per launch")
     };
-    if episodes > limit {
+    if n > limit {
         return Err(bad_input(format!(
-            "episodes: {episodes} asked for, at most {limit} {what}; split the campaign into several launches (seeds or --shard)"
+            "episodes: {n} asked for, at most {limit} {what}; split the campaign into several launches (seeds or --shard)"
         )));
     }
     Ok(())
@@ -409,6 +413,7 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
         Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
+        Command::Show(args) => mission::show(args).map(|(png, svg)| println!("{}\n{}", png.display(), svg.display())),
     };
     match result {
         Ok(()) => 0,

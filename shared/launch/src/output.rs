@@ -70,7 +70,14 @@ pub struct Summary {
     pub processes: Vec<String>,
     pub seed: u64,
     pub episodes: usize,
+    /// SHA-256 of `trace.jsonl` (the trace only).
     pub trace_hash: Option<String>,
+    /// SHA-256 of `tracks.csv`, checked on its own (not part of the trace hash).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracks_hash: Option<String>,
+    /// What the run shows of its missions, beside its other outputs.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mission_files: Vec<String>,
     pub episodes_csv_hash: String,
     pub wall_time_s: f64,
     /// Grants of a simulated instant, summed over episodes.
@@ -280,6 +287,8 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
     } else {
         None
     };
+    let (tracks_hash, mission_files) =
+        if scenario.trace { write_mission(dir, scenario, &mut out)? } else { (None, Vec::new()) };
     let timing = timing_report(&out, &meta);
     write_atomic(&dir.join("timing.json"), &serde_json::to_vec_pretty(&timing).expect("plain data"))?;
     if let Err(e) = auvsim_plots::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
@@ -307,6 +316,8 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         seed: scenario.seed,
         episodes: out.episodes.len(),
         trace_hash,
+        tracks_hash,
+        mission_files,
         episodes_csv_hash: sha256_hex(&csv),
         wall_time_s: meta.wall_time_s,
         instants_granted: out.traffic.instants_granted,
@@ -340,6 +351,35 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
     // The run's scenario, self-contained, so it can be rerun as is.
     write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())?;
     Ok(summary)
+}
+
+/// The mission outputs of a traced run: `tracks.csv`, the map of episode 0
+/// and `replay.html`. Returns the tracks' hash and the files written.
+fn write_mission(
+    dir: &Path,
+    scenario: &Scenario,
+    out: &mut RunOutput,
+) -> std::io::Result<(Option<String>, Vec<String>)> {
+    use crate::mission;
+    auvsim_core::tracks::merge_tracks(&mut out.tracks);
+    let hash = mission::write_tracks(dir, &out.tracks)?;
+    let mut files = vec!["tracks.csv".to_string()];
+    let campaign = auvsim_core::campaign::Campaign::single(std::sync::Arc::new(scenario.clone()));
+    let first = mission::episode_points(&out.tracks, 0, 0);
+    if !first.is_empty() {
+        match mission::draw_map(dir, &campaign, 0, 0, first) {
+            Ok((png, svg)) => {
+                for p in [png, svg] {
+                    files.push(p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+                }
+            }
+            // A figure is not worth losing a run's results over.
+            Err(e) => eprintln!("warning: cannot draw the mission map: {e:#}"),
+        }
+    }
+    mission::write_replay(dir, &campaign, &scenario.name, &out.tracks, &out.trace)?;
+    files.push("replay.html".into());
+    Ok((Some(hash), files))
 }
 
 /// Writes a whole file atomically: a reader, or a crash, sees the old file
@@ -519,12 +559,26 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
     if let Some(h) = &s.trace_hash {
         t.push_str(&format!("  trace hash       {h}\n"));
     }
+    if let Some(h) = &s.tracks_hash {
+        t.push_str(&format!("  tracks hash      {h}\n"));
+    }
     if !s.complete {
         t.push_str(&format!("  INCOMPLETE: {}\n", s.reason.as_deref().unwrap_or("unknown reason")));
     }
+    let traced = if s.trace_hash.is_some() { "trace.jsonl,tracks.csv," } else { "" };
     t.push_str(&format!(
-        "  outputs          {}/{{episodes.csv,trace.jsonl,summary.json,timing.json,timing.png}}\n",
+        "  outputs          {}/{{episodes.csv,{traced}summary.json,timing.json,timing.png}}\n",
         out_dir.display()
     ));
+    let shown: Vec<&String> = s.mission_files.iter().filter(|f| f.as_str() != "tracks.csv").collect();
+    if !shown.is_empty() {
+        let names: Vec<&str> = shown.iter().map(|f| f.as_str()).collect();
+        t.push_str(&format!(
+            "  mission          {}/{{{}}} (open replay.html in a browser; other episodes: auvsim show {} --episode N)\n",
+            out_dir.display(),
+            names.join(","),
+            out_dir.display()
+        ));
+    }
     t
 }

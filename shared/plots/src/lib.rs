@@ -34,6 +34,7 @@
 //! matplotlib's tab10; series 11–20 reuse them with square markers, 21–30
 //! with triangles.
 
+pub mod mission_map;
 pub mod timing_plot;
 
 use std::path::Path;

@@ -16,6 +16,7 @@ use crate::rng::{stream, Purpose};
 use crate::scenario::Scenario;
 use crate::stats::{AuvStats, FedStats};
 use crate::time::{later, Instant, Micros};
+use crate::tracks::{Mode, Track, TrackActivity, TrackEvent};
 use glam::DVec2;
 use rand::Rng;
 use std::collections::VecDeque;
@@ -125,6 +126,8 @@ pub struct Auv {
     /// The paper's C / C_ID: the partner of the link formed by the last CONNECT.
     link: Partners,
     surfacings: u32,
+    /// Where the current YOYO leg was headed (for the track's displacement).
+    leg_target: DVec2,
     star_draws: u64,
     /// When the fault plan restarts this AUV's process in this episode, until it has.
     crash_at: Option<Micros>,
@@ -148,6 +151,7 @@ impl Auv {
             recovery: None,
             link: Partners::NONE,
             surfacings: 0,
+            leg_target: DVec2::ZERO,
             star_draws: 0,
             crash_at: None,
             costs: None,
@@ -159,6 +163,27 @@ impl Auv {
     /// This AUV's part of the team plan.
     fn steps(&self) -> &[Step] {
         self.scenario.plan.steps(self.id)
+    }
+
+    /// Who commands the vehicle now (for its track).
+    fn mode(&self) -> Mode {
+        match &self.recovery {
+            None => Mode::Plan,
+            Some(r) => match r.source {
+                Source::Policy(k) => Mode::Policy(k),
+                Source::Planner { .. } => Mode::Planner,
+            },
+        }
+    }
+
+    /// Records a track point with the vehicle's position, `activity` and
+    /// mode; `edit` fills in the event's own fields. Only when tracing.
+    fn mark(&self, out: &mut Outbox, event: TrackEvent, activity: TrackActivity, edit: impl FnOnce(&mut Track)) {
+        out.track(|| {
+            let mut t = Track::at(self.id, event, activity, self.mode(), self.pos);
+            edit(&mut t);
+            t
+        });
     }
 
     fn current_task(&self) -> Task {
@@ -203,6 +228,7 @@ impl Auv {
                 self.activity = Activity::Done;
                 self.stats.completion_us = Some(out.now.us);
                 out.trace("end", || format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y));
+                self.mark(out, TrackEvent::End, TrackActivity::Done, |_| {});
                 Started::Waiting
             }
             Task::Move { to, submerged } => {
@@ -217,9 +243,16 @@ impl Auv {
                 let verb = if submerged { "yoyo" } else { "goto" };
                 out.trace(verb, || format!("to ({}, {}), {km:.6} km, {:.6} s", to.x, to.y, dt as f64 / 1e6));
                 self.activity = Activity::Moving { to, submerged };
+                let (event, activity) = if submerged {
+                    (TrackEvent::Dive, TrackActivity::Diving)
+                } else {
+                    (TrackEvent::Transit, TrackActivity::Transit)
+                };
+                self.mark(out, event, activity, |t| t.to = Some([to.x, to.y]));
                 if dt == 0 && !submerged {
                     self.pos = to;
                     self.activity = Activity::Idle;
+                    self.mark(out, TrackEvent::Arrived, TrackActivity::Surfaced, |_| {});
                     return Started::Inline(Outcome::Completed);
                 }
                 self.timer = Some(out.now.schedule(later(out.now.us, dt)));
@@ -232,6 +265,10 @@ impl Auv {
                 out.trace("connect", || {
                     format!("listening for {} until {:.6} s", partner.names(), until_us as f64 / 1e6)
                 });
+                self.mark(out, TrackEvent::Listen, TrackActivity::Listening, |t| {
+                    t.partner = partner.bits;
+                    t.until_us = Some(until_us);
+                });
                 out.send(Role::Wifi.id(), Body::Listen { partner, position: self.pos.into(), until_us });
                 Started::Waiting
             }
@@ -239,6 +276,7 @@ impl Auv {
                 self.activity = Activity::Satellite;
                 let uplink = self.uplink();
                 out.trace("satellite", || "session opened".to_string());
+                self.mark(out, TrackEvent::Satellite, TrackActivity::Satellite, |_| {});
                 out.send(Role::Satellite.id(), Body::SatRequest { uplink });
                 Started::Waiting
             }
@@ -248,6 +286,7 @@ impl Auv {
                 }
                 self.activity = Activity::Holding;
                 self.timer = Some(out.now.schedule(t));
+                self.mark(out, TrackEvent::Hold, TrackActivity::Holding, |p| p.until_us = Some(t));
                 Started::Waiting
             }
         }
@@ -300,6 +339,7 @@ impl Auv {
                     stage: 2,
                 };
                 out.trace("rationale_failed", || format!("CANCONNECT({j}): no link within W (stage 2)"));
+                self.mark_failure(&failure, out);
                 self.algorithm1(failure, out);
             }
             _ => self.check_rationales(step, out),
@@ -378,6 +418,7 @@ impl Auv {
                         self.pos.distance(f.target)
                     )
                 });
+                self.mark_failure(&f, out);
                 self.algorithm1(f, out);
                 return;
             }
@@ -469,6 +510,10 @@ impl Auv {
         r.source = Source::Policy(kind);
         self.stats.count_policy(kind);
         out.trace("policy", || format!("running {}", kind.name()));
+        self.mark(out, TrackEvent::Policy, TrackActivity::Surfaced, |t| {
+            t.to = Some([input.target.x, input.target.y]);
+            t.partner = input.partner.bits;
+        });
     }
 
     fn finish_recovery_op(&mut self, outcome: Outcome, out: &mut Outbox) {
@@ -481,6 +526,7 @@ impl Auv {
             Outcome::Reply(Order::Failed) => {
                 // No reply reached the AUV: the rationale still fails; start again.
                 out.trace("rationale_failed", || format!("{}: the satellite session failed", f.kind.name()));
+                self.mark_failure(&f, out);
                 return self.algorithm1(f, out);
             }
             Outcome::Reply(order) => {
@@ -498,6 +544,7 @@ impl Auv {
                 r.program = program;
                 r.op = 0;
                 r.source = Source::Planner { completes };
+                self.mark(out, TrackEvent::Orders, TrackActivity::Surfaced, |_| {});
                 return;
             }
             _ => {}
@@ -519,6 +566,7 @@ impl Auv {
             Source::Planner { completes: true } => self.recovered(out),
             Source::Planner { completes: false } => {
                 out.trace("rationale_failed", || format!("{}: planner-ordered CONNECT timed out", f.kind.name()));
+                self.mark_failure(&f, out);
                 self.algorithm1(f, out);
             }
             Source::Policy(kind) => {
@@ -540,6 +588,15 @@ impl Auv {
             format!("{} holds; plan resumes at step {}", r.failure.kind.name(), r.failure.resume)
         });
         self.pc = r.failure.resume;
+        self.mark(out, TrackEvent::Recovered, TrackActivity::Surfaced, |_| {});
+    }
+
+    /// The track point of a failing rationale: its target P and partner.
+    fn mark_failure(&self, f: &RationaleFailure, out: &mut Outbox) {
+        self.mark(out, TrackEvent::RationaleFailed, TrackActivity::Surfaced, |t| {
+            t.to = Some([f.target.x, f.target.y]);
+            t.partner = f.partner.bits;
+        });
     }
 
     /// Where the hull is now: on a move, the point reached along its leg.
@@ -630,6 +687,7 @@ impl Auv {
         self.stats.submerged_km = log.submerged_km;
         self.activity = Activity::Idle;
         out.trace("rejoined", || format!("resuming step {} at ({:.6}, {:.6})", self.pc, self.pos.x, self.pos.y));
+        self.mark(out, TrackEvent::Rejoined, TrackActivity::Surfaced, |_| {});
         self.run(out);
     }
 
@@ -638,16 +696,25 @@ impl Auv {
             (Body::Surfaced { position }, Activity::Surfacing) => {
                 self.pos = position.into();
                 out.trace("surfaced", || format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y));
+                let d = self.pos - self.leg_target;
+                self.mark(out, TrackEvent::Surfaced, TrackActivity::Surfaced, |t| t.displaced = Some([d.x, d.y]));
                 Outcome::Completed
             }
             (Body::Linked { partner, complete_us }, Activity::Listening) => {
                 self.link = partner;
                 self.activity = Activity::Linked { partner };
                 self.timer = Some(out.now.schedule(complete_us));
+                self.mark(out, TrackEvent::Linked, TrackActivity::Linked, |t| t.partner = partner.bits);
                 return;
             }
-            (Body::ListenExpired { .. }, Activity::Listening) => Outcome::Expired,
-            (Body::Reply { order, .. }, Activity::Satellite) => Outcome::Reply(order),
+            (Body::ListenExpired { .. }, Activity::Listening) => {
+                self.mark(out, TrackEvent::ListenExpired, TrackActivity::Surfaced, |_| {});
+                Outcome::Expired
+            }
+            (Body::Reply { order, .. }, Activity::Satellite) => {
+                self.mark(out, TrackEvent::SessionEnd, TrackActivity::Surfaced, |_| {});
+                Outcome::Reply(order)
+            }
             (Body::Reply { order, .. }, Activity::Rejoining) => return self.rejoined(order, out),
             (body, activity) => {
                 out.trace("unexpected", || format!("{} while {activity:?}", body.name()));
@@ -664,18 +731,29 @@ impl Auv {
             Activity::Moving { to, submerged: true } => {
                 self.surfacings += 1;
                 self.activity = Activity::Surfacing;
+                self.leg_target = to;
+                out.track(|| {
+                    let mut t = Track::at(self.id, TrackEvent::Surfacing, TrackActivity::Surfacing, self.mode(), to);
+                    t.to = Some([to.x, to.y]);
+                    t
+                });
                 out.send(Role::Ocean.id(), Body::Surfacing { target: to.into(), count: self.surfacings });
                 return;
             }
             Activity::Moving { to, submerged: false } => {
                 self.pos = to;
+                self.mark(out, TrackEvent::Arrived, TrackActivity::Surfaced, |_| {});
                 Outcome::Completed
             }
             Activity::Linked { partner } => {
                 out.trace("connected", || format!("CONNECT with {} complete", partner.names()));
+                self.mark(out, TrackEvent::Connected, TrackActivity::Surfaced, |t| t.partner = partner.bits);
                 Outcome::Linked(partner)
             }
-            Activity::Holding => Outcome::Completed,
+            Activity::Holding => {
+                self.mark(out, TrackEvent::Released, TrackActivity::Surfaced, |_| {});
+                Outcome::Completed
+            }
             other => {
                 out.trace("unexpected", || format!("timer while {other:?}"));
                 return;
@@ -704,6 +782,7 @@ impl Federate for Auv {
         self.costs = costs;
         self.episode = episode;
         self.crash_at = self.scenario.restart_at(episode, id);
+        self.mark(out, TrackEvent::Start, TrackActivity::Surfaced, |_| {});
         self.run(out);
     }
 

@@ -1,0 +1,461 @@
+//! Vehicle tracks: where each AUV is and what it is doing, as data.
+//!
+//! An AUV federate emits one [`TrackPoint`] at every event that changes its
+//! position, its physical activity or who commands it (the plan, a replan
+//! policy, the planner's orders), and one at every failing rationale. Points
+//! travel with the trace (only traced episodes have tracks) through both
+//! transports, are merged in the trace's causal order and written as
+//! `tracks.csv` by the launcher. They never enter `trace.jsonl`, so the trace
+//! hash is unchanged by them.
+//!
+//! **Positions between points.** A point holds the position at its instant.
+//! While the activity of a point is `diving` or `transit`, the vehicle moves
+//! in a straight line at constant speed to the position of the vehicle's next
+//! point (the leg's end, or where a crash stopped it); otherwise it stays
+//! where its point puts it until the next one. A surfacing AUV is displaced
+//! by the ocean at one instant: `surfacing` at the leg's target, then
+//! `surfaced` at the displaced position (`dx`, `dy`).
+
+use crate::plan::{Action, Partners};
+use crate::policy::PolicyKind;
+use crate::scenario::Scenario;
+use crate::time::us_to_secs;
+use serde::{Deserialize, Serialize};
+
+/// What happened at a track point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackEvent {
+    /// The episode begins at the start position.
+    Start,
+    /// A YOYO leg begins (submerged, towards `to`).
+    Dive,
+    /// A GOTO leg begins (on the surface, towards `to`).
+    Transit,
+    /// The YOYO leg ends under water at its target; the ocean acts next.
+    Surfacing,
+    /// Surfaced, displaced by the ocean (`dx`, `dy`).
+    Surfaced,
+    /// A GOTO leg ended at its target.
+    Arrived,
+    /// A CONNECT starts listening for `partner` until `until`.
+    Listen,
+    /// A wifi link with `partner` formed; the CONNECT completes after c_w.
+    Linked,
+    /// The CONNECT with `partner` completed.
+    Connected,
+    /// A listen ended without a link.
+    ListenExpired,
+    /// A rationale failed (its target P in `to`, its partner in `partner`).
+    RationaleFailed,
+    /// A replan policy starts (`mode`).
+    Policy,
+    /// A satellite session opens.
+    Satellite,
+    /// The satellite session ended with the planner's reply.
+    SessionEnd,
+    /// The vehicle follows the planner's orders from here.
+    Orders,
+    /// Holding surfaced and stopped until `until` (the planner's proceed-at).
+    Hold,
+    /// A hold ended.
+    Released,
+    /// The failing rationale holds again; the plan resumes.
+    Recovered,
+    /// END: this vehicle is done.
+    End,
+    /// A fresh mission computer (fault plan `restart`) resumes the plan
+    /// where the planner's log puts the vehicle. What the crashed one held
+    /// died with it, as its trace did: a restarted vehicle's points of the
+    /// episode begin here.
+    Rejoined,
+}
+
+impl TrackEvent {
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackEvent::Start => "start",
+            TrackEvent::Dive => "dive",
+            TrackEvent::Transit => "transit",
+            TrackEvent::Surfacing => "surfacing",
+            TrackEvent::Surfaced => "surfaced",
+            TrackEvent::Arrived => "arrived",
+            TrackEvent::Listen => "listen",
+            TrackEvent::Linked => "linked",
+            TrackEvent::Connected => "connected",
+            TrackEvent::ListenExpired => "listen_expired",
+            TrackEvent::RationaleFailed => "rationale_failed",
+            TrackEvent::Policy => "policy",
+            TrackEvent::Satellite => "satellite",
+            TrackEvent::SessionEnd => "session_end",
+            TrackEvent::Orders => "orders",
+            TrackEvent::Hold => "hold",
+            TrackEvent::Released => "released",
+            TrackEvent::Recovered => "recovered",
+            TrackEvent::End => "end",
+            TrackEvent::Rejoined => "rejoined",
+        }
+    }
+
+    pub const ALL: [TrackEvent; 20] = [
+        TrackEvent::Start,
+        TrackEvent::Dive,
+        TrackEvent::Transit,
+        TrackEvent::Surfacing,
+        TrackEvent::Surfaced,
+        TrackEvent::Arrived,
+        TrackEvent::Listen,
+        TrackEvent::Linked,
+        TrackEvent::Connected,
+        TrackEvent::ListenExpired,
+        TrackEvent::RationaleFailed,
+        TrackEvent::Policy,
+        TrackEvent::Satellite,
+        TrackEvent::SessionEnd,
+        TrackEvent::Orders,
+        TrackEvent::Hold,
+        TrackEvent::Released,
+        TrackEvent::Recovered,
+        TrackEvent::End,
+        TrackEvent::Rejoined,
+    ];
+
+    pub fn parse(s: &str) -> Option<TrackEvent> {
+        TrackEvent::ALL.into_iter().find(|e| e.name() == s)
+    }
+}
+
+/// What the vehicle physically does from a point on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackActivity {
+    /// Surfaced and stopped, not listening.
+    Surfaced,
+    /// Submerged on a YOYO leg.
+    Diving,
+    /// On the surface on a GOTO leg.
+    Transit,
+    /// At the end of a YOYO leg, waiting for the ocean (one instant).
+    Surfacing,
+    /// Surfaced, stopped, listening on wifi.
+    Listening,
+    /// Linked, completing the CONNECT (c_w).
+    Linked,
+    /// In a satellite session.
+    Satellite,
+    /// Holding at the planner's order.
+    Holding,
+    Done,
+}
+
+impl TrackActivity {
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackActivity::Surfaced => "surfaced",
+            TrackActivity::Diving => "diving",
+            TrackActivity::Transit => "transit",
+            TrackActivity::Surfacing => "surfacing",
+            TrackActivity::Listening => "listening",
+            TrackActivity::Linked => "linked",
+            TrackActivity::Satellite => "satellite",
+            TrackActivity::Holding => "holding",
+            TrackActivity::Done => "done",
+        }
+    }
+
+    pub const ALL: [TrackActivity; 9] = [
+        TrackActivity::Surfaced,
+        TrackActivity::Diving,
+        TrackActivity::Transit,
+        TrackActivity::Surfacing,
+        TrackActivity::Listening,
+        TrackActivity::Linked,
+        TrackActivity::Satellite,
+        TrackActivity::Holding,
+        TrackActivity::Done,
+    ];
+
+    pub fn parse(s: &str) -> Option<TrackActivity> {
+        TrackActivity::ALL.into_iter().find(|a| a.name() == s)
+    }
+
+    /// Whether the vehicle moves during this activity (positions in between
+    /// are interpolated, see the module docs).
+    pub fn moves(self) -> bool {
+        matches!(self, TrackActivity::Diving | TrackActivity::Transit)
+    }
+}
+
+/// Who commands the vehicle from a point on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The team plan.
+    Plan,
+    /// A replan policy of Algorithm 1.
+    Policy(PolicyKind),
+    /// The planner's orders (or a pending satellite reply).
+    Planner,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Plan => "plan",
+            Mode::Policy(k) => k.name(),
+            Mode::Planner => "planner",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Mode> {
+        match s {
+            "plan" => Some(Mode::Plan),
+            "planner" => Some(Mode::Planner),
+            other => PolicyKind::parse(other).map(Mode::Policy),
+        }
+    }
+}
+
+/// What a vehicle reports at a track point (the federate fills this in).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Track {
+    pub auv: u16,
+    pub event: TrackEvent,
+    pub activity: TrackActivity,
+    pub mode: Mode,
+    /// Position, km.
+    pub x: f64,
+    pub y: f64,
+    /// A move's destination, or a failing rationale's target P.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to: Option<[f64; 2]>,
+    /// The ocean's displacement on surfacing, km.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displaced: Option<[f64; 2]>,
+    /// Partner set (bit k: AUV k) of a listen, link or failing CANCONNECT.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub partner: u64,
+    /// Until when a listen or a hold lasts, µs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until_us: Option<i64>,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
+}
+
+impl Track {
+    /// A point with only the required fields.
+    pub fn at(auv: u16, event: TrackEvent, activity: TrackActivity, mode: Mode, pos: glam::DVec2) -> Track {
+        Track { auv, event, activity, mode, x: pos.x, y: pos.y, to: None, displaced: None, partner: 0, until_us: None }
+    }
+}
+
+/// One row of `tracks.csv`: a [`Track`] at an instant of an episode.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackPoint {
+    pub cell: u32,
+    pub episode: u32,
+    pub t_us: i64,
+    pub micro: u32,
+    /// Order of the vehicle's points within an instant.
+    pub seq: u32,
+    pub track: Track,
+}
+
+impl TrackPoint {
+    /// The trace's merge order (vehicles in id order).
+    pub fn order_key(&self) -> (u32, u32, i64, u32, u16, u32) {
+        (self.cell, self.episode, self.t_us, self.micro, self.track.auv, self.seq)
+    }
+
+    pub fn partners(&self) -> Partners {
+        Partners { bits: self.track.partner }
+    }
+}
+
+/// Sorts points from all vehicles into the trace's causal order.
+pub fn merge_tracks(points: &mut [TrackPoint]) {
+    points.sort_by_key(|p| p.order_key());
+}
+
+/// The columns of `tracks.csv`.
+pub const CSV_COLUMNS: [&str; 17] = [
+    "cell", "episode", "vehicle", "t_s", "t_us", "micro", "event", "activity", "mode", "x_km", "y_km", "to_x_km",
+    "to_y_km", "dx_km", "dy_km", "partner", "until_s",
+];
+
+/// `tracks.csv` as bytes, from merged points.
+pub fn tracks_csv(points: &[TrackPoint]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(points.len() * 96 + 160);
+    write_csv(points, &mut out).expect("in memory");
+    out
+}
+
+/// Streams `tracks.csv` (header included) to `w`.
+pub fn write_csv(points: &[TrackPoint], mut w: impl std::io::Write) -> std::io::Result<()> {
+    writeln!(w, "{}", CSV_COLUMNS.join(","))?;
+    let opt = |v: Option<f64>| v.map(|v| format!("{v:.9}")).unwrap_or_default();
+    for p in points {
+        let t = &p.track;
+        writeln!(
+            w,
+            "{},{},{},{:.6},{},{},{},{},{},{:.9},{:.9},{},{},{},{},{},{}",
+            p.cell,
+            p.episode,
+            t.auv,
+            us_to_secs(p.t_us),
+            p.t_us,
+            p.micro,
+            t.event.name(),
+            t.activity.name(),
+            t.mode.name(),
+            t.x,
+            t.y,
+            opt(t.to.map(|v| v[0])),
+            opt(t.to.map(|v| v[1])),
+            opt(t.displaced.map(|v| v[0])),
+            opt(t.displaced.map(|v| v[1])),
+            p.partners(),
+            t.until_us.map(|u| format!("{:.6}", us_to_secs(u))).unwrap_or_default(),
+        )?;
+    }
+    Ok(())
+}
+
+/// Reads the points of one episode of a cell back from `tracks.csv` (at the
+/// file's precision: 1e-9 km, 1 µs), in file order.
+pub fn read_csv_episode(text: &str, cell: u32, episode: u32) -> Result<Vec<TrackPoint>, String> {
+    let mut lines = text.lines();
+    let header = lines.next().ok_or("empty file")?;
+    if header != CSV_COLUMNS.join(",") {
+        return Err("not a tracks.csv (unexpected header)".into());
+    }
+    let mut out = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let bad = |what: &str| format!("line {}: {what}", k + 2);
+        // Cheap filter before parsing the whole row.
+        let mut it = line.splitn(3, ',');
+        let (c, e) = (it.next().unwrap_or(""), it.next().unwrap_or(""));
+        if c.parse::<u32>().map_err(|_| bad("cell"))? != cell
+            || e.parse::<u32>().map_err(|_| bad("episode"))? != episode
+        {
+            continue;
+        }
+        out.push(parse_row(line).map_err(|w| bad(&w))?);
+    }
+    Ok(out)
+}
+
+/// The (cell, episode) pairs present in `tracks.csv`, in file order.
+pub fn csv_episodes(text: &str) -> Vec<(u32, u32)> {
+    let mut out: Vec<(u32, u32)> = Vec::new();
+    for line in text.lines().skip(1) {
+        let mut it = line.splitn(3, ',');
+        if let (Some(Ok(c)), Some(Ok(e))) = (it.next().map(str::parse), it.next().map(str::parse)) {
+            if out.last() != Some(&(c, e)) {
+                out.push((c, e));
+            }
+        }
+    }
+    out
+}
+
+fn parse_row(line: &str) -> Result<TrackPoint, String> {
+    let f: Vec<&str> = line.split(',').collect();
+    if f.len() != CSV_COLUMNS.len() {
+        return Err(format!("{} fields, expected {}", f.len(), CSV_COLUMNS.len()));
+    }
+    let num = |i: usize| f[i].parse::<f64>().map_err(|_| format!("{}: `{}`", CSV_COLUMNS[i], f[i]));
+    let opt = |i: usize| if f[i].is_empty() { Ok(None) } else { num(i).map(Some) };
+    let int = |i: usize| f[i].parse::<i64>().map_err(|_| format!("{}: `{}`", CSV_COLUMNS[i], f[i]));
+    let pair = |a: Option<f64>, b: Option<f64>| a.zip(b).map(|(a, b)| [a, b]);
+    let partner = f[15]
+        .split_whitespace()
+        .map(|a| a.parse::<u16>().map_err(|_| format!("partner: `{}`", f[15])))
+        .collect::<Result<Vec<u16>, String>>()?;
+    Ok(TrackPoint {
+        cell: int(0)? as u32,
+        episode: int(1)? as u32,
+        t_us: int(4)?,
+        micro: int(5)? as u32,
+        seq: 0,
+        track: Track {
+            auv: int(2)? as u16,
+            event: TrackEvent::parse(f[6]).ok_or_else(|| format!("event: `{}`", f[6]))?,
+            activity: TrackActivity::parse(f[7]).ok_or_else(|| format!("activity: `{}`", f[7]))?,
+            mode: Mode::parse(f[8]).ok_or_else(|| format!("mode: `{}`", f[8]))?,
+            x: num(9)?,
+            y: num(10)?,
+            to: pair(opt(11)?, opt(12)?),
+            displaced: pair(opt(13)?, opt(14)?),
+            partner: Partners::of(partner).bits,
+            until_us: opt(16)?.map(|s| (s * 1e6).round() as i64),
+        },
+    })
+}
+
+/// Where vehicle `auv` is at `t_us`, from its points of one episode in order
+/// (the rule of the module docs); `None` before its first point.
+pub fn position_at(points: &[TrackPoint], auv: u16, t_us: i64) -> Option<(f64, f64)> {
+    let mine: Vec<&TrackPoint> = points.iter().filter(|p| p.track.auv == auv).collect();
+    let k = mine.iter().rposition(|p| p.t_us <= t_us)?;
+    let p = mine[k];
+    match mine.get(k + 1) {
+        Some(next) if p.track.activity.moves() && next.t_us > p.t_us => {
+            let f = (t_us - p.t_us) as f64 / (next.t_us - p.t_us) as f64;
+            Some((p.track.x + (next.track.x - p.track.x) * f, p.track.y + (next.track.y - p.track.y) * f))
+        }
+        _ => Some((p.track.x, p.track.y)),
+    }
+}
+
+/// The plan as drawn on a map: per vehicle, its start and the targets of its
+/// moves in plan order (`true`: a YOYO leg), and the rendezvous points.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PlannedMission {
+    /// (vehicle, waypoints (x, y, submerged leg)), vehicles in id order.
+    pub paths: Vec<(u16, Vec<(f64, f64, bool)>)>,
+    /// (rendezvous id, members, location).
+    pub rendezvous: Vec<(u32, Vec<u16>, (f64, f64))>,
+    pub wifi_range_km: f64,
+}
+
+impl PlannedMission {
+    pub fn of(s: &Scenario) -> PlannedMission {
+        let mut paths = Vec::new();
+        for auv in 1..=s.n_auvs() as u16 {
+            let start = s.starts[auv as usize - 1];
+            let mut pts = vec![(start.x, start.y, false)];
+            for step in s.plan.steps(auv) {
+                match step.action {
+                    Action::Goto(p) => pts.push((p.x, p.y, false)),
+                    Action::Yoyo(p) => pts.push((p.x, p.y, true)),
+                    _ => {}
+                }
+            }
+            paths.push((auv, pts));
+        }
+        let mut rendezvous = Vec::new();
+        for rv in &s.plan.rendezvous {
+            // One point per rendezvous: the first member's P (they coincide in Table I).
+            if let Some(p) = rv.location.iter().flatten().next() {
+                rendezvous.push((rv.id, rv.members.clone(), (p.x, p.y)));
+            } else {
+                // A CONNECT without a preceding move: where that member is when it starts it.
+                let auv = rv.members[0];
+                let step = rv.steps[0];
+                let pos = s.plan.steps(auv)[..step]
+                    .iter()
+                    .rev()
+                    .find_map(|st| match st.action {
+                        Action::Goto(p) | Action::Yoyo(p) => Some(p),
+                        _ => None,
+                    })
+                    .unwrap_or(s.starts[auv as usize - 1]);
+                rendezvous.push((rv.id, rv.members.clone(), (pos.x, pos.y)));
+            }
+        }
+        PlannedMission { paths, rendezvous, wifi_range_km: s.params.wifi_range }
+    }
+}

@@ -1,0 +1,340 @@
+//! What a traced run shows of its missions: `tracks.csv`, the mission map of
+//! an episode (`map-episode-N.png` / `.svg`, `auvsim show`) and the replay
+//! page (`replay.html`). The data comes from the model core
+//! (`auvsim_core::tracks`); this module only writes and draws it.
+
+use crate::output::AtomicWriter;
+use crate::{bad_input, Failure, EXIT_FAILED};
+use auvsim_core::campaign::{Campaign, CellLabel};
+use auvsim_core::federate::TraceEvent;
+use auvsim_core::tracks::{self, PlannedMission, TrackPoint};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Episodes in one replay page (the first ones traced, in campaign order):
+/// about 20 KB each for Table I, so a page stays a few MB at most.
+pub const REPLAY_MAX_EPISODES: usize = 500;
+
+/// The page, with `__TITLE__` and `__REPLAY_DATA__` to fill in.
+const REPLAY_TEMPLATE: &str = include_str!("replay.html");
+
+/// A writer that hashes what passes through it.
+struct Hashing<W: Write> {
+    inner: W,
+    hasher: Sha256,
+}
+
+impl<W: Write> Write for Hashing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Writes `tracks.csv` (merged points, streamed, atomically) and returns its SHA-256.
+pub fn write_tracks(dir: &Path, points: &[TrackPoint]) -> std::io::Result<String> {
+    let mut w = Hashing { inner: AtomicWriter::create(&dir.join("tracks.csv"))?, hasher: Sha256::new() };
+    tracks::write_csv(points, &mut w)?;
+    let hash = hex::encode(w.hasher.finalize());
+    w.inner.commit()?;
+    Ok(hash)
+}
+
+/// A cell's label in one line (empty for a plain run).
+pub fn cell_title(l: &CellLabel) -> String {
+    let mut parts = Vec::new();
+    if let Some(v) = l.value {
+        parts.push(format!("{} = {v}", l.param));
+    }
+    if let Some(v) = l.value2 {
+        parts.push(format!("{} = {v}", l.param2));
+    }
+    if !l.policy.is_empty() {
+        parts.push(l.policy.clone());
+    }
+    let rest = parts.join(", ");
+    match (l.experiment.is_empty(), rest.is_empty()) {
+        (true, _) => rest,
+        (false, true) => l.experiment.clone(),
+        (false, false) => format!("{} {rest}", l.experiment),
+    }
+}
+
+/// The map's file stem: `map-episode-N`, with the cell for a campaign of many.
+pub fn map_stem(campaign: &Campaign, cell: u32, episode: u32) -> String {
+    if campaign.cells.len() == 1 {
+        format!("map-episode-{episode}")
+    } else {
+        format!("map-cell-{cell}-episode-{episode}")
+    }
+}
+
+/// Draws the mission map of one episode into `out_dir`; returns the PNG and SVG paths.
+pub fn draw_map(
+    out_dir: &Path,
+    campaign: &Campaign,
+    cell: u32,
+    episode: u32,
+    points: &[TrackPoint],
+) -> anyhow::Result<(PathBuf, PathBuf)> {
+    let c = campaign.cell(cell);
+    let plan = PlannedMission::of(&c.scenario);
+    let label = cell_title(&c.label);
+    let title = if label.is_empty() {
+        format!("Mission map: {}, episode {episode} (seed {})", c.scenario.name, c.scenario.seed)
+    } else {
+        format!("Mission map: {label}, episode {episode}")
+    };
+    let stem = map_stem(campaign, cell, episode);
+    let (png, svg) = (out_dir.join(format!("{stem}.png")), out_dir.join(format!("{stem}.svg")));
+    auvsim_plots::mission_map::render(
+        &auvsim_plots::mission_map::MissionMap { title, plan: &plan, points },
+        &png,
+        &svg,
+    )?;
+    Ok((png, svg))
+}
+
+/// The points of one episode out of merged points.
+pub fn episode_points(points: &[TrackPoint], cell: u32, episode: u32) -> &[TrackPoint] {
+    let from = points.partition_point(|p| (p.cell, p.episode) < (cell, episode));
+    let to = points.partition_point(|p| (p.cell, p.episode) <= (cell, episode));
+    &points[from..to]
+}
+
+/// One point in the page: [auv, t_us, micro, event, activity, mode, x, y,
+/// to_x, to_y, dx, dy, partner, until_us].
+type PagePoint = (
+    u16,
+    i64,
+    u32,
+    &'static str,
+    &'static str,
+    &'static str,
+    f64,
+    f64,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    Option<f64>,
+    String,
+    Option<i64>,
+);
+
+#[derive(Serialize)]
+struct PageCell {
+    cell: u32,
+    label: String,
+    wifi_range_km: f64,
+    /// (vehicle, [[x, y, submerged leg]]).
+    paths: Vec<(u16, Vec<(f64, f64, bool)>)>,
+    /// (id, members, [x, y]).
+    rendezvous: Vec<(u32, Vec<u16>, (f64, f64))>,
+}
+
+#[derive(Serialize)]
+struct PageEpisode<'a> {
+    cell: u32,
+    episode: u32,
+    end_us: i64,
+    points: Vec<PagePoint>,
+    /// [t_us, micro, federate, event, detail].
+    trace: Vec<(i64, u32, String, &'a str, &'a str)>,
+}
+
+#[derive(Serialize)]
+struct PageData<'a> {
+    title: String,
+    note: String,
+    cells: Vec<PageCell>,
+    episodes: Vec<PageEpisode<'a>>,
+}
+
+/// Writes `replay.html`: one self-contained page (inline script, style and
+/// data; nothing from the network) over the first [`REPLAY_MAX_EPISODES`]
+/// traced episodes. `points` and `trace` are merged.
+pub fn write_replay(
+    dir: &Path,
+    campaign: &Campaign,
+    title: &str,
+    points: &[TrackPoint],
+    trace: &[TraceEvent],
+) -> std::io::Result<()> {
+    let html = replay_page(campaign, title, points, trace);
+    crate::output::write_atomic(&dir.join("replay.html"), html.as_bytes())
+}
+
+/// The page's text (see [`write_replay`]).
+pub fn replay_page(campaign: &Campaign, title: &str, points: &[TrackPoint], trace: &[TraceEvent]) -> String {
+    let mut keys: Vec<(u32, u32)> = Vec::new();
+    for p in points {
+        if keys.last() != Some(&(p.cell, p.episode)) {
+            keys.push((p.cell, p.episode));
+        }
+    }
+    let total = keys.len();
+    keys.truncate(REPLAY_MAX_EPISODES);
+    let wanted: BTreeSet<(u32, u32)> = keys.iter().copied().collect();
+    let mut lines: BTreeMap<(u32, u32), Vec<(i64, u32, String, &str, &str)>> = BTreeMap::new();
+    for e in trace.iter().filter(|e| wanted.contains(&(e.cell, e.episode))) {
+        lines.entry((e.cell, e.episode)).or_default().push((
+            e.t_us,
+            e.micro,
+            e.fed.to_string(),
+            e.event.as_str(),
+            e.detail.as_str(),
+        ));
+    }
+    let cells_used: BTreeSet<u32> = keys.iter().map(|k| k.0).collect();
+    let cells = campaign
+        .cells
+        .iter()
+        .map(|c| {
+            let used = cells_used.contains(&c.index);
+            // Cells without an episode in the page carry no geometry.
+            let plan = if used { PlannedMission::of(&c.scenario) } else { PlannedMission::default() };
+            PageCell {
+                cell: c.index,
+                label: cell_title(&c.label),
+                wifi_range_km: c.scenario.params.wifi_range,
+                paths: plan.paths,
+                rendezvous: plan.rendezvous,
+            }
+        })
+        .collect();
+    let episodes = keys
+        .iter()
+        .map(|&(cell, episode)| {
+            let pts = episode_points(points, cell, episode);
+            PageEpisode {
+                cell,
+                episode,
+                end_us: pts.iter().map(|p| p.t_us).max().unwrap_or(0),
+                points: pts.iter().map(page_point).collect(),
+                trace: lines.remove(&(cell, episode)).unwrap_or_default(),
+            }
+        })
+        .collect();
+    let note = if total > REPLAY_MAX_EPISODES {
+        format!(
+            "This page holds the first {REPLAY_MAX_EPISODES} of the run's {total} traced episodes; tracks.csv has them all."
+        )
+    } else {
+        format!("{total} traced episode(s). Generated by auvsim; the data are those of tracks.csv and trace.jsonl.")
+    };
+    let data = PageData { title: title.to_string(), note, cells, episodes };
+    let json = serde_json::to_string(&data).expect("plain data");
+    // Nothing in the data can end the script element or open a tag.
+    let json = json.replace('<', "\\u003c");
+    REPLAY_TEMPLATE.replacen("__TITLE__", &html_escape(title), 1).replacen("__REPLAY_DATA__", &json, 1)
+}
+
+fn page_point(p: &TrackPoint) -> PagePoint {
+    let t = &p.track;
+    (
+        t.auv,
+        p.t_us,
+        p.micro,
+        t.event.name(),
+        t.activity.name(),
+        t.mode.name(),
+        t.x,
+        t.y,
+        t.to.map(|v| v[0]),
+        t.to.map(|v| v[1]),
+        t.displaced.map(|v| v[0]),
+        t.displaced.map(|v| v[1]),
+        p.partners().to_string(),
+        t.until_us,
+    )
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// `auvsim show`'s arguments.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ShowArgs {
+    /// A run's out folder (or an experiment folder run with --tracks).
+    pub dir: PathBuf,
+    /// The episode to draw.
+    #[arg(long)]
+    pub episode: u32,
+    /// The experiment cell (default 0; a plain run has only cell 0).
+    #[arg(long, default_value_t = 0)]
+    pub cell: u32,
+    /// Where to write the map (default: the run's folder).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// The campaign a folder ran: a plain run's `scenario.toml`, or an
+/// experiment's `experiment.json`.
+fn folder_campaign(dir: &Path) -> Result<Campaign, Failure> {
+    let refuse = |why: String| bad_input(format!("show {}: {why}", dir.display()));
+    if dir.join("experiment.json").exists() {
+        return crate::experiment::stored_campaign(dir).map_err(|e| refuse(e.message));
+    }
+    let path = dir.join("scenario.toml");
+    if !path.exists() {
+        return Err(refuse("no scenario.toml: not the folder of a run".into()));
+    }
+    let s = auvsim_core::scenario::Scenario::load(&path).map_err(|e| refuse(e.0))?;
+    Ok(Campaign::single(std::sync::Arc::new(s)))
+}
+
+/// `auvsim show DIR --episode N`: draws that episode's mission map.
+pub fn show(args: &ShowArgs) -> Result<(PathBuf, PathBuf), Failure> {
+    let dir = &args.dir;
+    let refuse = |why: String| bad_input(format!("show {}: {why}", dir.display()));
+    if !dir.is_dir() {
+        return Err(refuse("no such folder".into()));
+    }
+    let campaign = folder_campaign(dir)?;
+    let (cell, episode) = (args.cell, args.episode);
+    let Some(c) = campaign.cells.get(cell as usize) else {
+        return Err(refuse(format!("--cell {cell}: out of range (the run has {} cell(s))", campaign.cells.len())));
+    };
+    if episode >= c.runs() {
+        let of = if campaign.cells.len() > 1 { format!(" in cell {cell}") } else { String::new() };
+        return Err(refuse(format!(
+            "--episode {episode}: out of range (the run has {} episode(s){of}, 0 to {})",
+            c.runs(),
+            c.runs() - 1
+        )));
+    }
+    let path = dir.join("tracks.csv");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(refuse(
+                "no tracks.csv: the run was made without the trace (`--no-trace`, `[run] trace = false`, or an experiment without --tracks)"
+                    .into(),
+            ))
+        }
+        Err(e) => return Err(Failure { code: EXIT_FAILED, message: format!("show: cannot read {}: {e}", path.display()) }),
+    };
+    let points = tracks::read_csv_episode(&text, cell, episode).map_err(|e| refuse(format!("tracks.csv {e}")))?;
+    if points.is_empty() {
+        let traced: Vec<(u32, u32)> = tracks::csv_episodes(&text).into_iter().filter(|k| k.0 == cell).collect();
+        let which = match (traced.first(), traced.last()) {
+            (Some(a), Some(b)) => format!("the traced episodes are {} to {}", a.1, b.1),
+            _ => "no episode of it is traced".into(),
+        };
+        return Err(refuse(format!("--episode {episode}: not traced ({which}; see [run] trace_episodes)")));
+    }
+    let out = args.out.clone().unwrap_or_else(|| dir.clone());
+    if !out.is_dir() {
+        return Err(bad_input(format!("--out {}: no such folder", out.display())));
+    }
+    draw_map(&out, &campaign, cell, episode, &points)
+        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("show: cannot draw the map: {e:#}") })
+}

@@ -69,6 +69,7 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
             out: Some(out.clone()),
             shard: None,
             resume: false,
+            tracks: None,
             exec: ExecArgs {
                 transport,
                 wait: WaitMode::Block,

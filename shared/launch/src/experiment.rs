@@ -66,6 +66,10 @@ pub struct ExperimentArgs {
     /// Continue the interrupted run in --out, keeping its finished cells.
     #[arg(long)]
     pub resume: bool,
+    /// Trace the first N episodes of every cell and write tracks.csv and
+    /// replay.html into the experiment folder (off by default: results are the same).
+    #[arg(long, value_name = "N")]
+    pub tracks: Option<u32>,
     #[command(flatten)]
     pub exec: ExecArgs,
     #[arg(long)]
@@ -147,6 +151,14 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
     if let Some(0) = args.runs {
         return Err(bad_input("--runs: must be at least 1"));
     }
+    if let Some(0) = args.tracks {
+        return Err(bad_input("--tracks: must be at least 1 (episodes traced per cell)"));
+    }
+    if args.tracks.is_some() && args.resume {
+        return Err(bad_input(
+            "--tracks cannot be combined with --resume: the cells finished before would have no tracks",
+        ));
+    }
     let (files, nested) = if args.config == "all" {
         (all_in(&experiments_dir()).map_err(bad_input)?, true)
     } else {
@@ -162,13 +174,18 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
     super::check_exec(&args.exec)?;
     // The files' own runs were checked when they were loaded: a refusal here is
     // the --runs override's (e.g. a fault in an episode the cells no longer have).
-    let campaigns: Vec<Campaign> =
+    let mut campaigns: Vec<Campaign> =
         experiments.iter().map(|e| e.campaign(args.runs, args.seed)).collect::<Result<_, _>>().map_err(
             |e| match args.runs {
                 Some(r) => bad_input(format!("--runs {r}: {e}")),
                 None => bad_input(e),
             },
         )?;
+    if let Some(n) = args.tracks {
+        for c in &mut campaigns {
+            trace_first(c, n);
+        }
+    }
     for c in &campaigns {
         super::check_size(c)?;
     }
@@ -185,6 +202,15 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
         println!("all experiments written under {}", root.display());
     }
     Ok(())
+}
+
+/// Traces the first `n` episodes of every cell (`--tracks`); nothing else changes.
+fn trace_first(c: &mut Campaign, n: u32) {
+    for cell in &mut c.cells {
+        let s = Arc::make_mut(&mut cell.scenario);
+        s.trace = true;
+        s.trace_episodes = Some(n);
+    }
 }
 
 /// Creates the out folder `dir` if need be and locks it.
@@ -313,7 +339,7 @@ fn run_one(
                 if done.is_empty() { String::new() } else { format!(" ({} cells already done)", done.len()) }
             );
         }
-        let ran = execute(&sub, &work, &args.exec, args.quiet, interrupted)?;
+        let mut ran = execute(&sub, &work, &args.exec, args.quiet, interrupted)?;
         // Where this attempt's wall time went (docs/TIMING.md); never a result.
         let timing = super::output::timing_report(&ran.output, &ran.meta);
         write_atomic(&dir.join("timing.json"), &serde_json::to_vec_pretty(&timing).expect("plain data"))
@@ -323,7 +349,7 @@ fn run_one(
         }
         // Keep every complete cell, whatever happened.
         let mut by_cell: BTreeMap<u32, Vec<EpisodeRecord>> = BTreeMap::new();
-        for mut r in ran.output.episodes.clone() {
+        for mut r in std::mem::take(&mut ran.output.episodes) {
             let orig = todo[r.cell as usize];
             r.cell = orig;
             by_cell.entry(orig).or_default().push(r);
@@ -334,6 +360,9 @@ fn run_one(
                 let path = dir.join("cells").join(format!("{orig:05}.json"));
                 write_atomic(&path, &serde_json::to_vec(&c).expect("plain data")).map_err(|e| failed(e.to_string()))?;
             }
+        }
+        if ran.failure.is_none() && args.tracks.is_some() {
+            write_tracks(dir, &full, &todo, ran.output.tracks, ran.output.trace)?;
         }
         if let Some(f) = &ran.failure {
             let finished = load_cells(dir, &full).map_err(failed)?.len();
@@ -362,8 +391,38 @@ fn run_one(
     let s = write_outputs(exp, &full, dir, cells.into_values().collect(), args.shard, executed.as_ref())?;
     if !args.quiet {
         println!("{s}");
+        if let (Some(n), Some(_)) = (args.tracks, &executed) {
+            println!(
+                "  tracks of the first {n} episode(s) of every cell → {}/{{tracks.csv,replay.html}} (maps: auvsim show {} --cell C --episode N)",
+                dir.display(),
+                dir.display()
+            );
+        }
     }
     Ok(())
+}
+
+/// `--tracks`: `tracks.csv` and `replay.html` of the cells this launch ran
+/// (`todo[k]` is the original index of the run's cell k).
+fn write_tracks(
+    dir: &Path,
+    full: &Campaign,
+    todo: &[u32],
+    mut tracks: Vec<auvsim_core::tracks::TrackPoint>,
+    mut trace: Vec<auvsim_core::federate::TraceEvent>,
+) -> Result<(), Failure> {
+    let io = |e: std::io::Error| failed(format!("cannot write to {}: {e}", dir.display()));
+    for p in &mut tracks {
+        p.cell = todo[p.cell as usize];
+    }
+    for e in &mut trace {
+        e.cell = todo[e.cell as usize];
+    }
+    auvsim_core::tracks::merge_tracks(&mut tracks);
+    auvsim_core::results::merge_trace(&mut trace);
+    crate::mission::write_tracks(dir, &tracks).map_err(io)?;
+    let title = full.cells.first().map(|c| c.label.experiment.clone()).unwrap_or_default();
+    crate::mission::write_replay(dir, full, &title, &tracks, &trace).map_err(io)
 }
 
 /// Writes summary.csv, episodes.csv, the figure and summary.json from cell results.

@@ -26,18 +26,23 @@ pub struct MissionMap<'a> {
     pub points: &'a [TrackPoint],
 }
 
-const WIDTH: u32 = 1200;
-/// Height of everything but the strips.
-const BASE_HEIGHT: i32 = 820;
+const WIDTH: u32 = 1300;
 const STRIP_ROW: i32 = 26;
 const STRIP_GAP: i32 = 8;
-/// Where the map's axes may go (the legend is right of them).
+/// Where the map's axes go (the legend is right of them).
 const MAP_TOP: i32 = 58;
 const MAP_BOTTOM: i32 = 600;
-const MAP_LEFT: i32 = 90;
-const MAP_RIGHT: i32 = 860;
-/// Space above the strips for their title.
-const STRIP_TOP: i32 = 690;
+const MAP_LEFT: i32 = 80;
+const MAP_RIGHT: i32 = 850;
+const LEGEND_LEFT: i32 = 880;
+/// The row of insets, when there are any.
+const INSET_TOP: i32 = 690;
+const INSET_HEIGHT: i32 = 200;
+const INSET_WIDTH: i32 = 290;
+const MAX_INSETS: usize = 4;
+/// The strips' top: below the insets, or below the map when there are none.
+const STRIP_TOP_INSETS: i32 = 960;
+const STRIP_TOP_PLAIN: i32 = 690;
 
 /// The ocean's displacement arrows.
 const OCEAN: RGBColor = RGBColor(0x17, 0xbe, 0xcf);
@@ -80,20 +85,63 @@ const STRIP_LEGEND: [(&str, TrackActivity); 7] = [
 
 /// Renders the map to a PNG and an SVG of the same layout.
 pub fn render(map: &MissionMap, png: &Path, svg: &Path) -> Result<()> {
-    let height = height(map);
-    let bitmap = BitMapBackend::new(png, (WIDTH, height)).into_drawing_area();
-    paint(&bitmap, true, map).with_context(|| format!("rendering PNG {}", png.display()))?;
+    let layout = Layout::of(map);
+    let bitmap = BitMapBackend::new(png, (WIDTH, layout.height)).into_drawing_area();
+    paint(&bitmap, true, map, &layout).with_context(|| format!("rendering PNG {}", png.display()))?;
     drop(bitmap);
-    let vector = SVGBackend::new(svg, (WIDTH, height)).into_drawing_area();
-    paint(&vector, false, map).with_context(|| format!("rendering SVG {}", svg.display()))?;
+    let vector = SVGBackend::new(svg, (WIDTH, layout.height)).into_drawing_area();
+    paint(&vector, false, map, &layout).with_context(|| format!("rendering SVG {}", svg.display()))?;
     drop(vector);
     crate::ensure_written(png)?;
     crate::ensure_written(svg)
 }
 
-fn height(map: &MissionMap) -> u32 {
-    let n = map.plan.paths.len().max(1) as i32;
-    (BASE_HEIGHT + n * (STRIP_ROW + STRIP_GAP)) as u32
+/// A close-up: the window around a place where a rationale failed.
+struct Inset {
+    centre: (f64, f64),
+    /// Half the window's height, km (its width follows the box's shape).
+    half_km: f64,
+}
+
+/// Where things go, decided from the data before drawing.
+struct Layout {
+    height: u32,
+    insets: Vec<Inset>,
+    strip_top: i32,
+}
+
+impl Layout {
+    fn of(map: &MissionMap) -> Layout {
+        let insets = insets(map);
+        let strip_top = if insets.is_empty() { STRIP_TOP_PLAIN } else { STRIP_TOP_INSETS };
+        let n = map.plan.paths.len().max(1) as i32;
+        let height = (strip_top + n * (STRIP_ROW + STRIP_GAP) + 110) as u32;
+        Layout { height, insets, strip_top }
+    }
+}
+
+/// Up to four places where rationales failed (their targets P), in the order they first failed.
+fn insets(map: &MissionMap) -> Vec<Inset> {
+    let r = map.plan.wifi_range_km;
+    let mut out: Vec<Inset> = Vec::new();
+    for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::RationaleFailed) {
+        let Some([x, y]) = pt.track.to else { continue };
+        if out.iter().any(|i| (i.centre.0 - x).abs() < 1e-6 && (i.centre.1 - y).abs() < 1e-6) {
+            continue;
+        }
+        if out.len() == MAX_INSETS {
+            break;
+        }
+        // Everything the vehicles did within 1.5 km of P, with R's circle.
+        let reach = map
+            .points
+            .iter()
+            .map(|q| ((q.track.x - x).powi(2) + (q.track.y - y).powi(2)).sqrt())
+            .filter(|d| *d <= 1.5)
+            .fold(1.5 * r, f64::max);
+        out.push(Inset { centre: (x, y), half_km: (reach * 1.2).clamp(0.02, 1.5) });
+    }
+    out
 }
 
 /// The vehicles' points, one list per vehicle in id order.
@@ -101,7 +149,7 @@ fn by_vehicle<'a>(map: &MissionMap<'a>) -> Vec<(u16, Vec<&'a TrackPoint>)> {
     map.plan.paths.iter().map(|(auv, _)| (*auv, map.points.iter().filter(|p| p.track.auv == *auv).collect())).collect()
 }
 
-fn paint<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, raster: bool, map: &MissionMap) -> Result<()>
+fn paint<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, raster: bool, map: &MissionMap, layout: &Layout) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -111,23 +159,98 @@ where
     title.bold = true;
     p.text(&map.title, (WIDTH as i32 / 2, 28), title)?;
     let vehicles = by_vehicle(map);
-    let m = map_axes(map);
-    let mapper = Mapper { rect: m.0, x: &m.1, y: &m.2 };
-    draw_map_axes(&p, &mapper)?;
-    draw_plan(&p, &mapper, map.plan)?;
-    draw_flown(&p, &mapper, &vehicles)?;
-    draw_events(&p, &mapper, map, &vehicles)?;
-    let r = mapper.rect;
-    p.draw(&Rectangle::new([(r.x0, r.y0), (r.x1, r.y1)], BLACK.stroke_width(1)))?;
+    let (rect, x, y) = map_axes(map);
+    let m = Mapper { rect, x: &x, y: &y };
+    draw_map_axes(&p, &m)?;
+    draw_scene(&p, &m, map, &vehicles, true)?;
+    // Where the insets are, lettered.
+    for (k, inset) in layout.insets.iter().enumerate() {
+        let (hx, hy) = inset_half(inset);
+        let a = m.map(inset.centre.0 - hx, inset.centre.1 + hy);
+        let b = m.map(inset.centre.0 + hx, inset.centre.1 - hy);
+        let c = Clipped { p: &p, rect };
+        c.line(&[a, (b.0, a.1), b, (a.0, b.1), a], BLACK, 1.0)?;
+        let at = crate::round((a.0 - 3.0, a.1));
+        if inside((f64::from(at.0) - 8.0, f64::from(at.1)), rect, 6.0) {
+            let mut spec = TextSpec::new(TICK_EM, HPos::Right, VAlign::Center);
+            spec.bold = true;
+            p.text(&letter(k), at, spec)?;
+        }
+    }
+    p.draw(&Rectangle::new([(rect.x0, rect.y0), (rect.x1, rect.y1)], BLACK.stroke_width(1)))?;
     if map.points.is_empty() {
         let mut spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
         spec.color = MUTED;
-        p.text("no track points", ((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2), spec)?;
+        p.text("no track points", ((rect.x0 + rect.x1) / 2, (rect.y0 + rect.y1) / 2), spec)?;
     }
-    draw_legend(&p, r.x1 + 24, &vehicles, map)?;
-    draw_strips(&p, map, &vehicles)?;
+    draw_legend(&p, LEGEND_LEFT, &vehicles, map)?;
+    draw_insets(&p, map, &vehicles, &layout.insets)?;
+    draw_strips(&p, map, &vehicles, layout.strip_top)?;
     area.present()?;
     Ok(())
+}
+
+fn letter(k: usize) -> String {
+    char::from(b'A' + k as u8).to_string()
+}
+
+/// An inset's half width and height, km (the box's shape, equal scale).
+fn inset_half(i: &Inset) -> (f64, f64) {
+    (i.half_km * f64::from(INSET_WIDTH) / f64::from(INSET_HEIGHT), i.half_km)
+}
+
+/// The row of insets: each a close-up of the scene at equal scale.
+fn draw_insets<DB: DrawingBackend>(
+    p: &Painter<DB>,
+    map: &MissionMap,
+    vehicles: &[(u16, Vec<&TrackPoint>)],
+    insets: &[Inset],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    if insets.is_empty() {
+        return Ok(());
+    }
+    let mut spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
+    spec.bold = true;
+    p.text("close-ups where a rationale failed (same scale in x and y)", (WIDTH as i32 / 2, INSET_TOP - 22), spec)?;
+    let gap = 20;
+    let total = insets.len() as i32 * INSET_WIDTH + (insets.len() as i32 - 1) * gap;
+    let mut x0 = (WIDTH as i32 - total) / 2;
+    for (k, inset) in insets.iter().enumerate() {
+        let rect = Rect { x0, y0: INSET_TOP, x1: x0 + INSET_WIDTH, y1: INSET_TOP + INSET_HEIGHT };
+        let (hx, hy) = inset_half(inset);
+        let (cx, cy) = inset.centre;
+        let (ax, ay) = (Axis { lo: cx - hx, hi: cx + hx, ticks: vec![] }, Axis { lo: cy - hy, hi: cy + hy, ticks: vec![] });
+        let m = Mapper { rect, x: &ax, y: &ay };
+        draw_scene(p, &m, map, vehicles, true)?;
+        p.draw(&Rectangle::new([(rect.x0, rect.y0), (rect.x1, rect.y1)], BLACK.stroke_width(1)))?;
+        let mut spec = TextSpec::new(TICK_EM, HPos::Left, VAlign::Center);
+        spec.bold = true;
+        p.text(&format!("{}  P = ({}, {})", letter(k), short(cx), short(cy)), (rect.x0 + 6, rect.y0 + 11), spec)?;
+        // A scale bar of a round length, bottom left.
+        let km = nice_length(hx * 0.6);
+        let px_per_km = f64::from(INSET_WIDTH) / (2.0 * hx);
+        let (bx, by) = (f64::from(rect.x0 + 10), f64::from(rect.y1 - 12));
+        p.polyline(&[(bx, by), (bx + km * px_per_km, by)], BLACK, 2.0)?;
+        let label = if km < 1.0 { format!("{} m", short(km * 1000.0)) } else { format!("{} km", short(km)) };
+        p.text(&label, ((bx + km * px_per_km) as i32 + 6, by as i32), TextSpec::new(TICK_EM, HPos::Left, VAlign::Center))?;
+        x0 += INSET_WIDTH + gap;
+    }
+    Ok(())
+}
+
+/// 1, 2 or 5 × 10^k not above `x`.
+fn nice_length(x: f64) -> f64 {
+    let mag = 10f64.powf(x.log10().floor());
+    [5.0, 2.0, 1.0].into_iter().map(|m| m * mag).find(|v| *v <= x).unwrap_or(mag)
+}
+
+/// A number without trailing zeros (up to six decimals).
+fn short(v: f64) -> String {
+    let s = format!("{v:.6}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 /// The map's rectangle and axes: every point drawn, padded, at equal scale in x and y.
@@ -195,202 +318,251 @@ where
     p.text("y (km)", (20, (r.y0 + r.y1) / 2), TextSpec { rotated: true, ..spec })
 }
 
-/// A circle of radius `r` pixels as a closed polyline (anti-aliased on bitmaps).
+/// A circle of radius `r` pixels as a closed polyline.
 fn ring(c: (f64, f64), r: f64) -> Vec<(f64, f64)> {
-    (0..=72)
-        .map(|k| f64::from(k) * std::f64::consts::TAU / 72.0)
-        .map(|a| (c.0 + r * a.cos(), c.1 + r * a.sin()))
-        .collect()
+    (0..=72).map(|k| f64::from(k) * std::f64::consts::TAU / 72.0).map(|a| (c.0 + r * a.cos(), c.1 + r * a.sin())).collect()
 }
 
-/// A dashed line through `pts`: `on` pixels drawn, `off` left out.
-fn dashed<DB: DrawingBackend>(p: &Painter<DB>, pts: &[(f64, f64)], color: RGBColor, width: f64) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let (on, off): (f64, f64) = (9.0, 6.0);
-    let mut phase: f64 = 0.0;
-    for w in pts.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
-        let at = |d: f64| (a.0 + (b.0 - a.0) * d / len, a.1 + (b.1 - a.1) * d / len);
-        let mut d = 0.0;
-        while d < len {
-            let in_dash = phase < on;
-            let left = if in_dash { on - phase } else { on + off - phase };
-            let step = left.min(len - d);
-            if in_dash {
-                p.polyline(&[at(d), at(d + step)], color, width)?;
-            }
-            d += step;
-            phase = (phase + step) % (on + off);
-        }
-    }
-    Ok(())
-}
-
-/// An arrow from `a` to `b` (head only when it is long enough to show).
-fn arrow<DB: DrawingBackend>(p: &Painter<DB>, a: (f64, f64), b: (f64, f64), color: RGBColor) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
+/// The part of segment `a`–`b` inside `r` (Liang–Barsky), if any.
+fn clip(a: (f64, f64), b: (f64, f64), r: Rect) -> Option<((f64, f64), (f64, f64))> {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let len = (dx * dx + dy * dy).sqrt();
-    if len < 0.5 {
-        return Ok(());
-    }
-    p.polyline(&[a, b], color, 2.0)?;
-    if len >= 8.0 {
-        let (ux, uy) = (dx / len, dy / len);
-        let head = 6.0;
-        let l = (b.0 - head * ux - 0.5 * head * uy, b.1 - head * uy + 0.5 * head * ux);
-        let r = (b.0 - head * ux + 0.5 * head * uy, b.1 - head * uy - 0.5 * head * ux);
-        p.polyline(&[l, b, r], color, 2.0)?;
-    }
-    Ok(())
-}
-
-/// A filled disc of radius `r` pixels.
-fn disc<DB: DrawingBackend>(p: &Painter<DB>, c: (f64, f64), r: f64, color: RGBColor) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let pts: Vec<(i32, i32)> = ring(c, r).into_iter().map(crate::round).collect();
-    p.draw(&Polygon::new(pts, color.filled()))?;
-    p.polyline(&ring(c, r), color, 1.0)
-}
-
-/// A filled triangle pointing up, centred at `c`.
-fn triangle<DB: DrawingBackend>(p: &Painter<DB>, c: (f64, f64), r: f64, color: RGBColor) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let pts = [(c.0, c.1 - r), (c.0 - 0.87 * r, c.1 + 0.5 * r), (c.0 + 0.87 * r, c.1 + 0.5 * r), (c.0, c.1 - r)];
-    p.draw(&Polygon::new(pts.iter().map(|&q| crate::round(q)).collect::<Vec<_>>(), color.filled()))?;
-    p.polyline(&pts, color, 1.0)
-}
-
-fn draw_plan<DB: DrawingBackend>(p: &Painter<DB>, m: &Mapper, plan: &PlannedMission) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let scale = m.map(1.0, 0.0).0 - m.map(0.0, 0.0).0;
-    let radius = plan.wifi_range_km * scale;
-    for (_, _, (x, y)) in &plan.rendezvous {
-        let c = m.map(*x, *y);
-        if radius >= 1.0 {
-            let pts: Vec<(i32, i32)> = ring(c, radius).into_iter().map(crate::round).collect();
-            p.draw(&Polygon::new(pts, RANGE.mix(0.12).filled()))?;
-            p.polyline(&ring(c, radius), RANGE, 1.0)?;
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    let edges = [
+        (-dx, a.0 - f64::from(r.x0)),
+        (dx, f64::from(r.x1) - a.0),
+        (-dy, a.1 - f64::from(r.y0)),
+        (dy, f64::from(r.y1) - a.1),
+    ];
+    for (p, q) in edges {
+        if p.abs() < 1e-12 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+            if t0 > t1 {
+                return None;
+            }
         }
-        p.polyline(&[(c.0 - 4.0, c.1), (c.0 + 4.0, c.1)], BLACK, 1.5)?;
-        p.polyline(&[(c.0, c.1 - 4.0), (c.0, c.1 + 4.0)], BLACK, 1.5)?;
     }
-    for (k, (_, path)) in plan.paths.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = path.iter().map(|&(x, y, _)| m.map(x, y)).collect();
-        dashed(p, &pts, mix_white(vehicle_color(k), 0.35), 1.5)?;
-    }
-    Ok(())
+    Some(((a.0 + t0 * dx, a.1 + t0 * dy), (a.0 + t1 * dx, a.1 + t1 * dy)))
 }
 
-/// Each vehicle's flown legs: solid on the surface, light under water; a
-/// surfacing's displacement is an ocean arrow, not a leg.
-fn draw_flown<DB: DrawingBackend>(p: &Painter<DB>, m: &Mapper, vehicles: &[(u16, Vec<&TrackPoint>)]) -> Result<()>
+fn inside(c: (f64, f64), r: Rect, margin: f64) -> bool {
+    c.0 >= f64::from(r.x0) + margin
+        && c.0 <= f64::from(r.x1) - margin
+        && c.1 >= f64::from(r.y0) + margin
+        && c.1 <= f64::from(r.y1) - margin
+}
+
+/// Draws primitives clipped to one rectangle (the map, or an inset).
+struct Clipped<'p, 'a, DB: DrawingBackend> {
+    p: &'p Painter<'a, DB>,
+    rect: Rect,
+}
+
+impl<DB: DrawingBackend> Clipped<'_, '_, DB>
 where
     DB::ErrorType: 'static,
 {
+    fn line(&self, pts: &[(f64, f64)], color: RGBColor, width: f64) -> Result<()> {
+        for w in pts.windows(2) {
+            if let Some((a, b)) = clip(w[0], w[1], self.rect) {
+                self.p.polyline(&[a, b], color, width)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A dashed line through `pts`: `on` pixels drawn, `off` left out.
+    fn dashed(&self, pts: &[(f64, f64)], color: RGBColor, width: f64) -> Result<()> {
+        let (on, off): (f64, f64) = (9.0, 6.0);
+        let mut phase: f64 = 0.0;
+        for w in pts.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+            let at = |d: f64| (a.0 + (b.0 - a.0) * d / len, a.1 + (b.1 - a.1) * d / len);
+            let mut d = 0.0;
+            while d < len {
+                let in_dash = phase < on;
+                let left = if in_dash { on - phase } else { on + off - phase };
+                let step = left.min(len - d);
+                if in_dash {
+                    self.line(&[at(d), at(d + step)], color, width)?;
+                }
+                d += step;
+                phase = (phase + step) % (on + off);
+            }
+        }
+        Ok(())
+    }
+
+    /// An arrow from `a` to `b` (head only when it is long enough to show).
+    fn arrow(&self, a: (f64, f64), b: (f64, f64), color: RGBColor) -> Result<()> {
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let len = (dx * dx + dy * dy).sqrt();
+        if len < 0.5 {
+            return Ok(());
+        }
+        self.line(&[a, b], color, 1.5)?;
+        if len >= 10.0 {
+            let (ux, uy) = (dx / len, dy / len);
+            let head = 7.0;
+            let l = (b.0 - head * ux - 0.5 * head * uy, b.1 - head * uy + 0.5 * head * ux);
+            let r = (b.0 - head * ux + 0.5 * head * uy, b.1 - head * uy - 0.5 * head * ux);
+            self.line(&[l, b, r], color, 1.5)?;
+        }
+        Ok(())
+    }
+
+    /// A filled disc of radius `r` pixels (only if it fits).
+    fn disc(&self, c: (f64, f64), r: f64, color: RGBColor) -> Result<()> {
+        if !inside(c, self.rect, r) {
+            return Ok(());
+        }
+        let pts: Vec<(i32, i32)> = ring(c, r).into_iter().map(crate::round).collect();
+        self.p.draw(&Polygon::new(pts, color.filled()))?;
+        self.p.polyline(&ring(c, r), color, 1.0)
+    }
+
+    /// A filled triangle pointing up, centred at `c`.
+    fn triangle(&self, c: (f64, f64), r: f64, color: RGBColor) -> Result<()> {
+        if !inside(c, self.rect, r) {
+            return Ok(());
+        }
+        let pts = [(c.0, c.1 - r), (c.0 - 0.87 * r, c.1 + 0.5 * r), (c.0 + 0.87 * r, c.1 + 0.5 * r), (c.0, c.1 - r)];
+        self.p.draw(&Polygon::new(pts.iter().map(|&q| crate::round(q)).collect::<Vec<_>>(), color.filled()))?;
+        self.p.polyline(&pts, color, 1.0)
+    }
+
+    fn square(&self, c: (f64, f64), half: f64, color: RGBColor) -> Result<()> {
+        if !inside(c, self.rect, half) {
+            return Ok(());
+        }
+        let (a, b) = (crate::round((c.0 - half, c.1 - half)), crate::round((c.0 + half, c.1 + half)));
+        self.p.draw(&Rectangle::new([a, b], color.filled()))
+    }
+
+    fn cross(&self, c: (f64, f64), half: f64, color: RGBColor) -> Result<()> {
+        self.line(&[(c.0 - half, c.1), (c.0 + half, c.1)], color, 1.5)?;
+        self.line(&[(c.0, c.1 - half), (c.0, c.1 + half)], color, 1.5)
+    }
+
+    /// Text on a light box, if its anchor is inside.
+    fn label(&self, text: &str, at: (i32, i32), color: RGBColor) -> Result<()> {
+        if !inside((f64::from(at.0), f64::from(at.1)), self.rect, 2.0) {
+            return Ok(());
+        }
+        let w = self.p.text_width(text, TICK_EM, false).ceil() as i32;
+        let w = w.min(self.rect.x1 - at.0 - 2);
+        let half = TICK_EM as i32 / 2 + 2;
+        self.p.draw(&Rectangle::new([(at.0 - 2, at.1 - half), (at.0 + w + 2, at.1 + half)], WHITE.mix(0.8).filled()))?;
+        self.p.text(text, at, TextSpec { color, ..TextSpec::new(TICK_EM, HPos::Left, VAlign::Center) })
+    }
+}
+
+/// Everything in the plane, mapped by `m` and clipped to its rectangle.
+fn draw_scene<DB: DrawingBackend>(
+    p: &Painter<DB>,
+    m: &Mapper,
+    map: &MissionMap,
+    vehicles: &[(u16, Vec<&TrackPoint>)],
+    labels: bool,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let c = Clipped { p, rect: m.rect };
+    let scale = m.map(1.0, 0.0).0 - m.map(0.0, 0.0).0;
+    // Rendezvous with the wifi range.
+    let radius = map.plan.wifi_range_km * scale;
+    for (_, _, (x, y)) in &map.plan.rendezvous {
+        let centre = m.map(*x, *y);
+        if radius >= 1.0 {
+            if inside(centre, m.rect, radius) {
+                let pts: Vec<(i32, i32)> = ring(centre, radius).into_iter().map(crate::round).collect();
+                p.draw(&Polygon::new(pts, RANGE.mix(0.12).filled()))?;
+            }
+            c.line(&ring(centre, radius), RANGE, 1.0)?;
+        }
+        c.cross(centre, 4.0, BLACK)?;
+    }
+    // Planned paths, dashed.
+    for (k, (_, path)) in map.plan.paths.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = path.iter().map(|&(x, y, _)| m.map(x, y)).collect();
+        c.dashed(&pts, mix_white(vehicle_color(k), 0.35), 1.5)?;
+    }
+    // Flown legs: solid on the surface, light under water; a surfacing's
+    // displacement is an ocean arrow, not a leg.
     for (k, (_, pts)) in vehicles.iter().enumerate() {
         let color = vehicle_color(k);
         for w in pts.windows(2) {
             let (a, b) = (w[0], w[1]);
             let (pa, pb) = (m.map(a.track.x, a.track.y), m.map(b.track.x, b.track.y));
-            if b.track.event == TrackEvent::Surfaced {
-                arrow(p, pa, pb, OCEAN)?;
-            } else if pa != pb {
+            if b.track.event != TrackEvent::Surfaced && pa != pb {
                 match a.track.activity {
-                    TrackActivity::Diving => p.polyline(&[pa, pb], mix_white(color, 0.45), 2.0)?,
-                    _ => p.polyline(&[pa, pb], color, 2.5)?,
+                    TrackActivity::Diving => c.line(&[pa, pb], mix_white(color, 0.45), 2.0)?,
+                    _ => c.line(&[pa, pb], color, 3.0)?,
                 }
             }
         }
-        for pt in pts.iter().filter(|q| q.track.event == TrackEvent::Surfaced) {
-            disc(p, m.map(pt.track.x, pt.track.y), 3.0, color)?;
+    }
+    // On top: a GOTO back to P runs along its displacement the other way.
+    for (k, (_, pts)) in vehicles.iter().enumerate() {
+        for w in pts.windows(2).filter(|w| w[1].track.event == TrackEvent::Surfaced) {
+            let (a, b) = (w[0], w[1]);
+            c.arrow(m.map(a.track.x, a.track.y), m.map(b.track.x, b.track.y), OCEAN)?;
+            c.disc(m.map(b.track.x, b.track.y), 3.0, vehicle_color(k))?;
         }
     }
-    Ok(())
-}
-
-fn draw_events<DB: DrawingBackend>(
-    p: &Painter<DB>,
-    m: &Mapper,
-    map: &MissionMap,
-    vehicles: &[(u16, Vec<&TrackPoint>)],
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
     // Links: a segment between the two vehicles where the link formed.
     for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Linked) {
         let a = m.map(pt.track.x, pt.track.y);
         for other in pt.partners().iter().filter(|o| *o > pt.track.auv) {
             if let Some((x, y)) = position_at(map.points, other, pt.t_us) {
                 let b = m.map(x, y);
-                p.polyline(&[a, b], LINK, 3.0)?;
-                p.polyline(&ring(((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0), 7.0), LINK, 2.0)?;
+                c.line(&[a, b], LINK, 1.5)?;
+                c.line(&ring(((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0), 7.0), LINK, 2.0)?;
             }
         }
     }
-    // Start and end of each vehicle.
+    // Start (black) and END (vehicle colour).
     for (k, (_, pts)) in vehicles.iter().enumerate() {
-        let color = vehicle_color(k);
         if let Some(first) = pts.first() {
-            let c = m.map(first.track.x, first.track.y);
-            p.draw(&Rectangle::new(
-                [crate::round((c.0 - 5.0, c.1 - 5.0)), crate::round((c.0 + 5.0, c.1 + 5.0))],
-                BLACK.filled(),
-            ))?;
+            c.square(m.map(first.track.x, first.track.y), 5.0, BLACK)?;
         }
         if let Some(end) = pts.iter().find(|q| q.track.event == TrackEvent::End) {
-            let c = m.map(end.track.x, end.track.y);
-            p.draw(&Rectangle::new(
-                [crate::round((c.0 - 5.0, c.1 - 5.0)), crate::round((c.0 + 5.0, c.1 + 5.0))],
-                color.filled(),
-            ))?;
-            p.text(
-                &format!("END auv:{}", end.track.auv),
-                crate::round((c.0 + 9.0, c.1 + 12.0 * k as f64)),
-                TextSpec { color, ..TextSpec::new(TICK_EM, HPos::Left, VAlign::Center) },
-            )?;
+            c.square(m.map(end.track.x, end.track.y), 4.0, vehicle_color(k))?;
         }
     }
-    if let Some(first) = map.points.first() {
-        let c = m.map(first.track.x, first.track.y);
-        p.text("start", crate::round((c.0 + 9.0, c.1)), TextSpec::new(TICK_EM, HPos::Left, VAlign::Center))?;
-    }
-    // Satellite sessions, then policies on top, labelled.
+    // Satellite sessions, then policies on top.
     for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Satellite) {
-        let c = m.map(pt.track.x, pt.track.y);
-        triangle(p, (c.0, c.1 - 9.0), 6.0, SATELLITE)?;
+        let at = m.map(pt.track.x, pt.track.y);
+        c.triangle((at.0, at.1 - 9.0), 6.0, SATELLITE)?;
     }
-    // Labels at one place stack downwards.
     let mut placed: Vec<(i32, i32)> = Vec::new();
     for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Policy) {
         let Mode::Policy(kind) = pt.track.mode else { continue };
-        let c = m.map(pt.track.x, pt.track.y);
-        disc(p, c, 4.5, POLICY)?;
-        p.polyline(&ring(c, 4.5), BLACK, 1.0)?;
-        let k = vehicles.iter().position(|(a, _)| *a == pt.track.auv).unwrap_or(0);
-        let mut at = crate::round((c.0 + 9.0, c.1 - 10.0));
-        while placed.iter().any(|q| (q.0 - at.0).abs() < 120 && (q.1 - at.1).abs() < 16) {
-            at.1 += 16;
+        let at = m.map(pt.track.x, pt.track.y);
+        c.disc(at, 4.5, POLICY)?;
+        if inside(at, m.rect, 4.5) {
+            p.polyline(&ring(at, 4.5), BLACK, 1.0)?;
         }
-        placed.push(at);
-        let label = format!("{} (auv:{})", kind.name(), pt.track.auv);
-        let w = p.text_width(&label, TICK_EM, false).ceil() as i32;
-        let half = TICK_EM as i32 / 2 + 2;
-        p.draw(&Rectangle::new([(at.0 - 2, at.1 - half), (at.0 + w + 2, at.1 + half)], WHITE.mix(0.8).filled()))?;
-        let spec = TextSpec { color: vehicle_color(k), ..TextSpec::new(TICK_EM, HPos::Left, VAlign::Center) };
-        p.text(&label, at, spec)?;
+        if labels {
+            // Labels at one place stack downwards.
+            let mut spot = crate::round((at.0 + 9.0, at.1 - 10.0));
+            while placed.iter().any(|q| (q.0 - spot.0).abs() < 120 && (q.1 - spot.1).abs() < 16) {
+                spot.1 += 16;
+            }
+            placed.push(spot);
+            let k = vehicles.iter().position(|(a, _)| *a == pt.track.auv).unwrap_or(0);
+            c.label(&format!("{} (auv:{})", kind.name(), pt.track.auv), spot, vehicle_color(k))?;
+        }
     }
     Ok(())
 }
@@ -411,52 +583,51 @@ where
     let y0 = MAP_TOP;
     let y1 = y0 + 12 + row * items as i32;
     p.draw(&Rectangle::new([(x0, y0), (x1, y1)], LEGEND_EDGE.stroke_width(1)))?;
+    let c = Clipped { p, rect: Rect { x0, y0, x1, y1 } };
     let (sx0, sx1) = (f64::from(x0 + 10), f64::from(x0 + 44));
+    let mid = (sx0 + sx1) / 2.0;
     let text_x = x0 + 52;
     let spec = TextSpec::new(LEGEND_EM, HPos::Left, VAlign::Center);
     let mut y = y0 + 6 + row / 2;
-    let line = |p: &Painter<DB>, label: &str, y: i32| p.text(label, (text_x, y), spec);
+    let line = |label: &str, y: i32| p.text(label, (text_x, y), spec);
     for (k, (auv, _)) in vehicles.iter().enumerate() {
-        let c = vehicle_color(k);
+        let col = vehicle_color(k);
         let fy = f64::from(y);
-        p.polyline(&[(sx0, fy), (sx1, fy)], c, 2.5)?;
-        line(p, &format!("auv:{auv} flown, surface (GOTO)"), y)?;
+        c.line(&[(sx0, fy), (sx1, fy)], col, 2.5)?;
+        line(&format!("auv:{auv} flown on the surface (GOTO)"), y)?;
         y += row;
         let fy = f64::from(y);
-        p.polyline(&[(sx0, fy), (sx1, fy)], mix_white(c, 0.45), 2.0)?;
-        line(p, &format!("auv:{auv} flown, submerged (YOYO)"), y)?;
+        c.line(&[(sx0, fy), (sx1, fy)], mix_white(col, 0.45), 2.0)?;
+        line(&format!("auv:{auv} flown submerged (YOYO)"), y)?;
         y += row;
     }
     let fy = f64::from(y);
-    dashed(p, &[(sx0, fy), (sx1, fy)], mix_white(MUTED, 0.2), 1.5)?;
-    line(p, "planned path", y)?;
+    c.dashed(&[(sx0, fy), (sx1, fy)], mix_white(MUTED, 0.2), 1.5)?;
+    line("planned path", y)?;
     y += row;
-    arrow(p, (sx0 + 8.0, f64::from(y)), (sx1 - 4.0, f64::from(y)), OCEAN)?;
-    line(p, "surfacing: ocean displacement", y)?;
+    c.arrow((sx0 + 4.0, f64::from(y)), (sx1 - 4.0, f64::from(y)), OCEAN)?;
+    line("surfacing: ocean displacement", y)?;
     y += row;
-    let c = ((sx0 + sx1) / 2.0, f64::from(y));
-    p.polyline(&ring(c, 9.0), RANGE, 1.0)?;
-    p.polyline(&[(c.0 - 4.0, c.1), (c.0 + 4.0, c.1)], BLACK, 1.5)?;
-    p.polyline(&[(c.0, c.1 - 4.0), (c.0, c.1 + 4.0)], BLACK, 1.5)?;
-    line(p, &format!("rendezvous P, wifi range R = {} km", map.plan.wifi_range_km), y)?;
+    let at = (mid, f64::from(y));
+    c.line(&ring(at, 9.0), RANGE, 1.0)?;
+    c.cross(at, 4.0, BLACK)?;
+    line(&format!("rendezvous P, wifi range R = {} km", short(map.plan.wifi_range_km)), y)?;
     y += row;
-    p.polyline(&[(sx0 + 8.0, f64::from(y)), (sx1 - 8.0, f64::from(y))], LINK, 3.0)?;
-    p.polyline(&ring(c_at(sx0, sx1, y), 7.0), LINK, 2.0)?;
-    line(p, "wifi link formed", y)?;
+    let at = (mid, f64::from(y));
+    c.line(&[(sx0 + 8.0, at.1), (sx1 - 8.0, at.1)], LINK, 1.5)?;
+    c.line(&ring(at, 7.0), LINK, 2.0)?;
+    line("wifi link formed", y)?;
     y += row;
-    triangle(p, c_at(sx0, sx1, y), 6.0, SATELLITE)?;
-    line(p, "satellite session opened", y)?;
+    c.triangle((mid, f64::from(y)), 6.0, SATELLITE)?;
+    line("satellite session opened", y)?;
     y += row;
-    disc(p, c_at(sx0, sx1, y), 4.5, POLICY)?;
-    p.polyline(&ring(c_at(sx0, sx1, y), 4.5), BLACK, 1.0)?;
-    line(p, "replan policy started", y)?;
+    c.disc((mid, f64::from(y)), 4.5, POLICY)?;
+    p.polyline(&ring((mid, f64::from(y)), 4.5), BLACK, 1.0)?;
+    line("replan policy started (labelled)", y)?;
     y += row;
-    let c = c_at(sx0, sx1, y);
-    p.draw(&Rectangle::new(
-        [crate::round((c.0 - 5.0, c.1 - 5.0)), crate::round((c.0 + 5.0, c.1 + 5.0))],
-        BLACK.filled(),
-    ))?;
-    line(p, "start / END (vehicle colour)", y)?;
+    c.square((mid - 8.0, f64::from(y)), 5.0, BLACK)?;
+    c.square((mid + 8.0, f64::from(y)), 4.0, vehicle_color(0))?;
+    line("start, END", y)?;
 
     // The episode in numbers.
     let mut y = y1 + 28;
@@ -477,25 +648,22 @@ where
     Ok(())
 }
 
-fn c_at(sx0: f64, sx1: f64, y: i32) -> (f64, f64) {
-    ((sx0 + sx1) / 2.0, f64::from(y))
-}
-
 /// One strip per vehicle over simulated time, with the mode band on top.
 fn draw_strips<DB: DrawingBackend>(
     p: &Painter<DB>,
     map: &MissionMap,
     vehicles: &[(u16, Vec<&TrackPoint>)],
+    strip_top: i32,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     let mut spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
     spec.bold = true;
-    p.text("activity over simulated time", (WIDTH as i32 / 2, STRIP_TOP - 26), spec)?;
+    p.text("activity over simulated time", (WIDTH as i32 / 2, strip_top - 22), spec)?;
     let t_end = map.points.iter().map(|q| q.t_us).max().unwrap_or(0).max(1) as f64 / 1e6;
     let n = vehicles.len().max(1) as i32;
-    let rect = Rect { x0: MAP_LEFT, y0: STRIP_TOP, x1: WIDTH as i32 - 30, y1: STRIP_TOP + n * (STRIP_ROW + STRIP_GAP) };
+    let rect = Rect { x0: MAP_LEFT, y0: strip_top, x1: WIDTH as i32 - 30, y1: strip_top + n * (STRIP_ROW + STRIP_GAP) };
     let x = Axis::new(0.0, t_end, false);
     let y = Axis { lo: 0.0, hi: 1.0, ticks: vec![] };
     let m = Mapper { rect, x: &x, y: &y };
@@ -513,18 +681,19 @@ where
         let band = top + STRIP_ROW / 3;
         for (i, pt) in pts.iter().enumerate() {
             let until = pts.get(i + 1).map_or(end_us, |q| q.t_us);
+            if until <= pt.t_us {
+                continue;
+            }
             let (a, b) = (px(pt.t_us), px(until));
             if let Some(c) = activity_color(pt.track.activity) {
-                if until > pt.t_us {
-                    p.draw(&Rectangle::new([(a, band), (b.max(a + 1), bottom)], c.filled()))?;
-                }
+                p.draw(&Rectangle::new([(a, band), (b.max(a + 1), bottom)], c.filled()))?;
             }
             let mode = match pt.track.mode {
                 Mode::Plan => None,
                 Mode::Policy(_) => Some(POLICY),
                 Mode::Planner => Some(PLANNER),
             };
-            if let (Some(c), true) = (mode, until > pt.t_us) {
+            if let Some(c) = mode {
                 p.draw(&Rectangle::new([(a, top), (b.max(a + 1), band - 1)], c.filled()))?;
             }
         }
@@ -537,12 +706,12 @@ where
     // The strips' legend, one row.
     let mut items: Vec<(String, RGBColor)> =
         STRIP_LEGEND.iter().filter_map(|(l, a)| activity_color(*a).map(|c| (l.to_string(), c))).collect();
-    items.push(("in a policy (band)".into(), POLICY));
-    items.push(("planner's orders (band)".into(), PLANNER));
+    items.push(("in a policy (upper band)".into(), POLICY));
+    items.push(("planner's orders (upper band)".into(), PLANNER));
     let (swatch, gap, space) = (18, 5, 16);
     let em = LEGEND_EM - 1.0;
     let width: i32 = items.iter().map(|(l, _)| swatch + gap + p.text_width(l, em, false).ceil() as i32 + space).sum();
-    let (mut lx, ly) = ((WIDTH as i32 - width + space) / 2, rect.y1 + 78);
+    let (mut lx, ly) = ((WIDTH as i32 - width + space) / 2, rect.y1 + 80);
     for (label, c) in items {
         p.draw(&Rectangle::new([(lx, ly - 6), (lx + swatch, ly + 6)], c.filled()))?;
         p.text(&label, (lx + swatch + gap, ly), TextSpec::new(em, HPos::Left, VAlign::Center))?;

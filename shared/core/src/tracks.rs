@@ -23,7 +23,7 @@ use crate::time::us_to_secs;
 use serde::{Deserialize, Serialize};
 
 /// What happened at a track point.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TrackEvent {
     /// The episode begins at the start position.
@@ -457,5 +457,103 @@ impl PlannedMission {
             }
         }
         PlannedMission { paths, rendezvous, wifi_range_km: s.params.wifi_range }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec2;
+
+    fn point(t_us: i64, auv: u16, event: TrackEvent, activity: TrackActivity, x: f64, y: f64) -> TrackPoint {
+        TrackPoint {
+            cell: 0,
+            episode: 3,
+            t_us,
+            micro: 0,
+            seq: 0,
+            track: Track::at(auv, event, activity, Mode::Plan, DVec2::new(x, y)),
+        }
+    }
+
+    #[test]
+    fn csv_round_trips_at_its_precision() {
+        let mut a = point(1_500_000, 2, TrackEvent::Surfaced, TrackActivity::Surfaced, 7.998733020123, 4.0322441);
+        a.track.displaced = Some([-0.001266979877, 0.0322441]);
+        a.track.mode = Mode::Policy(PolicyKind::StarGoto);
+        let mut b = point(2_000_001, 1, TrackEvent::Listen, TrackActivity::Listening, 1.0, 3.0);
+        b.track.partner = Partners::of([2, 3]).bits;
+        b.track.until_us = Some(302_000_001);
+        b.track.to = Some([8.0, 4.0]);
+        let mut pts = vec![b, a];
+        merge_tracks(&mut pts);
+        assert_eq!(pts[0].track.auv, 2, "merged by time first");
+        let text = String::from_utf8(tracks_csv(&pts)).unwrap();
+        assert!(
+            text.contains(",listen,listening,plan,1.000000000,3.000000000,8.000000000,4.000000000,,,2 3,302.000001\n")
+        );
+        let back = read_csv_episode(&text, 0, 3).unwrap();
+        assert_eq!(back.len(), 2);
+        for (p, q) in pts.iter().zip(&back) {
+            assert_eq!(
+                (p.t_us, p.micro, p.track.auv, p.track.event, p.track.activity),
+                (q.t_us, q.micro, q.track.auv, q.track.event, q.track.activity)
+            );
+            assert_eq!(
+                (p.track.mode, p.track.partner, p.track.until_us),
+                (q.track.mode, q.track.partner, q.track.until_us)
+            );
+            assert!((p.track.x - q.track.x).abs() < 1e-9 && (p.track.y - q.track.y).abs() < 1e-9);
+        }
+        assert_eq!(back[0].track.displaced.map(|d| (d[0] * 1e9).round()), Some(-1266980.0));
+        assert!(read_csv_episode(&text, 0, 4).unwrap().is_empty());
+        assert_eq!(csv_episodes(&text), vec![(0, 3)]);
+        assert!(read_csv_episode("a,b\n", 0, 0).is_err());
+    }
+
+    #[test]
+    fn positions_between_points() {
+        let pts = vec![
+            point(0, 1, TrackEvent::Start, TrackActivity::Surfaced, 1.0, 3.0),
+            point(10, 1, TrackEvent::Dive, TrackActivity::Diving, 1.0, 3.0),
+            point(110, 1, TrackEvent::Surfacing, TrackActivity::Surfacing, 8.0, 4.0),
+            point(110, 1, TrackEvent::Surfaced, TrackActivity::Surfaced, 8.1, 4.0),
+        ];
+        assert_eq!(position_at(&pts, 1, -1), None);
+        assert_eq!(position_at(&pts, 2, 50), None);
+        assert_eq!(position_at(&pts, 1, 5), Some((1.0, 3.0)));
+        let (x, y) = position_at(&pts, 1, 60).unwrap();
+        assert!((x - 4.5).abs() < 1e-12 && (y - 3.5).abs() < 1e-12);
+        // At the surfacing instant the ocean's displacement has acted.
+        assert_eq!(position_at(&pts, 1, 110), Some((8.1, 4.0)));
+        assert_eq!(position_at(&pts, 1, 10_000), Some((8.1, 4.0)));
+    }
+
+    #[test]
+    fn names_parse_back() {
+        for e in TrackEvent::ALL {
+            assert_eq!(TrackEvent::parse(e.name()), Some(e));
+        }
+        for a in TrackActivity::ALL {
+            assert_eq!(TrackActivity::parse(a.name()), Some(a));
+        }
+        for m in [Mode::Plan, Mode::Planner, Mode::Policy(PolicyKind::GotoSatellite)] {
+            assert_eq!(Mode::parse(m.name()), Some(m));
+        }
+    }
+
+    #[test]
+    fn planned_mission_of_table_one() {
+        let s = Scenario::default_mission();
+        let plan = PlannedMission::of(&s);
+        assert_eq!(plan.paths.len(), 2);
+        let (auv, pts) = &plan.paths[0];
+        assert_eq!(*auv, 1);
+        assert_eq!(pts.len(), 7, "the start and six YOYO targets");
+        assert_eq!(pts[1], (8.0, 4.0, true));
+        assert_eq!(plan.rendezvous.len(), 7);
+        assert_eq!(plan.rendezvous[0].2, (1.0, 3.0), "the first CONNECT is at the start");
+        assert_eq!(plan.rendezvous[1].2, (8.0, 4.0));
+        assert_eq!(plan.wifi_range_km, 0.1);
     }
 }

@@ -149,7 +149,12 @@ fn by_vehicle<'a>(map: &MissionMap<'a>) -> Vec<(u16, Vec<&'a TrackPoint>)> {
     map.plan.paths.iter().map(|(auv, _)| (*auv, map.points.iter().filter(|p| p.track.auv == *auv).collect())).collect()
 }
 
-fn paint<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, raster: bool, map: &MissionMap, layout: &Layout) -> Result<()>
+fn paint<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    raster: bool,
+    map: &MissionMap,
+    layout: &Layout,
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -222,7 +227,8 @@ where
         let rect = Rect { x0, y0: INSET_TOP, x1: x0 + INSET_WIDTH, y1: INSET_TOP + INSET_HEIGHT };
         let (hx, hy) = inset_half(inset);
         let (cx, cy) = inset.centre;
-        let (ax, ay) = (Axis { lo: cx - hx, hi: cx + hx, ticks: vec![] }, Axis { lo: cy - hy, hi: cy + hy, ticks: vec![] });
+        let (ax, ay) =
+            (Axis { lo: cx - hx, hi: cx + hx, ticks: vec![] }, Axis { lo: cy - hy, hi: cy + hy, ticks: vec![] });
         let m = Mapper { rect, x: &ax, y: &ay };
         draw_scene(p, &m, map, vehicles, true)?;
         p.draw(&Rectangle::new([(rect.x0, rect.y0), (rect.x1, rect.y1)], BLACK.stroke_width(1)))?;
@@ -235,7 +241,11 @@ where
         let (bx, by) = (f64::from(rect.x0 + 10), f64::from(rect.y1 - 12));
         p.polyline(&[(bx, by), (bx + km * px_per_km, by)], BLACK, 2.0)?;
         let label = if km < 1.0 { format!("{} m", short(km * 1000.0)) } else { format!("{} km", short(km)) };
-        p.text(&label, ((bx + km * px_per_km) as i32 + 6, by as i32), TextSpec::new(TICK_EM, HPos::Left, VAlign::Center))?;
+        p.text(
+            &label,
+            ((bx + km * px_per_km) as i32 + 6, by as i32),
+            TextSpec::new(TICK_EM, HPos::Left, VAlign::Center),
+        )?;
         x0 += INSET_WIDTH + gap;
     }
     Ok(())
@@ -320,7 +330,10 @@ where
 
 /// A circle of radius `r` pixels as a closed polyline.
 fn ring(c: (f64, f64), r: f64) -> Vec<(f64, f64)> {
-    (0..=72).map(|k| f64::from(k) * std::f64::consts::TAU / 72.0).map(|a| (c.0 + r * a.cos(), c.1 + r * a.sin())).collect()
+    (0..=72)
+        .map(|k| f64::from(k) * std::f64::consts::TAU / 72.0)
+        .map(|a| (c.0 + r * a.cos(), c.1 + r * a.sin()))
+        .collect()
 }
 
 /// The part of segment `a`–`b` inside `r` (Liang–Barsky), if any.
@@ -461,7 +474,8 @@ where
         let w = self.p.text_width(text, TICK_EM, false).ceil() as i32;
         let w = w.min(self.rect.x1 - at.0 - 2);
         let half = TICK_EM as i32 / 2 + 2;
-        self.p.draw(&Rectangle::new([(at.0 - 2, at.1 - half), (at.0 + w + 2, at.1 + half)], WHITE.mix(0.8).filled()))?;
+        self.p
+            .draw(&Rectangle::new([(at.0 - 2, at.1 - half), (at.0 + w + 2, at.1 + half)], WHITE.mix(0.8).filled()))?;
         self.p.text(text, at, TextSpec { color, ..TextSpec::new(TICK_EM, HPos::Left, VAlign::Center) })
     }
 }

@@ -2,7 +2,7 @@
 //! Veloso): units and time, ids, team plans, scenarios, messages, the replan
 //! policies and Algorithm 1, learning, the sans-IO federates, the clock's
 //! `TimeKeeper`/`Scheduler`, the per-slot `RoleHost`/`Mailbox`, campaigns,
-//! results and timing data.
+//! results, timing data and vehicle tracks.
 //!
 //! **Invariant:** the core never reads the OS clock, spawns a thread or a
 //! process, or touches shared memory or the network; its only IO is reading

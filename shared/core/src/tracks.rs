@@ -410,12 +410,15 @@ pub fn position_at(points: &[TrackPoint], auv: u16, t_us: i64) -> Option<(f64, f
     }
 }
 
+/// A planned path's corner: (x, y, whether the leg to it is a YOYO).
+pub type Waypoint = (f64, f64, bool);
+
 /// The plan as drawn on a map: per vehicle, its start and the targets of its
 /// moves in plan order (`true`: a YOYO leg), and the rendezvous points.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct PlannedMission {
-    /// (vehicle, waypoints (x, y, submerged leg)), vehicles in id order.
-    pub paths: Vec<(u16, Vec<(f64, f64, bool)>)>,
+    /// (vehicle, waypoints), vehicles in id order.
+    pub paths: Vec<(u16, Vec<Waypoint>)>,
     /// (rendezvous id, members, location).
     pub rendezvous: Vec<(u32, Vec<u16>, (f64, f64))>,
     pub wifi_range_km: f64,
@@ -555,5 +558,17 @@ mod tests {
         assert_eq!(plan.rendezvous[0].2, (1.0, 3.0), "the first CONNECT is at the start");
         assert_eq!(plan.rendezvous[1].2, (8.0, 4.0));
         assert_eq!(plan.wifi_range_km, 0.1);
+    }
+}
+
+#[cfg(test)]
+mod size {
+    /// Every traced episode's points are held until `tracks.csv` is written
+    /// (about 100 per Table I episode): keep them small.
+    #[test]
+    fn a_track_point_stays_small() {
+        let n = std::mem::size_of::<super::TrackPoint>();
+        eprintln!("TrackPoint: {n} bytes");
+        assert!(n <= 128, "{n} bytes");
     }
 }

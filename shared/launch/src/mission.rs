@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 /// Episodes in one replay page (the first ones traced, in campaign order):
 /// about 20 KB each for Table I, so a page stays a few MB at most.
-pub const REPLAY_MAX_EPISODES: usize = 500;
+pub const REPLAY_MAX_EPISODES: usize = 200;
 
 /// The page, with `__TITLE__` and `__REPLAY_DATA__` to fill in.
 const REPLAY_TEMPLATE: &str = include_str!("replay.html");
@@ -128,13 +128,16 @@ type PagePoint = (
     Option<i64>,
 );
 
+/// One trace line in the page: [t_us, micro, federate, event, detail].
+type PageLine<'a> = (i64, u32, String, &'a str, &'a str);
+
 #[derive(Serialize)]
 struct PageCell {
     cell: u32,
     label: String,
     wifi_range_km: f64,
     /// (vehicle, [[x, y, submerged leg]]).
-    paths: Vec<(u16, Vec<(f64, f64, bool)>)>,
+    paths: Vec<(u16, Vec<tracks::Waypoint>)>,
     /// (id, members, [x, y]).
     rendezvous: Vec<(u32, Vec<u16>, (f64, f64))>,
 }
@@ -145,8 +148,7 @@ struct PageEpisode<'a> {
     episode: u32,
     end_us: i64,
     points: Vec<PagePoint>,
-    /// [t_us, micro, federate, event, detail].
-    trace: Vec<(i64, u32, String, &'a str, &'a str)>,
+    trace: Vec<PageLine<'a>>,
 }
 
 #[derive(Serialize)]
@@ -182,7 +184,7 @@ pub fn replay_page(campaign: &Campaign, title: &str, points: &[TrackPoint], trac
     let total = keys.len();
     keys.truncate(REPLAY_MAX_EPISODES);
     let wanted: BTreeSet<(u32, u32)> = keys.iter().copied().collect();
-    let mut lines: BTreeMap<(u32, u32), Vec<(i64, u32, String, &str, &str)>> = BTreeMap::new();
+    let mut lines: BTreeMap<(u32, u32), Vec<PageLine>> = BTreeMap::new();
     for e in trace.iter().filter(|e| wanted.contains(&(e.cell, e.episode))) {
         lines.entry((e.cell, e.episode)).or_default().push((
             e.t_us,

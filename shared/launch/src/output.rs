@@ -573,10 +573,9 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
     let shown: Vec<&String> = s.mission_files.iter().filter(|f| f.as_str() != "tracks.csv").collect();
     if !shown.is_empty() {
         let names: Vec<&str> = shown.iter().map(|f| f.as_str()).collect();
+        t.push_str(&format!("  mission          {}/{{{}}}\n", out_dir.display(), names.join(",")));
         t.push_str(&format!(
-            "  mission          {}/{{{}}} (open replay.html in a browser; other episodes: auvsim show {} --episode N)\n",
-            out_dir.display(),
-            names.join(","),
+            "  see it           open replay.html in a browser; another episode's map: ./run.sh show {} --episode N\n",
             out_dir.display()
         ));
     }

@@ -9,6 +9,7 @@
 #   ./run.sh merge SHARD_DIR... --out DIR                 merges experiment shards
 #   ./run.sh recover RUN_DIR                              rebuilds the results of a run whose launcher was killed
 #   ./run.sh watch RUN_DIR [--json] [--for S]             prints a running co-sim's events live
+#   ./run.sh show RUN_DIR --episode N                     draws the mission map of a traced episode
 #   ./run.sh test                                          the test suite (same as the README)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -34,6 +35,6 @@ python_venv
 bin="$here/target/release/auvsim"
 case "${1:-}" in
     bench) shift; exec "$here/target/release/auvsim-bench" "$@" ;;
-    run | check | experiment | merge | recover | watch | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
+    run | check | experiment | merge | recover | watch | show | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
     *) exec "$bin" run "$@" ;;
 esac

@@ -13,70 +13,8 @@
 
 mod common;
 use auvsim_core::tracks::{self, TrackActivity, TrackEvent, TrackPoint};
+use common::browser::{self, headless, summary_of};
 use common::*;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
-
-fn chromium() -> Option<PathBuf> {
-    let candidates = ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/snap/bin/chromium"];
-    candidates.iter().map(PathBuf::from).find(|p| p.exists())
-}
-
-/// Runs headless chromium on `url` with `mode` (`--dump-dom` or
-/// `--screenshot=…`), a fresh profile, nothing from the network; returns stdout.
-fn headless(browser: &Path, url: &str, mode: &str) -> String {
-    let profile = tempfile::tempdir().unwrap();
-    let mut child = Command::new(browser)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--hide-scrollbars",
-            "--window-size=1400,1000",
-        ])
-        .arg(format!("--user-data-dir={}", profile.path().display()))
-        .arg(mode)
-        .arg(url)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start chromium");
-    // Read stdout on a thread so a large DOM cannot block the browser.
-    let mut stdout = child.stdout.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        let mut s = String::new();
-        std::io::Read::read_to_string(&mut stdout, &mut s).map(|_| s)
-    });
-    let started = Instant::now();
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            break;
-        }
-        if started.elapsed() > Duration::from_secs(120) {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("chromium did not finish within 120 s on {url}");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    reader.join().unwrap().unwrap()
-}
-
-/// The page's `#test-summary` after loading `url`.
-fn summary_of(browser: &Path, url: &str) -> serde_json::Value {
-    let dom = headless(browser, url, "--dump-dom");
-    let start = dom.find("<pre id=\"test-summary\">").unwrap_or_else(|| panic!("no #test-summary in the DOM of {url}"));
-    let rest = &dom[start + "<pre id=\"test-summary\">".len()..];
-    let json = &rest[..rest.find("</pre>").unwrap()];
-    let json = json.replace("&quot;", "\"").replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&");
-    serde_json::from_str(&json).unwrap_or_else(|e| panic!("#test-summary is not JSON ({e}): {json}"))
-}
 
 fn assert_position(s: &serde_json::Value, pts: &[TrackPoint], auv: u16, t_us: i64) {
     let (x, y) = tracks::position_at(pts, auv, t_us).expect("a position");
@@ -91,13 +29,7 @@ fn assert_position(s: &serde_json::Value, pts: &[TrackPoint], auv: u16, t_us: i6
 
 #[test]
 fn the_replay_page_works_in_headless_chromium() {
-    let Some(browser) = chromium() else {
-        if std::env::var("AUVSIM_REQUIRE_CHROMIUM").is_ok_and(|v| v == "1") {
-            panic!("chromium is required (AUVSIM_REQUIRE_CHROMIUM=1) but not installed: apt-get install -y chromium");
-        }
-        eprintln!("SKIPPED the_replay_page_works_in_headless_chromium: chromium is not installed (apt-get install -y chromium)");
-        return;
-    };
+    let Some(browser) = browser::chromium_or_skip("the_replay_page_works_in_headless_chromium") else { return };
     let tmp = tempfile::tempdir().unwrap();
     // A small noisy run: AUVs replan with R-GOTO and call the satellite.
     let text = "name = \"replay-test\"\nseed = 5\nepisodes = 3\n[current]\nmean_x = 0.05\nsd_x = 0.08\nsd_y = 0.08\n\

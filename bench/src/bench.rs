@@ -84,6 +84,8 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
                 prefix: None,
                 rt_factor: None,
                 federates: Vec::new(),
+                live: false,
+                live_port: 0,
             },
             quiet: true,
         };

@@ -1,6 +1,6 @@
 """Watch a running co-sim from Python: one line per tap event, until the run ends.
 
-    .venv/bin/python examples/python/watch.py RUN_DIR [--for SECONDS] [--json]
+    .venv/bin/python examples/python/watch.py RUN_DIR [--for SECONDS] [--json] [--tracks]
     .venv/bin/python examples/python/watch.py --prefix PREFIX
 
 RUN_DIR is the run's out folder (`auvsim run --out RUN_DIR`); the launcher
@@ -21,6 +21,7 @@ def main() -> int:
     p.add_argument("--prefix")
     p.add_argument("--for", dest="for_s", type=float)
     p.add_argument("--json", action="store_true")
+    p.add_argument("--tracks", action="store_true", help="also print the vehicles' track points")
     args = p.parse_args()
     if (args.run_dir is None) == (args.prefix is None):
         p.error("give a run folder or --prefix, not both")
@@ -28,6 +29,8 @@ def main() -> int:
     try:
         with TapReader(args.prefix or prefix_of(args.run_dir), for_s=args.for_s) as tap:
             for e in tap:
+                if e.kind == "track" and not args.tracks:
+                    continue
                 events += 1
                 ends += e.kind == "episode_end"
                 if args.json:

@@ -61,7 +61,7 @@ class Event:
         self.t_us, self.micro = raw.t_us, raw.t_micro
         self.fed = raw.fed
         self.federate = wire.role_name(raw.fed)
-        self.kind = "episode_end" if raw.kind == wire.TAP_EPISODE_END else "trace"
+        self.kind = {wire.TAP_EPISODE_END: "episode_end", wire.TAP_TRACK: "track"}.get(raw.kind, "trace")
         self.event = raw.text("event")
         self.detail = raw.text("detail")
         self.x = raw.x if math.isfinite(raw.x) else None

@@ -41,7 +41,7 @@ UPLINK_REJOIN, UPLINK_HAS_FAILURE = 1, 2
 AT, NEAR, CANCONNECT = 1, 2, 3
 
 # TapEvent.kind
-TAP_TRACE, TAP_EPISODE_END = 1, 2
+TAP_TRACE, TAP_EPISODE_END, TAP_TRACK = 1, 2, 3
 
 # Federate ids: the four fixed roles, then AUV i at 3 + i.
 OCEAN, PLANNER, WIFI, SATELLITE = 0, 1, 2, 3

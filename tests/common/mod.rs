@@ -1,6 +1,7 @@
 //! Shared helpers of the integration tests.
 #![allow(dead_code)]
 
+pub mod browser;
 mod long_run;
 #[allow(unused_imports)] // not every test binary uses it
 pub use long_run::LongRun;

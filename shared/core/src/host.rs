@@ -46,8 +46,8 @@ struct Instance {
     cell: u32,
     fed: Box<dyn Federate>,
     outbox: Outbox,
-    /// Trace events of the episode already handed to the live tap.
-    tapped: usize,
+    /// Trace events and track points of the episode already handed to the live tap.
+    tapped: (usize, usize),
 }
 
 pub struct RoleHost {
@@ -85,17 +85,18 @@ impl RoleHost {
         self.learners.iter_mut().map(|(cell, l)| (*cell, l.final_table())).collect()
     }
 
-    /// The trace events of `slot` traced since the last call (for the live
-    /// tap, which sees them round by round; the trace itself is handed over
-    /// whole when the episode ends).
-    pub fn untapped_trace(&mut self, slot: u16) -> &[TraceEvent] {
+    /// The trace events and track points of `slot` recorded since the last
+    /// call (for the live tap, which sees them round by round; the trace
+    /// itself is handed over whole when the episode ends).
+    pub fn untapped(&mut self, slot: u16) -> (&[TraceEvent], &[crate::tracks::TrackPoint]) {
         match self.slots.get_mut(slot as usize) {
             Some(Some(inst)) => {
-                let from = inst.tapped.min(inst.outbox.trace.len());
-                inst.tapped = inst.outbox.trace.len();
-                &inst.outbox.trace[from..]
+                let o = &inst.outbox;
+                let from = (inst.tapped.0.min(o.trace.len()), inst.tapped.1.min(o.tracks.len()));
+                inst.tapped = (o.trace.len(), o.tracks.len());
+                (&o.trace[from.0..], &o.tracks[from.1..])
             }
-            _ => &[],
+            _ => (&[], &[]),
         }
     }
 
@@ -118,7 +119,7 @@ impl RoleHost {
                         cell,
                         fed: (self.factory)(self.role, scenario.clone()),
                         outbox: Outbox::new(me, entry.slot, scenario.trace),
-                        tapped: 0,
+                        tapped: (0, 0),
                     });
                 }
                 let batch = scenario.learning.exploration.batch;
@@ -128,7 +129,7 @@ impl RoleHost {
                     inst.fed.set_costs(t);
                 }
                 inst.outbox.begin_episode(cell, episode);
-                inst.tapped = 0;
+                inst.tapped = (0, 0);
                 inst.outbox.tracing = traced;
                 inst.fed.begin_episode(episode, &mut inst.outbox);
             }
@@ -140,7 +141,7 @@ impl RoleHost {
                     cell,
                     fed: (self.factory)(self.role, scenario.clone()),
                     outbox: Outbox::new(me, entry.slot, scenario.trace),
-                    tapped: 0,
+                    tapped: (0, 0),
                 };
                 inst.outbox.begin_episode(cell, episode);
                 inst.outbox.tracing = scenario.traces(episode);

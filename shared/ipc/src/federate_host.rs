@@ -230,7 +230,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                 Applied::Reported(r) => {
                     reports.push(codec::encode_report(&r));
                     if let Some(tap) = &mut tap {
-                        tap.record(host.untapped_trace(entry.slot));
+                        let (trace, tracks) = host.untapped(entry.slot);
+                        tap.record(trace, tracks, me);
                     }
                 }
                 Applied::Finished(f) => {

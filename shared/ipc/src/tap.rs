@@ -24,6 +24,7 @@ use auvsim_core::federate::TraceEvent;
 use auvsim_core::host::Finished;
 use auvsim_core::ids::FedId;
 use auvsim_core::time::Instant;
+use auvsim_core::tracks::TrackPoint;
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
@@ -48,6 +49,10 @@ pub mod tap_kind {
     /// An episode ended (from the planner: one per episode); `detail` is
     /// `completed` or `abandoned`.
     pub const EPISODE_END: u16 = 2;
+    /// A vehicle track point (a row of `tracks.csv`, `tracks.rs`): `x`, `y`
+    /// its position, `event` its event, `detail` the rest of the row (see
+    /// [`TapEvent::of_track`]).
+    pub const TRACK: u16 = 3;
 }
 
 /// One telemetry record, with fixed-size, NUL-padded UTF-8 text (cut at a
@@ -118,6 +123,39 @@ impl TapEvent {
             y,
             event: text(&e.event),
             detail: text(&e.detail),
+        }
+    }
+
+    /// A track point, `fed` the vehicle's federate. `detail` holds the
+    /// point's other fields, comma separated, numbers in Rust's shortest
+    /// exact form, an absent one empty:
+    /// `activity,mode,to_x_km,to_y_km,dx_km,dy_km,partner,until_us`
+    /// (`partner`: vehicle ids separated by spaces, as in `tracks.csv`).
+    pub fn of_track(p: &TrackPoint, fed: FedId) -> TapEvent {
+        let t = &p.track;
+        let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+        let detail = format!(
+            "{},{},{},{},{},{},{},{}",
+            t.activity.name(),
+            t.mode.name(),
+            opt(t.to.map(|v| v[0])),
+            opt(t.to.map(|v| v[1])),
+            opt(t.displaced.map(|v| v[0])),
+            opt(t.displaced.map(|v| v[1])),
+            p.partners(),
+            t.until_us.map(|u| u.to_string()).unwrap_or_default(),
+        );
+        TapEvent {
+            t_us: p.t_us,
+            t_micro: p.micro,
+            cell: p.cell,
+            episode: p.episode,
+            fed: fed.0,
+            kind: tap_kind::TRACK,
+            x: t.x,
+            y: t.y,
+            event: text(t.event.name()),
+            detail: text(&detail),
         }
     }
 
@@ -205,9 +243,11 @@ impl TapWriter {
         }
     }
 
-    pub fn record(&mut self, events: &[TraceEvent]) {
+    /// A round's trace events and track points of one slot, `me` the federate.
+    pub fn record(&mut self, events: &[TraceEvent], points: &[TrackPoint], me: FedId) {
         if self.readers {
             self.batch.extend(events.iter().map(TapEvent::of));
+            self.batch.extend(points.iter().map(|p| TapEvent::of_track(p, me)));
         }
     }
 
@@ -297,6 +337,17 @@ impl TapReader {
             Err(SubscriberCreateError::ExceedsMaxSupportedSubscribers) => return Err(TapOpenError::Full),
             Err(e) => return Err(other(anyhow::anyhow!("tap subscriber: {e:?}"))),
         };
+        Ok(TapReader { subscriber, service, node, cfg, seen_publisher: false })
+    }
+
+    /// Creates the tap of a run about to start (with the run's settings, as
+    /// its federates will open it) and attaches to it, so this reader sees
+    /// the run from its first round (the launcher's `--live`).
+    pub fn create(prefix: &str, n_auvs: usize) -> anyhow::Result<TapReader> {
+        let cfg = crate::services::config(prefix)?;
+        let node = crate::services::node(&cfg, "live")?;
+        let service = service(&node, crate::services::Sizing::new(n_auvs).n_feds)?;
+        let subscriber = service.subscriber_builder().create().ctx("tap subscriber")?;
         Ok(TapReader { subscriber, service, node, cfg, seen_publisher: false })
     }
 

@@ -2,6 +2,7 @@
 //! so the binary is a one-liner and tests can call them.
 
 pub mod experiment;
+pub mod live;
 pub mod mission;
 pub mod output;
 pub mod signals;
@@ -186,6 +187,15 @@ pub struct ExecArgs {
     /// Repeatable; overrides the scenario's `[federates]` (iceoryx2 only).
     #[arg(long = "federate", value_name = "ROLE=COMMAND")]
     pub federates: Vec<String>,
+    /// Serve the replay page on http://127.0.0.1:PORT while the run goes and
+    /// stream the run into it from the live tap (iceoryx2 only; the run must
+    /// trace; the server ends with the run). Useful with --rt-factor.
+    #[arg(long)]
+    pub live: bool,
+    /// The port of --live (0: any free port; the URL is printed and kept in
+    /// <out>/live-url while the run goes).
+    #[arg(long, default_value_t = 8717, requires = "live")]
+    pub live_port: u16,
 }
 
 /// The outside programs of a run: the scenario's `[federates]` (the same in
@@ -216,6 +226,29 @@ pub fn external_federates(campaign: &Campaign, exec: &ExecArgs) -> Result<BTreeM
     Ok(map)
 }
 
+/// Starts `--live`'s reader and server before the co-sim; says where to look.
+fn start_live(
+    campaign: &Campaign,
+    dir: &Path,
+    prefix: &str,
+    n_auvs: usize,
+    port: u16,
+) -> Result<(live::LiveView, output::RemovedOnDrop), Failure> {
+    let title = match campaign.cells.as_slice() {
+        [one] => one.scenario.name.clone(),
+        cells => format!("{} cells", cells.len()),
+    };
+    let note = format!(
+        "Live from {}: this page is served by the launcher and ends with the run; replay.html has the whole run when it is done.",
+        dir.display()
+    );
+    let view = live::LiveView::start(prefix, n_auvs, port, mission::live_page(campaign, &title, &note))?;
+    let url_file = output::RemovedOnDrop::write(&dir.join("live-url"), &format!("{}\n", view.url()))
+        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
+    eprintln!("live view: {} (open it in a browser; it ends with the run)", view.url());
+    Ok((view, url_file))
+}
+
 /// What executing a campaign produced.
 pub struct Executed {
     pub output: auvsim_core::run_output::RunOutput,
@@ -235,6 +268,11 @@ pub fn execute(
     let failed = |message: String| Failure { code: EXIT_FAILED, message };
     check_exec(exec)?;
     check_size(campaign)?;
+    if exec.live && !campaign.tracing() {
+        return Err(bad_input(
+            "--live: the page shows the trace, and this run makes none (`--no-trace`, `[run] trace = false`, or an experiment without --tracks)",
+        ));
+    }
     let external = external_federates(campaign, exec)?;
     write_atomic(&dir.join("campaign.json"), &campaign.to_json())
         .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
@@ -299,10 +337,20 @@ pub fn execute(
                 external: external.clone(),
             };
             let n_auvs = campaign.max_auvs();
+            let live = match exec.live {
+                true => Some(start_live(campaign, dir, &opts.prefix, n_auvs, exec.live_port)?),
+                false => None,
+            };
             let result = CoSim::run(dir, n_auvs, &opts, interrupted, |p| match p {
                 Progress::Episode => bar.inc(1),
                 Progress::Cell(_) => cell_finished(&bar),
             });
+            if let Some((view, url_file)) = live {
+                view.finish();
+                drop(url_file);
+                // The viewer's own iceoryx2 node outlived the co-sim's teardown.
+                auvsim_ipc::cleanup::remove_prefix_files(&opts.prefix);
+            }
             // The run's shared memory is gone: so is the way to watch it.
             drop(prefix_file);
             let mut processes = vec!["clock".to_string()];
@@ -371,6 +419,9 @@ pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
         if exec.transport != Transport::Iceoryx2 {
             return Err(bad_input("--rt-factor: paces the co-sim's clock; it needs --transport iceoryx2"));
         }
+    }
+    if exec.live && exec.transport != Transport::Iceoryx2 {
+        return Err(bad_input("--live: reads the co-sim's live tap; it needs --transport iceoryx2"));
     }
     Ok(())
 }

@@ -44,22 +44,17 @@ pub struct WatchArgs {
     /// One JSON object per line instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Also print the vehicles' track points (the rows of tracks.csv, kind `track`).
+    #[arg(long)]
+    pub tracks: bool,
 }
 
 /// Writes the run's prefix into its out folder for as long as it lives.
-pub struct PrefixFile(PathBuf);
+pub struct PrefixFile;
 
 impl PrefixFile {
-    pub fn write(dir: &Path, prefix: &str) -> std::io::Result<PrefixFile> {
-        let path = dir.join(PREFIX_FILE);
-        super::output::write_atomic(&path, format!("{prefix}\n").as_bytes())?;
-        Ok(PrefixFile(path))
-    }
-}
-
-impl Drop for PrefixFile {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
+    pub fn write(dir: &Path, prefix: &str) -> std::io::Result<super::output::RemovedOnDrop> {
+        super::output::RemovedOnDrop::write(&dir.join(PREFIX_FILE), &format!("{prefix}\n"))
     }
 }
 
@@ -178,13 +173,22 @@ pub fn json_line(e: &TapEvent) -> String {
         "t_us": e.t_us,
         "micro": e.t_micro,
         "federate": FedId(e.fed).to_string(),
-        "kind": if e.kind == tap_kind::EPISODE_END { "episode_end" } else { "trace" },
+        "kind": kind_name(e.kind),
         "event": e.event_str(),
         "x": num(e.x),
         "y": num(e.y),
         "detail": e.detail_str(),
     })
     .to_string()
+}
+
+/// A tap record's kind as the JSON lines name it.
+pub fn kind_name(kind: u16) -> &'static str {
+    match kind {
+        tap_kind::EPISODE_END => "episode_end",
+        tap_kind::TRACK => "track",
+        _ => "trace",
+    }
 }
 
 /// Why the watch loop ended.
@@ -254,7 +258,7 @@ pub fn watch(args: &WatchArgs, interrupted: &AtomicBool) -> Result<(), Failure> 
     let mut print = |batch: &mut Vec<TapEvent>| -> std::io::Result<()> {
         // Publishers are read in no particular order: sort what came together.
         batch.sort_by_key(|e| (e.cell, e.episode, e.t_us, e.t_micro, e.fed));
-        for e in batch.iter() {
+        for e in batch.iter().filter(|e| args.tracks || e.kind != tap_kind::TRACK) {
             events += 1;
             ends += u64::from(e.kind == tap_kind::EPISODE_END);
             writeln!(out, "{}", if args.json { json_line(e) } else { text_line(e) })?;

@@ -55,6 +55,11 @@ pub struct BenchArgs {
     /// alternating, `--episodes` each: round cost and episodes/s.
     #[arg(long)]
     pub federation: bool,
+    /// Instead: what the mission files cost (trace, tracks.csv, map,
+    /// replay.html): the default run and the reproduction with and without,
+    /// alternating.
+    #[arg(long)]
+    pub mission: bool,
     /// HELICS core types the peer benchmark runs (`bench/helics/lockstep.py --list-cores`).
     #[arg(long, value_delimiter = ',', default_value = "zmq,tcp,tcp_ss,ipc,inproc")]
     pub helics_cores: Vec<String>,
@@ -192,6 +197,9 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     }
     if args.federation {
         return crate::federation::run(args.episodes, &dir, interrupted);
+    }
+    if args.mission {
+        return crate::mission::run(&dir, interrupted);
     }
 
     // In-process throughput.

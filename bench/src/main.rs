@@ -3,6 +3,7 @@
 
 mod bench;
 mod federation;
+mod mission;
 mod pingpong;
 mod scaling;
 mod timed;

@@ -198,22 +198,8 @@ pub fn replay_page(campaign: &Campaign, title: &str, points: &[TrackPoint], trac
         ));
     }
     let cells_used: BTreeSet<u32> = keys.iter().map(|k| k.0).collect();
-    let cells = campaign
-        .cells
-        .iter()
-        .map(|c| {
-            let used = cells_used.contains(&c.index);
-            // Cells without an episode in the page carry no geometry.
-            let plan = if used { PlannedMission::of(&c.scenario) } else { PlannedMission::default() };
-            PageCell {
-                cell: c.index,
-                label: cell_title(&c.label),
-                wifi_range_km: c.scenario.params.wifi_range,
-                paths: plan.paths,
-                rendezvous: plan.rendezvous,
-            }
-        })
-        .collect();
+    // Cells without an episode in the page carry no geometry.
+    let cells = campaign.cells.iter().map(|c| page_cell(c, cells_used.contains(&c.index))).collect();
     let episodes = keys
         .iter()
         .map(|&(cell, episode)| {
@@ -238,6 +224,18 @@ pub fn replay_page(campaign: &Campaign, title: &str, points: &[TrackPoint], trac
     fill_template(title, &data)
 }
 
+/// A cell as the page knows it: its label, and its planned geometry if `drawn`.
+fn page_cell(c: &auvsim_core::campaign::Cell, drawn: bool) -> PageCell {
+    let plan = if drawn { PlannedMission::of(&c.scenario) } else { PlannedMission::default() };
+    PageCell {
+        cell: c.index,
+        label: cell_title(&c.label),
+        wifi_range_km: c.scenario.params.wifi_range,
+        paths: plan.paths,
+        rendezvous: plan.rendezvous,
+    }
+}
+
 fn fill_template(title: &str, data: &PageData) -> String {
     let json = serde_json::to_string(data).expect("plain data");
     // Nothing in the data can end the script element or open a tag.
@@ -248,20 +246,7 @@ fn fill_template(title: &str, data: &PageData) -> String {
 /// The page `--live` serves: every cell's geometry and no episode; the
 /// page fetches the episodes from the launcher as the run makes them.
 pub fn live_page(campaign: &Campaign, title: &str, note: &str) -> String {
-    let cells = campaign
-        .cells
-        .iter()
-        .map(|c| {
-            let plan = PlannedMission::of(&c.scenario);
-            PageCell {
-                cell: c.index,
-                label: cell_title(&c.label),
-                wifi_range_km: c.scenario.params.wifi_range,
-                paths: plan.paths,
-                rendezvous: plan.rendezvous,
-            }
-        })
-        .collect();
+    let cells = campaign.cells.iter().map(|c| page_cell(c, true)).collect();
     let data = PageData { title: title.to_string(), note: note.to_string(), cells, episodes: Vec::new(), live: true };
     fill_template(title, &data)
 }

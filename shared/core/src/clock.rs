@@ -233,6 +233,16 @@ pub struct Round {
     pub lost: Vec<FedId>,
 }
 
+impl Round {
+    /// Empties the round for `n_feds` federates, keeping every vector's capacity.
+    fn clear(&mut self, n_feds: usize) {
+        self.entries.resize_with(n_feds, Vec::new);
+        self.entries.iter_mut().for_each(Vec::clear);
+        self.finished.clear();
+        self.lost.clear();
+    }
+}
+
 /// Keeps up to K episodes in flight, each with its own [`TimeKeeper`]: in one
 /// round every in-flight episode advances to its own next instant, so the
 /// rounds needed grow with the longest episode, not with K. Episodes start in
@@ -256,6 +266,8 @@ pub struct Scheduler {
     dead: FedMask,
     /// The slot whose episode made the campaign fail, for [`Scheduler::abandon`].
     failed_slot: Option<usize>,
+    /// Time keepers of finished episodes, reused by the next ones.
+    spare: Vec<TimeKeeper>,
     /// Clock rounds issued (each serves every episode in flight).
     pub clock_rounds: u64,
     /// Instants granted, summed over episodes (what K = 1 would need as rounds).
@@ -290,6 +302,7 @@ impl Scheduler {
             cells,
             dead: 0,
             failed_slot: None,
+            spare: Vec::new(),
             clock_rounds: 0,
             instants_granted: 0,
         }
@@ -334,11 +347,33 @@ impl Scheduler {
     /// [`Scheduler::abandon`] gives the round that hands the failed
     /// episode's trace over.
     pub fn next_round(&mut self) -> Result<Option<Round>, CampaignError> {
-        let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
-        for s in 0..self.slots.len() {
+        let mut round = Round::default();
+        Ok(self.next_round_into(&mut round)?.then_some(round))
+    }
+
+    /// [`Scheduler::next_round`] into a round the caller keeps: its vectors
+    /// are cleared and refilled, so a round allocates nothing once they have
+    /// grown. Returns `false` when the campaign is done.
+    pub fn next_round_into(&mut self, round: &mut Round) -> Result<bool, CampaignError> {
+        self.next_round_of(0..self.slots.len(), round)
+    }
+
+    /// The slots in flight, `0..K`.
+    pub fn in_flight(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// The next round of the slots in `slots` only: the others keep their
+    /// time. Episodes begin, in campaign order, in whichever free slot asks
+    /// first, so a transport that keeps two groups of slots in flight at once
+    /// (the co-sim's pipeline) still begins them in order. Returns `false`
+    /// when these slots have nothing to do.
+    pub fn next_round_of(&mut self, slots: std::ops::Range<usize>, round: &mut Round) -> Result<bool, CampaignError> {
+        round.clear(self.n_feds);
+        for s in slots {
             let s16 = s as u16;
             if let Slot::Running { cell, episode, .. } = self.slots[s] {
-                let advanced = self.advance_slot(s, &mut round);
+                let advanced = self.advance_slot(s, round);
                 let advanced = advanced.inspect_err(|_| self.failed_slot = Some(s))?;
                 match advanced {
                     Some(g) => {
@@ -356,7 +391,7 @@ impl Scheduler {
                         continue;
                     }
                     None => {
-                        self.end_slot(s, &mut round).inspect_err(|_| self.failed_slot = Some(s))?;
+                        self.end_slot(s, round).inspect_err(|_| self.failed_slot = Some(s))?;
                     }
                 }
             }
@@ -364,7 +399,7 @@ impl Scheduler {
                 for k in 0..self.n_feds {
                     let id = FedId(k as u16);
                     if self.lost(cell, episode, id, 0, 0) {
-                        self.declare_lost(&mut round, cell, episode, id, 0)?;
+                        self.declare_lost(round, cell, episode, id, 0)?;
                     } else {
                         let kind = GrantKind::Begin { cell, episode };
                         round.entries[k].push(GrantEntry { slot: s16, at: Instant::ZERO, kind });
@@ -374,22 +409,22 @@ impl Scheduler {
                     .map(|k| FedId(k as u16))
                     .filter(|id| self.lost(cell, episode, *id, 0, 0))
                     .fold(0, |m, id| m | (1u64 << id.0));
-                self.slots[s] = Slot::Running {
-                    cell,
-                    episode,
-                    tk: TimeKeeper::new(self.n_feds),
-                    granted: Instant::ZERO,
-                    rejoin: 0,
-                    lost,
-                    finished: 0,
+                let tk = match self.spare.pop() {
+                    Some(mut tk) => {
+                        tk.reset();
+                        tk
+                    }
+                    None => TimeKeeper::new(self.n_feds),
                 };
+                self.slots[s] =
+                    Slot::Running { cell, episode, tk, granted: Instant::ZERO, rejoin: 0, lost, finished: 0 };
             }
         }
         if round.entries.iter().all(Vec::is_empty) && round.lost.is_empty() {
-            return Ok(None);
+            return Ok(false);
         }
         self.clock_rounds += 1;
-        Ok(Some(round))
+        Ok(true)
     }
 
     /// Ends the episode of slot `s`: `End` to every federate not lost in it.
@@ -416,7 +451,9 @@ impl Scheduler {
                 round.entries[k].push(GrantEntry { slot: s as u16, at: granted, kind: GrantKind::End });
             }
         }
-        self.slots[s] = Slot::Idle;
+        if let Slot::Running { tk, .. } = std::mem::replace(&mut self.slots[s], Slot::Idle) {
+            self.spare.push(tk);
+        }
         Ok(())
     }
 

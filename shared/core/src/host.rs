@@ -217,7 +217,10 @@ impl RoleHost {
 /// their own instant, so arrival timing never matters.
 #[derive(Debug, Default)]
 pub struct Mailbox {
-    pending: std::collections::BTreeMap<u16, Vec<Envelope>>,
+    /// Per slot (slots are dense, `0..K`): what waits for it. The vectors
+    /// keep their capacity, so a message costs no allocation once a slot's
+    /// list has grown.
+    pending: Vec<Vec<Envelope>>,
 }
 
 impl Mailbox {
@@ -225,21 +228,38 @@ impl Mailbox {
     /// crates (a plain call copied each `Envelope` twice: +1.3 % instructions).
     #[inline]
     pub fn put(&mut self, m: Envelope) {
-        self.pending.entry(m.slot).or_default().push(m);
+        let s = m.slot as usize;
+        if self.pending.len() <= s {
+            self.pending.resize_with(s + 1, Vec::new);
+        }
+        self.pending[s].push(m);
     }
 
     /// The messages of `slot` due by `at`, in delivery order.
     pub fn take_due(&mut self, slot: u16, at: crate::time::Instant) -> Vec<Envelope> {
-        let Some(list) = self.pending.get_mut(&slot) else { return Vec::new() };
-        let mut due = if list.iter().all(|m| m.delivery() <= at) {
-            // The usual case: everything waiting for the slot is due now.
-            self.pending.remove(&slot).unwrap_or_default()
-        } else {
-            let (due, rest): (Vec<Envelope>, Vec<Envelope>) = list.drain(..).partition(|m| m.delivery() <= at);
-            *list = rest;
-            due
-        };
-        due.sort_by_key(Envelope::order_key);
+        let mut due = Vec::new();
+        self.take_due_into(slot, at, &mut due);
         due
+    }
+
+    /// [`Mailbox::take_due`] into `due` (cleared first), so the caller can
+    /// reuse one buffer for every entry: no allocation per entry.
+    #[inline]
+    pub fn take_due_into(&mut self, slot: u16, at: crate::time::Instant, due: &mut Vec<Envelope>) {
+        due.clear();
+        let Some(list) = self.pending.get_mut(slot as usize) else { return };
+        if list.is_empty() {
+            return;
+        }
+        if list.iter().all(|m| m.delivery() <= at) {
+            // The usual case: everything waiting for the slot is due now.
+            // The buffers trade places: nothing is copied or allocated.
+            std::mem::swap(list, due);
+        } else {
+            due.extend(list.extract_if(.., |m| m.delivery() <= at));
+        }
+        if due.len() > 1 {
+            due.sort_by_key(Envelope::order_key);
+        }
     }
 }

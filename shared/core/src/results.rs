@@ -93,24 +93,40 @@ impl EpisodeRecord {
     }
 
     pub fn csv_row(&self) -> Vec<String> {
-        let mut row = vec![
-            self.episode.to_string(),
-            self.seed.to_string(),
-            format!("{:.6}", self.team_completion_s()),
-            self.sat.calls.to_string(),
-            format!("{:.6}", us_to_secs(self.sat.busy_us)),
-            self.wifi.links.to_string(),
-            self.wifi.attempts.to_string(),
-            self.replans().to_string(),
-            self.lost_auvs().to_string(),
-        ];
-        row.extend(PolicyKind::ALL.iter().map(|p| self.policy_runs(*p).to_string()));
-        for a in &self.auvs {
-            row.push(a.completion_us.map(|t| format!("{:.6}", us_to_secs(t))).unwrap_or_default());
-            row.push(format!("{:.9}", a.surfaced_km));
-            row.push(format!("{:.9}", a.submerged_km));
-        }
+        let mut row = Vec::new();
+        self.csv_fields(&mut String::new(), &mut |f| row.push(f.to_string()));
         row
+    }
+
+    /// The row's fields, one call of `field` each, formatted in `buf` (one
+    /// buffer for the whole file: `episodes.csv` allocates nothing per field).
+    pub fn csv_fields(&self, buf: &mut String, field: &mut dyn FnMut(&str)) {
+        use std::fmt::Write as _;
+        let mut put = |buf: &mut String, args: std::fmt::Arguments| {
+            buf.clear();
+            buf.write_fmt(args).expect("in memory");
+            field(buf);
+        };
+        put(buf, format_args!("{}", self.episode));
+        put(buf, format_args!("{}", self.seed));
+        put(buf, format_args!("{:.6}", self.team_completion_s()));
+        put(buf, format_args!("{}", self.sat.calls));
+        put(buf, format_args!("{:.6}", us_to_secs(self.sat.busy_us)));
+        put(buf, format_args!("{}", self.wifi.links));
+        put(buf, format_args!("{}", self.wifi.attempts));
+        put(buf, format_args!("{}", self.replans()));
+        put(buf, format_args!("{}", self.lost_auvs()));
+        for p in PolicyKind::ALL.iter() {
+            put(buf, format_args!("{}", self.policy_runs(*p)));
+        }
+        for a in &self.auvs {
+            match a.completion_us {
+                Some(t) => put(buf, format_args!("{:.6}", us_to_secs(t))),
+                None => put(buf, format_args!("")),
+            }
+            put(buf, format_args!("{:.9}", a.surfaced_km));
+            put(buf, format_args!("{:.9}", a.submerged_km));
+        }
     }
 }
 
@@ -132,7 +148,11 @@ pub fn cell_fields(index: u32, l: &CellLabel) -> Vec<String> {
 }
 
 /// `episodes.csv` as bytes; with `cells`, each row starts with its cell's label.
-pub fn episodes_csv(records: &[EpisodeRecord], n_auvs: usize, cells: Option<&Campaign>) -> Vec<u8> {
+pub fn episodes_csv<'a>(
+    records: impl IntoIterator<Item = &'a EpisodeRecord>,
+    n_auvs: usize,
+    cells: Option<&Campaign>,
+) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let mut header = Vec::new();
     if cells.is_some() {
@@ -140,14 +160,28 @@ pub fn episodes_csv(records: &[EpisodeRecord], n_auvs: usize, cells: Option<&Cam
     }
     header.extend(EpisodeRecord::csv_header(n_auvs));
     w.write_record(header).expect("in memory");
+    // A cell's label fields, made once per run of rows of that cell.
+    let mut label: Option<(u32, Vec<String>)> = None;
+    let mut buf = String::new();
+    let mut failed = None;
     for r in records {
-        let mut row = Vec::new();
         if let Some(c) = cells {
-            row.extend(cell_fields(r.cell, &c.cell(r.cell).label));
+            if label.as_ref().is_none_or(|(cell, _)| *cell != r.cell) {
+                label = Some((r.cell, cell_fields(r.cell, &c.cell(r.cell).label)));
+            }
+            for f in &label.as_ref().expect("just made").1 {
+                w.write_field(f).expect("in memory");
+            }
         }
-        row.extend(r.csv_row());
-        w.write_record(row).expect("in memory");
+        r.csv_fields(&mut buf, &mut |f| {
+            if let Err(e) = w.write_field(f) {
+                failed.get_or_insert(e);
+            }
+        });
+        // An empty record ends the row.
+        w.write_record(None::<&[u8]>).expect("in memory");
     }
+    assert!(failed.is_none(), "writing to memory cannot fail");
     w.into_inner().expect("in memory")
 }
 

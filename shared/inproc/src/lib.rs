@@ -39,28 +39,92 @@ pub fn run_campaign(
             return (RunOutput::default(), Some(CampaignError::Host(format!("cannot start {threads} threads: {e}"))))
         }
     };
-    let wave = threads.max(1) * 8;
+    // Chunks of one wave run in parallel; the next wave starts when the
+    // slowest chunk of this one is done, so a longer wave idles less.
+    let wave = threads.max(1) * 32;
     let mut chunks = chunks(campaign).peekable();
     let mut out = RunOutput::default();
+    let mut counts = Counts::new(Role::all(campaign.max_auvs()).len());
+    let mut failure = None;
     while chunks.peek().is_some() && !stop.load(std::sync::atomic::Ordering::SeqCst) {
         let batch: Vec<(u32, std::ops::Range<u32>)> = chunks.by_ref().take(wave).collect();
-        let parts: Vec<(RunOutput, Option<CampaignError>)> =
+        let parts: Vec<Chunk> =
             pool.install(|| batch.into_par_iter().map(|c| run_work(campaign, vec![c], stop, on_episode)).collect());
-        for (p, error) in parts {
+        for p in parts {
             out.episodes.extend(p.episodes);
             out.trace.extend(p.trace);
             out.tracks.extend(p.tracks);
-            out.traffic.add(&p.traffic);
             out.learned.add(p.learned);
-            out.measured.round_histogram.merge(&p.measured.round_histogram);
-            if error.is_some() {
+            counts.add(&p.counts);
+            if p.failure.is_some() {
                 // Later chunks ran too, but a failed run keeps only what
                 // precedes the failure, as the co-sim does.
-                return (out, error);
+                failure = p.failure;
+                break;
             }
         }
+        if failure.is_some() {
+            break;
+        }
     }
-    (out, None)
+    counts.into_output(campaign, &mut out);
+    (out, failure)
+}
+
+/// What a chunk of work counted and timed, in plain integers and samples:
+/// merged once per chunk, turned into service names and one latency record
+/// once per run.
+struct Counts {
+    inbox: Vec<u64>,
+    grants: u64,
+    dones: u64,
+    instants_granted: u64,
+    clock_rounds: u64,
+    /// Wall time of the timed rounds, µs.
+    round_us: Vec<f64>,
+}
+
+impl Counts {
+    fn new(n_feds: usize) -> Self {
+        Counts {
+            inbox: vec![0; n_feds],
+            grants: 0,
+            dones: 0,
+            instants_granted: 0,
+            clock_rounds: 0,
+            round_us: Vec::new(),
+        }
+    }
+
+    fn add(&mut self, other: &Counts) {
+        self.inbox.iter_mut().zip(&other.inbox).for_each(|(a, b)| *a += b);
+        self.grants += other.grants;
+        self.dones += other.dones;
+        self.instants_granted += other.instants_granted;
+        self.clock_rounds += other.clock_rounds;
+        self.round_us.extend_from_slice(&other.round_us);
+    }
+
+    fn into_output(self, campaign: &Campaign, out: &mut RunOutput) {
+        for (r, n) in Role::all(campaign.max_auvs()).iter().zip(&self.inbox) {
+            out.traffic.count(&inbox_service(r.id()), *n);
+        }
+        out.traffic.count("grant", self.grants);
+        out.traffic.count("done", self.dones);
+        out.traffic.instants_granted += self.instants_granted;
+        out.traffic.clock_rounds += self.clock_rounds;
+        self.round_us.iter().for_each(|us| out.measured.round_histogram.add(*us));
+    }
+}
+
+/// One unit of parallel work's results, in campaign order.
+struct Chunk {
+    episodes: Vec<EpisodeRecord>,
+    trace: Vec<auvsim_core::federate::TraceEvent>,
+    tracks: Vec<auvsim_core::tracks::TrackPoint>,
+    learned: auvsim_core::learning::LearnedFile,
+    counts: Counts,
+    failure: Option<CampaignError>,
 }
 
 /// The campaign's episodes as units of parallel work, in campaign order. A
@@ -77,10 +141,19 @@ fn chunks(campaign: &Campaign) -> impl Iterator<Item = (u32, std::ops::Range<u32
 pub fn run(scenario: &Arc<auvsim_core::scenario::Scenario>) -> Result<RunOutput, CampaignError> {
     let campaign = Arc::new(Campaign::single(scenario.clone()));
     let never = std::sync::atomic::AtomicBool::new(false);
-    match run_work(&campaign, campaign.work(), &never, &|_| {}) {
-        (out, None) => Ok(out),
-        (_, Some(e)) => Err(e),
+    let c = run_work(&campaign, campaign.work(), &never, &|_| {});
+    if let Some(e) = c.failure {
+        return Err(e);
     }
+    let mut out = RunOutput {
+        episodes: c.episodes,
+        trace: c.trace,
+        tracks: c.tracks,
+        learned: c.learned,
+        ..RunOutput::default()
+    };
+    c.counts.into_output(&campaign, &mut out);
+    Ok(out)
 }
 
 /// Runs the given episodes one at a time through the scheduler, until done,
@@ -90,27 +163,37 @@ fn run_work(
     work: Vec<(u32, std::ops::Range<u32>)>,
     stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
-) -> (RunOutput, Option<CampaignError>) {
+) -> Chunk {
     let roles = Role::all(campaign.max_auvs());
     let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
     let mut scheduler = Scheduler::new(roles.len(), 1, work, cells);
     let mut hosts: Vec<RoleHost> = roles.iter().map(|r| RoleHost::new(*r, campaign.clone())).collect();
     let mut mailboxes: Vec<Mailbox> = roles.iter().map(|_| Mailbox::default()).collect();
     let mut finished: BTreeMap<(u32, u32), Vec<Finished>> = BTreeMap::new();
-    let mut out = RunOutput::default();
+    let mut out = Chunk {
+        episodes: Vec::new(),
+        trace: Vec::new(),
+        tracks: Vec::new(),
+        learned: Default::default(),
+        counts: Counts::new(roles.len()),
+        failure: None,
+    };
     // Counted in plain integers: naming a service per message would cost
     // more than handling it.
     let mut inbox_counts = vec![0u64; roles.len()];
     let (mut grants, mut dones) = (0u64, 0u64);
     let mut sent = Vec::new();
+    // One round and one inbox buffer, reused: a round allocates nothing.
+    let mut round = auvsim_core::clock::Round::default();
+    let mut inbound = Vec::new();
     let mut failure = None;
     loop {
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
             break;
         }
-        let round = match scheduler.next_round() {
-            Ok(Some(round)) => round,
-            Ok(None) => break,
+        match scheduler.next_round_into(&mut round) {
+            Ok(true) => {}
+            Ok(false) => break,
             Err(e) => {
                 // Hand the failed episode's trace over, then stop.
                 if let Some(round) = scheduler.abandon() {
@@ -134,10 +217,12 @@ fn run_work(
         for (k, entries) in round.entries.iter().enumerate() {
             let id = FedId(k as u16);
             for entry in entries {
-                let inbound = match entry.kind {
-                    GrantKind::Advance | GrantKind::Rejoin { .. } => mailboxes[k].take_due(entry.slot, entry.at),
-                    _ => Vec::new(),
-                };
+                match entry.kind {
+                    GrantKind::Advance | GrantKind::Rejoin { .. } => {
+                        mailboxes[k].take_due_into(entry.slot, entry.at, &mut inbound)
+                    }
+                    _ => inbound.clear(),
+                }
                 inbox_counts[k] += inbound.len() as u64;
                 grants += 1;
                 match hosts[k].apply(entry, &inbound, &mut sent) {
@@ -159,35 +244,35 @@ fn run_work(
             }
         }
         if let Some(t0) = t0 {
-            out.measured.round_histogram.add(t0.elapsed().as_secs_f64() * 1e6);
+            out.counts.round_us.push(t0.elapsed().as_secs_f64() * 1e6);
         }
         if failure.is_some() {
             break;
         }
-        for key in round.finished {
+        for key in round.finished.drain(..) {
             let parts = finished.remove(&key).unwrap_or_default();
             let cell = campaign.cell(key.0);
-            let stats: Vec<_> = parts.iter().map(|f| f.stats.clone()).collect();
-            let record = EpisodeRecord::from_stats(key.0, key.1, cell.scenario.seed, cell.scenario.n_auvs(), &stats);
-            on_episode(&record);
-            out.episodes.push(record);
+            let mut stats = Vec::with_capacity(parts.len());
             for f in parts {
                 out.trace.extend(f.trace);
                 out.tracks.extend(f.tracks);
+                stats.push(f.stats);
             }
+            let record = EpisodeRecord::from_stats(key.0, key.1, cell.scenario.seed, cell.scenario.n_auvs(), &stats);
+            on_episode(&record);
+            out.episodes.push(record);
         }
     }
-    for (r, n) in roles.iter().zip(&inbox_counts) {
-        out.traffic.count(&inbox_service(r.id()), *n);
-    }
-    out.traffic.count("grant", grants);
-    out.traffic.count("done", dones);
-    out.traffic.instants_granted = scheduler.instants_granted;
-    out.traffic.clock_rounds = scheduler.clock_rounds;
+    out.counts.inbox = inbox_counts;
+    out.counts.grants = grants;
+    out.counts.dones = dones;
+    out.counts.instants_granted = scheduler.instants_granted;
+    out.counts.clock_rounds = scheduler.clock_rounds;
     for (role, host) in roles.iter().zip(&mut hosts) {
         if let Role::Auv(a) = role {
             out.learned.add_auv(*a, host.learned_tables());
         }
     }
-    (out, failure)
+    out.failure = failure;
+    out
 }

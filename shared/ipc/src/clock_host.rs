@@ -115,6 +115,26 @@ struct Ports<'a, 'g, 'ws, 'att> {
     busy_wait: &'a crate::wall::BusyWait,
 }
 
+/// A round granted and not yet collected.
+struct InFlight {
+    number: u64,
+    woken: FedMask,
+    /// The latest instant granted (for messages).
+    latest: auvsim_core::time::Instant,
+    t0: std::time::Instant,
+    t0_mono: f64,
+}
+
+/// Done samples of the pipeline's other round that came while the clock
+/// waited for this one, and buffers for the next samples.
+#[derive(Default)]
+struct Early {
+    /// The other group's round in flight, whose reports may come first.
+    round: Option<u64>,
+    samples: Vec<(DoneHeader, Vec<WireReport>)>,
+    spare: Vec<Vec<WireReport>>,
+}
+
 /// What the clock does while it waits: say it is alive, notice that the
 /// launcher is gone, and between rounds (outside the shutdown) honour a
 /// stop request.
@@ -161,7 +181,8 @@ impl Ports<'_, '_, '_, '_> {
     /// Waits for one done sample from every federate in `expect`;
     /// `on_report` sees each report. `at` only names the simulated time in
     /// errors. In the shutdown (`stale_ok`), reports of an earlier round
-    /// (a round cut short by a stop) are skipped.
+    /// (a round cut short by a stop) are skipped. With the pipeline, the
+    /// other group's round may answer first: its samples wait in `early`.
     #[allow(clippy::too_many_arguments)]
     fn collect(
         &self,
@@ -171,40 +192,65 @@ impl Ports<'_, '_, '_, '_> {
         budget: Duration,
         watch: &mut Watch,
         stale_ok: bool,
+        early: &mut Early,
         on_report: &mut dyn FnMut(FedId, &[WireReport]) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
         let mut pending = expect;
+        let mut handle = |h: DoneHeader, reports: &[WireReport], pending: &mut FedMask| -> anyhow::Result<()> {
+            // Checked before use: a federate written elsewhere may send anything.
+            anyhow::ensure!(
+                h.from < 64 && self.team & (1u64 << h.from) != 0,
+                "protocol error: a done sample names federate {} (field `from`), which is not in this team",
+                h.from
+            );
+            let from = FedId(h.from);
+            anyhow::ensure!(
+                h.protocol == PROTOCOL_VERSION,
+                "{from} speaks auvsim protocol {} but this clock speaks protocol {PROTOCOL_VERSION} \
+                 (field `protocol` of its done header)",
+                h.protocol
+            );
+            let bit = 1u64 << h.from;
+            anyhow::ensure!(
+                h.round == round && *pending & bit != 0,
+                "protocol error: {from} answered round {} while the clock waited for round {round}",
+                h.round
+            );
+            *pending &= !bit;
+            on_report(from, reports)
+        };
+        // What answered this round while the clock waited for the other one.
+        if !early.samples.is_empty() {
+            let mut k = 0;
+            while k < early.samples.len() {
+                if early.samples[k].0.round == round {
+                    let (h, reports) = early.samples.swap_remove(k);
+                    handle(h, &reports, &mut pending)?;
+                    early.spare.push(reports);
+                } else {
+                    k += 1;
+                }
+            }
+        }
         while pending != 0 {
+            let spare = &mut early.spare;
             let poll = || {
                 Ok(self.dones.receive().ctx("receive done")?.map(|s| {
                     let h: DoneHeader = *s.user_header();
-                    (h, s.payload().to_vec())
+                    let mut reports = spare.pop().unwrap_or_default();
+                    reports.clear();
+                    reports.extend_from_slice(s.payload());
+                    (h, reports)
                 }))
             };
             match self.busy_wait.waiting(|| self.waiter.until(poll, budget, &mut || watch.idle()))? {
-                Some((h, _)) if stale_ok && h.round != round => continue,
+                Some((h, reports)) if early.round == Some(h.round) && h.round != round => {
+                    early.samples.push((h, reports));
+                }
+                Some((h, reports)) if stale_ok && h.round != round => early.spare.push(reports),
                 Some((h, reports)) => {
-                    // Checked before use: a federate written elsewhere may send anything.
-                    anyhow::ensure!(
-                        h.from < 64 && self.team & (1u64 << h.from) != 0,
-                        "protocol error: a done sample names federate {} (field `from`), which is not in this team",
-                        h.from
-                    );
-                    let from = FedId(h.from);
-                    anyhow::ensure!(
-                        h.protocol == PROTOCOL_VERSION,
-                        "{from} speaks auvsim protocol {} but this clock speaks protocol {PROTOCOL_VERSION} \
-                         (field `protocol` of its done header)",
-                        h.protocol
-                    );
-                    let bit = 1u64 << h.from;
-                    anyhow::ensure!(
-                        h.round == round && pending & bit != 0,
-                        "protocol error: {from} answered round {} while the clock waited for round {round}",
-                        h.round
-                    );
-                    pending &= !bit;
-                    on_report(from, &reports)?;
+                    handle(h, &reports, &mut pending)?;
+                    early.spare.push(reports);
                 }
                 None => {
                     let missing: Vec<String> = auvsim_core::clock::ids_of(pending).map(|f| f.to_string()).collect();
@@ -282,7 +328,9 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     let launcher = std::os::unix::process::parent_id();
     let mut watch = Watch { control: &mut control, stop, launcher, honour_stop: true };
 
-    ports.collect(all, HELLO_ROUND, "0 s", startup_budget, &mut watch, false, &mut |_, _| Ok(()))?;
+    ports.collect(all, HELLO_ROUND, "0 s", startup_budget, &mut watch, false, &mut Early::default(), &mut |_, _| {
+        Ok(())
+    })?;
 
     let mut clock = Clock::new(&campaign, roles.len(), args);
     let outcome = clock.run(&ports, &mut watch, round_budget, startup_budget);
@@ -296,7 +344,9 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     let budget = if outcome.is_ok() { round_budget } else { round_budget.min(Duration::from_millis(500)) };
     let mut ended = auvsim_core::clock::ids_of(living).try_for_each(|id| ports.grant(shutdown, &[], id));
     if ended.is_ok() {
-        ended = ports.collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut |_, _| Ok(()));
+        let mut early = Early::default();
+        ended =
+            ports.collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut early, &mut |_, _| Ok(()));
     }
     clock.traffic.instants_granted = clock.scheduler.instants_granted;
     clock.traffic.clock_rounds = clock.scheduler.clock_rounds;
@@ -368,6 +418,15 @@ impl<'c> Clock<'c> {
     }
 
     /// Runs rounds until the campaign is done, fails, or a stop is asked for.
+    ///
+    /// With the pipeline ([`Clock::pipelined`]) the slots are split in two
+    /// groups, each with its own round in flight: while the federates work
+    /// on one group's round, the clock collects the other's reports and
+    /// computes its next round, so neither side waits for the other's serial
+    /// part. Each group's rounds still follow the protocol one after the
+    /// other (a round is granted only after every report of the group's
+    /// previous round), and the sequence of rounds is fixed by the campaign
+    /// alone, so results are what one group would give.
     fn run(
         &mut self,
         ports: &Ports<'_, '_, '_, '_>,
@@ -375,55 +434,90 @@ impl<'c> Clock<'c> {
         round_budget: Duration,
         startup_budget: Duration,
     ) -> anyhow::Result<()> {
+        let k = self.scheduler.in_flight();
+        let groups: Vec<std::ops::Range<usize>> =
+            if self.pipelined() { vec![0..k / 2, k / 2..k] } else { std::iter::once(0..k).collect() };
+        let mut rounds: Vec<auvsim_core::clock::Round> = groups.iter().map(|_| Default::default()).collect();
+        let mut flying: Vec<Option<InFlight>> = groups.iter().map(|_| None).collect();
+        let mut early = Early::default();
         loop {
-            watch.between_rounds()?;
-            let round = match self.scheduler.next_round() {
-                Ok(Some(round)) => round,
-                Ok(None) => return Ok(()),
-                Err(e) => {
-                    // Federates still hand over the failed episode's trace.
-                    self.failed_episode = e.episode();
-                    if let Some(round) = self.scheduler.abandon() {
-                        let number = self.scheduler.clock_rounds;
-                        let _ = self.exchange(&round, number, ports, watch, round_budget);
+            for g in 0..groups.len() {
+                if let Some(f) = flying[g].take() {
+                    early.round = flying.iter().flatten().map(|o| o.number).next();
+                    self.finish(f, &rounds[g], ports, watch, round_budget, &mut early)?;
+                }
+                // A stop, or a failure, waits for the other group's round:
+                // federates must not send to peers that already shut down.
+                if let Err(e) = watch.between_rounds() {
+                    self.land(&mut flying, &rounds, ports, watch, round_budget, &mut early)?;
+                    return Err(e);
+                }
+                let number = self.scheduler.clock_rounds + 1;
+                match self.scheduler.next_round_of(groups[g].clone(), &mut rounds[g]) {
+                    Ok(true) => {}
+                    Ok(false) => continue,
+                    Err(e) => {
+                        self.land(&mut flying, &rounds, ports, watch, round_budget, &mut early)?;
+                        // Federates still hand over the failed episode's trace.
+                        self.failed_episode = e.episode();
+                        if let Some(round) = self.scheduler.abandon() {
+                            let number = self.scheduler.clock_rounds;
+                            let _ = self.exchange(&round, number, ports, watch, round_budget);
+                        }
+                        return Err(e.into());
                     }
-                    return Err(e.into());
                 }
-            };
-            let number = self.scheduler.clock_rounds;
-            if self.has_wall_faults {
-                self.fire_wall_faults(&round, watch.control);
-            }
-            if !self.clock_delay.is_zero() {
-                watch.nap(self.clock_delay)?;
-            }
-            self.restarts(&round, ports, watch, startup_budget)?;
-            if let Some(p) = &mut self.pacer {
-                // Pacing is waiting too.
-                let hold = p.before(&round);
-                ports.busy_wait.add_wait(hold);
-                watch.nap(hold)?;
-            }
-            let t0 = std::time::Instant::now();
-            self.exchange(&round, number, ports, watch, round_budget)?;
-            let us = t0.elapsed().as_secs_f64() * 1e6;
-            self.rounds_hist.add(us);
-            for fed in &round.lost {
-                // Killed only now, after the round: its process has flushed
-                // every episode it finished (an `End` may be in this round).
-                self.dead |= 1u64 << fed.0;
-                watch.control.send(ClockLine::Kill(Role::of(*fed)));
-            }
-            // Progress for the launcher (not a result).
-            for (cell, _) in &round.finished {
-                watch.control.send(ClockLine::Episode);
-                let left = &mut self.cell_left[*cell as usize];
-                *left -= 1;
-                if *left == 0 {
-                    watch.control.send(ClockLine::Cell(*cell));
+                debug_assert_eq!(number, self.scheduler.clock_rounds);
+                let round = &rounds[g];
+                if self.has_wall_faults {
+                    self.fire_wall_faults(round, watch.control);
                 }
+                if !self.clock_delay.is_zero() {
+                    watch.nap(self.clock_delay)?;
+                }
+                self.restarts(round, ports, watch, startup_budget)?;
+                if let Some(p) = &mut self.pacer {
+                    // Pacing is waiting too.
+                    let hold = p.before(round);
+                    ports.busy_wait.add_wait(hold);
+                    watch.nap(hold)?;
+                }
+                flying[g] = Some(self.grant(round, number, ports)?);
+            }
+            if flying.iter().all(Option::is_none) {
+                return Ok(());
             }
         }
+    }
+
+    /// Collects every round still in flight.
+    fn land(
+        &mut self,
+        flying: &mut [Option<InFlight>],
+        rounds: &[auvsim_core::clock::Round],
+        ports: &Ports<'_, '_, '_, '_>,
+        watch: &mut Watch,
+        budget: Duration,
+        early: &mut Early,
+    ) -> anyhow::Result<()> {
+        for g in 0..flying.len() {
+            if let Some(f) = flying[g].take() {
+                early.round = flying.iter().flatten().map(|o| o.number).next();
+                self.finish(f, &rounds[g], ports, watch, budget, early)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether the slots run as two groups with a round in flight each: with
+    /// many episodes in flight and no fault or pacing that acts on the
+    /// wall clock between rounds. `AUVSIM_NO_PIPELINE=1` turns it off (for
+    /// measurements; results are the same either way).
+    fn pipelined(&self) -> bool {
+        self.scheduler.in_flight() >= 2
+            && !self.has_wall_faults
+            && self.pacer.is_none()
+            && std::env::var_os("AUVSIM_NO_PIPELINE").is_none_or(|v| v.is_empty() || v == "0")
     }
 
     /// Grants a round to every federate with entries and collects their reports.
@@ -435,7 +529,19 @@ impl<'c> Clock<'c> {
         watch: &mut Watch,
         budget: Duration,
     ) -> anyhow::Result<()> {
-        let t0 = crate::timeline::monotonic_us();
+        let f = self.grant(round, number, ports)?;
+        self.finish(f, round, ports, watch, budget, &mut Early::default())
+    }
+
+    /// Sends a round's grants (one sample per federate with entries).
+    fn grant(
+        &mut self,
+        round: &auvsim_core::clock::Round,
+        number: u64,
+        ports: &Ports<'_, '_, '_, '_>,
+    ) -> anyhow::Result<InFlight> {
+        let t0 = std::time::Instant::now();
+        let t0_mono = crate::timeline::monotonic_us();
         let mut woken: FedMask = 0;
         let mut latest = auvsim_core::time::Instant::ZERO;
         for (k, entries) in round.entries.iter().enumerate() {
@@ -450,12 +556,26 @@ impl<'c> Clock<'c> {
             self.timeline.flow("grant", crate::timeline::flow_id(number, k as u16, false), true);
             ports.grant(GrantHeader::round(number, self.delays[k]), &self.wire, FedId(k as u16))?;
         }
-        let at = format!("{:.6} s", latest.secs());
+        Ok(InFlight { number, woken, latest, t0, t0_mono })
+    }
+
+    /// Collects a granted round's reports, then what follows a round.
+    fn finish(
+        &mut self,
+        f: InFlight,
+        round: &auvsim_core::clock::Round,
+        ports: &Ports<'_, '_, '_, '_>,
+        watch: &mut Watch,
+        budget: Duration,
+        early: &mut Early,
+    ) -> anyhow::Result<()> {
+        let number = f.number;
+        let at = format!("{:.6} s", f.latest.secs());
         let mut reports = 0u64;
         let scheduler = &mut self.scheduler;
         let timeline = &mut self.timeline;
         let team = ports.team;
-        ports.collect(woken, number, &at, budget, watch, false, &mut |from, answers| {
+        ports.collect(f.woken, number, &at, budget, watch, false, early, &mut |from, answers| {
             timeline.flow("report", crate::timeline::flow_id(number, from.0, true), false);
             // One report per entry that asks for one, in the entries' order.
             let mut asked = round.entries[from.index()].iter().filter(|e| e.kind.reports());
@@ -481,8 +601,24 @@ impl<'c> Clock<'c> {
             Ok(())
         })?;
         self.traffic.count("done", reports);
-        let args = serde_json::json!({ "woken": woken.count_ones(), "reports": reports, "at": at });
-        self.timeline.span(format!("round {number}"), "round", t0, crate::timeline::monotonic_us(), args);
+        let args = serde_json::json!({ "woken": f.woken.count_ones(), "reports": reports, "at": at });
+        self.timeline.span(format!("round {number}"), "round", f.t0_mono, crate::timeline::monotonic_us(), args);
+        self.rounds_hist.add(f.t0.elapsed().as_secs_f64() * 1e6);
+        for fed in &round.lost {
+            // Killed only now, after the round: its process has flushed
+            // every episode it finished (an `End` may be in this round).
+            self.dead |= 1u64 << fed.0;
+            watch.control.send(ClockLine::Kill(Role::of(*fed)));
+        }
+        // Progress for the launcher (not a result).
+        for (cell, _) in &round.finished {
+            watch.control.send(ClockLine::Episode);
+            let left = &mut self.cell_left[*cell as usize];
+            *left -= 1;
+            if *left == 0 {
+                watch.control.send(ClockLine::Cell(*cell));
+            }
+        }
         Ok(())
     }
 
@@ -528,7 +664,8 @@ impl<'c> Clock<'c> {
                 let fed = FedId(k as u16);
                 watch.control.send(ClockLine::Restart(Role::of(fed)));
                 let at = format!("{:.6} s", e.at.secs());
-                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut |_, _| Ok(()))?;
+                let mut early = Early::default();
+                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut early, &mut |_, _| Ok(()))?;
             }
         }
         Ok(())

@@ -157,6 +157,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let mut reports = Vec::new();
     let mut sent: Vec<Envelope> = Vec::new();
     let mut wire_out: Vec<WireEnvelope> = Vec::new();
+    // The messages due for one entry, reused for every entry.
+    let mut inbound: Vec<Envelope> = Vec::new();
     loop {
         let poll = || {
             Ok(grants.receive().ctx("receive grant")?.map(|s| {
@@ -211,10 +213,12 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             tap.begin_round();
         }
         for entry in &entries {
-            let inbound = match entry.kind {
-                GrantKind::Advance | GrantKind::Rejoin { .. } => mailbox.take_due(entry.slot, entry.at),
-                _ => Vec::new(),
-            };
+            match entry.kind {
+                GrantKind::Advance | GrantKind::Rejoin { .. } => {
+                    mailbox.take_due_into(entry.slot, entry.at, &mut inbound)
+                }
+                _ => inbound.clear(),
+            }
             traffic.inbox_messages += inbound.len() as u64;
             if let Some(m) = inbound.iter().find(|m| m.delivery() < entry.at) {
                 anyhow::bail!(
@@ -245,15 +249,16 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             }
         }
         // One sample per receiver, with everything sent to it this round.
-        sent.sort_by_key(|m| m.to);
-        for group in sent.chunk_by(|a, b| a.to == b.to) {
-            let to = group[0].to;
+        // Receivers in id order, each sample in the order sent (no sort: an
+        // envelope is large, and moving it costs more than a second look).
+        let receivers = auvsim_core::clock::mask_of(sent.iter().map(|m| m.to));
+        for to in auvsim_core::clock::ids_of(receivers) {
             let publisher = match outs.entry(to) {
                 std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
                 std::collections::btree_map::Entry::Vacant(v) => v.insert(slice_publisher(&sizing.inbox(&node, to)?)?),
             };
             wire_out.clear();
-            wire_out.extend(group.iter().map(codec::encode));
+            wire_out.extend(sent.iter().filter(|m| m.to == to).map(codec::encode));
             let reached = send_slice(publisher, (), &wire_out)?;
             anyhow::ensure!(reached == 1, "{role}: messages to {to} were not delivered (inbox full or gone)");
         }

@@ -327,6 +327,9 @@ fn run_one(
     let work = dir.join("work");
     let _ = std::fs::remove_dir_all(&work);
     let mut executed = None;
+    // The cells this attempt finished, as written to `cells/` (the JSON
+    // round trip is exact, so they need not be read back).
+    let mut written: BTreeMap<u32, CellResult> = BTreeMap::new();
     if !sub.cells.is_empty() {
         std::fs::create_dir_all(&work).map_err(|e| failed(e.to_string()))?;
         if !args.quiet {
@@ -358,6 +361,7 @@ fn run_one(
                 let c = CellResult { index: orig, label: full.cell(orig).label.clone(), episodes };
                 let path = dir.join("cells").join(format!("{orig:05}.json"));
                 write_atomic(&path, &serde_json::to_vec(&c).expect("plain data")).map_err(|e| failed(e.to_string()))?;
+                written.insert(orig, c);
             }
         }
         if ran.failure.is_none() && args.tracks.is_some() {
@@ -386,7 +390,10 @@ fn run_one(
         executed = Some(ran.meta);
     }
     let _ = std::fs::remove_dir_all(&work);
-    let cells = load_cells(dir, &full).map_err(failed)?;
+    // What `cells/` holds now: the cells found there at the start and those
+    // this attempt wrote.
+    let mut cells = done;
+    cells.append(&mut written);
     let s = write_outputs(exp, &full, dir, cells.into_values().collect(), args.shard, executed.as_ref())?;
     if !args.quiet {
         println!("{s}");
@@ -449,15 +456,15 @@ fn write_outputs(
     };
     let summary_csv = summary::csv(&rows);
     write_atomic(&dir.join("summary.csv"), &summary_csv).map_err(io)?;
-    let records: Vec<EpisodeRecord> = cells.iter().flat_map(|c| c.episodes.iter().cloned()).collect();
-    write_atomic(&dir.join("episodes.csv"), &episodes_csv(&records, full.max_auvs(), Some(full))).map_err(io)?;
+    let records = cells.iter().flat_map(|c| c.episodes.iter());
+    write_atomic(&dir.join("episodes.csv"), &episodes_csv(records, full.max_auvs(), Some(full))).map_err(io)?;
     let stem = exp.name.clone();
     if learning.is_none() {
         let fig = figure(exp, &rows);
         render(&fig, &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
             .map_err(|e| failed(format!("cannot draw {stem}: {e:#}")))?;
     }
-    let episodes = records.len();
+    let episodes: usize = cells.iter().map(|c| c.episodes.len()).sum();
     let summary = ExperimentSummary {
         complete: true,
         experiment: &exp.file.id,

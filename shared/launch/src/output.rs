@@ -567,7 +567,8 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         t.push_str(&format!("  INCOMPLETE: {}\n", s.reason.as_deref().unwrap_or("unknown reason")));
     }
     // What this run left, in reading order.
-    let names = ["episodes.csv", "trace.jsonl", "tracks.csv", "summary.json", "timing.json", "timing.png", "timeline.json"];
+    let names =
+        ["episodes.csv", "trace.jsonl", "tracks.csv", "summary.json", "timing.json", "timing.png", "timeline.json"];
     let present: Vec<&str> = names.into_iter().filter(|n| out_dir.join(n).exists()).collect();
     t.push_str(&format!("  outputs          {}/{{{}}}\n", out_dir.display(), present.join(",")));
     if present.contains(&"timeline.json") {

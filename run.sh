@@ -8,6 +8,7 @@
 #   ./run.sh experiment (CONFIG | all) [--runs N] [--seed S] [--transport T] [--out DIR] [--shard I/N] [--resume]
 #   ./run.sh merge SHARD_DIR... --out DIR                 merges experiment shards
 #   ./run.sh recover RUN_DIR                              rebuilds the results of a run whose launcher was killed
+#   ./run.sh explore [SCENARIO.toml] [--schedules N] [--wall-s S] [--seed S] [--out DIR]   searches fault schedules (docs/FAULTS.md)
 #   ./run.sh test                                          the test suite (same as the README)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -33,6 +34,6 @@ python_venv
 bin="$here/target/release/auvsim"
 case "${1:-}" in
     bench) shift; exec "$here/target/release/auvsim-bench" "$@" ;;
-    run | check | experiment | merge | recover | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
+    run | check | experiment | merge | recover | explore | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
     *) exec "$bin" run "$@" ;;
 esac

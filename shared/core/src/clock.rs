@@ -256,6 +256,10 @@ pub struct Scheduler {
     dead: FedMask,
     /// The slot whose episode made the campaign fail, for [`Scheduler::abandon`].
     failed_slot: Option<usize>,
+    /// A failure found while beginning an episode (a vehicle lost from t = 0
+    /// with `abort`), returned by the next call: the round that found it
+    /// still ends the episodes before it, so their results are kept.
+    deferred: Option<CampaignError>,
     /// Clock rounds issued (each serves every episode in flight).
     pub clock_rounds: u64,
     /// Instants granted, summed over episodes (what K = 1 would need as rounds).
@@ -290,6 +294,7 @@ impl Scheduler {
             cells,
             dead: 0,
             failed_slot: None,
+            deferred: None,
             clock_rounds: 0,
             instants_granted: 0,
         }
@@ -334,6 +339,9 @@ impl Scheduler {
     /// [`Scheduler::abandon`] gives the round that hands the failed
     /// episode's trace over.
     pub fn next_round(&mut self) -> Result<Option<Round>, CampaignError> {
+        if let Some(e) = self.deferred.take() {
+            return Err(e);
+        }
         let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
         for s in 0..self.slots.len() {
             let s16 = s as u16;
@@ -364,11 +372,23 @@ impl Scheduler {
                 for k in 0..self.n_feds {
                     let id = FedId(k as u16);
                     if self.lost(cell, episode, id, 0, 0) {
-                        self.declare_lost(&mut round, cell, episode, id, 0)?;
+                        if let Err(e) = self.declare_lost(&mut round, cell, episode, id, 0) {
+                            // The episode never begins; the ends already in
+                            // this round still go out (docs/FAULTS.md: the
+                            // episodes before the failed one are kept).
+                            for entries in &mut round.entries {
+                                entries.retain(|g| g.slot != s16 || !matches!(g.kind, GrantKind::Begin { .. }));
+                            }
+                            self.deferred = Some(e);
+                            break;
+                        }
                     } else {
                         let kind = GrantKind::Begin { cell, episode };
                         round.entries[k].push(GrantEntry { slot: s16, at: Instant::ZERO, kind });
                     }
+                }
+                if self.deferred.is_some() {
+                    break;
                 }
                 let lost = (0..self.n_feds)
                     .map(|k| FedId(k as u16))
@@ -386,7 +406,10 @@ impl Scheduler {
             }
         }
         if round.entries.iter().all(Vec::is_empty) && round.lost.is_empty() {
-            return Ok(None);
+            return match self.deferred.take() {
+                Some(e) => Err(e),
+                None => Ok(None),
+            };
         }
         self.clock_rounds += 1;
         Ok(Some(round))

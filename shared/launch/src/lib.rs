@@ -2,6 +2,7 @@
 //! so the binary is a one-liner and tests can call them.
 
 pub mod experiment;
+pub mod explore;
 pub mod output;
 pub mod signals;
 pub mod supervisor;
@@ -70,6 +71,8 @@ pub enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Merge shard folders of an experiment into the unsharded result.
     Merge(experiment::MergeArgs),
+    /// Search random fault schedules for broken invariants; shrink and write each failure as a scenario.
+    Explore(explore::ExploreArgs),
     /// Rebuild the results of a co-sim run whose launcher was killed, from its part files.
     Recover {
         /// The run's out folder (holds campaign.json, scenario.toml and parts/).
@@ -448,6 +451,7 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Check { scenario } => check(scenario),
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
+        Command::Explore(args) => explore::run(args, &interrupted),
         Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
     };
     match result {

@@ -1,0 +1,407 @@
+//! `auvsim explore`: seeded random fault schedules, run in process and
+//! checked against invariants, a sample (and every finding) confirmed
+//! through the iceoryx2 co-sim; each failure shrunk to a minimal schedule
+//! and written as an ordinary scenario that reproduces it (docs/FAULTS.md).
+
+pub mod check;
+pub mod schedule;
+pub mod shrink;
+
+use super::{bad_input, Failure, EXIT_FAILED};
+use crate::output::{prepare_out_dir, write_atomic};
+use auvsim_core::scenario::Scenario;
+use check::{Baseline, Ran, Violation};
+use indicatif::{ProgressBar, ProgressStyle};
+use schedule::Schedule;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct ExploreArgs {
+    /// Scenario TOML the schedules are laid over (default: configs/default.toml).
+    /// Its own fault plan is replaced by each schedule's.
+    pub scenario: Option<PathBuf>,
+    /// Seed of the exploration: schedule k derives from (seed, k).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// How many schedules to run (default 100 when --wall-s is not given either).
+    #[arg(long)]
+    pub schedules: Option<u64>,
+    /// Stop starting schedules after this many wall seconds.
+    #[arg(long)]
+    pub wall_s: Option<f64>,
+    /// Out folder (default: a fresh folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also confirm every N-th schedule through the iceoryx2 co-sim (0: only findings).
+    #[arg(long, default_value_t = 20)]
+    pub cosim_every: u64,
+    /// Never run the co-sim (in process only).
+    #[arg(long)]
+    pub no_cosim: bool,
+    /// The most episodes one schedule runs.
+    #[arg(long, default_value_t = 3)]
+    pub max_episodes: u32,
+    /// The most faults in one schedule.
+    #[arg(long, default_value_t = 5)]
+    pub max_faults: usize,
+    /// Runs the shrinker may make per finding.
+    #[arg(long, default_value_t = 80)]
+    pub shrink_budget: usize,
+    /// Check one scenario file (a reproducer) instead of exploring.
+    #[arg(long)]
+    pub replay: Option<PathBuf>,
+    /// Round budget of the co-sim runs, ms.
+    #[arg(long, default_value_t = 5000)]
+    pub round_timeout_ms: u64,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+static NONCE: AtomicU64 = AtomicU64::new(0);
+
+/// A number unique in this process (co-sim prefixes).
+pub fn nonce() -> u64 {
+    NONCE.fetch_add(1, Ordering::SeqCst)
+}
+
+/// One failing schedule, shrunk.
+#[derive(Serialize)]
+pub struct Finding {
+    pub invariant: &'static str,
+    pub schedule: u64,
+    pub violations: Vec<Violation>,
+    pub faults: Vec<String>,
+    pub minimal_faults: Vec<String>,
+    pub minimal_episodes: u32,
+    pub minimal_violations: Vec<Violation>,
+    pub shrink_runs: usize,
+    pub reproducer: String,
+    /// Other schedules that fail the same invariant.
+    pub also: Vec<u64>,
+}
+
+#[derive(Serialize)]
+pub struct Report {
+    pub scenario: String,
+    pub seed: u64,
+    pub schedules_run: u64,
+    pub cosim_runs: u64,
+    pub wall_s: f64,
+    pub schedules_per_s_inproc: f64,
+    pub horizon_s: f64,
+    pub invariants: Vec<(&'static str, &'static str)>,
+    pub kinds: Vec<(&'static str, u64)>,
+    pub failures: usize,
+    pub findings: Vec<Finding>,
+}
+
+fn load(path: Option<&Path>) -> Result<Scenario, Failure> {
+    match path {
+        Some(p) => Scenario::load(p).map_err(|e| bad_input(e.0)),
+        None => super::default_scenario().map_err(bad_input),
+    }
+}
+
+/// The fault-free completions of `base` over `episodes` episodes.
+fn baseline(base: &Scenario, episodes: u32) -> Result<(Baseline, f64), Failure> {
+    let empty = Schedule { index: 0, episodes, continue_on_loss: false, faults: Vec::new() };
+    let s = Arc::new(schedule::to_scenario(base, &empty).map_err(bad_input)?);
+    let ran = check::run_inproc(&s, 1);
+    if ran.panic.is_some() || ran.error.is_some() {
+        return Err(Failure {
+            code: EXIT_FAILED,
+            message: format!(
+                "the scenario fails without faults: {:?} {:?}",
+                ran.panic,
+                ran.error.map(|e| e.to_string())
+            ),
+        });
+    }
+    let per: Baseline = ran.records.iter().map(|r| r.auvs.iter().map(|a| a.completion_us).collect()).collect();
+    let horizon = ran.records.iter().map(|r| r.team_completion_s()).fold(0.0, f64::max);
+    Ok((per, horizon))
+}
+
+/// Every invariant of one schedule: in process, and through the co-sim when
+/// `cosim` names the launcher binary and a work folder.
+fn check_all(
+    base: &Scenario,
+    s: &Schedule,
+    baseline: &Baseline,
+    cosim: Option<(&Path, &Path)>,
+    timeout_ms: u64,
+) -> (Vec<Violation>, Option<Ran>) {
+    let (mut v, ran) = check::check_inproc(base, s, baseline);
+    if let (Some((exe, work)), Some(ran)) = (cosim, &ran) {
+        if ran.panic.is_none() && !v.iter().any(|x| x.invariant == "valid-schedule") {
+            let _ = std::fs::create_dir_all(work);
+            let file = work.join("schedule.toml");
+            if write_atomic(&file, schedule::to_toml(base, s).as_bytes()).is_ok() {
+                v.extend(check::check_cosim(exe, &file, work, ran, timeout_ms));
+            }
+            let _ = std::fs::remove_dir_all(work);
+        }
+    }
+    (v, ran)
+}
+
+/// `auvsim explore`.
+pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+    if let Some(file) = &args.replay {
+        return replay(file, args);
+    }
+    let mut base = load(args.scenario.as_deref())?;
+    base.trace = true;
+    if args.max_episodes == 0 || args.max_faults == 0 {
+        return Err(bad_input("--max-episodes and --max-faults: at least 1"));
+    }
+    let (dir, _lock) = prepare_out_dir(args.out.as_deref(), &format!("explore-{}", base.name)).map_err(bad_input)?;
+    let failed =
+        |e: std::io::Error| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) };
+    let (base_line, horizon_s) = baseline(&base, args.max_episodes)?;
+    let space = schedule::Space {
+        n_auvs: base.n_auvs(),
+        horizon_s,
+        satellite: base.params.satellite_cost > 0.0,
+        restarts: base.cost != auvsim_core::scenario::CostFunction::Learned,
+        max_episodes: args.max_episodes,
+        max_faults: args.max_faults,
+        restartable: schedule::RESTARTABLE.to_vec(),
+    };
+    let limit = args.schedules.unwrap_or(if args.wall_s.is_some() { u64::MAX } else { 100 });
+    let exe =
+        std::env::current_exe().map_err(|e| Failure { code: EXIT_FAILED, message: format!("own binary: {e}") })?;
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else if limit == u64::MAX {
+        ProgressBar::new_spinner()
+    } else {
+        ProgressBar::new(limit)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} explore {pos}/{len} schedules [{bar:30}] {per_sec} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let started = std::time::Instant::now();
+    let mut inproc_s = 0.0;
+    let mut kinds: std::collections::BTreeMap<&'static str, u64> = Default::default();
+    let mut failing: Vec<(Schedule, Vec<Violation>)> = Vec::new();
+    let (mut k, mut cosim_runs) = (0u64, 0u64);
+    while k < limit
+        && args.wall_s.is_none_or(|w| started.elapsed().as_secs_f64() < w)
+        && !interrupted.load(Ordering::SeqCst)
+    {
+        let s = schedule::generate(args.seed, k, &space);
+        for f in &s.faults {
+            let name = schedule::KINDS
+                .iter()
+                .find(|n| {
+                    let n = **n;
+                    n == f.kind
+                        || (n == "outage-wait" && f.kind == "outage" && f.mode.as_deref() == Some("wait"))
+                        || (n == "outage-fail" && f.kind == "outage" && f.mode.as_deref() == Some("fail"))
+                        || (n == "drop-wifi" && f.kind == "drop" && f.target == "wifi")
+                        || (n == "drop-satellite" && f.kind == "drop" && f.target == "satellite")
+                })
+                .copied()
+                .unwrap_or("other");
+            *kinds.entry(name).or_default() += 1;
+        }
+        let t0 = std::time::Instant::now();
+        let (mut v, ran) = check::check_inproc(&base, &s, &base_line);
+        inproc_s += t0.elapsed().as_secs_f64();
+        let sample = args.cosim_every > 0 && k % args.cosim_every == 0;
+        if !args.no_cosim && (sample || !v.is_empty()) {
+            if let Some(ran) = &ran {
+                if ran.panic.is_none() && !v.iter().any(|x| x.invariant == "valid-schedule") {
+                    let work = dir.join("work").join(format!("schedule-{k}"));
+                    let _ = std::fs::create_dir_all(&work);
+                    let file = work.join("schedule.toml");
+                    write_atomic(&file, schedule::to_toml(&base, &s).as_bytes()).map_err(failed)?;
+                    v.extend(check::check_cosim(&exe, &file, &work, ran, args.round_timeout_ms));
+                    cosim_runs += 1;
+                    let _ = std::fs::remove_dir_all(&work);
+                }
+            }
+        }
+        if !v.is_empty() {
+            bar.set_message(format!("{} failing", failing.len() + 1));
+            failing.push((s, v));
+        }
+        k += 1;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let _ = std::fs::remove_dir_all(dir.join("work"));
+    // Shrink the first failing schedule of each invariant.
+    let mut findings: Vec<Finding> = Vec::new();
+    let repro_dir = dir.join("reproducers");
+    for (s, v) in &failing {
+        let invariant = v[0].invariant;
+        if let Some(f) = findings.iter_mut().find(|f| f.invariant == invariant) {
+            f.also.push(s.index);
+            continue;
+        }
+        let uses_cosim = invariant.starts_with("cosim") && !args.no_cosim;
+        let work = dir.join("work").join("shrink");
+        let mut fails = |c: &Schedule| {
+            let cosim = uses_cosim.then_some((exe.as_path(), work.as_path()));
+            let (v, _) = check_all(&base, c, &base_line, cosim, args.round_timeout_ms);
+            v.iter().any(|x| x.invariant == invariant)
+        };
+        if !args.quiet {
+            eprintln!("shrinking schedule {} ({invariant}) …", s.index);
+        }
+        let (min, runs) = shrink::shrink(s, args.shrink_budget, &mut fails);
+        let cosim = uses_cosim.then_some((exe.as_path(), work.as_path()));
+        let (minimal_violations, _) = check_all(&base, &min, &base_line, cosim, args.round_timeout_ms);
+        let _ = std::fs::remove_dir_all(dir.join("work"));
+        std::fs::create_dir_all(&repro_dir).map_err(failed)?;
+        let path = repro_dir.join(format!("{invariant}-schedule-{}.toml", s.index));
+        let header = format!(
+            "# auvsim explore: a minimal reproducer of `{invariant}` (schedule {} of seed {}, shrunk in {runs} runs).\n\
+             # Replay: ./run.sh run {}  (through the co-sim; add --transport inproc for in process),\n\
+             # or check every invariant: ./run.sh explore --replay {}\n",
+            s.index,
+            args.seed,
+            path.display(),
+            path.display()
+        );
+        write_atomic(&path, format!("{header}{}", schedule::to_toml(&base, &min)).as_bytes()).map_err(failed)?;
+        findings.push(Finding {
+            invariant,
+            schedule: s.index,
+            violations: v.clone(),
+            faults: s.faults.iter().map(schedule::describe).collect(),
+            minimal_faults: min.faults.iter().map(schedule::describe).collect(),
+            minimal_episodes: min.episodes,
+            minimal_violations,
+            shrink_runs: runs,
+            reproducer: path.display().to_string(),
+            also: Vec::new(),
+        });
+    }
+    let report = Report {
+        scenario: base.name.clone(),
+        seed: args.seed,
+        schedules_run: k,
+        cosim_runs,
+        wall_s: started.elapsed().as_secs_f64(),
+        schedules_per_s_inproc: if inproc_s > 0.0 { k as f64 / inproc_s } else { 0.0 },
+        horizon_s,
+        invariants: check::INVARIANTS.to_vec(),
+        kinds: kinds.into_iter().collect(),
+        failures: failing.len(),
+        findings,
+    };
+    write_atomic(&dir.join("explore.json"), &serde_json::to_vec_pretty(&report).expect("plain data"))
+        .map_err(failed)?;
+    let md = markdown(&report);
+    write_atomic(&dir.join("explore.md"), md.as_bytes()).map_err(failed)?;
+    if !args.quiet {
+        println!(
+            "explore {}: {} schedules (seed {}), {} through the co-sim, {:.1} s; {} failing, {} finding(s); report {}",
+            report.scenario,
+            report.schedules_run,
+            report.seed,
+            report.cosim_runs,
+            report.wall_s,
+            report.failures,
+            report.findings.len(),
+            dir.join("explore.md").display()
+        );
+    } else {
+        println!("{}", dir.display());
+    }
+    if report.failures > 0 {
+        return Err(Failure {
+            code: EXIT_FAILED,
+            message: format!(
+                "{} of {} schedules broke an invariant ({}); reproducers in {}",
+                report.failures,
+                report.schedules_run,
+                report.findings.iter().map(|f| f.invariant).collect::<Vec<_>>().join(", "),
+                repro_dir.display()
+            ),
+        });
+    }
+    Ok(())
+}
+
+fn markdown(r: &Report) -> String {
+    let mut s = format!(
+        "# auvsim explore: {}\n\nSeed {}; {} schedules run in process ({:.0} schedules/s), {} of them also through \
+         the iceoryx2 co-sim; {:.1} s wall. Fault times are drawn in [1 s, 1.1 × {:.0} s] (the fault-free run's \
+         latest team completion).\n\n",
+        r.scenario, r.seed, r.schedules_run, r.schedules_per_s_inproc, r.cosim_runs, r.wall_s, r.horizon_s
+    );
+    s.push_str("## Invariants checked\n\n| invariant | what |\n|---|---|\n");
+    for (n, w) in &r.invariants {
+        s.push_str(&format!("| `{n}` | {w} |\n"));
+    }
+    s.push_str("\n## Faults drawn\n\n| kind | faults |\n|---|---|\n");
+    for (k, n) in &r.kinds {
+        s.push_str(&format!("| {k} | {n} |\n"));
+    }
+    s.push_str(&format!("\n## Findings\n\n{} failing schedule(s).\n", r.failures));
+    if r.findings.is_empty() {
+        s.push_str("\nNo invariant was broken.\n");
+    }
+    for f in &r.findings {
+        s.push_str(&format!("\n### `{}` (schedule {})\n\n", f.invariant, f.schedule));
+        for v in &f.violations {
+            s.push_str(&format!("- {}: {}\n", v.invariant, v.detail));
+        }
+        s.push_str(&format!("\nFaults: {}\n\n", f.faults.join("; ")));
+        s.push_str(&format!(
+            "Minimal ({} episode(s), {} shrinking runs): {}\n\n",
+            f.minimal_episodes,
+            f.shrink_runs,
+            if f.minimal_faults.is_empty() { "no fault".to_string() } else { f.minimal_faults.join("; ") }
+        ));
+        for v in &f.minimal_violations {
+            s.push_str(&format!("- {}: {}\n", v.invariant, v.detail));
+            if let Some((n, a, b)) = &v.first_diverging_line {
+                s.push_str(&format!("  - first diverging trace line {n}:\n    - ours:   `{a}`\n    - theirs: `{b}`\n"));
+            }
+        }
+        s.push_str(&format!("\nReproducer: `{}` (`./run.sh run {}`)\n", f.reproducer, f.reproducer));
+        if !f.also.is_empty() {
+            s.push_str(&format!("\nAlso failing this invariant: schedules {:?}\n", f.also));
+        }
+    }
+    s
+}
+
+/// `auvsim explore --replay FILE`: every invariant of one scenario file.
+fn replay(file: &Path, args: &ExploreArgs) -> Result<(), Failure> {
+    let mut s = Scenario::load(file).map_err(|e| bad_input(e.0))?;
+    s.trace = true;
+    let schedule = Schedule {
+        index: 0,
+        episodes: s.episodes(),
+        continue_on_loss: s.on_vehicle_loss == auvsim_core::scenario::OnVehicleLoss::Continue,
+        faults: s.fault_files.clone(),
+    };
+    let (base_line, _) = baseline(&s, s.episodes())?;
+    let exe =
+        std::env::current_exe().map_err(|e| Failure { code: EXIT_FAILED, message: format!("own binary: {e}") })?;
+    let work = tempfile::tempdir().map_err(|e| Failure { code: EXIT_FAILED, message: e.to_string() })?;
+    let cosim = (!args.no_cosim).then_some((exe.as_path(), work.path()));
+    let (v, _) = check_all(&s, &schedule, &base_line, cosim, args.round_timeout_ms);
+    if v.is_empty() {
+        println!("{}: every invariant holds", file.display());
+        return Ok(());
+    }
+    for x in &v {
+        println!("{}: {}", x.invariant, x.detail);
+        if let Some((n, a, b)) = &x.first_diverging_line {
+            println!("  first diverging trace line {n}:\n    ours:   {a}\n    theirs: {b}");
+        }
+    }
+    Err(Failure { code: EXIT_FAILED, message: format!("{}: {} invariant(s) broken", file.display(), v.len()) })
+}

@@ -65,7 +65,7 @@ fn with_abort_a_lost_vehicle_ends_the_run_naming_it() {
 fn unsupported_faults_are_refused_naming_the_key() {
     let tmp = tempfile::tempdir().unwrap();
     for (name, fault, needle) in [
-        ("restart", "target = \"planner\"\nat = 10\nkind = \"restart\"", "only an AUV can be restarted"),
+        ("restart", "target = \"clock\"\nat = 10\nkind = \"restart\"", "the clock cannot be restarted"),
         ("restart0", "target = \"auv:1\"\nat = 0\nkind = \"restart\"", "faults[0].at: a restart must come after 0 s"),
         ("unknown", "target = \"auv:1\"\nat = 10\nkind = \"reboot\"", "faults[0].kind: unknown fault `reboot`"),
         ("pause", "target = \"auv:1\"\nat = 10\nkind = \"pause\"", "faults[0].duration_s: required"),

@@ -120,6 +120,17 @@ pub trait Federate {
         self.begin_episode(episode, out);
     }
 
+    /// What survives a crash of this federate's process (the fault plan's
+    /// `restart` of the ocean, the planner or a gate): its durable log, taken
+    /// by the host at the crash and handed to the fresh process's
+    /// [`Federate::restore`] before [`Federate::rejoin`].
+    fn durable_log(&self) -> Option<serde_json::Value> {
+        None
+    }
+
+    /// A fresh process's durable log (see [`Federate::durable_log`]).
+    fn restore(&mut self, _log: serde_json::Value) {}
+
     /// The learned cost table this episode sees (AUVs with `learned` costs;
     /// handed in before `begin_episode`).
     fn set_costs(&mut self, _table: std::sync::Arc<crate::learning::CostTable>) {}

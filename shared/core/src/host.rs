@@ -46,11 +46,15 @@ pub struct RoleHost {
     slots: Vec<Option<Instance>>,
     /// Per cell with `learned` costs: this AUV's learner (shared by its slots).
     learners: std::collections::BTreeMap<u32, CellLearner>,
+    /// Per slot: the durable log of a federate whose process crashed (the
+    /// fault plan's restart), for the fresh one (over iceoryx2 it travels in
+    /// a file of the run folder: `auvsim-ipc` `parts.rs`).
+    durable: std::collections::BTreeMap<u16, serde_json::Value>,
 }
 
 impl RoleHost {
     pub fn new(role: Role, campaign: Arc<Campaign>) -> Self {
-        RoleHost { role, campaign, slots: Vec::new(), learners: Default::default() }
+        RoleHost { role, campaign, slots: Vec::new(), learners: Default::default(), durable: Default::default() }
     }
 
     /// This AUV's learner for a cell with `learned` costs.
@@ -60,6 +64,17 @@ impl RoleHost {
         scenario.learning_batch(0)?;
         let start = scenario.learning.start.get(&auv).cloned().unwrap_or_default();
         Some(self.learners.entry(cell).or_insert_with(|| CellLearner::new(start)))
+    }
+
+    /// The durable logs of crashed federates, by slot (written to disk by a
+    /// process before the clock replaces it).
+    pub fn durable_logs(&self) -> &std::collections::BTreeMap<u16, serde_json::Value> {
+        &self.durable
+    }
+
+    /// Hands a fresh process the durable logs its predecessor left.
+    pub fn set_durable_logs(&mut self, logs: std::collections::BTreeMap<u16, serde_json::Value>) {
+        self.durable = logs;
     }
 
     /// The learned tables, every finished episode applied (for `learned.json`).
@@ -124,6 +139,9 @@ impl RoleHost {
                 };
                 inst.outbox.begin_episode(cell, episode);
                 inst.outbox.now = entry.at;
+                if let Some(log) = self.durable.remove(&entry.slot) {
+                    inst.fed.restore(log);
+                }
                 inst.fed.rejoin(episode, &mut inst.outbox);
                 self.slots[s] = Some(inst);
             }
@@ -168,10 +186,15 @@ impl RoleHost {
             let (episode, now) = (inst.outbox.episode, inst.outbox.now);
             inst.outbox.messages.retain(|m| match Role::of(m.to) {
                 Role::Auv(a) => scenario.reaches(episode, a, now),
-                _ => true,
+                role => scenario.reaches_process(episode, role, now),
             });
         }
         let restart = std::mem::take(&mut inst.outbox.restart);
+        if restart {
+            if let Some(log) = inst.fed.durable_log() {
+                self.durable.insert(entry.slot, log);
+            }
+        }
         let sent_to = mask_of(inst.outbox.messages.iter().map(|m| m.to));
         sent.append(&mut inst.outbox.messages);
         let next = inst.fed.next_event();

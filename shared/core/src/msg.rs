@@ -11,7 +11,7 @@ use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// A 2-D position on the wire.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 pub struct Pos {
     pub x: f64,
     pub y: f64,
@@ -46,7 +46,7 @@ pub struct Failing {
 /// log kept in non-volatile memory. The planner holds it and hands it back to
 /// the fresh process over the satellite (docs/FAULTS.md).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 pub struct MissionLog {
     /// The plan step in progress; it is run again from its start.
     pub step: u32,

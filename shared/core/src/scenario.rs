@@ -336,6 +336,16 @@ pub struct VehicleRestart {
     pub at_us: Micros,
 }
 
+/// A process other than an AUV (the ocean, the planner, a gate) that the
+/// fault plan restarts: it crashes at `at_us` of `episode`, and a fresh
+/// process recovers its durable log and rejoins (docs/FAULTS.md).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ProcessRestart {
+    pub role: crate::ids::Role,
+    pub episode: u32,
+    pub at_us: Micros,
+}
+
 /// What a lost vehicle does to the run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum OnVehicleLoss {
@@ -396,6 +406,8 @@ pub struct Scenario {
     pub max_sim_time_us: Micros,
     pub losses: Vec<VehicleLoss>,
     pub restarts: Vec<VehicleRestart>,
+    /// Restarts of the ocean, the planner and the gates.
+    pub process_restarts: Vec<ProcessRestart>,
     pub on_vehicle_loss: OnVehicleLoss,
     pub wall_faults: Vec<WallFault>,
     pub channels: ChannelFaults,
@@ -556,6 +568,7 @@ impl Scenario {
             trace: run.trace.unwrap_or(true),
             losses: fault_plan.losses,
             restarts: fault_plan.restarts,
+            process_restarts: fault_plan.process_restarts,
             wall_faults: fault_plan.wall,
             channels: fault_plan.channels,
             readings,
@@ -726,10 +739,24 @@ impl Scenario {
         self.restarts.iter().find(|r| r.auv == auv && r.episode == episode).map(|r| r.at_us)
     }
 
+    /// When `role`'s process is restarted in `episode` (any role).
+    pub fn restart_of(&self, episode: u32, role: crate::ids::Role) -> Option<Micros> {
+        match role {
+            crate::ids::Role::Auv(a) => self.restart_at(episode, a),
+            _ => self.process_restarts.iter().find(|r| r.role == role && r.episode == episode).map(|r| r.at_us),
+        }
+    }
+
+    /// Whether a message sent to the ocean, the planner or a gate at `at`
+    /// reaches it: not at the instant its process crashes.
+    pub fn reaches_process(&self, episode: u32, role: crate::ids::Role, at: crate::time::Instant) -> bool {
+        self.restart_of(episode, role).is_none_or(|t| at != crate::time::Instant::new(t, 0))
+    }
+
     /// Whether the fault plan kills or restarts a process (such a run keeps one
     /// episode in flight: a dying process takes every episode it hosts with it).
     pub fn has_process_deaths(&self) -> bool {
-        !self.losses.is_empty() || !self.restarts.is_empty()
+        !self.losses.is_empty() || !self.restarts.is_empty() || !self.process_restarts.is_empty()
     }
 
     /// Whether AUV `auv` is lost at time `t` of `episode`.
@@ -877,6 +904,7 @@ impl FaultFile {
 struct FaultPlan {
     losses: Vec<VehicleLoss>,
     restarts: Vec<VehicleRestart>,
+    process_restarts: Vec<ProcessRestart>,
     wall: Vec<WallFault>,
     channels: ChannelFaults,
 }
@@ -925,8 +953,13 @@ fn resolve_faults(
     max_sim_us: Micros,
 ) -> Result<FaultPlan, ScenarioError> {
     use crate::ids::Role;
-    let mut plan =
-        FaultPlan { losses: Vec::new(), restarts: Vec::new(), wall: Vec::new(), channels: ChannelFaults::default() };
+    let mut plan = FaultPlan {
+        losses: Vec::new(),
+        restarts: Vec::new(),
+        process_restarts: Vec::new(),
+        wall: Vec::new(),
+        channels: ChannelFaults::default(),
+    };
     // The channels that have a drop fault, and which fault it is.
     let (mut drops, mut drop_keys) = (Vec::new(), Vec::new());
     for (k, f) in faults.into_iter().enumerate() {
@@ -962,13 +995,23 @@ fn resolve_faults(
                 };
                 plan.losses.push(VehicleLoss { auv, episode, at_us: at()? });
             }
-            "restart" => {
-                let FaultTarget::Federate(Role::Auv(auv)) = target else {
+            "restart" if !matches!(target, FaultTarget::Federate(Role::Auv(_))) => {
+                let FaultTarget::Federate(role) = target else {
                     return Err(bad(format!(
-                        "{key}.target: only an AUV can be restarted; `{}` holds state the whole team depends on",
-                        f.target
+                        "{key}.target: the clock cannot be restarted; it is the one process whose death ends the run"
                     )));
                 };
+                if plan.process_restarts.iter().any(|r| r.role == role && r.episode == episode) {
+                    return Err(bad(format!("{key}: {role} is already restarted in episode {episode}")));
+                }
+                let at_us = at()?;
+                if at_us == 0 {
+                    return Err(bad(format!("{key}.at: a restart must come after 0 s (the process has just started)")));
+                }
+                plan.process_restarts.push(ProcessRestart { role, episode, at_us });
+            }
+            "restart" => {
+                let FaultTarget::Federate(Role::Auv(auv)) = target else { unreachable!("matched above") };
                 if plan.restarts.iter().any(|r| r.auv == auv && r.episode == episode) {
                     return Err(bad(format!("{key}: auv:{auv} is already restarted in episode {episode}")));
                 }

@@ -91,6 +91,13 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     // Publishers to other inboxes, made on first use.
     let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
     let mut host = RoleHost::new(role, campaign.clone());
+    let durable = crate::parts::durable_path(&args.run_dir, role);
+    if args.incarnation > 0 {
+        // What the process this one replaces left on disk when it crashed.
+        if let Ok(bytes) = std::fs::read(&durable) {
+            host.set_durable_logs(serde_json::from_slice(&bytes).ctx("durable log")?);
+        }
+    }
     let mut mailbox = Mailbox::default();
     let mut parts = PartsWriter::create(&args.run_dir, role, args.incarnation, campaign.tracing())?;
     let mut traffic = FedTraffic::default();
@@ -178,6 +185,12 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             }
             match host.apply(entry, &inbound, &mut sent) {
                 Applied::Reported(r) => {
+                    if r.restart && !host.durable_logs().is_empty() {
+                        // Before the report: the clock replaces this process next.
+                        let tmp = durable.with_extension("json.tmp");
+                        std::fs::write(&tmp, serde_json::to_vec(host.durable_logs())?).ctx("write durable log")?;
+                        std::fs::rename(&tmp, &durable).ctx("write durable log")?;
+                    }
                     reports.push(codec::encode_report(&r));
                     if let Some(tap) = &mut tap {
                         tap.record(host.untapped_trace(entry.slot));

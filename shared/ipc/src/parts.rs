@@ -59,6 +59,13 @@ pub fn parts_dir(run_dir: &Path) -> PathBuf {
     run_dir.join("parts")
 }
 
+/// Where a process that the fault plan restarts leaves its durable log (its
+/// federates' `Federate::durable_log`, by slot) for the fresh process: the
+/// part of the process that survives, like a log on disk.
+pub fn durable_path(run_dir: &Path, role: Role) -> PathBuf {
+    parts_dir(run_dir).join(format!("{}.durable.json", file_stem(role, 0)))
+}
+
 /// The files of one process: `auv-2`, and `auv-2.r1`, `auv-2.r2` … for the
 /// fresh processes of the fault plan's restarts (each writes its own).
 fn file_stem(role: Role, incarnation: u32) -> String {

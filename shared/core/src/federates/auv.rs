@@ -128,6 +128,9 @@ pub struct Auv {
     star_draws: u64,
     /// When the fault plan restarts this AUV's process in this episode, until it has.
     crash_at: Option<Micros>,
+    /// The last request sent to the ocean, the wifi gate and the satellite
+    /// gate: sent again when that process restarts while the AUV waits on it.
+    last_request: [Option<Body>; 3],
     /// The learned costs this episode uses (`learned` only).
     costs: Option<Arc<CostTable>>,
     /// Policy outcomes of this episode, for the learner.
@@ -150,6 +153,7 @@ impl Auv {
             surfacings: 0,
             star_draws: 0,
             crash_at: None,
+            last_request: [None; 3],
             costs: None,
             experience: Vec::new(),
             stats: AuvStats::default(),
@@ -232,14 +236,14 @@ impl Auv {
                 out.trace("connect", || {
                     format!("listening for {} until {:.6} s", partner.names(), until_us as f64 / 1e6)
                 });
-                out.send(Role::Wifi.id(), Body::Listen { partner, position: self.pos.into(), until_us });
+                self.request(Role::Wifi, Body::Listen { partner, position: self.pos.into(), until_us }, out);
                 Started::Waiting
             }
             Task::Satellite => {
                 self.activity = Activity::Satellite;
                 let uplink = self.uplink();
                 out.trace("satellite", || "session opened".to_string());
-                out.send(Role::Satellite.id(), Body::SatRequest { uplink });
+                self.request(Role::Satellite, Body::SatRequest { uplink }, out);
                 Started::Waiting
             }
             Task::HoldUntil(t) => {
@@ -561,6 +565,32 @@ impl Auv {
         }
     }
 
+    /// Sends a request to the ocean or a gate, and keeps it in case that
+    /// process restarts before it answers.
+    fn request(&mut self, to: Role, body: Body, out: &mut Outbox) {
+        if let Some(k) = gate_index(to) {
+            self.last_request[k] = Some(body);
+        }
+        out.send(to.id(), body);
+    }
+
+    /// The ocean or a gate restarted (its fresh process's hello): if this
+    /// AUV still waits on it, it sends its request again.
+    fn peer_restarted(&mut self, from: Role, out: &mut Outbox) {
+        let waits = matches!(
+            (from, self.activity),
+            (Role::Ocean, Activity::Surfacing)
+                | (Role::Wifi, Activity::Listening)
+                | (Role::Satellite, Activity::Satellite | Activity::Rejoining)
+        );
+        if let (true, Some(k)) = (waits, gate_index(from)) {
+            if let Some(body) = self.last_request[k] {
+                out.trace("resend", || format!("{} to the restarted {from}", body.name()));
+                out.send(from.id(), body);
+            }
+        }
+    }
+
     /// The fault plan's `restart`: the mission computer goes down. The hull
     /// stops where it is; its log goes to the planner, and the gates forget
     /// its listen and session.
@@ -608,7 +638,7 @@ impl Auv {
         let mut uplink = self.uplink();
         uplink.rejoin = true;
         out.trace("rejoin", || "asking the planner for plan and position".to_string());
-        out.send(Role::Satellite.id(), Body::SatRequest { uplink });
+        self.request(Role::Satellite, Body::SatRequest { uplink }, out);
     }
 
     /// The planner's answer to a rejoin call.
@@ -637,6 +667,9 @@ impl Auv {
     }
 
     fn on_message(&mut self, m: &Envelope, out: &mut Outbox) {
+        if let Body::Crashed { .. } = m.body {
+            return self.peer_restarted(Role::of(m.from), out);
+        }
         let outcome = match (m.body, self.activity) {
             (Body::Surfaced { position }, Activity::Surfacing) => {
                 self.pos = position.into();
@@ -668,9 +701,10 @@ impl Auv {
                 self.surfacings += 1;
                 self.activity = Activity::Surfacing;
                 let dive_us = self.scenario.params.travel_us(self.pos.distance(to));
-                out.send(
-                    Role::Ocean.id(),
+                self.request(
+                    Role::Ocean,
                     Body::Surfacing { target: to.into(), count: self.surfacings, from: self.pos.into(), dive_us },
+                    out,
                 );
                 return;
             }
@@ -690,6 +724,16 @@ impl Auv {
         };
         self.finish(outcome, out);
         self.run(out);
+    }
+}
+
+/// Where [`Auv::request`] keeps the last request to a process.
+fn gate_index(role: Role) -> Option<usize> {
+    match role {
+        Role::Ocean => Some(0),
+        Role::Wifi => Some(1),
+        Role::Satellite => Some(2),
+        _ => None,
     }
 }
 

@@ -13,11 +13,12 @@ pub struct Ocean {
     scenario: Arc<Scenario>,
     episode: u32,
     stats: OceanStats,
+    crash: super::Crash,
 }
 
 impl Ocean {
     pub fn new(scenario: Arc<Scenario>) -> Self {
-        Ocean { scenario, episode: 0, stats: OceanStats::default() }
+        Ocean { scenario, episode: 0, stats: OceanStats::default(), crash: Default::default() }
     }
 }
 
@@ -25,9 +26,30 @@ impl Federate for Ocean {
     fn begin_episode(&mut self, episode: u32, _out: &mut Outbox) {
         self.episode = episode;
         self.stats = OceanStats::default();
+        self.crash = super::Crash::planned(&self.scenario, Role::Ocean, episode);
+    }
+
+    /// A fresh ocean: the current is a function of (seed, episode, AUV,
+    /// surfacing), so nothing but its statistics (durable) is lost; the AUVs
+    /// surfacing now ask again on its hello.
+    fn rejoin(&mut self, episode: u32, out: &mut Outbox) {
+        self.episode = episode;
+        out.trace("rejoined", || "a fresh ocean process; surfacing AUVs ask again".to_string());
+        super::hello(super::team(&self.scenario), out);
+    }
+
+    fn durable_log(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(&self.stats).ok()
+    }
+
+    fn restore(&mut self, log: serde_json::Value) {
+        self.stats = serde_json::from_value(log).unwrap_or_default();
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
+        if self.crash.down(out) {
+            return;
+        }
         for m in inbox {
             if let Body::Surfacing { target, count, .. } = m.body {
                 let Role::Auv(auv) = Role::of(m.from) else {
@@ -45,7 +67,7 @@ impl Federate for Ocean {
     }
 
     fn next_event(&self) -> Option<Instant> {
-        None
+        self.crash.next(None)
     }
 
     fn episode_stats(&self) -> FedStats {

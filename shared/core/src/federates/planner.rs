@@ -43,6 +43,21 @@ pub struct Planner {
     /// "satellite"`), by AUV; empty under MODEL.md's reading.
     waiting: BTreeMap<u16, Uplink>,
     stats: PlannerStats,
+    /// Rendezvous the planner has released a member of, and its t_rel: a
+    /// commitment, kept in the durable log (a released vehicle has gone on,
+    /// so a restarted planner that lost the reports must release the rest).
+    released: BTreeMap<u32, Micros>,
+    crash: super::Crash,
+}
+
+/// What survives a crash of the planner (its database on disk): the crashed
+/// AUVs' mission logs and its statistics. The reports, holds and uplinks of
+/// the rendezvous are volatile: they are lost, and rebuilt from new calls.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct PlannerLog {
+    logs: BTreeMap<u16, MissionLog>,
+    stats: PlannerStats,
+    released: BTreeMap<u32, Micros>,
 }
 
 impl Planner {
@@ -55,6 +70,8 @@ impl Planner {
             logs: BTreeMap::new(),
             waiting: BTreeMap::new(),
             stats: PlannerStats::default(),
+            released: BTreeMap::new(),
+            crash: Default::default(),
         }
     }
 
@@ -145,6 +162,14 @@ impl Planner {
         let rv = self.rendezvous.entry(f.rendezvous).or_default();
         let all_reported = members.iter().all(|m| rv.reported.contains_key(m));
         let hold = Order::Connect { partner: f.partner, limit_us: p.w_us() };
+        if !all_reported {
+            if let Some(t_rel) = self.released.get(&f.rendezvous) {
+                // Released before a restart lost the reports (only then can
+                // a released rendezvous lack one): the rest go on too.
+                self.stats.proceeds += 1;
+                return Order::ProceedAt { t_rel_us: t.max(*t_rel) };
+            }
+        }
         if all_reported {
             let partner_holding =
                 members.iter().filter(|m| **m != up.auv).any(|m| rv.hold_until.get(m).is_some_and(|h| *h >= t));
@@ -155,7 +180,10 @@ impl Planner {
             } else {
                 let latest = rv.reported.values().copied().max().unwrap_or(t);
                 self.stats.proceeds += 1;
-                Order::ProceedAt { t_rel_us: t.max(latest) }
+                let t_rel = t.max(latest);
+                let kept = self.released.entry(f.rendezvous).or_insert(t_rel);
+                *kept = (*kept).max(t_rel);
+                Order::ProceedAt { t_rel_us: t_rel }
             }
         } else if i_from_p && self.scenario.readings.eq5_hold == Eq5Hold::Satellite {
             // The reading of docs/DECISIONS.md 61: the hold is a second call,
@@ -182,9 +210,40 @@ impl Federate for Planner {
         self.logs.clear();
         self.waiting.clear();
         self.stats = PlannerStats::default();
+        self.released.clear();
+        self.crash = super::Crash::planned(&self.scenario, Role::Planner, episode);
+    }
+
+    /// A fresh planner: it knows the mission logs (durable) but no report,
+    /// hold or open session; its hello asks the satellite gate to send again
+    /// the uplinks of the sessions still open or unanswered.
+    fn rejoin(&mut self, episode: u32, out: &mut Outbox) {
+        self.episode = episode;
+        out.trace("rejoined", || "a fresh planner process; reports and holds are rebuilt from new calls".to_string());
+        super::hello([Role::Satellite.id()], out);
+    }
+
+    fn durable_log(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(PlannerLog {
+            logs: self.logs.clone(),
+            stats: self.stats.clone(),
+            released: self.released.clone(),
+        })
+        .ok()
+    }
+
+    fn restore(&mut self, log: serde_json::Value) {
+        if let Ok(l) = serde_json::from_value::<PlannerLog>(log) {
+            self.logs = l.logs;
+            self.stats = l.stats;
+            self.released = l.released;
+        }
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
+        if self.crash.down(out) {
+            return;
+        }
         for m in inbox {
             match m.body {
                 Body::Uplinked { uplink, session_end_us } => self.uplinked(uplink, session_end_us),
@@ -219,7 +278,8 @@ impl Federate for Planner {
     fn next_event(&self) -> Option<Instant> {
         // A waiting call is answered when its last partner reports (a
         // message) or when a partner is lost to a fault (this timer).
-        self.waiting
+        let own = self
+            .waiting
             .values()
             .flat_map(|up| {
                 self.scenario.plan.rendezvous[up.failing.rendezvous as usize]
@@ -229,7 +289,8 @@ impl Federate for Planner {
                     .filter_map(|m| self.scenario.lost_at(self.episode, *m))
             })
             .min()
-            .map(|t| Instant::new(t, 0))
+            .map(|t| Instant::new(t, 0));
+        self.crash.next(own)
     }
 
     fn episode_stats(&self) -> FedStats {

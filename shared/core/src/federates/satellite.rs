@@ -28,7 +28,7 @@ enum Session {
     /// Called inside an outage (`wait`): opens at `start`.
     Waiting { start: Instant, uplink: Uplink },
     /// Open: the planner has the uplink; its reply is due at `end`.
-    Open { end: Instant },
+    Open { end: Instant, uplink: Uplink },
     /// Will fail at `end`.
     Failing { end: Instant },
 }
@@ -37,7 +37,7 @@ impl Session {
     fn due(&self) -> Instant {
         match *self {
             Session::Waiting { start, .. } => start,
-            Session::Open { end } | Session::Failing { end } => end,
+            Session::Open { end, .. } | Session::Failing { end } => end,
         }
     }
 }
@@ -48,8 +48,17 @@ pub struct SatelliteGate {
     sessions: BTreeMap<u16, Session>,
     /// Calls per AUV in the episode: the counter of the drop stream.
     calls: BTreeMap<u16, u64>,
-    /// Sessions whose end the planner was told of and has not answered yet: when.
-    unanswered: BTreeMap<u16, Micros>,
+    /// Sessions whose end the planner was told of and has not answered yet:
+    /// when, and the uplink (sent again to a restarted planner).
+    unanswered: BTreeMap<u16, (Micros, Uplink)>,
+    stats: SatelliteStats,
+    crash: super::Crash,
+}
+
+/// What survives a crash of the satellite gate: its counters.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SatelliteLog {
+    calls: BTreeMap<u16, u64>,
     stats: SatelliteStats,
 }
 
@@ -62,13 +71,14 @@ impl SatelliteGate {
             calls: BTreeMap::new(),
             unanswered: BTreeMap::new(),
             stats: SatelliteStats::default(),
+            crash: Default::default(),
         }
     }
 
     fn open(&mut self, auv: u16, uplink: Uplink, out: &mut Outbox) {
         let end_us = later(out.now.us, self.scenario.params.s_us());
         self.stats.busy_us = later(self.stats.busy_us, self.scenario.params.s_us());
-        self.sessions.insert(auv, Session::Open { end: out.now.schedule(end_us) });
+        self.sessions.insert(auv, Session::Open { end: out.now.schedule(end_us), uplink });
         out.trace("session", || format!("auv:{auv} opens a session until {end_us} µs"));
         out.send(Role::Planner.id(), Body::Uplinked { uplink, session_end_us: end_us });
     }
@@ -78,6 +88,23 @@ impl SatelliteGate {
         self.unanswered.remove(&auv);
         if self.sessions.remove(&auv).is_some() {
             out.trace("session", || format!("auv:{auv} crashed; its session is dropped"));
+        }
+    }
+
+    /// A restarted planner lost the uplinks it held: each open session's
+    /// uplink is sent again, and each session waiting for its answer asks
+    /// again (uplink, then its end).
+    fn planner_restarted(&mut self, out: &mut Outbox) {
+        for (auv, s) in &self.sessions {
+            if let Session::Open { end, uplink } = s {
+                out.send(Role::Planner.id(), Body::Uplinked { uplink: *uplink, session_end_us: end.us });
+                out.trace("resend", || format!("auv:{auv}'s open session to the restarted planner"));
+            }
+        }
+        for (auv, (end, uplink)) in &self.unanswered {
+            out.send(Role::Planner.id(), Body::Uplinked { uplink: *uplink, session_end_us: *end });
+            out.send(Role::Planner.id(), Body::SessionEnd { auv: *auv });
+            out.trace("resend", || format!("auv:{auv}'s unanswered session to the restarted planner"));
         }
     }
 
@@ -123,14 +150,38 @@ impl Federate for SatelliteGate {
         self.calls.clear();
         self.unanswered.clear();
         self.stats = SatelliteStats::default();
+        self.crash = super::Crash::planned(&self.scenario, Role::Satellite, episode);
+    }
+
+    /// A fresh gate: the sessions it carried were lost with the process;
+    /// every AUV still waiting on one calls again on the hello (cost S).
+    fn rejoin(&mut self, episode: u32, out: &mut Outbox) {
+        self.episode = episode;
+        out.trace("rejoined", || "a fresh satellite gate process; AUVs in a session call again".to_string());
+        super::hello(super::team(&self.scenario), out);
+    }
+
+    fn durable_log(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(SatelliteLog { calls: self.calls.clone(), stats: self.stats.clone() }).ok()
+    }
+
+    fn restore(&mut self, log: serde_json::Value) {
+        if let Ok(l) = serde_json::from_value::<SatelliteLog>(log) {
+            self.calls = l.calls;
+            self.stats = l.stats;
+        }
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
+        if self.crash.down(out) {
+            return;
+        }
         for m in inbox {
             match (m.body, Role::of(m.from)) {
                 (Body::SatRequest { uplink }, Role::Auv(auv)) => self.request(auv, uplink, out),
+                (Body::Crashed { .. }, Role::Planner) => self.planner_restarted(out),
                 (Body::Reply { auv, order }, Role::Planner) => {
-                    if let Some(end) = self.unanswered.remove(&auv) {
+                    if let Some((end, _)) = self.unanswered.remove(&auv) {
                         // The line stayed open from the session's end until now.
                         self.stats.busy_us = later(self.stats.busy_us, elapsed(end, out.now.us));
                     }
@@ -146,8 +197,8 @@ impl Federate for SatelliteGate {
             self.sessions.remove(&auv);
             match session {
                 Session::Waiting { uplink, .. } => self.open(auv, uplink, out),
-                Session::Open { .. } => {
-                    self.unanswered.insert(auv, out.now.us);
+                Session::Open { uplink, .. } => {
+                    self.unanswered.insert(auv, (out.now.us, uplink));
                     out.send(Role::Planner.id(), Body::SessionEnd { auv });
                 }
                 Session::Failing { .. } => {
@@ -159,7 +210,7 @@ impl Federate for SatelliteGate {
     }
 
     fn next_event(&self) -> Option<Instant> {
-        self.sessions.values().map(Session::due).min()
+        self.crash.next(self.sessions.values().map(Session::due).min())
     }
 
     fn episode_stats(&self) -> FedStats {

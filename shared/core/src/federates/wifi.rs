@@ -36,6 +36,14 @@ pub struct WifiGate {
     /// Potential links so far in the episode: the counter of the drop stream.
     draws: u64,
     stats: WifiStats,
+    crash: super::Crash,
+}
+
+/// What survives a crash of the wifi gate: its counters.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct WifiLog {
+    draws: u64,
+    stats: WifiStats,
 }
 
 impl WifiGate {
@@ -47,6 +55,7 @@ impl WifiGate {
             recheck: None,
             draws: 0,
             stats: WifiStats::default(),
+            crash: Default::default(),
         }
     }
 
@@ -148,9 +157,32 @@ impl Federate for WifiGate {
         self.recheck = None;
         self.draws = 0;
         self.stats = WifiStats::default();
+        self.crash = super::Crash::planned(&self.scenario, Role::Wifi, episode);
+    }
+
+    /// A fresh gate: its listeners were lost with the process; every AUV
+    /// still listening sends its listen again on the hello.
+    fn rejoin(&mut self, episode: u32, out: &mut Outbox) {
+        self.episode = episode;
+        out.trace("rejoined", || "a fresh wifi gate process; listening AUVs listen again".to_string());
+        super::hello(super::team(&self.scenario), out);
+    }
+
+    fn durable_log(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(WifiLog { draws: self.draws, stats: self.stats.clone() }).ok()
+    }
+
+    fn restore(&mut self, log: serde_json::Value) {
+        if let Ok(l) = serde_json::from_value::<WifiLog>(log) {
+            self.draws = l.draws;
+            self.stats = l.stats;
+        }
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {
+        if self.crash.down(out) {
+            return;
+        }
         for m in inbox {
             match (m.body, Role::of(m.from)) {
                 (Body::Listen { partner, position, until_us }, Role::Auv(me)) => {
@@ -179,10 +211,11 @@ impl Federate for WifiGate {
 
     fn next_event(&self) -> Option<Instant> {
         let expiry = self.listeners.values().map(|l| Instant::new(l.until_us, crate::time::LATE_PHASE)).min();
-        match (expiry, self.recheck) {
+        let own = match (expiry, self.recheck) {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),
-        }
+        };
+        self.crash.next(own)
     }
 
     fn episode_stats(&self) -> FedStats {

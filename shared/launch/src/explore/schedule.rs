@@ -38,7 +38,7 @@ pub struct Space {
 }
 
 /// Processes other than AUVs that the fault plan can restart.
-pub const RESTARTABLE: [&str; 0] = [];
+pub const RESTARTABLE: [&str; 4] = ["ocean", "planner", "wifi", "satellite"];
 
 /// The fault kinds the generator draws from, with a name for the report.
 pub const KINDS: [&str; 9] =

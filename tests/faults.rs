@@ -200,3 +200,114 @@ fn restarts_inside_sessions_listens_and_moves_agree_across_transports() {
         assert_eq!(csv.lines().count(), 3, "both episodes complete: {csv}");
     }
 }
+
+/// The seed-3 noisy mission with R-SATELLITE only: in episode 0, auv:2's
+/// session is open from 22 187.3 s to 22 787.3 s and auv:1's from 22 458.9 s
+/// to 23 058.9 s; auv:1 listens at (1, 5) from 11 059.1 s until auv:2 comes
+/// at 11 078.6 s.
+const SESSIONS: &str =
+    "seed = 3\nepisodes = 2\n[current]\nsd_x = 0.05\nsd_y = 0.05\n[replan]\npolicies = [\"R-SATELLITE\"]\n";
+
+fn restart_of(role: &str, at: f64) -> String {
+    format!("{SESSIONS}[[faults]]\ntarget = \"{role}\"\nkind = \"restart\"\nat = {at}\nepisode = 0\n")
+}
+
+fn team_completions(out: &std::path::Path) -> Vec<String> {
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    csv.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().to_string()).collect()
+}
+
+#[test]
+fn every_process_restarts_and_both_transports_give_the_same_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (role, at) in [("ocean", 700.0), ("planner", 22500.0), ("wifi", 11070.0), ("satellite", 22500.0)] {
+        let text = restart_of(role, at);
+        let prefix = format!("auvsimtest_prestart_{role}_{}_", std::process::id());
+        let ipc = run_scenario(tmp.path(), &format!("{role}-ipc"), &text, &["--prefix", &prefix]);
+        let inproc = run_scenario(tmp.path(), &format!("{role}-inproc"), &text, &["--transport", "inproc"]);
+        let bytes = |d: &std::path::Path| std::fs::read(d.join("episodes.csv")).unwrap();
+        assert_eq!(bytes(&ipc), bytes(&inproc), "{role}");
+        assert_eq!(summary(&ipc)["trace_hash"], summary(&inproc)["trace_hash"], "{role}");
+        assert_eq!(summary(&ipc)["complete"], true, "{role}: the team finishes");
+        assert_eq!(files_with_prefix(&prefix), Vec::<std::path::PathBuf>::new(), "{role}");
+        assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new(), "{role}");
+        assert!(ipc.join(format!("parts/{role}.r1.stats.jsonl")).exists(), "{role}: a fresh process wrote its parts");
+        let trace = std::fs::read_to_string(ipc.join("trace.jsonl")).unwrap();
+        assert!(trace.contains(&format!("\"federate\":\"{role}\",\"event\":\"rejoined\"")), "{role}");
+    }
+}
+
+#[test]
+fn a_restarted_wifi_gate_or_ocean_costs_nothing_when_the_auvs_ask_again() {
+    // The wifi gate dies while auv:1 listens at (1, 5): its listen is lost,
+    // the fresh gate's hello makes it listen again (same deadline), and the
+    // link forms when auv:2 arrives, as without the fault. The ocean dies at
+    // an instant an AUV surfaces: it asks again and gets the same current.
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = run_scenario(tmp.path(), "plain", SESSIONS, &["--transport", "inproc"]);
+    let wifi = run_scenario(tmp.path(), "wifi", &restart_of("wifi", 11070.0), &["--transport", "inproc"]);
+    assert_eq!(team_completions(&wifi), team_completions(&plain));
+    let trace = std::fs::read_to_string(wifi.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("\"event\":\"resend\",\"detail\":\"listen to the restarted wifi\""), "a listen is resent");
+    // The first surfacing of episode 0, to the microsecond.
+    let plain_trace = std::fs::read_to_string(plain.join("trace.jsonl")).unwrap();
+    let line = plain_trace.lines().find(|l| l.contains("\"event\":\"surfaced\"")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(line).unwrap();
+    let at = v["t_us"].as_i64().unwrap() as f64 / 1e6;
+    let ocean = run_scenario(tmp.path(), "ocean", &restart_of("ocean", at), &["--transport", "inproc"]);
+    assert_eq!(team_completions(&ocean), team_completions(&plain));
+    let trace = std::fs::read_to_string(ocean.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("to the restarted ocean"), "the surfacing AUV asks again");
+}
+
+#[test]
+fn a_restarted_satellite_gate_loses_its_sessions_and_the_auvs_call_again() {
+    // Both sessions are open at 22 500 s: the fresh gate has none, the AUVs
+    // call again on its hello and pay S again; episode 1 is untouched.
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = run_scenario(tmp.path(), "plain", SESSIONS, &["--transport", "inproc"]);
+    let sat = run_scenario(tmp.path(), "sat", &restart_of("satellite", 22500.0), &["--transport", "inproc"]);
+    let (p, s) = (team_completions(&plain), team_completions(&sat));
+    assert!(s[0].parse::<f64>().unwrap() > p[0].parse::<f64>().unwrap(), "{s:?} {p:?}");
+    assert_eq!(s[1], p[1]);
+    let trace = std::fs::read_to_string(sat.join("trace.jsonl")).unwrap();
+    assert_eq!(trace.matches("sat_request to the restarted satellite").count(), 2, "both AUVs call again");
+}
+
+#[test]
+fn a_restarted_planner_rebuilds_from_resent_uplinks_and_every_invariant_holds() {
+    // The planner dies with both sessions open: the satellite gate sends
+    // their uplinks again on its hello; no vehicle is released while its
+    // partner can still come, none waits forever (explore --replay checks
+    // every invariant, through the co-sim too).
+    let tmp = tempfile::tempdir().unwrap();
+    for at in [22500.0, 22800.0, 23000.0] {
+        let path = tmp.path().join(format!("planner-{at}.toml"));
+        std::fs::write(&path, restart_of("planner", at)).unwrap();
+        let o = auvsim(&["explore", "--replay", path.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{at}: {}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    }
+    let out = run_scenario(tmp.path(), "p", &restart_of("planner", 22500.0), &["--transport", "inproc"]);
+    let trace = std::fs::read_to_string(out.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("open session to the restarted planner"), "the gate resends the open uplinks");
+}
+
+#[test]
+fn a_restart_with_learned_costs_keeps_the_learned_table() {
+    // The fresh AUV process reads its host's learners back from the durable
+    // log: learned.json and every byte agree across transports.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = "episodes = 24\nseed = 5\n[current]\nsd_x = 0.1\nsd_y = 0.1\n\
+                [replan]\ncost = \"learned\"\nbatch = 4\nexplore_episodes = 12\n\
+                [[faults]]\ntarget = \"auv:1\"\nkind = \"restart\"\nat = 20000\nepisode = 9\n\
+                [[faults]]\ntarget = \"planner\"\nkind = \"restart\"\nat = 17000\nepisode = 10\n";
+    let ipc = run_scenario(tmp.path(), "ipc", text, &[]);
+    let inproc = run_scenario(tmp.path(), "inproc", text, &["--transport", "inproc"]);
+    let bytes = |d: &std::path::Path, f: &str| std::fs::read(d.join(f)).unwrap();
+    assert_eq!(bytes(&ipc, "learned.json"), bytes(&inproc, "learned.json"));
+    assert_eq!(bytes(&ipc, "episodes.csv"), bytes(&inproc, "episodes.csv"));
+    assert_eq!(summary(&ipc)["trace_hash"], summary(&inproc)["trace_hash"]);
+    let file: auvsim_core::learning::LearnedFile = serde_json::from_slice(&bytes(&ipc, "learned.json")).unwrap();
+    let n: u32 = file.cells[&0][&1].arms.values().flatten().map(|a| a.n).sum();
+    assert!(n > 24, "auv:1 learned from the episodes before its restart too: {n} samples");
+}

@@ -21,11 +21,15 @@ import iceoryx2 as iox2
 from . import campaign as campaign_file
 from . import wire
 from .federate import Federate, Outbox
+from .tap import position_of
 
 # Service settings: the same numbers as shared/ipc/src/services.rs (an
 # opener's requirements must not exceed what the creator set).
 QUEUE = 8
 INITIAL_SLICE = 64
+# The tap (shared/ipc/src/tap.rs): at most TAP_SLICE events per sample, in
+# memory allocated once.
+TAP_SLICE = 256
 IDLE_CHECK_MS = 50
 
 
@@ -201,7 +205,9 @@ class Host:
         if self.tracing:
             tap = self._pubsub("auvsim/tap", wire.TapEvent, None, self.n_feds, 8, 64, True)
             self.tap_service = tap
-            self.tap = self._publisher(tap)
+            self.tap = (tap.publisher_builder().initial_max_slice_len(TAP_SLICE)
+                        .allocation_strategy(iox2.AllocationStrategy.Static).create())
+        self.tap_readers = False
 
     def _out(self, to: int):
         if to not in self.outs:
@@ -285,7 +291,7 @@ class Host:
             abandoned = entry.kind == wire.ABANDON
             stats = "Idle" if abandoned else inst.fed.episode_stats()
             self.parts.episode(inst.cell, inst.outbox.episode, stats, inst.outbox.trace_events, abandoned)
-            if self.tap is not None and self.role == "planner":
+            if self.tap_readers and self.role == "planner":
                 self._tap_end(inst, at, abandoned)
             inst.outbox.trace_events = []
             return None
@@ -309,9 +315,13 @@ class Host:
         return report
 
     def _tap_trace(self, inst: _Slot) -> None:
+        if not self.tap_readers:  # nobody reads: nothing to build
+            inst.tapped = len(inst.outbox.trace_events)
+            return
         for e in inst.outbox.trace_events[inst.tapped:]:
+            x, y = position_of(e.detail) or (float("nan"), float("nan"))
             t = wire.TapEvent(t_us=e.t_us, t_micro=e.micro, cell=e.cell, episode=e.episode, fed=e.fed,
-                              kind=wire.TAP_TRACE, x=float("nan"), y=float("nan"))
+                              kind=wire.TAP_TRACE, x=x, y=y)
             t.event[:] = bytes(e.event.encode()[:23]).ljust(24, b"\0")
             t.detail[:] = bytes(e.detail.encode()[:199]).ljust(200, b"\0")
             self.tap_batch.append(t)
@@ -355,6 +365,8 @@ class Host:
                     self._check_message(m)
                     self.mailbox.setdefault(m.slot, []).append(m)
             reports, sent = [], []
+            # Whether anybody reads the tap this round (one read of shared memory).
+            self.tap_readers = self.tap is not None and self.tap_service.dynamic_config.number_of_subscribers > 0
             for entry in entries:
                 at = (entry.at_us, entry.at_micro)
                 inbound = []
@@ -377,9 +389,9 @@ class Host:
                 group = [m for m in sent if m.to == to]
                 if self._send(self._out(to), None, group, wire.WireEnvelope) != 1:
                     raise ProtocolError(f"messages to {wire.role_name(to)} were not delivered (inbox full or gone)")
-            if self.tap is not None and self.tap_batch:
-                self._send(self.tap, None, self.tap_batch, wire.TapEvent)
-                self.tap_batch = []
+            for k in range(0, len(self.tap_batch), TAP_SLICE):
+                self._send(self.tap, None, self.tap_batch[k:k + TAP_SLICE], wire.TapEvent)
+            self.tap_batch = []
             if self.parts.dirty:
                 self.parts.flush()
             if header.delay_us > 0:

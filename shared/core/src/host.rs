@@ -9,8 +9,16 @@ use crate::federates;
 use crate::ids::Role;
 use crate::learning::{CellLearner, CostTable};
 use crate::msg::Envelope;
+use crate::scenario::Scenario;
 use crate::stats::FedStats;
 use std::sync::Arc;
+
+/// Builds the federate that plays a role in a cell's scenario. It is called
+/// when a slot begins an episode of another cell than its last one, and for a
+/// rejoin: never per message. [`RoleHost::new`] uses [`federates::build`], the
+/// built-ins; [`RoleHost::with_factory`] takes a federate written elsewhere
+/// (examples/rust-federate).
+pub type Factory = Box<dyn Fn(Role, Arc<Scenario>) -> Box<dyn Federate>>;
 
 /// A finished episode as one federate saw it.
 #[derive(Debug)]
@@ -19,6 +27,8 @@ pub struct Finished {
     pub episode: u32,
     pub stats: FedStats,
     pub trace: Vec<TraceEvent>,
+    /// Its vehicle track points (an AUV's, in traced episodes).
+    pub tracks: Vec<crate::tracks::TrackPoint>,
     /// The episode failed (`Abandon`): only its trace so far counts.
     pub abandoned: bool,
 }
@@ -43,6 +53,7 @@ struct Instance {
 pub struct RoleHost {
     role: Role,
     campaign: Arc<Campaign>,
+    factory: Factory,
     slots: Vec<Option<Instance>>,
     /// Per cell with `learned` costs: this AUV's learner (shared by its slots).
     learners: std::collections::BTreeMap<u32, CellLearner>,
@@ -52,9 +63,30 @@ pub struct RoleHost {
     durable: std::collections::BTreeMap<u16, serde_json::Value>,
 }
 
+/// What survives a restarted process (see [`RoleHost::durable_state`]).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct DurableState {
+    pub logs: std::collections::BTreeMap<u16, serde_json::Value>,
+    pub learners: std::collections::BTreeMap<u32, CellLearner>,
+}
+
 impl RoleHost {
+    /// The host of a built-in federate ([`federates::build`]).
     pub fn new(role: Role, campaign: Arc<Campaign>) -> Self {
-        RoleHost { role, campaign, slots: Vec::new(), learners: Default::default(), durable: Default::default() }
+        // A function item is zero-sized: boxing it allocates nothing.
+        Self::with_factory(role, campaign, Box::new(federates::build))
+    }
+
+    /// The host of the federates `factory` builds (one per slot and cell).
+    pub fn with_factory(role: Role, campaign: Arc<Campaign>, factory: Factory) -> Self {
+        RoleHost {
+            role,
+            campaign,
+            factory,
+            slots: Vec::new(),
+            learners: Default::default(),
+            durable: Default::default(),
+        }
     }
 
     /// This AUV's learner for a cell with `learned` costs.
@@ -66,15 +98,19 @@ impl RoleHost {
         Some(self.learners.entry(cell).or_insert_with(|| CellLearner::new(start)))
     }
 
-    /// The durable logs of crashed federates, by slot (written to disk by a
-    /// process before the clock replaces it).
-    pub fn durable_logs(&self) -> &std::collections::BTreeMap<u16, serde_json::Value> {
-        &self.durable
+    /// What this process leaves on disk when the fault plan restarts one of
+    /// its federates: the durable logs of crashed federates by slot, and the
+    /// learners of `learned` costs (over iceoryx2 the fresh process reads it
+    /// back with [`RoleHost::set_durable_state`]; in process the host
+    /// simply lives on).
+    pub fn durable_state(&self) -> DurableState {
+        DurableState { logs: self.durable.clone(), learners: self.learners.clone() }
     }
 
-    /// Hands a fresh process the durable logs its predecessor left.
-    pub fn set_durable_logs(&mut self, logs: std::collections::BTreeMap<u16, serde_json::Value>) {
-        self.durable = logs;
+    /// Hands a fresh process what its predecessor left on disk.
+    pub fn set_durable_state(&mut self, state: DurableState) {
+        self.durable = state.logs;
+        self.learners = state.learners;
     }
 
     /// The learned tables, every finished episode applied (for `learned.json`).
@@ -108,11 +144,12 @@ impl RoleHost {
         match entry.kind {
             GrantKind::Begin { cell, episode } => {
                 let scenario = &self.campaign.cell(cell).scenario;
+                let traced = scenario.traces(episode);
                 let reuse = matches!(&self.slots[s], Some(i) if i.cell == cell);
                 if !reuse {
                     self.slots[s] = Some(Instance {
                         cell,
-                        fed: federates::build(self.role, scenario.clone()),
+                        fed: (self.factory)(self.role, scenario.clone()),
                         outbox: Outbox::new(me, entry.slot, scenario.trace),
                         tapped: 0,
                     });
@@ -125,6 +162,7 @@ impl RoleHost {
                 }
                 inst.outbox.begin_episode(cell, episode);
                 inst.tapped = 0;
+                inst.outbox.tracing = traced;
                 inst.fed.begin_episode(episode, &mut inst.outbox);
             }
             GrantKind::Rejoin { cell, episode } => {
@@ -133,11 +171,12 @@ impl RoleHost {
                 let scenario = &self.campaign.cell(cell).scenario;
                 let mut inst = Instance {
                     cell,
-                    fed: federates::build(self.role, scenario.clone()),
+                    fed: (self.factory)(self.role, scenario.clone()),
                     outbox: Outbox::new(me, entry.slot, scenario.trace),
                     tapped: 0,
                 };
                 inst.outbox.begin_episode(cell, episode);
+                inst.outbox.tracing = scenario.traces(episode);
                 inst.outbox.now = entry.at;
                 if let Some(log) = self.durable.remove(&entry.slot) {
                     inst.fed.restore(log);
@@ -166,6 +205,7 @@ impl RoleHost {
                     episode: inst.outbox.episode,
                     stats: inst.fed.episode_stats(),
                     trace: std::mem::take(&mut inst.outbox.trace),
+                    tracks: std::mem::take(&mut inst.outbox.tracks),
                     abandoned: false,
                 });
             }
@@ -175,6 +215,7 @@ impl RoleHost {
                     episode: inst.outbox.episode,
                     stats: FedStats::Idle,
                     trace: std::mem::take(&mut inst.outbox.trace),
+                    tracks: std::mem::take(&mut inst.outbox.tracks),
                     abandoned: true,
                 });
             }

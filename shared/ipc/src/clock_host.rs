@@ -302,7 +302,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     clock.traffic.clock_rounds = clock.scheduler.clock_rounds;
     let report = ClockReport {
         traffic: clock.traffic,
-        round_latency_us: percentiles(&mut clock.latencies),
+        round_latency_us: clock.rounds_hist.percentiles(),
         in_flight: clock.in_flight,
         timing: Some(busy_wait.report("clock")),
         round_histogram: clock.rounds_hist,
@@ -310,6 +310,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
         failed_episode: clock.failed_episode,
     };
     write_clock_report(&args.run_dir, &report)?;
+    clock.timeline.write(&crate::parts::timeline_path(&args.run_dir, None, 0), "clock")?;
     outcome.and(ended)
 }
 
@@ -321,7 +322,6 @@ struct Clock<'c> {
     /// Federates lost for good (never granted again).
     dead: FedMask,
     traffic: Traffic,
-    latencies: Vec<f64>,
     rounds_hist: auvsim_core::timing::LatencyHistogram,
     pacer: Option<Pacer>,
     cell_left: Vec<u32>,
@@ -335,6 +335,7 @@ struct Clock<'c> {
     failed_episode: Option<(u32, u32)>,
     /// Reused buffer of a round's grant entries in wire form.
     wire: Vec<WireGrantEntry>,
+    timeline: crate::timeline::Recorder,
 }
 
 impl<'c> Clock<'c> {
@@ -353,7 +354,6 @@ impl<'c> Clock<'c> {
             in_flight,
             dead: 0,
             traffic: Traffic::default(),
-            latencies: Vec::new(),
             rounds_hist: Default::default(),
             pacer: args.rt_factor.map(Pacer::new),
             cell_left: campaign.cells.iter().map(|c| c.runs()).collect(),
@@ -363,6 +363,7 @@ impl<'c> Clock<'c> {
             has_wall_faults: campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty()),
             failed_episode: None,
             wire: Vec::new(),
+            timeline: crate::timeline::Recorder::new(campaign.tracing(), 0),
         }
     }
 
@@ -406,7 +407,6 @@ impl<'c> Clock<'c> {
             let t0 = std::time::Instant::now();
             self.exchange(&round, number, ports, watch, round_budget)?;
             let us = t0.elapsed().as_secs_f64() * 1e6;
-            self.latencies.push(us);
             self.rounds_hist.add(us);
             for fed in &round.lost {
                 // Killed only now, after the round: its process has flushed
@@ -435,6 +435,7 @@ impl<'c> Clock<'c> {
         watch: &mut Watch,
         budget: Duration,
     ) -> anyhow::Result<()> {
+        let t0 = crate::timeline::monotonic_us();
         let mut woken: FedMask = 0;
         let mut latest = auvsim_core::time::Instant::ZERO;
         for (k, entries) in round.entries.iter().enumerate() {
@@ -446,13 +447,16 @@ impl<'c> Clock<'c> {
             self.traffic.count("grant", entries.len() as u64);
             self.wire.clear();
             self.wire.extend(entries.iter().map(codec::encode_entry));
+            self.timeline.flow("grant", crate::timeline::flow_id(number, k as u16, false), true);
             ports.grant(GrantHeader::round(number, self.delays[k]), &self.wire, FedId(k as u16))?;
         }
         let at = format!("{:.6} s", latest.secs());
         let mut reports = 0u64;
         let scheduler = &mut self.scheduler;
+        let timeline = &mut self.timeline;
         let team = ports.team;
         ports.collect(woken, number, &at, budget, watch, false, &mut |from, answers| {
+            timeline.flow("report", crate::timeline::flow_id(number, from.0, true), false);
             // One report per entry that asks for one, in the entries' order.
             let mut asked = round.entries[from.index()].iter().filter(|e| e.kind.reports());
             let n_asked = asked.clone().count();
@@ -477,6 +481,8 @@ impl<'c> Clock<'c> {
             Ok(())
         })?;
         self.traffic.count("done", reports);
+        let args = serde_json::json!({ "woken": woken.count_ones(), "reports": reports, "at": at });
+        self.timeline.span(format!("round {number}"), "round", t0, crate::timeline::monotonic_us(), args);
         Ok(())
     }
 
@@ -587,14 +593,10 @@ impl Pacer {
     }
 }
 
-/// p50, p90, p99 and max of wall-clock samples.
+/// p50, p90, p99 and max of wall-clock samples, read off the same HDR
+/// record as every other percentile the project prints.
 pub fn percentiles(xs: &mut [f64]) -> Option<[f64; 4]> {
-    if xs.is_empty() {
-        return None;
-    }
-    xs.sort_by(f64::total_cmp);
-    let at = |p: f64| xs[((xs.len() - 1) as f64 * p).round() as usize];
-    Some([at(0.5), at(0.9), at(0.99), xs[xs.len() - 1]])
+    auvsim_core::timing::LatencyHistogram::of(xs).percentiles()
 }
 
 /// Names of this run's iceoryx2 nodes whose process has died.

@@ -12,9 +12,11 @@ use super::wire::{DoneHeader, GrantHeader, WireEnvelope, WireGrantEntry, WireRep
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{GrantEntry, GrantKind};
-use auvsim_core::host::{Applied, Mailbox, RoleHost};
+use auvsim_core::federate::Federate;
+use auvsim_core::host::{Applied, Factory, Mailbox, RoleHost};
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::msg::Envelope;
+use auvsim_core::scenario::Scenario;
 use iceoryx2::port::publisher::Publisher;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -54,8 +56,46 @@ pub fn process_main() {
     }
 }
 
-/// Runs one federate process until the clock says shut down.
+/// The whole `main` of a process that plays a federate written outside this
+/// workspace: `factory` builds it (examples/rust-federate). Parses the
+/// launcher's arguments; exits 1 with the reason on failure.
+///
+/// ```no_run
+/// # struct MyOcean;
+/// # impl MyOcean { fn new(_: std::sync::Arc<auvsim_core::scenario::Scenario>) -> Self { MyOcean } }
+/// # impl auvsim_core::federate::Federate for MyOcean {
+/// #     fn begin_episode(&mut self, _: u32, _: &mut auvsim_core::federate::Outbox) {}
+/// #     fn advance(&mut self, _: &[auvsim_core::msg::Envelope], _: &mut auvsim_core::federate::Outbox) {}
+/// #     fn next_event(&self) -> Option<auvsim_core::time::Instant> { None }
+/// #     fn episode_stats(&self) -> auvsim_core::stats::FedStats { auvsim_core::stats::FedStats::Idle }
+/// # }
+/// fn main() {
+///     auvsim_ipc::federate_host::process_main_with(|_role, scenario| Box::new(MyOcean::new(scenario)));
+/// }
+/// ```
+pub fn process_main_with(factory: impl Fn(Role, Arc<Scenario>) -> Box<dyn Federate> + 'static) {
+    let args = <FederateArgs as clap::Parser>::parse();
+    main_with(&args, factory)
+}
+
+/// [`process_main_with`] for a program that parsed the arguments itself
+/// (with flags of its own: `#[command(flatten)] FederateArgs`).
+pub fn main_with(args: &FederateArgs, factory: impl Fn(Role, Arc<Scenario>) -> Box<dyn Federate> + 'static) {
+    crate::logging::init();
+    if let Err(e) = run_with(args, Box::new(factory)) {
+        eprintln!("error: {} process: {e:#}", args.role);
+        std::process::exit(1);
+    }
+}
+
+/// Runs one built-in federate process until the clock says shut down.
 pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
+    run_with(args, Box::new(auvsim_core::federates::build))
+}
+
+/// Runs one process of the federates `factory` builds until the clock says
+/// shut down.
+pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let campaign = Arc::new(Campaign::load(&args.run_dir.join("campaign.json"))?);
     let role = args.role;
     let me = role.id();
@@ -79,7 +119,7 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     let done_event = sizing.done_event(&node)?;
     let done_notifier = done_event.notifier_builder().create().ctx("done notifier")?;
     let mut tap = match campaign.tracing() {
-        true => Some(TapWriter::create(&crate::tap::service(&node, sizing.n_feds)?)?),
+        true => Some(TapWriter::create(crate::tap::service(&node, sizing.n_feds)?)?),
         false => None,
     };
     let n_auvs = campaign.max_auvs() as u16;
@@ -90,12 +130,12 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
 
     // Publishers to other inboxes, made on first use.
     let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
-    let mut host = RoleHost::new(role, campaign.clone());
+    let mut host = RoleHost::with_factory(role, campaign.clone(), factory);
     let durable = crate::parts::durable_path(&args.run_dir, role);
     if args.incarnation > 0 {
         // What the process this one replaces left on disk when it crashed.
         if let Ok(bytes) = std::fs::read(&durable) {
-            host.set_durable_logs(serde_json::from_slice(&bytes).ctx("durable log")?);
+            host.set_durable_state(serde_json::from_slice(&bytes).ctx("durable log")?);
         }
     }
     let mut mailbox = Mailbox::default();
@@ -118,6 +158,8 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
     report(HELLO_ROUND, &[])?;
 
     let busy_wait = crate::wall::BusyWait::default();
+    let mut timeline = crate::timeline::Recorder::new(campaign.tracing(), me.0 as u32 + 1);
+    let mut wait_from = crate::timeline::monotonic_us();
     let mut entries: Vec<GrantEntry> = Vec::new();
     let mut reports = Vec::new();
     let mut sent: Vec<Envelope> = Vec::new();
@@ -153,10 +195,15 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
                 parts.learned(&host.learned_tables())?;
             }
             traffic.timing = Some(busy_wait.report(&role.to_string()));
+            timeline
+                .write(&crate::parts::timeline_path(&args.run_dir, Some(role), args.incarnation), &role.to_string())?;
             parts.finish(&traffic)?;
             report(header.round, &[])?;
             return Ok(());
         }
+        let busy_from = crate::timeline::monotonic_us();
+        timeline.span("wait", "wait", wait_from, busy_from, serde_json::Value::Null);
+        timeline.flow("grant", crate::timeline::flow_id(header.round, me.0, false), false);
         while let Some(sample) = inbox.receive().ctx("receive inbox")? {
             for w in sample.payload() {
                 // Validated on receipt: a federate written elsewhere may send anything.
@@ -167,6 +214,9 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             }
         }
         reports.clear();
+        if let Some(tap) = &mut tap {
+            tap.begin_round();
+        }
         for entry in &entries {
             let inbound = match entry.kind {
                 GrantKind::Advance | GrantKind::Rejoin { .. } => mailbox.take_due(entry.slot, entry.at),
@@ -185,10 +235,10 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             }
             match host.apply(entry, &inbound, &mut sent) {
                 Applied::Reported(r) => {
-                    if r.restart && !host.durable_logs().is_empty() {
+                    if r.restart {
                         // Before the report: the clock replaces this process next.
                         let tmp = durable.with_extension("json.tmp");
-                        std::fs::write(&tmp, serde_json::to_vec(host.durable_logs())?).ctx("write durable log")?;
+                        std::fs::write(&tmp, serde_json::to_vec(&host.durable_state())?).ctx("write durable log")?;
                         std::fs::rename(&tmp, &durable).ctx("write durable log")?;
                     }
                     reports.push(codec::encode_report(&r));
@@ -230,6 +280,10 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
             // The fault plan's `slow`: wall time only, never a result.
             std::thread::sleep(Duration::from_micros(header.delay_us));
         }
+        timeline.flow("report", crate::timeline::flow_id(header.round, me.0, true), true);
         report(header.round, &reports)?;
+        wait_from = crate::timeline::monotonic_us();
+        let args = serde_json::json!({ "entries": entries.len(), "reports": reports.len() });
+        timeline.span(format!("round {}", header.round), "busy", busy_from, wait_from, args);
     }
 }

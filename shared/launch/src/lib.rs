@@ -3,9 +3,12 @@
 
 pub mod experiment;
 pub mod explore;
+pub mod mission;
 pub mod output;
 pub mod signals;
+pub mod stamp;
 pub mod supervisor;
+pub mod watch;
 
 use auvsim_core::campaign::Campaign;
 use auvsim_core::scenario::Scenario;
@@ -40,7 +43,7 @@ pub const EXIT_BAD_INPUT: i32 = 2;
 pub const MAX_THREADS: usize = 256;
 /// Episodes per launch; their records are held until the outputs are written.
 pub const MAX_EPISODES: u64 = 10_000_000;
-/// Episodes per launch with `trace.jsonl` (every event is held until written).
+/// Traced episodes per launch (`trace.jsonl`, `tracks.csv`: every event is held until written).
 pub const MAX_TRACED_EPISODES: u64 = 200_000;
 /// Round budget bounds, ms.
 pub const ROUND_TIMEOUT_MS: std::ops::RangeInclusive<u64> = 10..=3_600_000;
@@ -78,6 +81,10 @@ pub enum Command {
         /// The run's out folder (holds campaign.json, scenario.toml and parts/).
         dir: PathBuf,
     },
+    /// Print a running co-sim's live tap, one line per event, until it ends.
+    Watch(watch::WatchArgs),
+    /// Draw the mission map of a traced episode (PNG and SVG) from a run's tracks.csv.
+    Show(mission::ShowArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -112,7 +119,7 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
     #[command(flatten)]
     pub exec: ExecArgs,
-    /// Do not write trace.jsonl.
+    /// Do not write trace.jsonl, tracks.csv, the mission map and replay.html.
     #[arg(long)]
     pub no_trace: bool,
     /// Print only the out folder.
@@ -275,6 +282,16 @@ pub fn execute(
             (out, Vec::new(), failure)
         }
         Transport::Iceoryx2 => {
+            // Where `auvsim watch DIR` finds the run, for as long as it runs.
+            let prefix_file = watch::PrefixFile::write(dir, &prefix)
+                .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
+            if !quiet {
+                eprintln!(
+                    "co-sim in {}, iceoryx2 prefix {prefix} (watch it: auvsim watch {})",
+                    dir.display(),
+                    dir.display()
+                );
+            }
             let opts = CoSimOptions {
                 prefix,
                 wait: exec.wait,
@@ -289,6 +306,8 @@ pub fn execute(
                 Progress::Episode => bar.inc(1),
                 Progress::Cell(_) => cell_finished(&bar),
             });
+            // The run's shared memory is gone: so is the way to watch it.
+            drop(prefix_file);
             let mut processes = vec!["clock".to_string()];
             processes.extend(auvsim_core::ids::Role::all(n_auvs).iter().map(|r| match external.get(&r.to_string()) {
                 Some(command) => format!("{r} (outside: {command})"),
@@ -299,6 +318,14 @@ pub fn execute(
                 message: f.message,
             });
             let out = parts::collect(dir, campaign).map_err(|e| failed(format!("cannot read the run's parts: {e}")))?;
+            // Wall time only (docs/TIMING.md): the processes' spans, for Perfetto.
+            let stamp = serde_json::to_value(stamp::stamp()).expect("plain data");
+            match auvsim_ipc::timeline::merge(&parts::parts_dir(dir), stamp) {
+                Ok(Some(json)) => output::write_atomic(&dir.join("timeline.json"), &json)
+                    .map_err(|e| failed(format!("cannot write timeline.json: {e}")))?,
+                Ok(None) => {}
+                Err(e) => eprintln!("warning: no timeline.json: {e}"),
+            }
             (out, processes, failure)
         }
     };
@@ -354,14 +381,15 @@ pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
 /// Refuses a campaign too large to hold its results in memory.
 pub fn check_size(campaign: &Campaign) -> Result<(), Failure> {
     let episodes = campaign.episodes();
-    let (limit, what) = if campaign.tracing() {
-        (MAX_TRACED_EPISODES, "with the trace on (`--no-trace` or `[run] trace = false` allows more)")
+    let traced = campaign.traced_episodes();
+    let (n, limit, what) = if traced > MAX_TRACED_EPISODES {
+        (traced, MAX_TRACED_EPISODES, "with the trace on (`--no-trace` or `[run] trace = false` allows more)")
     } else {
-        (MAX_EPISODES, "per launch")
+        (episodes, MAX_EPISODES, "per launch")
     };
-    if episodes > limit {
+    if n > limit {
         return Err(bad_input(format!(
-            "episodes: {episodes} asked for, at most {limit} {what}; split the campaign into several launches (seeds or --shard)"
+            "episodes: {n} asked for, at most {limit} {what}; split the campaign into several launches (seeds or --shard)"
         )));
     }
     Ok(())
@@ -453,6 +481,8 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Merge(args) => experiment::merge(args),
         Command::Explore(args) => explore::run(args, &interrupted),
         Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
+        Command::Watch(args) => watch::watch(args, &interrupted),
+        Command::Show(args) => mission::show(args).map(|(png, svg)| println!("{}\n{}", png.display(), svg.display())),
     };
     match result {
         Ok(()) => 0,

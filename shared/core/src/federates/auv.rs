@@ -16,6 +16,7 @@ use crate::rng::{stream, Purpose};
 use crate::scenario::Scenario;
 use crate::stats::{AuvStats, FedStats};
 use crate::time::{later, Instant, Micros};
+use crate::tracks::{Mode, Track, TrackActivity, TrackEvent};
 use glam::DVec2;
 use rand::Rng;
 use std::collections::VecDeque;
@@ -125,6 +126,8 @@ pub struct Auv {
     /// The paper's C / C_ID: the partner of the link formed by the last CONNECT.
     link: Partners,
     surfacings: u32,
+    /// Where the current YOYO leg was headed (for the track's displacement).
+    leg_target: DVec2,
     star_draws: u64,
     /// When the fault plan restarts this AUV's process in this episode, until it has.
     crash_at: Option<Micros>,
@@ -151,6 +154,7 @@ impl Auv {
             recovery: None,
             link: Partners::NONE,
             surfacings: 0,
+            leg_target: DVec2::ZERO,
             star_draws: 0,
             crash_at: None,
             last_request: [None; 3],
@@ -163,6 +167,27 @@ impl Auv {
     /// This AUV's part of the team plan.
     fn steps(&self) -> &[Step] {
         self.scenario.plan.steps(self.id)
+    }
+
+    /// Who commands the vehicle now (for its track).
+    fn mode(&self) -> Mode {
+        match &self.recovery {
+            None => Mode::Plan,
+            Some(r) => match r.source {
+                Source::Policy(k) => Mode::Policy(k),
+                Source::Planner { .. } => Mode::Planner,
+            },
+        }
+    }
+
+    /// Records a track point with the vehicle's position, `activity` and
+    /// mode; `edit` fills in the event's own fields. Only when tracing.
+    fn mark(&self, out: &mut Outbox, event: TrackEvent, activity: TrackActivity, edit: impl FnOnce(&mut Track)) {
+        out.track(|| {
+            let mut t = Track::at(self.id, event, activity, self.mode(), self.pos);
+            edit(&mut t);
+            t
+        });
     }
 
     fn current_task(&self) -> Task {
@@ -207,6 +232,7 @@ impl Auv {
                 self.activity = Activity::Done;
                 self.stats.completion_us = Some(out.now.us);
                 out.trace("end", || format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y));
+                self.mark(out, TrackEvent::End, TrackActivity::Done, |_| {});
                 Started::Waiting
             }
             Task::Move { to, submerged } => {
@@ -221,9 +247,16 @@ impl Auv {
                 let verb = if submerged { "yoyo" } else { "goto" };
                 out.trace(verb, || format!("to ({}, {}), {km:.6} km, {:.6} s", to.x, to.y, dt as f64 / 1e6));
                 self.activity = Activity::Moving { to, submerged };
+                let (event, activity) = if submerged {
+                    (TrackEvent::Dive, TrackActivity::Diving)
+                } else {
+                    (TrackEvent::Transit, TrackActivity::Transit)
+                };
+                self.mark(out, event, activity, |t| t.to = Some([to.x, to.y]));
                 if dt == 0 && !submerged {
                     self.pos = to;
                     self.activity = Activity::Idle;
+                    self.mark(out, TrackEvent::Arrived, TrackActivity::Surfaced, |_| {});
                     return Started::Inline(Outcome::Completed);
                 }
                 self.timer = Some(out.now.schedule(later(out.now.us, dt)));
@@ -236,6 +269,10 @@ impl Auv {
                 out.trace("connect", || {
                     format!("listening for {} until {:.6} s", partner.names(), until_us as f64 / 1e6)
                 });
+                self.mark(out, TrackEvent::Listen, TrackActivity::Listening, |t| {
+                    t.partner = partner.bits;
+                    t.until_us = Some(until_us);
+                });
                 self.request(Role::Wifi, Body::Listen { partner, position: self.pos.into(), until_us }, out);
                 Started::Waiting
             }
@@ -243,6 +280,7 @@ impl Auv {
                 self.activity = Activity::Satellite;
                 let uplink = self.uplink();
                 out.trace("satellite", || "session opened".to_string());
+                self.mark(out, TrackEvent::Satellite, TrackActivity::Satellite, |_| {});
                 self.request(Role::Satellite, Body::SatRequest { uplink }, out);
                 Started::Waiting
             }
@@ -252,6 +290,7 @@ impl Auv {
                 }
                 self.activity = Activity::Holding;
                 self.timer = Some(out.now.schedule(t));
+                self.mark(out, TrackEvent::Hold, TrackActivity::Holding, |p| p.until_us = Some(t));
                 Started::Waiting
             }
         }
@@ -304,6 +343,7 @@ impl Auv {
                     stage: 2,
                 };
                 out.trace("rationale_failed", || format!("CANCONNECT({j}): no link within W (stage 2)"));
+                self.mark_failure(&failure, out);
                 self.algorithm1(failure, out);
             }
             _ => self.check_rationales(step, out),
@@ -382,6 +422,7 @@ impl Auv {
                         self.pos.distance(f.target)
                     )
                 });
+                self.mark_failure(&f, out);
                 self.algorithm1(f, out);
                 return;
             }
@@ -473,6 +514,10 @@ impl Auv {
         r.source = Source::Policy(kind);
         self.stats.count_policy(kind);
         out.trace("policy", || format!("running {}", kind.name()));
+        self.mark(out, TrackEvent::Policy, TrackActivity::Surfaced, |t| {
+            t.to = Some([input.target.x, input.target.y]);
+            t.partner = input.partner.bits;
+        });
     }
 
     fn finish_recovery_op(&mut self, outcome: Outcome, out: &mut Outbox) {
@@ -485,6 +530,7 @@ impl Auv {
             Outcome::Reply(Order::Failed) => {
                 // No reply reached the AUV: the rationale still fails; start again.
                 out.trace("rationale_failed", || format!("{}: the satellite session failed", f.kind.name()));
+                self.mark_failure(&f, out);
                 return self.algorithm1(f, out);
             }
             Outcome::Reply(order) => {
@@ -505,6 +551,7 @@ impl Auv {
                 r.program = program;
                 r.op = 0;
                 r.source = Source::Planner { completes };
+                self.mark(out, TrackEvent::Orders, TrackActivity::Surfaced, |_| {});
                 return;
             }
             _ => {}
@@ -526,6 +573,7 @@ impl Auv {
             Source::Planner { completes: true } => self.recovered(out),
             Source::Planner { completes: false } => {
                 out.trace("rationale_failed", || format!("{}: planner-ordered CONNECT timed out", f.kind.name()));
+                self.mark_failure(&f, out);
                 self.algorithm1(f, out);
             }
             Source::Policy(kind) => {
@@ -547,6 +595,15 @@ impl Auv {
             format!("{} holds; plan resumes at step {}", r.failure.kind.name(), r.failure.resume)
         });
         self.pc = r.failure.resume;
+        self.mark(out, TrackEvent::Recovered, TrackActivity::Surfaced, |_| {});
+    }
+
+    /// The track point of a failing rationale: its target P and partner.
+    fn mark_failure(&self, f: &RationaleFailure, out: &mut Outbox) {
+        self.mark(out, TrackEvent::RationaleFailed, TrackActivity::Surfaced, |t| {
+            t.to = Some([f.target.x, f.target.y]);
+            t.partner = f.partner.bits;
+        });
     }
 
     /// Where the hull is now: on a move, the point reached along its leg.
@@ -605,8 +662,21 @@ impl Auv {
                 self.stats.surfaced_km -= unflown;
             }
         }
+        // A CONNECT whose link has formed is complete for the partners (they
+        // finish it c_w later without this AUV), so it is complete in the log
+        // too: the fresh process goes on after it instead of waiting at P for
+        // partners that have left (explore: tests/regressions/restart-while-linked.toml).
+        let step = match (self.activity, &self.recovery) {
+            (Activity::Linked { partner }, Some(r))
+                if r.failure.kind == RationaleKind::CanConnect && partner.covers(r.failure.partner) =>
+            {
+                r.failure.resume
+            }
+            (Activity::Linked { .. }, None) => (self.pc + 1).min(self.steps().len().saturating_sub(1)),
+            _ => self.pc,
+        };
         let log = MissionLog {
-            step: self.pc as u32,
+            step: step as u32,
             position: position.into(),
             surfacings: self.surfacings,
             star_draws: self.star_draws as u32,
@@ -663,6 +733,7 @@ impl Auv {
         self.stats.submerged_km = log.submerged_km;
         self.activity = Activity::Idle;
         out.trace("rejoined", || format!("resuming step {} at ({:.6}, {:.6})", self.pc, self.pos.x, self.pos.y));
+        self.mark(out, TrackEvent::Rejoined, TrackActivity::Surfaced, |_| {});
         self.run(out);
     }
 
@@ -674,16 +745,25 @@ impl Auv {
             (Body::Surfaced { position }, Activity::Surfacing) => {
                 self.pos = position.into();
                 out.trace("surfaced", || format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y));
+                let d = self.pos - self.leg_target;
+                self.mark(out, TrackEvent::Surfaced, TrackActivity::Surfaced, |t| t.displaced = Some([d.x, d.y]));
                 Outcome::Completed
             }
             (Body::Linked { partner, complete_us }, Activity::Listening) => {
                 self.link = partner;
                 self.activity = Activity::Linked { partner };
                 self.timer = Some(out.now.schedule(complete_us));
+                self.mark(out, TrackEvent::Linked, TrackActivity::Linked, |t| t.partner = partner.bits);
                 return;
             }
-            (Body::ListenExpired { .. }, Activity::Listening) => Outcome::Expired,
-            (Body::Reply { order, .. }, Activity::Satellite) => Outcome::Reply(order),
+            (Body::ListenExpired { .. }, Activity::Listening) => {
+                self.mark(out, TrackEvent::ListenExpired, TrackActivity::Surfaced, |_| {});
+                Outcome::Expired
+            }
+            (Body::Reply { order, .. }, Activity::Satellite) => {
+                self.mark(out, TrackEvent::SessionEnd, TrackActivity::Surfaced, |_| {});
+                Outcome::Reply(order)
+            }
             (Body::Reply { order, .. }, Activity::Rejoining) => return self.rejoined(order, out),
             (body, activity) => {
                 out.trace("unexpected", || format!("{} while {activity:?}", body.name()));
@@ -700,6 +780,12 @@ impl Auv {
             Activity::Moving { to, submerged: true } => {
                 self.surfacings += 1;
                 self.activity = Activity::Surfacing;
+                self.leg_target = to;
+                out.track(|| {
+                    let mut t = Track::at(self.id, TrackEvent::Surfacing, TrackActivity::Surfacing, self.mode(), to);
+                    t.to = Some([to.x, to.y]);
+                    t
+                });
                 let dive_us = self.scenario.params.travel_us(self.pos.distance(to));
                 self.request(
                     Role::Ocean,
@@ -710,13 +796,18 @@ impl Auv {
             }
             Activity::Moving { to, submerged: false } => {
                 self.pos = to;
+                self.mark(out, TrackEvent::Arrived, TrackActivity::Surfaced, |_| {});
                 Outcome::Completed
             }
             Activity::Linked { partner } => {
                 out.trace("connected", || format!("CONNECT with {} complete", partner.names()));
+                self.mark(out, TrackEvent::Connected, TrackActivity::Surfaced, |t| t.partner = partner.bits);
                 Outcome::Linked(partner)
             }
-            Activity::Holding => Outcome::Completed,
+            Activity::Holding => {
+                self.mark(out, TrackEvent::Released, TrackActivity::Surfaced, |_| {});
+                Outcome::Completed
+            }
             other => {
                 out.trace("unexpected", || format!("timer while {other:?}"));
                 return;
@@ -755,6 +846,7 @@ impl Federate for Auv {
         self.costs = costs;
         self.episode = episode;
         self.crash_at = self.scenario.restart_at(episode, id);
+        self.mark(out, TrackEvent::Start, TrackActivity::Surfaced, |_| {});
         self.run(out);
     }
 
@@ -780,6 +872,17 @@ impl Federate for Auv {
 
     fn set_costs(&mut self, table: Arc<CostTable>) {
         self.costs = Some(table);
+    }
+
+    /// With `learned` costs, the policy outcomes of this episode so far are
+    /// kept in non-volatile memory: a restarted AUV still learns from them
+    /// (the learned table itself lives in the host, docs/FAULTS.md).
+    fn durable_log(&self) -> Option<serde_json::Value> {
+        self.costs.as_ref().and_then(|_| serde_json::to_value(&self.experience).ok())
+    }
+
+    fn restore(&mut self, log: serde_json::Value) {
+        self.experience = serde_json::from_value(log).unwrap_or_default();
     }
 
     fn take_experience(&mut self) -> Vec<Experience> {

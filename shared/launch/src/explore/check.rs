@@ -15,13 +15,14 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 /// The invariants, by name (the report lists them; a violation names one).
-pub const INVARIANTS: [(&str, &str); 12] = [
+pub const INVARIANTS: [(&str, &str); 13] = [
     ("valid-schedule", "the generated fault plan is accepted by the scenario checks"),
     ("no-panic", "no federate, host or scheduler panics"),
     ("no-livelock", "the run never passes run.max_sim_time_s (simulated time stays bounded)"),
     ("named-failure", "a run that fails ends with a failure the fault plan explains: `abort` after a kill, or every vehicle killed"),
     ("reaches-end", "every vehicle that is not lost reaches END in every finished episode"),
     ("loss-explained", "a vehicle is lost only in or after the episode of a kill of it"),
+    ("release-safe", "the planner releases a vehicle (`proceed`) only once every partner it waits for has listened at the rendezvous or is lost (holding one forever for a lost partner is `no-livelock`)"),
     ("counters", "the statistics agree with the trace: wifi links and drops, satellite calls, replans, policy runs, planner releases"),
     ("no-unexpected", "no federate handles a message or timer its state does not expect (`unexpected` trace events)"),
     ("zero-current-bound", "without current, no surviving vehicle finishes before it does without faults"),
@@ -132,6 +133,7 @@ pub fn check_inproc(base: &Scenario, schedule: &Schedule, baseline: &Baseline) -
     }
     outcome(&scenario, &ran, &mut v);
     counters(&scenario, &ran, &mut v);
+    release_safe(&scenario, &ran, &mut v);
     unexpected(&ran, &mut v);
     if scenario.current == CurrentModel::None {
         zero_current_bound(&scenario, &ran, baseline, &mut v);
@@ -281,6 +283,92 @@ fn counters(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
                 .count() as u32;
             if proceeds != r.planner.proceeds {
                 bad(format!("the planner counted {} releases, the trace shows {proceeds}", r.planner.proceeds));
+            }
+        }
+    }
+}
+
+/// An AUV's listen in the trace: when, where it was, the partners it named.
+type Listen = (i64, (f64, f64), Vec<u16>);
+
+/// The first "(x, y)" of a trace detail.
+fn first_point(detail: &str) -> Option<(f64, f64)> {
+    let open = detail.find('(')?;
+    let close = open + detail[open..].find(')')?;
+    let (x, y) = detail[open + 1..close].split_once(',')?;
+    Some((x.trim().parse().ok()?, y.trim().parse().ok()?))
+}
+
+/// `release-safe`: from the trace alone. Each AUV's position is followed
+/// through its `surfaced`, `goto` and `rejoined` events; a listen (`connect`)
+/// is where it was then. A `proceed` reply to auv:a at t must find every
+/// partner of a's latest listen either lost by t or with a listen naming a,
+/// at most 2 R from a's, at or before t. Episodes where an AUV restarted are
+/// skipped, and so are partners killed in the episode (the trace of a
+/// process that died went with it).
+fn release_safe(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
+    let radius = 2.0 * s.params.report_radius() + 1e-6;
+    for r in &ran.records {
+        let ep = r.episode;
+        if s.restarts.iter().any(|x| x.episode == ep) {
+            continue;
+        }
+        let mut pos: Vec<(f64, f64)> = s.starts.iter().map(|p| (p.x, p.y)).collect();
+        let dist = |p: (f64, f64), q: (f64, f64)| (p.0 - q.0).hypot(p.1 - q.1);
+        // Per AUV: its listens (t, position, partners).
+        let mut listens: Vec<Vec<Listen>> = vec![Vec::new(); s.n_auvs()];
+        for e in ran.events.iter().filter(|e| e.episode == ep) {
+            match Role::of(e.fed) {
+                Role::Auv(a) => {
+                    let k = a as usize - 1;
+                    match e.event.as_str() {
+                        "surfaced" | "goto" | "rejoined" => {
+                            if let Some(p) = first_point(&e.detail) {
+                                pos[k] = p;
+                            }
+                        }
+                        "connect" => {
+                            let head = e.detail.split(" until ").next().unwrap_or("");
+                            let partners = head
+                                .split("auv:")
+                                .skip(1)
+                                .filter_map(|x| x.trim_end_matches([',', ' ']).split(' ').next()?.parse().ok())
+                                .collect();
+                            listens[k].push((e.t_us, pos[k], partners));
+                        }
+                        _ => {}
+                    }
+                }
+                Role::Planner if e.event == "reply" && e.detail.contains(": proceed at ") => {
+                    let Some(a) =
+                        e.detail.strip_prefix("to auv:").and_then(|x| x.split(':').next()?.parse::<u16>().ok())
+                    else {
+                        continue;
+                    };
+                    let Some((_, here, partners)) = listens.get(a as usize - 1).and_then(|l| l.last()).cloned() else {
+                        continue;
+                    };
+                    for m in partners {
+                        // A partner killed in this episode, before or after: lost
+                        // in time, or its trace (which died with its process)
+                        // cannot show where it was.
+                        let lost = s.lost_at(ep, m).is_some();
+                        let came = listens.get(m as usize - 1).is_some_and(|l| {
+                            l.iter().any(|(t, p, with)| *t <= e.t_us && with.contains(&a) && dist(*p, here) <= radius)
+                        });
+                        if !lost && !came {
+                            v.push(Violation::new(
+                                "release-safe",
+                                format!(
+                                    "episode {ep} t = {} µs: the planner released auv:{a} at ({:.3}, {:.3}), but auv:{m} \
+                                     is not lost and has not listened there",
+                                    e.t_us, here.0, here.1
+                                ),
+                            ));
+                        }
+                    }
+                }
+                _ => {}
             }
         }
     }

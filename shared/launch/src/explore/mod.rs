@@ -167,7 +167,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
         n_auvs: base.n_auvs(),
         horizon_s,
         satellite: base.params.satellite_cost > 0.0,
-        restarts: base.cost != auvsim_core::scenario::CostFunction::Learned,
+        restarts: true,
         max_episodes: args.max_episodes,
         max_faults: args.max_faults,
         restartable: schedule::RESTARTABLE.to_vec(),

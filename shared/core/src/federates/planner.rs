@@ -109,10 +109,9 @@ impl Planner {
         };
         let others =
             || self.scenario.plan.rendezvous[up.failing.rendezvous as usize].members.iter().filter(|m| **m != up.auv);
-        // A lost partner releases the call at once (as in `decide`).
+        // A lost partner does not hold the call (as in `decide`).
         rv.called_again.contains(&up.auv)
-            && !others().any(|m| self.scenario.is_lost(self.episode, *m, t))
-            && others().any(|m| !rv.reported.contains_key(m))
+            && others().any(|m| !self.scenario.is_lost(self.episode, *m, t) && !rv.reported.contains_key(m))
     }
 
     /// Answers every waiting call whose partners have now all reported (or
@@ -152,11 +151,20 @@ impl Planner {
             return Order::GotoGoOn { target: f.target };
         }
         let members = self.members(f.rendezvous);
-        // A partner lost to a fault will never come: release the survivor now
-        // (MODEL.md §7, extended in docs/FAULTS.md).
-        if members.iter().any(|m| *m != up.auv && self.scenario.is_lost(self.episode, *m, t)) {
-            self.stats.proceeds += 1;
-            return Order::ProceedAt { t_rel_us: t };
+        // A partner lost to a fault will never come: release the caller now
+        // (MODEL.md §7, extended in docs/FAULTS.md), once every partner that
+        // is not lost has reported from P (in a team of more than two, one
+        // lost partner does not release the caller while another can still
+        // come: explore, tests/regressions/team4-lost-partner-release.toml).
+        let lost = |m: &u16| *m != up.auv && self.scenario.is_lost(self.episode, *m, t);
+        if members.iter().any(lost) {
+            let rv = self.rendezvous.entry(f.rendezvous).or_default();
+            let mut survivors = members.iter().filter(|m| **m != up.auv && !lost(m));
+            if survivors.clone().all(|m| rv.reported.contains_key(m)) {
+                let latest = survivors.try_fold(t, |acc, m| rv.reported.get(m).map(|r| acc.max(*r)));
+                self.stats.proceeds += 1;
+                return Order::ProceedAt { t_rel_us: latest.unwrap_or(t) };
+            }
         }
         let i_from_p = self.reported_from_p(up);
         let rv = self.rendezvous.entry(f.rendezvous).or_default();

@@ -10,6 +10,7 @@
 #   ./run.sh recover RUN_DIR                              rebuilds the results of a run whose launcher was killed
 #   ./run.sh watch RUN_DIR [--json] [--for S]             prints a running co-sim's events live
 #   ./run.sh show RUN_DIR --episode N                     draws the mission map of a traced episode
+#   ./run.sh explore [SCENARIO.toml] [--schedules N] [--wall-s S] [--seed S] [--out DIR]   searches fault schedules (docs/FAULTS.md)
 #   ./run.sh test                                          the test suite (same as the README)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -35,6 +36,6 @@ python_venv
 bin="$here/target/release/auvsim"
 case "${1:-}" in
     bench) shift; exec "$here/target/release/auvsim-bench" "$@" ;;
-    run | check | experiment | merge | recover | watch | show | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
+    run | check | experiment | merge | recover | watch | show | explore | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
     *) exec "$bin" run "$@" ;;
 esac

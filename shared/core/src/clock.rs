@@ -268,6 +268,10 @@ pub struct Scheduler {
     failed_slot: Option<usize>,
     /// Time keepers of finished episodes, reused by the next ones.
     spare: Vec<TimeKeeper>,
+    /// A failure found while beginning an episode (a vehicle lost from t = 0
+    /// with `abort`), returned by the next call: the round that found it
+    /// still ends the episodes before it, so their results are kept.
+    deferred: Option<CampaignError>,
     /// Clock rounds issued (each serves every episode in flight).
     pub clock_rounds: u64,
     /// Instants granted, summed over episodes (what K = 1 would need as rounds).
@@ -303,6 +307,7 @@ impl Scheduler {
             dead: 0,
             failed_slot: None,
             spare: Vec::new(),
+            deferred: None,
             clock_rounds: 0,
             instants_granted: 0,
         }
@@ -369,6 +374,9 @@ impl Scheduler {
     /// (the co-sim's pipeline) still begins them in order. Returns `false`
     /// when these slots have nothing to do.
     pub fn next_round_of(&mut self, slots: std::ops::Range<usize>, round: &mut Round) -> Result<bool, CampaignError> {
+        if let Some(e) = self.deferred.take() {
+            return Err(e);
+        }
         round.clear(self.n_feds);
         for s in slots {
             let s16 = s as u16;
@@ -399,11 +407,23 @@ impl Scheduler {
                 for k in 0..self.n_feds {
                     let id = FedId(k as u16);
                     if self.lost(cell, episode, id, 0, 0) {
-                        self.declare_lost(round, cell, episode, id, 0)?;
+                        if let Err(e) = self.declare_lost(round, cell, episode, id, 0) {
+                            // The episode never begins; the ends already in
+                            // this round still go out (docs/FAULTS.md: the
+                            // episodes before the failed one are kept).
+                            for entries in &mut round.entries {
+                                entries.retain(|g| g.slot != s16 || !matches!(g.kind, GrantKind::Begin { .. }));
+                            }
+                            self.deferred = Some(e);
+                            break;
+                        }
                     } else {
                         let kind = GrantKind::Begin { cell, episode };
                         round.entries[k].push(GrantEntry { slot: s16, at: Instant::ZERO, kind });
                     }
+                }
+                if self.deferred.is_some() {
+                    break;
                 }
                 let lost = (0..self.n_feds)
                     .map(|k| FedId(k as u16))
@@ -421,7 +441,10 @@ impl Scheduler {
             }
         }
         if round.entries.iter().all(Vec::is_empty) && round.lost.is_empty() {
-            return Ok(false);
+            return match self.deferred.take() {
+                Some(e) => Err(e),
+                None => Ok(false),
+            };
         }
         self.clock_rounds += 1;
         Ok(true)

@@ -57,6 +57,17 @@ pub struct RoleHost {
     slots: Vec<Option<Instance>>,
     /// Per cell with `learned` costs: this AUV's learner (shared by its slots).
     learners: std::collections::BTreeMap<u32, CellLearner>,
+    /// Per slot: the durable log of a federate whose process crashed (the
+    /// fault plan's restart), for the fresh one (over iceoryx2 it travels in
+    /// a file of the run folder: `auvsim-ipc` `parts.rs`).
+    durable: std::collections::BTreeMap<u16, serde_json::Value>,
+}
+
+/// What survives a restarted process (see [`RoleHost::durable_state`]).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct DurableState {
+    pub logs: std::collections::BTreeMap<u16, serde_json::Value>,
+    pub learners: std::collections::BTreeMap<u32, CellLearner>,
 }
 
 impl RoleHost {
@@ -68,7 +79,14 @@ impl RoleHost {
 
     /// The host of the federates `factory` builds (one per slot and cell).
     pub fn with_factory(role: Role, campaign: Arc<Campaign>, factory: Factory) -> Self {
-        RoleHost { role, campaign, factory, slots: Vec::new(), learners: Default::default() }
+        RoleHost {
+            role,
+            campaign,
+            factory,
+            slots: Vec::new(),
+            learners: Default::default(),
+            durable: Default::default(),
+        }
     }
 
     /// This AUV's learner for a cell with `learned` costs.
@@ -78,6 +96,21 @@ impl RoleHost {
         scenario.learning_batch(0)?;
         let start = scenario.learning.start.get(&auv).cloned().unwrap_or_default();
         Some(self.learners.entry(cell).or_insert_with(|| CellLearner::new(start)))
+    }
+
+    /// What this process leaves on disk when the fault plan restarts one of
+    /// its federates: the durable logs of crashed federates by slot, and the
+    /// learners of `learned` costs (over iceoryx2 the fresh process reads it
+    /// back with [`RoleHost::set_durable_state`]; in process the host
+    /// simply lives on).
+    pub fn durable_state(&self) -> DurableState {
+        DurableState { logs: self.durable.clone(), learners: self.learners.clone() }
+    }
+
+    /// Hands a fresh process what its predecessor left on disk.
+    pub fn set_durable_state(&mut self, state: DurableState) {
+        self.durable = state.logs;
+        self.learners = state.learners;
     }
 
     /// The learned tables, every finished episode applied (for `learned.json`).
@@ -146,6 +179,9 @@ impl RoleHost {
                 inst.outbox.begin_episode(cell, episode);
                 inst.outbox.tracing = scenario.traces(episode);
                 inst.outbox.now = entry.at;
+                if let Some(log) = self.durable.remove(&entry.slot) {
+                    inst.fed.restore(log);
+                }
                 inst.fed.rejoin(episode, &mut inst.outbox);
                 self.slots[s] = Some(inst);
             }
@@ -192,10 +228,15 @@ impl RoleHost {
             let (episode, now) = (inst.outbox.episode, inst.outbox.now);
             inst.outbox.messages.retain(|m| match Role::of(m.to) {
                 Role::Auv(a) => scenario.reaches(episode, a, now),
-                _ => true,
+                role => scenario.reaches_process(episode, role, now),
             });
         }
         let restart = std::mem::take(&mut inst.outbox.restart);
+        if restart {
+            if let Some(log) = inst.fed.durable_log() {
+                self.durable.insert(entry.slot, log);
+            }
+        }
         let sent_to = mask_of(inst.outbox.messages.iter().map(|m| m.to));
         sent.append(&mut inst.outbox.messages);
         let next = inst.fed.next_event();

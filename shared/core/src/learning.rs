@@ -150,8 +150,9 @@ impl CostTable {
 /// A cell's learner inside one AUV's host: the table, and the experience of
 /// finished episodes not yet applied (it is applied at batch boundaries, in
 /// episode order).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct CellLearner {
+    #[serde(with = "arc_table")]
     pub table: std::sync::Arc<CostTable>,
     pending: BTreeMap<u32, Vec<Experience>>,
     /// Episodes `0..applied` are in the table.
@@ -189,6 +190,21 @@ impl CellLearner {
         let end = self.pending.keys().next_back().map_or(self.applied, |e| e + 1);
         self.table_for(end, 1);
         (*self.table).clone()
+    }
+}
+
+/// A learner's table in a restarted process's durable state.
+mod arc_table {
+    use super::CostTable;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    use std::sync::Arc;
+
+    pub fn serialize<S: Serializer>(t: &Arc<CostTable>, s: S) -> Result<S::Ok, S::Error> {
+        t.as_ref().serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Arc<CostTable>, D::Error> {
+        CostTable::deserialize(d).map(Arc::new)
     }
 }
 

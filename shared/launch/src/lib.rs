@@ -2,6 +2,7 @@
 //! so the binary is a one-liner and tests can call them.
 
 pub mod experiment;
+pub mod explore;
 pub mod live;
 pub mod mission;
 pub mod output;
@@ -74,6 +75,8 @@ pub enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Merge shard folders of an experiment into the unsharded result.
     Merge(experiment::MergeArgs),
+    /// Search random fault schedules for broken invariants; shrink and write each failure as a scenario.
+    Explore(explore::ExploreArgs),
     /// Rebuild the results of a co-sim run whose launcher was killed, from its part files.
     Recover {
         /// The run's out folder (holds campaign.json, scenario.toml and parts/).
@@ -527,6 +530,7 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Check { scenario } => check(scenario),
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
+        Command::Explore(args) => explore::run(args, &interrupted),
         Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
         Command::Watch(args) => watch::watch(args, &interrupted),
         Command::Show(args) => mission::show(args).map(|(png, svg)| println!("{}\n{}", png.display(), svg.display())),

@@ -131,6 +131,9 @@ pub struct Auv {
     star_draws: u64,
     /// When the fault plan restarts this AUV's process in this episode, until it has.
     crash_at: Option<Micros>,
+    /// The last request sent to the ocean, the wifi gate and the satellite
+    /// gate: sent again when that process restarts while the AUV waits on it.
+    last_request: [Option<Body>; 3],
     /// The learned costs this episode uses (`learned` only).
     costs: Option<Arc<CostTable>>,
     /// Policy outcomes of this episode, for the learner.
@@ -154,6 +157,7 @@ impl Auv {
             leg_target: DVec2::ZERO,
             star_draws: 0,
             crash_at: None,
+            last_request: [None; 3],
             costs: None,
             experience: Vec::new(),
             stats: AuvStats::default(),
@@ -269,7 +273,7 @@ impl Auv {
                     t.partner = partner.bits;
                     t.until_us = Some(until_us);
                 });
-                out.send(Role::Wifi.id(), Body::Listen { partner, position: self.pos.into(), until_us });
+                self.request(Role::Wifi, Body::Listen { partner, position: self.pos.into(), until_us }, out);
                 Started::Waiting
             }
             Task::Satellite => {
@@ -277,7 +281,7 @@ impl Auv {
                 let uplink = self.uplink();
                 out.trace("satellite", || "session opened".to_string());
                 self.mark(out, TrackEvent::Satellite, TrackActivity::Satellite, |_| {});
-                out.send(Role::Satellite.id(), Body::SatRequest { uplink });
+                self.request(Role::Satellite, Body::SatRequest { uplink }, out);
                 Started::Waiting
             }
             Task::HoldUntil(t) => {
@@ -618,6 +622,32 @@ impl Auv {
         }
     }
 
+    /// Sends a request to the ocean or a gate, and keeps it in case that
+    /// process restarts before it answers.
+    fn request(&mut self, to: Role, body: Body, out: &mut Outbox) {
+        if let Some(k) = gate_index(to) {
+            self.last_request[k] = Some(body);
+        }
+        out.send(to.id(), body);
+    }
+
+    /// The ocean or a gate restarted (its fresh process's hello): if this
+    /// AUV still waits on it, it sends its request again.
+    fn peer_restarted(&mut self, from: Role, out: &mut Outbox) {
+        let waits = matches!(
+            (from, self.activity),
+            (Role::Ocean, Activity::Surfacing)
+                | (Role::Wifi, Activity::Listening)
+                | (Role::Satellite, Activity::Satellite | Activity::Rejoining)
+        );
+        if let (true, Some(k)) = (waits, gate_index(from)) {
+            if let Some(body) = self.last_request[k] {
+                out.trace("resend", || format!("{} to the restarted {from}", body.name()));
+                out.send(from.id(), body);
+            }
+        }
+    }
+
     /// The fault plan's `restart`: the mission computer goes down. The hull
     /// stops where it is; its log goes to the planner, and the gates forget
     /// its listen and session.
@@ -632,8 +662,21 @@ impl Auv {
                 self.stats.surfaced_km -= unflown;
             }
         }
+        // A CONNECT whose link has formed is complete for the partners (they
+        // finish it c_w later without this AUV), so it is complete in the log
+        // too: the fresh process goes on after it instead of waiting at P for
+        // partners that have left (explore: tests/regressions/restart-while-linked.toml).
+        let step = match (self.activity, &self.recovery) {
+            (Activity::Linked { partner }, Some(r))
+                if r.failure.kind == RationaleKind::CanConnect && partner.covers(r.failure.partner) =>
+            {
+                r.failure.resume
+            }
+            (Activity::Linked { .. }, None) => (self.pc + 1).min(self.steps().len().saturating_sub(1)),
+            _ => self.pc,
+        };
         let log = MissionLog {
-            step: self.pc as u32,
+            step: step as u32,
             position: position.into(),
             surfacings: self.surfacings,
             star_draws: self.star_draws as u32,
@@ -665,7 +708,7 @@ impl Auv {
         let mut uplink = self.uplink();
         uplink.rejoin = true;
         out.trace("rejoin", || "asking the planner for plan and position".to_string());
-        out.send(Role::Satellite.id(), Body::SatRequest { uplink });
+        self.request(Role::Satellite, Body::SatRequest { uplink }, out);
     }
 
     /// The planner's answer to a rejoin call.
@@ -695,6 +738,9 @@ impl Auv {
     }
 
     fn on_message(&mut self, m: &Envelope, out: &mut Outbox) {
+        if let Body::Crashed { .. } = m.body {
+            return self.peer_restarted(Role::of(m.from), out);
+        }
         let outcome = match (m.body, self.activity) {
             (Body::Surfaced { position }, Activity::Surfacing) => {
                 self.pos = position.into();
@@ -741,9 +787,10 @@ impl Auv {
                     t
                 });
                 let dive_us = self.scenario.params.travel_us(self.pos.distance(to));
-                out.send(
-                    Role::Ocean.id(),
+                self.request(
+                    Role::Ocean,
                     Body::Surfacing { target: to.into(), count: self.surfacings, from: self.pos.into(), dive_us },
+                    out,
                 );
                 return;
             }
@@ -768,6 +815,16 @@ impl Auv {
         };
         self.finish(outcome, out);
         self.run(out);
+    }
+}
+
+/// Where [`Auv::request`] keeps the last request to a process.
+fn gate_index(role: Role) -> Option<usize> {
+    match role {
+        Role::Ocean => Some(0),
+        Role::Wifi => Some(1),
+        Role::Satellite => Some(2),
+        _ => None,
     }
 }
 
@@ -815,6 +872,17 @@ impl Federate for Auv {
 
     fn set_costs(&mut self, table: Arc<CostTable>) {
         self.costs = Some(table);
+    }
+
+    /// With `learned` costs, the policy outcomes of this episode so far are
+    /// kept in non-volatile memory: a restarted AUV still learns from them
+    /// (the learned table itself lives in the host, docs/FAULTS.md).
+    fn durable_log(&self) -> Option<serde_json::Value> {
+        self.costs.as_ref().and_then(|_| serde_json::to_value(&self.experience).ok())
+    }
+
+    fn restore(&mut self, log: serde_json::Value) {
+        self.experience = serde_json::from_value(log).unwrap_or_default();
     }
 
     fn take_experience(&mut self) -> Vec<Experience> {

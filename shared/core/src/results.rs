@@ -153,13 +153,31 @@ pub fn episodes_csv<'a>(
     n_auvs: usize,
     cells: Option<&Campaign>,
 ) -> Vec<u8> {
+    let mut out = episodes_csv_header(n_auvs, cells.is_some());
+    out.extend(episodes_csv_rows(records, cells));
+    out
+}
+
+/// The header line of `episodes.csv` ([`episodes_csv`]).
+pub fn episodes_csv_header(n_auvs: usize, with_cells: bool) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let mut header = Vec::new();
-    if cells.is_some() {
+    if with_cells {
         header.extend(CELL_COLUMNS.map(String::from));
     }
     header.extend(EpisodeRecord::csv_header(n_auvs));
     w.write_record(header).expect("in memory");
+    w.into_inner().expect("in memory")
+}
+
+/// The rows of `episodes.csv` for `records`, without the header: a row's
+/// bytes depend on its record alone, so rows made in parallel parts and
+/// joined in order are the file [`episodes_csv`] makes.
+pub fn episodes_csv_rows<'a>(
+    records: impl IntoIterator<Item = &'a EpisodeRecord>,
+    cells: Option<&Campaign>,
+) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
     // A cell's label fields, made once per run of rows of that cell.
     let mut label: Option<(u32, Vec<String>)> = None;
     let mut buf = String::new();

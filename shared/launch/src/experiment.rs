@@ -13,7 +13,7 @@ use crate::output::{lock_out_dir, lock_prefix, write_atomic, FolderLock, LOCK_FI
 use auvsim_core::campaign::{Campaign, CellLabel};
 use auvsim_core::experiment::summary::{self, SummaryRow};
 use auvsim_core::experiment::{all_in, Experiment};
-use auvsim_core::results::{episodes_csv, EpisodeRecord};
+use auvsim_core::results::EpisodeRecord;
 use auvsim_plots::{render, Figure, Series};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -358,12 +358,10 @@ fn run_one(
         }
         for (orig, episodes) in by_cell {
             if episodes.len() as u32 == full.cell(orig).runs() {
-                let c = CellResult { index: orig, label: full.cell(orig).label.clone(), episodes };
-                let path = dir.join("cells").join(format!("{orig:05}.json"));
-                write_atomic(&path, &serde_json::to_vec(&c).expect("plain data")).map_err(|e| failed(e.to_string()))?;
-                written.insert(orig, c);
+                written.insert(orig, CellResult { index: orig, label: full.cell(orig).label.clone(), episodes });
             }
         }
+        write_cells(dir, &written).map_err(|e| failed(e.to_string()))?;
         if ran.failure.is_none() && args.tracks.is_some() {
             write_tracks(dir, &full, &todo, ran.output.tracks, ran.output.trace)?;
         }
@@ -406,6 +404,19 @@ fn run_one(
         }
     }
     Ok(())
+}
+
+/// Writes `cells/NNNNN.json` of every cell in `cells`, serialized in parallel
+/// and synced as one batch ([`crate::output::write_atomic_all`]).
+fn write_cells(dir: &Path, cells: &BTreeMap<u32, CellResult>) -> std::io::Result<()> {
+    use rayon::prelude::*;
+    let files = cells
+        .par_iter()
+        .map(|(index, c)| {
+            (dir.join("cells").join(format!("{index:05}.json")), serde_json::to_vec(c).expect("plain data"))
+        })
+        .collect();
+    crate::output::write_atomic_all(files)
 }
 
 /// `--tracks`: `tracks.csv` and `replay.html` of the cells this launch ran
@@ -456,14 +467,26 @@ fn write_outputs(
     };
     let summary_csv = summary::csv(&rows);
     write_atomic(&dir.join("summary.csv"), &summary_csv).map_err(io)?;
-    let records = cells.iter().flat_map(|c| c.episodes.iter());
-    write_atomic(&dir.join("episodes.csv"), &episodes_csv(records, full.max_auvs(), Some(full))).map_err(io)?;
     let stem = exp.name.clone();
-    if learning.is_none() {
-        let fig = figure(exp, &rows);
-        render(&fig, &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
-            .map_err(|e| failed(format!("cannot draw {stem}: {e:#}")))?;
-    }
+    // The figure is drawn while the rows of episodes.csv are made, a part
+    // per cell, in parallel: the same bytes as one pass.
+    let (drawn, rows_csv) = rayon::join(
+        || match learning {
+            None => render(&figure(exp, &rows), &dir.join(format!("{stem}.png")), &dir.join(format!("{stem}.svg")))
+                .map_err(|e| failed(format!("cannot draw {stem}: {e:#}"))),
+            Some(_) => Ok(()),
+        },
+        || {
+            use rayon::prelude::*;
+            let parts: Vec<Vec<u8>> =
+                cells.par_iter().map(|c| auvsim_core::results::episodes_csv_rows(&c.episodes, Some(full))).collect();
+            let mut csv = auvsim_core::results::episodes_csv_header(full.max_auvs(), true);
+            parts.iter().for_each(|p| csv.extend_from_slice(p));
+            csv
+        },
+    );
+    drawn?;
+    write_atomic(&dir.join("episodes.csv"), &rows_csv).map_err(io)?;
     let episodes: usize = cells.iter().map(|c| c.episodes.len()).sum();
     let summary = ExperimentSummary {
         complete: true,

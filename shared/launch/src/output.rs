@@ -389,6 +389,35 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     file.commit()
 }
 
+/// Writes many whole files atomically, as [`write_atomic`] does each, but
+/// in parallel and with one sync per folder instead of one per file: every
+/// temporary file is written and synced before any is renamed, so a crash
+/// leaves each path with its old content or its whole new one. (A cell
+/// file per experiment cell made 2 syncs per cell: most of the time the
+/// launcher spent after the simulation.)
+pub fn write_atomic_all(files: Vec<(PathBuf, Vec<u8>)>) -> std::io::Result<()> {
+    use rayon::prelude::*;
+    let written: Vec<(PathBuf, tempfile::NamedTempFile)> = files
+        .into_par_iter()
+        .map(|(path, bytes)| {
+            let mut w = AtomicWriter::create(&path)?;
+            w.write_all(&bytes)?;
+            let tmp = w.file.into_inner().map_err(|e| e.into_error())?;
+            tmp.as_file().sync_all()?;
+            Ok((path, tmp))
+        })
+        .collect::<std::io::Result<_>>()?;
+    let mut folders = std::collections::BTreeSet::new();
+    for (path, tmp) in written {
+        tmp.persist(&path).map_err(|e| e.error)?;
+        folders.insert(folder_of(&path).to_path_buf());
+    }
+    for folder in folders {
+        fs::File::open(&folder)?.sync_all()?;
+    }
+    Ok(())
+}
+
 /// A file written in a stream and put in place only by [`AtomicWriter::commit`]:
 /// it goes to a unique temporary name in the same folder, is synced to disk,
 /// renamed over `path`, and the folder is synced. Dropped without a commit,

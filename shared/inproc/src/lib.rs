@@ -16,8 +16,10 @@ use std::sync::Arc;
 /// In process, one clock round in this many is timed (timing.json).
 pub const ROUND_SAMPLE: u64 = 16;
 
-/// Episodes per unit of parallel work.
-const CHUNK: u32 = 16;
+/// Episodes per unit of parallel work: each unit builds its federates and
+/// scheduler once, so larger units cost less; 64 still gives a wave of
+/// work 32 units per thread to balance.
+const CHUNK: u32 = 64;
 
 /// Runs a whole campaign on `threads` threads; `on_episode` sees each record.
 ///

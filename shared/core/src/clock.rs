@@ -227,6 +227,9 @@ enum Slot {
 #[derive(Debug, Default)]
 pub struct Round {
     pub entries: Vec<Vec<GrantEntry>>,
+    /// The federates with entries (kept by [`Round::push`]): a round
+    /// touches only their lists, not every federate's.
+    pub woken: FedMask,
     /// Episodes whose `End` is in this round.
     pub finished: Vec<(u32, u32)>,
     /// Federates lost (fault plan) for the first time in this round.
@@ -237,9 +240,19 @@ impl Round {
     /// Empties the round for `n_feds` federates, keeping every vector's capacity.
     fn clear(&mut self, n_feds: usize) {
         self.entries.resize_with(n_feds, Vec::new);
-        self.entries.iter_mut().for_each(Vec::clear);
+        for k in ids_of(self.woken) {
+            self.entries[k.index()].clear();
+        }
+        self.woken = 0;
         self.finished.clear();
         self.lost.clear();
+    }
+
+    /// Adds federate `fed`'s entry (federates by index, `0..n_feds`).
+    #[inline]
+    pub fn push(&mut self, fed: usize, entry: GrantEntry) {
+        self.entries[fed].push(entry);
+        self.woken |= 1u64 << fed;
     }
 }
 
@@ -394,7 +407,7 @@ impl Scheduler {
                             } else {
                                 GrantKind::Advance
                             };
-                            round.entries[id.index()].push(GrantEntry { slot: s16, at: g.at, kind });
+                            round.push(id.index(), GrantEntry { slot: s16, at: g.at, kind });
                         }
                         continue;
                     }
@@ -411,15 +424,18 @@ impl Scheduler {
                             // The episode never begins; the ends already in
                             // this round still go out (docs/FAULTS.md: the
                             // episodes before the failed one are kept).
-                            for entries in &mut round.entries {
+                            for (k, entries) in round.entries.iter_mut().enumerate() {
                                 entries.retain(|g| g.slot != s16 || !matches!(g.kind, GrantKind::Begin { .. }));
+                                if entries.is_empty() {
+                                    round.woken &= !(1u64 << k);
+                                }
                             }
                             self.deferred = Some(e);
                             break;
                         }
                     } else {
                         let kind = GrantKind::Begin { cell, episode };
-                        round.entries[k].push(GrantEntry { slot: s16, at: Instant::ZERO, kind });
+                        round.push(k, GrantEntry { slot: s16, at: Instant::ZERO, kind });
                     }
                 }
                 if self.deferred.is_some() {
@@ -440,7 +456,7 @@ impl Scheduler {
                     Slot::Running { cell, episode, tk, granted: Instant::ZERO, rejoin: 0, lost, finished: 0 };
             }
         }
-        if round.entries.iter().all(Vec::is_empty) && round.lost.is_empty() {
+        if round.woken == 0 && round.lost.is_empty() {
             return match self.deferred.take() {
                 Some(e) => Err(e),
                 None => Ok(false),
@@ -471,7 +487,7 @@ impl Scheduler {
         self.running[cell as usize].0 -= 1;
         for k in 0..self.n_feds {
             if lost & (1u64 << k) == 0 {
-                round.entries[k].push(GrantEntry { slot: s as u16, at: granted, kind: GrantKind::End });
+                round.push(k, GrantEntry { slot: s as u16, at: granted, kind: GrantKind::End });
             }
         }
         if let Slot::Running { tk, .. } = std::mem::replace(&mut self.slots[s], Slot::Idle) {
@@ -486,10 +502,11 @@ impl Scheduler {
     pub fn abandon(&mut self) -> Option<Round> {
         let s = self.failed_slot.take()?;
         let Slot::Running { granted, lost, .. } = self.slots[s] else { return None };
-        let mut round = Round { entries: vec![Vec::new(); self.n_feds], finished: Vec::new(), lost: Vec::new() };
+        let mut round = Round::default();
+        round.clear(self.n_feds);
         for k in 0..self.n_feds {
             if lost & (1u64 << k) == 0 && self.dead & (1u64 << k) == 0 {
-                round.entries[k].push(GrantEntry { slot: s as u16, at: granted, kind: GrantKind::Abandon });
+                round.push(k, GrantEntry { slot: s as u16, at: granted, kind: GrantKind::Abandon });
             }
         }
         self.slots[s] = Slot::Idle;

@@ -4,9 +4,9 @@
 //! they do not depend on the number of threads.
 
 use auvsim_core::campaign::Campaign;
-use auvsim_core::clock::{CampaignError, GrantKind, Scheduler};
+use auvsim_core::clock::{ids_of, CampaignError, GrantKind, Scheduler};
 use auvsim_core::host::{Applied, Finished, Mailbox, RoleHost};
-use auvsim_core::ids::{FedId, Role};
+use auvsim_core::ids::Role;
 use auvsim_core::results::EpisodeRecord;
 use auvsim_core::run_output::{inbox_service, RunOutput};
 use rayon::prelude::*;
@@ -216,9 +216,9 @@ fn run_work(
         // A round here takes about a microsecond, so reading the clock for
         // every one would cost a good part of it: every 16th is timed.
         let t0 = scheduler.clock_rounds.is_multiple_of(ROUND_SAMPLE).then(std::time::Instant::now);
-        for (k, entries) in round.entries.iter().enumerate() {
-            let id = FedId(k as u16);
-            for entry in entries {
+        for id in ids_of(round.woken) {
+            let k = id.index();
+            for entry in &round.entries[k] {
                 match entry.kind {
                     GrantKind::Advance | GrantKind::Rejoin { .. } => {
                         mailboxes[k].take_due_into(entry.slot, entry.at, &mut inbound)

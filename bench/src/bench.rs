@@ -87,6 +87,7 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
                 threads: None,
                 round_timeout_ms: 5000,
                 prefix: None,
+                no_pipeline: false,
                 rt_factor: None,
                 federates: Vec::new(),
                 live: false,

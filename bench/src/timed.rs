@@ -32,6 +32,7 @@ pub fn timed_cosim(
         bin_dir: own_bin_dir(),
         rt_factor: None,
         external: external.clone(),
+        no_pipeline: false,
     };
     let t0 = std::time::Instant::now();
     CoSim::run(run_dir, campaign.max_auvs(), &opts, interrupted, |_| {}).map_err(|f| fail(f.message))?;

@@ -45,6 +45,10 @@ pub struct ClockArgs {
     /// Keep simulated time at most F × wall time (one episode in flight).
     #[arg(long)]
     pub rt_factor: Option<f64>,
+    /// One group of slots instead of two rounds in flight (for measuring
+    /// the pipeline; results are the same either way).
+    #[arg(long, hide = true)]
+    pub no_pipeline: bool,
 }
 
 /// The launcher asked the clock to end the run in order (SIGTERM).
@@ -381,6 +385,8 @@ struct Clock<'c> {
     delays: Vec<u64>,
     clock_delay: Duration,
     has_wall_faults: bool,
+    /// `--no-pipeline`.
+    no_pipeline: bool,
     /// The episode whose failure ended the run.
     failed_episode: Option<(u32, u32)>,
     /// Reused buffer of a round's grant entries in wire form.
@@ -411,6 +417,7 @@ impl<'c> Clock<'c> {
             delays: vec![0; n_feds],
             clock_delay: Duration::ZERO,
             has_wall_faults: campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty()),
+            no_pipeline: args.no_pipeline,
             failed_episode: None,
             wire: Vec::new(),
             timeline: crate::timeline::Recorder::new(campaign.tracing(), 0),
@@ -511,13 +518,10 @@ impl<'c> Clock<'c> {
 
     /// Whether the slots run as two groups with a round in flight each: with
     /// many episodes in flight and no fault or pacing that acts on the
-    /// wall clock between rounds. `AUVSIM_NO_PIPELINE=1` turns it off (for
-    /// measurements; results are the same either way).
+    /// wall clock between rounds. The hidden flag `--no-pipeline` turns it
+    /// off (for measurements; results are the same either way).
     fn pipelined(&self) -> bool {
-        self.scheduler.in_flight() >= 2
-            && !self.has_wall_faults
-            && self.pacer.is_none()
-            && std::env::var_os("AUVSIM_NO_PIPELINE").is_none_or(|v| v.is_empty() || v == "0")
+        self.scheduler.in_flight() >= 2 && !self.has_wall_faults && self.pacer.is_none() && !self.no_pipeline
     }
 
     /// Grants a round to every federate with entries and collects their reports.
@@ -611,8 +615,10 @@ impl<'c> Clock<'c> {
             watch.control.send(ClockLine::Kill(Role::of(*fed)));
         }
         // Progress for the launcher (not a result).
+        if !round.finished.is_empty() {
+            watch.control.send(ClockLine::Episodes(round.finished.len() as u32));
+        }
         for (cell, _) in &round.finished {
-            watch.control.send(ClockLine::Episode);
             let left = &mut self.cell_left[*cell as usize];
             *left -= 1;
             if *left == 0 {

@@ -14,8 +14,9 @@ pub enum ClockLine {
     /// It is making progress (sent at least every [`heartbeat`] while it
     /// runs): the launcher's watchdog of the clock itself.
     Alive,
-    /// An episode finished (progress only, never a result).
-    Episode,
+    /// This many episodes finished in a round (progress only, never a
+    /// result): one line per round, not per episode.
+    Episodes(u32),
     /// Every episode of this cell finished.
     Cell(u32),
     /// The fault plan: SIGSTOP this process (`clock` or a role) for wall seconds.
@@ -31,7 +32,7 @@ impl std::fmt::Display for ClockLine {
         match self {
             ClockLine::Ready => write!(f, "READY"),
             ClockLine::Alive => write!(f, "ALIVE"),
-            ClockLine::Episode => write!(f, "EPISODE"),
+            ClockLine::Episodes(n) => write!(f, "EPISODES {n}"),
             ClockLine::Cell(c) => write!(f, "CELL {c}"),
             ClockLine::Pause { target, seconds } => write!(f, "FAULT pause {target} {seconds}"),
             ClockLine::Restart(r) => write!(f, "FAULT restart {r}"),
@@ -48,7 +49,9 @@ impl std::str::FromStr for ClockLine {
         match words.as_slice() {
             ["READY"] => Ok(ClockLine::Ready),
             ["ALIVE"] => Ok(ClockLine::Alive),
-            ["EPISODE"] => Ok(ClockLine::Episode),
+            ["EPISODES", n] => {
+                n.parse().map(ClockLine::Episodes).map_err(|_| format!("clock line `{line}`: bad count"))
+            }
             ["CELL", c] => c.parse().map(ClockLine::Cell).map_err(|_| format!("clock line `{line}`: bad cell")),
             ["FAULT", "pause", target, secs] => match secs.parse::<f64>() {
                 Ok(seconds) if seconds.is_finite() && seconds >= 0.0 => {
@@ -110,7 +113,8 @@ mod tests {
         let lines = [
             ClockLine::Ready,
             ClockLine::Alive,
-            ClockLine::Episode,
+            ClockLine::Episodes(1),
+            ClockLine::Episodes(4096),
             ClockLine::Cell(7),
             ClockLine::Pause { target: "clock".into(), seconds: 1.5 },
             ClockLine::Pause { target: "auv:2".into(), seconds: 0.25 },

@@ -180,6 +180,10 @@ pub struct ExecArgs {
     /// iceoryx2 prefix of the run (default: unique per run).
     #[arg(long, hide = true)]
     pub prefix: Option<String>,
+    /// The co-sim's clock keeps one round in flight, not two (for measuring
+    /// its pipeline, BENCHMARKS.md §9; results are the same either way).
+    #[arg(long, hide = true)]
+    pub no_pipeline: bool,
     /// Keep simulated time at most F × wall time, for demos and hardware in the
     /// loop (iceoryx2 only; one episode in flight); lag is reported in timing.json.
     #[arg(long)]
@@ -338,6 +342,7 @@ pub fn execute(
                 bin_dir: own_bin_dir(),
                 rt_factor: exec.rt_factor,
                 external: external.clone(),
+                no_pipeline: exec.no_pipeline,
             };
             let n_auvs = campaign.max_auvs();
             let live = match exec.live {
@@ -345,7 +350,7 @@ pub fn execute(
                 false => None,
             };
             let result = CoSim::run(dir, n_auvs, &opts, interrupted, |p| match p {
-                Progress::Episode => bar.inc(1),
+                Progress::Episodes(n) => bar.inc(n as u64),
                 Progress::Cell(_) => cell_finished(&bar),
             });
             if let Some((view, url_file)) = live {

@@ -33,12 +33,15 @@ pub struct CoSimOptions {
     pub rt_factor: Option<f64>,
     /// Role name → command line of an outside program that plays it.
     pub external: std::collections::BTreeMap<String, String>,
+    /// The clock keeps one round in flight instead of two (hidden `--no-pipeline`, for measuring).
+    pub no_pipeline: bool,
 }
 
 /// What the clock reports as the run goes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Progress {
-    Episode,
+    /// This many more episodes finished.
+    Episodes(u32),
     Cell(u32),
 }
 
@@ -172,6 +175,7 @@ impl CoSim {
             .arg("--in-flight")
             .arg(opts.in_flight.to_string())
             .args(opts.rt_factor.map(|f| ["--rt-factor".to_string(), f.to_string()]).into_iter().flatten())
+            .args(opts.no_pipeline.then_some("--no-pipeline"))
             .stdout(Stdio::piped());
         let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
         let Some(stdout) = child.stdout.take() else { return Err(fail("the clock has no stdout".into())) };
@@ -249,7 +253,7 @@ impl CoSim {
                 };
                 match line {
                     ClockLine::Ready | ClockLine::Alive => {}
-                    ClockLine::Episode => progress(Progress::Episode),
+                    ClockLine::Episodes(n) => progress(Progress::Episodes(n)),
                     ClockLine::Cell(c) => progress(Progress::Cell(c)),
                     ClockLine::Pause { target, seconds } => {
                         // SIGSTOP now, SIGCONT after the given wall seconds.

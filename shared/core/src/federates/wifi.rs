@@ -18,8 +18,49 @@ use crate::stats::{FedStats, WifiStats};
 use crate::time::{later, Instant, Micros};
 use glam::DVec2;
 use rand::Rng;
-use std::collections::BTreeMap;
 use std::sync::Arc;
+
+/// The listening AUVs by id, in id order (what a `BTreeMap` gives), in one
+/// vector that keeps its capacity: a listen costs no allocation.
+#[derive(Default)]
+struct Listeners(Vec<(u16, Listener)>);
+
+impl Listeners {
+    fn find(&self, auv: u16) -> Result<usize, usize> {
+        self.0.binary_search_by_key(&auv, |(a, _)| *a)
+    }
+
+    fn get(&self, auv: u16) -> Option<&Listener> {
+        self.find(auv).ok().map(|i| &self.0[i].1)
+    }
+
+    fn insert(&mut self, auv: u16, l: Listener) {
+        match self.find(auv) {
+            Ok(i) => self.0[i].1 = l,
+            Err(i) => self.0.insert(i, (auv, l)),
+        }
+    }
+
+    fn remove(&mut self, auv: u16) -> Option<Listener> {
+        self.find(auv).ok().map(|i| self.0.remove(i).1)
+    }
+
+    fn clear(&mut self) {
+        self.0.clear();
+    }
+
+    fn iter(&self) -> impl Iterator<Item = (u16, &Listener)> {
+        self.0.iter().map(|(a, l)| (*a, l))
+    }
+
+    fn keys(&self) -> impl Iterator<Item = u16> + '_ {
+        self.0.iter().map(|(a, _)| *a)
+    }
+
+    fn values(&self) -> impl Iterator<Item = &Listener> {
+        self.0.iter().map(|(_, l)| l)
+    }
+}
 
 struct Listener {
     partner: Partners,
@@ -30,7 +71,7 @@ struct Listener {
 pub struct WifiGate {
     scenario: Arc<Scenario>,
     episode: u32,
-    listeners: BTreeMap<u16, Listener>,
+    listeners: Listeners,
     /// When a blackout that held back a link ends: try every pair again then.
     recheck: Option<Instant>,
     /// Potential links so far in the episode: the counter of the drop stream.
@@ -51,7 +92,7 @@ impl WifiGate {
         WifiGate {
             scenario,
             episode: 0,
-            listeners: BTreeMap::new(),
+            listeners: Listeners::default(),
             recheck: None,
             draws: 0,
             stats: WifiStats::default(),
@@ -61,7 +102,7 @@ impl WifiGate {
 
     /// Whether `a` is listening for the group `group` (itself and its partners) now.
     fn listens_for(&self, a: u16, group: Partners, now: Micros) -> Option<DVec2> {
-        let l = self.listeners.get(&a)?;
+        let l = self.listeners.get(a)?;
         (l.partner.with(a) == group && l.until_us >= now && !self.scenario.is_lost(self.episode, a, now))
             .then_some(l.position)
     }
@@ -69,11 +110,15 @@ impl WifiGate {
     /// Whether the group `me` listens for can link now: every member listens
     /// for exactly this group, and every pair of them is closer than R.
     fn group_ready(&self, me: u16, now: Micros) -> Option<Partners> {
-        let group = self.listeners.get(&me)?.partner.with(me);
-        let mut at = Vec::new();
+        let group = self.listeners.get(me)?.partner.with(me);
+        // A team has at most 64 vehicles (`Partners` is a bit set): no allocation.
+        let mut positions = [DVec2::ZERO; 64];
+        let mut n = 0;
         for a in group.iter() {
-            at.push(self.listens_for(a, group, now)?);
+            positions[n] = self.listens_for(a, group, now)?;
+            n += 1;
         }
+        let at = &positions[..n];
         let r = self.scenario.params.wifi_range;
         let close = at.iter().enumerate().all(|(i, p)| at[i + 1..].iter().all(|q| p.distance(*q) < r));
         close.then_some(group)
@@ -83,7 +128,13 @@ impl WifiGate {
     /// its pair links (one draw per pair, lowest pair first). Every member's
     /// CONNECT then completes c_w from now, `me` first.
     fn link(&mut self, me: u16, group: Partners, out: &mut Outbox) -> bool {
-        let members: Vec<u16> = group.iter().collect();
+        let mut ids = [0u16; 64];
+        let mut n = 0;
+        for a in group.iter() {
+            ids[n] = a;
+            n += 1;
+        }
+        let members = &ids[..n];
         let p = self.scenario.channels.wifi_drop;
         for (i, a) in members.iter().enumerate() {
             for b in &members[i + 1..] {
@@ -106,7 +157,7 @@ impl WifiGate {
         out.trace("link", || format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()));
         let order = std::iter::once(me).chain(members.iter().copied().filter(|a| *a != me));
         for a in order {
-            if let Some(l) = self.listeners.remove(&a) {
+            if let Some(l) = self.listeners.remove(a) {
                 out.send(FedId::auv(a), Body::Linked { partner: l.partner, complete_us });
             }
         }
@@ -115,7 +166,7 @@ impl WifiGate {
 
     /// A crashed AUV's radio went down with its mission computer.
     fn crashed(&mut self, me: u16, out: &mut Outbox) {
-        if self.listeners.remove(&me).is_some() {
+        if self.listeners.remove(me).is_some() {
             out.trace("expired", || format!("auv:{me} crashed; its listen is dropped"));
         }
     }
@@ -141,7 +192,7 @@ impl WifiGate {
             self.recheck = Some(Instant::new(w.until_us, 0));
             return;
         }
-        let listening: Vec<u16> = self.listeners.keys().copied().collect();
+        let listening: Vec<u16> = self.listeners.keys().collect();
         for me in listening {
             if let Some(group) = self.group_ready(me, now) {
                 self.link(me, group, out);
@@ -200,10 +251,10 @@ impl Federate for WifiGate {
             .listeners
             .iter()
             .filter(|(_, l)| Instant::new(l.until_us, crate::time::LATE_PHASE) <= out.now)
-            .map(|(k, _)| *k)
+            .map(|(k, _)| k)
             .collect();
         for me in expired {
-            let l = self.listeners.remove(&me).expect("listed");
+            let l = self.listeners.remove(me).expect("listed");
             out.trace("expired", || format!("auv:{me} heard nothing from {}", l.partner.names()));
             out.send(FedId::auv(me), Body::ListenExpired { partner: l.partner });
         }

@@ -63,6 +63,33 @@ pub struct ExploreArgs {
 
 static NONCE: AtomicU64 = AtomicU64::new(0);
 
+/// Refuses (exit 2, naming the flag) a budget that would run nothing or
+/// never end, and sizes beyond what a schedule can use.
+fn check_args(args: &ExploreArgs) -> Result<(), Failure> {
+    const WEEK_S: f64 = 7.0 * 24.0 * 3600.0;
+    if args.schedules == Some(0) {
+        return Err(bad_input("--schedules: at least 1"));
+    }
+    if let Some(w) = args.wall_s {
+        if !(w.is_finite() && w > 0.0 && w <= WEEK_S) {
+            return Err(bad_input(format!("--wall-s: more than 0 and at most {WEEK_S} s (a week), got {w}")));
+        }
+    }
+    if !(1..=1000).contains(&args.max_episodes) {
+        return Err(bad_input(format!("--max-episodes: 1 to 1000, got {}", args.max_episodes)));
+    }
+    if !(1..=100).contains(&args.max_faults) {
+        return Err(bad_input(format!("--max-faults: 1 to 100, got {}", args.max_faults)));
+    }
+    if args.shrink_budget > 100_000 {
+        return Err(bad_input(format!("--shrink-budget: at most 100000, got {}", args.shrink_budget)));
+    }
+    if !(10..=3_600_000).contains(&args.round_timeout_ms) {
+        return Err(bad_input(format!("--round-timeout-ms: 10 to 3600000 ms, got {}", args.round_timeout_ms)));
+    }
+    Ok(())
+}
+
 /// A number unique in this process (co-sim prefixes).
 pub fn nonce() -> u64 {
     NONCE.fetch_add(1, Ordering::SeqCst)
@@ -151,14 +178,12 @@ fn check_all(
 
 /// `auvsim explore`.
 pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+    check_args(args)?;
     if let Some(file) = &args.replay {
         return replay(file, args);
     }
     let mut base = load(args.scenario.as_deref())?;
     base.trace = true;
-    if args.max_episodes == 0 || args.max_faults == 0 {
-        return Err(bad_input("--max-episodes and --max-faults: at least 1"));
-    }
     let (dir, _lock) = prepare_out_dir(args.out.as_deref(), &format!("explore-{}", base.name)).map_err(bad_input)?;
     let failed =
         |e: std::io::Error| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) };

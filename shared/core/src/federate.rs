@@ -150,8 +150,12 @@ pub trait Federate {
         None
     }
 
-    /// A fresh process's durable log (see [`Federate::durable_log`]).
-    fn restore(&mut self, _log: serde_json::Value) {}
+    /// A fresh process's durable log (see [`Federate::durable_log`]). A log
+    /// it cannot read is an error (why, in a sentence): starting from
+    /// nothing instead would silently give wrong statistics.
+    fn restore(&mut self, _log: serde_json::Value) -> Result<(), String> {
+        Ok(())
+    }
 
     /// The learned cost table this episode sees (AUVs with `learned` costs;
     /// handed in before `begin_episode`).

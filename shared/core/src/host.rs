@@ -40,6 +40,9 @@ pub enum Applied {
     Reported(Report),
     /// The episode's results (for `End`).
     Finished(Finished),
+    /// A fresh process could not take over the slot (`Rejoin`): its
+    /// durable log cannot be read. The run fails, naming why.
+    Failed(String),
 }
 
 struct Instance {
@@ -180,7 +183,9 @@ impl RoleHost {
                 inst.outbox.tracing = scenario.traces(episode);
                 inst.outbox.now = entry.at;
                 if let Some(log) = self.durable.remove(&entry.slot) {
-                    inst.fed.restore(log);
+                    if let Err(why) = inst.fed.restore(log) {
+                        return Applied::Failed(format!("{}: slot {}: {why}", self.role, entry.slot));
+                    }
                 }
                 inst.fed.rejoin(episode, &mut inst.outbox);
                 self.slots[s] = Some(inst);
@@ -302,6 +307,33 @@ impl Mailbox {
         }
         if due.len() > 1 {
             due.sort_by_key(Envelope::order_key);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::time::Instant;
+
+    /// A fresh process whose durable log cannot be read fails the run,
+    /// naming the role and slot, instead of starting from nothing.
+    #[test]
+    fn an_unreadable_durable_log_fails_the_rejoin() {
+        let campaign = Arc::new(Campaign::single(Arc::new(Scenario::default_mission())));
+        for role in [Role::Ocean, Role::Planner, Role::Wifi, Role::Satellite] {
+            let mut host = RoleHost::new(role, campaign.clone());
+            let mut logs = std::collections::BTreeMap::new();
+            logs.insert(0u16, serde_json::json!("not a log"));
+            host.set_durable_state(DurableState { logs, learners: Default::default() });
+            let entry =
+                GrantEntry { slot: 0, at: Instant::new(1_000_000, 0), kind: GrantKind::Rejoin { cell: 0, episode: 0 } };
+            match host.apply(&entry, &[], &mut Vec::new()) {
+                Applied::Failed(why) => {
+                    assert!(why.contains(&role.to_string()) && why.contains("durable log"), "{why}")
+                }
+                other => panic!("{role}: {other:?}"),
+            }
         }
     }
 }

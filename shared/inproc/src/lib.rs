@@ -232,6 +232,9 @@ fn run_work(
                         dones += 1;
                         scheduler.report(id, &report);
                     }
+                    Applied::Failed(why) => {
+                        failure.get_or_insert(CampaignError::Host(why));
+                    }
                     Applied::Finished(f) => {
                         if let Err(what) = f.stats.check_finite() {
                             let (cell, episode) = (f.cell, f.episode);

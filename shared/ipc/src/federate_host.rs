@@ -134,8 +134,12 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let durable = crate::parts::durable_path(&args.run_dir, role);
     if args.incarnation > 0 {
         // What the process this one replaces left on disk when it crashed.
-        if let Ok(bytes) = std::fs::read(&durable) {
-            host.set_durable_state(serde_json::from_slice(&bytes).ctx("durable log")?);
+        // None is there if its federates had nothing durable; any other
+        // failure to read it is an error, not a fresh start.
+        match std::fs::read(&durable) {
+            Ok(bytes) => host.set_durable_state(serde_json::from_slice(&bytes).ctx("durable log")?),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => anyhow::bail!("{role}: cannot read its durable log {}: {e}", durable.display()),
         }
     }
     let mut mailbox = Mailbox::default();
@@ -251,6 +255,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                         tap.record(trace, tracks, me);
                     }
                 }
+                Applied::Failed(why) => anyhow::bail!("{why}"),
                 Applied::Finished(f) => {
                     if let (Some(tap), Role::Planner) = (&mut tap, role) {
                         tap.push(TapEvent::episode_end(&f, entry.at, me));

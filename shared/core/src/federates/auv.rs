@@ -881,8 +881,9 @@ impl Federate for Auv {
         self.costs.as_ref().and_then(|_| serde_json::to_value(&self.experience).ok())
     }
 
-    fn restore(&mut self, log: serde_json::Value) {
-        self.experience = serde_json::from_value(log).unwrap_or_default();
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+        self.experience = super::read_log(log)?;
+        Ok(())
     }
 
     fn take_experience(&mut self) -> Vec<Experience> {

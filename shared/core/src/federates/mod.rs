@@ -81,6 +81,11 @@ impl Crash {
     }
 }
 
+/// A federate's durable log read back ([`crate::federate::Federate::restore`]).
+pub fn read_log<T: serde::de::DeserializeOwned>(log: serde_json::Value) -> Result<T, String> {
+    serde_json::from_value(log).map_err(|e| format!("its durable log cannot be read: {e}"))
+}
+
 /// A fresh process's hello: a `Crashed` record from it tells each peer to
 /// send again what it still waits on from this process.
 pub fn hello(to: impl IntoIterator<Item = crate::ids::FedId>, out: &mut crate::federate::Outbox) {

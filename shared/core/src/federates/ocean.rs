@@ -42,8 +42,9 @@ impl Federate for Ocean {
         serde_json::to_value(&self.stats).ok()
     }
 
-    fn restore(&mut self, log: serde_json::Value) {
-        self.stats = serde_json::from_value(log).unwrap_or_default();
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+        self.stats = super::read_log(log)?;
+        Ok(())
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {

@@ -240,12 +240,12 @@ impl Federate for Planner {
         .ok()
     }
 
-    fn restore(&mut self, log: serde_json::Value) {
-        if let Ok(l) = serde_json::from_value::<PlannerLog>(log) {
-            self.logs = l.logs;
-            self.stats = l.stats;
-            self.released = l.released;
-        }
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+        let l: PlannerLog = super::read_log(log)?;
+        self.logs = l.logs;
+        self.stats = l.stats;
+        self.released = l.released;
+        Ok(())
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {

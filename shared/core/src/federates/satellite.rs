@@ -165,11 +165,11 @@ impl Federate for SatelliteGate {
         serde_json::to_value(SatelliteLog { calls: self.calls.clone(), stats: self.stats.clone() }).ok()
     }
 
-    fn restore(&mut self, log: serde_json::Value) {
-        if let Ok(l) = serde_json::from_value::<SatelliteLog>(log) {
-            self.calls = l.calls;
-            self.stats = l.stats;
-        }
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+        let l: SatelliteLog = super::read_log(log)?;
+        self.calls = l.calls;
+        self.stats = l.stats;
+        Ok(())
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {

@@ -223,11 +223,11 @@ impl Federate for WifiGate {
         serde_json::to_value(WifiLog { draws: self.draws, stats: self.stats.clone() }).ok()
     }
 
-    fn restore(&mut self, log: serde_json::Value) {
-        if let Ok(l) = serde_json::from_value::<WifiLog>(log) {
-            self.draws = l.draws;
-            self.stats = l.stats;
-        }
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+        let l: WifiLog = super::read_log(log)?;
+        self.draws = l.draws;
+        self.stats = l.stats;
+        Ok(())
     }
 
     fn advance(&mut self, inbox: &[Envelope], out: &mut Outbox) {

@@ -164,7 +164,11 @@ fn a_scenario_can_name_an_outside_federate() {
     let scenario =
         format!("{text}\n[federates]\nocean = \"{} {}/examples/python/ocean.py\"\n", py.display(), repo().display())
             .replace("[plan]\n", &format!("[plan]\ninline = \"\"\"\n{plan}\"\"\"\n"));
-    let out = run_scenario(tmp.path(), "outside", &scenario, &[]);
+    // A command from a file runs only when asked for.
+    let file = tmp.path().join("unasked.toml");
+    std::fs::write(&file, &scenario).unwrap();
+    refused(&["run", file.to_str().unwrap()], "--allow-federates");
+    let out = run_scenario(tmp.path(), "outside", &scenario, &["--allow-federates"]);
     let s = summary(&out);
     let procs = s["processes"].to_string();
     assert!(procs.contains("ocean (outside: "), "{procs}");

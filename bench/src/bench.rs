@@ -90,6 +90,7 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
                 no_pipeline: false,
                 rt_factor: None,
                 federates: Vec::new(),
+                allow_federates: false,
                 live: false,
                 live_port: 0,
             },

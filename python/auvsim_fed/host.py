@@ -10,6 +10,7 @@ receipt; anything wrong ends the process with one message naming the field.
 
 import argparse
 import ctypes
+import hashlib
 import json
 import os
 import sys
@@ -96,19 +97,25 @@ class Parts:
         stem = role.replace(":", "-") + (f".r{incarnation}" if incarnation else "")
         self.stats = open(os.path.join(d, f"{stem}.stats.jsonl"), "w", encoding="utf-8")
         self.trace = open(os.path.join(d, f"{stem}.trace.jsonl"), "w", encoding="utf-8") if tracing else None
+        # Each line is sealed by a checksum chain seeded with the file's name.
+        self.chains = {"stats": f"{stem}.stats.jsonl", "trace": f"{stem}.trace.jsonl"}
         self.traffic_path = os.path.join(d, f"{stem}.traffic.json")
         self.dirty = False
 
-    @staticmethod
-    def _line(value) -> str:
-        return json.dumps(value, separators=(",", ":"), ensure_ascii=False, allow_nan=False) + "\n"
+    def _line(self, which: str, value) -> str:
+        """`JSON<TAB>SUM`: SUM is the first 16 hex digits of SHA-256(the
+        previous line's SUM, or the file's name, then the JSON)."""
+        text = json.dumps(value, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+        s = hashlib.sha256((self.chains[which] + text).encode("utf-8")).hexdigest()[:16]
+        self.chains[which] = s
+        return f"{text}\t{s}\n"
 
     def episode(self, cell: int, episode: int, stats, trace: list, abandoned: bool) -> None:
         if self.trace is not None:
             for e in trace:
-                self.trace.write(self._line(e.to_json()))
+                self.trace.write(self._line("trace", e.to_json()))
         if not abandoned:
-            self.stats.write(self._line({"cell": cell, "episode": episode, "stats": stats}))
+            self.stats.write(self._line("stats", {"cell": cell, "episode": episode, "stats": stats}))
         self.dirty = True
 
     def flush(self) -> None:

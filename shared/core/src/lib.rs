@@ -33,6 +33,7 @@ pub mod rng;
 pub mod run_output;
 pub mod scenario;
 pub mod selector;
+pub mod shown;
 pub mod stats;
 pub mod time;
 pub mod timing;

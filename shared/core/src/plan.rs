@@ -207,8 +207,9 @@ impl fmt::Display for PlanError {
 
 impl std::error::Error for PlanError {}
 
+/// A plan error; the plan's tokens it quotes are shown safely ([`crate::shown`]).
 fn err(line: usize, column: usize, message: impl Into<String>) -> PlanError {
-    PlanError { line, column, message: message.into() }
+    PlanError { line, column, message: crate::shown::message(&message.into(), crate::shown::TOKEN_CHARS) }
 }
 
 impl TeamPlan {

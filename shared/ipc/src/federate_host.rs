@@ -48,10 +48,12 @@ pub fn process_main() {
     crate::logging::init();
     let args = <FederateArgs as clap::Parser>::parse();
     if let Err(e) = run(&args) {
-        eprintln!("error: {} process: {e:#}", args.role);
-        // For the launcher's message (best effort: the folder may be gone).
+        // For the launcher's message, which quotes it: printed here only
+        // when it cannot be written (so the error is printed once).
         let path = crate::parts::federate_error_path(&args.run_dir, args.role, args.incarnation);
-        let _ = std::fs::write(path, format!("{e:#}"));
+        if std::fs::write(path, format!("{e:#}")).is_err() {
+            eprintln!("error: {} process: {e:#}", args.role);
+        }
         std::process::exit(1);
     }
 }

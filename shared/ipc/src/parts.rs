@@ -4,6 +4,14 @@
 //! its trace events and (an AUV) its track points; the launcher merges them into the run's outputs in a
 //! fixed order, so results do not depend on which process wrote first. Parts
 //! written before a crash survive it (partial results).
+//!
+//! Every line of a `.jsonl` part is `JSON<TAB>SUM`: SUM is the first 16 hex
+//! digits of SHA-256(previous line's SUM, or the file's name for the first
+//! line, then the JSON), a chain ([`Chain`]). `recover` and the merge read
+//! only lines whose chain holds, so an edited, inserted, removed or moved
+//! line is an error naming file and line, not a silently different number;
+//! a torn last line (its writer killed mid-write) is still skipped. The chain
+//! has no secret: it catches edits, not a forger who recomputes it.
 
 use auvsim_core::campaign::Campaign;
 use auvsim_core::federate::TraceEvent;
@@ -78,11 +86,67 @@ fn file_stem(role: Role, incarnation: u32) -> String {
     }
 }
 
+/// The checksum chain of one part file (module doc).
+#[derive(Clone, Debug)]
+pub struct Chain {
+    last: String,
+}
+
+impl Chain {
+    /// The chain of the part file named `file_name` (e.g. `auv-1.stats.jsonl`).
+    pub fn new(file_name: &str) -> Chain {
+        Chain { last: file_name.to_string() }
+    }
+
+    /// The SUM of the next line, whose JSON is `json`.
+    pub fn next(&mut self, json: &[u8]) -> String {
+        let mut bytes = Vec::with_capacity(self.last.len() + json.len());
+        bytes.extend_from_slice(self.last.as_bytes());
+        bytes.extend_from_slice(json);
+        let mut sum = auvsim_core::results::sha256_hex(&bytes);
+        sum.truncate(16);
+        self.last.clone_from(&sum);
+        sum
+    }
+}
+
+/// The text of a part file named `file_name` holding `jsons`, one a line,
+/// each sealed by its chain (what the writers write; tests forge with it).
+pub fn sealed(file_name: &str, jsons: &[&str]) -> String {
+    let mut chain = Chain::new(file_name);
+    jsons.iter().map(|j| format!("{j}\t{}\n", chain.next(j.as_bytes()))).collect()
+}
+
+/// One part file being appended to, line by line, sealed.
+struct PartFile {
+    out: BufWriter<File>,
+    chain: Chain,
+}
+
+impl PartFile {
+    fn create(dir: &Path, name: String) -> std::io::Result<PartFile> {
+        Ok(PartFile { out: BufWriter::new(File::create(dir.join(&name))?), chain: Chain::new(&name) })
+    }
+
+    fn record<T: Serialize>(&mut self, value: &T) -> std::io::Result<()> {
+        let json = serde_json::to_vec(value)?;
+        let sum = self.chain.next(&json);
+        self.out.write_all(&json)?;
+        self.out.write_all(b"\t")?;
+        self.out.write_all(sum.as_bytes())?;
+        self.out.write_all(b"\n")
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
 /// A federate process's writer.
 pub struct PartsWriter {
-    stats: BufWriter<File>,
-    trace: Option<BufWriter<File>>,
-    tracks: Option<BufWriter<File>>,
+    stats: PartFile,
+    trace: Option<PartFile>,
+    tracks: Option<PartFile>,
     traffic_path: PathBuf,
     learned_path: PathBuf,
     unflushed: usize,
@@ -93,12 +157,11 @@ impl PartsWriter {
         let dir = parts_dir(run_dir);
         fs::create_dir_all(&dir)?;
         let stem = file_stem(role, incarnation);
-        let stats = BufWriter::new(File::create(dir.join(format!("{stem}.stats.jsonl")))?);
-        let trace =
-            if tracing { Some(BufWriter::new(File::create(dir.join(format!("{stem}.trace.jsonl")))?)) } else { None };
+        let stats = PartFile::create(&dir, format!("{stem}.stats.jsonl"))?;
+        let trace = if tracing { Some(PartFile::create(&dir, format!("{stem}.trace.jsonl"))?) } else { None };
         // Only vehicles have tracks.
         let tracks = if tracing && matches!(role, Role::Auv(_)) {
-            Some(BufWriter::new(File::create(dir.join(format!("{stem}.tracks.jsonl")))?))
+            Some(PartFile::create(&dir, format!("{stem}.tracks.jsonl"))?)
         } else {
             None
         };
@@ -119,19 +182,16 @@ impl PartsWriter {
     pub fn episode(&mut self, f: Finished) -> std::io::Result<()> {
         if let Some(w) = &mut self.trace {
             for e in &f.trace {
-                serde_json::to_writer(&mut *w, e)?;
-                w.write_all(b"\n")?;
+                w.record(e)?;
             }
         }
         if let Some(w) = &mut self.tracks {
             for p in &f.tracks {
-                serde_json::to_writer(&mut *w, p)?;
-                w.write_all(b"\n")?;
+                w.record(p)?;
             }
         }
         if !f.abandoned {
-            serde_json::to_writer(&mut self.stats, &StatsLine { cell: f.cell, episode: f.episode, stats: f.stats })?;
-            self.stats.write_all(b"\n")?;
+            self.stats.record(&StatsLine { cell: f.cell, episode: f.episode, stats: f.stats })?;
         }
         self.unflushed += 1;
         Ok(())
@@ -216,15 +276,33 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
             processes.push((*role, i));
         }
     }
+    // A record of an episode the campaign does not have is an error naming it.
+    let in_run = |path: &Path, line: usize, cell: u32, episode: u32| -> std::io::Result<()> {
+        match campaign.cells.get(cell as usize) {
+            Some(c) if episode < c.runs() => Ok(()),
+            _ => Err(std::io::Error::other(format!(
+                "{} line {line}: cell {cell}, episode {episode} is not in this run ({} cell(s) of {} episode(s))",
+                path.display(),
+                campaign.cells.len(),
+                campaign.cells.first().map_or(0, |c| c.runs())
+            ))),
+        }
+    };
     for (role, incarnation) in processes {
         let stem = file_stem(role, incarnation);
-        for l in read_records::<StatsLine>(&dir.join(format!("{stem}.stats.jsonl")))? {
+        let path = dir.join(format!("{stem}.stats.jsonl"));
+        for (line, l) in read_records::<StatsLine>(&path)? {
+            in_run(&path, line, l.cell, l.episode)?;
             by_episode.entry((l.cell, l.episode)).or_default().push(l.stats);
         }
-        for e in read_records::<TraceEvent>(&dir.join(format!("{stem}.trace.jsonl")))? {
+        let path = dir.join(format!("{stem}.trace.jsonl"));
+        for (line, e) in read_records::<TraceEvent>(&path)? {
+            in_run(&path, line, e.cell, e.episode)?;
             trace.entry((e.cell, e.episode)).or_default().push(e);
         }
-        for p in read_records::<TrackPoint>(&dir.join(format!("{stem}.tracks.jsonl")))? {
+        let path = dir.join(format!("{stem}.tracks.jsonl"));
+        for (line, p) in read_records::<TrackPoint>(&path)? {
+            in_run(&path, line, p.cell, p.episode)?;
             tracks.entry((p.cell, p.episode)).or_default().push(p);
         }
         if let (Role::Auv(a), Ok(bytes)) = (role, fs::read(dir.join(format!("{stem}.learned.json")))) {
@@ -277,10 +355,11 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
     Ok(out)
 }
 
-/// The records of a part file, one JSON value per line. Only the last line
-/// may be unreadable, and only if it is torn (no newline: its writer died
-/// mid-write); any other unreadable line is an error naming the file and line.
-fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<Vec<T>> {
+/// The records of a part file with their line numbers, one sealed JSON
+/// value per line. Only the last line may be unreadable, and only if it is
+/// torn (no newline: its writer died mid-write); any other unreadable line,
+/// or one whose checksum does not hold, is an error naming the file and line.
+fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<Vec<(usize, T)>> {
     let text = match fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -288,17 +367,29 @@ fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<
     };
     let torn = !text.is_empty() && !text.ends_with('\n');
     let lines: Vec<&str> = text.lines().collect();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut chain = Chain::new(&name);
     let mut out = Vec::with_capacity(lines.len());
     for (k, line) in lines.iter().enumerate() {
-        if line.is_empty() {
-            continue;
-        }
-        match serde_json::from_str(line) {
-            Ok(v) => out.push(v),
-            Err(_) if torn && k + 1 == lines.len() => {}
-            Err(e) => {
-                return Err(std::io::Error::other(format!("{} line {}: cannot be read: {e}", path.display(), k + 1)))
+        let last_torn = torn && k + 1 == lines.len();
+        let bad = |why: String| std::io::Error::other(format!("{} line {}: {why}", path.display(), k + 1));
+        let Some((json, sum)) = line.rsplit_once('\t') else {
+            if last_torn {
+                break;
             }
+            return Err(bad("cannot be read: no checksum (every line of a part ends in one)".into()));
+        };
+        if chain.next(json.as_bytes()) != sum {
+            if last_torn {
+                break;
+            }
+            return Err(bad(
+                "its checksum does not hold (the line was edited, inserted, moved or removed before it)".into(),
+            ));
+        }
+        match serde_json::from_str(json) {
+            Ok(v) => out.push((k + 1, v)),
+            Err(e) => return Err(bad(format!("cannot be read: {e}"))),
         }
     }
     Ok(out)

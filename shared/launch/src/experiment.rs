@@ -87,6 +87,58 @@ pub struct Request {
     pub shard: Option<Shard>,
     /// The experiment file's content, so a merge can check shards agree.
     pub config: String,
+    /// The folder the experiment's files are found in (absolute), so a
+    /// merge or `show` rebuilds the campaign from the files the run used.
+    #[serde(default)]
+    pub dir: Option<String>,
+    /// SHA-256 of every other file the results depend on (plan files,
+    /// tables, grids; [`Experiment::input_files`]), by the name the
+    /// experiment gives it: `--resume` and `merge` refuse a file that changed.
+    #[serde(default)]
+    pub inputs: BTreeMap<String, String>,
+}
+
+/// The fingerprints of `exp`'s input files, read now.
+fn fingerprints(exp: &Experiment) -> Result<BTreeMap<String, String>, Failure> {
+    let mut out = BTreeMap::new();
+    for name in exp.input_files().map_err(bad_input)? {
+        let path = exp.dir.join(&name);
+        let bytes = std::fs::read(&path).map_err(|e| bad_input(format!("{}: {e}", path.display())))?;
+        out.insert(name, auvsim_core::results::sha256_hex(&bytes));
+    }
+    Ok(out)
+}
+
+/// Refuses (naming the file) when an input of `exp` differs from the
+/// fingerprints `recorded` when the run in `out` began.
+fn check_inputs(exp: &Experiment, recorded: &BTreeMap<String, String>, what: &str, out: &Path) -> Result<(), Failure> {
+    let now = fingerprints(exp)?;
+    for (name, hash) in &now {
+        if recorded.get(name) != Some(hash) {
+            return Err(bad_input(format!(
+                "{what}: {} changed since the run in {} began (its content differs from the one the finished cells were made with); start a new run",
+                exp.dir.join(name).display(),
+                out.display()
+            )));
+        }
+    }
+    if let Some(name) = recorded.keys().find(|k| !now.contains_key(*k)) {
+        return Err(bad_input(format!(
+            "{what}: the run in {} used {name}, which the experiment no longer names",
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
+/// The experiment folder's absolute path, as recorded in `experiment.json`.
+fn absolute_dir(dir: &Path) -> String {
+    std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf()).to_string_lossy().into_owned()
+}
+
+/// Where the files of a stored run are: its recorded folder, else configs/experiments.
+fn stored_dir(request: &Request) -> PathBuf {
+    request.dir.as_ref().map(PathBuf::from).filter(|d| d.is_dir()).unwrap_or_else(experiments_dir)
 }
 
 /// One finished cell on disk.
@@ -95,6 +147,35 @@ struct CellResult {
     index: u32,
     label: CellLabel,
     episodes: Vec<EpisodeRecord>,
+    /// SHA-256 of the file's JSON without this field ([`cell_bytes`]): an
+    /// edited number no longer matches it. Empty in memory.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    sha256: String,
+}
+
+/// The bytes of a cell file: the cell's JSON, then its checksum as the last field.
+fn cell_bytes(c: &CellResult) -> Vec<u8> {
+    debug_assert!(c.sha256.is_empty());
+    let mut bytes = serde_json::to_vec(c).expect("plain data");
+    let sum = auvsim_core::results::sha256_hex(&bytes);
+    bytes.pop(); // the closing brace
+    bytes.extend_from_slice(format!(",\"sha256\":\"{sum}\"}}").as_bytes());
+    bytes
+}
+
+/// Checks a cell read from `path` against its checksum (and clears it).
+fn verify_cell(c: &mut CellResult, path: &Path) -> Result<(), String> {
+    let recorded = std::mem::take(&mut c.sha256);
+    if recorded.is_empty() {
+        return Err(format!("{}: no checksum (not written by this auvsim); delete it to run that cell again", path.display()));
+    }
+    if auvsim_core::results::sha256_hex(&serde_json::to_vec(&*c).expect("plain data")) != recorded {
+        return Err(format!(
+            "{}: the content does not match its checksum (the file was edited); delete it to run that cell again",
+            path.display()
+        ));
+    }
+    Ok(())
 }
 
 /// `summary.json` of an experiment folder.
@@ -186,8 +267,9 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
             trace_first(c, n);
         }
     }
+    // Everything refusable is refused before the out folder exists.
     for c in &campaigns {
-        super::check_size(c)?;
+        super::check_campaign(c, &args.exec)?;
     }
     // Held until every experiment is done.
     let _prefix_lock = lock_prefix(&args.exec)?;
@@ -241,12 +323,13 @@ fn load_cells(dir: &Path, full: &Campaign) -> Result<BTreeMap<u32, CellResult>, 
             continue;
         }
         let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let c: CellResult = serde_json::from_slice(&bytes)
+        let mut c: CellResult = serde_json::from_slice(&bytes)
             .map_err(|e| format!("{}: not a cell result ({e}); delete it to run that cell again", path.display()))?;
         let named = path.file_stem().and_then(|s| s.to_str()).and_then(|s| s.parse::<u32>().ok());
         if named != Some(c.index) {
             return Err(format!("{}: holds cell {}, not the cell of its name", path.display(), c.index));
         }
+        verify_cell(&mut c, &path)?;
         let Some(cell) = full.cells.get(c.index as usize) else {
             return Err(format!(
                 "{}: cell {} is not in this experiment ({} cells)",
@@ -283,6 +366,8 @@ fn run_one(
         cells: full.cells.len() as u32,
         shard: args.shard,
         config: toml::to_string(&exp.file).unwrap_or_default(),
+        dir: Some(absolute_dir(&exp.dir)),
+        inputs: fingerprints(exp)?,
     };
     let request_path = dir.join("experiment.json");
     let done = if request_path.exists() {
@@ -295,6 +380,14 @@ fn run_one(
                 before.name
             )));
         }
+        if before.config != request.config {
+            return Err(bad_input(format!(
+                "--resume: {} was started from another version of the experiment file {} (its content differs)",
+                dir.display(),
+                exp.name
+            )));
+        }
+        check_inputs(exp, &before.inputs, "--resume", dir)?;
         if before != request {
             return Err(bad_input(format!(
                 "--resume: {} was started with other settings (experiment, runs, seed, shard or config differ)",
@@ -358,7 +451,10 @@ fn run_one(
         }
         for (orig, episodes) in by_cell {
             if episodes.len() as u32 == full.cell(orig).runs() {
-                written.insert(orig, CellResult { index: orig, label: full.cell(orig).label.clone(), episodes });
+                written.insert(
+                    orig,
+                    CellResult { index: orig, label: full.cell(orig).label.clone(), episodes, sha256: String::new() },
+                );
             }
         }
         write_cells(dir, &written).map_err(|e| failed(e.to_string()))?;
@@ -413,7 +509,7 @@ fn write_cells(dir: &Path, cells: &BTreeMap<u32, CellResult>) -> std::io::Result
     let files = cells
         .par_iter()
         .map(|(index, c)| {
-            (dir.join("cells").join(format!("{index:05}.json")), serde_json::to_vec(c).expect("plain data"))
+            (dir.join("cells").join(format!("{index:05}.json")), cell_bytes(c))
         })
         .collect();
     crate::output::write_atomic_all(files)
@@ -649,15 +745,16 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
         let requests: Vec<Request> = dirs.iter().map(|d| read_request(d)).collect::<Result<_, _>>()?;
         let first = &requests[0];
         for (r, d) in requests.iter().zip(&dirs) {
-            if (&r.id, r.runs, r.seed, r.cells, &r.config)
-                != (&first.id, first.runs, first.seed, first.cells, &first.config)
+            if (&r.id, r.runs, r.seed, r.cells, &r.config, &r.inputs)
+                != (&first.id, first.runs, first.seed, first.cells, &first.config, &first.inputs)
             {
                 return Err(bad_input(format!("{}: a shard of another run of {name} (settings differ)", d.display())));
             }
         }
         let file: auvsim_core::experiment::ExperimentFile =
             toml::from_str(&first.config).map_err(|e| failed(format!("{name}: stored config: {e}")))?;
-        let exp = Experiment { file, dir: experiments_dir(), name: name.clone() };
+        let exp = Experiment { file, dir: stored_dir(first), name: name.clone() };
+        check_inputs(&exp, &first.inputs, "merge", &dirs[0])?;
         let full = exp.campaign(Some(first.runs), Some(first.seed)).map_err(bad_input)?;
         let mut cells: BTreeMap<u32, CellResult> = BTreeMap::new();
         for d in &dirs {
@@ -689,7 +786,7 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
         for c in cells.values() {
             write_atomic(
                 &out.join("cells").join(format!("{:05}.json", c.index)),
-                &serde_json::to_vec(c).expect("plain data"),
+                &cell_bytes(c),
             )
             .map_err(|e| failed(e.to_string()))?;
         }
@@ -773,7 +870,7 @@ pub fn stored_campaign(dir: &Path) -> Result<Campaign, Failure> {
     let request = read_request(dir)?;
     let file: auvsim_core::experiment::ExperimentFile = toml::from_str(&request.config)
         .map_err(|e| bad_input(format!("{}: stored config: {e}", dir.join("experiment.json").display())))?;
-    let exp = Experiment { file, dir: experiments_dir(), name: request.name.clone() };
+    let exp = Experiment { file, dir: stored_dir(&request), name: request.name.clone() };
     exp.campaign(Some(request.runs), Some(request.seed)).map_err(bad_input)
 }
 

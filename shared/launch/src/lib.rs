@@ -50,6 +50,12 @@ pub const MAX_TRACED_EPISODES: u64 = 200_000;
 pub const ROUND_TIMEOUT_MS: std::ops::RangeInclusive<u64> = 10..=3_600_000;
 /// `--rt-factor` bounds: below, a simulated second takes over 11 wall days.
 pub const RT_FACTOR: std::ops::RangeInclusive<f64> = 1e-6..=1e12;
+/// The longest `--prefix`: it starts every shared-memory file name of the run.
+pub const MAX_PREFIX: usize = 64;
+/// The longest run of non-blank characters an `error:` line shows whole.
+pub const MAX_SHOWN_WORD: usize = 200;
+/// The flag that lets a file's `[federates]` commands run.
+pub const ALLOW_FEDERATES: &str = "--allow-federates";
 
 #[derive(Parser, Debug)]
 #[command(
@@ -194,6 +200,10 @@ pub struct ExecArgs {
     /// Repeatable; overrides the scenario's `[federates]` (iceoryx2 only).
     #[arg(long = "federate", value_name = "ROLE=COMMAND")]
     pub federates: Vec<String>,
+    /// Let the scenario's (or experiment's) `[federates]` table start the
+    /// commands it names; without it a file that names one is refused.
+    #[arg(long)]
+    pub allow_federates: bool,
     /// Serve the replay page on http://127.0.0.1:PORT while the run goes and
     /// stream the run into it from the live tap (iceoryx2 only; the run must
     /// trace; the server ends with the run). Useful with --rt-factor.
@@ -206,12 +216,16 @@ pub struct ExecArgs {
 }
 
 /// The outside programs of a run: the scenario's `[federates]` (the same in
-/// every cell), then `--federate` flags over them.
+/// every cell), then `--federate` flags over them. A command that comes only
+/// from a file is refused unless `--allow-federates` asks for it: a file
+/// runs no code unasked.
 pub fn external_federates(campaign: &Campaign, exec: &ExecArgs) -> Result<BTreeMap<String, String>, Failure> {
     let mut map = campaign.cells.first().map(|c| c.scenario.federates.clone()).unwrap_or_default();
     if campaign.cells.iter().any(|c| c.scenario.federates != map) {
         return Err(bad_input("[federates]: every cell of a campaign must name the same outside programs"));
     }
+    let from_file = map.clone();
+    let mut explicit = std::collections::BTreeSet::new();
     for flag in &exec.federates {
         let Some((role, command)) = flag.split_once('=') else {
             return Err(bad_input(format!(
@@ -221,7 +235,17 @@ pub fn external_federates(campaign: &Campaign, exec: &ExecArgs) -> Result<BTreeM
         let one = BTreeMap::from([(role.trim().to_string(), command.to_string())]);
         let checked = auvsim_core::scenario::resolve_federates(one, campaign.max_auvs())
             .map_err(|e| bad_input(format!("--federate: {}", e.0)))?;
+        explicit.extend(checked.keys().cloned());
         map.extend(checked);
+    }
+    if !exec.allow_federates {
+        // What the command line names is asked for; the rest came from a file.
+        if let Some((role, command)) = from_file.iter().find(|(role, _)| !explicit.contains(*role)) {
+            return Err(bad_input(format!(
+                "federates.{role}: the file would run `{}`; a command from a file runs only with {ALLOW_FEDERATES} (or give it as --federate {role}=COMMAND)",
+                auvsim_core::shown::token(command)
+            )));
+        }
     }
     if !map.is_empty() && exec.transport != Transport::Iceoryx2 {
         let names: Vec<&str> = map.keys().map(String::as_str).collect();
@@ -275,11 +299,7 @@ pub fn execute(
     let failed = |message: String| Failure { code: EXIT_FAILED, message };
     check_exec(exec)?;
     check_size(campaign)?;
-    if exec.live && !campaign.tracing() {
-        return Err(bad_input(
-            "--live: the page shows the trace, and this run makes none (`--no-trace`, `[run] trace = false`, or an experiment without --tracks)",
-        ));
-    }
+    check_live(campaign, exec)?;
     let external = external_federates(campaign, exec)?;
     write_atomic(&dir.join("campaign.json"), &campaign.to_json())
         .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
@@ -398,8 +418,44 @@ pub fn execute(
     Ok(Executed { output, meta, failure })
 }
 
+/// Refuses `--live` for a campaign that makes no trace to show.
+pub fn check_live(campaign: &Campaign, exec: &ExecArgs) -> Result<(), Failure> {
+    if exec.live && !campaign.tracing() {
+        return Err(bad_input(
+            "--live: the page shows the trace, and this run makes none (`--no-trace`, `[run] trace = false`, or an experiment without --tracks)",
+        ));
+    }
+    Ok(())
+}
+
+/// Everything about how a campaign would run that can be refused, checked
+/// before any folder or file is created: the flags, the size, `--live`, the
+/// outside programs (returned).
+pub fn check_campaign(campaign: &Campaign, exec: &ExecArgs) -> Result<BTreeMap<String, String>, Failure> {
+    check_exec(exec)?;
+    check_size(campaign)?;
+    check_live(campaign, exec)?;
+    external_federates(campaign, exec)
+}
+
+/// Refuses a `--prefix` that iceoryx2 cannot use as the start of a file
+/// name in /dev/shm (or that would leave it: `/`, `..`).
+pub fn check_prefix(prefix: &str) -> Result<(), Failure> {
+    let ok = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
+    if prefix.is_empty() || prefix.chars().count() > MAX_PREFIX || !prefix.chars().all(ok) {
+        return Err(bad_input(format!(
+            "--prefix `{}`: 1 to {MAX_PREFIX} characters of letters, digits, `_` and `-`",
+            auvsim_core::shown::token(prefix)
+        )));
+    }
+    Ok(())
+}
+
 /// Refuses execution flags that cannot work, before anything is written.
 pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
+    if let Some(p) = &exec.prefix {
+        check_prefix(p)?;
+    }
     if let Some(t) = exec.threads {
         if !(1..=MAX_THREADS).contains(&t) {
             return Err(bad_input(format!("--threads: 1 to {MAX_THREADS}, got {t}")));
@@ -454,8 +510,11 @@ pub fn check_size(campaign: &Campaign) -> Result<(), Failure> {
 /// `auvsim run`: returns the out folder.
 pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Failure> {
     check_exec(&args.exec)?;
-    let scenario = load_scenario(args)?;
-    check_size(&Campaign::single(Arc::new(scenario.clone())))?;
+    let mut scenario = load_scenario(args)?;
+    // Everything refusable is refused before the out folder exists.
+    let external = check_campaign(&Campaign::single(Arc::new(scenario.clone())), &args.exec)?;
+    // The folder's scenario.toml carries the outside programs of the command line too.
+    scenario.federates = external;
     // Both held until the run ends.
     let _prefix_lock = output::lock_prefix(&args.exec)?;
     let (dir, _out_lock) = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
@@ -471,7 +530,7 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
     if args.quiet {
         println!("{}", dir.display());
     } else {
-        print!("{}", human_summary(&summary, &dir));
+        print!("{}", auvsim_core::shown::escaped(&human_summary(&summary, &dir)));
     }
     match done.failure {
         Some(mut f) => {
@@ -498,7 +557,7 @@ fn progress_bar(episodes: u64, quiet: bool) -> ProgressBar {
 pub fn check(path: &Path) -> Result<(), Failure> {
     let s = Scenario::load(path).map_err(|e| bad_input(e.0))?;
     let (with, without) = s.plan.encoded_bytes();
-    println!(
+    let line = format!(
         "{}: ok — {} AUVs, {} rendezvous, {} episode(s), seed {}, policies {}; plan {} bytes with rationales, {} without",
         path.display(),
         s.n_auvs(),
@@ -509,6 +568,14 @@ pub fn check(path: &Path) -> Result<(), Failure> {
         with,
         without
     );
+    println!("{}", auvsim_core::shown::escaped(&line));
+    // Every command the scenario would run (none runs without the flag).
+    for (role, command) in &s.federates {
+        println!(
+            "  federates.{role}: would run the command `{}` (only with {ALLOW_FEDERATES})",
+            auvsim_core::shown::escaped(command)
+        );
+    }
     Ok(())
 }
 
@@ -536,14 +603,16 @@ pub fn main_with(cli: Cli) -> i32 {
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
         Command::Explore(args) => explore::run(args, &interrupted),
-        Command::Recover { dir } => output::recover(dir).map(|s| print!("{}", human_summary(&s, dir))),
+        Command::Recover { dir } => {
+            output::recover(dir).map(|s| print!("{}", auvsim_core::shown::escaped(&human_summary(&s, dir))))
+        }
         Command::Watch(args) => watch::watch(args, &interrupted),
         Command::Show(args) => mission::show(args).map(|(png, svg)| println!("{}\n{}", png.display(), svg.display())),
     };
     match result {
         Ok(()) => 0,
         Err(f) => {
-            eprintln!("error: {}", f.message);
+            eprintln!("error: {}", auvsim_core::shown::message(&f.message, MAX_SHOWN_WORD));
             f.code
         }
     }

@@ -145,6 +145,26 @@ impl Experiment {
         self.campaign(None, None).map(|_| ())
     }
 
+    /// The other files the results depend on, as the experiment names them
+    /// (relative to [`Experiment::dir`] unless absolute), sorted: the grid
+    /// files and every base's plan file and learned-cost table. `--resume`
+    /// and `merge` fingerprint their content, so an edited plan cannot mix
+    /// into a run begun with the old one.
+    pub fn input_files(&self) -> Result<Vec<String>, String> {
+        let mut files = std::collections::BTreeSet::new();
+        let mut bases = vec![self.file.base.clone()];
+        for g in &self.file.grids {
+            files.insert(g.clone());
+            bases.push(Experiment::load(&self.dir.join(g))?.file.base);
+        }
+        for base in &bases {
+            let named = |table: &str, key: &str| base.get(table).and_then(|t| t.get(key)).and_then(|v| v.as_str());
+            files.extend(named("plan", "file").map(str::to_string));
+            files.extend(named("replan", "table").map(str::to_string));
+        }
+        Ok(files.into_iter().collect())
+    }
+
     /// The cells in order: first parameter outermost, policies innermost.
     /// `runs` overrides the runs per cell; `seed` the seed.
     pub fn campaign(&self, runs: Option<u32>, seed: Option<u64>) -> Result<Campaign, String> {

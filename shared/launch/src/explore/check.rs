@@ -423,6 +423,8 @@ pub fn check_cosim(exe: &Path, file: &Path, dir: &Path, ran: &Ran, timeout_ms: u
         .arg(&prefix)
         .arg("--round-timeout-ms")
         .arg(timeout_ms.to_string())
+        // The explorer refused a scenario naming commands unless it was allowed to run them.
+        .arg("--allow-federates")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .output();

@@ -59,6 +59,10 @@ pub struct ExploreArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Let the scenario's `[federates]` commands run in the co-sim runs;
+    /// without it a scenario (or --replay file) that names one is refused.
+    #[arg(long)]
+    pub allow_federates: bool,
 }
 
 static NONCE: AtomicU64 = AtomicU64::new(0);
@@ -126,11 +130,19 @@ pub struct Report {
     pub findings: Vec<Finding>,
 }
 
-fn load(path: Option<&Path>) -> Result<Scenario, Failure> {
-    match path {
-        Some(p) => Scenario::load(p).map_err(|e| bad_input(e.0)),
-        None => super::default_scenario().map_err(bad_input),
+fn load(path: Option<&Path>, allow_federates: bool) -> Result<Scenario, Failure> {
+    let s = match path {
+        Some(p) => Scenario::load(p).map_err(|e| bad_input(e.0))?,
+        None => super::default_scenario().map_err(bad_input)?,
+    };
+    if let (Some((role, command)), false) = (s.federates.iter().next(), allow_federates) {
+        return Err(bad_input(format!(
+            "federates.{role}: the file would run `{}` in the co-sim; a command from a file runs only with {}",
+            auvsim_core::shown::token(command),
+            super::ALLOW_FEDERATES
+        )));
     }
+    Ok(s)
 }
 
 /// The fault-free completions of `base` over `episodes` episodes.
@@ -182,7 +194,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
     if let Some(file) = &args.replay {
         return replay(file, args);
     }
-    let mut base = load(args.scenario.as_deref())?;
+    let mut base = load(args.scenario.as_deref(), args.allow_federates)?;
     base.trace = true;
     let (dir, _lock) = prepare_out_dir(args.out.as_deref(), &format!("explore-{}", base.name)).map_err(bad_input)?;
     let failed =
@@ -404,7 +416,7 @@ fn markdown(r: &Report) -> String {
 
 /// `auvsim explore --replay FILE`: every invariant of one scenario file.
 fn replay(file: &Path, args: &ExploreArgs) -> Result<(), Failure> {
-    let mut s = Scenario::load(file).map_err(|e| bad_input(e.0))?;
+    let mut s = load(Some(file), args.allow_federates)?;
     s.trace = true;
     let schedule = Schedule {
         index: 0,

@@ -351,3 +351,45 @@ fn a_plan_error_echoes_no_huge_token_and_no_nul() {
     assert!(!o.stderr.contains(&0u8), "a NUL byte reached the terminal");
     assert!(err.contains('…'), "the long token is shown truncated: {err}");
 }
+
+#[test]
+fn a_failing_clock_leaves_its_error_for_the_launcher_to_print_once() {
+    // The launcher quotes parts/clock.error in its own `error:` line; the
+    // clock printing it too made every such failure print it twice. (Here
+    // the run folder has no campaign.json.)
+    let tmp = tempfile::tempdir().unwrap();
+    let o = std::process::Command::new(bin_dir().join("auvsim-clock"))
+        .args(["--run-dir", s(tmp.path()), "--prefix", "auvsimtest_noclock_"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let written = std::fs::read_to_string(tmp.path().join("parts/clock.error"))
+        .unwrap_or_else(|e| panic!("{e}: {} {}", o.status, stderr(&o)));
+    assert!(!written.trim().is_empty(), "the reason is left for the launcher");
+    assert!(!stderr(&o).contains("error:"), "the clock printed the error the launcher will print: {}", stderr(&o));
+}
+
+#[test]
+fn recover_refuses_a_correctly_sealed_episode_outside_the_runs_range() {
+    // Even with the checksum chain recomputed, a record outside the run is refused.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = recoverable_run(tmp.path());
+    for e in std::fs::read_dir(out.join("parts")).unwrap().flatten() {
+        let p = e.path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.ends_with(".stats.jsonl") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&p).unwrap();
+        let mut jsons: Vec<String> = text.lines().map(|l| l.rsplit_once('\t').unwrap().0.to_string()).collect();
+        let forged = jsons.last().unwrap().replacen("\"episode\":3", "\"episode\":99999", 1);
+        jsons.push(forged);
+        let refs: Vec<&str> = jsons.iter().map(String::as_str).collect();
+        std::fs::write(&p, auvsim_ipc::parts::sealed(&name, &refs)).unwrap();
+    }
+    let o = auvsim(&["recover", s(&out)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("line 5") && err.contains("episode 99999") && err.contains("not in this run"), "{err}");
+    assert!(!out.join("summary.json").exists());
+}

@@ -31,7 +31,9 @@ fn finished_by_every_process(out: &Path) -> BTreeSet<(u64, u64)> {
             .unwrap()
             .lines()
             .map(|l| {
-                let v: serde_json::Value = serde_json::from_str(l).expect("every stats line is whole");
+                // `JSON<TAB>checksum` (shared/ipc/src/parts.rs)
+                let json = l.rsplit_once('\t').expect("every stats line is sealed").0;
+                let v: serde_json::Value = serde_json::from_str(json).expect("every stats line is whole");
                 (v["cell"].as_u64().unwrap(), v["episode"].as_u64().unwrap())
             })
             .collect();

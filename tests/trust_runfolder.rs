@@ -343,7 +343,8 @@ fn a_plan_error_echoes_no_huge_token_and_no_nul() {
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("plan.toml");
     let token = "x".repeat(5_000_000);
-    std::fs::write(&file, format!("[plan]\ninline = \"\"\"\nAUV 1\nINITIAL\n{token}\\u0000 1 2\nEND\n\"\"\"\n")).unwrap();
+    std::fs::write(&file, format!("[plan]\ninline = \"\"\"\nAUV 1\nINITIAL\n{token}\\u0000 1 2\nEND\n\"\"\"\n"))
+        .unwrap();
     let o = auvsim(&["check", s(&file)]);
     let err = stderr(&o);
     assert_refused(&o, &["plan"]);

@@ -384,7 +384,7 @@ fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<
                 break;
             }
             return Err(bad(
-                "its checksum does not hold (the line was edited, inserted, moved or removed before it)".into(),
+                "its checksum does not hold (the line was edited, inserted, moved or removed before it)".into()
             ));
         }
         match serde_json::from_str(json) {

@@ -167,7 +167,10 @@ fn cell_bytes(c: &CellResult) -> Vec<u8> {
 fn verify_cell(c: &mut CellResult, path: &Path) -> Result<(), String> {
     let recorded = std::mem::take(&mut c.sha256);
     if recorded.is_empty() {
-        return Err(format!("{}: no checksum (not written by this auvsim); delete it to run that cell again", path.display()));
+        return Err(format!(
+            "{}: no checksum (not written by this auvsim); delete it to run that cell again",
+            path.display()
+        ));
     }
     if auvsim_core::results::sha256_hex(&serde_json::to_vec(&*c).expect("plain data")) != recorded {
         return Err(format!(
@@ -508,9 +511,7 @@ fn write_cells(dir: &Path, cells: &BTreeMap<u32, CellResult>) -> std::io::Result
     use rayon::prelude::*;
     let files = cells
         .par_iter()
-        .map(|(index, c)| {
-            (dir.join("cells").join(format!("{index:05}.json")), cell_bytes(c))
-        })
+        .map(|(index, c)| (dir.join("cells").join(format!("{index:05}.json")), cell_bytes(c)))
         .collect();
     crate::output::write_atomic_all(files)
 }
@@ -784,11 +785,8 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
         write_atomic(&out.join("experiment.json"), &serde_json::to_vec_pretty(&request).expect("plain data"))
             .map_err(|e| failed(e.to_string()))?;
         for c in cells.values() {
-            write_atomic(
-                &out.join("cells").join(format!("{:05}.json", c.index)),
-                &cell_bytes(c),
-            )
-            .map_err(|e| failed(e.to_string()))?;
+            write_atomic(&out.join("cells").join(format!("{:05}.json", c.index)), &cell_bytes(c))
+                .map_err(|e| failed(e.to_string()))?;
         }
         println!("{}", write_outputs(&exp, &full, &out, cells.into_values().collect(), None, None)?);
     }

@@ -386,11 +386,34 @@ fn recover_refuses_a_correctly_sealed_episode_outside_the_runs_range() {
         let forged = jsons.last().unwrap().replacen("\"episode\":3", "\"episode\":99999", 1);
         jsons.push(forged);
         let refs: Vec<&str> = jsons.iter().map(String::as_str).collect();
-        std::fs::write(&p, auvsim_ipc::parts::sealed(&name, &refs)).unwrap();
+        let campaign = auvsim_ipc::parts::campaign_sum(&out).unwrap();
+        std::fs::write(&p, auvsim_ipc::parts::sealed(&name, &campaign, &refs)).unwrap();
     }
     let o = auvsim(&["recover", s(&out)]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("line 5") && err.contains("episode 99999") && err.contains("not in this run"), "{err}");
+    assert!(!out.join("summary.json").exists());
+}
+
+#[test]
+fn recover_refuses_a_run_folder_whose_scenario_or_campaign_was_edited() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = recoverable_run(tmp.path());
+    // The seed of summary.json comes from scenario.toml: an edit there is refused.
+    let path = out.join("scenario.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, text.replacen("seed = 1\n", "seed = 2\n", 1)).unwrap();
+    assert_refused(&auvsim(&["recover", s(&out)]), &["scenario.toml", "campaign.json"]);
+    std::fs::write(&path, &text).unwrap();
+    // campaign.json edited alike (here: only its bytes) no longer seals the parts.
+    let campaign = out.join("campaign.json");
+    let mut bytes = std::fs::read(&campaign).unwrap();
+    bytes.push(b'\n');
+    std::fs::write(&campaign, bytes).unwrap();
+    let o = auvsim(&["recover", s(&out)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("line 1") && err.contains("checksum"), "{err}");
     assert!(!out.join("summary.json").exists());
 }

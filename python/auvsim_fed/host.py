@@ -97,14 +97,17 @@ class Parts:
         stem = role.replace(":", "-") + (f".r{incarnation}" if incarnation else "")
         self.stats = open(os.path.join(d, f"{stem}.stats.jsonl"), "w", encoding="utf-8")
         self.trace = open(os.path.join(d, f"{stem}.trace.jsonl"), "w", encoding="utf-8") if tracing else None
-        # Each line is sealed by a checksum chain seeded with the file's name.
-        self.chains = {"stats": f"{stem}.stats.jsonl", "trace": f"{stem}.trace.jsonl"}
+        # Each line is sealed by a checksum chain seeded with the file's name
+        # and the SHA-256 of the run's campaign.json (docs/PROTOCOL.md §6).
+        with open(os.path.join(run_dir, "campaign.json"), "rb") as f:
+            campaign = hashlib.sha256(f.read()).hexdigest()
+        self.chains = {"stats": f"{stem}.stats.jsonl:{campaign}", "trace": f"{stem}.trace.jsonl:{campaign}"}
         self.traffic_path = os.path.join(d, f"{stem}.traffic.json")
         self.dirty = False
 
     def _line(self, which: str, value) -> str:
         """`JSON<TAB>SUM`: SUM is the first 16 hex digits of SHA-256(the
-        previous line's SUM, or the file's name, then the JSON)."""
+        previous line's SUM, or the chain's seed, then the JSON)."""
         text = json.dumps(value, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
         s = hashlib.sha256((self.chains[which] + text).encode("utf-8")).hexdigest()[:16]
         self.chains[which] = s

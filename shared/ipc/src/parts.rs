@@ -6,8 +6,9 @@
 //! written before a crash survive it (partial results).
 //!
 //! Every line of a `.jsonl` part is `JSON<TAB>SUM`: SUM is the first 16 hex
-//! digits of SHA-256(previous line's SUM, or the file's name for the first
-//! line, then the JSON), a chain ([`Chain`]). `recover` and the merge read
+//! digits of SHA-256(previous line's SUM, or for the first line the file's
+//! name, `:` and the SHA-256 of the run's `campaign.json`, then the JSON), a
+//! chain ([`Chain`]) bound to its file and to the campaign it was run from. `recover` and the merge read
 //! only lines whose chain holds, so an edited, inserted, removed or moved
 //! line is an error naming file and line, not a silently different number;
 //! a torn last line (its writer killed mid-write) is still skipped. The chain
@@ -93,9 +94,10 @@ pub struct Chain {
 }
 
 impl Chain {
-    /// The chain of the part file named `file_name` (e.g. `auv-1.stats.jsonl`).
-    pub fn new(file_name: &str) -> Chain {
-        Chain { last: file_name.to_string() }
+    /// The chain of the part file named `file_name` (e.g. `auv-1.stats.jsonl`)
+    /// of the run whose `campaign.json` has the SHA-256 `campaign` (hex).
+    pub fn new(file_name: &str, campaign: &str) -> Chain {
+        Chain { last: format!("{file_name}:{campaign}") }
     }
 
     /// The SUM of the next line, whose JSON is `json`.
@@ -110,10 +112,17 @@ impl Chain {
     }
 }
 
+/// The SHA-256 (hex) of the run's `campaign.json`, which seeds every chain.
+pub fn campaign_sum(run_dir: &Path) -> std::io::Result<String> {
+    let path = run_dir.join("campaign.json");
+    let bytes = fs::read(&path).map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
+    Ok(auvsim_core::results::sha256_hex(&bytes))
+}
+
 /// The text of a part file named `file_name` holding `jsons`, one a line,
 /// each sealed by its chain (what the writers write; tests forge with it).
-pub fn sealed(file_name: &str, jsons: &[&str]) -> String {
-    let mut chain = Chain::new(file_name);
+pub fn sealed(file_name: &str, campaign: &str, jsons: &[&str]) -> String {
+    let mut chain = Chain::new(file_name, campaign);
     jsons.iter().map(|j| format!("{j}\t{}\n", chain.next(j.as_bytes()))).collect()
 }
 
@@ -124,8 +133,8 @@ struct PartFile {
 }
 
 impl PartFile {
-    fn create(dir: &Path, name: String) -> std::io::Result<PartFile> {
-        Ok(PartFile { out: BufWriter::new(File::create(dir.join(&name))?), chain: Chain::new(&name) })
+    fn create(dir: &Path, name: String, campaign: &str) -> std::io::Result<PartFile> {
+        Ok(PartFile { out: BufWriter::new(File::create(dir.join(&name))?), chain: Chain::new(&name, campaign) })
     }
 
     fn record<T: Serialize>(&mut self, value: &T) -> std::io::Result<()> {
@@ -157,11 +166,12 @@ impl PartsWriter {
         let dir = parts_dir(run_dir);
         fs::create_dir_all(&dir)?;
         let stem = file_stem(role, incarnation);
-        let stats = PartFile::create(&dir, format!("{stem}.stats.jsonl"))?;
-        let trace = if tracing { Some(PartFile::create(&dir, format!("{stem}.trace.jsonl"))?) } else { None };
+        let sum = campaign_sum(run_dir)?;
+        let stats = PartFile::create(&dir, format!("{stem}.stats.jsonl"), &sum)?;
+        let trace = if tracing { Some(PartFile::create(&dir, format!("{stem}.trace.jsonl"), &sum)?) } else { None };
         // Only vehicles have tracks.
         let tracks = if tracing && matches!(role, Role::Auv(_)) {
-            Some(PartFile::create(&dir, format!("{stem}.tracks.jsonl"))?)
+            Some(PartFile::create(&dir, format!("{stem}.tracks.jsonl"), &sum)?)
         } else {
             None
         };
@@ -267,6 +277,7 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
     let mut trace: BTreeMap<(u32, u32), Vec<TraceEvent>> = BTreeMap::new();
     let mut tracks: BTreeMap<(u32, u32), Vec<TrackPoint>> = BTreeMap::new();
     let mut out = RunOutput::default();
+    let sum = campaign_sum(run_dir)?;
     // Every role has its first process; restarted ones have more.
     let mut fed_timings = Vec::new();
     let mut processes = Vec::new();
@@ -291,17 +302,17 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
     for (role, incarnation) in processes {
         let stem = file_stem(role, incarnation);
         let path = dir.join(format!("{stem}.stats.jsonl"));
-        for (line, l) in read_records::<StatsLine>(&path)? {
+        for (line, l) in read_records::<StatsLine>(&path, &sum)? {
             in_run(&path, line, l.cell, l.episode)?;
             by_episode.entry((l.cell, l.episode)).or_default().push(l.stats);
         }
         let path = dir.join(format!("{stem}.trace.jsonl"));
-        for (line, e) in read_records::<TraceEvent>(&path)? {
+        for (line, e) in read_records::<TraceEvent>(&path, &sum)? {
             in_run(&path, line, e.cell, e.episode)?;
             trace.entry((e.cell, e.episode)).or_default().push(e);
         }
         let path = dir.join(format!("{stem}.tracks.jsonl"));
-        for (line, p) in read_records::<TrackPoint>(&path)? {
+        for (line, p) in read_records::<TrackPoint>(&path, &sum)? {
             in_run(&path, line, p.cell, p.episode)?;
             tracks.entry((p.cell, p.episode)).or_default().push(p);
         }
@@ -359,7 +370,7 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
 /// value per line. Only the last line may be unreadable, and only if it is
 /// torn (no newline: its writer died mid-write); any other unreadable line,
 /// or one whose checksum does not hold, is an error naming the file and line.
-fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<Vec<(usize, T)>> {
+fn read_records<T: serde::de::DeserializeOwned>(path: &Path, campaign: &str) -> std::io::Result<Vec<(usize, T)>> {
     let text = match fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -368,7 +379,7 @@ fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<
     let torn = !text.is_empty() && !text.ends_with('\n');
     let lines: Vec<&str> = text.lines().collect();
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let mut chain = Chain::new(&name);
+    let mut chain = Chain::new(&name, campaign);
     let mut out = Vec::with_capacity(lines.len());
     for (k, line) in lines.iter().enumerate() {
         let last_torn = torn && k + 1 == lines.len();
@@ -384,7 +395,7 @@ fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<
                 break;
             }
             return Err(bad(
-                "its checksum does not hold (the line was edited, inserted, moved or removed before it)".into()
+                "its checksum does not hold (the line was edited, inserted, moved or removed before it, or campaign.json was edited)".into()
             ));
         }
         match serde_json::from_str(json) {

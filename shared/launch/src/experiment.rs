@@ -96,6 +96,10 @@ pub struct Request {
     /// experiment gives it: `--resume` and `merge` refuse a file that changed.
     #[serde(default)]
     pub inputs: BTreeMap<String, String>,
+    /// The outside programs the cells ran with (`--federate`, `[federates]`):
+    /// a resume or merge with others would mix their numbers.
+    #[serde(default)]
+    pub federates: BTreeMap<String, String>,
 }
 
 /// The fingerprints of `exp`'s input files, read now.
@@ -371,6 +375,7 @@ fn run_one(
         config: toml::to_string(&exp.file).unwrap_or_default(),
         dir: Some(absolute_dir(&exp.dir)),
         inputs: fingerprints(exp)?,
+        federates: super::external_federates(&full, &args.exec)?,
     };
     let request_path = dir.join("experiment.json");
     let done = if request_path.exists() {
@@ -393,7 +398,7 @@ fn run_one(
         check_inputs(exp, &before.inputs, "--resume", dir)?;
         if before != request {
             return Err(bad_input(format!(
-                "--resume: {} was started with other settings (experiment, runs, seed, shard or config differ)",
+                "--resume: {} was started with other settings (experiment, runs, seed, shard or outside federates differ)",
                 dir.display()
             )));
         }
@@ -746,8 +751,8 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
         let requests: Vec<Request> = dirs.iter().map(|d| read_request(d)).collect::<Result<_, _>>()?;
         let first = &requests[0];
         for (r, d) in requests.iter().zip(&dirs) {
-            if (&r.id, r.runs, r.seed, r.cells, &r.config, &r.inputs)
-                != (&first.id, first.runs, first.seed, first.cells, &first.config, &first.inputs)
+            if (&r.id, r.runs, r.seed, r.cells, &r.config, &r.inputs, &r.federates)
+                != (&first.id, first.runs, first.seed, first.cells, &first.config, &first.inputs, &first.federates)
             {
                 return Err(bad_input(format!("{}: a shard of another run of {name} (settings differ)", d.display())));
             }

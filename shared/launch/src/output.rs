@@ -503,6 +503,12 @@ pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
         )));
     }
     let scenario = Scenario::load(&dir.join("scenario.toml")).map_err(|e| refuse(e.0))?;
+    // Both were written from one scenario; the summary is made from scenario.toml.
+    if scenario.to_toml() != campaign.cells[0].scenario.to_toml() {
+        return Err(refuse(
+            "scenario.toml and campaign.json describe different scenarios (one of them was edited)".into(),
+        ));
+    }
     // The killed launcher's run is not live any more (`auvsim watch` finds none).
     let _ = fs::remove_file(dir.join(super::watch::PREFIX_FILE));
     let out = auvsim_ipc::parts::collect(dir, &campaign).map_err(|e| failed(format!("cannot read parts/: {e}")))?;

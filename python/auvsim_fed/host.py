@@ -59,13 +59,12 @@ def main(make: Callable[[str, "campaign_file.Cell"], Federate], parser: Optional
     try:
         Host(args, make).run()
     except Exception as e:  # every failure is named, never a traceback dump
-        print(f"error: {args.role} process: {e}", file=sys.stderr)
-        try:  # for the launcher's message, as the built-in federates do
+        try:  # for the launcher's message, which quotes it, as the built-in federates do
             stem = args.role.replace(":", "-") + (f".r{args.incarnation}" if args.incarnation else "")
             with open(os.path.join(args.run_dir, "parts", f"{stem}.error"), "w", encoding="utf-8") as f:
                 f.write(f"{args.role}: {e}")
-        except OSError:
-            pass
+        except OSError:  # printed only when the launcher cannot quote it: the error shows once
+            print(f"error: {args.role} process: {e}", file=sys.stderr)
         sys.exit(1)
 
 

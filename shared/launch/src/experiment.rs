@@ -436,8 +436,8 @@ fn run_one(
         if !args.quiet {
             eprintln!(
                 "{} ({}): {} cells × {} runs{}",
-                exp.file.id,
-                exp.name,
+                auvsim_core::shown::escaped(&exp.file.id),
+                auvsim_core::shown::escaped(&exp.name),
                 sub.cells.len(),
                 request.runs,
                 if done.is_empty() { String::new() } else { format!(" ({} cells already done)", done.len()) }
@@ -498,7 +498,7 @@ fn run_one(
     cells.append(&mut written);
     let s = write_outputs(exp, &full, dir, cells.into_values().collect(), args.shard, executed.as_ref())?;
     if !args.quiet {
-        println!("{s}");
+        println!("{}", auvsim_core::shown::escaped(&s));
         if let (Some(n), Some(_)) = (args.tracks, &executed) {
             println!(
                 "  tracks of the first {n} episode(s) of every cell → {}/{{tracks.csv,replay.html}} (maps: auvsim show {} --cell C --episode N)",
@@ -793,7 +793,8 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
             write_atomic(&out.join("cells").join(format!("{:05}.json", c.index)), &cell_bytes(c))
                 .map_err(|e| failed(e.to_string()))?;
         }
-        println!("{}", write_outputs(&exp, &full, &out, cells.into_values().collect(), None, None)?);
+        let written = write_outputs(&exp, &full, &out, cells.into_values().collect(), None, None)?;
+        println!("{}", auvsim_core::shown::escaped(&written));
     }
     Ok(())
 }

@@ -342,7 +342,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
     if !args.quiet {
         println!(
             "explore {}: {} schedules (seed {}), {} through the co-sim, {:.1} s; {} failing, {} finding(s); report {}",
-            report.scenario,
+            auvsim_core::shown::escaped(&report.scenario),
             report.schedules_run,
             report.seed,
             report.cosim_runs,

@@ -291,6 +291,7 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         if scenario.trace { write_mission(dir, scenario, &mut out)? } else { (None, Vec::new()) };
     let timing = timing_report(&out, &meta);
     write_atomic(&dir.join("timing.json"), &crate::stamp::json(&timing))?;
+    stop_point()?;
     if let Err(e) = auvsim_plots::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
         // A figure is not worth losing a run's results over.
         eprintln!("warning: cannot draw timing.png: {e:#}");
@@ -365,6 +366,7 @@ fn write_mission(
     let mut files = vec!["tracks.csv".to_string()];
     let campaign = auvsim_core::campaign::Campaign::single(std::sync::Arc::new(scenario.clone()));
     let first = mission::episode_points(&out.tracks, 0, 0);
+    stop_point()?;
     if !first.is_empty() {
         match mission::draw_map(dir, &campaign, 0, 0, first) {
             Ok((png, svg)) => {
@@ -376,6 +378,7 @@ fn write_mission(
             Err(e) => eprintln!("warning: cannot draw the mission map: {e:#}"),
         }
     }
+    stop_point()?;
     mission::write_replay(dir, &campaign, &scenario.name, &out.tracks, &out.trace)?;
     files.push("replay.html".into());
     Ok((Some(hash), files))
@@ -425,6 +428,22 @@ pub fn write_atomic_all(files: Vec<(PathBuf, Vec<u8>)>) -> std::io::Result<()> {
 pub struct AtomicWriter {
     path: PathBuf,
     file: BufWriter<tempfile::NamedTempFile>,
+    /// Bytes written since the last look at [`stop_point`].
+    unchecked: usize,
+}
+
+/// How many bytes an [`AtomicWriter`] writes between two looks at a
+/// stopping signal: a long file stops within a few milliseconds.
+const STOP_CHECK_BYTES: usize = 1 << 20;
+
+/// Fails with the stopping signal, once `auvsim run` has armed it
+/// ([`crate::signals::arm_outputs`]): writing results stops there, and the
+/// launcher exits with 128 + the signal (`Stop::of_error` finds it).
+pub fn stop_point() -> std::io::Result<()> {
+    match crate::signals::pending() {
+        Some(stop) => Err(stop.into_error()),
+        None => Ok(()),
+    }
 }
 
 impl AtomicWriter {
@@ -438,10 +457,23 @@ impl AtomicWriter {
             // As std::fs::write: what the umask allows (tempfile's default is 0600).
             .permissions(fs::Permissions::from_mode(0o666))
             .tempfile_in(folder_of(path))?;
-        Ok(AtomicWriter { path: path.to_path_buf(), file: BufWriter::new(tmp) })
+        Ok(AtomicWriter { path: path.to_path_buf(), file: BufWriter::new(tmp), unchecked: 0 })
     }
 
+    /// Counts `n` bytes written, and looks at [`stop_point`] every [`STOP_CHECK_BYTES`].
+    fn count(&mut self, n: usize) -> std::io::Result<()> {
+        self.unchecked += n;
+        if self.unchecked >= STOP_CHECK_BYTES {
+            self.unchecked = 0;
+            stop_point()?;
+        }
+        Ok(())
+    }
+
+    /// Puts the file in place, unless a stopping signal came (then it is
+    /// left out, and the temporary file removed).
     pub fn commit(self) -> std::io::Result<()> {
+        stop_point()?;
         let tmp = self.file.into_inner().map_err(|e| e.into_error())?;
         tmp.as_file().sync_all()?;
         tmp.persist(&self.path).map_err(|e| e.error)?;
@@ -451,10 +483,13 @@ impl AtomicWriter {
 
 impl Write for AtomicWriter {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.file.write(buf)
+        let n = self.file.write(buf)?;
+        self.count(n)?;
+        Ok(n)
     }
     fn write_all(&mut self, buf: &[u8]) -> std::io::Result<()> {
-        self.file.write_all(buf)
+        self.file.write_all(buf)?;
+        self.count(buf.len())
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.file.flush()

@@ -24,6 +24,31 @@ pub fn install(flag: &Arc<AtomicBool>) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Whether a stopping signal stops the writing of results ([`arm_outputs`]).
+static OUTPUTS_ARMED: AtomicBool = AtomicBool::new(false);
+
+/// `auvsim run` starts writing its results: a stopping signal from now on
+/// stops the writing promptly ([`pending`]; the files already written are
+/// whole, the one being written is left out). The signals received so far
+/// are forgotten: one that stopped the run itself is in its failure, and
+/// the finished episodes must still be written. Commands that never call
+/// this (experiments, recover) write their results whatever comes.
+pub fn arm_outputs() {
+    last().store(0, Ordering::SeqCst);
+    OUTPUTS_ARMED.store(true, Ordering::SeqCst);
+}
+
+/// A stopping signal received since [`arm_outputs`], if it was called.
+pub fn pending() -> Option<Stop> {
+    if !OUTPUTS_ARMED.load(Ordering::SeqCst) {
+        return None;
+    }
+    match last().load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(Stop(s as i32)),
+    }
+}
+
 /// A stopping signal, as the launcher reports it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Stop(pub i32);
@@ -46,6 +71,17 @@ impl Stop {
         128 + self.0
     }
 
+    /// The signal as an I/O error, so that writing a result file can stop
+    /// on it (see `output::stop_point`); [`Stop::of_error`] finds it again.
+    pub fn into_error(self) -> std::io::Error {
+        std::io::Error::other(self)
+    }
+
+    /// The stop inside an error made by [`Stop::into_error`].
+    pub fn of_error(e: &std::io::Error) -> Option<Stop> {
+        e.get_ref().and_then(|inner| inner.downcast_ref::<Stop>()).copied()
+    }
+
     /// What stopped the run, in words.
     pub fn describe(self) -> &'static str {
         match self.0 {
@@ -56,3 +92,11 @@ impl Stop {
         }
     }
 }
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.describe())
+    }
+}
+
+impl std::error::Error for Stop {}

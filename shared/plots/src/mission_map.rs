@@ -8,6 +8,7 @@
 //! and a band while a policy or the planner's orders command it). Drawn with
 //! the crate's painter, so fonts and colours match the other figures.
 
+use std::collections::BTreeSet;
 use std::path::Path;
 
 use anyhow::{Context, Result};
@@ -17,7 +18,7 @@ use plotters::style::text_anchor::HPos;
 
 use crate::{mix_white, Axis, Mapper, Painter, Rect, TextSpec, VAlign};
 use crate::{AXIS_LABEL_EM, GRID, LEGEND_EDGE, LEGEND_EM, MUTED, PALETTE, TICK_EM, TITLE_EM};
-use auvsim_core::tracks::{position_at, Mode, PlannedMission, TrackActivity, TrackEvent, TrackPoint};
+use auvsim_core::tracks::{Mode, PlannedMission, TrackActivity, TrackEvent, TrackPoint};
 
 /// What to draw: the plan and one episode's track points (merged order).
 pub struct MissionMap<'a> {
@@ -43,6 +44,19 @@ const MAX_INSETS: usize = 4;
 /// The strips' top: below the insets, or below the map when there are none.
 const STRIP_TOP_INSETS: i32 = 960;
 const STRIP_TOP_PLAIN: i32 = 690;
+
+/// A map's cost follows what it shows, not how long the episode ran (a
+/// failed episode that reached `run.max_sim_time_s` has hundreds of
+/// thousands of points, issue 21): above this many items in one layer
+/// (a vehicle's flown legs, its surfacings; the links, sessions, policy
+/// markers), an item that falls on the same pixels as one already drawn
+/// is drawn once, and at most this many distinct items are drawn.
+pub const MAX_DRAWN: usize = 3000;
+/// Policy runs labelled at most; the others are marked, not labelled.
+pub const MAX_LABELS: usize = 40;
+/// Above this many activity intervals, a vehicle's strip shows in each
+/// pixel column the activity (and mode) that fills most of it.
+pub const MAX_STRIP_INTERVALS: usize = 2 * WIDTH as usize;
 
 /// The ocean's displacement arrows.
 const OCEAN: RGBColor = RGBColor(0x17, 0xbe, 0xcf);
@@ -82,6 +96,30 @@ const STRIP_LEGEND: [(&str, TrackActivity); 7] = [
     ("satellite session", TrackActivity::Satellite),
     ("holding", TrackActivity::Holding),
 ];
+
+/// One layer's items, thinned as [`MAX_DRAWN`] says: all of them when
+/// they are few (a map of a normal episode is drawn exactly as it comes).
+struct Layer {
+    all: bool,
+    seen: BTreeSet<[i32; 5]>,
+}
+
+impl Layer {
+    fn new(items: usize) -> Layer {
+        Layer { all: items <= MAX_DRAWN, seen: BTreeSet::new() }
+    }
+
+    /// Whether to draw the item whose pixels (and style) are `key`.
+    fn admit(&mut self, key: [i32; 5]) -> bool {
+        self.all || (self.seen.len() < MAX_DRAWN && self.seen.insert(key))
+    }
+}
+
+/// The pixels of a segment from `a` to `b` drawn in `style`, as a [`Layer`] key.
+fn key(a: (f64, f64), b: (f64, f64), style: i32) -> [i32; 5] {
+    let (a, b) = (crate::round(a), crate::round(b));
+    [a.0, a.1, b.0, b.1, style]
+}
 
 /// Renders the map to a PNG and an SVG of the same layout.
 pub fn render(map: &MissionMap, png: &Path, svg: &Path) -> Result<()> {
@@ -515,33 +553,45 @@ where
     // displacement is an ocean arrow, not a leg.
     for (k, (_, pts)) in vehicles.iter().enumerate() {
         let color = vehicle_color(k);
+        let mut layer = Layer::new(pts.len());
         for w in pts.windows(2) {
             let (a, b) = (w[0], w[1]);
             let (pa, pb) = (m.map(a.track.x, a.track.y), m.map(b.track.x, b.track.y));
             if b.track.event != TrackEvent::Surfaced && pa != pb {
-                match a.track.activity {
-                    TrackActivity::Diving => c.line(&[pa, pb], mix_white(color, 0.45), 2.0)?,
-                    _ => c.line(&[pa, pb], color, 3.0)?,
+                let diving = a.track.activity == TrackActivity::Diving;
+                if !layer.admit(key(pa, pb, i32::from(diving))) {
+                    continue;
+                }
+                match diving {
+                    true => c.line(&[pa, pb], mix_white(color, 0.45), 2.0)?,
+                    false => c.line(&[pa, pb], color, 3.0)?,
                 }
             }
         }
     }
     // On top: a GOTO back to P runs along its displacement the other way.
     for (k, (_, pts)) in vehicles.iter().enumerate() {
+        let mut layer = Layer::new(pts.len());
         for w in pts.windows(2).filter(|w| w[1].track.event == TrackEvent::Surfaced) {
-            let (a, b) = (w[0], w[1]);
-            c.arrow(m.map(a.track.x, a.track.y), m.map(b.track.x, b.track.y), OCEAN)?;
-            c.disc(m.map(b.track.x, b.track.y), 3.0, vehicle_color(k))?;
+            let (a, b) = (m.map(w[0].track.x, w[0].track.y), m.map(w[1].track.x, w[1].track.y));
+            if layer.admit(key(a, b, 0)) {
+                c.arrow(a, b, OCEAN)?;
+                c.disc(b, 3.0, vehicle_color(k))?;
+            }
         }
     }
     // Links: a segment between the two vehicles where the link formed.
+    let mut layer = Layer::new(map.points.len());
     for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Linked) {
         let a = m.map(pt.track.x, pt.track.y);
         for other in pt.partners().iter().filter(|o| *o > pt.track.auv) {
-            if let Some((x, y)) = position_at(map.points, other, pt.t_us) {
+            let theirs = vehicles.iter().find(|(auv, _)| *auv == other).map(|(_, pts)| pts.as_slice());
+            if let Some((x, y)) = theirs.and_then(|pts| position_in(pts, pt.t_us)) {
                 let b = m.map(x, y);
-                c.line(&[a, b], LINK, 1.5)?;
-                c.line(&ring(((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0), 7.0), LINK, 2.0)?;
+                if layer.admit(key(a, b, 0)) {
+                    c.line(&[a, b], LINK, 1.5)?;
+                    c.line(&ring(((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0), 7.0), LINK, 2.0)?;
+                }
             }
         }
     }
@@ -555,22 +605,30 @@ where
         }
     }
     // Satellite sessions, then policies on top.
+    let mut layer = Layer::new(map.points.len());
     for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Satellite) {
         let at = m.map(pt.track.x, pt.track.y);
-        c.triangle((at.0, at.1 - 9.0), 6.0, SATELLITE)?;
+        if layer.admit(key(at, at, 0)) {
+            c.triangle((at.0, at.1 - 9.0), 6.0, SATELLITE)?;
+        }
     }
     let mut placed: Vec<(i32, i32)> = Vec::new();
+    let mut layer = Layer::new(map.points.len());
     for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Policy) {
         let Mode::Policy(kind) = pt.track.mode else { continue };
         let at = m.map(pt.track.x, pt.track.y);
+        if !layer.admit(key(at, at, 0)) {
+            continue;
+        }
         c.disc(at, 4.5, POLICY)?;
         if inside(at, m.rect, 4.5) {
             p.polyline(&ring(at, 4.5), BLACK, 1.0)?;
         }
-        if labels {
-            // Labels at one place stack downwards.
+        if labels && placed.len() < MAX_LABELS {
+            // Labels at one place stack downwards, as far as the map goes.
             let mut spot = crate::round((at.0 + 9.0, at.1 - 10.0));
-            while placed.iter().any(|q| (q.0 - spot.0).abs() < 120 && (q.1 - spot.1).abs() < 16) {
+            while spot.1 <= m.rect.y1 && placed.iter().any(|q| (q.0 - spot.0).abs() < 120 && (q.1 - spot.1).abs() < 16)
+            {
                 spot.1 += 16;
             }
             placed.push(spot);
@@ -579,6 +637,20 @@ where
         }
     }
     Ok(())
+}
+
+/// Where a vehicle is at `t_us`, from its own points in time order (as
+/// `auvsim_core::tracks::position_at`, by bisection: a link costs log n).
+fn position_in(pts: &[&TrackPoint], t_us: i64) -> Option<(f64, f64)> {
+    let k = pts.partition_point(|p| p.t_us <= t_us).checked_sub(1)?;
+    let p = pts[k];
+    match pts.get(k + 1) {
+        Some(next) if p.track.activity.moves() && next.t_us > p.t_us => {
+            let f = (t_us - p.t_us) as f64 / (next.t_us - p.t_us) as f64;
+            Some((p.track.x + (next.track.x - p.track.x) * f, p.track.y + (next.track.y - p.track.y) * f))
+        }
+        _ => Some((p.track.x, p.track.y)),
+    }
 }
 
 /// The legend right of the map, then a few numbers of the episode.
@@ -693,22 +765,33 @@ where
         let top = rect.y0 + STRIP_GAP / 2 + k as i32 * (STRIP_ROW + STRIP_GAP);
         let bottom = top + STRIP_ROW;
         let band = top + STRIP_ROW / 3;
-        for (i, pt) in pts.iter().enumerate() {
-            let until = pts.get(i + 1).map_or(end_us, |q| q.t_us);
-            if until <= pt.t_us {
-                continue;
+        let mode_color = |mode: Mode| match mode {
+            Mode::Plan => None,
+            Mode::Policy(_) => Some(POLICY),
+            Mode::Planner => Some(PLANNER),
+        };
+        if pts.len() > MAX_STRIP_INTERVALS {
+            for (a, b, activity, mode) in strip_columns(pts, end_us, rect, &px) {
+                if let Some(c) = activity.and_then(activity_color) {
+                    p.draw(&Rectangle::new([(a, band), (b, bottom)], c.filled()))?;
+                }
+                if let Some(c) = mode.and_then(mode_color) {
+                    p.draw(&Rectangle::new([(a, top), (b, band - 1)], c.filled()))?;
+                }
             }
-            let (a, b) = (px(pt.t_us), px(until));
-            if let Some(c) = activity_color(pt.track.activity) {
-                p.draw(&Rectangle::new([(a, band), (b.max(a + 1), bottom)], c.filled()))?;
-            }
-            let mode = match pt.track.mode {
-                Mode::Plan => None,
-                Mode::Policy(_) => Some(POLICY),
-                Mode::Planner => Some(PLANNER),
-            };
-            if let Some(c) = mode {
-                p.draw(&Rectangle::new([(a, top), (b.max(a + 1), band - 1)], c.filled()))?;
+        } else {
+            for (i, pt) in pts.iter().enumerate() {
+                let until = pts.get(i + 1).map_or(end_us, |q| q.t_us);
+                if until <= pt.t_us {
+                    continue;
+                }
+                let (a, b) = (px(pt.t_us), px(until));
+                if let Some(c) = activity_color(pt.track.activity) {
+                    p.draw(&Rectangle::new([(a, band), (b.max(a + 1), bottom)], c.filled()))?;
+                }
+                if let Some(c) = mode_color(pt.track.mode) {
+                    p.draw(&Rectangle::new([(a, top), (b.max(a + 1), band - 1)], c.filled()))?;
+                }
             }
         }
         let spec = TextSpec { color: vehicle_color(k), ..TextSpec::new(TICK_EM, HPos::Right, VAlign::Center) };
@@ -732,6 +815,61 @@ where
         lx += swatch + gap + p.text_width(&label, em, false).ceil() as i32 + space;
     }
     Ok(())
+}
+
+/// A long strip in pixel columns: each column gets the activity and the
+/// mode that fill most of its time, and runs of equal columns become one
+/// span `(x0, x1, activity, mode)`: at most one span per column, whatever
+/// the number of points.
+fn strip_columns(
+    pts: &[&TrackPoint],
+    end_us: i64,
+    rect: Rect,
+    px: &dyn Fn(i64) -> i32,
+) -> Vec<(i32, i32, Option<TrackActivity>, Option<Mode>)> {
+    let cols = (rect.x1 - rect.x0 + 1).max(1) as usize;
+    // Per column: time (µs) in each activity, and in each mode (0 plan, 1 policy, 2 planner).
+    let mut acts = vec![[0i64; TrackActivity::ALL.len()]; cols];
+    let mut modes = vec![[0i64; 3]; cols];
+    let mut sample_mode: Vec<[Option<Mode>; 3]> = vec![[None; 3]; cols];
+    let col = |x: i32| (x - rect.x0).clamp(0, cols as i32 - 1) as usize;
+    for (i, pt) in pts.iter().enumerate() {
+        let until = pts.get(i + 1).map_or(end_us, |q| q.t_us);
+        if until <= pt.t_us {
+            continue;
+        }
+        let (a, b) = (col(px(pt.t_us)), col(px(until)));
+        let m = match pt.track.mode {
+            Mode::Plan => 0,
+            Mode::Policy(_) => 1,
+            Mode::Planner => 2,
+        };
+        // The interval's time spread evenly over the columns it covers:
+        // the intervals follow one another, so all of them together cover
+        // each column boundary once (work: points + columns).
+        let share = (until - pt.t_us) / (b - a + 1) as i64 + 1;
+        for c in a..=b {
+            acts[c][pt.track.activity as usize] += share;
+            modes[c][m] += share;
+            sample_mode[c][m] = Some(pt.track.mode);
+        }
+    }
+    let argmax = |v: &[i64]| {
+        let best = (0..v.len()).max_by_key(|i| (v[*i], std::cmp::Reverse(*i)))?;
+        (v[best] > 0).then_some(best)
+    };
+    let mut spans: Vec<(i32, i32, Option<TrackActivity>, Option<Mode>)> = Vec::new();
+    for c in 0..cols {
+        let activity = argmax(&acts[c]).map(|i| TrackActivity::ALL[i]);
+        let mode = argmax(&modes[c]).and_then(|i| sample_mode[c][i]);
+        let x = rect.x0 + c as i32;
+        match spans.last_mut() {
+            Some(last) if last.1 == x && last.2 == activity && last.3 == mode => last.1 = x + 1,
+            _ => spans.push((x, x + 1, activity, mode)),
+        }
+    }
+    spans.retain(|s| s.2.is_some() || s.3.is_some());
+    spans
 }
 
 #[cfg(test)]

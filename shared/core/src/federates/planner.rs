@@ -132,6 +132,13 @@ impl Planner {
         out.send(Role::Satellite.id(), Body::Reply { auv, order });
     }
 
+    /// Keeps the release of `rendezvous` at `t_rel` in the durable log (the
+    /// latest, when a rendezvous is released more than once).
+    fn keep_release(&mut self, rendezvous: u32, t_rel: Micros) {
+        let kept = self.released.entry(rendezvous).or_insert(t_rel);
+        *kept = (*kept).max(t_rel);
+    }
+
     /// The reply to `up` at time `t`.
     fn decide(&mut self, up: &Uplink, t: Micros) -> Order {
         let p = &self.scenario.params;
@@ -163,7 +170,12 @@ impl Planner {
             if survivors.clone().all(|m| rv.reported.contains_key(m)) {
                 let latest = survivors.try_fold(t, |acc, m| rv.reported.get(m).map(|r| acc.max(*r)));
                 self.stats.proceeds += 1;
-                return Order::ProceedAt { t_rel_us: latest.unwrap_or(t) };
+                let t_rel = latest.unwrap_or(t);
+                // A commitment like any release: a restarted planner that
+                // lost these reports must release the rest too (explore,
+                // tests/regressions/team4-restart-after-lost-release.toml).
+                self.keep_release(f.rendezvous, t_rel);
+                return Order::ProceedAt { t_rel_us: t_rel };
             }
         }
         let i_from_p = self.reported_from_p(up);
@@ -189,8 +201,7 @@ impl Planner {
                 let latest = rv.reported.values().copied().max().unwrap_or(t);
                 self.stats.proceeds += 1;
                 let t_rel = t.max(latest);
-                let kept = self.released.entry(f.rendezvous).or_insert(t_rel);
-                *kept = (*kept).max(t_rel);
+                self.keep_release(f.rendezvous, t_rel);
                 Order::ProceedAt { t_rel_us: t_rel }
             }
         } else if i_from_p && self.scenario.readings.eq5_hold == Eq5Hold::Satellite {

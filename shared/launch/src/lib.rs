@@ -467,17 +467,18 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
     // From here a stopping signal stops the writing promptly (issue 21):
     // the files written are whole, the others are left out.
     signals::arm_outputs();
-    let summary = write_run(&dir, &scenario, done.output, done.meta).map_err(|e| match signals::Stop::of_error(&e) {
-        Some(stop) => Failure {
-            code: stop.exit_code(),
-            message: format!(
-                "{} while writing the results to {}: the files written are whole, the others left out",
-                stop.describe(),
-                dir.display()
-            ),
-        },
-        None => Failure { code: EXIT_FAILED, message: format!("cannot write results to {}: {e}", dir.display()) },
-    })?;
+    let summary =
+        write_run(&dir, &scenario, done.output, done.meta).map_err(|e| match signals::Stop::of_error(&e) {
+            Some(stop) => Failure {
+                code: stop.exit_code(),
+                message: format!(
+                    "{} while writing the results to {}: the files written are whole, the others left out",
+                    stop.describe(),
+                    dir.display()
+                ),
+            },
+            None => Failure { code: EXIT_FAILED, message: format!("cannot write results to {}: {e}", dir.display()) },
+        })?;
     if args.quiet {
         println!("{}", dir.display());
     } else {

@@ -170,3 +170,38 @@ fn a_sigterm_while_the_results_are_written_stops_the_launcher_with_143_and_nothi
     assert!(csv.starts_with("episode,"), "{csv}");
     assert!(!out.join("summary.json").exists(), "the summary comes last and was not written");
 }
+
+#[test]
+fn a_sigterm_to_the_explorer_stops_its_co_sim_and_the_explorer_with_143() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = write_scenario(tmp.path());
+    let mut child = Command::new(bin_dir().join("auvsim"))
+        .args(["explore", "--replay", scenario.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Its co-sim launcher runs under the prefix `auvsimx_<explorer pid>_…`.
+    let prefix = format!("auvsimx_{}_", child.id());
+    let start = Instant::now();
+    while processes_mentioning(&prefix).is_empty() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the explorer ended before its co-sim: {}",
+            read_stderr(&mut child)
+        );
+        assert!(start.elapsed() < Duration::from_secs(600), "no co-sim started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    let status = wait_or_kill(&mut child, Duration::from_secs(60), "the explorer after SIGTERM");
+    let err = read_stderr(&mut child);
+    assert_eq!(status.code(), Some(143), "{err}");
+    assert!(err.contains("SIGTERM"), "{err}");
+    // The co-sim stopped with it, in order: no process of it is left.
+    let left = Instant::now();
+    while !processes_mentioning(&prefix).is_empty() && left.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(processes_mentioning(&prefix).is_empty(), "left: {:?}", processes_mentioning(&prefix));
+}

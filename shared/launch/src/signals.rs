@@ -49,6 +49,15 @@ pub fn pending() -> Option<Stop> {
     }
 }
 
+/// The last stopping signal received since the handlers were installed
+/// (whatever [`arm_outputs`] says): what `explore` passes on to its co-sim.
+pub fn received() -> Option<Stop> {
+    match last().load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(Stop(s as i32)),
+    }
+}
+
 /// A stopping signal, as the launcher reports it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Stop(pub i32);

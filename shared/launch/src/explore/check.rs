@@ -425,8 +425,8 @@ pub fn check_cosim(exe: &Path, file: &Path, dir: &Path, ran: &Ran, timeout_ms: u
         .arg(timeout_ms.to_string())
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
-        .output();
-    let o = match status {
+        .spawn();
+    let o = match status.and_then(wait_passing_stops) {
         Ok(o) => o,
         Err(e) => return vec![Violation::new("cosim-identical", format!("cannot start {}: {e}", exe.display()))],
     };
@@ -464,6 +464,42 @@ pub fn check_cosim(exe: &Path, file: &Path, dir: &Path, ran: &Ran, timeout_ms: u
         ));
     }
     v
+}
+
+/// Waits for the co-sim launcher, passing on a stopping signal that this
+/// explorer receives (SIGTERM from `kill` reaches this process only): the
+/// child then stops in order, its outputs promptly, and so does the
+/// explorer. Its stderr is read on a thread, so a full pipe never blocks it.
+fn wait_passing_stops(mut child: std::process::Child) -> std::io::Result<std::process::Output> {
+    use std::io::Read;
+    let mut pipe = child.stderr.take();
+    let reader = std::thread::spawn(move || {
+        let mut bytes = Vec::new();
+        if let Some(p) = pipe.as_mut() {
+            let _ = p.read_to_end(&mut bytes);
+        }
+        bytes
+    });
+    let mut passed = false;
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break status;
+        }
+        if let (false, Some(stop)) = (passed, crate::signals::received()) {
+            // std offers only SIGKILL; the system's `kill` sends the others.
+            let _ = std::process::Command::new("kill")
+                .arg(format!("-{}", stop.0))
+                .arg(child.id().to_string())
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .status();
+            passed = true;
+        }
+        // The child's exit is looked at every 50 ms (the idle check of the run's own processes).
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let stderr = reader.join().unwrap_or_default();
+    Ok(std::process::Output { status, stdout: Vec::new(), stderr })
 }
 
 /// Processes whose command line holds `needle` (other than this one).

@@ -253,6 +253,10 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
                 }
             }
         }
+        if interrupted.load(Ordering::SeqCst) {
+            // Stopped during this schedule (its co-sim was stopped too): not a finding.
+            break;
+        }
         if !v.is_empty() {
             bar.set_message(format!("{} failing", failing.len() + 1));
             failing.push((s, v));
@@ -418,6 +422,10 @@ fn replay(file: &Path, args: &ExploreArgs) -> Result<(), Failure> {
     let work = tempfile::tempdir().map_err(|e| Failure { code: EXIT_FAILED, message: e.to_string() })?;
     let cosim = (!args.no_cosim).then_some((exe.as_path(), work.path()));
     let (v, _) = check_all(&s, &schedule, &base_line, cosim, args.round_timeout_ms);
+    if let Some(stop) = crate::signals::received() {
+        // Its co-sim was stopped too (`check::wait_passing_stops`): no verdict.
+        return Err(Failure { code: stop.exit_code(), message: format!("{}: {}", file.display(), stop.describe()) });
+    }
     if v.is_empty() {
         println!("{}: every invariant holds", file.display());
         return Ok(());

@@ -838,7 +838,8 @@ fn strip_columns(
         if until <= pt.t_us {
             continue;
         }
-        let (a, b) = (col(px(pt.t_us)), col(px(until)));
+        // Columns from the interval's start up to the one before its end's.
+        let (a, b) = (col(px(pt.t_us)), col((px(until) - 1).max(px(pt.t_us))));
         let m = match pt.track.mode {
             Mode::Plan => 0,
             Mode::Policy(_) => 1,
@@ -933,6 +934,65 @@ mod tests {
         assert!(svg.contains("R-GOTO (auv:2)") && svg.contains("activity over simulated time"));
         let empty = MissionMap { title: "empty".into(), plan: &PlannedMission::default(), points: &[] };
         render(&empty, &dir.join("e.png"), &dir.join("e.svg")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_strip_of_many_intervals_shows_each_columns_dominant_activity() {
+        use TrackActivity as A;
+        use TrackEvent as E;
+        let pts = [
+            point(0.0, 1, E::Transit, A::Transit, Mode::Plan, 0.0, 0.0),
+            point(90.0, 1, E::Listen, A::Listening, Mode::Plan, 0.0, 0.0),
+        ];
+        let refs: Vec<&TrackPoint> = pts.iter().collect();
+        let rect = Rect { x0: 0, y0: 0, x1: 9, y1: 10 };
+        let px = |t_us: i64| (t_us as f64 / 100e6 * 10.0).round() as i32;
+        let spans = strip_columns(&refs, 100_000_000, rect, &px);
+        assert_eq!(spans.len(), 2, "{spans:?}");
+        assert_eq!((spans[0].0, spans[0].2), (0, Some(A::Transit)));
+        assert_eq!((spans[1].1, spans[1].2), (10, Some(A::Listening)));
+        assert!(spans.iter().all(|s| s.3 == Some(Mode::Plan)));
+    }
+
+    #[test]
+    fn a_long_episode_is_drawn_within_the_named_bounds() {
+        use TrackActivity as A;
+        use TrackEvent as E;
+        let plan = PlannedMission {
+            paths: vec![(1, vec![(1.0, 3.0, false), (8.0, 4.0, true)]), (2, vec![(1.0, 3.0, false), (8.0, 4.0, true)])],
+            rendezvous: vec![(0, vec![1, 2], (8.0, 4.0))],
+            wifi_range_km: 0.1,
+        };
+        let star = Mode::Policy(auvsim_core::policy::PolicyKind::StarGoto);
+        let mut pts = Vec::new();
+        let n = 20_000;
+        for auv in [1u16, 2] {
+            for k in 0..n {
+                // Round and round a circle of 0.1 km at P, as a star search does.
+                let a = k as f64 * 2.399;
+                let (x, y) = (8.0 + 0.1 * a.cos(), 4.0 + 0.1 * a.sin());
+                let t = k as f64 * 500.0;
+                pts.push(point(t, auv, E::Policy, A::Surfaced, star, x, y));
+                pts.push(point(t, auv, E::Transit, A::Transit, star, x, y));
+                pts.push(point(t + 200.0, auv, E::Satellite, A::Satellite, Mode::Planner, x, y));
+                let mut f = point(t + 400.0, auv, E::RationaleFailed, A::Surfaced, Mode::Plan, x, y);
+                f.track.to = Some([8.0, 4.0]);
+                pts.push(f);
+            }
+        }
+        auvsim_core::tracks::merge_tracks(&mut pts);
+        let dir = std::env::temp_dir().join(format!("mission-map-long-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let map = MissionMap { title: "long".into(), plan: &plan, points: &pts };
+        render(&map, &dir.join("m.png"), &dir.join("m.svg")).unwrap();
+        let svg = std::fs::read_to_string(dir.join("m.svg")).unwrap();
+        let elements = svg.matches('<').count() - svg.matches("</").count();
+        // Two vehicles: the map and its inset, each layer at most MAX_DRAWN
+        // items of a few elements; the strips at most a span per column.
+        let bound = 2 * (2 * MAX_DRAWN + 2 * MAX_DRAWN + 3 * MAX_DRAWN + 3 * MAX_LABELS) + 4 * WIDTH as usize + 2_000;
+        assert!(elements < bound, "{elements} elements for {} points, bound {bound}", pts.len());
+        assert!(svg.matches("R-STAR-GOTO (auv:").count() <= MAX_LABELS);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

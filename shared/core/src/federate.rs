@@ -45,6 +45,10 @@ pub struct Outbox {
     /// Set by a federate whose process must now be replaced by a fresh one
     /// (the fault plan's `restart`); the host passes it on in its report.
     pub restart: bool,
+    /// Set by a federate that received what the protocol does not allow in
+    /// its state (a message it does not expect): the host fails the run
+    /// naming the sender, on both transports (docs/PROTOCOL.md §5).
+    pub violation: Option<String>,
     seq: u32,
     trace_seq: u32,
     track_seq: u32,
@@ -63,6 +67,7 @@ impl Outbox {
             tracks: Vec::new(),
             tracing,
             restart: false,
+            violation: None,
             seq: 0,
             trace_seq: 0,
             track_seq: 0,
@@ -90,6 +95,14 @@ impl Outbox {
             body,
         });
         self.seq += 1;
+    }
+
+    /// Records a protocol violation (the first one counts): the host ends
+    /// the run with it after this entry.
+    pub fn violation(&mut self, why: impl FnOnce() -> String) {
+        if self.violation.is_none() {
+            self.violation = Some(why());
+        }
     }
 
     /// Records a trace event; the detail is only formatted when tracing is on.

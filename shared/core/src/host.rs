@@ -41,7 +41,9 @@ pub enum Applied {
     /// The episode's results (for `End`).
     Finished(Finished),
     /// A fresh process could not take over the slot (`Rejoin`): its
-    /// durable log cannot be read. The run fails, naming why.
+    /// durable log cannot be read; or the federate received a message the
+    /// protocol does not allow in its state. The run fails, naming why
+    /// (for a violation, the sender).
     Failed(String),
 }
 
@@ -225,6 +227,9 @@ impl RoleHost {
                     abandoned: true,
                 });
             }
+        }
+        if let Some(why) = inst.outbox.violation.take() {
+            return Applied::Failed(format!("{}: cell {} episode {}: {why}", self.role, inst.cell, inst.outbox.episode));
         }
         // Nothing reaches a vehicle lost by the fault plan (its process is
         // gone), nor one at the instant its process is restarted.

@@ -64,19 +64,29 @@ pub fn run(args: &ClockArgs) -> anyhow::Result<()> {
     let stop = std::sync::Arc::new(AtomicBool::new(false));
     signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())?;
     let launcher = std::os::unix::process::parent_id();
-    let result = run_inner(args, &stop);
+    let written = std::cell::Cell::new(false);
+    let result = run_inner(args, &stop, &written);
     let result = match result {
         Err(e) if e.downcast_ref::<StopRequested>().is_some() => Ok(()),
         other => other,
     };
     if let Err(e) = &result {
-        let _ = std::fs::create_dir_all(parts_dir(&args.run_dir));
-        let _ = std::fs::write(clock_error_path(&args.run_dir), format!("{e:#}"));
+        // The first failure is the one named: one written before the
+        // shutdown stays.
+        if !written.get() {
+            write_error(&args.run_dir, e);
+        }
     }
     if std::os::unix::process::parent_id() != launcher {
         clean_up_orphaned_run(&args.prefix);
     }
     result
+}
+
+/// `parts/clock.error`, which the launcher quotes (best effort: the folder may be gone).
+fn write_error(run_dir: &std::path::Path, e: &anyhow::Error) {
+    let _ = std::fs::create_dir_all(parts_dir(run_dir));
+    let _ = std::fs::write(clock_error_path(run_dir), format!("{e:#}"));
 }
 
 /// The launcher died without tearing the run down: wait (a few seconds at
@@ -110,6 +120,10 @@ struct Link {
 struct Ports<'a, 'g, 'ws, 'att> {
     links: &'a [Link],
     dones: &'a iceoryx2::port::subscriber::Subscriber<Srv, [WireReport], DoneHeader>,
+    done_service: &'a iceoryx2::service::port_factory::publish_subscribe::PortFactory<Srv, [WireReport], DoneHeader>,
+    /// Each done publisher bound to the process that owns it: a federate
+    /// cannot report, or say hello, in another's name.
+    senders: &'a std::cell::RefCell<crate::identity::Senders>,
     /// Every federate of the team (a bit per id).
     team: FedMask,
     waiter: &'a Waiter<'g, 'ws, 'att>,
@@ -244,10 +258,18 @@ impl Ports<'_, '_, '_, '_> {
                     let mut reports = spare.pop().unwrap_or_default();
                     reports.clear();
                     reports.extend_from_slice(s.payload());
-                    (h, reports)
+                    (h, reports, s.header().publisher_id())
                 }))
             };
-            match self.busy_wait.waiting(|| self.waiter.until(poll, budget, &mut || watch.idle()))? {
+            let got = self.busy_wait.waiting(|| self.waiter.until(poll, budget, &mut || watch.idle()))?;
+            if let Some((h, _, publisher)) = &got {
+                // Before anything the sample says is believed.
+                self.senders
+                    .borrow_mut()
+                    .check(self.done_service, *publisher, h.from)
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+            }
+            match got.map(|(h, reports, _)| (h, reports)) {
                 Some((h, reports)) if early.round == Some(h.round) && h.round != round => {
                     early.samples.push((h, reports));
                 }
@@ -287,7 +309,7 @@ impl Ports<'_, '_, '_, '_> {
     }
 }
 
-fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
+fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool>) -> anyhow::Result<()> {
     let round_budget = Duration::from_millis(args.round_timeout_ms);
     let startup_budget = Duration::from_millis(args.startup_timeout_ms);
     let campaign = Campaign::load(&args.run_dir.join("campaign.json"))?;
@@ -316,9 +338,12 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
     let busy_wait = crate::wall::BusyWait::default();
     let all: FedMask = roles.iter().fold(0, |m, r| m | (1u64 << r.id().0));
+    let senders = std::cell::RefCell::new(crate::identity::Senders::default());
     let ports = Ports {
         links: &links,
         dones: &dones,
+        done_service: &done_service,
+        senders: &senders,
         team: all,
         waiter: &waiter,
         cfg: &cfg,
@@ -338,6 +363,14 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
 
     let mut clock = Clock::new(&campaign, roles.len(), args);
     let outcome = clock.run(&ports, &mut watch, round_budget, startup_budget);
+    if let Err(e) = &outcome {
+        // Written before the shutdown: a federate that fails because of
+        // it (a peer already gone) must not be taken for the cause.
+        if e.downcast_ref::<StopRequested>().is_none() {
+            write_error(&args.run_dir, e);
+            written.set(true);
+        }
+    }
 
     // Whatever ended the rounds, every living federate is told to shut
     // down, so it writes what it has and exits by itself. After a failure

@@ -7,7 +7,7 @@
 
 use crate::wire::*;
 use auvsim_core::clock::{FedMask, GrantEntry, GrantKind, Report};
-use auvsim_core::ids::FedId;
+use auvsim_core::ids::{FedId, Role};
 use auvsim_core::msg::{Body, Envelope, Failing, MissionLog, Order, Pos, Uplink};
 use auvsim_core::plan::{Partners, RationaleKind};
 use auvsim_core::time::{Instant, Micros, MAX_SIM_US, NEVER};
@@ -291,6 +291,52 @@ pub fn encode(m: &Envelope) -> WireEnvelope {
     w
 }
 
+/// Whether the protocol lets `from` send `body` to `to` (docs/PROTOCOL.md
+/// §4): each kind of message has its senders and receivers, so a federate
+/// that sends what only another may send is refused, not believed.
+pub fn may_send(from: Role, to: Role, body: &Body) -> bool {
+    use Role::*;
+    match body {
+        Body::Surfacing { .. } => matches!((from, to), (Auv(_), Ocean)),
+        Body::Surfaced { .. } => matches!((from, to), (Ocean, Auv(_))),
+        Body::Listen { .. } => matches!((from, to), (Auv(_), Wifi)),
+        Body::Linked { .. } | Body::ListenExpired { .. } => matches!((from, to), (Wifi, Auv(_))),
+        Body::SatRequest { .. } => matches!((from, to), (Auv(_), Satellite)),
+        Body::Uplinked { .. } | Body::SessionEnd { .. } => matches!((from, to), (Satellite, Planner)),
+        Body::Reply { .. } => matches!((from, to), (Planner, Satellite) | (Satellite, Auv(_))),
+        Body::Crashed { .. } => matches!(
+            (from, to),
+            (Auv(_), Planner | Wifi | Satellite) | (Ocean | Wifi | Satellite, Auv(_)) | (Planner, Satellite)
+        ),
+    }
+}
+
+/// Who may send a kind of message, for the refusal.
+fn senders(body: &Body) -> &'static str {
+    match body {
+        Body::Surfacing { .. } => "only an AUV sends it, to the ocean",
+        Body::Surfaced { .. } => "only the ocean sends it, to an AUV",
+        Body::Listen { .. } => "only an AUV sends it, to wifi",
+        Body::Linked { .. } | Body::ListenExpired { .. } => "only wifi sends it, to an AUV",
+        Body::SatRequest { .. } => "only an AUV sends it, to the satellite",
+        Body::Uplinked { .. } | Body::SessionEnd { .. } => "only the satellite sends it, to the planner",
+        Body::Reply { .. } => "only the planner sends it to the satellite, and the satellite to an AUV",
+        Body::Crashed { .. } => {
+            "an AUV sends it to the planner and the gates, a restarted gate or ocean to an AUV, a restarted \
+             planner to the satellite"
+        }
+    }
+}
+
+/// The most messages one sender may put in one sample for one episode
+/// slot, in a team of `n_auvs` AUVs (docs/PROTOCOL.md §4). A federate
+/// handles one entry per slot per round, and answers at most a few messages
+/// per AUV for it; the bound leaves room to spare and stops a flood before
+/// it is decoded.
+pub fn max_per_slot(n_auvs: u16) -> usize {
+    4 * (4 + n_auvs as usize)
+}
+
 /// Decodes a message received by `me` in a team of `n_auvs` AUVs.
 pub fn decode(w: &WireEnvelope, me: FedId, n_auvs: u16) -> Result<Envelope, WireError> {
     let n_feds = 4 + n_auvs;
@@ -343,6 +389,20 @@ pub fn decode(w: &WireEnvelope, me: FedId, n_auvs: u16) -> Result<Envelope, Wire
         body_tag::CRASHED => Body::Crashed { log: get_log(w)? },
         k => return Err(bad("body", format!("= {k} is not a message kind (1..=10)"))),
     };
+    let (from, to) = (Role::of(FedId(w.from)), Role::of(me));
+    if !may_send(from, to, &body) {
+        let why = senders(&body);
+        return Err(bad("body", format!("= {} ({}) may not come from {from} to {to}: {why}", w.body, body.name())));
+    }
+    match (body, from, to) {
+        (Body::Reply { auv, .. }, Role::Satellite, Role::Auv(me)) if auv != me => {
+            return Err(bad("auv", format!("= {auv} but the reply reached auv:{me}")));
+        }
+        (Body::SatRequest { uplink }, Role::Auv(a), _) if uplink.auv != a => {
+            return Err(bad("uplink_auv", format!("= {} but the request came from auv:{a}", uplink.auv)));
+        }
+        _ => {}
+    }
     Ok(Envelope {
         slot: w.slot,
         episode: w.episode,
@@ -436,11 +496,42 @@ mod tests {
             assert_eq!(e.field, field, "{e}");
         }
         let mut w = encode(&every_message()[9]);
+        w.auv = 2;
+        assert_eq!(decode(&w, FedId(4), 2).unwrap_err().field, "auv");
+        w = encode(&every_message()[5]);
+        w.uplink_auv = 1;
+        assert_eq!(decode(&w, FedId(3), 2).unwrap_err().field, "uplink_auv");
+        w = encode(&every_message()[9]);
         w.order = 0;
         assert_eq!(decode(&w, FedId(4), 2).unwrap_err().field, "order");
         w = encode(&every_message()[2]);
         w.partner = 1 << 9;
         assert_eq!(decode(&w, FedId(2), 2).unwrap_err().field, "partner");
+    }
+
+    /// Only the roles the protocol names may send a kind of message to a
+    /// receiver: the ocean cannot send LINKED, nor an AUV a REPLY.
+    #[test]
+    fn a_body_from_a_role_that_may_not_send_it_is_refused() {
+        for m in every_message() {
+            for from in 0..6u16 {
+                let mut w = encode(&m);
+                w.from = from;
+                let ok = may_send(Role::of(FedId(from)), Role::of(m.to), &m.body);
+                let field = decode(&w, m.to, 2).err().map(|e| e.field);
+                match (ok, field) {
+                    (true, None) | (true, Some("auv" | "uplink_auv")) => {}
+                    (false, Some("body")) => {}
+                    other => panic!("{} from {from} to {}: {other:?}", m.body.name(), m.to),
+                }
+            }
+        }
+        let linked = Body::Linked { partner: Partners::one(2), complete_us: 5 };
+        let mut w = encode(&env(linked, 0, 4));
+        let e = decode(&w, FedId(4), 2).unwrap_err();
+        assert!(e.field == "body" && e.why.contains("only wifi"), "{e}");
+        w.from = 2;
+        assert!(decode(&w, FedId(4), 2).is_ok());
     }
 
     #[test]

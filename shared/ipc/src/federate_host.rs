@@ -23,6 +23,47 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
+/// How long a federate whose messages could not be delivered waits for
+/// the clock's shutdown before it fails by itself.
+const CLOCK_WORD: Duration = Duration::from_secs(2);
+
+/// Counts one sample's messages per episode slot against the protocol's
+/// bound ([`codec::max_per_slot`]) before any is decoded.
+struct PerSlot {
+    max: usize,
+    counts: Vec<u32>,
+    touched: Vec<u16>,
+}
+
+impl PerSlot {
+    fn new(max: usize) -> Self {
+        PerSlot { max, counts: Vec::new(), touched: Vec::new() }
+    }
+
+    /// `Err((slot, bound))` for the first slot over the bound.
+    fn check(&mut self, sample: &[WireEnvelope]) -> Result<(), (u16, usize)> {
+        let mut over = None;
+        for w in sample {
+            let s = w.slot as usize;
+            if self.counts.len() <= s {
+                self.counts.resize(s + 1, 0);
+            }
+            if self.counts[s] == 0 {
+                self.touched.push(w.slot);
+            }
+            self.counts[s] += 1;
+            if self.counts[s] as usize > self.max {
+                over = Some((w.slot, self.max));
+                break;
+            }
+        }
+        for s in self.touched.drain(..) {
+            self.counts[s as usize] = 0;
+        }
+        over.map_or(Ok(()), Err)
+    }
+}
+
 /// Command-line arguments every federate process takes.
 #[derive(Clone, Debug, clap::Parser)]
 pub struct FederateArgs {
@@ -143,6 +184,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         }
     }
     let mut mailbox = Mailbox::default();
+    let mut senders = crate::identity::Senders::default();
+    let mut per_slot = PerSlot::new(codec::max_per_slot(n_auvs));
     let mut parts = PartsWriter::create(&args.run_dir, role, args.incarnation, campaign.tracing())?;
     let mut traffic = FedTraffic::default();
     let parent = std::os::unix::process::parent_id();
@@ -211,7 +254,29 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         timeline.span("wait", "wait", wait_from, busy_from, serde_json::Value::Null);
         timeline.flow("grant", crate::timeline::flow_id(header.round, me.0, false), false);
         while let Some(sample) = inbox.receive().ctx("receive inbox")? {
-            for w in sample.payload() {
+            let payload = sample.payload();
+            // Who sent it (the publisher's process), then how much, then what.
+            if let Some(first) = payload.first() {
+                senders
+                    .check(&inbox_service, sample.header().publisher_id(), first.from)
+                    .map_err(|e| anyhow::anyhow!("{role}: {e}"))?;
+                if let Some(w) = payload.iter().find(|w| w.from != first.from) {
+                    anyhow::bail!(
+                        "{role}: protocol violation by {}: one sample holds messages in the name of {} \
+                         (field `from`)",
+                        Role::of(FedId(first.from.min(63))),
+                        FedId(w.from)
+                    );
+                }
+            }
+            per_slot.check(payload).map_err(|(slot, max)| {
+                anyhow::anyhow!(
+                    "{role}: protocol violation by {}: more than {max} messages for episode slot {slot} in one \
+                     sample (the protocol's bound for this team, docs/PROTOCOL.md §4)",
+                    FedId(payload[0].from)
+                )
+            })?;
+            for w in payload {
                 // Validated on receipt: a federate written elsewhere may send anything.
                 let m = codec::decode(w, me, n_auvs).map_err(|e| {
                     anyhow::anyhow!("{role}: a malformed message from {}: {e}", auvsim_core::ids::FedId(w.from))
@@ -279,7 +344,18 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             wire_out.clear();
             wire_out.extend(sent.iter().filter(|m| m.to == to).map(codec::encode));
             let reached = send_slice(publisher, (), &wire_out)?;
-            anyhow::ensure!(reached == 1, "{role}: messages to {to} were not delivered (inbox full or gone)");
+            if reached != 1 {
+                // The clock may have ended the run (a violation elsewhere)
+                // and shut the receiver down: then the clock names the
+                // cause, and this process ends in order.
+                let shutdown = || Ok(grants.receive().ctx("receive grant")?.map(|s| *s.user_header()));
+                if let Some(h) = waiter.until(shutdown, CLOCK_WORD, &mut idle)?.filter(GrantHeader::is_shutdown) {
+                    parts.finish(&traffic)?;
+                    report(h.round, &[])?;
+                    return Ok(());
+                }
+                anyhow::bail!("{role}: messages to {to} were not delivered (inbox full or gone)");
+            }
         }
         sent.clear();
         if let Some(tap) = &mut tap {

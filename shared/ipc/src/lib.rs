@@ -13,6 +13,7 @@ pub mod clock_host;
 pub mod codec;
 pub mod control;
 pub mod federate_host;
+pub mod identity;
 pub mod logging;
 pub mod parts;
 pub mod services;

@@ -767,6 +767,15 @@ impl Auv {
             (Body::Reply { order, .. }, Activity::Rejoining) => return self.rejoined(order, out),
             (body, activity) => {
                 out.trace("unexpected", || format!("{} while {activity:?}", body.name()));
+                // Not a state the protocol allows: the sender broke it.
+                let (from, sent, me) = (Role::of(m.from), m.sent, self.id);
+                out.violation(|| {
+                    format!(
+                        "protocol violation by {from}: a {} message sent at {sent} reached auv:{me} while it \
+                         expects none ({activity:?})",
+                        body.name()
+                    )
+                });
                 return;
             }
         };

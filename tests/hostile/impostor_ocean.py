@@ -1,0 +1,80 @@
+"""The scripted ocean, made to speak for others or flood on purpose (tests/trust_identity.rs).
+
+    impostor_ocean.py --mode MODE [co-sim arguments]
+
+MODE, each at the first surfacing it answers unless said otherwise:
+- `linked`: adds one LINKED message (from the ocean) to its SURFACED reply;
+- `linked-as-wifi`: the same LINKED message, with `from` = wifi;
+- `flood`: sends 1 000 000 SURFACED messages instead of one;
+- `hello-planner`: before its own hello, says hello in the planner's name;
+- `done-planner`: after its report, sends a done sample in the planner's name;
+- `sent-to`: its first report (the first episodes' BEGIN) names a federate outside
+  the team in `sent_to`.
+"""
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "examples", "python"))
+
+from auvsim_fed import wire  # noqa: E402
+from auvsim_fed import host  # noqa: E402
+from ocean import ScriptedOcean  # noqa: E402
+
+PLANNER = 1
+WIFI = 2
+MODES = ["linked", "linked-as-wifi", "flood", "hello-planner", "done-planner", "sent-to"]
+
+
+class Impostor(ScriptedOcean):
+    def __init__(self, scenario, mode):
+        super().__init__(scenario)
+        self.mode = mode
+        self.done = False
+
+    def advance(self, inbox, out):
+        super().advance(inbox, out)
+        if self.done or not out.messages or self.mode not in ("linked", "linked-as-wifi", "flood"):
+            return
+        self.done = True
+        reply = out.messages[-1]
+        if self.mode == "flood":
+            out.messages.extend([reply] * 999_999)
+            return
+        partner = 1 << (2 if reply.to == wire.auv_id(1) else 1)
+        m = out.send(reply.to, wire.LINKED, partner=partner, time_us=out.now[0] + 5_000_000_000)
+        if self.mode == "linked-as-wifi":
+            setattr(m, "from", WIFI)
+
+
+class ImpostorHost(host.Host):
+    mode = ""
+    answered = False
+
+    def _report(self, round_, reports):
+        first_surfacing = round_ != wire.HELLO_ROUND and reports and not self.answered
+        if round_ == wire.HELLO_ROUND and self.mode == "hello-planner" and not self.answered:
+            self._as(PLANNER, round_, [])
+        if self.mode == "sent-to" and round_ != wire.HELLO_ROUND and reports:
+            reports[0].sent_to |= 1 << 40
+        if first_surfacing and any(r.sent_to for r in reports):
+            self.answered = True
+        super()._report(round_, reports)
+        if first_surfacing and self.answered and self.mode == "done-planner":
+            self._as(PLANNER, round_, [])
+
+    def _as(self, fed, round_, reports):
+        """A done sample on this process's own publisher, in another federate's name."""
+        h = wire.DoneHeader(round=round_, pad0=0, protocol=wire.PROTOCOL_VERSION)
+        setattr(h, "from", fed)
+        self._send(self.done, h, reports, wire.WireReport)
+        self.done_notifier.notify()
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--mode", required=True, choices=MODES)
+    ImpostorHost.mode = parser.parse_known_args()[0].mode
+    host.Host = ImpostorHost
+    host.main(lambda role, cell: Impostor(cell.scenario, ImpostorHost.mode), parser)

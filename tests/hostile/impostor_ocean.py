@@ -4,7 +4,7 @@
 
 MODE, each at the first surfacing it answers unless said otherwise:
 - `linked`: adds one LINKED message (from the ocean) to its SURFACED reply;
-- `linked-as-wifi`: the same LINKED message, with `from` = wifi;
+- `linked-as-wifi`: the same, every message of the sample with `from` = wifi;
 - `flood`: sends 1 000 000 SURFACED messages instead of one;
 - `hello-planner`: before its own hello, says hello in the planner's name;
 - `done-planner`: after its report, sends a done sample in the planner's name;
@@ -43,9 +43,10 @@ class Impostor(ScriptedOcean):
             out.messages.extend([reply] * 999_999)
             return
         partner = 1 << (2 if reply.to == wire.auv_id(1) else 1)
-        m = out.send(reply.to, wire.LINKED, partner=partner, time_us=out.now[0] + 5_000_000_000)
+        out.send(reply.to, wire.LINKED, partner=partner, time_us=out.now[0] + 5_000_000_000)
         if self.mode == "linked-as-wifi":
-            setattr(m, "from", WIFI)
+            for m in out.messages:
+                setattr(m, "from", WIFI)
 
 
 class ImpostorHost(host.Host):

@@ -229,7 +229,10 @@ impl RoleHost {
             }
         }
         if let Some(why) = inst.outbox.violation.take() {
-            return Applied::Failed(format!("{}: cell {} episode {}: {why}", self.role, inst.cell, inst.outbox.episode));
+            return Applied::Failed(format!(
+                "{}: cell {} episode {}: {why}",
+                self.role, inst.cell, inst.outbox.episode
+            ));
         }
         // Nothing reaches a vehicle lost by the fault plan (its process is
         // gone), nor one at the instant its process is restarted.
@@ -320,6 +323,35 @@ impl Mailbox {
 mod tests {
     use super::*;
     use crate::time::Instant;
+
+    /// A message the AUV's state does not allow (a SURFACED it never asked
+    /// for) is a typed failure naming the sender, not a trace line: the
+    /// same on both transports.
+    #[test]
+    fn an_unexpected_message_fails_the_entry_naming_the_sender() {
+        use crate::ids::FedId;
+        use crate::msg::{Body, Pos};
+        let campaign = Arc::new(Campaign::single(Arc::new(Scenario::default_mission())));
+        let mut host = RoleHost::new(Role::Auv(1), campaign);
+        let begin = GrantEntry { slot: 0, at: Instant::ZERO, kind: GrantKind::Begin { cell: 0, episode: 0 } };
+        assert!(matches!(host.apply(&begin, &[], &mut Vec::new()), Applied::Reported(_)));
+        let m = Envelope {
+            slot: 0,
+            episode: 0,
+            from: FedId(0),
+            to: Role::Auv(1).id(),
+            sent: Instant::new(1, 0),
+            seq: 0,
+            body: Body::Surfaced { position: Pos { x: 1.0, y: 3.0 } },
+        };
+        let advance = GrantEntry { slot: 0, at: Instant::new(1, 1), kind: GrantKind::Advance };
+        match host.apply(&advance, &[m], &mut Vec::new()) {
+            Applied::Failed(why) => {
+                assert!(why.contains("protocol violation by ocean") && why.contains("surfaced"), "{why}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
 
     /// A fresh process whose durable log cannot be read fails the run,
     /// naming the role and slot, instead of starting from nothing.

@@ -98,9 +98,11 @@ fn failed_naming(o: &Output, out: &Path, needles: &[&str], not: &[&str]) {
 fn an_ocean_that_sends_linked_fails_the_run_naming_the_ocean() {
     let Some(py) = python() else { return };
     let tmp = tempfile::tempdir().unwrap();
-    for current in ["model = \"none\"", SCRIPTED] {
-        let scenario = table1(tmp.path(), 3, current);
-        let (o, out) = impostor(&py, tmp.path(), &scenario, "linked", &[]);
+    for (k, current) in ["model = \"none\"", SCRIPTED].into_iter().enumerate() {
+        let dir = tmp.path().join(k.to_string());
+        std::fs::create_dir(&dir).unwrap();
+        let scenario = table1(&dir, 3, current);
+        let (o, out) = impostor(&py, &dir, &scenario, "linked", &[]);
         failed_naming(&o, &out, &["a malformed message from ocean", "linked", "only wifi sends it"], &[]);
     }
 }

@@ -100,7 +100,7 @@ mod tests {
 
     #[test]
     fn the_last_role_on_a_command_line_counts() {
-        let line = b"python\0ocean.py\0--role\0planner\0--run-dir\0x\0--role\0ocean\0--incarnation\00\0";
+        let line = b"python\0ocean.py\0--role\0planner\0--run-dir\0x\0--role\0ocean\0--wait\0block\0";
         assert_eq!(role_on(line), Some(Role::Ocean));
         assert_eq!(role_on(b"auvsim-federate\0--role\0auv:2\0"), Some(Role::Auv(2)));
         assert_eq!(role_on(b"sh\0--role\0"), None);

@@ -21,7 +21,7 @@ import iceoryx2 as iox2
 from . import campaign as campaign_file
 from . import wire
 from .federate import Federate, Outbox
-from .tap import position_of
+from .tap import position_of, run_config
 
 # Service settings: the same numbers as shared/ipc/src/services.rs (an
 # opener's requirements must not exceed what the creator set).
@@ -66,6 +66,18 @@ def main(make: Callable[[str, "campaign_file.Cell"], Federate], parser: Optional
         except OSError:
             pass
         sys.exit(1)
+
+
+def _interruptible(wait):
+    """Runs a listener wait; a wait a signal interrupted (a `pause` fault's
+    SIGSTOP/SIGCONT, docs/FAULTS.md) is a wake-up with nothing to read, so it
+    returns and the caller looks again. Any other wait error is raised."""
+    try:
+        return wait()
+    except iox2.ListenerWaitError as e:
+        if "InterruptSignal" in str(e) or "Interrupt" in repr(e):
+            return None
+        raise
 
 
 def _copy_out(sample, t) -> list:
@@ -182,8 +194,7 @@ class Host:
         return sample.assume_init().send()
 
     def _connect(self):
-        cfg = iox2.config.default()
-        cfg.global_cfg.prefix = iox2.FileName.new(self.args.prefix)
+        cfg = run_config(self.args.prefix)
         self.node = (iox2.NodeBuilder.new().name(iox2.NodeName.new(self.role)).config(cfg)
                      .signal_handling_mode(iox2.SignalHandlingMode.Disabled).create(iox2.ServiceType.Ipc))
         if self.args.incarnation > 0:
@@ -236,13 +247,13 @@ class Host:
                 return header, entries
             if self.args.wait == "spin":
                 continue
-            self.grant_listener.try_wait()
+            _interruptible(self.grant_listener.try_wait)
             sample = self.grants.receive()
             if sample is not None:
                 header = wire.GrantHeader.from_buffer_copy(ctypes.string_at(sample.user_header_ptr,
                                                                             ctypes.sizeof(wire.GrantHeader)))
                 return header, _copy_out(sample, wire.WireGrantEntry)
-            self.grant_listener.timed_wait(iox2.Duration.from_millis(IDLE_CHECK_MS))
+            _interruptible(lambda: self.grant_listener.timed_wait(iox2.Duration.from_millis(IDLE_CHECK_MS)))
             if os.getppid() != parent:
                 raise ProtocolError("the launcher is gone, exiting")
 

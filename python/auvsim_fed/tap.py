@@ -20,6 +20,7 @@ The launcher keeps a running co-sim's iceoryx2 prefix in `<out>/prefix`
 import ctypes
 import math
 import os
+import stat
 import time
 from typing import Iterator, List, Optional
 
@@ -103,10 +104,31 @@ def position_of(detail: str):
                 pass
 
 
-def _config(prefix: str):
+def root_folder() -> str:
+    """This user's iceoryx2 root folder, as `shared/ipc/src/ownership.rs` has it."""
+    return f"/tmp/iceoryx2-{os.geteuid()}/"
+
+
+def run_config(prefix: str):
+    """The iceoryx2 config of the run with `prefix`: its prefix and this
+    user's own root folder (created 0700; one another user made or may
+    write is refused), the same as every Rust process of the run."""
+    root = root_folder()
+    try:
+        os.mkdir(root, 0o700)
+    except FileExistsError:
+        pass
+    st = os.lstat(root)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.geteuid() or st.st_mode & 0o022:
+        raise RuntimeError(f"iceoryx2's folder {root} belongs to uid {st.st_uid} (mode {st.st_mode & 0o7777:o}), "
+                           f"not to this user (uid {os.geteuid()}) alone: remove it")
     cfg = iox2.config.default()
     cfg.global_cfg.prefix = iox2.FileName.new(prefix)
+    cfg.global_cfg.root_path = iox2.Path.new(root)
     return cfg
+
+
+_config = run_config
 
 
 def _live_nodes(cfg, except_id=None) -> int:

@@ -94,7 +94,7 @@ impl Campaign {
     }
 
     pub fn load(path: &Path) -> anyhow::Result<Campaign> {
-        let cells: Vec<CellFile> = serde_json::from_slice(&std::fs::read(path)?)?;
+        let cells: Vec<CellFile> = serde_json::from_slice(&crate::input::read(path, crate::input::CAMPAIGN)?)?;
         let mut out = Vec::with_capacity(cells.len());
         for (k, c) in cells.into_iter().enumerate() {
             anyhow::ensure!(c.index as usize == k, "campaign cells out of order");

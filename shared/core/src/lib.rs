@@ -22,6 +22,7 @@ pub mod federate;
 pub mod federates;
 pub mod host;
 pub mod ids;
+pub mod input;
 pub mod learning;
 pub mod msg;
 pub mod params;

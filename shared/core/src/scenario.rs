@@ -438,7 +438,7 @@ pub const DEFAULT_POLICIES: [PolicyKind; 2] = [PolicyKind::Goto, PolicyKind::Sat
 impl Scenario {
     /// Reads a scenario file; a plan file is found relative to it.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::input::read_text(path, crate::input::SCENARIO)
             .map_err(|e| bad(format!("cannot read scenario `{}`: {e}", path.display())))?;
         let base = path.parent().unwrap_or(Path::new("."));
         Scenario::from_toml(&text, base).map_err(|e| bad(format!("{}: {}", path.display(), e.0)))
@@ -502,7 +502,7 @@ impl Scenario {
             (Some(_), Some(_)) => return Err(bad("plan: give either `file` or `inline`, not both")),
             (Some(f), None) => {
                 let path = base.join(&f);
-                std::fs::read_to_string(&path)
+                crate::input::read_text(&path, crate::input::PLAN)
                     .map_err(|e| bad(format!("plan.file: cannot read `{}`: {e}", path.display())))?
             }
             (None, Some(text)) => text,
@@ -1319,7 +1319,7 @@ fn resolve_learning(r: &ReplanFile, cost: CostFunction, base: &Path) -> Result<L
         let full = base.join(path);
         let full =
             full.canonicalize().map_err(|e| bad(format!("replan.table: cannot read `{}`: {e}", full.display())))?;
-        let text = std::fs::read_to_string(&full)
+        let text = crate::input::read_text(&full, crate::input::LEARNED)
             .map_err(|e| bad(format!("replan.table: cannot read `{}`: {e}", full.display())))?;
         let file: crate::learning::LearnedFile = serde_json::from_str(&text)
             .map_err(|e| bad(format!("replan.table: `{}` is not a learned.json: {e}", full.display())))?;

@@ -6,14 +6,18 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-/// Where iceoryx2 0.10 puts its files on Linux.
-const ROOTS: [&str; 2] = ["/dev/shm", "/tmp/iceoryx2"];
+/// Where iceoryx2 0.10 puts its files on Linux: shared memory, this
+/// user's root folder ([`crate::ownership::root_folder`]) and iceoryx2's
+/// default one (older runs).
+fn roots() -> [PathBuf; 3] {
+    [PathBuf::from("/dev/shm"), crate::ownership::root_folder(), PathBuf::from("/tmp/iceoryx2")]
+}
 
 /// Every file of the run with this prefix.
 pub fn files_with_prefix(prefix: &str) -> Vec<PathBuf> {
     let mut out = Vec::new();
-    for root in ROOTS {
-        walk(Path::new(root), prefix, &mut out);
+    for root in roots() {
+        walk(&root, prefix, &mut out);
     }
     out.sort();
     out
@@ -44,10 +48,11 @@ pub fn remove_prefix_files(prefix: &str) -> usize {
             removed += 1;
         }
     }
+    let node_dirs: Vec<PathBuf> = roots()[1..].iter().map(|r| r.join("nodes")).collect();
     for f in &files {
-        // Node folders (`/tmp/iceoryx2/nodes/<id>/`) carry no prefix in their name.
+        // Node folders (`<root>/nodes/<id>/`) carry no prefix in their name.
         if let Some(parent) = f.parent() {
-            if parent.starts_with("/tmp/iceoryx2/nodes") && parent != Path::new("/tmp/iceoryx2/nodes") {
+            if node_dirs.iter().any(|n| parent.starts_with(n) && parent != n) {
                 let _ = fs::remove_dir(parent);
             }
         }

@@ -343,6 +343,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool) -> anyhow::Result<()> {
     // down, so it writes what it has and exits by itself. After a failure
     // this is best effort, briefly.
     watch.honour_stop = false;
+    watch.control.send(ClockLine::Ending);
     let shutdown = GrantHeader::shutdown(clock.scheduler.clock_rounds + 1);
     let living = all & !clock.dead;
     let budget = if outcome.is_ok() { round_budget } else { round_budget.min(Duration::from_millis(500)) };

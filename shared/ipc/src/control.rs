@@ -25,6 +25,10 @@ pub enum ClockLine {
     Restart(Role),
     /// The fault plan: the role is lost; kill its process for good.
     Kill(Role),
+    /// The rounds are over (at the end or after a failure): the clock now
+    /// tells every federate to shut down. A federate that exits before this
+    /// line, whatever its status, ended the run by itself.
+    Ending,
 }
 
 impl std::fmt::Display for ClockLine {
@@ -37,6 +41,7 @@ impl std::fmt::Display for ClockLine {
             ClockLine::Pause { target, seconds } => write!(f, "FAULT pause {target} {seconds}"),
             ClockLine::Restart(r) => write!(f, "FAULT restart {r}"),
             ClockLine::Kill(r) => write!(f, "FAULT kill {r}"),
+            ClockLine::Ending => write!(f, "ENDING"),
         }
     }
 }
@@ -49,6 +54,7 @@ impl std::str::FromStr for ClockLine {
         match words.as_slice() {
             ["READY"] => Ok(ClockLine::Ready),
             ["ALIVE"] => Ok(ClockLine::Alive),
+            ["ENDING"] => Ok(ClockLine::Ending),
             ["EPISODES", n] => {
                 n.parse().map(ClockLine::Episodes).map_err(|_| format!("clock line `{line}`: bad count"))
             }
@@ -120,6 +126,7 @@ mod tests {
             ClockLine::Pause { target: "auv:2".into(), seconds: 0.25 },
             ClockLine::Restart(Role::Auv(3)),
             ClockLine::Kill(Role::Planner),
+            ClockLine::Ending,
         ];
         for l in lines {
             assert_eq!(l.to_string().parse::<ClockLine>(), Ok(l.clone()), "{l}");

@@ -136,7 +136,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         // What the process this one replaces left on disk when it crashed.
         // None is there if its federates had nothing durable; any other
         // failure to read it is an error, not a fresh start.
-        match std::fs::read(&durable) {
+        match auvsim_core::input::read(&durable, auvsim_core::input::PART) {
             Ok(bytes) => host.set_durable_state(serde_json::from_slice(&bytes).ctx("durable log")?),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
             Err(e) => anyhow::bail!("{role}: cannot read its durable log {}: {e}", durable.display()),

@@ -14,6 +14,7 @@ pub mod codec;
 pub mod control;
 pub mod federate_host;
 pub mod logging;
+pub mod ownership;
 pub mod parts;
 pub mod services;
 pub mod tap;

@@ -9,6 +9,7 @@ use auvsim_core::campaign::Campaign;
 use auvsim_core::federate::TraceEvent;
 use auvsim_core::host::Finished;
 use auvsim_core::ids::Role;
+use auvsim_core::input;
 use auvsim_core::results::EpisodeRecord;
 use auvsim_core::run_output::{inbox_service, RunOutput, Traffic};
 use auvsim_core::stats::FedStats;
@@ -177,7 +178,7 @@ pub fn write_clock_report(run_dir: &Path, report: &ClockReport) -> std::io::Resu
 }
 
 pub fn read_clock_report(run_dir: &Path) -> Option<ClockReport> {
-    serde_json::from_slice(&fs::read(parts_dir(run_dir).join("clock.json")).ok()?).ok()
+    serde_json::from_slice(&input::read(&parts_dir(run_dir).join("clock.json"), input::SMALL).ok()?).ok()
 }
 
 /// Where a process writes its wall-clock timeline (`crate::timeline`).
@@ -227,11 +228,19 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
         for p in read_records::<TrackPoint>(&dir.join(format!("{stem}.tracks.jsonl")))? {
             tracks.entry((p.cell, p.episode)).or_default().push(p);
         }
-        if let (Role::Auv(a), Ok(bytes)) = (role, fs::read(dir.join(format!("{stem}.learned.json")))) {
+        let learned = match role {
+            Role::Auv(a) => input::read_if_exists(&dir.join(format!("{stem}.learned.json")), input::LEARNED)
+                .map_err(|e| std::io::Error::other(format!("{stem}.learned.json: {e}")))?
+                .map(|b| (a, b)),
+            _ => None,
+        };
+        if let Some((a, bytes)) = learned {
             let tables = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
             out.learned.add_auv(a, tables);
         }
-        if let Ok(bytes) = fs::read(dir.join(format!("{stem}.traffic.json"))) {
+        let traffic = input::read_if_exists(&dir.join(format!("{stem}.traffic.json")), input::SMALL)
+            .map_err(|e| std::io::Error::other(format!("{stem}.traffic.json: {e}")))?;
+        if let Some(bytes) = traffic {
             let t: FedTraffic = serde_json::from_slice(&bytes).map_err(std::io::Error::other)?;
             out.traffic.count(&inbox_service(role.id()), t.inbox_messages);
             if let Some(mut timing) = t.timing {
@@ -281,10 +290,10 @@ pub fn collect(run_dir: &Path, campaign: &Campaign) -> std::io::Result<RunOutput
 /// may be unreadable, and only if it is torn (no newline: its writer died
 /// mid-write); any other unreadable line is an error naming the file and line.
 fn read_records<T: serde::de::DeserializeOwned>(path: &Path) -> std::io::Result<Vec<T>> {
-    let text = match fs::read_to_string(path) {
+    let text = match input::read_text(path, input::PART) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e),
+        Err(e) => return Err(std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))),
     };
     let torn = !text.is_empty() && !text.ends_with('\n');
     let lines: Vec<&str> = text.lines().collect();

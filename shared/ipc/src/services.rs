@@ -25,10 +25,14 @@ use std::fmt::Debug;
 
 pub type Srv = ipc::Service;
 
-/// The iceoryx2 config of a run: its own prefix, so runs never collide.
+/// The iceoryx2 config of a run: its own prefix, so runs never collide,
+/// and this user's own root folder ([`crate::ownership::root_folder`]), so
+/// users never share one.
 pub fn config(prefix: &str) -> anyhow::Result<Config> {
     let mut cfg = Config::default();
     cfg.global.prefix = FileName::new(prefix.as_bytes()).ctx("iceoryx2 prefix")?;
+    let root = crate::ownership::ensure_root_folder()?;
+    cfg.global.set_root_path(&iceoryx2::prelude::Path::new(root.as_os_str().as_encoded_bytes()).ctx("iceoryx2 root")?);
     Ok(cfg)
 }
 

@@ -153,7 +153,7 @@ pub fn merge(parts_dir: &Path, metadata: serde_json::Value) -> std::io::Result<O
     files.sort();
     let mut events = Vec::new();
     for f in &files {
-        let mut e: Vec<Event> = serde_json::from_slice(&std::fs::read(f)?)
+        let mut e: Vec<Event> = serde_json::from_slice(&auvsim_core::input::read(f, auvsim_core::input::PART)?)
             .map_err(|e| std::io::Error::other(format!("{}: {e}", f.display())))?;
         events.append(&mut e);
     }

@@ -240,7 +240,8 @@ fn load_cells(dir: &Path, full: &Campaign) -> Result<BTreeMap<u32, CellResult>, 
         if path.extension().is_none_or(|x| x != "json") {
             continue;
         }
-        let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let bytes = auvsim_core::input::read(&path, auvsim_core::input::CELL)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         let c: CellResult = serde_json::from_slice(&bytes)
             .map_err(|e| format!("{}: not a cell result ({e}); delete it to run that cell again", path.display()))?;
         let named = path.file_stem().and_then(|s| s.to_str()).and_then(|s| s.parse::<u32>().ok());
@@ -286,8 +287,11 @@ fn run_one(
     };
     let request_path = dir.join("experiment.json");
     let done = if request_path.exists() {
-        let before: Request = serde_json::from_slice(&std::fs::read(&request_path).map_err(|e| failed(e.to_string()))?)
-            .map_err(|e| failed(format!("{}: {e}", request_path.display())))?;
+        let before: Request = serde_json::from_slice(
+            &auvsim_core::input::read(&request_path, auvsim_core::input::EXPERIMENT)
+                .map_err(|e| failed(format!("{}: {e}", request_path.display())))?,
+        )
+        .map_err(|e| failed(format!("{}: {e}", request_path.display())))?;
         if !args.resume {
             return Err(bad_input(format!(
                 "--out {}: the folder already holds a run of {}; add --resume to continue it, or choose another folder",
@@ -779,6 +783,9 @@ pub fn stored_campaign(dir: &Path) -> Result<Campaign, Failure> {
 
 fn read_request(dir: &Path) -> Result<Request, Failure> {
     let p = dir.join("experiment.json");
-    serde_json::from_slice(&std::fs::read(&p).map_err(|e| bad_input(format!("{}: {e}", p.display())))?)
-        .map_err(|e| bad_input(format!("{}: {e}", p.display())))
+    serde_json::from_slice(
+        &auvsim_core::input::read(&p, auvsim_core::input::EXPERIMENT)
+            .map_err(|e| bad_input(format!("{}: {e}", p.display())))?,
+    )
+    .map_err(|e| bad_input(format!("{}: {e}", p.display())))
 }

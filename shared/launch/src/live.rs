@@ -4,12 +4,15 @@
 //! Two threads of the launcher: the *reader* creates the run's tap before
 //! the federates start (so it sees the first round), drains it every
 //! [`POLL`] and turns each record into an item of the page's data; the
-//! *server* (tiny_http) answers `GET /` with the page (every cell's
-//! geometry, no episode) and `GET /events?from=N` with the items from N on.
+//! *server* ([`server`]: a fixed pool of threads, a bounded queue, timeouts)
+//! answers `GET /` with the page (every cell's geometry, no episode) and
+//! `GET /events?from=N` with the items from N on.
 //! The page polls. The tap is a subscriber only, so a viewer, a slow one or
 //! none, changes nothing in the run; what the log holds is bounded
 //! ([`MAX_ITEMS`]). Both threads end when the run does, after [`LINGER`]
 //! for an open page to fetch the end.
+
+mod server;
 
 use crate::{Failure, EXIT_FAILED};
 use auvsim_core::ids::{FedId, Role};
@@ -19,7 +22,7 @@ use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// How often the reader drains the tap (its queue holds 64 samples per
 /// federate, so a round rate up to ~1000/s loses nothing).
@@ -123,7 +126,7 @@ pub struct LiveView {
     url: String,
     stop: Arc<AtomicBool>,
     reader: Option<JoinHandle<()>>,
-    server: Option<JoinHandle<()>>,
+    server: Option<server::Server>,
 }
 
 impl LiveView {
@@ -131,19 +134,16 @@ impl LiveView {
     /// 127.0.0.1:`port` (0: any free port). Call before the co-sim starts.
     pub fn start(prefix: &str, n_auvs: usize, port: u16, page: String) -> Result<LiveView, Failure> {
         let failed = |m: String| Failure { code: EXIT_FAILED, message: m };
-        let server = tiny_http::Server::http(("127.0.0.1", port))
-            .map_err(|e| failed(format!("--live: cannot serve on 127.0.0.1:{port}: {e}")))?;
-        let url = match server.server_addr().to_ip() {
-            Some(a) => format!("http://{a}/"),
-            None => return Err(failed("--live: the server has no IP address".into())),
-        };
+        // The tap's node is the run's first: its shared memory is this user's first.
+        auvsim_ipc::ownership::claim(prefix)
+            .map_err(|e| failed(crate::supervisor::shm_full(prefix).unwrap_or_else(|| format!("--live: {e:#}"))))?;
         let log = Arc::new(Mutex::new(Log::default()));
         let stop = Arc::new(AtomicBool::new(false));
 
         // The reader: its ports cannot leave the thread that made them.
         let (ready_tx, ready) = mpsc::channel::<Result<(), String>>();
         let (log_r, stop_r, prefix) = (log.clone(), stop.clone(), prefix.to_string());
-        let reader = std::thread::spawn(move || {
+        let reader = std::thread::Builder::new().name("live-tap".into()).spawn(move || {
             let mut tap = match TapReader::create(&prefix, n_auvs) {
                 Ok(t) => {
                     let _ = ready_tx.send(Ok(()));
@@ -174,26 +174,17 @@ impl LiveView {
             };
             log_r.lock().unwrap_or_else(|p| p.into_inner()).ended = Some(end);
         });
+        let reader = reader.map_err(|e| failed(format!("--live: cannot start the tap reader's thread: {e}")))?;
         match ready.recv() {
             Ok(Ok(())) => {}
             Ok(Err(e)) => return Err(failed(format!("--live: cannot open the run's tap: {e}"))),
             Err(_) => return Err(failed("--live: the tap reader ended at start".into())),
         }
 
-        let (log_s, stop_s) = (log, stop.clone());
-        let server = std::thread::spawn(move || {
-            let mut ended_at: Option<Instant> = None;
-            loop {
-                if stop_s.load(Ordering::SeqCst) {
-                    let at = *ended_at.get_or_insert_with(Instant::now);
-                    if at.elapsed() >= LINGER {
-                        break;
-                    }
-                }
-                let Ok(Some(request)) = server.recv_timeout(Duration::from_millis(100)) else { continue };
-                let _ = respond(request, &page, &log_s);
-            }
-        });
+        let handler: Arc<server::Handler> = Arc::new(move |target: &str| respond(target, &page, &log));
+        let server = server::Server::start(port, handler)
+            .map_err(|e| failed(format!("--live: cannot serve on 127.0.0.1:{port}: {e}")))?;
+        let url = format!("http://{}/", server.addr());
         Ok(LiveView { url, stop, reader: Some(reader), server: Some(server) })
     }
 
@@ -208,8 +199,10 @@ impl LiveView {
         if let Some(r) = self.reader.take() {
             let _ = r.join();
         }
-        if let Some(s) = self.server.take() {
-            let _ = s.join();
+        if let Some(mut s) = self.server.take() {
+            // An open page fetches the end meanwhile.
+            std::thread::sleep(LINGER);
+            s.stop();
         }
     }
 }
@@ -220,17 +213,12 @@ impl Drop for LiveView {
     }
 }
 
-fn respond(request: tiny_http::Request, page: &str, log: &Mutex<Log>) -> std::io::Result<()> {
-    let header = |k: &str, v: &str| tiny_http::Header::from_bytes(k.as_bytes(), v.as_bytes()).expect("ascii");
-    let url = request.url().to_string();
-    let (path, query) = url.split_once('?').unwrap_or((&url, ""));
-    if request.method() != &tiny_http::Method::Get {
-        return request.respond(tiny_http::Response::from_string("GET only").with_status_code(405));
-    }
+fn respond(target: &str, page: &str, log: &Mutex<Log>) -> server::Answer {
+    let (path, query) = target.split_once('?').unwrap_or((target, ""));
     match path {
-        "/" | "/index.html" => request.respond(
-            tiny_http::Response::from_string(page).with_header(header("Content-Type", "text/html; charset=utf-8")),
-        ),
+        "/" | "/index.html" => {
+            server::Answer { status: 200, content_type: "text/html; charset=utf-8", body: page.to_string() }
+        }
         "/events" => {
             let from = query
                 .split('&')
@@ -238,13 +226,9 @@ fn respond(request: tiny_http::Request, page: &str, log: &Mutex<Log>) -> std::io
                 .and_then(|v| v.parse::<u64>().ok())
                 .unwrap_or(0);
             let body = log.lock().unwrap_or_else(|p| p.into_inner()).answer(from);
-            request.respond(
-                tiny_http::Response::from_string(body)
-                    .with_header(header("Content-Type", "application/json"))
-                    .with_header(header("Cache-Control", "no-store")),
-            )
+            server::Answer { status: 200, content_type: "application/json", body }
         }
-        _ => request.respond(tiny_http::Response::from_string("not found").with_status_code(404)),
+        _ => server::Answer::text(404, "not found"),
     }
 }
 

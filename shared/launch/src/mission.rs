@@ -327,7 +327,7 @@ pub fn show(args: &ShowArgs) -> Result<(PathBuf, PathBuf), Failure> {
         )));
     }
     let path = dir.join("tracks.csv");
-    let text = match std::fs::read_to_string(&path) {
+    let text = match auvsim_core::input::read_text(&path, auvsim_core::input::TRACKS) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             return Err(refuse(

@@ -257,7 +257,9 @@ pub fn lock_prefix(exec: &super::ExecArgs) -> Result<Option<FolderLock>, super::
 /// The pid in a held lock file; it is written just after the lock is taken, so wait a little for it.
 fn holder_pid(path: &Path) -> Option<u32> {
     for _ in 0..50 {
-        if let Some(pid) = fs::read_to_string(path).ok().and_then(|s| s.trim().parse().ok()) {
+        if let Some(pid) =
+            auvsim_core::input::read_text(path, auvsim_core::input::SMALL).ok().and_then(|s| s.trim().parse().ok())
+        {
             return Some(pid);
         }
         std::thread::sleep(std::time::Duration::from_millis(10));

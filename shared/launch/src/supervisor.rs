@@ -1,9 +1,11 @@
 //! Spawning, supervising and tearing down the processes of one co-sim.
 //!
-//! The children run in their own process group, so a terminal Ctrl-C reaches
-//! only the launcher, which then tears everything down in order. Dropping a
-//! [`CoSim`] kills whatever still runs and removes the run's shared-memory
-//! files, on success, on error and on interrupt alike.
+//! Each child leads its own process group, so a terminal Ctrl-C reaches
+//! only the launcher, which then tears everything down in order, and every
+//! signal the launcher sends (kill, pause, continue) goes to the whole group:
+//! what an outside federate starts dies with it. Dropping a [`CoSim`] kills
+//! every group that still lives and removes the run's shared-memory files,
+//! on success, on error and on interrupt alike.
 
 use super::signals::Stop;
 use auvsim_core::ids::Role;
@@ -104,9 +106,8 @@ pub fn describe_status(status: ExitStatus) -> String {
 impl CoSim {
     fn teardown(&mut self) {
         for p in &mut self.procs {
-            if matches!(p.child.try_wait(), Ok(None)) {
-                let _ = p.child.kill();
-            }
+            // The whole group, exited leader or not: its children may live on.
+            kill_group(&mut p.child);
             let _ = p.child.wait();
         }
         self.procs.clear();
@@ -120,7 +121,7 @@ impl CoSim {
     fn end_in_order(&mut self, grace: Duration) {
         if let Some(clock) = self.procs.first_mut() {
             if matches!(clock.child.try_wait(), Ok(None)) {
-                signal(clock.child.id(), "-TERM");
+                signal(clock.child.id(), libc::SIGTERM);
             }
         }
         self.wait_all(grace);
@@ -166,6 +167,9 @@ impl CoSim {
             }
         };
 
+        // The run's shared memory is this user's before any process of it starts.
+        auvsim_ipc::ownership::claim(&opts.prefix)
+            .map_err(|e| fail(shm_full(&opts.prefix).unwrap_or_else(|| format!("{e:#}"))))?;
         // The clock first: its READY line says its services exist.
         let mut clock = Command::new(binary("auvsim-clock")?);
         common(&mut clock);
@@ -181,17 +185,24 @@ impl CoSim {
         let Some(stdout) = child.stdout.take() else { return Err(fail("the clock has no stdout".into())) };
         cosim.procs.push(Proc { name: "clock".into(), child, faulted: false, incarnation: 0 });
         let (lines_tx, lines) = mpsc::channel::<String>();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if lines_tx.send(line).is_err() {
-                    break;
+        // Under a process or thread limit the thread cannot start: a named failure, not a panic.
+        std::thread::Builder::new()
+            .name("clock-lines".into())
+            .spawn(move || {
+                for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                    if lines_tx.send(line).is_err() {
+                        break;
+                    }
                 }
-            }
-        });
+            })
+            .map_err(|e| {
+                fail(format!("cannot start the thread that reads the clock (process or thread limit?): {e}"))
+            })?;
         match lines.recv_timeout(Duration::from_secs(20)).map(|l| l.parse::<ClockLine>()) {
             Ok(Ok(ClockLine::Ready)) => {}
             _ => {
-                return Err(fail(clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into())));
+                let why = clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into());
+                return Err(fail(shm_full(&opts.prefix).unwrap_or(why)));
             }
         }
         let spawn_federate = |role: Role, incarnation: u32| -> Result<Child, RunFailure> {
@@ -200,6 +211,8 @@ impl CoSim {
             // command line by the shell, which it replaces (`exec`), so its
             // pid is the one supervised and killed.
             let mut cmd = match opts.external.get(&role.to_string()) {
+                // The group the launcher makes for it (`process_group(0)`)
+                // holds whatever it starts; teardown kills that group.
                 Some(command) => {
                     let mut c = Command::new("/bin/sh");
                     c.arg("-c").arg(format!("exec {command} \"$@\"")).arg(role.to_string());
@@ -222,6 +235,11 @@ impl CoSim {
         // federates).
         let budget = Duration::from_millis(opts.round_timeout_ms);
         let mut heard = Instant::now();
+        // Whether the clock said ENDING: before it, no federate may exit.
+        let mut ending = false;
+        // A federate seen to exit with success before ENDING, and when: the
+        // clock's line may still be in the pipe, so wait briefly for it.
+        let mut early_exit: Option<(usize, Instant)> = None;
         // Processes stopped by a `pause` fault, with when to continue them.
         let mut paused: Vec<(Instant, u32)> = Vec::new();
         loop {
@@ -229,7 +247,7 @@ impl CoSim {
             paused.retain(|(when, pid)| {
                 let due = Instant::now() >= *when;
                 if due {
-                    signal(*pid, "-CONT");
+                    signal_group(*pid, libc::SIGCONT);
                     if *pid == clock_pid {
                         heard = Instant::now();
                     }
@@ -253,6 +271,7 @@ impl CoSim {
                 };
                 match line {
                     ClockLine::Ready | ClockLine::Alive => {}
+                    ClockLine::Ending => ending = true,
                     ClockLine::Episodes(n) => progress(Progress::Episodes(n)),
                     ClockLine::Cell(c) => progress(Progress::Cell(c)),
                     ClockLine::Pause { target, seconds } => {
@@ -261,7 +280,7 @@ impl CoSim {
                             let pid = p.child.id();
                             let hold = Duration::try_from_secs_f64(seconds).unwrap_or(Duration::MAX);
                             let when = Instant::now().checked_add(hold).unwrap_or_else(|| Instant::now() + budget);
-                            signal(pid, "-STOP");
+                            signal_group(pid, libc::SIGSTOP);
                             paused.push((when, pid));
                         }
                     }
@@ -270,7 +289,7 @@ impl CoSim {
                         let name = role.to_string();
                         if let Some(k) = cosim.procs.iter().position(|p| p.name == name) {
                             let p = &mut cosim.procs[k];
-                            let _ = p.child.kill();
+                            kill_group(&mut p.child);
                             let _ = p.child.wait();
                             p.incarnation += 1;
                             let incarnation = p.incarnation;
@@ -288,7 +307,7 @@ impl CoSim {
                         let name = role.to_string();
                         if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
                             p.faulted = true;
-                            let _ = p.child.kill();
+                            kill_group(&mut p.child);
                         }
                     }
                 }
@@ -301,6 +320,8 @@ impl CoSim {
                 }
                 // The clock has told the federates to shut down: they flush and exit.
                 let why = clock_error(run_dir).unwrap_or_else(|| format!("the clock {}", describe_status(status)));
+                let why =
+                    if status.signal() == Some(libc::SIGBUS) { shm_full(&opts.prefix).unwrap_or(why) } else { why };
                 if status.code().is_some() {
                     cosim.wait_all(GRACE);
                 }
@@ -320,13 +341,27 @@ impl CoSim {
             // A federate exits with success only after the clock's shutdown; the
             // clock notices one that exits early. Anything else is a failure.
             let mut died = None;
-            for p in &mut cosim.procs[1..] {
+            for (k, p) in cosim.procs.iter_mut().enumerate().skip(1) {
                 if let Some(status) = p.child.try_wait().map_err(|e| fail(e.to_string()))? {
+                    let early = status.success() && !ending && !p.faulted;
+                    if early && early_exit.is_none() {
+                        early_exit = Some((k, Instant::now()));
+                    }
+                    let waited = early_exit.is_some_and(|(j, at)| j == k && at.elapsed() >= ENDING_SLACK);
+                    if early && waited {
+                        died = Some(format!(
+                            "process {} (pid {}) exited with status 0 before the clock ended the run (it must run until told to shut down)",
+                            p.name,
+                            p.child.id()
+                        ));
+                        break;
+                    }
                     if !status.success() && !p.faulted {
                         let why = p.name.parse::<Role>().ok().and_then(|r| {
                             let path = auvsim_ipc::parts::federate_error_path(run_dir, r, p.incarnation);
-                            std::fs::read_to_string(path).ok()
+                            error_file(&path)
                         });
+                        let sigbus = status.signal() == Some(libc::SIGBUS);
                         died = Some(format!(
                             "process {} (pid {}) {} during the run{}",
                             p.name,
@@ -334,6 +369,9 @@ impl CoSim {
                             describe_status(status),
                             why.map(|w| format!(": {}", w.trim())).unwrap_or_default()
                         ));
+                        if sigbus {
+                            died = shm_full(&opts.prefix).or(died);
+                        }
                         break;
                     }
                 }
@@ -365,11 +403,75 @@ impl CoSim {
     }
 }
 
-/// Sends a signal with the system's `kill` (std offers only SIGKILL).
-fn signal(pid: u32, sig: &str) {
-    let _ = Command::new("kill").arg(sig).arg(pid.to_string()).stdout(Stdio::null()).stderr(Stdio::null()).status();
+/// How long a federate's early exit with status 0 waits for the clock's
+/// ENDING line (written before the shutdown it answers) to come through the pipe.
+const ENDING_SLACK: Duration = Duration::from_millis(500);
+
+/// Sends a signal to one process (no helper process: that could not start
+/// under a process limit).
+fn signal(pid: u32, sig: i32) {
+    if let Ok(pid) = libc::pid_t::try_from(pid) {
+        // SAFETY: kill(2) with a pid of our own child; no memory is involved.
+        unsafe { libc::kill(pid, sig) };
+    }
+}
+
+/// Sends a signal to the process group a child leads (`process_group(0)`).
+fn signal_group(pid: u32, sig: i32) {
+    if let Ok(pid) = libc::pid_t::try_from(pid) {
+        // SAFETY: killpg(2) of the group our child leads; no memory is involved.
+        unsafe { libc::killpg(pid, sig) };
+    }
+}
+
+/// SIGKILLs a child's whole group, and the child itself (a child that left
+/// its group). Sent before the child is reaped, while its pid still names
+/// the group.
+fn kill_group(child: &mut Child) {
+    signal_group(child.id(), libc::SIGKILL);
+    let _ = child.kill();
+}
+
+/// An error file a process left, quoted in the launcher's message: at most
+/// 4 KiB of it (an outside federate writes it; it could be any size).
+fn error_file(path: &Path) -> Option<String> {
+    use std::io::Read;
+    let mut text = Vec::new();
+    std::fs::File::open(path).ok()?.take(4096).read_to_end(&mut text).ok()?;
+    Some(String::from_utf8_lossy(&text).into_owned())
 }
 
 fn clock_error(run_dir: &Path) -> Option<String> {
-    std::fs::read_to_string(clock_error_path(run_dir)).ok().map(|s| format!("clock: {s}"))
+    error_file(&clock_error_path(run_dir)).map(|s| format!("clock: {s}"))
+}
+
+/// Below this much free space in /dev/shm a run's segments cannot be made
+/// (a team's services take a few MiB), so a failure there is a full /dev/shm.
+const SHM_NEEDED: u64 = 16 * 1024 * 1024;
+
+/// "shared memory is full …" when /dev/shm has too little room: a process
+/// touching a segment tmpfs cannot back dies of SIGBUS, and a clock that
+/// cannot create its services never says READY; both mean this.
+pub fn shm_full(prefix: &str) -> Option<String> {
+    let free = free_bytes(Path::new("/dev/shm"))?;
+    (free < SHM_NEEDED).then(|| {
+        format!(
+            "shared memory is full: /dev/shm has {} KiB free, too little for the run's iceoryx2 segments (prefix {prefix}); free some space there (`df -h /dev/shm`) and run again",
+            free / 1024
+        )
+    })
+}
+
+/// Bytes an unprivileged process may still write in the file system at `path`.
+fn free_bytes(path: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
+    let mut s = std::mem::MaybeUninit::<libc::statvfs>::uninit();
+    // SAFETY: a valid C string and a buffer statvfs(3) fills on success.
+    if unsafe { libc::statvfs(c.as_ptr(), s.as_mut_ptr()) } != 0 {
+        return None;
+    }
+    // SAFETY: statvfs returned 0, so it filled the struct.
+    let s = unsafe { s.assume_init() };
+    Some((s.f_bavail as u64).saturating_mul(s.f_frsize as u64))
 }

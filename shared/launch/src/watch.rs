@@ -87,7 +87,8 @@ impl Target {
 
 /// Whether the pid a lock file holds is a live process.
 fn holder_alive(lock: &Path) -> bool {
-    let pid = std::fs::read_to_string(lock).ok().and_then(|s| s.trim().parse::<u32>().ok());
+    let pid =
+        auvsim_core::input::read_text(lock, auvsim_core::input::SMALL).ok().and_then(|s| s.trim().parse::<u32>().ok());
     pid.is_some_and(|p| Path::new(&format!("/proc/{p}")).exists())
 }
 
@@ -122,7 +123,7 @@ fn resolve(args: &WatchArgs, interrupted: &AtomicBool) -> Result<Target, Failure
         }
         std::thread::sleep(Duration::from_millis(20));
     };
-    let prefix = std::fs::read_to_string(run_dir.join(PREFIX_FILE))
+    let prefix = auvsim_core::input::read_text(&run_dir.join(PREFIX_FILE), auvsim_core::input::SMALL)
         .map_err(|e| refuse(&format!("cannot read {PREFIX_FILE}: {e}")))?
         .trim()
         .to_string();

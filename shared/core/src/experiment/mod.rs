@@ -98,8 +98,8 @@ pub fn grid(from: f64, to: f64, step: f64) -> Vec<f64> {
 
 impl Experiment {
     pub fn load(path: &Path) -> Result<Experiment, String> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("cannot read experiment `{}`: {e}", path.display()))?;
+        let text = crate::input::read_text(path, crate::input::EXPERIMENT)
+            .map_err(|e| format!("cannot read experiment `{}`: {e}", path.display()))?;
         let de = toml::de::Deserializer::parse(&text).map_err(|e| format!("{}: {}", path.display(), e.message()))?;
         let file: ExperimentFile = serde_path_to_error::deserialize(de)
             .map_err(|e| format!("{}: {}: {}", path.display(), e.path(), e.inner().message()))?;

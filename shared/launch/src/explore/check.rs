@@ -439,14 +439,14 @@ pub fn check_cosim(exe: &Path, file: &Path, dir: &Path, ran: &Ran, timeout_ms: u
             format!("the co-sim exited with {code:?}, in process {expected}: {err}"),
         ));
     }
-    let csv = std::fs::read(out.join("episodes.csv")).unwrap_or_default();
+    let csv = auvsim_core::input::read(&out.join("episodes.csv"), auvsim_core::input::PART).unwrap_or_default();
     if csv != ran.csv {
         v.push(Violation::new(
             "cosim-identical",
             format!("episodes.csv differs: co-sim {}, in process {}", sha256_hex(&csv), sha256_hex(&ran.csv)),
         ));
     }
-    let trace = std::fs::read(out.join("trace.jsonl")).unwrap_or_default();
+    let trace = auvsim_core::input::read(&out.join("trace.jsonl"), auvsim_core::input::PART).unwrap_or_default();
     if trace != ran.trace {
         let mut x = Violation::new(
             "cosim-identical",

@@ -60,14 +60,16 @@ fn an_endless_input_file_is_refused_naming_its_cap() {
 }
 
 #[test]
-fn an_endless_run_folder_file_is_refused_by_show_and_recover() {
+fn a_huge_run_folder_file_is_refused_by_show() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
     let o = auvsim(&["run", "--episodes", "1", "--transport", "inproc", "--quiet", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    // `show` reads tracks.csv; a link to an endless device must be refused, not read.
-    std::fs::remove_file(out.join("tracks.csv")).unwrap();
-    std::os::unix::fs::symlink("/dev/zero", out.join("tracks.csv")).unwrap();
+    // `show` reads tracks.csv; one larger than its cap (sparse: 5 GiB that
+    // take no room) must be refused, not read.
+    let f = std::fs::OpenOptions::new().write(true).truncate(true).open(out.join("tracks.csv")).unwrap();
+    f.set_len(5 << 30).unwrap();
+    drop(f);
     let o = auvsim_limited(&["show", out.to_str().unwrap(), "--episode", "0", "--out", tmp.path().to_str().unwrap()]);
     let err = stderr(&o);
     assert!(matches!(o.status.code(), Some(1) | Some(2)), "{err}");
@@ -102,13 +104,21 @@ fn an_outside_federates_children_die_with_the_run() {
         if kind == "failure" {
             args.extend(["--federate", "wifi=false"]);
         }
-        let o = auvsim(&args);
-        assert_eq!(o.status.code(), code, "{}", stderr(&o));
+        // Not `output()`: a surviving child would hold the pipes open.
+        let log = tmp.path().join(format!("stderr-{marker}"));
+        let status = Command::new(bin_dir().join("auvsim"))
+            .args(&args)
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .status()
+            .unwrap();
+        let err = std::fs::read_to_string(&log).unwrap_or_default();
+        assert_eq!(status.code(), code, "{err}");
         let deadline = Instant::now() + Duration::from_secs(3);
-        while !common::processes_mentioning(&format!("sleep {marker}")).is_empty() && Instant::now() < deadline {
+        while !common::processes_mentioning(marker).is_empty() && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(20));
         }
-        let left = common::processes_mentioning(&format!("sleep {marker}"));
+        let left = common::processes_mentioning(marker);
         for pid in &left {
             let _ = Command::new("kill").arg("-9").arg(pid.to_string()).status();
         }
@@ -194,7 +204,11 @@ fn a_paused_python_ocean_gives_the_same_bytes() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let base = std::fs::read_to_string(repo().join("configs/scripted-current.toml")).unwrap();
+    let plan = repo().join("configs/table1.plan");
+    let base = std::fs::read_to_string(repo().join("configs/scripted-current.toml"))
+        .unwrap()
+        .replace("file = \"table1.plan\"", &format!("file = \"{}\"", plan.display()));
+    assert!(base.contains(&plan.display().to_string()), "the plan path was made absolute");
     let pause = "\n[[faults]]\ntarget = \"ocean\"\nkind = \"pause\"\nat = 3000\nduration_s = 0.3\n\
                  [[faults]]\ntarget = \"ocean\"\nkind = \"pause\"\nat = 9000\nduration_s = 0.3\n";
     let ocean = format!("ocean={} examples/python/ocean.py", py.display());
@@ -313,7 +327,7 @@ fn a_process_limit_is_one_named_failure_never_a_panic() {
     let mut failed = 0;
     for limit in 1..=12 {
         let line = format!(
-            "ulimit -u {limit} && exec {} run --episodes 1 --quiet --out {}/out-{limit}",
+            "exec prlimit --nproc={limit}:{limit} {} run --episodes 1 --quiet --out {}/out-{limit}",
             bin_dir().join("auvsim").display(),
             home.display()
         );

@@ -61,7 +61,12 @@ fn size(bytes: u64) -> String {
 /// one byte past the cap, whatever the file is (a device, a pipe, a huge file).
 pub fn read(path: &Path, cap: Cap) -> std::io::Result<Vec<u8>> {
     let file = std::fs::File::open(path)?;
-    let hint = file.metadata().map(|m| m.len().min(cap.bytes)).unwrap_or(0);
+    let len = file.metadata().map(|m| if m.is_file() { m.len() } else { 0 }).unwrap_or(0);
+    if len > cap.bytes {
+        // A regular file says its size: refused before a byte is read.
+        return Err(std::io::Error::new(std::io::ErrorKind::InvalidData, cap.refusal()));
+    }
+    let hint = len;
     let mut out = Vec::with_capacity(hint as usize);
     file.take(cap.bytes.saturating_add(1)).read_to_end(&mut out)?;
     if out.len() as u64 > cap.bytes {

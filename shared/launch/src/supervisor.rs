@@ -65,6 +65,9 @@ struct Proc {
     faulted: bool,
     /// How many times the fault plan has restarted it.
     incarnation: u32,
+    /// When it was seen to exit with success before the clock's ENDING
+    /// line: the line may still be in the pipe, so it gets [`ENDING_SLACK`].
+    early_exit: Option<Instant>,
 }
 
 /// The processes of one run.
@@ -183,7 +186,7 @@ impl CoSim {
             .stdout(Stdio::piped());
         let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
         let Some(stdout) = child.stdout.take() else { return Err(fail("the clock has no stdout".into())) };
-        cosim.procs.push(Proc { name: "clock".into(), child, faulted: false, incarnation: 0 });
+        cosim.procs.push(Proc { name: "clock".into(), child, faulted: false, incarnation: 0, early_exit: None });
         let (lines_tx, lines) = mpsc::channel::<String>();
         // Under a process or thread limit the thread cannot start: a named failure, not a panic.
         std::thread::Builder::new()
@@ -226,7 +229,7 @@ impl CoSim {
         };
         for role in Role::all(n_auvs) {
             let child = spawn_federate(role, 0)?;
-            cosim.procs.push(Proc { name: role.to_string(), child, faulted: false, incarnation: 0 });
+            cosim.procs.push(Proc { name: role.to_string(), child, faulted: false, incarnation: 0, early_exit: None });
         }
 
         // The launcher's watchdog of the clock: the clock says something at
@@ -237,9 +240,6 @@ impl CoSim {
         let mut heard = Instant::now();
         // Whether the clock said ENDING: before it, no federate may exit.
         let mut ending = false;
-        // A federate seen to exit with success before ENDING, and when: the
-        // clock's line may still be in the pipe, so wait briefly for it.
-        let mut early_exit: Option<(usize, Instant)> = None;
         // Processes stopped by a `pause` fault, with when to continue them.
         let mut paused: Vec<(Instant, u32)> = Vec::new();
         loop {
@@ -294,7 +294,10 @@ impl CoSim {
                             p.incarnation += 1;
                             let incarnation = p.incarnation;
                             match spawn_federate(role, incarnation) {
-                                Ok(child) => cosim.procs[k].child = child,
+                                Ok(child) => {
+                                    cosim.procs[k].child = child;
+                                    cosim.procs[k].early_exit = None;
+                                }
                                 Err(e) => {
                                     cosim.end_in_order(GRACE);
                                     return Err(e);
@@ -341,14 +344,11 @@ impl CoSim {
             // A federate exits with success only after the clock's shutdown; the
             // clock notices one that exits early. Anything else is a failure.
             let mut died = None;
-            for (k, p) in cosim.procs.iter_mut().enumerate().skip(1) {
+            for p in &mut cosim.procs[1..] {
                 if let Some(status) = p.child.try_wait().map_err(|e| fail(e.to_string()))? {
                     let early = status.success() && !ending && !p.faulted;
-                    if early && early_exit.is_none() {
-                        early_exit = Some((k, Instant::now()));
-                    }
-                    let waited = early_exit.is_some_and(|(j, at)| j == k && at.elapsed() >= ENDING_SLACK);
-                    if early && waited {
+                    let seen = *p.early_exit.get_or_insert_with(Instant::now);
+                    if early && seen.elapsed() >= ENDING_SLACK {
                         died = Some(format!(
                             "process {} (pid {}) exited with status 0 before the clock ended the run (it must run until told to shut down)",
                             p.name,

@@ -345,3 +345,61 @@ fn a_process_limit_is_one_named_failure_never_a_panic() {
     }
     assert!(failed > 0, "the limits were low enough to fail some runs");
 }
+
+/// A GET over a fresh connection: the status code, or the connection's error.
+fn http_status(addr: &str, path: &str) -> std::io::Result<u16> {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr)?;
+    s.set_read_timeout(Some(Duration::from_secs(10)))?;
+    write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n")?;
+    let mut text = Vec::new();
+    s.read_to_end(&mut text)?;
+    let text = String::from_utf8_lossy(&text);
+    Ok(text.split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0))
+}
+
+#[test]
+fn the_live_view_survives_more_idle_connections_than_it_has_descriptors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    // The launcher gets 128 descriptors; the test opens 400 idle connections.
+    let mut child = Command::new("prlimit")
+        .arg("--nofile=128:128")
+        .arg(bin_dir().join("auvsim"))
+        .args(["run", "--episodes", "8", "--rt-factor", "20000", "--live", "--live-port", "0", "--quiet"])
+        .args(["--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let url = loop {
+        if let Ok(u) = std::fs::read_to_string(out.join("live-url")) {
+            break u.trim().to_string();
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "no live-url");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let addr = url.trim_start_matches("http://").trim_end_matches('/').to_string();
+    assert_eq!(http_status(&addr, "/").unwrap(), 200, "the view answers before the flood");
+    let idle: Vec<std::net::TcpStream> = (0..400).filter_map(|_| std::net::TcpStream::connect(&addr).ok()).collect();
+    assert!(idle.len() > 128, "the flood was made: {} connections", idle.len());
+    drop(idle);
+    // Once the idle connections are gone the view answers again, for the rest of the run.
+    let mut answered = false;
+    let deadline = Instant::now() + Duration::from_secs(8);
+    while Instant::now() < deadline && child.try_wait().unwrap().is_none() {
+        if http_status(&addr, "/events?from=0").is_ok_and(|s| s == 200) {
+            answered = true;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    use std::io::Read;
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(answered, "the live view stopped answering after the flood: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(status.success(), "{err}");
+}

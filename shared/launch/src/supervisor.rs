@@ -473,5 +473,8 @@ fn free_bytes(path: &Path) -> Option<u64> {
     }
     // SAFETY: statvfs returned 0, so it filled the struct.
     let s = unsafe { s.assume_init() };
-    Some((s.f_bavail as u64).saturating_mul(s.f_frsize as u64))
+    // Both are `c_ulong`: u64 here, and u32 widened losslessly elsewhere.
+    #[allow(clippy::useless_conversion)]
+    let (avail, frsize) = (u64::from(s.f_bavail), u64::from(s.f_frsize));
+    Some(avail.saturating_mul(frsize))
 }

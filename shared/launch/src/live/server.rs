@@ -210,7 +210,7 @@ mod tests {
             (0..(WORKERS + QUEUED) * 3).filter_map(|_| TcpStream::connect(server.addr()).ok()).collect();
         assert!(idle.len() > WORKERS + QUEUED);
         // Once the idle ones time out, a request is answered.
-        let mut s = TcpStream::connect(server.addr()).unwrap();
+        let s = TcpStream::connect(server.addr()).unwrap();
         s.set_read_timeout(Some(READ_TIMEOUT * 4)).unwrap();
         std::thread::sleep(READ_TIMEOUT + Duration::from_millis(500));
         let mut s2 = TcpStream::connect(server.addr()).unwrap();

@@ -141,11 +141,12 @@ fn a_federate_that_exits_0_before_its_hello_is_named_at_once() {
 }
 
 /// At least one `error:` line, and only that one message (printed once or,
-/// until the refusal rework lands, twice).
+/// until the refusal rework of class 10 lands, twice, the second time with
+/// "; partial results kept in …" appended).
 fn one_message(err: &str) -> String {
     let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
     assert!(!lines.is_empty(), "no error line: {err}");
-    assert!(lines.iter().all(|l| l == &lines[0]), "one message: {err}");
+    assert!(lines.iter().all(|l| l.starts_with(lines[0])), "one message: {err}");
     lines[0].to_string()
 }
 
@@ -256,7 +257,8 @@ fn a_full_dev_shm_is_named_as_such() {
         return;
     }
     assert_eq!(o.status.code(), Some(1), "{err}");
-    let line = one_message(&err);
+    // The launcher's final message (a federate that fails first may print its own line before it).
+    let line = err.lines().rfind(|l| l.starts_with("error: ")).unwrap_or_default();
     assert!(line.contains("shared memory is full"), "{err}");
     assert!(line.contains("/dev/shm") && line.contains("auvsim_fullshm_"), "{err}");
 }

@@ -15,6 +15,7 @@ pub mod control;
 pub mod federate_host;
 pub mod identity;
 pub mod logging;
+pub mod ownership;
 pub mod parts;
 pub mod services;
 pub mod tap;

@@ -74,6 +74,11 @@ struct Proc {
 pub struct CoSim {
     procs: Vec<Proc>,
     prefix: String,
+    /// Process groups stopped by a `pause` fault, with when to continue
+    /// them. Whatever ends the run continues them first: a FAULT line can
+    /// reach the launcher after its target already answered its last
+    /// round, and a stopped process neither exits nor acts on SIGTERM.
+    paused: Vec<(Instant, u32)>,
 }
 
 impl Drop for CoSim {
@@ -122,6 +127,7 @@ impl CoSim {
     /// and waits up to `grace` for every process to exit by itself; the
     /// teardown SIGKILLs what is left.
     fn end_in_order(&mut self, grace: Duration) {
+        self.continue_paused();
         if let Some(clock) = self.procs.first_mut() {
             if matches!(clock.child.try_wait(), Ok(None)) {
                 signal(clock.child.id(), libc::SIGTERM);
@@ -130,8 +136,16 @@ impl CoSim {
         self.wait_all(grace);
     }
 
+    /// Sends SIGCONT to every process group a pause still holds.
+    fn continue_paused(&mut self) {
+        for (_, pid) in self.paused.drain(..) {
+            signal_group(pid, libc::SIGCONT);
+        }
+    }
+
     /// Waits up to `grace` for every process to exit by itself.
     fn wait_all(&mut self, grace: Duration) {
+        self.continue_paused();
         let deadline = Instant::now() + grace;
         while Instant::now() < deadline && self.procs.iter_mut().any(|p| matches!(p.child.try_wait(), Ok(None))) {
             std::thread::sleep(Duration::from_millis(5));
@@ -147,7 +161,7 @@ impl CoSim {
         mut progress: impl FnMut(Progress),
     ) -> Result<(), RunFailure> {
         let fail = |message: String| RunFailure { stopped_by: None, message };
-        let mut cosim = CoSim { procs: Vec::new(), prefix: opts.prefix.clone() };
+        let mut cosim = CoSim { procs: Vec::new(), prefix: opts.prefix.clone(), paused: Vec::new() };
         let common = |cmd: &mut Command| {
             cmd.arg("--run-dir")
                 .arg(run_dir)
@@ -240,11 +254,9 @@ impl CoSim {
         let mut heard = Instant::now();
         // Whether the clock said ENDING: before it, no federate may exit.
         let mut ending = false;
-        // Processes stopped by a `pause` fault, with when to continue them.
-        let mut paused: Vec<(Instant, u32)> = Vec::new();
         loop {
             let clock_pid = cosim.procs[0].child.id();
-            paused.retain(|(when, pid)| {
+            cosim.paused.retain(|(when, pid)| {
                 let due = Instant::now() >= *when;
                 if due {
                     signal_group(*pid, libc::SIGCONT);
@@ -281,7 +293,7 @@ impl CoSim {
                             let hold = Duration::try_from_secs_f64(seconds).unwrap_or(Duration::MAX);
                             let when = Instant::now().checked_add(hold).unwrap_or_else(|| Instant::now() + budget);
                             signal_group(pid, libc::SIGSTOP);
-                            paused.push((when, pid));
+                            cosim.paused.push((when, pid));
                         }
                     }
                     ClockLine::Restart(role) => {
@@ -330,7 +342,7 @@ impl CoSim {
                 }
                 return Err(fail(why));
             }
-            let clock_paused = paused.iter().any(|(_, pid)| *pid == clock_pid);
+            let clock_paused = cosim.paused.iter().any(|(_, pid)| *pid == clock_pid);
             if !clock_paused && heard.elapsed() > budget {
                 // SIGKILL works on a stopped process; the federates have
                 // flushed every episode they reported, and without a clock
@@ -385,6 +397,7 @@ impl CoSim {
     }
 
     fn wait_federates(&mut self, budget: Duration) -> Result<(), String> {
+        self.continue_paused();
         let start = Instant::now();
         for p in &mut self.procs[1..] {
             loop {

@@ -14,27 +14,6 @@ use common::*;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// The venv's python, or `None` (with the reason printed) when there is none.
-fn python() -> Option<PathBuf> {
-    let py = repo().join(".venv/bin/python");
-    let ok = py.exists()
-        && Command::new(&py).args(["-c", "import iceoryx2, auvsim_fed"]).output().is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(py);
-    }
-    assert!(
-        std::env::var_os("AUVSIM_REQUIRE_PYTHON").is_none(),
-        "AUVSIM_REQUIRE_PYTHON is set but {} cannot import the SDK (run python/setup-venv.sh)",
-        py.display()
-    );
-    eprintln!("skipped: no Python venv with the SDK at {} (run python/setup-venv.sh)", py.display());
-    None
-}
-
 /// Table I as configs/scripted-current.toml has it, with `episodes`
 /// episodes and the current `current` (a TOML table body).
 fn table1(dir: &Path, episodes: u32, current: &str) -> PathBuf {

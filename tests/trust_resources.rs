@@ -12,15 +12,11 @@
 mod common;
 
 use auvsim_ipc::cleanup::files_with_prefix;
-use common::{assert_refused, auvsim, bin_dir, stderr, summary};
+use common::{assert_refused, auvsim, bin_dir, repo, stderr, summary};
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// Runs the launcher under an address-space limit of 4 GiB, so a reader
 /// that does not stop fails its allocation instead of filling the machine.

@@ -8,10 +8,6 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }

@@ -10,6 +10,32 @@ use auvsim_core::scenario::Scenario;
 use std::path::Path;
 use std::sync::Arc;
 
+/// The repository's root.
+pub fn repo() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The venv's python, or `None` (with the reason printed) when there is
+/// none; with `AUVSIM_REQUIRE_PYTHON` set a missing venv is a failure.
+pub fn python() -> Option<std::path::PathBuf> {
+    let py = repo().join(".venv/bin/python");
+    let ok = py.exists()
+        && std::process::Command::new(&py)
+            .args(["-c", "import iceoryx2, auvsim_fed"])
+            .output()
+            .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(py);
+    }
+    assert!(
+        std::env::var_os("AUVSIM_REQUIRE_PYTHON").is_none(),
+        "AUVSIM_REQUIRE_PYTHON is set but {} cannot import the SDK (run python/setup-venv.sh)",
+        py.display()
+    );
+    eprintln!("skipped: no Python venv with the SDK at {} (run python/setup-venv.sh)", py.display());
+    None
+}
+
 /// How soon a dead, hung or stopped process must be named, teardown
 /// included: far below any watchdog that would hang, far above what a
 /// machine loaded by other work needs (a loaded 2-core VM took 7.4 s once).

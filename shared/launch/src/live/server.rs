@@ -209,13 +209,27 @@ mod tests {
         let idle: Vec<TcpStream> =
             (0..(WORKERS + QUEUED) * 3).filter_map(|_| TcpStream::connect(server.addr()).ok()).collect();
         assert!(idle.len() > WORKERS + QUEUED);
-        // Once the flood is gone, a request is answered at once.
+        // Once the flood is gone, the server answers again. A connection
+        // accepted while the queue still holds the flood's dead sockets is
+        // closed (that is the bound), so a client may have to retry while the
+        // workers drain them; within a few read timeouts it is answered.
         drop(idle);
-        let mut s2 = TcpStream::connect(server.addr()).unwrap();
-        s2.set_read_timeout(Some(READ_TIMEOUT * 4)).unwrap();
-        write!(s2, "GET /x HTTP/1.0\r\n\r\n").unwrap();
-        let mut text = String::new();
-        s2.read_to_string(&mut text).unwrap();
+        let get = || -> std::io::Result<String> {
+            let mut s2 = TcpStream::connect(server.addr())?;
+            s2.set_read_timeout(Some(READ_TIMEOUT * 4))?;
+            write!(s2, "GET /x HTTP/1.0\r\n\r\n")?;
+            let mut text = String::new();
+            s2.read_to_string(&mut text)?;
+            Ok(text)
+        };
+        let deadline = std::time::Instant::now() + READ_TIMEOUT * 4;
+        let text = loop {
+            match get() {
+                Ok(text) if !text.is_empty() => break text,
+                other if std::time::Instant::now() > deadline => panic!("not answered after the flood: {other:?}"),
+                _ => std::thread::sleep(Duration::from_millis(20)),
+            }
+        };
         assert!(text.starts_with("HTTP/1.1 200"), "{text}");
         assert!(text.ends_with("/x"), "{text}");
         server.stop();

@@ -343,15 +343,23 @@ impl CoSim {
                 return Err(fail(why));
             }
             let clock_paused = cosim.paused.iter().any(|(_, pid)| *pid == clock_pid);
-            if !clock_paused && heard.elapsed() > budget {
+            // After ENDING the clock shuts the federates down and writes its
+            // report, which on a loaded machine may take longer than a
+            // round: it gets the grace period on top.
+            let silence = if ending { budget + GRACE } else { budget };
+            if !clock_paused && heard.elapsed() > silence {
                 // SIGKILL works on a stopped process; the federates have
                 // flushed every episode they reported, and without a clock
                 // they cannot end by themselves.
                 let _ = cosim.procs[0].child.kill();
-                return Err(fail(format!(
-                    "the clock (pid {clock_pid}) did not finish a round within {} ms (stopped or hung)",
-                    budget.as_millis()
-                )));
+                // A clock that already named the cause (it writes its error
+                // before the shutdown) is not the one to blame.
+                return Err(fail(clock_error(run_dir).unwrap_or_else(|| {
+                    format!(
+                        "the clock (pid {clock_pid}) did not finish a round within {} ms (stopped or hung)",
+                        budget.as_millis()
+                    )
+                })));
             }
             // A federate exits with success only after the clock's shutdown; the
             // clock notices one that exits early. Anything else is a failure.

@@ -49,9 +49,15 @@ pub struct Event {
     pub args: serde_json::Value,
 }
 
-/// The flow id of round `round`'s grant to (or report from) federate `fed`.
+/// Flow ids stay below 2^53: JavaScript viewers (Perfetto, chrome://tracing)
+/// parse them as doubles, which merge larger neighbouring ids.
+pub const FLOW_ID_LIMIT: u64 = 1 << 53;
+
+/// The flow id of round `round`'s grant to (or report from) federate `fed`:
+/// `(round · 2^16 + fed) · 2 + report`, unique for the first 2^36 rounds and
+/// wrapped below [`FLOW_ID_LIMIT`] after that.
 pub fn flow_id(round: u64, fed: u16, report: bool) -> u64 {
-    (round.wrapping_mul(64) + fed as u64) & !(1 << 63) | if report { 1 << 63 } else { 0 }
+    (round.wrapping_shl(17) | u64::from(fed) << 1 | u64::from(report)) % FLOW_ID_LIMIT
 }
 
 /// One process's recorder.
@@ -168,4 +174,26 @@ pub fn merge(parts_dir: &Path, metadata: serde_json::Value) -> std::io::Result<O
     events.sort_by(|a, b| (a.ph != "M").cmp(&(b.ph != "M")).then(a.ts.total_cmp(&b.ts)));
     let doc = serde_json::json!({ "displayTimeUnit": "ms", "metadata": metadata, "traceEvents": events });
     Ok(Some(serde_json::to_vec(&doc)?))
+}
+
+#[cfg(test)]
+mod flow_id_tests {
+    use super::*;
+
+    /// Grants and reports of every federate and round get distinct ids, all
+    /// below 2^53, even for huge round numbers.
+    #[test]
+    fn flow_ids_are_distinct_and_javascript_safe() {
+        let mut seen = std::collections::BTreeSet::new();
+        for round in [0, 1, 2, 63, 64, 1 << 20, (1 << 36) - 1] {
+            for fed in [0, 1, 2, 63, 64, u16::MAX] {
+                for report in [false, true] {
+                    let id = flow_id(round, fed, report);
+                    assert!(id < FLOW_ID_LIMIT, "{round} {fed} {report} -> {id}");
+                    assert!(seen.insert(id), "duplicate id {id}");
+                }
+            }
+        }
+        assert!(flow_id(u64::MAX, u16::MAX, true) < FLOW_ID_LIMIT);
+    }
 }

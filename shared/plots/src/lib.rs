@@ -30,9 +30,15 @@
 //! series, the legend goes inside the axes at the first of upper left, upper
 //! right, lower left, lower right, centre left, centre right, upper centre,
 //! lower centre that crosses no line and covers little band area (least band
-//! area wins); otherwise it goes outside, right of the axes. Colours are
-//! matplotlib's tab10; series 11–20 reuse them with square markers, 21–30
-//! with triangles.
+//! area wins); otherwise it goes outside, right of the axes.
+//!
+//! Style: series `i` gets colour `i mod 8` of the colour-blind-safe
+//! Okabe–Ito palette, marker `i mod 5` and dash pattern `i mod 4`
+//! ([`style`]), so no two of the first 40 series share colour and marker and
+//! neighbours differ in all three. A series whose means fall within
+//! [`COINCIDE_PX`] of an earlier one's at every x is drawn with its markers
+//! shifted sideways and says in the legend which line it coincides with. The
+//! legend's last row says what the shaded bands are.
 
 pub mod mission_map;
 pub mod timing_plot;
@@ -101,8 +107,16 @@ const CAP_HEIGHT: f64 = 0.73;
 /// Where plotters' SVG backend puts the baseline for `VPos::Top` (em).
 const SVG_TOP_BASELINE: f64 = 0.76;
 
-/// Opacity of the ±1 sd bands.
-const BAND_ALPHA: f64 = 0.18;
+/// Opacity of the ±1 sd bands (low, so overlapping bands stay readable).
+const BAND_ALPHA: f64 = 0.13;
+/// Opacity of a band's edge lines, which tell overlapping bands apart.
+const BAND_EDGE_ALPHA: f64 = 0.55;
+/// Two series coincide when their means are this close (pixels) at every x.
+pub const COINCIDE_PX: f64 = 3.0;
+/// Sideways shift (pixels) of the markers of each further coinciding series.
+const COINCIDE_SHIFT_PX: f64 = 7.0;
+/// What the legend's last row says the shaded bands are.
+pub const BAND_NOTE: &str = "shaded band: mean ± 1 sd over the cell's episodes";
 /// Opacity of the legend's white background.
 const LEGEND_ALPHA: f64 = 0.85;
 /// Line width of the mean lines.
@@ -116,19 +130,41 @@ const MAX_INSIDE_LEGEND: usize = 6;
 /// An inside legend may cover at most this fraction of its area with bands.
 const MAX_BAND_COVER: f64 = 0.1;
 
-/// Matplotlib's "tab10" palette.
-pub(crate) const PALETTE: [RGBColor; 10] = [
-    RGBColor(0x1f, 0x77, 0xb4),
-    RGBColor(0xff, 0x7f, 0x0e),
-    RGBColor(0x2c, 0xa0, 0x2c),
-    RGBColor(0xd6, 0x27, 0x28),
-    RGBColor(0x94, 0x67, 0xbd),
-    RGBColor(0x8c, 0x56, 0x4b),
-    RGBColor(0xe3, 0x77, 0xc2),
-    RGBColor(0x7f, 0x7f, 0x7f),
-    RGBColor(0xbc, 0xbd, 0x22),
-    RGBColor(0x17, 0xbe, 0xcf),
+/// The Okabe–Ito palette (Okabe & Ito 2008), safe for the common forms of
+/// colour blindness: blue, orange, bluish green, vermillion, reddish purple,
+/// sky blue, black, and a yellow darkened to be visible on white.
+pub(crate) const PALETTE: [RGBColor; 8] = [
+    RGBColor(0x00, 0x72, 0xb2),
+    RGBColor(0xe6, 0x9f, 0x00),
+    RGBColor(0x00, 0x9e, 0x73),
+    RGBColor(0xd5, 0x5e, 0x00),
+    RGBColor(0xcc, 0x79, 0xa7),
+    RGBColor(0x56, 0xb4, 0xe9),
+    RGBColor(0x00, 0x00, 0x00),
+    RGBColor(0xb8, 0xa4, 0x00),
 ];
+
+/// Marker shapes, in the order series use them.
+pub(crate) const MARKERS: [Marker; 5] =
+    [Marker::Circle, Marker::Square, Marker::Triangle, Marker::Diamond, Marker::TriangleDown];
+
+/// Dash patterns (on, off, on, off … pixels; empty = solid), in the order
+/// series use them.
+pub(crate) const DASHES: [&[f64]; 4] = [&[], &[11.0, 5.0], &[2.5, 4.0], &[11.0, 4.0, 2.5, 4.0]];
+
+/// How series (or vehicle) `i` is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Style {
+    pub color: RGBColor,
+    pub marker: Marker,
+    pub dash: &'static [f64],
+}
+
+/// The style of series `i`: colour, marker and dash cycle with co-prime
+/// periods 8, 5 and 4, so colour and marker repeat together only after 40.
+pub fn style(i: usize) -> Style {
+    Style { color: PALETTE[i % PALETTE.len()], marker: MARKERS[i % MARKERS.len()], dash: DASHES[i % DASHES.len()] }
+}
 pub(crate) const GRID: RGBColor = RGBColor(0xe0, 0xe0, 0xe0);
 pub(crate) const LEGEND_EDGE: RGBColor = RGBColor(0xcc, 0xcc, 0xcc);
 const TEXT: RGBColor = RGBColor(0x1a, 0x1a, 0x1a);
@@ -160,11 +196,13 @@ pub(crate) fn ensure_written(path: &Path) -> Result<()> {
 }
 
 /// Marker shape of a series.
-#[derive(Clone, Copy)]
-enum Marker {
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Marker {
     Circle,
     Square,
     Triangle,
+    Diamond,
+    TriangleDown,
 }
 
 impl Marker {
@@ -177,10 +215,65 @@ impl Marker {
             // Upward triangle with its centroid at the centre.
             Marker::Triangle => {
                 let h = 1.25 * r;
-                dy <= 0.5 * h && dy >= -h && dx.abs() <= (h - dy) * 0.577
+                dy <= 0.5 * h && dy >= -h && dx.abs() <= (h + dy) * 0.577
             }
+            Marker::Diamond => dx.abs() + dy.abs() <= r * 1.25,
+            Marker::TriangleDown => Marker::Triangle.contains(dx, -dy),
         }
     }
+
+    /// The marker's outline as a polygon around `(x, y)` (SVG).
+    fn outline(self, (x, y): (f64, f64)) -> Vec<(f64, f64)> {
+        let r = MARKER_RADIUS;
+        let h = 1.25 * r;
+        let pts: Vec<(f64, f64)> = match self {
+            Marker::Circle => (0..16)
+                .map(|k| f64::from(k) * std::f64::consts::TAU / 16.0)
+                .map(|a| (r * a.cos(), r * a.sin()))
+                .collect(),
+            Marker::Square => vec![(-0.9 * r, -0.9 * r), (0.9 * r, -0.9 * r), (0.9 * r, 0.9 * r), (-0.9 * r, 0.9 * r)],
+            Marker::Triangle => vec![(0.0, -h), (-1.5 * h * 0.577, 0.5 * h), (1.5 * h * 0.577, 0.5 * h)],
+            Marker::Diamond => vec![(0.0, -h), (h, 0.0), (0.0, h), (-h, 0.0)],
+            Marker::TriangleDown => vec![(0.0, h), (-1.5 * h * 0.577, -0.5 * h), (1.5 * h * 0.577, -0.5 * h)],
+        };
+        pts.into_iter().map(|(dx, dy)| (x + dx, y + dy)).collect()
+    }
+}
+
+/// Splits the polyline `pts` into the pieces a dash pattern draws (the
+/// whole line when `dash` is empty); the pattern runs on across vertices.
+pub(crate) fn dash_runs(pts: &[(f64, f64)], dash: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    let period: f64 = dash.iter().sum();
+    if dash.is_empty() || period <= 0.0 || pts.len() < 2 {
+        return vec![pts.to_vec()];
+    }
+    let (mut runs, mut current) = (Vec::new(), vec![pts[0]]);
+    let (mut k, mut left) = (0, dash[0]);
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+        let at = |d: f64| (a.0 + (b.0 - a.0) * d / len, a.1 + (b.1 - a.1) * d / len);
+        let mut d = 0.0;
+        while len - d > left {
+            d += left;
+            if k % 2 == 0 {
+                current.push(at(d));
+                runs.push(std::mem::take(&mut current));
+            } else {
+                current = vec![at(d)];
+            }
+            k = (k + 1) % dash.len();
+            left = dash[k];
+        }
+        left -= len - d;
+        if k % 2 == 0 {
+            current.push(b);
+        }
+    }
+    if k % 2 == 0 && current.len() > 1 {
+        runs.push(current);
+    }
+    runs
 }
 
 /// Vertical text alignment relative to the anchor point.
@@ -356,26 +449,23 @@ where
         Ok(())
     }
 
+    /// Draws a polyline with a dash pattern ([`dash_runs`]).
+    pub(crate) fn dashed(&self, pts: &[(f64, f64)], dash: &[f64], color: RGBColor, width: f64) -> Result<()> {
+        for run in dash_runs(pts, dash) {
+            self.polyline(&run, color, width)?;
+        }
+        Ok(())
+    }
+
     /// Draws one filled marker centred at `(x, y)`.
-    fn marker(&self, marker: Marker, (x, y): (f64, f64), color: RGBColor) -> Result<()> {
+    pub(crate) fn marker(&self, marker: Marker, (x, y): (f64, f64), color: RGBColor) -> Result<()> {
         let r = MARKER_RADIUS;
         if !self.raster {
-            let (cx, cy) = round((x, y));
-            let s = r.round() as i32;
-            let style = color.filled();
-            return match marker {
-                Marker::Circle => self.draw(&Circle::new((cx, cy), s, style)),
-                Marker::Square => {
-                    let s = (r * 0.9).round() as i32;
-                    self.draw(&Rectangle::new([(cx - s, cy - s), (cx + s, cy + s)], style))
-                }
-                Marker::Triangle => {
-                    let h = 1.25 * r;
-                    let pts = [(0.0, -h), (-1.5 * h * 0.577, 0.5 * h), (1.5 * h * 0.577, 0.5 * h)];
-                    let pts: Vec<_> = pts.iter().map(|&(dx, dy)| round((x + dx, y + dy))).collect();
-                    self.draw(&Polygon::new(pts, style))
-                }
-            };
+            if let Marker::Circle = marker {
+                return self.draw(&Circle::new(round((x, y)), r.round() as i32, color.filled()));
+            }
+            let pts: Vec<_> = marker.outline((x, y)).into_iter().map(round).collect();
+            return self.draw(&Polygon::new(pts, color.filled()));
         }
         // 4x4 supersampled coverage.
         let n = 4;
@@ -421,6 +511,11 @@ struct Line {
     label: String,
     color: RGBColor,
     marker: Marker,
+    dash: &'static [f64],
+    /// The earlier series this one coincides with ([`COINCIDE_PX`]), if any.
+    coincides_with: Option<String>,
+    /// Sideways marker shift (pixels), so coinciding markers stay visible.
+    shift_px: f64,
     /// (x, mean, sd) with finite values and sd >= 0, sorted by x.
     points: Vec<(f64, f64, f64)>,
 }
@@ -446,10 +541,10 @@ impl Line {
 
     /// Legend text.
     fn legend_label(&self) -> String {
-        if self.points.is_empty() {
-            format!("{} (no data)", self.label)
-        } else {
-            self.label.clone()
+        match &self.coincides_with {
+            _ if self.points.is_empty() => format!("{} (no data)", self.label),
+            Some(other) => format!("{} (coincides with {other})", self.label),
+            None => self.label.clone(),
         }
     }
 }
@@ -483,7 +578,7 @@ struct Prepared<'a> {
 impl<'a> Prepared<'a> {
     /// Cleans the data and computes the axis ranges and ticks.
     fn new(fig: &'a Figure) -> Self {
-        let lines: Vec<Line> = fig
+        let mut lines: Vec<Line> = fig
             .series
             .iter()
             .enumerate()
@@ -495,12 +590,8 @@ impl<'a> Prepared<'a> {
                     .map(|&(x, m, sd)| (x, m, if sd.is_finite() { sd.abs() } else { 0.0 }))
                     .collect();
                 points.sort_by(|a, b| a.0.total_cmp(&b.0));
-                let marker = match (i / PALETTE.len()) % 3 {
-                    0 => Marker::Circle,
-                    1 => Marker::Square,
-                    _ => Marker::Triangle,
-                };
-                Line { label: s.label.clone(), color: PALETTE[i % PALETTE.len()], marker, points }
+                let Style { color, marker, dash } = style(i);
+                Line { label: s.label.clone(), color, marker, dash, coincides_with: None, shift_px: 0.0, points }
             })
             .collect();
 
@@ -519,7 +610,37 @@ impl<'a> Prepared<'a> {
         } else {
             (Axis::new(0.0, 1.0, true), Axis::new(0.0, 1.0, true))
         };
+        mark_coinciding(&mut lines, (y.hi - y.lo) / f64::from(PLOT_HEIGHT_PX));
         Self { fig, lines, x, y, has_data }
+    }
+}
+
+/// About the plot rectangle's height in pixels, to turn [`COINCIDE_PX`] into
+/// data units.
+const PLOT_HEIGHT_PX: u32 = HEIGHT - 136;
+
+/// Marks each series whose means lie within [`COINCIDE_PX`] (`per_px` data
+/// units a pixel) of an earlier series' at the same x values: it names the
+/// first such series, and its markers shift sideways by one step more than
+/// the last series of the group.
+fn mark_coinciding(lines: &mut [Line], per_px: f64) {
+    let tol = COINCIDE_PX * per_px;
+    for j in 1..lines.len() {
+        let (earlier, rest) = lines.split_at_mut(j);
+        let me = &mut rest[0];
+        let same = |o: &Line| {
+            o.points.len() == me.points.len()
+                && !me.points.is_empty()
+                && o.points.iter().zip(&me.points).all(|(a, b)| a.0 == b.0 && (a.1 - b.1).abs() <= tol)
+        };
+        let group: Vec<&Line> = earlier.iter().filter(|o| same(o)).collect();
+        if let Some(first) = group.first() {
+            me.coincides_with = Some(first.coincides_with.clone().unwrap_or_else(|| first.label.clone()));
+            let k = group.len() as f64;
+            // +1, -1, +2, -2 … steps.
+            let step = (k / 2.0).ceil() * if group.len() % 2 == 1 { 1.0 } else { -1.0 };
+            me.shift_px = step * COINCIDE_SHIFT_PX;
+        }
     }
 }
 
@@ -667,12 +788,15 @@ where
     let mut rect = Rect { x0: 16 + AXIS_LABEL_EM as i32 + 14 + y_tick_w + 10, y0: 58, x1: w - 30, y1: h - 78 };
 
     // Legend size: rows shrink if there are very many series.
-    let n = fig.lines.len() as i32;
+    // One row per series, and the band note when there are bands.
+    let has_band = fig.lines.iter().any(|l| l.points.iter().any(|pt| pt.2 > 0.0));
+    let n = fig.lines.len() as i32 + i32::from(has_band && !fig.lines.is_empty());
     let row = 24.min((rect.y1 - rect.y0 - 2 * LEGEND_PAD) / n.max(1)).max(8);
     let em = LEGEND_EM.min(f64::from(row) * 0.6);
     let label_w =
         fig.lines.iter().map(|l| p.text_width(&l.legend_label(), em, false)).fold(0.0, f64::max).ceil() as i32;
-    let legend_w = 2 * LEGEND_PAD + SWATCH_W + SWATCH_GAP + label_w;
+    let note_w = if has_band { p.text_width(BAND_NOTE, em, false).ceil() as i32 - SWATCH_W - SWATCH_GAP } else { 0 };
+    let legend_w = 2 * LEGEND_PAD + SWATCH_W + SWATCH_GAP + label_w.max(note_w);
     let legend_h = 2 * LEGEND_PAD + n * row - (row - em as i32);
 
     let legend = if n == 0 {
@@ -702,7 +826,7 @@ where
         p.text("no data", centre, spec)?;
     }
     if let Some(rect) = legend {
-        draw_legend(p, &Legend { rect, row, em }, &fig.lines)?;
+        draw_legend(p, &Legend { rect, row, em }, &fig.lines, has_band)?;
     }
     Ok(())
 }
@@ -751,20 +875,27 @@ where
                 p.polyline(&bar, faded, LINE_WIDTH)?;
             }
             pts => {
-                let upper = pts.iter().map(|&(x, mean, sd)| m.map(x, mean + sd));
-                let lower = pts.iter().rev().map(|&(x, mean, sd)| m.map(x, mean - sd));
-                let outline: Vec<_> = upper.chain(lower).map(round).collect();
+                let upper: Vec<_> = pts.iter().map(|&(x, mean, sd)| m.map(x, mean + sd)).collect();
+                let lower: Vec<_> = pts.iter().rev().map(|&(x, mean, sd)| m.map(x, mean - sd)).collect();
+                let outline: Vec<_> = upper.iter().chain(&lower).copied().map(round).collect();
                 p.draw(&Polygon::new(outline, line.color.mix(BAND_ALPHA).filled()))?;
+                // Thin edges in the series' colour and dash tell bands apart
+                // where they overlap.
+                let edge = mix_white(line.color, 1.0 - BAND_EDGE_ALPHA);
+                p.dashed(&upper, line.dash, edge, 1.0)?;
+                p.dashed(&lower, line.dash, edge, 1.0)?;
             }
         }
     }
     for line in lines {
         let path: Vec<_> = line.points.iter().map(|&(x, y, _)| m.map(x, y)).collect();
         if path.len() > 1 {
-            p.polyline(&path, line.color, LINE_WIDTH)?;
+            p.dashed(&path, line.dash, line.color, LINE_WIDTH)?;
         }
-        for &pt in &path {
-            p.marker(line.marker, pt, line.color)?;
+        let r = m.rect;
+        for &(x, y) in &path {
+            let x = (x + line.shift_px).clamp(f64::from(r.x0), f64::from(r.x1));
+            p.marker(line.marker, (x, y), line.color)?;
         }
     }
     Ok(())
@@ -777,7 +908,7 @@ pub(crate) fn mix_white(color: RGBColor, t: f64) -> RGBColor {
 }
 
 /// Legend box: band swatch, line, marker and label per series.
-fn draw_legend<DB: DrawingBackend>(p: &Painter<DB>, legend: &Legend, lines: &[Line]) -> Result<()>
+fn draw_legend<DB: DrawingBackend>(p: &Painter<DB>, legend: &Legend, lines: &[Line], band_note: bool) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -791,10 +922,15 @@ where
         let (sx0, sx1) = (r.x0 + LEGEND_PAD, r.x0 + LEGEND_PAD + SWATCH_W);
         p.draw(&Rectangle::new([(sx0, cy - half_band), (sx1, cy + half_band)], line.color.mix(BAND_ALPHA).filled()))?;
         let (y, a, b) = (f64::from(cy), f64::from(sx0), f64::from(sx1));
-        p.polyline(&[(a, y), (b, y)], line.color, LINE_WIDTH)?;
-        p.marker(line.marker, ((a + b) / 2.0, y), line.color)?;
+        p.dashed(&[(a, y), (b, y)], line.dash, line.color, LINE_WIDTH)?;
+        p.marker(line.marker, ((a + b) / 2.0 + line.shift_px.clamp(-8.0, 8.0), y), line.color)?;
         let spec = TextSpec::new(legend.em, HPos::Left, VAlign::Center);
         p.text(&line.legend_label(), (sx1 + SWATCH_GAP, cy), spec)?;
+    }
+    if band_note {
+        let cy = r.y0 + LEGEND_PAD + legend.row * lines.len() as i32 + legend.em as i32 / 2;
+        let spec = TextSpec { color: MUTED, ..TextSpec::new(legend.em, HPos::Left, VAlign::Center) };
+        p.text(BAND_NOTE, (r.x0 + LEGEND_PAD, cy), spec)?;
     }
     Ok(())
 }
@@ -994,5 +1130,81 @@ mod tests {
         let y = Axis::new(32_650.0, 41_230.0, false);
         assert!(y.ticks.iter().all(|t| !t.1.contains('.')));
         assert!(y.ticks.len() >= 4 && y.ticks.len() <= 12);
+    }
+}
+
+#[cfg(test)]
+mod style_tests {
+    use super::*;
+
+    /// No two policies (series) of a figure share both colour and marker,
+    /// and neighbours differ in colour, marker and dash (issue 23).
+    #[test]
+    fn no_two_series_share_colour_and_marker() {
+        for i in 0..40 {
+            for j in i + 1..40 {
+                let (a, b) = (style(i), style(j));
+                assert!((a.color, a.marker) != (b.color, b.marker), "series {i} and {j} look alike: {a:?}");
+            }
+            let (a, b) = (style(i), style(i + 1));
+            assert!(a.color != b.color && a.marker != b.marker && a.dash != b.dash, "{i}: {a:?} {b:?}");
+        }
+    }
+
+    /// Nor do two vehicles of a mission map, and neighbours differ in dash.
+    #[test]
+    fn no_two_vehicles_share_colour_and_marker() {
+        for i in 0..20 {
+            for j in i + 1..20 {
+                let (a, b) = (mission_map::vehicle_style(i), mission_map::vehicle_style(j));
+                assert!((a.color, a.marker) != (b.color, b.marker), "vehicles {i} and {j} look alike: {a:?}");
+            }
+            assert_ne!(mission_map::vehicle_style(i).dash, mission_map::vehicle_style(i + 1).dash);
+        }
+    }
+
+    /// The palette is Okabe–Ito's, and the map's vehicles avoid the colours
+    /// that mean links (green), satellite (vermillion) and ocean (sky blue).
+    #[test]
+    fn colours_are_colour_blind_safe() {
+        let okabe_ito = [0x0072b2, 0xe69f00, 0x009e73, 0xd55e00, 0xcc79a7, 0x56b4e9, 0x000000, 0xb8a400];
+        let hex = |c: RGBColor| u32::from(c.0) << 16 | u32::from(c.1) << 8 | u32::from(c.2);
+        assert_eq!(PALETTE.map(hex), okabe_ito);
+        for k in 0..10 {
+            let c = hex(mission_map::vehicle_style(k).color);
+            assert!(![0x009e73, 0xd55e00, 0x56b4e9].contains(&c), "vehicle {k} uses {c:06x}");
+        }
+    }
+
+    /// Two series with the same means coincide: the second names the first
+    /// in the legend and shifts its markers; a distinct third does not.
+    #[test]
+    fn coinciding_series_are_marked() {
+        let pts = |off: f64| (0..5).map(|i| (f64::from(i), 100.0 + f64::from(i) + off, 1.0)).collect::<Vec<_>>();
+        let fig = Figure {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series: vec![
+                Series { label: "A".into(), points: pts(0.0) },
+                Series { label: "B".into(), points: pts(0.001) },
+                Series { label: "C".into(), points: pts(0.0) },
+                Series { label: "D".into(), points: pts(3.0) },
+            ],
+        };
+        let p = Prepared::new(&fig);
+        let labels: Vec<_> = p.lines.iter().map(|l| l.legend_label()).collect();
+        assert_eq!(labels, ["A", "B (coincides with A)", "C (coincides with A)", "D"]);
+        let shifts: Vec<_> = p.lines.iter().map(|l| l.shift_px).collect();
+        assert_eq!(shifts, [0.0, COINCIDE_SHIFT_PX, -COINCIDE_SHIFT_PX, 0.0]);
+    }
+
+    /// Dash runs cover the pattern's "on" parts, carried across vertices.
+    #[test]
+    fn dash_runs_follow_the_pattern() {
+        assert_eq!(dash_runs(&[(0.0, 0.0), (10.0, 0.0)], &[]), vec![vec![(0.0, 0.0), (10.0, 0.0)]]);
+        let runs = dash_runs(&[(0.0, 0.0), (5.0, 0.0), (20.0, 0.0)], &[4.0, 2.0]);
+        let xs: Vec<Vec<f64>> = runs.iter().map(|r| r.iter().map(|p| p.0).collect()).collect();
+        assert_eq!(xs, vec![vec![0.0, 4.0], vec![6.0, 10.0], vec![12.0, 16.0], vec![18.0, 20.0]]);
     }
 }

@@ -66,10 +66,21 @@ const POLICY: RGBColor = RGBColor(0xbc, 0xbd, 0x22);
 const PLANNER: RGBColor = RGBColor(0xe3, 0x77, 0xc2);
 const RANGE: RGBColor = RGBColor(0x7f, 0x7f, 0x7f);
 
-/// Vehicle colours: tab10 without the colours that mean something here.
+/// Vehicle colours: Okabe–Ito without the colours that mean something here
+/// (green links, vermillion satellite, sky-blue ocean).
 fn vehicle_color(k: usize) -> RGBColor {
-    const ORDER: [usize; 5] = [0, 1, 4, 5, 7];
-    PALETTE[ORDER[k % ORDER.len()]]
+    vehicle_style(k).color
+}
+
+/// How vehicle `k` is drawn: its colour, the marker of its END and its dash
+/// on the surface, so two vehicles on nearly one path stay apart without
+/// colour (issue 23). Colour and marker pairs repeat only after 20 vehicles.
+pub fn vehicle_style(k: usize) -> crate::Style {
+    const ORDER: [usize; 5] = [0, 1, 4, 6, 7];
+    const MARKERS: [crate::Marker; 4] =
+        [crate::Marker::Square, crate::Marker::Diamond, crate::Marker::Triangle, crate::Marker::TriangleDown];
+    const DASHES: [&[f64]; 2] = [&[], &[12.0, 6.0]];
+    crate::Style { color: PALETTE[ORDER[k % ORDER.len()]], marker: MARKERS[k % MARKERS.len()], dash: DASHES[k % 2] }
 }
 
 /// A strip's colour for an activity (`None`: nothing drawn).
@@ -430,6 +441,22 @@ where
         Ok(())
     }
 
+    /// A line through `pts` with a dash pattern (solid when empty).
+    fn styled(&self, pts: &[(f64, f64)], dash: &[f64], color: RGBColor, width: f64) -> Result<()> {
+        for run in crate::dash_runs(pts, dash) {
+            self.line(&run, color, width)?;
+        }
+        Ok(())
+    }
+
+    /// A vehicle's marker centred at `c` (only if it fits).
+    fn marker(&self, marker: crate::Marker, c: (f64, f64), color: RGBColor) -> Result<()> {
+        if !inside(c, self.rect, 6.0) {
+            return Ok(());
+        }
+        self.p.marker(marker, c, color)
+    }
+
     /// A dashed line through `pts`: `on` pixels drawn, `off` left out.
     fn dashed(&self, pts: &[(f64, f64)], color: RGBColor, width: f64) -> Result<()> {
         let (on, off): (f64, f64) = (9.0, 6.0);
@@ -564,7 +591,7 @@ where
                 }
                 match diving {
                     true => c.line(&[pa, pb], mix_white(color, 0.45), 2.0)?,
-                    false => c.line(&[pa, pb], color, 3.0)?,
+                    false => c.styled(&[pa, pb], vehicle_style(k).dash, color, 3.0)?,
                 }
             }
         }
@@ -601,7 +628,7 @@ where
             c.square(m.map(first.track.x, first.track.y), 5.0, BLACK)?;
         }
         if let Some(end) = pts.iter().find(|q| q.track.event == TrackEvent::End) {
-            c.square(m.map(end.track.x, end.track.y), 4.0, vehicle_color(k))?;
+            c.marker(vehicle_style(k).marker, m.map(end.track.x, end.track.y), vehicle_color(k))?;
         }
     }
     // Satellite sessions, then policies on top.
@@ -679,7 +706,8 @@ where
     for (k, (auv, _)) in vehicles.iter().enumerate() {
         let col = vehicle_color(k);
         let fy = f64::from(y);
-        c.line(&[(sx0, fy), (sx1, fy)], col, 2.5)?;
+        c.styled(&[(sx0, fy), (sx1, fy)], vehicle_style(k).dash, col, 2.5)?;
+        c.marker(vehicle_style(k).marker, (mid, fy), col)?;
         line(&format!("auv:{auv} flown on the surface (GOTO)"), y)?;
         y += row;
         let fy = f64::from(y);
@@ -712,8 +740,8 @@ where
     line("replan policy started (labelled)", y)?;
     y += row;
     c.square((mid - 8.0, f64::from(y)), 5.0, BLACK)?;
-    c.square((mid + 8.0, f64::from(y)), 4.0, vehicle_color(0))?;
-    line("start, END", y)?;
+    c.marker(vehicle_style(0).marker, (mid + 8.0, f64::from(y)), vehicle_color(0))?;
+    line("start, END (the vehicle's marker)", y)?;
 
     // The episode in numbers.
     let mut y = y1 + 28;

@@ -11,11 +11,19 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
 
-use crate::{Axis, Mapper, Painter, Rect, TextSpec, VAlign};
+use crate::{Axis, Mapper, Marker, Painter, Rect, Style, TextSpec, VAlign};
 use crate::{AXIS_LABEL_EM, GRID, LEGEND_EM, MUTED, PALETTE, TICK_EM, TITLE_EM};
 use auvsim_core::timing::{LatencyStats, ProcessTiming, TimingReport};
 
 /// Canvas size: wider than the result figures, to fit two panels.
+/// The latency marks: p50, p99 and max each with its own colour, dash and
+/// marker, so a p99 that equals the max still shows (issue 23).
+pub(crate) const MARKS: [(&str, fn(&LatencyStats) -> f64, Style); 3] = [
+    ("p50", |s| s.p50_us, Style { color: PALETTE[2], marker: Marker::Circle, dash: &[] }),
+    ("p99", |s| s.p99_us, Style { color: PALETTE[1], marker: Marker::Square, dash: &[8.0, 4.0] }),
+    ("max", |s| s.max_us, Style { color: PALETTE[3], marker: Marker::Diamond, dash: &[2.0, 3.0] }),
+];
+
 const WIDTH: u32 = 1500;
 const HEIGHT: u32 = 800;
 /// Top and bottom of both panels' axes (room above for the titles and legend).
@@ -159,10 +167,17 @@ where
     }
     frame(p, rect, bins.is_empty().then_some("no rounds"))?;
     if !bins.is_empty() {
-        let marks = [("p50", s.p50_us, PALETTE[2]), ("p99", s.p99_us, PALETTE[1]), ("max", s.max_us, PALETTE[3])];
-        for (row, (name, us, color)) in marks.into_iter().enumerate() {
-            // One label row per mark, so close marks cannot overlap.
-            mark(p, &m, &format!("{name} = {}", fmt_us(us)), us, color, rect.y0 + 16 + 22 * row as i32)?;
+        let marks = MARKS.map(|(name, pick, style)| (name, pick(s), style));
+        let px = |us: f64| m.map(us.max(1e-3).log10(), 0.0).0.round();
+        for (row, &(name, us, style)) in marks.iter().enumerate() {
+            // One label row per mark, so close marks cannot overlap; a mark
+            // on the same pixel as another one says so.
+            let same: Vec<&str> = marks.iter().filter(|o| o.0 != name && px(o.1) == px(us)).map(|o| o.0).collect();
+            let label = match same.as_slice() {
+                [] => format!("{name} = {}", fmt_us(us)),
+                others => format!("{name} = {} (= {})", fmt_us(us), others.join(", ")),
+            };
+            mark(p, &m, &label, us, style, rect.y0 + 16 + 22 * row as i32)?;
         }
     }
     Ok(())
@@ -170,23 +185,20 @@ where
 
 /// A vertical line at `us` with its label at height `label_y`, right of the
 /// line unless that would leave the axes.
-fn mark<DB: DrawingBackend>(
-    p: &Painter<DB>,
-    m: &Mapper,
-    label: &str,
-    us: f64,
-    color: RGBColor,
-    label_y: i32,
-) -> Result<()>
+fn mark<DB: DrawingBackend>(p: &Painter<DB>, m: &Mapper, label: &str, us: f64, style: Style, label_y: i32) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     let r = m.rect;
+    let color = style.color;
     let px = m.map(us.max(1e-3).log10(), 0.0).0.clamp(f64::from(r.x0), f64::from(r.x1));
-    p.polyline(&[(px, f64::from(r.y0)), (px, f64::from(r.y1))], color, 1.5)?;
+    p.dashed(&[(px, f64::from(r.y0)), (px, f64::from(r.y1))], style.dash, color, 1.5)?;
+    // The mark's own marker on its line at its label's row: visible even
+    // when another mark's line covers this one.
+    p.marker(style.marker, (px, f64::from(label_y)), color)?;
     let w = p.text_width(label, LEGEND_EM, false).ceil() as i32;
     let px = px.round() as i32;
-    let (tx, h) = if px + 6 + w <= r.x1 - 4 { (px + 6, HPos::Left) } else { (px - 6, HPos::Right) };
+    let (tx, h) = if px + 10 + w <= r.x1 - 4 { (px + 10, HPos::Left) } else { (px - 10, HPos::Right) };
     let bx0 = if matches!(h, HPos::Left) { tx - 2 } else { tx - w - 2 };
     let half = LEGEND_EM as i32 / 2 + 3;
     p.draw(&Rectangle::new([(bx0, label_y - half), (bx0 + w + 4, label_y + half)], WHITE.mix(0.85).filled()))?;

@@ -512,10 +512,12 @@ struct Line {
     color: RGBColor,
     marker: Marker,
     dash: &'static [f64],
-    /// The earlier series this one coincides with ([`COINCIDE_PX`]), if any.
-    coincides_with: Option<String>,
-    /// Sideways marker shift (pixels), so coinciding markers stay visible.
-    shift_px: f64,
+    /// The earlier series this one coincides with ([`COINCIDE_PX`]) at
+    /// every point (`true`) or at some (`false`), if any.
+    coincides_with: Option<(String, bool)>,
+    /// Sideways marker shift (pixels) per point, so coinciding markers stay
+    /// visible.
+    shifts: Vec<f64>,
     /// (x, mean, sd) with finite values and sd >= 0, sorted by x.
     points: Vec<(f64, f64, f64)>,
 }
@@ -543,7 +545,8 @@ impl Line {
     fn legend_label(&self) -> String {
         match &self.coincides_with {
             _ if self.points.is_empty() => format!("{} (no data)", self.label),
-            Some(other) => format!("{} (coincides with {other})", self.label),
+            Some((other, true)) => format!("{} (coincides with {other})", self.label),
+            Some((other, false)) => format!("{} (partly coincides with {other})", self.label),
             None => self.label.clone(),
         }
     }
@@ -591,7 +594,8 @@ impl<'a> Prepared<'a> {
                     .collect();
                 points.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let Style { color, marker, dash } = style(i);
-                Line { label: s.label.clone(), color, marker, dash, coincides_with: None, shift_px: 0.0, points }
+                let shifts = vec![0.0; points.len()];
+                Line { label: s.label.clone(), color, marker, dash, coincides_with: None, shifts, points }
             })
             .collect();
 
@@ -619,27 +623,35 @@ impl<'a> Prepared<'a> {
 /// data units.
 const PLOT_HEIGHT_PX: u32 = HEIGHT - 136;
 
-/// Marks each series whose means lie within [`COINCIDE_PX`] (`per_px` data
-/// units a pixel) of an earlier series' at the same x values: it names the
-/// first such series, and its markers shift sideways by one step more than
-/// the last series of the group.
+/// Marks where a series' means lie within [`COINCIDE_PX`] (`per_px` data
+/// units a pixel) of an earlier series' at the same x: its markers there
+/// shift sideways by one step more than the earlier ones (+1, -1, +2, …
+/// steps), and, when at least two points coincide, the legend names the
+/// first such series (and whether at every point or only some).
 fn mark_coinciding(lines: &mut [Line], per_px: f64) {
     let tol = COINCIDE_PX * per_px;
     for j in 1..lines.len() {
         let (earlier, rest) = lines.split_at_mut(j);
         let me = &mut rest[0];
-        let same = |o: &Line| {
-            o.points.len() == me.points.len()
-                && !me.points.is_empty()
-                && o.points.iter().zip(&me.points).all(|(a, b)| a.0 == b.0 && (a.1 - b.1).abs() <= tol)
-        };
-        let group: Vec<&Line> = earlier.iter().filter(|o| same(o)).collect();
-        if let Some(first) = group.first() {
-            me.coincides_with = Some(first.coincides_with.clone().unwrap_or_else(|| first.label.clone()));
-            let k = group.len() as f64;
-            // +1, -1, +2, -2 … steps.
-            let step = (k / 2.0).ceil() * if group.len() % 2 == 1 { 1.0 } else { -1.0 };
-            me.shift_px = step * COINCIDE_SHIFT_PX;
+        let near = |o: &Line, &(x, y, _): &(f64, f64, f64)| o.points.iter().any(|q| q.0 == x && (q.1 - y).abs() <= tol);
+        let mut first: Option<(usize, usize)> = None; // (earlier line, points shared)
+        for (i, pt) in me.points.iter().enumerate() {
+            let k = earlier.iter().filter(|o| near(o, pt)).count();
+            if k > 0 {
+                let step = ((k as f64) / 2.0).ceil() * if k % 2 == 1 { 1.0 } else { -1.0 };
+                me.shifts[i] = step * COINCIDE_SHIFT_PX;
+            }
+        }
+        for (e, o) in earlier.iter().enumerate() {
+            let shared = me.points.iter().filter(|pt| near(o, pt)).count();
+            if shared >= 2 && first.is_none() {
+                first = Some((e, shared));
+            }
+        }
+        if let Some((e, shared)) = first {
+            let o = &earlier[e];
+            let name = o.coincides_with.as_ref().filter(|c| c.1).map_or_else(|| o.label.clone(), |c| c.0.clone());
+            me.coincides_with = Some((name, shared == me.points.len()));
         }
     }
 }
@@ -893,8 +905,8 @@ where
             p.dashed(&path, line.dash, line.color, LINE_WIDTH)?;
         }
         let r = m.rect;
-        for &(x, y) in &path {
-            let x = (x + line.shift_px).clamp(f64::from(r.x0), f64::from(r.x1));
+        for (&(x, y), shift) in path.iter().zip(&line.shifts) {
+            let x = (x + shift).clamp(f64::from(r.x0), f64::from(r.x1));
             p.marker(line.marker, (x, y), line.color)?;
         }
     }
@@ -923,7 +935,7 @@ where
         p.draw(&Rectangle::new([(sx0, cy - half_band), (sx1, cy + half_band)], line.color.mix(BAND_ALPHA).filled()))?;
         let (y, a, b) = (f64::from(cy), f64::from(sx0), f64::from(sx1));
         p.dashed(&[(a, y), (b, y)], line.dash, line.color, LINE_WIDTH)?;
-        p.marker(line.marker, ((a + b) / 2.0 + line.shift_px.clamp(-8.0, 8.0), y), line.color)?;
+        p.marker(line.marker, ((a + b) / 2.0, y), line.color)?;
         let spec = TextSpec::new(legend.em, HPos::Left, VAlign::Center);
         p.text(&line.legend_label(), (sx1 + SWATCH_GAP, cy), spec)?;
     }
@@ -1195,8 +1207,21 @@ mod style_tests {
         let p = Prepared::new(&fig);
         let labels: Vec<_> = p.lines.iter().map(|l| l.legend_label()).collect();
         assert_eq!(labels, ["A", "B (coincides with A)", "C (coincides with A)", "D"]);
-        let shifts: Vec<_> = p.lines.iter().map(|l| l.shift_px).collect();
+        let shifts: Vec<_> = p.lines.iter().map(|l| l.shifts[0]).collect();
         assert_eq!(shifts, [0.0, COINCIDE_SHIFT_PX, -COINCIDE_SHIFT_PX, 0.0]);
+        // Coinciding at some points only (as Fig. 7's satellite policies).
+        let mut part = pts(0.0);
+        part[0].1 += 50.0;
+        let fig = Figure {
+            series: vec![Series { label: "A".into(), points: pts(0.0) }, Series { label: "E".into(), points: part }],
+            ..fig
+        };
+        let p = Prepared::new(&fig);
+        assert_eq!(p.lines[1].legend_label(), "E (partly coincides with A)");
+        assert_eq!(
+            p.lines[1].shifts,
+            [0.0, COINCIDE_SHIFT_PX, COINCIDE_SHIFT_PX, COINCIDE_SHIFT_PX, COINCIDE_SHIFT_PX]
+        );
     }
 
     /// Dash runs cover the pattern's "on" parts, carried across vertices.

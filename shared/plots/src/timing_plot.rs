@@ -16,9 +16,12 @@ use crate::{AXIS_LABEL_EM, GRID, LEGEND_EM, MUTED, PALETTE, TICK_EM, TITLE_EM};
 use auvsim_core::timing::{LatencyStats, ProcessTiming, TimingReport};
 
 /// Canvas size: wider than the result figures, to fit two panels.
+/// A latency mark: its name, where it is read from, how it is drawn.
+pub(crate) type LatencyMark = (&'static str, fn(&LatencyStats) -> f64, Style);
+
 /// The latency marks: p50, p99 and max each with its own colour, dash and
 /// marker, so a p99 that equals the max still shows (issue 23).
-pub(crate) const MARKS: [(&str, fn(&LatencyStats) -> f64, Style); 3] = [
+pub(crate) const MARKS: [LatencyMark; 3] = [
     ("p50", |s| s.p50_us, Style { color: PALETTE[2], marker: Marker::Circle, dash: &[] }),
     ("p99", |s| s.p99_us, Style { color: PALETTE[1], marker: Marker::Square, dash: &[8.0, 4.0] }),
     ("max", |s| s.max_us, Style { color: PALETTE[3], marker: Marker::Diamond, dash: &[2.0, 3.0] }),

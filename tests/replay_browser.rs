@@ -134,7 +134,8 @@ fn assert_labels_placed(s: &serde_json::Value, what: &str) -> Vec<String> {
         labels.iter().map(|l| (l["text"].as_str().unwrap().to_string(), b(&l["box"]))).collect();
     for (text, r) in &boxes {
         assert!(r[2] > 0.0 && r[3] > 0.0, "{what}: `{text}` has an empty box {r:?}");
-        let inside = r[0] >= map[0] && r[1] >= map[1] && r[0] + r[2] <= map[0] + map[2] && r[1] + r[3] <= map[1] + map[3];
+        let inside =
+            r[0] >= map[0] && r[1] >= map[1] && r[0] + r[2] <= map[0] + map[2] && r[1] + r[3] <= map[1] + map[3];
         assert!(inside, "{what}: `{text}` at {r:?} is not inside the map {map:?}");
     }
     for (i, (ta, a)) in boxes.iter().enumerate() {
@@ -151,7 +152,8 @@ fn assert_labels_placed(s: &serde_json::Value, what: &str) -> Vec<String> {
 fn default_run(dir: &std::path::Path) -> std::path::PathBuf {
     let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/default.toml");
     let out = dir.join("default-out");
-    let o = auvsim(&["run", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--transport", "inproc"]);
+    let o =
+        auvsim(&["run", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--transport", "inproc"]);
     assert!(o.status.success(), "the default run failed: {}", stderr(&o));
     out
 }
@@ -161,7 +163,8 @@ fn default_run(dir: &std::path::Path) -> std::path::PathBuf {
 /// selection zooms in, and labels stay inside the map without overprinting.
 #[test]
 fn the_replay_page_opens_at_zero_follows_a_selection_and_places_labels() {
-    let Some(browser) = browser::chromium_or_skip("the_replay_page_opens_at_zero_follows_a_selection_and_places_labels")
+    let Some(browser) =
+        browser::chromium_or_skip("the_replay_page_opens_at_zero_follows_a_selection_and_places_labels")
     else {
         return;
     };
@@ -213,7 +216,8 @@ fn the_replay_page_opens_at_zero_follows_a_selection_and_places_labels() {
         let s = summary_of(&browser, &url(&format!("select={k}&zoom=1")));
         assert_eq!(s["t_us"].as_i64(), Some(at), "{s}");
         let h = &s["header"];
-        let (top, bottom, height) = (h["top"].as_f64().unwrap(), h["bottom"].as_f64().unwrap(), h["viewport"].as_f64().unwrap());
+        let (top, bottom, height) =
+            (h["top"].as_f64().unwrap(), h["bottom"].as_f64().unwrap(), h["viewport"].as_f64().unwrap());
         assert!(top >= 0.0 && bottom <= height && bottom > top, "select={k}&zoom=1: the header is off screen: {s}");
         assert_labels_placed(&s, &format!("select={k}&zoom=1"));
     }
@@ -254,6 +258,10 @@ fn the_replay_page_keeps_coinciding_labels_apart_and_inside_the_map() {
     for (i, p) in points.iter_mut().enumerate() {
         vehicles.insert(p[0].as_u64().unwrap());
         if p[3] == "policy" {
+            // Two texts at one point, so they cannot merge and must be placed apart.
+            if policies % 2 == 1 {
+                p[5] = "R-SATELLITE".into();
+            }
             (p[6], p[7], policies) = (right.into(), 3.0.into(), policies + 1);
         } else if last.values().any(|&l| l == i) {
             (p[6], p[7]) = (2.0.into(), 2.0.into());
@@ -270,6 +278,9 @@ fn the_replay_page_keeps_coinciding_labels_apart_and_inside_the_map() {
     let texts = assert_labels_placed(&s, "coinciding labels");
     for auv in &vehicles {
         assert!(texts.iter().any(|t| t.contains(&format!("auv:{auv}"))), "auv:{auv} has no label: {texts:?}");
+    }
+    for mode in ["R-GOTO (", "R-SATELLITE ("] {
+        assert!(texts.iter().any(|t| t.starts_with(mode)), "no `{mode}` label: {texts:?}");
     }
     let artifacts = bin_dir().parent().unwrap().join("test-artifacts");
     std::fs::create_dir_all(&artifacts).unwrap();

@@ -24,6 +24,7 @@ pub mod host;
 pub mod ids;
 pub mod input;
 pub mod learning;
+pub mod loss;
 pub mod msg;
 pub mod params;
 pub mod plan;

@@ -69,6 +69,10 @@ pub enum TrackEvent {
     /// died with it, as its trace did: a restarted vehicle's points of the
     /// episode begin here.
     Rejoined,
+    /// The vehicle is lost (fault plan `kill`). Its own points of the episode
+    /// died with its process; this one is written for it by the launcher, at
+    /// its last known position (`loss.rs`).
+    Lost,
 }
 
 impl TrackEvent {
@@ -94,10 +98,11 @@ impl TrackEvent {
             TrackEvent::Recovered => "recovered",
             TrackEvent::End => "end",
             TrackEvent::Rejoined => "rejoined",
+            TrackEvent::Lost => "lost",
         }
     }
 
-    pub const ALL: [TrackEvent; 20] = [
+    pub const ALL: [TrackEvent; 21] = [
         TrackEvent::Start,
         TrackEvent::Dive,
         TrackEvent::Transit,
@@ -118,6 +123,7 @@ impl TrackEvent {
         TrackEvent::Recovered,
         TrackEvent::End,
         TrackEvent::Rejoined,
+        TrackEvent::Lost,
     ];
 
     pub fn parse(s: &str) -> Option<TrackEvent> {

@@ -90,6 +90,10 @@ pub struct Summary {
     pub sat_calls_mean: f64,
     pub wifi_links_mean: f64,
     pub replans_mean: f64,
+    /// Every vehicle lost (fault plan) in a recorded episode, in campaign
+    /// order, with why (docs/FAULTS.md). Absent when none was lost.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub lost_vehicles: Vec<auvsim_core::loss::Loss>,
     /// Mean runs per episode of each policy that ran at all.
     pub policy_runs_mean: std::collections::BTreeMap<String, f64>,
     /// The gist of timing.json (wall time: never a result).
@@ -109,6 +113,15 @@ pub struct TimingBrief {
     pub realtime: Option<auvsim_core::timing::RealTime>,
 }
 
+/// A ratio to print: never NaN, infinite or negative.
+fn finite_or_zero(v: f64) -> f64 {
+    if v.is_finite() && v > 0.0 {
+        v
+    } else {
+        0.0
+    }
+}
+
 /// Builds `timing.json` from what the transport measured and what the run sent.
 pub fn timing_report(out: &RunOutput, meta: &RunMeta) -> auvsim_core::timing::TimingReport {
     use auvsim_core::timing::ServiceTraffic;
@@ -121,13 +134,15 @@ pub fn timing_report(out: &RunOutput, meta: &RunMeta) -> auvsim_core::timing::Ti
             std::mem::size_of::<auvsim_core::clock::Report>()
         }
     };
-    let simulated_time_s: f64 = out.episodes.iter().map(EpisodeRecord::team_completion_s).sum();
+    // A fold from +0.0: `Sum` of no floats is -0.0, which a failed run with
+    // no episode printed as `simulated/wall -0×`.
+    let simulated_time_s: f64 = out.episodes.iter().map(EpisodeRecord::team_completion_s).fold(0.0, |a, b| a + b);
     auvsim_core::timing::TimingReport {
         transport: meta.transport.clone(),
         wait_mode: meta.wait_mode.clone(),
         wall_time_s: meta.wall_time_s,
         simulated_time_s,
-        sim_to_wall: simulated_time_s / meta.wall_time_s.max(1e-9),
+        sim_to_wall: finite_or_zero(simulated_time_s / meta.wall_time_s.max(1e-9)),
         clock_rounds: out.traffic.clock_rounds,
         round_latency_us: out.measured.round_histogram.stats(),
         processes: out.measured.processes.clone(),
@@ -280,6 +295,12 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         // Load it back with `replan.table = "…/learned.json"`.
         write_atomic(&dir.join("learned.json"), &serde_json::to_vec_pretty(&out.learned)?)?;
     }
+    // Lost vehicles: their loss in the trace and tracks (nothing without losses).
+    let shared = std::sync::Arc::new(scenario.clone());
+    let lost = auvsim_core::loss::losses(&|_| Some(shared.clone()), &out.episodes);
+    if scenario.trace && !lost.is_empty() {
+        auvsim_core::loss::record(&|_| Some(shared.clone()), &out.episodes, &mut out.trace, &mut out.tracks);
+    }
     let trace_hash = if scenario.trace {
         merge_trace(&mut out.trace);
         let mut file = AtomicWriter::create(&dir.join("trace.jsonl"))?;
@@ -331,6 +352,7 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         sat_calls_mean: mean(&|r| r.sat.calls as f64),
         wifi_links_mean: mean(&|r| r.wifi.links as f64),
         replans_mean: mean(&|r| r.replans() as f64),
+        lost_vehicles: lost,
         policy_runs_mean: auvsim_core::policy::PolicyKind::ALL
             .iter()
             .map(|p| (p.name().to_string(), mean(&|r| r.policy_runs(*p) as f64)))
@@ -602,6 +624,9 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         "  per episode      {:.2} satellite calls, {:.2} wifi links, {:.2} replans\n",
         s.sat_calls_mean, s.wifi_links_mean, s.replans_mean
     ));
+    if !s.lost_vehicles.is_empty() {
+        t.push_str(&lost_line(&s.lost_vehicles, s.episodes));
+    }
     if !s.policy_runs_mean.is_empty() {
         let runs: Vec<String> = s.policy_runs_mean.iter().map(|(p, m)| format!("{p} {m:.2}")).collect();
         t.push_str(&format!("  policy runs      {} per episode\n", runs.join(", ")));
@@ -658,6 +683,31 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         ));
     }
     t
+}
+
+/// The printout's line on lost vehicles: how many, then each vehicle's first
+/// loss and how many episodes it was lost in.
+fn lost_line(lost: &[auvsim_core::loss::Loss], episodes: usize) -> String {
+    let mut by_vehicle: std::collections::BTreeMap<(u32, u16), Vec<&auvsim_core::loss::Loss>> = Default::default();
+    for l in lost {
+        by_vehicle.entry((l.cell, l.auv)).or_default().push(l);
+    }
+    let each: Vec<String> = by_vehicle
+        .values()
+        .map(|ls| {
+            let first = ls[0];
+            format!(
+                "{} in {} of {} episode(s), first in episode {} at {} s ({})",
+                first.vehicle,
+                ls.len(),
+                episodes,
+                first.episode,
+                first.t_s,
+                first.reason
+            )
+        })
+        .collect();
+    format!("  lost vehicles    {}: {}\n", lost.len(), each.join("; "))
 }
 
 /// A file that says something only while the run lives (its prefix, the

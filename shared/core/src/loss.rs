@@ -33,9 +33,7 @@ pub struct Loss {
 fn why(scenario: &Scenario, episode: u32, auv: u16) -> (i64, String) {
     let kill = scenario.losses.iter().filter(|l| l.auv == auv && l.episode <= episode).min_by_key(|l| l.episode);
     match kill {
-        Some(k) if k.episode == episode => {
-            (k.at_us, format!("killed by the fault plan at {} s", us_to_secs(k.at_us)))
-        }
+        Some(k) if k.episode == episode => (k.at_us, format!("killed by the fault plan at {} s", us_to_secs(k.at_us))),
         Some(k) => (0, format!("killed by the fault plan in episode {}; its process is gone", k.episode)),
         // A vehicle that reported nothing but no kill names: say so, do not guess.
         None => (0, "reported no statistics (its process was lost)".to_string()),

@@ -72,11 +72,18 @@ pub struct Cli {
 pub enum Command {
     /// Run a scenario (default: configs/default.toml) through the co-sim.
     Run(RunArgs),
-    /// Check a scenario and print it resolved, without running it.
+    /// Check a scenario and print it fully resolved, as TOML that `check` and `run` accept again.
     Check {
         /// Scenario TOML file.
         scenario: PathBuf,
     },
+    /// Print a shell completion script (e.g. `auvsim completions bash > ~/.local/share/bash-completion/completions/auvsim`).
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page, roff (e.g. `auvsim man > ~/.local/share/man/man1/auvsim.1`).
+    Man,
     /// Run a paper experiment (configs/experiments/*.toml) or `all` of them.
     Experiment(experiment::ExperimentArgs),
     /// Merge shard folders of an experiment into the unsharded result.
@@ -558,10 +565,20 @@ fn progress_bar(episodes: u64, quiet: bool) -> ProgressBar {
     }
     let bar = ProgressBar::new(episodes);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} {msg} episodes {pos}/{len} [{bar:30}] {per_sec} eta {eta}")
+        ProgressStyle::with_template("{spinner} {msg} episodes {pos}/{len} [{bar:30}] {per_sec}{honest_eta}")
+            .map(|s| s.with_key("honest_eta", honest_eta))
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar
+}
+
+/// The ETA, only once it rests on measurements: at least 2 episodes done and
+/// 2 s elapsed (before that indicatif's estimate is a guess, e.g. `eta 8m`
+/// for a run that takes 1 s).
+fn honest_eta(state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write) {
+    if state.pos() >= 2 && state.elapsed() >= std::time::Duration::from_secs(2) {
+        let _ = write!(w, " eta {:#}", indicatif::HumanDuration(state.eta()));
+    }
 }
 
 /// `auvsim check`.
@@ -579,14 +596,17 @@ pub fn check(path: &Path) -> Result<(), Failure> {
         with,
         without
     );
-    println!("{}", auvsim_core::shown::escaped(&line));
-    // Every command the scenario would run (none runs without the flag).
+    // What it is, then every command it would run (none runs without the
+    // flag), as TOML comments, then the scenario fully resolved: the output
+    // is a scenario `check` and `run` accept again, resolving the same.
+    println!("# {}", auvsim_core::shown::escaped(&line));
     for (role, command) in &s.federates {
         println!(
-            "  federates.{role}: would run the command `{}` (only with {ALLOW_FEDERATES})",
+            "#   federates.{role}: would run the command `{}` (only with {ALLOW_FEDERATES})",
             auvsim_core::shown::escaped(command)
         );
     }
+    print!("{}", auvsim_core::shown::escaped(&s.to_toml()));
     Ok(())
 }
 
@@ -611,6 +631,18 @@ pub fn main_with(cli: Cli) -> i32 {
     let result = match &cli.command {
         Command::Run(args) => run(args, &interrupted).map(|_| ()),
         Command::Check { scenario } => check(scenario),
+        Command::Completions { shell } => {
+            clap_complete::generate(
+                *shell,
+                &mut <Cli as clap::CommandFactory>::command(),
+                "auvsim",
+                &mut std::io::stdout(),
+            );
+            Ok(())
+        }
+        Command::Man => clap_mangen::Man::new(<Cli as clap::CommandFactory>::command())
+            .render(&mut std::io::stdout())
+            .map_err(|e| Failure { code: EXIT_FAILED, message: format!("man: cannot write the page: {e}") }),
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
         Command::Explore(args) => explore::run(args, &interrupted),

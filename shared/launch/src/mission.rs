@@ -314,8 +314,8 @@ fn html_escape(s: &str) -> String {
 pub struct ShowArgs {
     /// A run's out folder (or an experiment folder run with --tracks).
     pub dir: PathBuf,
-    /// The episode to draw.
-    #[arg(long)]
+    /// The episode to draw (default 0).
+    #[arg(long, default_value_t = 0)]
     pub episode: u32,
     /// The experiment cell (default 0; a plain run has only cell 0).
     #[arg(long, default_value_t = 0)]
@@ -381,8 +381,9 @@ pub fn show(args: &ShowArgs) -> Result<(PathBuf, PathBuf), Failure> {
         return Err(refuse(format!("--episode {episode}: not traced ({which}; see [run] trace_episodes)")));
     }
     let out = args.out.clone().unwrap_or_else(|| dir.clone());
-    if !out.is_dir() {
-        return Err(bad_input(format!("--out {}: no such folder", out.display())));
+    // Made if missing, as `run --out` makes its folder.
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        return Err(bad_input(format!("--out {}: cannot create the folder: {e}", out.display())));
     }
     draw_map(&out, &campaign, cell, episode, &points)
         .map_err(|e| Failure { code: EXIT_FAILED, message: format!("show: cannot draw the map: {e:#}") })

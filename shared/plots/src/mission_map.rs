@@ -604,6 +604,12 @@ where
             c.square(m.map(end.track.x, end.track.y), 4.0, vehicle_color(k))?;
         }
     }
+    // A lost vehicle (fault plan): a cross at its last known position.
+    for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Lost) {
+        let (x, y) = m.map(pt.track.x, pt.track.y);
+        c.line(&[(x - 7.0, y - 7.0), (x + 7.0, y + 7.0)], BLACK, 2.5)?;
+        c.line(&[(x - 7.0, y + 7.0), (x + 7.0, y - 7.0)], BLACK, 2.5)?;
+    }
     // Satellite sessions, then policies on top.
     let mut layer = Layer::new(map.points.len());
     for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Satellite) {
@@ -727,6 +733,9 @@ where
     facts.push(format!("{} rationale failures", count(TrackEvent::RationaleFailed)));
     facts.push(format!("{} policy runs", count(TrackEvent::Policy)));
     facts.push(format!("{} satellite sessions", count(TrackEvent::Satellite)));
+    for pt in map.points.iter().filter(|q| q.track.event == TrackEvent::Lost) {
+        facts.push(format!("\u{2716} auv:{} lost at {:.1} s (fault plan)", pt.track.auv, pt.t_us as f64 / 1e6));
+    }
     for f in facts {
         p.text(&f, (x0, y), spec)?;
         y += 20;
@@ -793,6 +802,13 @@ where
                     p.draw(&Rectangle::new([(a, top), (b.max(a + 1), band - 1)], c.filled()))?;
                 }
             }
+        }
+        // Where a lost vehicle's strip ends: a cross and the word.
+        for pt in pts.iter().filter(|q| q.track.event == TrackEvent::Lost) {
+            let (x, mid) = (px(pt.t_us), (top + bottom) / 2);
+            p.draw(&PathElement::new(vec![(x - 6, mid - 6), (x + 6, mid + 6)], BLACK.stroke_width(2)))?;
+            p.draw(&PathElement::new(vec![(x - 6, mid + 6), (x + 6, mid - 6)], BLACK.stroke_width(2)))?;
+            p.text("lost", (x + 10, mid), TextSpec::new(TICK_EM, HPos::Left, VAlign::Center))?;
         }
         let spec = TextSpec { color: vehicle_color(k), ..TextSpec::new(TICK_EM, HPos::Right, VAlign::Center) };
         p.text(&format!("auv:{auv}"), (rect.x0 - 8, (top + bottom) / 2), spec)?;

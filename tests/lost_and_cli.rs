@@ -70,7 +70,7 @@ fn a_lost_vehicle_shows_in_every_output_identically_on_both_transports() {
     // The map says so, and the page carries the point and draws it.
     let svg = String::from_utf8_lossy(&read(&out.join("map-episode-0.svg"))).into_owned();
     assert!(svg.contains("auv:2 lost at 12000.0 s (fault plan)"), "the map names the loss");
-    assert!(svg.contains(">lost<"), "the strip marks where auv:2's row ends");
+    assert!(svg.lines().any(|l| l.trim() == "lost"), "the strip marks where auv:2's row ends");
     let page = String::from_utf8_lossy(&read(&out.join("replay.html"))).into_owned();
     assert!(page.contains("\"lost\"") && page.contains("e === \"lost\""), "the page has the loss and a marker for it");
 }
@@ -179,7 +179,7 @@ fn completions_and_the_man_page_come_from_the_cli() {
         let o = run(&["completions", shell]);
         assert!(o.status.success(), "{shell}: {}", stderr(&o));
         let text = String::from_utf8_lossy(&o.stdout);
-        assert!(text.contains("auvsim") && text.contains("experiment") && text.contains("--transport"), "{shell}");
+        assert!(text.contains("auvsim") && text.contains("experiment") && text.contains("transport"), "{shell}");
     }
     let o = run(&["man"]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -2,7 +2,8 @@
 //! own trace and track points of the episode with its process, on both
 //! transports alike; so the loss itself is written for it from what every
 //! transport agrees on: the episode records (`lost`) and the scenario's fault
-//! plan. One `lost` trace event and one `lost` track point per lost vehicle
+//! plan. One `lost` trace event (the planner's) and one `lost` track point
+//! (the vehicle's) per lost vehicle
 //! and traced episode, the same bytes on both transports. A run without
 //! losses gets nothing, so its trace and tracks are unchanged.
 
@@ -73,7 +74,10 @@ pub fn trace_event(l: &Loss) -> TraceEvent {
         episode: l.episode,
         t_us: l.t_us,
         micro: 0,
-        fed: Role::Auv(l.auv).id(),
+        // Written as the planner's: it keeps the team's log and is the one
+        // that releases the survivors; the lost vehicle's own trace of the
+        // episode died with its process.
+        fed: Role::Planner.id(),
         seq: 0,
         event: "lost".to_string(),
         detail: format!("auv:{} is lost: {}", l.auv, l.reason),

@@ -202,7 +202,14 @@ fn show_draws_a_traced_episode_and_refuses_bad_input() {
     refused(&["show", d, "--episode", "4"], "--episode 4: out of range (the run has 4 episode(s), 0 to 3)");
     refused(&["show", d, "--episode", "3"], "--episode 3: not traced (the traced episodes are 0 to 2");
     refused(&["show", d, "--episode", "0", "--cell", "1"], "--cell 1: out of range");
-    refused(&["show", d, "--episode", "0", "--out", tmp.path().join("nope").to_str().unwrap()], "no such folder");
+    // issue 23: `show --out` makes a missing folder (as `run --out` does);
+    // one it cannot make (a file is in the way) is still refused.
+    let nope = tmp.path().join("nope");
+    let o = auvsim(&["show", d, "--episode", "0", "--out", nope.to_str().unwrap()]);
+    assert!(o.status.success() && nope.join("map-episode-0.svg").exists(), "{}", stderr(&o));
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    refused(&["show", d, "--episode", "0", "--out", file.to_str().unwrap()], "cannot create the folder");
     refused(&["show", tmp.path().to_str().unwrap(), "--episode", "0"], "not the folder of a run");
     let off = run_scenario(tmp.path(), "off", "episodes = 1\n", &["--transport", "inproc", "--no-trace"]);
     refused(&["show", off.to_str().unwrap(), "--episode", "0"], "no tracks.csv");

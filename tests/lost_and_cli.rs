@@ -54,7 +54,11 @@ fn a_lost_vehicle_shows_in_every_output_identically_on_both_transports() {
     let lost: Vec<&str> = trace.lines().filter(|l| l.contains("\"event\":\"lost\"")).collect();
     assert_eq!(lost.len(), 3, "{lost:?}");
     assert!(lost[0].contains("\"episode\":0") && lost[0].contains("\"t_us\":12000000000"), "{}", lost[0]);
-    assert!(lost[0].contains("\"federate\":\"planner\"") && lost[0].contains("auv:2 is lost: killed by the fault plan"), "{}", lost[0]);
+    assert!(
+        lost[0].contains("\"federate\":\"planner\"") && lost[0].contains("auv:2 is lost: killed by the fault plan"),
+        "{}",
+        lost[0]
+    );
     // The lost vehicle's own trace died with its process (tests/faults.rs).
     assert!(!trace.contains("\"federate\":\"auv:2\""));
     // One tracks.csv row each.

@@ -626,8 +626,9 @@ const PLOT_HEIGHT_PX: u32 = HEIGHT - 136;
 /// Marks where a series' means lie within [`COINCIDE_PX`] (`per_px` data
 /// units a pixel) of an earlier series' at the same x: its markers there
 /// shift sideways by one step more than the earlier ones (+1, -1, +2, …
-/// steps), and, when at least two points coincide, the legend names the
-/// first such series (and whether at every point or only some).
+/// steps), and, when at least half of its points (two or more) coincide
+/// with one earlier series, the legend names the one sharing the most (and
+/// whether at every point or only some).
 fn mark_coinciding(lines: &mut [Line], per_px: f64) {
     let tol = COINCIDE_PX * per_px;
     for j in 1..lines.len() {
@@ -642,9 +643,13 @@ fn mark_coinciding(lines: &mut [Line], per_px: f64) {
                 me.shifts[i] = step * COINCIDE_SHIFT_PX;
             }
         }
+        // The earlier series sharing the most points (the first of equals),
+        // named when it shares all of them or at least half: a few shared
+        // points (every policy meets at zero current) are only shifted.
         for (e, o) in earlier.iter().enumerate() {
             let shared = me.points.iter().filter(|pt| near(o, pt)).count();
-            if shared >= 2 && first.is_none() {
+            let enough = shared >= 2 && (shared == me.points.len() || 2 * shared >= me.points.len());
+            if enough && first.is_none_or(|(_, best)| shared > best) {
                 first = Some((e, shared));
             }
         }
@@ -1222,6 +1227,24 @@ mod style_tests {
             p.lines[1].shifts,
             [0.0, COINCIDE_SHIFT_PX, COINCIDE_SHIFT_PX, COINCIDE_SHIFT_PX, COINCIDE_SHIFT_PX]
         );
+        // Meeting A at one point (as every policy at zero current) and B at
+        // all: B is named (as Fig. 5's R-CONNECT-GOTO with R-GOTO).
+        let far = |off: f64| {
+            let mut p = pts(off);
+            p[0].1 = 100.0;
+            p
+        };
+        let fig = Figure {
+            series: vec![
+                Series { label: "A".into(), points: pts(0.0) },
+                Series { label: "B".into(), points: far(40.0) },
+                Series { label: "F".into(), points: far(40.0) },
+            ],
+            ..fig
+        };
+        let p = Prepared::new(&fig);
+        assert_eq!(p.lines[1].legend_label(), "B");
+        assert_eq!(p.lines[2].legend_label(), "F (coincides with B)");
     }
 
     /// Dash runs cover the pattern's "on" parts, carried across vertices.

@@ -178,7 +178,11 @@ pub fn lockstep_worker(prefix: &str, index: usize, n: usize, mode: WaitMode) -> 
         if h.is_shutdown() {
             return Ok(());
         }
-        send_slice(&done, DoneHeader { from: me.0, round: h.round, pad0: 0, protocol: PROTOCOL_VERSION }, &[reply])?;
+        send_slice(
+            &done,
+            DoneHeader { from: me.0, round: h.round, grantor: auvsim_ipc::wire::CLOCK, protocol: PROTOCOL_VERSION },
+            &[reply],
+        )?;
         if mode.notifies() {
             notifier.notify().ctx("notify")?;
         }

@@ -27,6 +27,8 @@ from .tap import position_of, run_config
 # Service settings: the same numbers as shared/ipc/src/services.rs (an
 # opener's requirements must not exceed what the creator set).
 QUEUE = 8
+# The services of this protocol version (docs/PROTOCOL.md §2); the tap keeps its name.
+V = f"auvsim/v{wire.PROTOCOL_VERSION}"
 INITIAL_SLICE = 64
 # The tap (shared/ipc/src/tap.rs): at most TAP_SLICE events per sample, in
 # memory allocated once.
@@ -210,15 +212,18 @@ class Host:
             # The process this one replaces was SIGKILLed: free its ports first.
             iox2.Node.blocking_cleanup_dead_nodes(iox2.ServiceType.Ipc, cfg, iox2.Duration.from_secs(2))
         slug = self.role.replace(":", "-")
-        self.grant_service = self._pubsub(f"auvsim/grant/{slug}", wire.WireGrantEntry, wire.GrantHeader, 1)
+        # Grants come from the clock and, as hand-overs, from other
+        # federates (docs/PROTOCOL.md §3): this host answers both, and
+        # never hands over itself.
+        self.grant_service = self._pubsub(f"{V}/grant/{slug}", wire.WireGrantEntry, wire.GrantHeader, self.n_feds)
         self.grants = self.grant_service.subscriber_builder().create()
-        self.grant_event = self._event(f"auvsim/grant/{slug}", 1)
+        self.grant_event = self._event(f"{V}/grant/{slug}", self.n_feds)
         self.grant_listener = self.grant_event.listener_builder().create()
-        self.inbox_service = self._pubsub(f"auvsim/inbox/{slug}", wire.WireEnvelope, None, self.n_feds)
+        self.inbox_service = self._pubsub(f"{V}/inbox/{slug}", wire.WireEnvelope, None, self.n_feds)
         self.inbox = self.inbox_service.subscriber_builder().create()
-        self.done_service = self._pubsub("auvsim/done", wire.WireReport, wire.DoneHeader, self.n_feds)
+        self.done_service = self._pubsub(f"{V}/done", wire.WireReport, wire.DoneHeader, self.n_feds)
         self.done = self._publisher(self.done_service)
-        self.done_event = self._event("auvsim/done", self.n_feds)
+        self.done_event = self._event(f"{V}/done", self.n_feds)
         self.done_notifier = self.done_event.notifier_builder().create()
         self.outs = {}
         self.tap = None
@@ -232,12 +237,12 @@ class Host:
     def _out(self, to: int):
         if to not in self.outs:
             slug = wire.role_name(to).replace(":", "-")
-            service = self._pubsub(f"auvsim/inbox/{slug}", wire.WireEnvelope, None, self.n_feds)
+            service = self._pubsub(f"{V}/inbox/{slug}", wire.WireEnvelope, None, self.n_feds)
             self.outs[to] = (service, self._publisher(service))
         return self.outs[to][1]
 
-    def _report(self, round_: int, reports: list) -> None:
-        header = wire.DoneHeader(round=round_, pad0=0, protocol=wire.PROTOCOL_VERSION)
+    def _report(self, round_: int, reports: list, grantor: int = wire.CLOCK) -> None:
+        header = wire.DoneHeader(round=round_, grantor=grantor, protocol=wire.PROTOCOL_VERSION)
         setattr(header, "from", self.me)
         reached = self._send(self.done, header, reports, wire.WireReport)
         if reached != 1:
@@ -320,7 +325,9 @@ class Host:
         if self.tap is not None:
             self._tap_trace(inst)
         nxt = inst.fed.next_event()
-        report = wire.WireReport(slot=slot, flags=0, sent_to=0)
+        # The instant `at` alone, whatever the entry's bound: a chain is
+        # allowed, never required (docs/PROTOCOL.md §3).
+        report = wire.WireReport(slot=slot, flags=0, sent_to=0, at_us=at[0], at_micro=at[1])
         if nxt is not None:
             if tuple(nxt) <= at:
                 raise ProtocolError(f"the federate asked for its next event at {tuple(nxt)}, not after {at}")
@@ -366,8 +373,10 @@ class Host:
             now = time.perf_counter()
             self.wait_s += now - t_mark
             t_mark = now
+            grantor = getattr(header, "from")
             if header.protocol != wire.PROTOCOL_VERSION:
-                raise ProtocolError(f"the clock speaks auvsim protocol {header.protocol}, "
+                who = "the clock" if grantor == wire.CLOCK else wire.role_name(grantor)
+                raise ProtocolError(f"{who} speaks auvsim protocol {header.protocol}, "
                                     f"this federate speaks {wire.PROTOCOL_VERSION}")
             if header.flags & wire.SHUTDOWN:
                 self.busy_s += time.perf_counter() - t_mark
@@ -375,7 +384,7 @@ class Host:
                 self.parts.finish({"inbox_messages": self.inbox_messages,
                                    "timing": {"name": self.role, "busy_s": self.busy_s, "wait_s": self.wait_s,
                                               "cpu_s": cpu}})
-                self._report(header.round, [])
+                self._report(header.round, [], grantor)
                 return
             while True:
                 sample = self.inbox.receive()
@@ -402,6 +411,10 @@ class Host:
                                 f"before the instant it could reach {self.role} ({at}): field `sent_us` is a time "
                                 "in the past")
                 self.inbox_messages += len(inbound)
+                if grantor != wire.CLOCK and (entry.kind != wire.ADVANCE
+                                              or not any(m.sender == grantor for m in inbound)):
+                    raise ProtocolError(f"protocol violation by {wire.role_name(grantor)}: it handed over slot "
+                                        f"{entry.slot} at {at} without a message for it (docs/PROTOCOL.md §3)")
                 r = self._apply(entry, inbound, sent)
                 if r is not None:
                     reports.append(r)
@@ -418,4 +431,4 @@ class Host:
                 time.sleep(header.delay_us / 1e6)
             self.busy_s += time.perf_counter() - t_mark
             t_mark = time.perf_counter()
-            self._report(header.round, reports)
+            self._report(header.round, reports, grantor)

@@ -8,7 +8,7 @@ Rust types, so the two languages cannot drift.
 
 import ctypes
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 HELLO_ROUND = 2**64 - 1
 NEVER = 2**63 - 1
 MAX_SIM_US = 2**53
@@ -16,11 +16,14 @@ MAX_SIM_US = 2**53
 # GrantHeader.flags
 SHUTDOWN = 1
 
+# GrantHeader.from (a grant the clock sent) and DoneHeader.grantor (its answer)
+CLOCK = 0xFFFF
+
 # WireGrantEntry.kind
 BEGIN, ADVANCE, REJOIN, END, ABANDON = 1, 2, 3, 4, 5
 
 # WireReport.flags
-HAS_NEXT, RESTART, FINISHED = 1, 2, 4
+HAS_NEXT, RESTART, FINISHED, HANDED_OFF = 1, 2, 4, 8
 
 # WireEnvelope.body
 (SURFACING, SURFACED, LISTEN, LINKED, LISTEN_EXPIRED, SAT_REQUEST, UPLINKED,
@@ -77,25 +80,28 @@ class _Named(ctypes.Structure):
 class GrantHeader(_Named):
     _type_name = "auvsim::GrantHeader"
     _fields_ = [("round", ctypes.c_uint64), ("delay_us", ctypes.c_uint64),
-                ("flags", ctypes.c_uint32), ("protocol", ctypes.c_uint32)]
+                ("flags", ctypes.c_uint32), ("protocol", ctypes.c_uint32),
+                ("from", ctypes.c_uint16), ("pad0", ctypes.c_uint16), ("pad1", ctypes.c_uint32)]
 
 
 class DoneHeader(_Named):
     _type_name = "auvsim::DoneHeader"
     _fields_ = [("round", ctypes.c_uint64), ("from", ctypes.c_uint16),
-                ("pad0", ctypes.c_uint16), ("protocol", ctypes.c_uint32)]
+                ("grantor", ctypes.c_uint16), ("protocol", ctypes.c_uint32)]
 
 
 class WireGrantEntry(_Named):
     _type_name = "auvsim::GrantEntry"
     _fields_ = [("at_us", ctypes.c_int64), ("at_micro", ctypes.c_uint32), ("slot", ctypes.c_uint16),
-                ("kind", ctypes.c_uint16), ("cell", ctypes.c_uint32), ("episode", ctypes.c_uint32)]
+                ("kind", ctypes.c_uint16), ("cell", ctypes.c_uint32), ("episode", ctypes.c_uint32),
+                ("until_us", ctypes.c_int64), ("until_micro", ctypes.c_uint32), ("pad0", ctypes.c_uint32)]
 
 
 class WireReport(_Named):
     _type_name = "auvsim::Report"
     _fields_ = [("next_us", ctypes.c_int64), ("next_micro", ctypes.c_uint32), ("slot", ctypes.c_uint16),
-                ("flags", ctypes.c_uint16), ("sent_to", ctypes.c_uint64)]
+                ("flags", ctypes.c_uint16), ("sent_to", ctypes.c_uint64),
+                ("at_us", ctypes.c_int64), ("at_micro", ctypes.c_uint32), ("pad0", ctypes.c_uint32)]
 
 
 class WirePos(_Named):

@@ -40,6 +40,10 @@ pub fn ids_of(mut mask: FedMask) -> impl Iterator<Item = FedId> {
 pub struct Grant {
     pub at: Instant,
     pub woken: FedMask,
+    /// The earliest instant at which a federate not woken has anything
+    /// due ([`Instant::NEVER`] if none): with one federate woken, nothing
+    /// can reach it before this (docs/PROTOCOL.md §3, chains).
+    pub others: Instant,
 }
 
 #[derive(Clone, Debug)]
@@ -98,16 +102,21 @@ impl TimeKeeper {
 
     /// The next grant, or `None` when no federate has anything left to do.
     pub fn next_grant(&mut self) -> Option<Grant> {
-        // One pass: the least due instant and who has it.
+        // One pass: the least due instant, who has it, and the least
+        // instant after it (what the others have).
         let mut at = NONE;
+        let mut second = NONE;
         let mut woken = 0u64;
         for (k, (t, m)) in self.timers.iter().zip(&self.inbound).enumerate() {
             let d = (*t).min(*m);
             if d < at {
+                second = at;
                 at = d;
                 woken = 1u64 << k;
             } else if d == at && d != NONE {
                 woken |= 1u64 << k;
+            } else if d < second {
+                second = d;
             }
         }
         if at == NONE {
@@ -118,7 +127,8 @@ impl TimeKeeper {
                 self.inbound[k.index()] = NONE;
             }
         }
-        Some(Grant { at: unpack(at), woken })
+        let others = if second == NONE { Instant::NEVER } else { unpack(second) };
+        Some(Grant { at: unpack(at), woken, others })
     }
 }
 
@@ -147,6 +157,18 @@ pub struct GrantEntry {
     pub slot: u16,
     pub at: Instant,
     pub kind: GrantKind,
+    /// The chain bound (exclusive): an `Advance` may go on through the
+    /// federate's own later instants before it, and hand the slot over to
+    /// the receivers of what it sends (`chain.rs`). `at.next_micro()`
+    /// allows `at` only.
+    pub until: Instant,
+}
+
+impl GrantEntry {
+    /// An entry for the instant `at` alone.
+    pub fn at(slot: u16, at: Instant, kind: GrantKind) -> Self {
+        GrantEntry { slot, at, kind, until: at.next_micro() }
+    }
 }
 
 /// A federate's answer to a `Begin` or `Advance` entry.
@@ -157,8 +179,16 @@ pub struct Report {
     pub has_next: bool,
     /// Its own next event, if `has_next`.
     pub next: Instant,
+    /// The last instant it handled (the entry's `at`, or a later one of
+    /// its own chain); what it sent, it sent at this instant.
+    pub at: Instant,
     /// Who it sent messages to.
     pub sent_to: FedMask,
+    /// It handed the slot over to the receivers of what it sent: they
+    /// handle it in this round and report for it (`chain.rs`).
+    pub handed_off: bool,
+    /// The bound of the receivers' entries, if `handed_off`.
+    pub handoff_until: Instant,
     /// Its process must be replaced by a fresh one, which rejoins at `next`.
     pub restart: bool,
     /// It has finished its part of the episode (an AUV at END).
@@ -213,7 +243,13 @@ enum Slot {
         cell: u32,
         episode: u32,
         tk: TimeKeeper,
+        /// The latest instant handled (by a grant or a chain).
         granted: Instant,
+        /// The instant this round granted.
+        round_at: Instant,
+        /// This round's chain bound: no report may name an instant at or
+        /// after it (`chain.rs`).
+        until: Instant,
         /// Federates whose next entry is a `Rejoin` (their process was restarted).
         rejoin: FedMask,
         /// Federates lost in this episode (fault plan), before they finished.
@@ -289,6 +325,11 @@ pub struct Scheduler {
     pub clock_rounds: u64,
     /// Instants granted, summed over episodes (what K = 1 would need as rounds).
     pub instants_granted: u64,
+    /// Reports whose federate handed its slot over within the round (`chain.rs`).
+    pub handoffs: u64,
+    /// Whether a lone federate's grant may cover a chain (`chain.rs`); off
+    /// when the wall clock paces simulated time grant by grant.
+    chains: bool,
 }
 
 impl Scheduler {
@@ -323,7 +364,17 @@ impl Scheduler {
             deferred: None,
             clock_rounds: 0,
             instants_granted: 0,
+            handoffs: 0,
+            chains: true,
         }
+    }
+
+    /// Grants one instant at a time, never a chain (for `--rt-factor`, which
+    /// paces each granted instant against the wall clock, and for measuring
+    /// what chains save; results are the same either way).
+    pub fn without_chains(mut self) -> Self {
+        self.chains = false;
+        self
     }
 
     /// Whether `fed` is lost at time `t` of an episode (fault plan): only a
@@ -407,7 +458,8 @@ impl Scheduler {
                             } else {
                                 GrantKind::Advance
                             };
-                            round.push(id.index(), GrantEntry { slot: s16, at: g.at, kind });
+                            let until = if kind == GrantKind::Advance { g.others } else { g.at.next_micro() };
+                            round.push(id.index(), GrantEntry { slot: s16, at: g.at, kind, until });
                         }
                         continue;
                     }
@@ -435,7 +487,7 @@ impl Scheduler {
                         }
                     } else {
                         let kind = GrantKind::Begin { cell, episode };
-                        round.push(k, GrantEntry { slot: s16, at: Instant::ZERO, kind });
+                        round.push(k, GrantEntry::at(s16, Instant::ZERO, kind));
                     }
                 }
                 if self.deferred.is_some() {
@@ -452,8 +504,17 @@ impl Scheduler {
                     }
                     None => TimeKeeper::new(self.n_feds),
                 };
-                self.slots[s] =
-                    Slot::Running { cell, episode, tk, granted: Instant::ZERO, rejoin: 0, lost, finished: 0 };
+                self.slots[s] = Slot::Running {
+                    cell,
+                    episode,
+                    tk,
+                    granted: Instant::ZERO,
+                    round_at: Instant::ZERO,
+                    until: Instant::ZERO.next_micro(),
+                    rejoin: 0,
+                    lost,
+                    finished: 0,
+                };
             }
         }
         if round.woken == 0 && round.lost.is_empty() {
@@ -487,7 +548,7 @@ impl Scheduler {
         self.running[cell as usize].0 -= 1;
         for k in 0..self.n_feds {
             if lost & (1u64 << k) == 0 {
-                round.push(k, GrantEntry { slot: s as u16, at: granted, kind: GrantKind::End });
+                round.push(k, GrantEntry::at(s as u16, granted, GrantKind::End));
             }
         }
         if let Slot::Running { tk, .. } = std::mem::replace(&mut self.slots[s], Slot::Idle) {
@@ -506,7 +567,7 @@ impl Scheduler {
         round.clear(self.n_feds);
         for k in 0..self.n_feds {
             if lost & (1u64 << k) == 0 && self.dead & (1u64 << k) == 0 {
-                round.push(k, GrantEntry { slot: s as u16, at: granted, kind: GrantKind::Abandon });
+                round.push(k, GrantEntry::at(s as u16, granted, GrantKind::Abandon));
             }
         }
         self.slots[s] = Slot::Idle;
@@ -587,12 +648,42 @@ impl Scheduler {
             if woken == 0 {
                 continue;
             }
-            if let Slot::Running { granted, .. } = &mut self.slots[s] {
+            let until = self.chain_bound(cell, episode, finished, &g, woken);
+            if let Slot::Running { granted, round_at, until: u, .. } = &mut self.slots[s] {
                 *granted = g.at;
+                *round_at = g.at;
+                *u = until;
             }
             self.instants_granted += 1;
-            return Ok(Some(Grant { at: g.at, woken }));
+            return Ok(Some(Grant { at: g.at, woken, others: until }));
         }
+    }
+
+    /// How far a grant at `g.at` may reach (exclusive): with one federate
+    /// woken, up to the earliest instant anything else has due, the
+    /// episode's time limit and the next loss the fault plan has in store
+    /// (each of those ends a chain where a grant would have stopped);
+    /// otherwise `g.at` alone. The rule and its argument: docs/PROTOCOL.md §3.
+    fn chain_bound(&self, cell: u32, episode: u32, finished: FedMask, g: &Grant, woken: FedMask) -> Instant {
+        if !self.chains || woken.count_ones() != 1 {
+            return g.at.next_micro();
+        }
+        let scenario = &self.cells[cell as usize];
+        let limit = Instant::new(scenario.max_sim_time_us.saturating_add(1), 0);
+        let mut until = g.others.min(limit);
+        if !scenario.losses.is_empty() {
+            for k in 0..self.n_feds {
+                let id = FedId(k as u16);
+                if let Role::Auv(a) = Role::of(id) {
+                    if finished & (1u64 << k) == 0 {
+                        if let Some(t) = scenario.lost_at(episode, a).filter(|t| *t > g.at.us) {
+                            until = until.min(Instant::new(t, 0));
+                        }
+                    }
+                }
+            }
+        }
+        until.max(g.at.next_micro())
     }
 
     /// The (cell, episode) a slot is running, if any.
@@ -604,11 +695,27 @@ impl Scheduler {
         }
     }
 
-    /// Records a federate's report for a slot granted in the current round.
+    /// The instants a report for `slot` may name in the current round:
+    /// from the round's grant to its chain bound (exclusive).
+    #[inline]
+    pub fn window(&self, slot: u16) -> Option<(Instant, Instant)> {
+        match self.slots.get(slot as usize) {
+            Some(Slot::Running { round_at, until, .. }) => Some((*round_at, *until)),
+            _ => None,
+        }
+    }
+
+    /// Records a federate's report for a slot granted in the current round
+    /// (a federate's reports for one slot in the order it made them).
+    /// What a federate that handed the slot over sent is not mail for the
+    /// clock: its receivers handled it and report themselves.
     #[inline]
     pub fn report(&mut self, fed: FedId, r: &Report) {
         if let Some(Slot::Running { tk, granted, rejoin, finished, .. }) = self.slots.get_mut(r.slot as usize) {
-            tk.report(fed, *granted, r.has_next.then_some(r.next), r.sent_to);
+            let sent_to = if r.handed_off { 0 } else { r.sent_to };
+            tk.report(fed, r.at, r.has_next.then_some(r.next), sent_to);
+            *granted = (*granted).max(r.at);
+            self.handoffs += r.handed_off as u64;
             if r.restart {
                 *rejoin |= 1u64 << fed.0;
             }
@@ -630,10 +737,13 @@ mod tests {
         tk.report(FedId(1), Instant::ZERO, Some(Instant::new(5, 0)), mask_of([FedId(2)]));
         tk.report(FedId(3), Instant::ZERO, Some(Instant::new(5, 0)), 0);
         let g = tk.next_grant().unwrap();
-        assert_eq!(g, Grant { at: Instant::new(0, 1), woken: mask_of([FedId(2)]) });
+        assert_eq!(g, Grant { at: Instant::new(0, 1), woken: mask_of([FedId(2)]), others: Instant::new(5, 0) });
         tk.report(FedId(2), g.at, None, 0);
         let g = tk.next_grant().unwrap();
-        assert_eq!(g, Grant { at: Instant::new(5, 0), woken: mask_of([FedId(1), FedId(3)]) });
+        assert_eq!(
+            g,
+            Grant { at: Instant::new(5, 0), woken: mask_of([FedId(1), FedId(3)]), others: Instant::new(10, 0) }
+        );
         tk.report(FedId(1), g.at, None, 0);
         tk.report(FedId(3), g.at, None, 0);
         assert_eq!(tk.next_grant().unwrap().at, Instant::new(10, 0));
@@ -643,7 +753,17 @@ mod tests {
 
     /// A report with nothing further to do.
     fn done(slot: u16) -> Report {
-        Report { slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false, finished: false }
+        Report {
+            slot,
+            has_next: false,
+            next: Instant::ZERO,
+            at: Instant::ZERO,
+            sent_to: 0,
+            handed_off: false,
+            handoff_until: Instant::ZERO,
+            restart: false,
+            finished: false,
+        }
     }
 
     #[test]
@@ -655,17 +775,7 @@ mod tests {
         let r = sch.next_round().unwrap().unwrap();
         assert_eq!(r.entries[0].len(), 2, "two episodes begin at once");
         for e in &r.entries[0] {
-            sch.report(
-                FedId(0),
-                &Report {
-                    slot: e.slot,
-                    has_next: true,
-                    next: Instant::new(5, 0),
-                    sent_to: 0,
-                    restart: false,
-                    finished: false,
-                },
-            );
+            sch.report(FedId(0), &Report { slot: e.slot, has_next: true, next: Instant::new(5, 0), ..done(e.slot) });
         }
         for e in &r.entries[1] {
             sch.report(FedId(1), &done(e.slot));

@@ -6,7 +6,7 @@ use crate::campaign::Campaign;
 use crate::clock::{mask_of, GrantEntry, GrantKind, Report};
 use crate::federate::{Federate, Outbox, TraceEvent};
 use crate::federates;
-use crate::ids::Role;
+use crate::ids::{FedId, Role};
 use crate::learning::{CellLearner, CostTable};
 use crate::msg::Envelope;
 use crate::scenario::Scenario;
@@ -200,6 +200,22 @@ impl RoleHost {
             GrantKind::Advance => {
                 inst.outbox.now = entry.at;
                 inst.fed.advance(inbound, &mut inst.outbox);
+                // A chain (`chain.rs`): on through its own timers while it
+                // sends nothing, within the bound.
+                let scenario = &self.campaign.cell(inst.cell).scenario;
+                loop {
+                    drop_unreachable(scenario, &mut inst.outbox);
+                    if inst.outbox.violation.is_some() || inst.outbox.restart || !inst.outbox.messages.is_empty() {
+                        break;
+                    }
+                    match inst.fed.next_event() {
+                        Some(t) if crate::chain::may_continue(t, entry.until) => {
+                            inst.outbox.now = t;
+                            inst.fed.advance(&[], &mut inst.outbox);
+                        }
+                        _ => break,
+                    }
+                }
             }
             GrantKind::End => {
                 let (cell, episode) = (inst.cell, inst.outbox.episode);
@@ -234,16 +250,7 @@ impl RoleHost {
                 self.role, inst.cell, inst.outbox.episode
             ));
         }
-        // Nothing reaches a vehicle lost by the fault plan (its process is
-        // gone), nor one at the instant its process is restarted.
-        let scenario = &self.campaign.cell(inst.cell).scenario;
-        if scenario.has_process_deaths() {
-            let (episode, now) = (inst.outbox.episode, inst.outbox.now);
-            inst.outbox.messages.retain(|m| match Role::of(m.to) {
-                Role::Auv(a) => scenario.reaches(episode, a, now),
-                role => scenario.reaches_process(episode, role, now),
-            });
-        }
+        drop_unreachable(&self.campaign.cell(inst.cell).scenario, &mut inst.outbox);
         let restart = std::mem::take(&mut inst.outbox.restart);
         if restart {
             if let Some(log) = inst.fed.durable_log() {
@@ -253,15 +260,42 @@ impl RoleHost {
         let sent_to = mask_of(inst.outbox.messages.iter().map(|m| m.to));
         sent.append(&mut inst.outbox.messages);
         let next = inst.fed.next_event();
+        let at = inst.outbox.now.max(entry.at);
+        let handoff = match restart {
+            false => crate::chain::handoff_bound(at, entry.until, next, sent_to),
+            true => None,
+        };
         Applied::Reported(Report {
             slot: entry.slot,
             has_next: next.is_some(),
             next: next.unwrap_or_default(),
+            at,
             sent_to,
+            handed_off: handoff.is_some(),
+            handoff_until: handoff.unwrap_or_default(),
             restart,
             finished: inst.fed.finished(),
         })
     }
+}
+
+/// Nothing reaches a vehicle lost by the fault plan (its process is gone),
+/// nor one at the instant its process is restarted.
+fn drop_unreachable(scenario: &Scenario, outbox: &mut Outbox) {
+    if scenario.has_process_deaths() && !outbox.messages.is_empty() {
+        let (episode, now) = (outbox.episode, outbox.now);
+        outbox.messages.retain(|m| match Role::of(m.to) {
+            Role::Auv(a) => scenario.reaches(episode, a, now),
+            role => scenario.reaches_process(episode, role, now),
+        });
+    }
+}
+
+/// The entries a report hands over (`chain.rs`): one per receiver, for the
+/// instant after the report's, in the same round.
+pub fn handoffs(r: &Report) -> impl Iterator<Item = (FedId, GrantEntry)> + '_ {
+    let entry = GrantEntry { slot: r.slot, at: r.at.next_micro(), kind: GrantKind::Advance, until: r.handoff_until };
+    crate::clock::ids_of(if r.handed_off { r.sent_to } else { 0 }).map(move |to| (to, entry))
 }
 
 /// Messages a federate has received but not yet handled, by slot.
@@ -333,7 +367,7 @@ mod tests {
         use crate::msg::{Body, Pos};
         let campaign = Arc::new(Campaign::single(Arc::new(Scenario::default_mission())));
         let mut host = RoleHost::new(Role::Auv(1), campaign);
-        let begin = GrantEntry { slot: 0, at: Instant::ZERO, kind: GrantKind::Begin { cell: 0, episode: 0 } };
+        let begin = GrantEntry::at(0, Instant::ZERO, GrantKind::Begin { cell: 0, episode: 0 });
         assert!(matches!(host.apply(&begin, &[], &mut Vec::new()), Applied::Reported(_)));
         let m = Envelope {
             slot: 0,
@@ -344,7 +378,7 @@ mod tests {
             seq: 0,
             body: Body::Surfaced { position: Pos { x: 1.0, y: 3.0 } },
         };
-        let advance = GrantEntry { slot: 0, at: Instant::new(1, 1), kind: GrantKind::Advance };
+        let advance = GrantEntry::at(0, Instant::new(1, 1), GrantKind::Advance);
         match host.apply(&advance, &[m], &mut Vec::new()) {
             Applied::Failed(why) => {
                 assert!(why.contains("protocol violation by ocean") && why.contains("surfaced"), "{why}")
@@ -363,8 +397,7 @@ mod tests {
             let mut logs = std::collections::BTreeMap::new();
             logs.insert(0u16, serde_json::json!("not a log"));
             host.set_durable_state(DurableState { logs, learners: Default::default() });
-            let entry =
-                GrantEntry { slot: 0, at: Instant::new(1_000_000, 0), kind: GrantKind::Rejoin { cell: 0, episode: 0 } };
+            let entry = GrantEntry::at(0, Instant::new(1_000_000, 0), GrantKind::Rejoin { cell: 0, episode: 0 });
             match host.apply(&entry, &[], &mut Vec::new()) {
                 Applied::Failed(why) => {
                     assert!(why.contains(&role.to_string()) && why.contains("durable log"), "{why}")

@@ -15,6 +15,7 @@
 //! See ARCHITECTURE.md at the repository root for the map.
 
 pub mod campaign;
+pub mod chain;
 pub mod clock;
 pub mod current;
 pub mod experiment;

@@ -82,6 +82,8 @@ pub struct Instant {
 
 impl Instant {
     pub const ZERO: Instant = Instant { us: 0, micro: 0 };
+    /// After every instant that can be granted (no event).
+    pub const NEVER: Instant = Instant { us: NEVER, micro: 0 };
 
     pub fn new(us: Micros, micro: u32) -> Self {
         Instant { us, micro }

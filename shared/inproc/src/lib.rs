@@ -188,6 +188,7 @@ fn run_work(
     // One round and one inbox buffer, reused: a round allocates nothing.
     let mut round = auvsim_core::clock::Round::default();
     let mut inbound = Vec::new();
+    let mut chained: Vec<(usize, auvsim_core::clock::GrantEntry)> = Vec::new();
     let mut failure = None;
     loop {
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
@@ -216,9 +217,27 @@ fn run_work(
         // A round here takes about a microsecond, so reading the clock for
         // every one would cost a good part of it: every 16th is timed.
         let t0 = scheduler.clock_rounds.is_multiple_of(ROUND_SAMPLE).then(std::time::Instant::now);
-        for id in ids_of(round.woken) {
-            let k = id.index();
-            for entry in &round.entries[k] {
+        // The round's entries, then the entries handed over within the
+        // round (`chain.rs`), until none is left.
+        chained.clear();
+        let granted =
+            ids_of(round.woken).flat_map(|id| round.entries[id.index()].iter().map(move |e| (id.index(), *e)));
+        let mut next_granted = granted.into_iter();
+        loop {
+            let (k, entry) = match next_granted.next() {
+                Some(granted) => {
+                    // Counted as the clock counts them: a hand-over is no grant.
+                    grants += 1;
+                    granted
+                }
+                None => match chained.pop() {
+                    Some(handed) => handed,
+                    None => break,
+                },
+            };
+            let entry = &entry;
+            let id = roles[k].id();
+            {
                 match entry.kind {
                     GrantKind::Advance | GrantKind::Rejoin { .. } => {
                         mailboxes[k].take_due_into(entry.slot, entry.at, &mut inbound)
@@ -226,11 +245,11 @@ fn run_work(
                     _ => inbound.clear(),
                 }
                 inbox_counts[k] += inbound.len() as u64;
-                grants += 1;
                 match hosts[k].apply(entry, &inbound, &mut sent) {
                     Applied::Reported(report) => {
                         dones += 1;
                         scheduler.report(id, &report);
+                        chained.extend(auvsim_core::host::handoffs(&report).map(|(to, e)| (to.index(), e)));
                     }
                     Applied::Failed(why) => {
                         failure.get_or_insert(CampaignError::Host(why));

@@ -7,7 +7,7 @@ use super::control::{ClockLine, ControlOut};
 use super::parts::{clock_error_path, parts_dir, write_clock_report, ClockReport};
 use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
 use super::wait::{waitset, WaitMode, Waiter};
-use super::wire::{DoneHeader, GrantHeader, WireGrantEntry, WireReport, HELLO_ROUND, PROTOCOL_VERSION};
+use super::wire::{DoneHeader, GrantHeader, WireGrantEntry, WireReport, CLOCK, HELLO_ROUND, PROTOCOL_VERSION};
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{FedMask, Scheduler};
@@ -131,6 +131,49 @@ struct Ports<'a, 'g, 'ws, 'att> {
     wait: WaitMode,
     /// Waiting for reports is the clock's "waiting"; the rest is busy.
     busy_wait: &'a crate::wall::BusyWait,
+    /// Protocol 1's done service: a hello there names both versions.
+    legacy: &'a iceoryx2::port::subscriber::Subscriber<Srv, [super::services::V1Report], DoneHeader>,
+}
+
+/// The done samples a round still waits for: answers to the clock's
+/// grants, and per federate the hand-overs announced to it (a count,
+/// since a hand-over's answer may come before the report announcing it).
+struct Pending {
+    grants: FedMask,
+    handoffs: Vec<i64>,
+    /// How many entries of `handoffs` are not zero.
+    open: usize,
+}
+
+impl Pending {
+    fn add(&mut self, fed: FedId, n: i64) {
+        if self.handoffs.len() <= fed.index() {
+            self.handoffs.resize(fed.index() + 1, 0);
+        }
+        let count = &mut self.handoffs[fed.index()];
+        let was_open = *count != 0;
+        *count += n;
+        match (was_open, *count != 0) {
+            (false, true) => self.open += 1,
+            (true, false) => self.open -= 1,
+            _ => {}
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        self.grants == 0 && self.open == 0
+    }
+
+    /// Who the clock still waits for, for the timeout's message.
+    fn missing(&self) -> Vec<String> {
+        let mut missing: Vec<String> = auvsim_core::clock::ids_of(self.grants).map(|f| f.to_string()).collect();
+        for (k, n) in self.handoffs.iter().enumerate() {
+            if *n > 0 {
+                missing.push(format!("{} ({n} hand-over(s) announced to it)", FedId(k as u16)));
+            }
+        }
+        missing
+    }
 }
 
 /// A round granted and not yet collected.
@@ -196,11 +239,16 @@ impl Watch<'_> {
 }
 
 impl Ports<'_, '_, '_, '_> {
-    /// Waits for one done sample from every federate in `expect`;
-    /// `on_report` sees each report. `at` only names the simulated time in
-    /// errors. In the shutdown (`stale_ok`), reports of an earlier round
-    /// (a round cut short by a stop) are skipped. With the pipeline, the
-    /// other group's round may answer first: its samples wait in `early`.
+    /// Waits for one done sample from every federate in `expect` (the
+    /// answers to the clock's grants) and one for every hand-over a report
+    /// announces (docs/PROTOCOL.md §3: federates hand a slot over to each
+    /// other within the round); `on_report` sees each sample's reports with
+    /// who granted them ([`CLOCK`] or the federate that handed over) and
+    /// returns the federates they hand over to. `at` only names the
+    /// simulated time in errors. In the shutdown (`stale_ok`), reports of
+    /// an earlier round (a round cut short by a stop) are skipped. With the
+    /// pipeline, the other group's round may answer first: its samples
+    /// wait in `early`.
     #[allow(clippy::too_many_arguments)]
     fn collect(
         &self,
@@ -211,10 +259,10 @@ impl Ports<'_, '_, '_, '_> {
         watch: &mut Watch,
         stale_ok: bool,
         early: &mut Early,
-        on_report: &mut dyn FnMut(FedId, &[WireReport]) -> anyhow::Result<()>,
+        on_report: &mut dyn FnMut(FedId, u16, &[WireReport]) -> anyhow::Result<FedMask>,
     ) -> anyhow::Result<()> {
-        let mut pending = expect;
-        let mut handle = |h: DoneHeader, reports: &[WireReport], pending: &mut FedMask| -> anyhow::Result<()> {
+        let mut pending = Pending { grants: expect, handoffs: Vec::new(), open: 0 };
+        let mut handle = |h: DoneHeader, reports: &[WireReport], pending: &mut Pending| -> anyhow::Result<()> {
             // Checked before use: a federate written elsewhere may send anything.
             anyhow::ensure!(
                 h.from < 64 && self.team & (1u64 << h.from) != 0,
@@ -228,14 +276,32 @@ impl Ports<'_, '_, '_, '_> {
                  (field `protocol` of its done header)",
                 h.protocol
             );
-            let bit = 1u64 << h.from;
             anyhow::ensure!(
-                h.round == round && *pending & bit != 0,
+                h.round == round,
                 "protocol error: {from} answered round {} while the clock waited for round {round}",
                 h.round
             );
-            *pending &= !bit;
-            on_report(from, reports)
+            if h.grantor == CLOCK || round == HELLO_ROUND {
+                let bit = 1u64 << h.from;
+                anyhow::ensure!(
+                    pending.grants & bit != 0,
+                    "protocol error: {from} answered round {round} twice (or was not granted in it)"
+                );
+                pending.grants &= !bit;
+            } else {
+                anyhow::ensure!(
+                    h.grantor < 64 && self.team & (1u64 << h.grantor) != 0 && h.grantor != h.from,
+                    "protocol error: {from} answers a hand-over by federate {} (field `grantor`), which is not \
+                     another federate of this team",
+                    h.grantor
+                );
+                pending.add(from, -1);
+            }
+            let handed = on_report(from, h.grantor, reports)?;
+            for to in auvsim_core::clock::ids_of(handed) {
+                pending.add(to, 1);
+            }
+            Ok(())
         };
         // What answered this round while the clock waited for the other one.
         if !early.samples.is_empty() {
@@ -250,7 +316,7 @@ impl Ports<'_, '_, '_, '_> {
                 }
             }
         }
-        while pending != 0 {
+        while !pending.is_empty() {
             let spare = &mut early.spare;
             let poll = || {
                 Ok(self.dones.receive().ctx("receive done")?.map(|s| {
@@ -261,7 +327,16 @@ impl Ports<'_, '_, '_, '_> {
                     (h, reports, s.header().publisher_id())
                 }))
             };
-            let got = self.busy_wait.waiting(|| self.waiter.until(poll, budget, &mut || watch.idle()))?;
+            let mut idle = || {
+                watch.idle()?;
+                if round == HELLO_ROUND {
+                    if let Some(why) = super::services::legacy_hello(self.legacy)? {
+                        anyhow::bail!("protocol error: {why}");
+                    }
+                }
+                Ok(())
+            };
+            let got = self.busy_wait.waiting(|| self.waiter.until(poll, budget, &mut idle))?;
             if let Some((h, _, publisher)) = &got {
                 // Before anything the sample says is believed.
                 self.senders
@@ -279,7 +354,7 @@ impl Ports<'_, '_, '_, '_> {
                     early.spare.push(reports);
                 }
                 None => {
-                    let missing: Vec<String> = auvsim_core::clock::ids_of(pending).map(|f| f.to_string()).collect();
+                    let missing = pending.missing();
                     let dead = dead_nodes(self.cfg);
                     let phase = if round == HELLO_ROUND { "start-up".to_string() } else { format!("round {round}") };
                     anyhow::bail!(
@@ -333,6 +408,8 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     let dones = done_service.subscriber_builder().create().ctx("done subscriber")?;
     let done_event = sizing.done_event(&node)?;
     let done_listener = done_event.listener_builder().create().ctx("done listener")?;
+    let (v1_done, _v1_done_event) = sizing.v1_done(&node)?;
+    let legacy = v1_done.subscriber_builder().create().ctx("protocol-1 hello subscriber")?;
     let ws = waitset()?;
     let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
@@ -349,6 +426,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
         cfg: &cfg,
         wait: args.wait,
         busy_wait: &busy_wait,
+        legacy: &legacy,
     };
 
     // Tell the launcher the clock's services exist: federates may start.
@@ -357,9 +435,16 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     let launcher = std::os::unix::process::parent_id();
     let mut watch = Watch { control: &mut control, stop, launcher, honour_stop: true };
 
-    ports.collect(all, HELLO_ROUND, "0 s", startup_budget, &mut watch, false, &mut Early::default(), &mut |_, _| {
-        Ok(())
-    })?;
+    ports.collect(
+        all,
+        HELLO_ROUND,
+        "0 s",
+        startup_budget,
+        &mut watch,
+        false,
+        &mut Early::default(),
+        &mut |_, _, _| Ok(0),
+    )?;
 
     let mut clock = Clock::new(&campaign, roles.len(), args);
     let outcome = clock.run(&ports, &mut watch, round_budget, startup_budget);
@@ -384,7 +469,8 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     if ended.is_ok() {
         let mut early = Early::default();
         ended =
-            ports.collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut early, &mut |_, _| Ok(()));
+            ports
+                .collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut early, &mut |_, _, _| Ok(0));
     }
     clock.traffic.instants_granted = clock.scheduler.instants_granted;
     clock.traffic.clock_rounds = clock.scheduler.clock_rounds;
@@ -613,7 +699,26 @@ impl<'c> Clock<'c> {
         let scheduler = &mut self.scheduler;
         let timeline = &mut self.timeline;
         let team = ports.team;
-        ports.collect(f.woken, number, &at, budget, watch, false, early, &mut |from, answers| {
+        ports.collect(f.woken, number, &at, budget, watch, false, early, &mut |from, grantor, answers| {
+            let mut handed: FedMask = 0;
+            let mut take = |w: &WireReport| -> anyhow::Result<()> {
+                let window = scheduler.window(w.slot).ok_or_else(|| {
+                    anyhow::anyhow!("{from}: a report for slot {}, which runs no episode (field `slot`)", w.slot)
+                })?;
+                let r = codec::decode_report(w, window, team).map_err(|e| anyhow::anyhow!("{from}: a report: {e}"))?;
+                if r.handed_off {
+                    handed |= r.sent_to;
+                }
+                reports += 1;
+                scheduler.report(from, &r);
+                Ok(())
+            };
+            if grantor != CLOCK {
+                // A hand-over's answer: the receiver checked who handed
+                // over and why (its messages); the window bounds the rest.
+                answers.iter().try_for_each(&mut take)?;
+                return Ok(handed);
+            }
             timeline.flow("report", crate::timeline::flow_id(number, from.0, true), false);
             // One report per entry that asks for one, in the entries' order.
             let mut asked = round.entries[from.index()].iter().filter(|e| e.kind.reports());
@@ -631,12 +736,9 @@ impl<'c> Clock<'c> {
                     w.slot,
                     entry.slot
                 );
-                let r =
-                    codec::decode_report(w, entry.at, team).map_err(|e| anyhow::anyhow!("{from}: a report: {e}"))?;
-                reports += 1;
-                scheduler.report(from, &r);
+                take(w)?;
             }
-            Ok(())
+            Ok(handed)
         })?;
         self.traffic.count("done", reports);
         let args = serde_json::json!({ "woken": f.woken.count_ones(), "reports": reports, "at": at });
@@ -705,7 +807,7 @@ impl<'c> Clock<'c> {
                 watch.control.send(ClockLine::Restart(Role::of(fed)));
                 let at = format!("{:.6} s", e.at.secs());
                 let mut early = Early::default();
-                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut early, &mut |_, _| Ok(()))?;
+                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut early, &mut |_, _, _| Ok(0))?;
             }
         }
         Ok(())

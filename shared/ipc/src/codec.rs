@@ -75,7 +75,17 @@ pub fn encode_entry(e: &GrantEntry) -> WireGrantEntry {
         GrantKind::End => (grant_kind::END, 0, 0),
         GrantKind::Abandon => (grant_kind::ABANDON, 0, 0),
     };
-    WireGrantEntry { at_us: e.at.us, at_micro: e.at.micro, slot: e.slot, kind, cell, episode }
+    WireGrantEntry {
+        at_us: e.at.us,
+        at_micro: e.at.micro,
+        slot: e.slot,
+        kind,
+        cell,
+        episode,
+        until_us: e.until.us,
+        until_micro: e.until.micro,
+        pad0: 0,
+    }
 }
 
 pub fn decode_entry(w: &WireGrantEntry) -> Result<GrantEntry, WireError> {
@@ -87,20 +97,46 @@ pub fn decode_entry(w: &WireGrantEntry) -> Result<GrantEntry, WireError> {
         grant_kind::ABANDON => GrantKind::Abandon,
         k => return Err(bad("kind", format!("= {k} is not a grant kind (1..=5)"))),
     };
-    Ok(GrantEntry { slot: w.slot, at: instant("at_us", w.at_us, w.at_micro)?, kind })
+    let at = instant("at_us", w.at_us, w.at_micro)?;
+    let until = Instant::new(w.until_us, w.until_micro);
+    if until <= at {
+        return Err(bad("until_us", format!("= {until} is not after the granted instant {at}")));
+    }
+    Ok(GrantEntry { slot: w.slot, at, kind, until })
 }
 
 pub fn encode_report(r: &Report) -> WireReport {
     let flags = (r.has_next as u16 * report_flags::HAS_NEXT)
         | (r.restart as u16 * report_flags::RESTART)
-        | (r.finished as u16 * report_flags::FINISHED);
+        | (r.finished as u16 * report_flags::FINISHED)
+        | (r.handed_off as u16 * report_flags::HANDED_OFF);
     let next = if r.has_next { r.next } else { Instant::ZERO };
-    WireReport { next_us: next.us, next_micro: next.micro, slot: r.slot, flags, sent_to: r.sent_to }
+    WireReport {
+        next_us: next.us,
+        next_micro: next.micro,
+        slot: r.slot,
+        flags,
+        sent_to: r.sent_to,
+        at_us: r.at.us,
+        at_micro: r.at.micro,
+        pad0: 0,
+    }
 }
 
-/// Decodes a report and checks it against the entry it answers (granted at
-/// `at`) and the team (`team`: a bit per federate).
-pub fn decode_report(w: &WireReport, at: Instant, team: FedMask) -> Result<Report, WireError> {
+/// Decodes a report and checks it against the round (its slot was granted
+/// at `window.0`, with the chain bound `window.1`) and the team (`team`: a
+/// bit per federate).
+pub fn decode_report(w: &WireReport, window: (Instant, Instant), team: FedMask) -> Result<Report, WireError> {
+    let at = Instant::new(w.at_us, w.at_micro);
+    if at < window.0 || at >= window.1 {
+        return Err(bad(
+            "at_us",
+            format!(
+                "= {at} is outside what the round allowed for the slot ({} up to, not including, {})",
+                window.0, window.1
+            ),
+        ));
+    }
     if w.flags & !report_flags::ALL != 0 {
         return Err(bad("flags", format!("= {:#x} has unknown bits (known: {:#x})", w.flags, report_flags::ALL)));
     }
@@ -112,11 +148,18 @@ pub fn decode_report(w: &WireReport, at: Instant, team: FedMask) -> Result<Repor
     if has_next && next <= at {
         return Err(bad("next_us", format!("= {next} is not after the granted instant {at} (a time in the past)")));
     }
+    let handed_off = w.flags & report_flags::HANDED_OFF != 0;
+    if handed_off && w.sent_to == 0 {
+        return Err(bad("flags", "say HANDED_OFF, but `sent_to` names nobody to hand over to".to_string()));
+    }
     Ok(Report {
         slot: w.slot,
         has_next,
         next,
+        at,
         sent_to: w.sent_to,
+        handed_off,
+        handoff_until: Instant::ZERO,
         restart: w.flags & report_flags::RESTART != 0,
         finished: w.flags & report_flags::FINISHED != 0,
     })
@@ -543,26 +586,42 @@ mod tests {
             GrantKind::End,
             GrantKind::Abandon,
         ] {
-            let e = GrantEntry { slot: 5, at: Instant::new(10, 1), kind };
+            let e = GrantEntry { slot: 5, at: Instant::new(10, 1), kind, until: Instant::new(12, 0) };
             assert_eq!(decode_entry(&encode_entry(&e)), Ok(e));
         }
+        let mut w = encode_entry(&GrantEntry::at(5, Instant::new(10, 1), GrantKind::Advance));
+        w.until_micro = 1;
+        assert_eq!(decode_entry(&w).unwrap_err().field, "until_us", "a bound that allows nothing");
         let at = Instant::new(10, 1);
+        let window = (at, Instant::new(10, 9));
         let r = Report {
             slot: 2,
             has_next: true,
             next: Instant::new(11, 0),
+            at: Instant::new(10, 3),
             sent_to: 0b101,
+            handed_off: true,
+            handoff_until: Instant::ZERO,
             restart: true,
             finished: false,
         };
-        assert_eq!(decode_report(&encode_report(&r), at, 0b111), Ok(r));
+        assert_eq!(decode_report(&encode_report(&r), window, 0b111), Ok(r));
         let mut w = encode_report(&r);
         w.next_us = 10;
-        w.next_micro = 1;
-        assert_eq!(decode_report(&w, at, 0b111).unwrap_err().field, "next_us");
+        w.next_micro = 3;
+        assert_eq!(decode_report(&w, window, 0b111).unwrap_err().field, "next_us");
         w = encode_report(&r);
         w.flags |= 0x80;
-        assert_eq!(decode_report(&w, at, 0b111).unwrap_err().field, "flags");
-        assert_eq!(decode_report(&encode_report(&r), at, 0b011).unwrap_err().field, "sent_to");
+        assert_eq!(decode_report(&w, window, 0b111).unwrap_err().field, "flags");
+        assert_eq!(decode_report(&encode_report(&r), window, 0b011).unwrap_err().field, "sent_to");
+        // A chain may not reach the bound, nor start before the grant.
+        for micro in [0, 9] {
+            w = encode_report(&r);
+            w.at_micro = micro;
+            assert_eq!(decode_report(&w, window, 0b111).unwrap_err().field, "at_us", "micro {micro}");
+        }
+        w = encode_report(&r);
+        w.sent_to = 0;
+        assert_eq!(decode_report(&w, window, 0b111).unwrap_err().field, "flags", "a hand-over to nobody");
     }
 }

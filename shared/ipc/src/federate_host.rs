@@ -8,7 +8,9 @@ use super::parts::{FedTraffic, PartsWriter};
 use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
 use super::tap::{TapEvent, TapWriter};
 use super::wait::{waitset, WaitMode, Waiter};
-use super::wire::{DoneHeader, GrantHeader, WireEnvelope, WireGrantEntry, WireReport, HELLO_ROUND, PROTOCOL_VERSION};
+use super::wire::{
+    DoneHeader, GrantHeader, WireEnvelope, WireGrantEntry, WireReport, CLOCK, HELLO_ROUND, PROTOCOL_VERSION,
+};
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{GrantEntry, GrantKind};
@@ -61,6 +63,20 @@ impl PerSlot {
             self.counts[s as usize] = 0;
         }
         over.map_or(Ok(()), Err)
+    }
+}
+
+/// A federate's ends on another federate's grant service, to hand it slots.
+struct HandoffLink {
+    publisher: Publisher<Srv, [WireGrantEntry], GrantHeader>,
+    notifier: iceoryx2::port::notifier::Notifier<Srv>,
+}
+
+impl HandoffLink {
+    fn open(sizing: &Sizing, node: &iceoryx2::node::Node<Srv>, to: FedId) -> anyhow::Result<Self> {
+        let publisher = slice_publisher(&sizing.grant(node, to)?)?;
+        let notifier = sizing.grant_event(node, to)?.notifier_builder().create().ctx("hand-over notifier")?;
+        Ok(HandoffLink { publisher, notifier })
     }
 }
 
@@ -171,8 +187,10 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
 
-    // Publishers to other inboxes, made on first use.
+    // Publishers to other inboxes, and to other federates' grants (for
+    // hand-overs), made on first use.
     let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
+    let mut handoff_links: BTreeMap<FedId, HandoffLink> = BTreeMap::new();
     let mut host = RoleHost::with_factory(role, campaign.clone(), factory);
     let durable = crate::parts::durable_path(&args.run_dir, role);
     if args.incarnation > 0 {
@@ -195,8 +213,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         anyhow::ensure!(std::os::unix::process::parent_id() == parent, "{role}: the launcher is gone, exiting");
         Ok(())
     };
-    let report = |round: u64, reports: &[WireReport]| -> anyhow::Result<()> {
-        let header = DoneHeader { round, from: me.0, pad0: 0, protocol: PROTOCOL_VERSION };
+    let report = |round: u64, grantor: u16, reports: &[WireReport]| -> anyhow::Result<()> {
+        let header = DoneHeader { round, from: me.0, grantor, protocol: PROTOCOL_VERSION };
         let reached = send_slice(&done, header, reports)?;
         anyhow::ensure!(reached == 1, "{role}: the clock did not receive its report (clock gone or queue full)");
         if args.wait.notifies() {
@@ -204,13 +222,16 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         }
         Ok(())
     };
-    report(HELLO_ROUND, &[])?;
+    report(HELLO_ROUND, CLOCK, &[])?;
 
     let busy_wait = crate::wall::BusyWait::default();
     let mut timeline = crate::timeline::Recorder::new(campaign.tracing(), me.0 as u32 + 1);
     let mut wait_from = crate::timeline::monotonic_us();
     let mut entries: Vec<GrantEntry> = Vec::new();
     let mut reports = Vec::new();
+    // What this sample's entries hand over, by receiver (`chain.rs`).
+    let mut handoffs: Vec<(FedId, WireGrantEntry)> = Vec::new();
+    let mut handoff_wire: Vec<WireGrantEntry> = Vec::new();
     let mut sent: Vec<Envelope> = Vec::new();
     let mut wire_out: Vec<WireEnvelope> = Vec::new();
     // The messages due for one entry, reused for every entry.
@@ -227,20 +248,28 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                     }
                     Err(e) => bad.or(Some(e)),
                 });
-                (*s.user_header(), bad)
+                (*s.user_header(), bad, s.header().publisher_id())
             }))
         };
-        let (header, bad): (GrantHeader, _) = busy_wait
+        let (header, bad, publisher): (GrantHeader, _, _) = busy_wait
             .waiting(|| waiter.until(poll, Duration::MAX, &mut idle))?
             .ok_or_else(|| anyhow::anyhow!("{role}: no grant"))?;
+        let grantor = if header.from == CLOCK { "the clock".to_string() } else { FedId(header.from).to_string() };
         anyhow::ensure!(
             header.protocol == PROTOCOL_VERSION,
-            "{role}: the clock speaks auvsim protocol {}, this federate speaks {PROTOCOL_VERSION}",
+            "{role}: {grantor} speaks auvsim protocol {}, this federate speaks {PROTOCOL_VERSION}",
             header.protocol
         );
+        // A grant comes from the clock, or from a federate handing a slot
+        // over: the publisher's process must be the one it names.
+        senders.check(&grant_service, publisher, header.from).map_err(|e| anyhow::anyhow!("{role}: {e}"))?;
         if let Some(e) = bad {
-            anyhow::bail!("{role}: a malformed grant from the clock: {e}");
+            anyhow::bail!("{role}: a malformed grant from {grantor}: {e}");
         }
+        anyhow::ensure!(
+            header.from == CLOCK || (!header.is_shutdown() && entries.iter().all(|e| e.kind == GrantKind::Advance)),
+            "{role}: protocol violation by {grantor}: a hand-over may only hold ADVANCE entries (field `kind`)"
+        );
         if header.is_shutdown() {
             if let Role::Auv(_) = role {
                 parts.learned(&host.learned_tables())?;
@@ -249,7 +278,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             timeline
                 .write(&crate::parts::timeline_path(&args.run_dir, Some(role), args.incarnation), &role.to_string())?;
             parts.finish(&traffic)?;
-            report(header.round, &[])?;
+            report(header.round, header.from, &[])?;
             return Ok(());
         }
         let busy_from = crate::timeline::monotonic_us();
@@ -287,6 +316,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             }
         }
         reports.clear();
+        handoffs.clear();
         if let Some(tap) = &mut tap {
             tap.begin_round();
         }
@@ -298,6 +328,14 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                 _ => inbound.clear(),
             }
             traffic.inbox_messages += inbound.len() as u64;
+            if header.from != CLOCK && !inbound.iter().any(|m| m.from.0 == header.from) {
+                anyhow::bail!(
+                    "{role}: protocol violation by {grantor}: it handed over slot {} at {} without a message for it \
+                     (docs/PROTOCOL.md §3)",
+                    entry.slot,
+                    entry.at
+                );
+            }
             if let Some(m) = inbound.iter().find(|m| m.delivery() < entry.at) {
                 anyhow::bail!(
                     "{role}: a message from {} ({}) was sent at {}, before the instant it could reach {role} \
@@ -317,6 +355,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                         std::fs::rename(&tmp, &durable).ctx("write durable log")?;
                     }
                     reports.push(codec::encode_report(&r));
+                    handoffs.extend(auvsim_core::host::handoffs(&r).map(|(to, e)| (to, codec::encode_entry(&e))));
                     if let Some(tap) = &mut tap {
                         let (trace, tracks) = host.untapped(entry.slot);
                         tap.record(trace, tracks, me);
@@ -353,13 +392,32 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                 let shutdown = || Ok(grants.receive().ctx("receive grant")?.map(|s| *s.user_header()));
                 if let Some(h) = waiter.until(shutdown, CLOCK_WORD, &mut idle)?.filter(GrantHeader::is_shutdown) {
                     parts.finish(&traffic)?;
-                    report(h.round, &[])?;
+                    report(h.round, CLOCK, &[])?;
                     return Ok(());
                 }
                 anyhow::bail!("{role}: messages to {to} were not delivered (inbox full or gone)");
             }
         }
         sent.clear();
+        // Then the hand-overs: one grant sample per receiver, after its
+        // messages (which it drains when the grant comes).
+        if !handoffs.is_empty() {
+            handoffs.sort_by_key(|(to, _)| *to);
+            for group in handoffs.chunk_by(|a, b| a.0 == b.0) {
+                let to = group[0].0;
+                let link = match handoff_links.entry(to) {
+                    std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                    std::collections::btree_map::Entry::Vacant(v) => v.insert(HandoffLink::open(&sizing, &node, to)?),
+                };
+                handoff_wire.clear();
+                handoff_wire.extend(group.iter().map(|(_, e)| *e));
+                let reached = send_slice(&link.publisher, GrantHeader::handoff(header.round, me.0), &handoff_wire)?;
+                anyhow::ensure!(reached == 1, "{role}: {to} is not listening for grants (process gone?)");
+                if args.wait.notifies() {
+                    link.notifier.notify().ctx("notify hand-over")?;
+                }
+            }
+        }
         if let Some(tap) = &mut tap {
             tap.publish()?;
         }
@@ -369,8 +427,10 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             // The fault plan's `slow`: wall time only, never a result.
             std::thread::sleep(Duration::from_micros(header.delay_us));
         }
-        timeline.flow("report", crate::timeline::flow_id(header.round, me.0, true), true);
-        report(header.round, &reports)?;
+        if header.from == CLOCK {
+            timeline.flow("report", crate::timeline::flow_id(header.round, me.0, true), true);
+        }
+        report(header.round, header.from, &reports)?;
         wait_from = crate::timeline::monotonic_us();
         let args = serde_json::json!({ "entries": entries.len(), "reports": reports.len() });
         timeline.span(format!("round {}", header.round), "busy", busy_from, wait_from, args);

@@ -2,11 +2,16 @@
 //! opens every service with the same settings.
 //!
 //! Services (a pub/sub service has an event service of the same name beside
-//! it where the receiver must be woken):
-//! - `auvsim/grant/<fed>`: clock → federate, one per federate (pub/sub + event);
-//! - `auvsim/done`: federates → clock (pub/sub + event);
-//! - `auvsim/inbox/<fed>`: any federate → federate (pub/sub only: the grant wakes);
-//! - `auvsim/tap`: every federate → any number of readers ([`crate::tap`]).
+//! it where the receiver must be woken); the names carry the protocol
+//! version, so a federate of another version opens none of them:
+//! - `auvsim/v2/grant/<fed>`: clock, or a federate handing a slot over →
+//!   federate, one per federate (pub/sub + event);
+//! - `auvsim/v2/done`: federates → clock (pub/sub + event);
+//! - `auvsim/v2/inbox/<fed>`: any federate → federate (pub/sub only: the grant wakes);
+//! - `auvsim/tap`: every federate → any number of readers ([`crate::tap`]);
+//! - `auvsim/done` with protocol 1's layout: only for the hello of a
+//!   federate that speaks protocol 1, so the clock can name both versions
+//!   ([`legacy_hello`]).
 //!
 //! The payload types are the wire contract of [`crate::wire`] (docs/PROTOCOL.md).
 //!
@@ -54,7 +59,23 @@ const QUEUE: usize = 8;
 /// Slice length a publisher starts with; it grows (power of two) on demand.
 const INITIAL_SLICE: usize = 64;
 
-const DONE: &str = "auvsim/done";
+const DONE: &str = "auvsim/v2/done";
+
+/// Protocol 1's done service, where a federate of protocol 1 says hello.
+const V1_DONE: &str = "auvsim/done";
+
+/// Protocol 1's report (24 bytes, `sent_to` a 64-bit mask): only so that a
+/// federate of protocol 1 can open [`V1_DONE`] and be named.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("auvsim::Report")]
+pub struct V1Report {
+    pub next_us: i64,
+    pub next_micro: u32,
+    pub slot: u16,
+    pub flags: u16,
+    pub sent_to: u64,
+}
 
 /// Service sizes for a team, set explicitly (iceoryx2's defaults are small).
 #[derive(Clone, Copy, Debug)]
@@ -107,11 +128,12 @@ impl Sizing {
         node: &Node<Srv>,
         fed: FedId,
     ) -> anyhow::Result<PubSubFactory<Srv, [WireGrantEntry], GrantHeader>> {
-        self.pubsub(node, &grant_name(fed), 1)
+        // The clock, and every other federate for hand-overs (docs/PROTOCOL.md §3).
+        self.pubsub(node, &grant_name(fed), self.n_feds)
     }
 
     pub fn grant_event(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<EventFactory<Srv>> {
-        self.event(node, &grant_name(fed), 1)
+        self.event(node, &grant_name(fed), self.n_feds)
     }
 
     pub fn done(&self, node: &Node<Srv>) -> anyhow::Result<PubSubFactory<Srv, [WireReport], DoneHeader>> {
@@ -120,6 +142,16 @@ impl Sizing {
 
     pub fn done_event(&self, node: &Node<Srv>) -> anyhow::Result<EventFactory<Srv>> {
         self.event(node, DONE, self.n_feds)
+    }
+
+    /// Protocol 1's done service and event, as protocol 1 made them (the
+    /// clock makes them so that a federate of protocol 1 gets as far as
+    /// its hello: [`legacy_hello`]).
+    pub fn v1_done(
+        &self,
+        node: &Node<Srv>,
+    ) -> anyhow::Result<(PubSubFactory<Srv, [V1Report], DoneHeader>, EventFactory<Srv>)> {
+        Ok((self.pubsub(node, V1_DONE, self.n_feds)?, self.event(node, V1_DONE, self.n_feds)?))
     }
 
     pub fn inbox(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [WireEnvelope], ()>> {
@@ -157,9 +189,25 @@ fn slug(fed: FedId) -> String {
 }
 
 pub fn grant_name(fed: FedId) -> String {
-    format!("auvsim/grant/{}", slug(fed))
+    format!("auvsim/v2/grant/{}", slug(fed))
 }
 
 pub fn inbox_name(fed: FedId) -> String {
-    format!("auvsim/inbox/{}", slug(fed))
+    format!("auvsim/v2/inbox/{}", slug(fed))
+}
+
+/// The first hello waiting on protocol 1's done service, as the error that
+/// names both versions (`None` if none came).
+pub fn legacy_hello(
+    subscriber: &iceoryx2::port::subscriber::Subscriber<Srv, [V1Report], DoneHeader>,
+) -> anyhow::Result<Option<String>> {
+    let Some(sample) = subscriber.receive().ctx("receive protocol-1 hello")? else { return Ok(None) };
+    let h = *sample.user_header();
+    let who = if h.from < 64 { Role::of(FedId(h.from)).to_string() } else { format!("federate {}", h.from) };
+    Ok(Some(format!(
+        "{who} speaks auvsim protocol {} but this clock speaks protocol {} (its hello came on protocol 1's \
+         service `{V1_DONE}`; docs/PROTOCOL.md §8)",
+        h.protocol,
+        super::wire::PROTOCOL_VERSION
+    )))
 }

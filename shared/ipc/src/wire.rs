@@ -19,12 +19,17 @@ use std::mem::{offset_of, size_of};
 
 /// The protocol version a federate states in its hello. The clock ends the
 /// run, naming both numbers, when a federate speaks another one.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// The round number of the start-up hello (and of a restarted process's hello).
 pub const HELLO_ROUND: u64 = u64::MAX;
 
-/// Header of a grant sample (clock → federate).
+/// The `from` of a grant sample the clock sent, and the `grantor` of a
+/// done sample that answers one.
+pub const CLOCK: u16 = u16::MAX;
+
+/// Header of a grant sample (clock → federate, or a federate handing a
+/// slot over → the receiver of its messages: docs/PROTOCOL.md §3).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("auvsim::GrantHeader")]
@@ -34,8 +39,12 @@ pub struct GrantHeader {
     pub delay_us: u64,
     /// [`grant_flags`].
     pub flags: u32,
-    /// The clock's [`PROTOCOL_VERSION`].
+    /// The sender's [`PROTOCOL_VERSION`].
     pub protocol: u32,
+    /// Who granted: [`CLOCK`], or the id of the federate that hands over.
+    pub from: u16,
+    pub pad0: u16,
+    pub pad1: u32,
 }
 
 /// Bits of [`GrantHeader::flags`].
@@ -46,10 +55,14 @@ pub mod grant_flags {
 
 impl GrantHeader {
     pub fn round(round: u64, delay_us: u64) -> Self {
-        GrantHeader { round, delay_us, flags: 0, protocol: PROTOCOL_VERSION }
+        GrantHeader { round, delay_us, flags: 0, protocol: PROTOCOL_VERSION, from: CLOCK, pad0: 0, pad1: 0 }
+    }
+    /// A hand-over by federate `from` within round `round`.
+    pub fn handoff(round: u64, from: u16) -> Self {
+        GrantHeader { from, ..GrantHeader::round(round, 0) }
     }
     pub fn shutdown(round: u64) -> Self {
-        GrantHeader { round, delay_us: 0, flags: grant_flags::SHUTDOWN, protocol: PROTOCOL_VERSION }
+        GrantHeader { flags: grant_flags::SHUTDOWN, ..GrantHeader::round(round, 0) }
     }
     pub fn is_shutdown(&self) -> bool {
         self.flags & grant_flags::SHUTDOWN != 0
@@ -65,7 +78,9 @@ pub struct DoneHeader {
     pub round: u64,
     /// The sender's federate id.
     pub from: u16,
-    pub pad0: u16,
+    /// The `from` of the grant sample it answers ([`CLOCK`], or the
+    /// federate that handed over); [`CLOCK`] in a hello.
+    pub grantor: u16,
     /// The sender's [`PROTOCOL_VERSION`].
     pub protocol: u32,
 }
@@ -97,6 +112,11 @@ pub struct WireGrantEntry {
     /// Meaningful for BEGIN and REJOIN only (zero otherwise).
     pub cell: u32,
     pub episode: u32,
+    /// The chain bound, exclusive (docs/PROTOCOL.md §3): `at` + one
+    /// microstep allows `at` alone.
+    pub until_us: i64,
+    pub until_micro: u32,
+    pub pad0: u32,
 }
 
 /// Bits of [`WireReport::flags`].
@@ -107,7 +127,10 @@ pub mod report_flags {
     pub const RESTART: u16 = 2;
     /// It has finished its part of the episode (an AUV at END).
     pub const FINISHED: u16 = 4;
-    pub const ALL: u16 = HAS_NEXT | RESTART | FINISHED;
+    /// It handed the slot over to every federate in `sent_to` (one grant
+    /// sample each, with this round's number); they report for it.
+    pub const HANDED_OFF: u16 = 8;
+    pub const ALL: u16 = HAS_NEXT | RESTART | FINISHED | HANDED_OFF;
 }
 
 /// A federate's answer to a BEGIN, ADVANCE or REJOIN entry.
@@ -122,6 +145,11 @@ pub struct WireReport {
     pub flags: u16,
     /// Bit k: it sent messages to federate k in this entry.
     pub sent_to: u64,
+    /// The last instant it handled: the entry's `at`, or a later instant
+    /// of its own chain below the entry's bound. What it sent, it sent then.
+    pub at_us: i64,
+    pub at_micro: u32,
+    pub pad0: u32,
 }
 
 /// A 2-D position, km.
@@ -290,17 +318,37 @@ macro_rules! layout {
 /// Every wire type's layout, in the order docs/PROTOCOL.md lists them.
 pub fn layout() -> Vec<TypeLayout> {
     vec![
-        layout!(GrantHeader { round: "u64", delay_us: "u64", flags: "u32", protocol: "u32" }),
-        layout!(DoneHeader { round: "u64", from: "u16", pad0: "u16", protocol: "u32" }),
+        layout!(GrantHeader {
+            round: "u64",
+            delay_us: "u64",
+            flags: "u32",
+            protocol: "u32",
+            from: "u16",
+            pad0: "u16",
+            pad1: "u32"
+        }),
+        layout!(DoneHeader { round: "u64", from: "u16", grantor: "u16", protocol: "u32" }),
         layout!(WireGrantEntry {
             at_us: "i64",
             at_micro: "u32",
             slot: "u16",
             kind: "u16",
             cell: "u32",
-            episode: "u32"
+            episode: "u32",
+            until_us: "i64",
+            until_micro: "u32",
+            pad0: "u32"
         }),
-        layout!(WireReport { next_us: "i64", next_micro: "u32", slot: "u16", flags: "u16", sent_to: "u64" }),
+        layout!(WireReport {
+            next_us: "i64",
+            next_micro: "u32",
+            slot: "u16",
+            flags: "u16",
+            sent_to: "u64",
+            at_us: "i64",
+            at_micro: "u32",
+            pad0: "u32"
+        }),
         layout!(WirePos { x: "f64", y: "f64" }),
         layout!(WireEnvelope {
             sent_us: "i64",

@@ -88,6 +88,7 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
                 round_timeout_ms: 5000,
                 prefix: None,
                 no_pipeline: false,
+                no_chains: false,
                 rt_factor: None,
                 federates: Vec::new(),
                 allow_federates: false,
@@ -212,7 +213,7 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     let s = Arc::new(s);
     let t0 = std::time::Instant::now();
     let campaign = Arc::new(auvsim_core::campaign::Campaign::single(s.clone()));
-    let out = match inproc::run_campaign(&campaign, 1, interrupted, &|_| {}) {
+    let out = match inproc::run_campaign(&campaign, 1, true, interrupted, &|_| {}) {
         (out, None) => out,
         (_, Some(e)) => return Err(failed(e.to_string())),
     };

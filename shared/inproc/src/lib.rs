@@ -32,6 +32,7 @@ const CHUNK: u32 = 64;
 pub fn run_campaign(
     campaign: &Arc<Campaign>,
     threads: usize,
+    chains: bool,
     stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> (RunOutput, Option<CampaignError>) {
@@ -51,7 +52,7 @@ pub fn run_campaign(
     while chunks.peek().is_some() && !stop.load(std::sync::atomic::Ordering::SeqCst) {
         let batch: Vec<(u32, std::ops::Range<u32>)> = chunks.by_ref().take(wave).collect();
         let parts: Vec<Chunk> =
-            pool.install(|| batch.into_par_iter().map(|c| run_work(campaign, vec![c], stop, on_episode)).collect());
+            pool.install(|| batch.into_par_iter().map(|c| run_work(campaign, vec![c], chains, stop, on_episode)).collect());
         for p in parts {
             out.episodes.extend(p.episodes);
             out.trace.extend(p.trace);
@@ -143,7 +144,7 @@ fn chunks(campaign: &Campaign) -> impl Iterator<Item = (u32, std::ops::Range<u32
 pub fn run(scenario: &Arc<auvsim_core::scenario::Scenario>) -> Result<RunOutput, CampaignError> {
     let campaign = Arc::new(Campaign::single(scenario.clone()));
     let never = std::sync::atomic::AtomicBool::new(false);
-    let c = run_work(&campaign, campaign.work(), &never, &|_| {});
+    let c = run_work(&campaign, campaign.work(), true, &never, &|_| {});
     if let Some(e) = c.failure {
         return Err(e);
     }
@@ -163,12 +164,16 @@ pub fn run(scenario: &Arc<auvsim_core::scenario::Scenario>) -> Result<RunOutput,
 fn run_work(
     campaign: &Arc<Campaign>,
     work: Vec<(u32, std::ops::Range<u32>)>,
+    chains: bool,
     stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Chunk {
     let roles = Role::all(campaign.max_auvs());
     let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
     let mut scheduler = Scheduler::new(roles.len(), 1, work, cells);
+    if !chains {
+        scheduler = scheduler.without_chains();
+    }
     let mut hosts: Vec<RoleHost> = roles.iter().map(|r| RoleHost::new(*r, campaign.clone())).collect();
     let mut mailboxes: Vec<Mailbox> = roles.iter().map(|_| Mailbox::default()).collect();
     let mut finished: BTreeMap<(u32, u32), Vec<Finished>> = BTreeMap::new();

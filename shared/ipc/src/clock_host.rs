@@ -49,6 +49,11 @@ pub struct ClockArgs {
     /// the pipeline; results are the same either way).
     #[arg(long, hide = true)]
     pub no_pipeline: bool,
+    /// One instant per grant, never a chain (docs/PROTOCOL.md §3; results
+    /// are the same either way). Also what `--rt-factor` does, which paces
+    /// every granted instant.
+    #[arg(long, hide = true)]
+    pub no_chains: bool,
 }
 
 /// The launcher asked the clock to end the run in order (SIGTERM).
@@ -526,7 +531,10 @@ impl<'c> Clock<'c> {
         };
         Clock {
             campaign,
-            scheduler: Scheduler::new(n_feds, in_flight, campaign.work(), cells),
+            scheduler: match args.no_chains || args.rt_factor.is_some() {
+                false => Scheduler::new(n_feds, in_flight, campaign.work(), cells),
+                true => Scheduler::new(n_feds, in_flight, campaign.work(), cells).without_chains(),
+            },
             in_flight,
             dead: 0,
             traffic: Traffic::default(),

@@ -197,6 +197,11 @@ pub struct ExecArgs {
     /// its pipeline, BENCHMARKS.md §9; results are the same either way).
     #[arg(long, hide = true)]
     pub no_pipeline: bool,
+    /// Grant one instant at a time, never a chain (docs/PROTOCOL.md §3; for
+    /// measuring what chains save and for showing that results are the same
+    /// bytes either way), on both transports.
+    #[arg(long, hide = true)]
+    pub no_chains: bool,
     /// Keep simulated time at most F × wall time, for demos and hardware in the
     /// loop (iceoryx2 only; one episode in flight); lag is reported in timing.json.
     #[arg(long)]
@@ -336,7 +341,7 @@ pub fn execute(
     };
     let (output, processes, failure) = match exec.transport {
         Transport::Inproc => {
-            let (mut out, error) = inproc::run_campaign(campaign, threads, interrupted, &on_record);
+            let (mut out, error) = inproc::run_campaign(campaign, threads, !exec.no_chains, interrupted, &on_record);
             out.measured.processes.push(auvsim_core::timing::ProcessTiming {
                 name: format!("auvsim (in process, {threads} threads)"),
                 busy_s: started.elapsed().as_secs_f64(),
@@ -370,6 +375,7 @@ pub fn execute(
                 rt_factor: exec.rt_factor,
                 external: external.clone(),
                 no_pipeline: exec.no_pipeline,
+                no_chains: exec.no_chains,
             };
             let n_auvs = campaign.max_auvs();
             let live = match exec.live {

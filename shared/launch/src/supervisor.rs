@@ -37,6 +37,8 @@ pub struct CoSimOptions {
     pub external: std::collections::BTreeMap<String, String>,
     /// The clock keeps one round in flight instead of two (hidden `--no-pipeline`, for measuring).
     pub no_pipeline: bool,
+    /// The clock grants one instant at a time (hidden `--no-chains`).
+    pub no_chains: bool,
 }
 
 /// What the clock reports as the run goes.
@@ -197,6 +199,7 @@ impl CoSim {
             .arg(opts.in_flight.to_string())
             .args(opts.rt_factor.map(|f| ["--rt-factor".to_string(), f.to_string()]).into_iter().flatten())
             .args(opts.no_pipeline.then_some("--no-pipeline"))
+            .args(opts.no_chains.then_some("--no-chains"))
             .stdout(Stdio::piped());
         let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
         let Some(stdout) = child.stdout.take() else { return Err(fail("the clock has no stdout".into())) };

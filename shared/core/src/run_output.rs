@@ -53,6 +53,20 @@ pub struct RunOutput {
     pub measured: crate::timing::Measured,
 }
 
+impl RunOutput {
+    /// The last step of every run's output, whatever the transport and
+    /// whatever the command (`run`, `experiment`, `recover`, `explore`):
+    /// the trace event and track point of every vehicle lost in a traced
+    /// episode (`loss.rs`). A killed vehicle's own records die with its
+    /// process, so they are written here, once, from what both transports
+    /// agree on; a run without losses is left as it is. Call it once, with
+    /// the campaign the output was made from (cell indices as in `episodes`).
+    pub fn record_losses(&mut self, campaign: &crate::campaign::Campaign) {
+        let scenario_of = |cell: u32| campaign.cells.get(cell as usize).map(|c| c.scenario.clone());
+        crate::loss::record(&scenario_of, &self.episodes, &mut self.trace, &mut self.tracks);
+    }
+}
+
 /// Name of a federate's inbox service.
 pub fn inbox_service(id: FedId) -> String {
     format!("inbox/{id}")

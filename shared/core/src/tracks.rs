@@ -405,9 +405,17 @@ fn parse_row(line: &str) -> Result<TrackPoint, String> {
 /// (the rule of the module docs); `None` before its first point.
 pub fn position_at(points: &[TrackPoint], auv: u16, t_us: i64) -> Option<(f64, f64)> {
     let mine: Vec<&TrackPoint> = points.iter().filter(|p| p.track.auv == auv).collect();
-    let k = mine.iter().rposition(|p| p.t_us <= t_us)?;
-    let p = mine[k];
-    match mine.get(k + 1) {
+    position_in(&mine, t_us)
+}
+
+/// Where a vehicle is at `t_us`, from its own points of one episode in time
+/// order (owned or borrowed), by bisection: the one copy of the rule, for a
+/// caller that asks many times of one vehicle (the mission map) at log n
+/// each. `None` before its first point.
+pub fn position_in<P: std::borrow::Borrow<TrackPoint>>(mine: &[P], t_us: i64) -> Option<(f64, f64)> {
+    let k = mine.partition_point(|p| p.borrow().t_us <= t_us).checked_sub(1)?;
+    let p = mine[k].borrow();
+    match mine.get(k + 1).map(|n| n.borrow()) {
         Some(next) if p.track.activity.moves() && next.t_us > p.t_us => {
             let f = (t_us - p.t_us) as f64 / (next.t_us - p.t_us) as f64;
             Some((p.track.x + (next.track.x - p.track.x) * f, p.track.y + (next.track.y - p.track.y) * f))

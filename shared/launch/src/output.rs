@@ -295,12 +295,10 @@ pub fn write_run(dir: &Path, scenario: &Scenario, mut out: RunOutput, meta: RunM
         // Load it back with `replan.table = "…/learned.json"`.
         write_atomic(&dir.join("learned.json"), &serde_json::to_vec_pretty(&out.learned)?)?;
     }
-    // Lost vehicles: their loss in the trace and tracks (nothing without losses).
+    // Lost vehicles, for the summary (their trace and track records were
+    // added where the output was made: `RunOutput::record_losses`).
     let shared = std::sync::Arc::new(scenario.clone());
     let lost = auvsim_core::loss::losses(&|_| Some(shared.clone()), &out.episodes);
-    if scenario.trace && !lost.is_empty() {
-        auvsim_core::loss::record(&|_| Some(shared.clone()), &out.episodes, &mut out.trace, &mut out.tracks);
-    }
     let trace_hash = if scenario.trace {
         merge_trace(&mut out.trace);
         let mut file = AtomicWriter::create(&dir.join("trace.jsonl"))?;
@@ -570,7 +568,8 @@ pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
     }
     // The killed launcher's run is not live any more (`auvsim watch` finds none).
     let _ = fs::remove_file(dir.join(super::watch::PREFIX_FILE));
-    let out = auvsim_ipc::parts::collect(dir, &campaign).map_err(|e| failed(format!("cannot read parts/: {e}")))?;
+    let mut out = auvsim_ipc::parts::collect(dir, &campaign).map_err(|e| failed(format!("cannot read parts/: {e}")))?;
+    out.record_losses(&campaign);
     let n_auvs = campaign.max_auvs();
     let mut processes = vec!["clock".to_string()];
     processes.extend(auvsim_core::ids::Role::all(n_auvs).iter().map(|r| r.to_string()));

@@ -613,7 +613,7 @@ where
         let a = m.map(pt.track.x, pt.track.y);
         for other in pt.partners().iter().filter(|o| *o > pt.track.auv) {
             let theirs = vehicles.iter().find(|(auv, _)| *auv == other).map(|(_, pts)| pts.as_slice());
-            if let Some((x, y)) = theirs.and_then(|pts| position_in(pts, pt.t_us)) {
+            if let Some((x, y)) = theirs.and_then(|pts| auvsim_core::tracks::position_in(pts, pt.t_us)) {
                 let b = m.map(x, y);
                 if layer.admit(key(a, b, 0)) {
                     c.line(&[a, b], LINK, 1.5)?;
@@ -670,20 +670,6 @@ where
         }
     }
     Ok(())
-}
-
-/// Where a vehicle is at `t_us`, from its own points in time order (as
-/// `auvsim_core::tracks::position_at`, by bisection: a link costs log n).
-fn position_in(pts: &[&TrackPoint], t_us: i64) -> Option<(f64, f64)> {
-    let k = pts.partition_point(|p| p.t_us <= t_us).checked_sub(1)?;
-    let p = pts[k];
-    match pts.get(k + 1) {
-        Some(next) if p.track.activity.moves() && next.t_us > p.t_us => {
-            let f = (t_us - p.t_us) as f64 / (next.t_us - p.t_us) as f64;
-            Some((p.track.x + (next.track.x - p.track.x) * f, p.track.y + (next.track.y - p.track.y) * f))
-        }
-        _ => Some((p.track.x, p.track.y)),
-    }
 }
 
 /// The legend right of the map, then a few numbers of the episode.

@@ -72,12 +72,9 @@ pub fn run_inproc(s: &Arc<Scenario>, threads: usize) -> Ran {
     }));
     match result {
         Ok((mut out, error)) => {
-            // The loss records `write_run` adds, so that the trace compares
-            // with the co-sim's trace.jsonl.
-            if s.trace {
-                let shared = s.clone();
-                auvsim_core::loss::record(&|_| Some(shared.clone()), &out.episodes, &mut out.trace, &mut out.tracks);
-            }
+            // The same last step as every run's output, so that the trace
+            // compares with the co-sim's trace.jsonl.
+            out.record_losses(&campaign);
             merge_trace(&mut out.trace);
             let mut trace = Vec::new();
             write_trace(&out.trace, &mut trace).expect("in memory");

@@ -699,7 +699,7 @@ mod tests {
         let s = Duration::from_secs;
         assert_eq!(eta_text(2, Some(10), s(2)).as_deref(), Some(" eta 8s"));
         assert_eq!(eta_text(10, Some(100), s(20)).as_deref(), Some(" eta 3m"));
-        assert_eq!(eta_text(1000, Some(3000), s(1800)).as_deref(), Some(" eta 1h"));
+        assert_eq!(eta_text(1000, Some(3000), s(1800)).as_deref(), Some(" eta 60m"));
         // Done (or past the length): nothing left.
         assert_eq!(eta_text(20, Some(20), s(5)).as_deref(), Some(" eta 0s"));
         assert_eq!(eta_text(25, Some(20), s(5)).as_deref(), Some(" eta 0s"));

@@ -146,3 +146,27 @@ fn the_replay_page_draws_a_lost_vehicle_where_and_when_it_was_lost() {
         }
     }
 }
+
+/// `recover` rebuilds a co-sim run's outputs from its part files, and the
+/// loss records are part of that output too (a guard on the one step: the
+/// records left `write_run` for `RunOutput::record_losses`, which `recover`
+/// calls itself).
+#[test]
+fn a_recovered_run_keeps_its_lost_vehicle_records() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = repo().join("configs/faults/kill-auv2.toml");
+    let out = tmp.path().join("kill");
+    let o = auvsim(&["run", config.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |f: &str| std::fs::read(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    let (trace, tracks) = (read("trace.jsonl"), read("tracks.csv"));
+    assert_eq!(String::from_utf8_lossy(&trace).matches("\"event\":\"lost\"").count(), 3);
+    // The launcher "died" before its results: recover rebuilds them.
+    for f in ["summary.json", "trace.jsonl", "tracks.csv"] {
+        std::fs::remove_file(out.join(f)).unwrap();
+    }
+    let o = auvsim(&["recover", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(read("trace.jsonl"), trace, "the recovered trace.jsonl differs from the run's");
+    assert_eq!(read("tracks.csv"), tracks, "the recovered tracks.csv differs from the run's");
+}

@@ -41,13 +41,15 @@ fn an_eight_vehicle_team_completes_with_every_vehicle_at_end() {
 }
 
 #[test]
-fn team_sizes_outside_the_masks_are_refused() {
+fn team_sizes_outside_the_sets_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
-    for n in ["1", "61"] {
+    // 61 was refused while sets were 64-bit masks (issue 22); 253 is beyond
+    // the 256 federate ids of a set now.
+    for n in ["1", "253"] {
         let path = tmp.path().join(format!("n{n}.toml"));
         std::fs::write(&path, format!("[plan]\nauvs = {n}\n")).unwrap();
         let o = auvsim(&["check", path.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(2));
-        assert!(stderr(&o).contains("plan.auvs: a team of 2 to 60 AUVs"), "{}", stderr(&o));
+        assert!(stderr(&o).contains("plan.auvs: a team of 2 to 252 AUVs"), "{}", stderr(&o));
     }
 }

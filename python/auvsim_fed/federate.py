@@ -49,7 +49,8 @@ class Outbox:
         self._trace_seq = 0
 
     def send(self, to: int, body: int, **fields) -> wire.WireEnvelope:
-        """Sends message `body` (a `wire` tag) to federate `to`; `fields` set its content."""
+        """Sends message `body` (a `wire` tag) to federate `to`; `fields` set its content
+        (`pos`-like fields as (x, y), `partner` and `failing_partner` as AUV ids)."""
         m = wire.WireEnvelope()
         m.sent_us, m.sent_micro = self.now
         m.seq = self._seq
@@ -61,6 +62,9 @@ class Outbox:
         for k, v in fields.items():
             if k in ("pos", "dive_from", "uplink_pos", "failing_target", "log_pos"):
                 getattr(m, k).x, getattr(m, k).y = v
+            elif k in ("partner", "failing_partner"):  # AUV ids (team numbers)
+                for auv in v:
+                    wire.set_add(getattr(m, k), auv)
             else:
                 setattr(m, k, v)
         self._seq += 1

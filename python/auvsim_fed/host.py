@@ -320,7 +320,7 @@ class Host:
         if self.tap is not None:
             self._tap_trace(inst)
         nxt = inst.fed.next_event()
-        report = wire.WireReport(slot=slot, flags=0, sent_to=0)
+        report = wire.WireReport(slot=slot, flags=0)
         if nxt is not None:
             if tuple(nxt) <= at:
                 raise ProtocolError(f"the federate asked for its next event at {tuple(nxt)}, not after {at}")
@@ -329,7 +329,7 @@ class Host:
         if inst.fed.finished():
             report.flags |= wire.FINISHED
         for m in inst.outbox.messages:
-            report.sent_to |= 1 << m.to
+            wire.set_add(report.sent_to, m.to)
         sent.extend(inst.outbox.messages)
         inst.outbox.messages = []
         return report

@@ -92,10 +92,26 @@ class WireGrantEntry(_Named):
                 ("kind", ctypes.c_uint16), ("cell", ctypes.c_uint32), ("episode", ctypes.c_uint32)]
 
 
+# A set of ids on the wire (docs/PROTOCOL.md §1): bit k of word k // 64 is
+# id k, words least significant first; ids 0..255.
+SET_WORDS = 4
+WireSet = ctypes.c_uint64 * SET_WORDS
+
+
+def set_add(s, k: int) -> None:
+    """Adds id `k` (0 ..= 255) to the wire set `s`."""
+    s[k >> 6] |= 1 << (k & 63)
+
+
+def set_ids(s) -> list:
+    """The ids of the wire set `s`, lowest first."""
+    return [w * 64 + b for w in range(SET_WORDS) for b in range(64) if s[w] >> b & 1]
+
+
 class WireReport(_Named):
     _type_name = "auvsim::Report"
     _fields_ = [("next_us", ctypes.c_int64), ("next_micro", ctypes.c_uint32), ("slot", ctypes.c_uint16),
-                ("flags", ctypes.c_uint16), ("sent_to", ctypes.c_uint64)]
+                ("flags", ctypes.c_uint16), ("sent_to", WireSet)]
 
 
 class WirePos(_Named):
@@ -110,10 +126,10 @@ class WireEnvelope(_Named):
         ("episode", ctypes.c_uint32), ("slot", ctypes.c_uint16), ("from", ctypes.c_uint16),
         ("to", ctypes.c_uint16), ("body", ctypes.c_uint16), ("order", ctypes.c_uint16),
         ("auv", ctypes.c_uint16), ("count", ctypes.c_uint32), ("flags", ctypes.c_uint32),
-        ("time_us", ctypes.c_int64), ("partner", ctypes.c_uint64), ("pos", WirePos),
+        ("time_us", ctypes.c_int64), ("partner", WireSet), ("pos", WirePos),
         ("dive_from", WirePos), ("dive_us", ctypes.c_int64),
         ("uplink_auv", ctypes.c_uint16), ("pad0", ctypes.c_uint16), ("failing_kind", ctypes.c_uint32),
-        ("uplink_pos", WirePos), ("failing_target", WirePos), ("failing_partner", ctypes.c_uint64),
+        ("uplink_pos", WirePos), ("failing_target", WirePos), ("failing_partner", WireSet),
         ("failing_rendezvous", ctypes.c_uint32), ("log_step", ctypes.c_uint32), ("log_pos", WirePos),
         ("log_surfacings", ctypes.c_uint32), ("log_star_draws", ctypes.c_uint32),
         ("log_replans", ctypes.c_uint32), ("log_policy_runs", ctypes.c_uint32 * 5),

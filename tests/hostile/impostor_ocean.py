@@ -42,7 +42,7 @@ class Impostor(ScriptedOcean):
         if self.mode == "flood":
             out.messages.extend([reply] * 999_999)
             return
-        partner = 1 << (2 if reply.to == wire.auv_id(1) else 1)
+        partner = [2 if reply.to == wire.auv_id(1) else 1]
         out.send(reply.to, wire.LINKED, partner=partner, time_us=out.now[0] + 5_000_000_000)
         if self.mode == "linked-as-wifi":
             for m in out.messages:
@@ -58,8 +58,8 @@ class ImpostorHost(host.Host):
         if round_ == wire.HELLO_ROUND and self.mode == "hello-planner" and not self.answered:
             self._as(PLANNER, round_, [])
         if self.mode == "sent-to" and round_ != wire.HELLO_ROUND and reports:
-            reports[0].sent_to |= 1 << 40
-        if first_surfacing and any(r.sent_to for r in reports):
+            wire.set_add(reports[0].sent_to, 40)
+        if first_surfacing and any(any(r.sent_to) for r in reports):
             self.answered = True
         super()._report(round_, reports)
         if first_surfacing and self.answered and self.mode == "done-planner":

@@ -13,33 +13,13 @@ use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use std::sync::Arc;
 
-/// Bitmask of federates (dense ids < 64).
-pub type FedMask = u64;
-
-#[inline]
-pub fn mask_of(ids: impl IntoIterator<Item = FedId>) -> FedMask {
-    ids.into_iter().fold(0, |m, id| m | (1u64 << id.0))
-}
-
-/// The federates in a mask, lowest id first (one step per set bit: the clock
-/// calls this for every report of every episode in flight).
-#[inline]
-pub fn ids_of(mut mask: FedMask) -> impl Iterator<Item = FedId> {
-    std::iter::from_fn(move || {
-        if mask == 0 {
-            return None;
-        }
-        let i = mask.trailing_zeros() as u16;
-        mask &= mask - 1;
-        Some(FedId(i))
-    })
-}
+pub use crate::fedset::FedSet;
 
 /// One grant: the instant, and who is woken at it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Grant {
     pub at: Instant,
-    pub woken: FedMask,
+    pub woken: FedSet,
 }
 
 #[derive(Clone, Debug)]
@@ -66,7 +46,7 @@ fn unpack(k: u128) -> Instant {
 
 impl TimeKeeper {
     pub fn new(n_feds: usize) -> Self {
-        assert!(n_feds <= 64, "wake-up masks hold at most 64 federates");
+        assert!(n_feds <= crate::fedset::CAPACITY, "wake-up sets hold at most {} federates", crate::fedset::CAPACITY);
         TimeKeeper { timers: vec![NONE; n_feds], inbound: vec![NONE; n_feds] }
     }
 
@@ -84,13 +64,13 @@ impl TimeKeeper {
 
     /// Records what `fed` reported after handling `at`: its next timer and the
     /// federates it sent messages to.
-    pub fn report(&mut self, fed: FedId, at: Instant, next_timer: Option<Instant>, sent_to: FedMask) {
+    pub fn report(&mut self, fed: FedId, at: Instant, next_timer: Option<Instant>, sent_to: FedSet) {
         if let Some(t) = next_timer {
             debug_assert!(t > at, "{fed} asked for {t}, not after {at}");
         }
         self.timers[fed.index()] = next_timer.map_or(NONE, pack);
         let due = pack(at.next_micro());
-        for to in ids_of(sent_to) {
+        for to in sent_to.iter() {
             let slot = &mut self.inbound[to.index()];
             *slot = (*slot).min(due);
         }
@@ -100,20 +80,20 @@ impl TimeKeeper {
     pub fn next_grant(&mut self) -> Option<Grant> {
         // One pass: the least due instant and who has it.
         let mut at = NONE;
-        let mut woken = 0u64;
+        let mut woken = FedSet::EMPTY;
         for (k, (t, m)) in self.timers.iter().zip(&self.inbound).enumerate() {
             let d = (*t).min(*m);
             if d < at {
                 at = d;
-                woken = 1u64 << k;
+                woken = FedSet::one(FedId(k as u16));
             } else if d == at && d != NONE {
-                woken |= 1u64 << k;
+                woken.insert(FedId(k as u16));
             }
         }
         if at == NONE {
             return None;
         }
-        for k in ids_of(woken) {
+        for k in woken.iter() {
             if self.inbound[k.index()] == at {
                 self.inbound[k.index()] = NONE;
             }
@@ -158,7 +138,7 @@ pub struct Report {
     /// Its own next event, if `has_next`.
     pub next: Instant,
     /// Who it sent messages to.
-    pub sent_to: FedMask,
+    pub sent_to: FedSet,
     /// Its process must be replaced by a fresh one, which rejoins at `next`.
     pub restart: bool,
     /// It has finished its part of the episode (an AUV at END).
@@ -215,11 +195,11 @@ enum Slot {
         tk: TimeKeeper,
         granted: Instant,
         /// Federates whose next entry is a `Rejoin` (their process was restarted).
-        rejoin: FedMask,
+        rejoin: FedSet,
         /// Federates lost in this episode (fault plan), before they finished.
-        lost: FedMask,
+        lost: FedSet,
         /// Federates that have finished their part (a later loss does not count).
-        finished: FedMask,
+        finished: FedSet,
     },
 }
 
@@ -229,7 +209,7 @@ pub struct Round {
     pub entries: Vec<Vec<GrantEntry>>,
     /// The federates with entries (kept by [`Round::push`]): a round
     /// touches only their lists, not every federate's.
-    pub woken: FedMask,
+    pub woken: FedSet,
     /// Episodes whose `End` is in this round.
     pub finished: Vec<(u32, u32)>,
     /// Federates lost (fault plan) for the first time in this round.
@@ -240,10 +220,10 @@ impl Round {
     /// Empties the round for `n_feds` federates, keeping every vector's capacity.
     fn clear(&mut self, n_feds: usize) {
         self.entries.resize_with(n_feds, Vec::new);
-        for k in ids_of(self.woken) {
+        for k in self.woken.iter() {
             self.entries[k.index()].clear();
         }
-        self.woken = 0;
+        self.woken = FedSet::EMPTY;
         self.finished.clear();
         self.lost.clear();
     }
@@ -252,7 +232,7 @@ impl Round {
     #[inline]
     pub fn push(&mut self, fed: usize, entry: GrantEntry) {
         self.entries[fed].push(entry);
-        self.woken |= 1u64 << fed;
+        self.woken.insert(FedId(fed as u16));
     }
 }
 
@@ -276,7 +256,7 @@ pub struct Scheduler {
     /// Each cell's scenario: its time limit and fault plan.
     cells: Vec<Arc<Scenario>>,
     /// Federates lost so far (they are never granted again).
-    dead: FedMask,
+    dead: FedSet,
     /// The slot whose episode made the campaign fail, for [`Scheduler::abandon`].
     failed_slot: Option<usize>,
     /// Time keepers of finished episodes, reused by the next ones.
@@ -317,7 +297,7 @@ impl Scheduler {
             cell_order,
             first_open: 0,
             cells,
-            dead: 0,
+            dead: FedSet::EMPTY,
             failed_slot: None,
             spare: Vec::new(),
             deferred: None,
@@ -328,9 +308,9 @@ impl Scheduler {
 
     /// Whether `fed` is lost at time `t` of an episode (fault plan): only a
     /// vehicle that has not finished yet (`finished`) can be.
-    fn lost(&self, cell: u32, episode: u32, fed: FedId, t: Micros, finished: FedMask) -> bool {
+    fn lost(&self, cell: u32, episode: u32, fed: FedId, t: Micros, finished: FedSet) -> bool {
         match Role::of(fed) {
-            Role::Auv(a) => finished & (1u64 << fed.0) == 0 && self.cells[cell as usize].is_lost(episode, a, t),
+            Role::Auv(a) => !finished.contains(fed) && self.cells[cell as usize].is_lost(episode, a, t),
             _ => false,
         }
     }
@@ -350,12 +330,12 @@ impl Scheduler {
         for slot in &mut self.slots {
             if let Slot::Running { cell: c, episode: e, lost, .. } = slot {
                 if (*c, *e) == (cell, episode) {
-                    *lost |= 1u64 << fed.0;
+                    lost.insert(fed);
                 }
             }
         }
-        if self.dead & (1u64 << fed.0) == 0 {
-            self.dead |= 1u64 << fed.0;
+        if !self.dead.contains(fed) {
+            self.dead.insert(fed);
             round.lost.push(fed);
         }
         Ok(())
@@ -399,10 +379,9 @@ impl Scheduler {
                 match advanced {
                     Some(g) => {
                         let Slot::Running { rejoin, .. } = &mut self.slots[s] else { unreachable!() };
-                        for id in ids_of(g.woken) {
-                            let bit = 1u64 << id.0;
-                            let kind = if *rejoin & bit != 0 {
-                                *rejoin &= !bit;
+                        for id in g.woken.iter() {
+                            let kind = if rejoin.contains(id) {
+                                rejoin.remove(id);
                                 GrantKind::Rejoin { cell, episode }
                             } else {
                                 GrantKind::Advance
@@ -419,7 +398,7 @@ impl Scheduler {
             if let Some((cell, episode)) = self.next_episode() {
                 for k in 0..self.n_feds {
                     let id = FedId(k as u16);
-                    if self.lost(cell, episode, id, 0, 0) {
+                    if self.lost(cell, episode, id, 0, FedSet::EMPTY) {
                         if let Err(e) = self.declare_lost(round, cell, episode, id, 0) {
                             // The episode never begins; the ends already in
                             // this round still go out (docs/FAULTS.md: the
@@ -427,7 +406,7 @@ impl Scheduler {
                             for (k, entries) in round.entries.iter_mut().enumerate() {
                                 entries.retain(|g| g.slot != s16 || !matches!(g.kind, GrantKind::Begin { .. }));
                                 if entries.is_empty() {
-                                    round.woken &= !(1u64 << k);
+                                    round.woken.remove(FedId(k as u16));
                                 }
                             }
                             self.deferred = Some(e);
@@ -443,8 +422,8 @@ impl Scheduler {
                 }
                 let lost = (0..self.n_feds)
                     .map(|k| FedId(k as u16))
-                    .filter(|id| self.lost(cell, episode, *id, 0, 0))
-                    .fold(0, |m, id| m | (1u64 << id.0));
+                    .filter(|id| self.lost(cell, episode, *id, 0, FedSet::EMPTY))
+                    .collect::<FedSet>();
                 let tk = match self.spare.pop() {
                     Some(mut tk) => {
                         tk.reset();
@@ -452,11 +431,18 @@ impl Scheduler {
                     }
                     None => TimeKeeper::new(self.n_feds),
                 };
-                self.slots[s] =
-                    Slot::Running { cell, episode, tk, granted: Instant::ZERO, rejoin: 0, lost, finished: 0 };
+                self.slots[s] = Slot::Running {
+                    cell,
+                    episode,
+                    tk,
+                    granted: Instant::ZERO,
+                    rejoin: FedSet::EMPTY,
+                    lost,
+                    finished: FedSet::EMPTY,
+                };
             }
         }
-        if round.woken == 0 && round.lost.is_empty() {
+        if round.woken.is_empty() && round.lost.is_empty() {
             return match self.deferred.take() {
                 Some(e) => Err(e),
                 None => Ok(false),
@@ -479,14 +465,14 @@ impl Scheduler {
         }
         let Slot::Running { lost, .. } = self.slots[s] else { unreachable!() };
         let team = self.cells[cell as usize].n_auvs();
-        let team_mask: FedMask = (1..=team as u16).map(|a| Role::Auv(a).id()).fold(0, |m, id| m | (1u64 << id.0));
-        if team_mask != 0 && lost & team_mask == team_mask {
+        let team_set = FedSet::of((1..=team as u16).map(|a| Role::Auv(a).id()));
+        if !team_set.is_empty() && team_set.is_subset(&lost) {
             return Err(CampaignError::TeamLost { cell, episode });
         }
         round.finished.push((cell, episode));
         self.running[cell as usize].0 -= 1;
         for k in 0..self.n_feds {
-            if lost & (1u64 << k) == 0 {
+            if !lost.contains(FedId(k as u16)) {
                 round.push(k, GrantEntry { slot: s as u16, at: granted, kind: GrantKind::End });
             }
         }
@@ -505,7 +491,7 @@ impl Scheduler {
         let mut round = Round::default();
         round.clear(self.n_feds);
         for k in 0..self.n_feds {
-            if lost & (1u64 << k) == 0 && self.dead & (1u64 << k) == 0 {
+            if !lost.contains(FedId(k as u16)) && !self.dead.contains(FedId(k as u16)) {
                 round.push(k, GrantEntry { slot: s as u16, at: granted, kind: GrantKind::Abandon });
             }
         }
@@ -577,14 +563,14 @@ impl Scheduler {
                             _ => g.at.us,
                         };
                         self.declare_lost(round, cell, episode, id, at)?;
-                        woken &= !(1u64 << id.0);
+                        woken.remove(id);
                         if let Slot::Running { tk, .. } = &mut self.slots[s] {
                             tk.forget(id);
                         }
                     }
                 }
             }
-            if woken == 0 {
+            if woken.is_empty() {
                 continue;
             }
             if let Slot::Running { granted, .. } = &mut self.slots[s] {
@@ -610,10 +596,10 @@ impl Scheduler {
         if let Some(Slot::Running { tk, granted, rejoin, finished, .. }) = self.slots.get_mut(r.slot as usize) {
             tk.report(fed, *granted, r.has_next.then_some(r.next), r.sent_to);
             if r.restart {
-                *rejoin |= 1u64 << fed.0;
+                rejoin.insert(fed);
             }
             if r.finished {
-                *finished |= 1u64 << fed.0;
+                finished.insert(fed);
             }
         }
     }
@@ -626,24 +612,24 @@ mod tests {
     #[test]
     fn grants_the_least_due_instant_to_exactly_its_federates() {
         let mut tk = TimeKeeper::new(4);
-        tk.report(FedId(0), Instant::ZERO, Some(Instant::new(10, 0)), 0);
-        tk.report(FedId(1), Instant::ZERO, Some(Instant::new(5, 0)), mask_of([FedId(2)]));
-        tk.report(FedId(3), Instant::ZERO, Some(Instant::new(5, 0)), 0);
+        tk.report(FedId(0), Instant::ZERO, Some(Instant::new(10, 0)), FedSet::EMPTY);
+        tk.report(FedId(1), Instant::ZERO, Some(Instant::new(5, 0)), FedSet::of([FedId(2)]));
+        tk.report(FedId(3), Instant::ZERO, Some(Instant::new(5, 0)), FedSet::EMPTY);
         let g = tk.next_grant().unwrap();
-        assert_eq!(g, Grant { at: Instant::new(0, 1), woken: mask_of([FedId(2)]) });
-        tk.report(FedId(2), g.at, None, 0);
+        assert_eq!(g, Grant { at: Instant::new(0, 1), woken: FedSet::of([FedId(2)]) });
+        tk.report(FedId(2), g.at, None, FedSet::EMPTY);
         let g = tk.next_grant().unwrap();
-        assert_eq!(g, Grant { at: Instant::new(5, 0), woken: mask_of([FedId(1), FedId(3)]) });
-        tk.report(FedId(1), g.at, None, 0);
-        tk.report(FedId(3), g.at, None, 0);
+        assert_eq!(g, Grant { at: Instant::new(5, 0), woken: FedSet::of([FedId(1), FedId(3)]) });
+        tk.report(FedId(1), g.at, None, FedSet::EMPTY);
+        tk.report(FedId(3), g.at, None, FedSet::EMPTY);
         assert_eq!(tk.next_grant().unwrap().at, Instant::new(10, 0));
-        tk.report(FedId(0), Instant::new(10, 0), None, 0);
+        tk.report(FedId(0), Instant::new(10, 0), None, FedSet::EMPTY);
         assert_eq!(tk.next_grant(), None);
     }
 
     /// A report with nothing further to do.
     fn done(slot: u16) -> Report {
-        Report { slot, has_next: false, next: Instant::ZERO, sent_to: 0, restart: false, finished: false }
+        Report { slot, has_next: false, next: Instant::ZERO, sent_to: FedSet::EMPTY, restart: false, finished: false }
     }
 
     #[test]
@@ -661,7 +647,7 @@ mod tests {
                     slot: e.slot,
                     has_next: true,
                     next: Instant::new(5, 0),
-                    sent_to: 0,
+                    sent_to: FedSet::EMPTY,
                     restart: false,
                     finished: false,
                 },

@@ -3,7 +3,7 @@
 //! driven the same way in process and over iceoryx2.
 
 use crate::campaign::Campaign;
-use crate::clock::{mask_of, GrantEntry, GrantKind, Report};
+use crate::clock::{FedSet, GrantEntry, GrantKind, Report};
 use crate::federate::{Federate, Outbox, TraceEvent};
 use crate::federates;
 use crate::ids::Role;
@@ -250,7 +250,7 @@ impl RoleHost {
                 self.durable.insert(entry.slot, log);
             }
         }
-        let sent_to = mask_of(inst.outbox.messages.iter().map(|m| m.to));
+        let sent_to = FedSet::of(inst.outbox.messages.iter().map(|m| m.to));
         sent.append(&mut inst.outbox.messages);
         let next = inst.fed.next_event();
         Applied::Reported(Report {

@@ -1,7 +1,7 @@
 //! Who is who: federate roles and their dense numeric ids.
 //!
 //! Ids are dense so that per-federate tables are plain vectors and the clock's
-//! wake-up set fits a bitmask; the order (ocean, planner, wifi, satellite,
+//! wake-up set is a bitset (`fedset.rs`); the order (ocean, planner, wifi, satellite,
 //! AUV 1..N) is also the tie-break order of deliveries within a microstep.
 
 use iceoryx2_bb_derive_macros::ZeroCopySend;
@@ -10,8 +10,9 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// Largest team the 64-bit wake-up masks allow.
-pub const MAX_AUVS: usize = 60;
+/// Largest team the federate sets allow: 4 fixed federates and the AUVs
+/// fill the ids `0..fedset::CAPACITY` (docs/PROTOCOL.md §1).
+pub const MAX_AUVS: usize = crate::fedset::CAPACITY - Role::FIXED.len();
 
 /// Dense federate index.
 #[repr(C)]

@@ -20,6 +20,7 @@ pub mod current;
 pub mod experiment;
 pub mod federate;
 pub mod federates;
+pub mod fedset;
 pub mod host;
 pub mod ids;
 pub mod input;

@@ -22,6 +22,7 @@
 //! a CONNECT to oneself, coordinates beyond ±`MAX_COORDINATE_KM`, and
 //! rendezvous orders that deadlock (the error names the wait-for cycle).
 
+use crate::fedset::Bits;
 use crate::params::MAX_COORDINATE_KM;
 use glam::DVec2;
 use iceoryx2_bb_derive_macros::ZeroCopySend;
@@ -30,52 +31,59 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt;
 
-/// A set of partner AUVs (bit k is AUV k), as CONNECT and CANCONNECT list them.
+/// A set of partner AUVs (AUV k is id k of the set), as CONNECT and
+/// CANCONNECT list them: a [`Bits`] set, ordered as the number whose bit k
+/// is AUV k (rendezvous pairing depends on that order).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, ZeroCopySend)]
 pub struct Partners {
-    pub bits: u64,
+    pub bits: Bits,
 }
 
 /// The largest AUV id a partner set can hold.
-pub const MAX_AUV_ID: u16 = 63;
+pub const MAX_AUV_ID: u16 = (crate::fedset::CAPACITY - 1) as u16;
 
 impl Partners {
-    pub const NONE: Partners = Partners { bits: 0 };
+    pub const NONE: Partners = Partners { bits: Bits::EMPTY };
 
     pub fn one(auv: u16) -> Partners {
-        Partners { bits: 1u64 << auv }
+        Partners { bits: Bits::one(auv) }
     }
 
     pub fn of(auvs: impl IntoIterator<Item = u16>) -> Partners {
-        Partners { bits: auvs.into_iter().fold(0, |m, a| m | (1u64 << a)) }
+        Partners { bits: Bits::of(auvs) }
     }
 
     pub fn contains(self, auv: u16) -> bool {
-        auv <= MAX_AUV_ID && self.bits & (1u64 << auv) != 0
+        self.bits.contains(auv)
     }
 
     /// Whether every AUV of `other` is in `self`.
     pub fn covers(self, other: Partners) -> bool {
-        self.bits & other.bits == other.bits
+        other.bits.is_subset(&self.bits)
     }
 
     pub fn with(self, auv: u16) -> Partners {
-        Partners { bits: self.bits | (1u64 << auv) }
+        let mut bits = self.bits;
+        bits.insert(auv);
+        Partners { bits }
+    }
+
+    /// `self` without `auv`.
+    pub fn without(self, auv: u16) -> Partners {
+        let mut bits = self.bits;
+        bits.remove(auv);
+        Partners { bits }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.bits.is_empty()
     }
 
     /// The AUV ids, lowest first (one step per member: the wifi gate walks
     /// these on every listen).
     pub fn iter(self) -> impl Iterator<Item = u16> {
-        let mut bits = self.bits;
-        std::iter::from_fn(move || {
-            if bits == 0 {
-                return None;
-            }
-            let a = bits.trailing_zeros() as u16;
-            bits &= bits - 1;
-            Some(a)
-        })
+        self.bits.iter()
     }
 
     /// `auv:2`, or `auv:2, auv:3` (for traces).
@@ -85,6 +93,24 @@ impl Partners {
 
     fn join(self, sep: &str) -> String {
         self.iter().map(|a| a.to_string()).collect::<Vec<_>>().join(sep)
+    }
+}
+
+/// The AUV ids, lowest first: `[2, 3]`.
+impl Serialize for Partners {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.iter())
+    }
+}
+
+/// From a list of AUV ids, each 1 ..= [`MAX_AUV_ID`].
+impl<'de> serde::Deserialize<'de> for Partners {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let ids = Vec::<u16>::deserialize(d)?;
+        if let Some(bad) = ids.iter().find(|a| !(1..=MAX_AUV_ID).contains(a)) {
+            return Err(serde::de::Error::custom(format!("AUV id {bad} is not 1 ..= {MAX_AUV_ID}")));
+        }
+        Ok(Partners::of(ids))
     }
 }
 
@@ -407,9 +433,11 @@ fn parse_step(body: &str, line: usize) -> Result<Step, PlanError> {
             }
             let mut partners = Partners::NONE;
             for a in &args {
-                let col = action_text.find(a).unwrap_or(0) + 1;
+                // The column only for the error: finding it for every id
+                // would make a line of a large team's CONNECT quadratic.
+                let col = || action_text.find(a).unwrap_or(0) + 1;
                 partners =
-                    partners.with(partner_id(a).ok_or_else(|| err(line, col, format!("`{a}` is not an AUV id")))?);
+                    partners.with(partner_id(a).ok_or_else(|| err(line, col(), format!("`{a}` is not an AUV id")))?);
             }
             Action::Connect(partners)
         }
@@ -484,7 +512,7 @@ fn parse_rationale(text: &str, line: usize, col: usize) -> Result<Rationale, Pla
     })
 }
 
-/// An AUV id a partner set can hold (1 ..= 63).
+/// An AUV id a partner set can hold (1 ..= `MAX_AUV_ID`).
 fn partner_id(text: &str) -> Option<u16> {
     text.parse::<u16>().ok().filter(|j| (1..=MAX_AUV_ID).contains(j))
 }

@@ -238,22 +238,29 @@ pub struct Track {
     /// The ocean's displacement on surfacing, km.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub displaced: Option<[f64; 2]>,
-    /// Partner set (bit k: AUV k) of a listen, link or failing CANCONNECT.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub partner: u64,
+    /// Partner set of a listen, link or failing CANCONNECT.
+    #[serde(default, skip_serializing_if = "Partners::is_empty")]
+    pub partner: Partners,
     /// Until when a listen or a hold lasts, µs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub until_us: Option<i64>,
 }
 
-fn is_zero(v: &u64) -> bool {
-    *v == 0
-}
-
 impl Track {
     /// A point with only the required fields.
     pub fn at(auv: u16, event: TrackEvent, activity: TrackActivity, mode: Mode, pos: glam::DVec2) -> Track {
-        Track { auv, event, activity, mode, x: pos.x, y: pos.y, to: None, displaced: None, partner: 0, until_us: None }
+        Track {
+            auv,
+            event,
+            activity,
+            mode,
+            x: pos.x,
+            y: pos.y,
+            to: None,
+            displaced: None,
+            partner: Partners::NONE,
+            until_us: None,
+        }
     }
 }
 
@@ -276,7 +283,7 @@ impl TrackPoint {
     }
 
     pub fn partners(&self) -> Partners {
-        Partners { bits: self.track.partner }
+        self.track.partner
     }
 }
 
@@ -395,7 +402,7 @@ fn parse_row(line: &str) -> Result<TrackPoint, String> {
             y: num(10)?,
             to: pair(opt(11)?, opt(12)?),
             displaced: pair(opt(13)?, opt(14)?),
-            partner: Partners::of(partner).bits,
+            partner: Partners::of(partner),
             until_us: opt(16)?.map(|s| (s * 1e6).round() as i64),
         },
     })
@@ -491,7 +498,7 @@ mod tests {
         a.track.displaced = Some([-0.001266979877, 0.0322441]);
         a.track.mode = Mode::Policy(PolicyKind::StarGoto);
         let mut b = point(2_000_001, 1, TrackEvent::Listen, TrackActivity::Listening, 1.0, 3.0);
-        b.track.partner = Partners::of([2, 3]).bits;
+        b.track.partner = Partners::of([2, 3]);
         b.track.until_us = Some(302_000_001);
         b.track.to = Some([8.0, 4.0]);
         let mut pts = vec![b, a];
@@ -570,11 +577,12 @@ mod tests {
 #[cfg(test)]
 mod size {
     /// Every traced episode's points are held until `tracks.csv` is written
-    /// (about 100 per Table I episode): keep them small.
+    /// (about 100 per Table I episode): keep them small. (128 bytes while
+    /// a partner set was one `u64`; a set for a team of 252 is 32 bytes.)
     #[test]
     fn a_track_point_stays_small() {
         let n = std::mem::size_of::<super::TrackPoint>();
         eprintln!("TrackPoint: {n} bytes");
-        assert!(n <= 128, "{n} bytes");
+        assert!(n <= 144, "{n} bytes");
     }
 }

@@ -4,7 +4,7 @@
 //! they do not depend on the number of threads.
 
 use auvsim_core::campaign::Campaign;
-use auvsim_core::clock::{ids_of, CampaignError, GrantKind, Scheduler};
+use auvsim_core::clock::{CampaignError, GrantKind, Scheduler};
 use auvsim_core::host::{Applied, Finished, Mailbox, RoleHost};
 use auvsim_core::ids::Role;
 use auvsim_core::results::EpisodeRecord;
@@ -216,7 +216,7 @@ fn run_work(
         // A round here takes about a microsecond, so reading the clock for
         // every one would cost a good part of it: every 16th is timed.
         let t0 = scheduler.clock_rounds.is_multiple_of(ROUND_SAMPLE).then(std::time::Instant::now);
-        for id in ids_of(round.woken) {
+        for id in round.woken.iter() {
             let k = id.index();
             for entry in &round.entries[k] {
                 match entry.kind {

@@ -10,7 +10,7 @@ use super::wait::{waitset, WaitMode, Waiter};
 use super::wire::{DoneHeader, GrantHeader, WireGrantEntry, WireReport, HELLO_ROUND, PROTOCOL_VERSION};
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
-use auvsim_core::clock::{FedMask, Scheduler};
+use auvsim_core::clock::{FedSet, Scheduler};
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::run_output::Traffic;
 use auvsim_core::scenario::{FaultTarget, WallFaultKind};
@@ -124,8 +124,8 @@ struct Ports<'a, 'g, 'ws, 'att> {
     /// Each done publisher bound to the process that owns it: a federate
     /// cannot report, or say hello, in another's name.
     senders: &'a std::cell::RefCell<crate::identity::Senders>,
-    /// Every federate of the team (a bit per id).
-    team: FedMask,
+    /// Every federate of the team.
+    team: FedSet,
     waiter: &'a Waiter<'g, 'ws, 'att>,
     cfg: &'a iceoryx2::config::Config,
     wait: WaitMode,
@@ -136,7 +136,7 @@ struct Ports<'a, 'g, 'ws, 'att> {
 /// A round granted and not yet collected.
 struct InFlight {
     number: u64,
-    woken: FedMask,
+    woken: FedSet,
     /// The latest instant granted (for messages).
     latest: auvsim_core::time::Instant,
     t0: std::time::Instant,
@@ -204,7 +204,7 @@ impl Ports<'_, '_, '_, '_> {
     #[allow(clippy::too_many_arguments)]
     fn collect(
         &self,
-        expect: FedMask,
+        expect: FedSet,
         round: u64,
         at: &str,
         budget: Duration,
@@ -214,10 +214,10 @@ impl Ports<'_, '_, '_, '_> {
         on_report: &mut dyn FnMut(FedId, &[WireReport]) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
         let mut pending = expect;
-        let mut handle = |h: DoneHeader, reports: &[WireReport], pending: &mut FedMask| -> anyhow::Result<()> {
+        let mut handle = |h: DoneHeader, reports: &[WireReport], pending: &mut FedSet| -> anyhow::Result<()> {
             // Checked before use: a federate written elsewhere may send anything.
             anyhow::ensure!(
-                h.from < 64 && self.team & (1u64 << h.from) != 0,
+                self.team.contains(FedId(h.from)),
                 "protocol error: a done sample names federate {} (field `from`), which is not in this team",
                 h.from
             );
@@ -228,13 +228,12 @@ impl Ports<'_, '_, '_, '_> {
                  (field `protocol` of its done header)",
                 h.protocol
             );
-            let bit = 1u64 << h.from;
             anyhow::ensure!(
-                h.round == round && *pending & bit != 0,
+                h.round == round && pending.contains(from),
                 "protocol error: {from} answered round {} while the clock waited for round {round}",
                 h.round
             );
-            *pending &= !bit;
+            pending.remove(from);
             on_report(from, reports)
         };
         // What answered this round while the clock waited for the other one.
@@ -250,7 +249,7 @@ impl Ports<'_, '_, '_, '_> {
                 }
             }
         }
-        while pending != 0 {
+        while !pending.is_empty() {
             let spare = &mut early.spare;
             let poll = || {
                 Ok(self.dones.receive().ctx("receive done")?.map(|s| {
@@ -279,7 +278,7 @@ impl Ports<'_, '_, '_, '_> {
                     early.spare.push(reports);
                 }
                 None => {
-                    let missing: Vec<String> = auvsim_core::clock::ids_of(pending).map(|f| f.to_string()).collect();
+                    let missing: Vec<String> = pending.iter().map(|f| f.to_string()).collect();
                     let dead = dead_nodes(self.cfg);
                     let phase = if round == HELLO_ROUND { "start-up".to_string() } else { format!("round {round}") };
                     anyhow::bail!(
@@ -337,7 +336,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
     let busy_wait = crate::wall::BusyWait::default();
-    let all: FedMask = roles.iter().fold(0, |m, r| m | (1u64 << r.id().0));
+    let all = FedSet::of(roles.iter().map(|r| r.id()));
     let senders = std::cell::RefCell::new(crate::identity::Senders::default());
     let ports = Ports {
         links: &links,
@@ -378,9 +377,9 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     watch.honour_stop = false;
     watch.control.send(ClockLine::Ending);
     let shutdown = GrantHeader::shutdown(clock.scheduler.clock_rounds + 1);
-    let living = all & !clock.dead;
+    let living = all.minus(clock.dead);
     let budget = if outcome.is_ok() { round_budget } else { round_budget.min(Duration::from_millis(500)) };
-    let mut ended = auvsim_core::clock::ids_of(living).try_for_each(|id| ports.grant(shutdown, &[], id));
+    let mut ended = living.iter().try_for_each(|id| ports.grant(shutdown, &[], id));
     if ended.is_ok() {
         let mut early = Early::default();
         ended =
@@ -408,7 +407,7 @@ struct Clock<'c> {
     scheduler: Scheduler,
     in_flight: usize,
     /// Federates lost for good (never granted again).
-    dead: FedMask,
+    dead: FedSet,
     traffic: Traffic,
     rounds_hist: auvsim_core::timing::LatencyHistogram,
     pacer: Option<Pacer>,
@@ -442,7 +441,7 @@ impl<'c> Clock<'c> {
             campaign,
             scheduler: Scheduler::new(n_feds, in_flight, campaign.work(), cells),
             in_flight,
-            dead: 0,
+            dead: FedSet::EMPTY,
             traffic: Traffic::default(),
             rounds_hist: Default::default(),
             pacer: args.rt_factor.map(Pacer::new),
@@ -580,13 +579,13 @@ impl<'c> Clock<'c> {
     ) -> anyhow::Result<InFlight> {
         let t0 = std::time::Instant::now();
         let t0_mono = crate::timeline::monotonic_us();
-        let mut woken: FedMask = 0;
+        let mut woken = FedSet::EMPTY;
         let mut latest = auvsim_core::time::Instant::ZERO;
         for (k, entries) in round.entries.iter().enumerate() {
             if entries.is_empty() {
                 continue;
             }
-            woken |= 1u64 << k;
+            woken.insert(FedId(k as u16));
             latest = entries.iter().map(|e| e.at).fold(latest, |a, b| a.max(b));
             self.traffic.count("grant", entries.len() as u64);
             self.wire.clear();
@@ -639,13 +638,13 @@ impl<'c> Clock<'c> {
             Ok(())
         })?;
         self.traffic.count("done", reports);
-        let args = serde_json::json!({ "woken": f.woken.count_ones(), "reports": reports, "at": at });
+        let args = serde_json::json!({ "woken": f.woken.len(), "reports": reports, "at": at });
         self.timeline.span(format!("round {number}"), "round", f.t0_mono, crate::timeline::monotonic_us(), args);
         self.rounds_hist.add(f.t0.elapsed().as_secs_f64() * 1e6);
         for fed in &round.lost {
             // Killed only now, after the round: its process has flushed
             // every episode it finished (an `End` may be in this round).
-            self.dead |= 1u64 << fed.0;
+            self.dead.insert(*fed);
             watch.control.send(ClockLine::Kill(Role::of(*fed)));
         }
         // Progress for the launcher (not a result).
@@ -705,7 +704,9 @@ impl<'c> Clock<'c> {
                 watch.control.send(ClockLine::Restart(Role::of(fed)));
                 let at = format!("{:.6} s", e.at.secs());
                 let mut early = Early::default();
-                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut early, &mut |_, _| Ok(()))?;
+                ports.collect(FedSet::one(fed), HELLO_ROUND, &at, budget, watch, false, &mut early, &mut |_, _| {
+                    Ok(())
+                })?;
             }
         }
         Ok(())

@@ -6,7 +6,8 @@
 //! exact: the co-sim moves the same values the in-process engine moves.
 
 use crate::wire::*;
-use auvsim_core::clock::{FedMask, GrantEntry, GrantKind, Report};
+use auvsim_core::clock::{FedSet, GrantEntry, GrantKind, Report};
+use auvsim_core::fedset::Bits;
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::msg::{Body, Envelope, Failing, MissionLog, Order, Pos, Uplink};
 use auvsim_core::plan::{Partners, RationaleKind};
@@ -95,17 +96,23 @@ pub fn encode_report(r: &Report) -> WireReport {
         | (r.restart as u16 * report_flags::RESTART)
         | (r.finished as u16 * report_flags::FINISHED);
     let next = if r.has_next { r.next } else { Instant::ZERO };
-    WireReport { next_us: next.us, next_micro: next.micro, slot: r.slot, flags, sent_to: r.sent_to }
+    WireReport { next_us: next.us, next_micro: next.micro, slot: r.slot, flags, sent_to: r.sent_to.bits().words() }
 }
 
 /// Decodes a report and checks it against the entry it answers (granted at
-/// `at`) and the team (`team`: a bit per federate).
-pub fn decode_report(w: &WireReport, at: Instant, team: FedMask) -> Result<Report, WireError> {
+/// `at`) and the team (`team`: its federates).
+pub fn decode_report(w: &WireReport, at: Instant, team: FedSet) -> Result<Report, WireError> {
     if w.flags & !report_flags::ALL != 0 {
         return Err(bad("flags", format!("= {:#x} has unknown bits (known: {:#x})", w.flags, report_flags::ALL)));
     }
-    if w.sent_to & !team != 0 {
-        return Err(bad("sent_to", format!("= {:#x} names federates outside the team ({team:#x})", w.sent_to)));
+    let sent_to = FedSet::from_bits(Bits::from_words(w.sent_to));
+    let outside = sent_to.minus(team);
+    if !outside.is_empty() {
+        let ids: Vec<String> = outside.iter().map(|f| f.0.to_string()).collect();
+        return Err(bad(
+            "sent_to",
+            format!("names federates outside the team (ids 0..{}): {}", team.len(), ids.join(", ")),
+        ));
     }
     let has_next = w.flags & report_flags::HAS_NEXT != 0;
     let next = if has_next { instant("next_us", w.next_us, w.next_micro)? } else { Instant::ZERO };
@@ -116,7 +123,7 @@ pub fn decode_report(w: &WireReport, at: Instant, team: FedMask) -> Result<Repor
         slot: w.slot,
         has_next,
         next,
-        sent_to: w.sent_to,
+        sent_to,
         restart: w.flags & report_flags::RESTART != 0,
         finished: w.flags & report_flags::FINISHED != 0,
     })
@@ -130,7 +137,7 @@ fn put_uplink(w: &mut WireEnvelope, u: &Uplink) {
     w.uplink_pos = pos(u.position);
     w.failing_kind = rationale_tag(u.failing.kind);
     w.failing_target = pos(u.failing.target);
-    w.failing_partner = u.failing.partner.bits;
+    w.failing_partner = u.failing.partner.bits.words();
     w.failing_rendezvous = u.failing.rendezvous;
 }
 
@@ -192,11 +199,14 @@ fn auv_id(field: &'static str, auv: u16, n_auvs: u16) -> Result<u16, WireError> 
     }
 }
 
-fn partners(field: &'static str, bits: u64, n_auvs: u16) -> Result<Partners, WireError> {
-    // Bit k is AUV k: bits 1..=n_auvs.
-    let team = if n_auvs >= 63 { u64::MAX - 1 } else { ((1u64 << n_auvs) - 1) << 1 };
-    if bits & !team != 0 {
-        return Err(bad(field, format!("= {bits:#x} names AUVs outside the team (1..={n_auvs})")));
+fn partners(field: &'static str, words: WireSet, n_auvs: u16) -> Result<Partners, WireError> {
+    // Id k is AUV k: ids 1..=n_auvs.
+    let bits = Bits::from_words(words);
+    let team = Bits::below(n_auvs as usize + 1).minus(Bits::one(0));
+    let outside = bits.minus(team);
+    if !outside.is_empty() {
+        let ids: Vec<String> = outside.iter().map(|a| a.to_string()).collect();
+        return Err(bad(field, format!("names AUVs outside the team (1..={n_auvs}): {}", ids.join(", "))));
     }
     Ok(Partners { bits })
 }
@@ -226,18 +236,18 @@ pub fn encode(m: &Envelope) -> WireEnvelope {
         }
         Body::Listen { partner, position, until_us } => {
             w.body = body_tag::LISTEN;
-            w.partner = partner.bits;
+            w.partner = partner.bits.words();
             w.pos = pos(position);
             w.time_us = until_us;
         }
         Body::Linked { partner, complete_us } => {
             w.body = body_tag::LINKED;
-            w.partner = partner.bits;
+            w.partner = partner.bits.words();
             w.time_us = complete_us;
         }
         Body::ListenExpired { partner } => {
             w.body = body_tag::LISTEN_EXPIRED;
-            w.partner = partner.bits;
+            w.partner = partner.bits.words();
         }
         Body::SatRequest { uplink } => {
             w.body = body_tag::SAT_REQUEST;
@@ -258,13 +268,13 @@ pub fn encode(m: &Envelope) -> WireEnvelope {
             match order {
                 Order::Connect { partner, limit_us } => {
                     w.order = order_tag::CONNECT;
-                    w.partner = partner.bits;
+                    w.partner = partner.bits.words();
                     w.time_us = limit_us;
                 }
                 Order::GotoConnect { target, partner, limit_us } => {
                     w.order = order_tag::GOTO_CONNECT;
                     w.pos = pos(target);
-                    w.partner = partner.bits;
+                    w.partner = partner.bits.words();
                     w.time_us = limit_us;
                 }
                 Order::ProceedAt { t_rel_us } => {
@@ -505,7 +515,7 @@ mod tests {
         w.order = 0;
         assert_eq!(decode(&w, FedId(4), 2).unwrap_err().field, "order");
         w = encode(&every_message()[2]);
-        w.partner = 1 << 9;
+        w.partner = Bits::one(9).words();
         assert_eq!(decode(&w, FedId(2), 2).unwrap_err().field, "partner");
     }
 
@@ -551,18 +561,45 @@ mod tests {
             slot: 2,
             has_next: true,
             next: Instant::new(11, 0),
-            sent_to: 0b101,
+            sent_to: FedSet::of([FedId(0), FedId(2)]),
             restart: true,
             finished: false,
         };
-        assert_eq!(decode_report(&encode_report(&r), at, 0b111), Ok(r));
+        assert_eq!(decode_report(&encode_report(&r), at, FedSet::first(3)), Ok(r));
         let mut w = encode_report(&r);
         w.next_us = 10;
         w.next_micro = 1;
-        assert_eq!(decode_report(&w, at, 0b111).unwrap_err().field, "next_us");
+        assert_eq!(decode_report(&w, at, FedSet::first(3)).unwrap_err().field, "next_us");
         w = encode_report(&r);
         w.flags |= 0x80;
-        assert_eq!(decode_report(&w, at, 0b111).unwrap_err().field, "flags");
-        assert_eq!(decode_report(&encode_report(&r), at, 0b011).unwrap_err().field, "sent_to");
+        assert_eq!(decode_report(&w, at, FedSet::first(3)).unwrap_err().field, "flags");
+        assert_eq!(decode_report(&encode_report(&r), at, FedSet::first(2)).unwrap_err().field, "sent_to");
+    }
+
+    /// A team of 250 AUVs: sets name federates and AUVs beyond the old
+    /// 64-bit masks, and still nothing outside the team.
+    #[test]
+    fn sets_of_a_team_of_250_round_trip_and_are_checked() {
+        let at = Instant::new(10, 1);
+        let team = FedSet::first(254);
+        let r = Report {
+            slot: 0,
+            has_next: false,
+            next: Instant::ZERO,
+            sent_to: FedSet::of([FedId(2), FedId(70), FedId(253)]),
+            restart: false,
+            finished: false,
+        };
+        assert_eq!(decode_report(&encode_report(&r), at, team), Ok(r));
+        let e = decode_report(&encode_report(&r), at, FedSet::first(253)).unwrap_err();
+        assert!(e.field == "sent_to" && e.why.contains("253"), "{e}");
+        let big = Partners::of([1, 64, 130, 250]);
+        let m = env(Body::Linked { partner: big, complete_us: 5 }, 2, 4);
+        assert_eq!(decode(&encode(&m), FedId(4), 250).unwrap().body, m.body);
+        let e = decode(&encode(&m), FedId(4), 249).unwrap_err();
+        assert!(e.field == "partner" && e.why.contains("250"), "{e}");
+        let mut w = encode(&m);
+        w.partner = Bits::one(0).words();
+        assert_eq!(decode(&w, FedId(4), 250).unwrap_err().field, "partner", "AUV 0 does not exist");
     }
 }

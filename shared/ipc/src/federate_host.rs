@@ -266,7 +266,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                     anyhow::bail!(
                         "{role}: protocol violation by {}: one sample holds messages in the name of {} \
                          (field `from`)",
-                        Role::of(FedId(first.from.min(63))),
+                        Role::of(FedId(first.from)),
                         FedId(w.from)
                     );
                 }
@@ -337,8 +337,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         // One sample per receiver, with everything sent to it this round.
         // Receivers in id order, each sample in the order sent (no sort: an
         // envelope is large, and moving it costs more than a second look).
-        let receivers = auvsim_core::clock::mask_of(sent.iter().map(|m| m.to));
-        for to in auvsim_core::clock::ids_of(receivers) {
+        let receivers = auvsim_core::clock::FedSet::of(sent.iter().map(|m| m.to));
+        for to in receivers.iter() {
             let publisher = match outs.entry(to) {
                 std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
                 std::collections::btree_map::Entry::Vacant(v) => v.insert(slice_publisher(&sizing.inbox(&node, to)?)?),

@@ -52,7 +52,11 @@ impl Senders {
         if bound.0 == from {
             return Ok(());
         }
-        let claimed = if from < 64 { Role::of(FedId(from)).to_string() } else { format!("federate {from}") };
+        let claimed = if (from as usize) < auvsim_core::fedset::CAPACITY {
+            Role::of(FedId(from)).to_string()
+        } else {
+            format!("federate {from}")
+        };
         let pid = process.pid.map(|p| format!(" (pid {p})")).unwrap_or_default();
         Err(format!(
             "protocol violation by {}: the {} process{pid} sent a sample in the name of {claimed} (field `from`)",

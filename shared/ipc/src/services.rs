@@ -31,10 +31,23 @@ pub type Srv = ipc::Service;
 pub fn config(prefix: &str) -> anyhow::Result<Config> {
     let mut cfg = Config::default();
     cfg.global.prefix = FileName::new(prefix.as_bytes()).ctx("iceoryx2 prefix")?;
+    // How long an open waits for a service another process is still
+    // creating (iceoryx2's default, 1 s, is too short when a team of 250
+    // starts at once on two cores: `HangsInCreation`). Start-up as a whole
+    // is bounded by the clock's start-up budget.
+    cfg.global.creation_timeout = CREATION_TIMEOUT;
+    // A subscriber keeps the samples of a publisher that has gone (a
+    // federate that answered the shutdown and exited) in this many expired
+    // connections; iceoryx2's default, 128, drops the last answers of a
+    // team of more than 128 federates that all exit at once.
+    cfg.defaults.publish_subscribe.subscriber_expired_connection_buffer = 2 * auvsim_core::fedset::CAPACITY;
     let root = crate::ownership::ensure_root_folder()?;
     cfg.global.set_root_path(&iceoryx2::prelude::Path::new(root.as_os_str().as_encoded_bytes()).ctx("iceoryx2 root")?);
     Ok(cfg)
 }
+
+/// See [`config`]: the clock's start-up budget (20 s).
+const CREATION_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(20);
 
 /// A node with iceoryx2's own signal handling off (the launcher owns signals).
 pub fn node(cfg: &Config, name: &str) -> anyhow::Result<Node<Srv>> {

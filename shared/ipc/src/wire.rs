@@ -120,9 +120,17 @@ pub struct WireReport {
     pub slot: u16,
     /// [`report_flags`].
     pub flags: u16,
-    /// Bit k: it sent messages to federate k in this entry.
-    pub sent_to: u64,
+    /// The federates it sent messages to in this entry: a [`WireSet`].
+    pub sent_to: WireSet,
 }
+
+/// A set of ids (federates, or AUVs by team number) on the wire: bit k of
+/// word k / 64 is id k, words least significant first; room for the ids
+/// `0..256` (`auvsim_core::fedset::CAPACITY`), so a team of up to 252 AUVs
+/// (docs/PROTOCOL.md §1). A bitset rather than an id list: it is the same
+/// size for every team, and the receiver checks it against the team with
+/// one mask per word.
+pub type WireSet = [u64; auvsim_core::fedset::WORDS];
 
 /// A 2-D position, km.
 #[repr(C)]
@@ -220,8 +228,8 @@ pub struct WireEnvelope {
     pub flags: u32,
     /// The one time a message carries (see the tags), µs.
     pub time_us: i64,
-    /// A partner set: bit k is AUV k.
-    pub partner: u64,
+    /// A partner set: AUV k is id k of the [`WireSet`].
+    pub partner: WireSet,
     /// The one position a message carries (see the tags), km.
     pub pos: WirePos,
     // SURFACING: the dive that ends: from `dive_from`, planned to end at
@@ -235,7 +243,7 @@ pub struct WireEnvelope {
     pub failing_kind: u32,
     pub uplink_pos: WirePos,
     pub failing_target: WirePos,
-    pub failing_partner: u64,
+    pub failing_partner: WireSet,
     /// Rendezvous id of a failing CANCONNECT (u32::MAX otherwise).
     pub failing_rendezvous: u32,
     // CRASHED and RESUME: the mission log.
@@ -300,7 +308,7 @@ pub fn layout() -> Vec<TypeLayout> {
             cell: "u32",
             episode: "u32"
         }),
-        layout!(WireReport { next_us: "i64", next_micro: "u32", slot: "u16", flags: "u16", sent_to: "u64" }),
+        layout!(WireReport { next_us: "i64", next_micro: "u32", slot: "u16", flags: "u16", sent_to: "[u64; 4]" }),
         layout!(WirePos { x: "f64", y: "f64" }),
         layout!(WireEnvelope {
             sent_us: "i64",
@@ -316,7 +324,7 @@ pub fn layout() -> Vec<TypeLayout> {
             count: "u32",
             flags: "u32",
             time_us: "i64",
-            partner: "u64",
+            partner: "[u64; 4]",
             pos: "auvsim::Pos",
             dive_from: "auvsim::Pos",
             dive_us: "i64",
@@ -325,7 +333,7 @@ pub fn layout() -> Vec<TypeLayout> {
             failing_kind: "u32",
             uplink_pos: "auvsim::Pos",
             failing_target: "auvsim::Pos",
-            failing_partner: "u64",
+            failing_partner: "[u64; 4]",
             failing_rendezvous: "u32",
             log_step: "u32",
             log_pos: "auvsim::Pos",

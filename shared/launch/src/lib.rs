@@ -3,6 +3,7 @@
 
 pub mod experiment;
 pub mod explore;
+pub mod limits;
 pub mod live;
 pub mod mission;
 pub mod output;
@@ -307,6 +308,9 @@ pub fn execute(
     check_exec(exec)?;
     check_size(campaign)?;
     check_live(campaign, exec)?;
+    if exec.transport == Transport::Iceoryx2 {
+        limits::ensure_open_files(campaign.max_auvs()).map_err(bad_input)?;
+    }
     let external = external_federates(campaign, exec)?;
     write_atomic(&dir.join("campaign.json"), &campaign.to_json())
         .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
@@ -442,6 +446,9 @@ pub fn check_campaign(campaign: &Campaign, exec: &ExecArgs) -> Result<BTreeMap<S
     check_exec(exec)?;
     check_size(campaign)?;
     check_live(campaign, exec)?;
+    if exec.transport == Transport::Iceoryx2 {
+        limits::ensure_open_files(campaign.max_auvs()).map_err(bad_input)?;
+    }
     external_federates(campaign, exec)
 }
 

@@ -270,7 +270,7 @@ impl Auv {
                     format!("listening for {} until {:.6} s", partner.names(), until_us as f64 / 1e6)
                 });
                 self.mark(out, TrackEvent::Listen, TrackActivity::Listening, |t| {
-                    t.partner = partner.bits;
+                    t.partner = partner;
                     t.until_us = Some(until_us);
                 });
                 self.request(Role::Wifi, Body::Listen { partner, position: self.pos.into(), until_us }, out);
@@ -516,7 +516,7 @@ impl Auv {
         out.trace("policy", || format!("running {}", kind.name()));
         self.mark(out, TrackEvent::Policy, TrackActivity::Surfaced, |t| {
             t.to = Some([input.target.x, input.target.y]);
-            t.partner = input.partner.bits;
+            t.partner = input.partner;
         });
     }
 
@@ -602,7 +602,7 @@ impl Auv {
     fn mark_failure(&self, f: &RationaleFailure, out: &mut Outbox) {
         self.mark(out, TrackEvent::RationaleFailed, TrackActivity::Surfaced, |t| {
             t.to = Some([f.target.x, f.target.y]);
-            t.partner = f.partner.bits;
+            t.partner = f.partner;
         });
     }
 
@@ -753,7 +753,7 @@ impl Auv {
                 self.link = partner;
                 self.activity = Activity::Linked { partner };
                 self.timer = Some(out.now.schedule(complete_us));
-                self.mark(out, TrackEvent::Linked, TrackActivity::Linked, |t| t.partner = partner.bits);
+                self.mark(out, TrackEvent::Linked, TrackActivity::Linked, |t| t.partner = partner);
                 return;
             }
             (Body::ListenExpired { .. }, Activity::Listening) => {
@@ -810,7 +810,7 @@ impl Auv {
             }
             Activity::Linked { partner } => {
                 out.trace("connected", || format!("CONNECT with {} complete", partner.names()));
-                self.mark(out, TrackEvent::Connected, TrackActivity::Surfaced, |t| t.partner = partner.bits);
+                self.mark(out, TrackEvent::Connected, TrackActivity::Surfaced, |t| t.partner = partner);
                 Outcome::Linked(partner)
             }
             Activity::Holding => {

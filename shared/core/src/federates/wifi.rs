@@ -111,8 +111,8 @@ impl WifiGate {
     /// for exactly this group, and every pair of them is closer than R.
     fn group_ready(&self, me: u16, now: Micros) -> Option<Partners> {
         let group = self.listeners.get(me)?.partner.with(me);
-        // A team has at most 64 vehicles (`Partners` is a bit set): no allocation.
-        let mut positions = [DVec2::ZERO; 64];
+        // A group has at most `CAPACITY` vehicles (`Partners` is a bit set): no allocation.
+        let mut positions = [DVec2::ZERO; crate::fedset::CAPACITY];
         let mut n = 0;
         for a in group.iter() {
             positions[n] = self.listens_for(a, group, now)?;
@@ -128,7 +128,7 @@ impl WifiGate {
     /// its pair links (one draw per pair, lowest pair first). Every member's
     /// CONNECT then completes c_w from now, `me` first.
     fn link(&mut self, me: u16, group: Partners, out: &mut Outbox) -> bool {
-        let mut ids = [0u16; 64];
+        let mut ids = [0u16; crate::fedset::CAPACITY];
         let mut n = 0;
         for a in group.iter() {
             ids[n] = a;
@@ -153,7 +153,7 @@ impl WifiGate {
         let pairs = members.len() * (members.len() - 1) / 2;
         self.stats.links += pairs as u32;
         let complete_us = later(out.now.us, self.scenario.params.cw_us());
-        let others = Partners { bits: group.bits & !Partners::one(me).bits };
+        let others = group.without(me);
         out.trace("link", || format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()));
         let order = std::iter::once(me).chain(members.iter().copied().filter(|a| *a != me));
         for a in order {

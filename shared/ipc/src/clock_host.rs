@@ -359,6 +359,15 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     ports.collect(all, HELLO_ROUND, "0 s", startup_budget, &mut watch, false, &mut Early::default(), &mut |_, _| {
         Ok(())
     })?;
+    // Connect to every federate's grant subscriber now, saying ALIVE
+    // between: made by the first grant instead, the connections of a team
+    // of 250 took longer than a round's budget without a word.
+    for link in &links {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        link.publisher.update_connections().map_err(|e| anyhow::anyhow!("grant publisher: {e:?}"))?;
+        link.notifier.update_connections().map_err(|e| anyhow::anyhow!("grant notifier: {e:?}"))?;
+        watch.idle()?;
+    }
 
     let mut clock = Clock::new(&campaign, roles.len(), args);
     let outcome = clock.run(&ports, &mut watch, round_budget, startup_budget);

@@ -321,6 +321,19 @@ pub fn may_send(from: Role, to: Role, body: &Body) -> bool {
     }
 }
 
+/// Every federate `from` may send some message to ([`may_send`]), in a
+/// team of `n_auvs`.
+pub fn receivers(from: Role, n_auvs: u16) -> Vec<Role> {
+    use Role::*;
+    let auvs = (1..=n_auvs).map(Auv);
+    match from {
+        Auv(_) => vec![Ocean, Planner, Wifi, Satellite],
+        Ocean | Wifi => auvs.collect(),
+        Satellite => std::iter::once(Planner).chain(auvs).collect(),
+        Planner => vec![Satellite],
+    }
+}
+
 /// Who may send a kind of message, for the refusal.
 fn senders(body: &Body) -> &'static str {
     match body {
@@ -601,5 +614,16 @@ mod tests {
         let mut w = encode(&m);
         w.partner = Bits::one(0).words();
         assert_eq!(decode(&w, FedId(4), 250).unwrap_err().field, "partner", "AUV 0 does not exist");
+    }
+
+    /// [`receivers`] lists exactly the receivers [`may_send`] allows some message to.
+    #[test]
+    fn receivers_are_who_may_be_sent_to() {
+        let bodies: Vec<Body> = every_message().into_iter().map(|m| m.body).collect();
+        for from in Role::all(3) {
+            let allowed: Vec<Role> =
+                Role::all(3).into_iter().filter(|to| bodies.iter().any(|b| may_send(from, *to, b))).collect();
+            assert_eq!(receivers(from, 3), allowed, "{from}");
+        }
     }
 }

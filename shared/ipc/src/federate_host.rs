@@ -171,8 +171,13 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
 
-    // Publishers to other inboxes, made on first use.
+    // Publishers to every inbox this role may send to, made before the
+    // hello: opening one takes milliseconds, and a gate of a team of 250
+    // opening its 250 in its first round took longer than a round's budget.
     let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
+    for to in codec::receivers(role, n_auvs) {
+        outs.insert(to.id(), slice_publisher(&sizing.inbox(&node, to.id())?)?);
+    }
     let mut host = RoleHost::with_factory(role, campaign.clone(), factory);
     let durable = crate::parts::durable_path(&args.run_dir, role);
     if args.incarnation > 0 {

@@ -99,7 +99,7 @@ fn a_python_federate_sending_an_unknown_tag_is_named_with_the_field() {
 
 #[test]
 fn a_python_federate_speaking_another_protocol_version_is_named_with_both_versions() {
-    misbehaves("version", &["ocean speaks auvsim protocol 99", "this clock speaks protocol 1"]);
+    misbehaves("version", &["ocean speaks auvsim protocol 99", "this clock speaks protocol 2"]);
 }
 
 #[test]

@@ -327,7 +327,7 @@ class Host:
         nxt = inst.fed.next_event()
         # The instant `at` alone, whatever the entry's bound: a chain is
         # allowed, never required (docs/PROTOCOL.md §3).
-        report = wire.WireReport(slot=slot, flags=0, sent_to=0, at_us=at[0], at_micro=at[1])
+        report = wire.WireReport(slot=slot, flags=0, at_us=at[0], at_micro=at[1])
         if nxt is not None:
             if tuple(nxt) <= at:
                 raise ProtocolError(f"the federate asked for its next event at {tuple(nxt)}, not after {at}")
@@ -336,7 +336,7 @@ class Host:
         if inst.fed.finished():
             report.flags |= wire.FINISHED
         for m in inst.outbox.messages:
-            report.sent_to |= 1 << m.to
+            wire.set_add(report.sent_to, m.to)
         sent.extend(inst.outbox.messages)
         inst.outbox.messages = []
         return report

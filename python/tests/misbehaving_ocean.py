@@ -7,10 +7,13 @@ MODE, each at the first surfacing unless said otherwise:
 - `hang`: it stops answering (sleeps for an hour);
 - `nan`: its reply carries a position of NaN;
 - `tag`: its reply carries an unknown message tag;
-- `version`: it speaks protocol 99 from its hello on.
+- `version`: it speaks protocol 99 from its hello on;
+- `v1`: it is a federate of protocol 1: its hello goes to protocol 1's done
+  service with protocol 1's report layout (24 bytes, `sent_to` a 64-bit mask).
 """
 
 import argparse
+import ctypes
 import os
 import signal
 import sys
@@ -19,7 +22,7 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "examples", "python"))
 
 from auvsim_fed import wire  # noqa: E402
-from auvsim_fed.host import main  # noqa: E402
+from auvsim_fed import host  # noqa: E402
 from ocean import ScriptedOcean  # noqa: E402
 
 
@@ -44,8 +47,16 @@ class Misbehaving(ScriptedOcean):
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
-    parser.add_argument("--mode", required=True, choices=["die", "hang", "nan", "tag", "version"])
+    parser.add_argument("--mode", required=True, choices=["die", "hang", "nan", "tag", "version", "v1"])
     mode = parser.parse_known_args()[0].mode
     if mode == "version":
         wire.PROTOCOL_VERSION = 99
-    main(lambda role, cell: Misbehaving(cell.scenario, mode), parser)
+    if mode == "v1":
+        class V1Report(wire._Named):
+            _type_name = "auvsim::Report"
+            _fields_ = [("next_us", ctypes.c_int64), ("next_micro", ctypes.c_uint32), ("slot", ctypes.c_uint16),
+                        ("flags", ctypes.c_uint16), ("sent_to", ctypes.c_uint64)]
+        wire.PROTOCOL_VERSION = 1
+        wire.WireReport = V1Report
+        host.V = "auvsim"
+    host.main(lambda role, cell: Misbehaving(cell.scenario, mode), parser)

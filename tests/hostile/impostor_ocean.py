@@ -9,7 +9,11 @@ MODE, each at the first surfacing it answers unless said otherwise:
 - `hello-planner`: before its own hello, says hello in the planner's name;
 - `done-planner`: after its report, sends a done sample in the planner's name;
 - `sent-to`: its first report (the first episodes' BEGIN) names a federate outside
-  the team in `sent_to`.
+  the team in `sent_to`;
+- `handover-silent`: after its first SURFACED reply, hands auv:1 a slot one second
+  later without a message for it (docs/PROTOCOL.md §3: a hand-over must carry one);
+- `handover-begin`: the same, but the hand-over holds a BEGIN entry (only ADVANCE
+  may be handed over).
 """
 
 import argparse
@@ -24,7 +28,8 @@ from ocean import ScriptedOcean  # noqa: E402
 
 PLANNER = 1
 WIFI = 2
-MODES = ["linked", "linked-as-wifi", "flood", "hello-planner", "done-planner", "sent-to"]
+MODES = ["linked", "linked-as-wifi", "flood", "hello-planner", "done-planner", "sent-to", "handover-silent",
+         "handover-begin"]
 
 
 class Impostor(ScriptedOcean):
@@ -42,7 +47,7 @@ class Impostor(ScriptedOcean):
         if self.mode == "flood":
             out.messages.extend([reply] * 999_999)
             return
-        partner = 1 << (2 if reply.to == wire.auv_id(1) else 1)
+        partner = [2 if reply.to == wire.auv_id(1) else 1]
         out.send(reply.to, wire.LINKED, partner=partner, time_us=out.now[0] + 5_000_000_000)
         if self.mode == "linked-as-wifi":
             for m in out.messages:
@@ -53,21 +58,35 @@ class ImpostorHost(host.Host):
     mode = ""
     answered = False
 
-    def _report(self, round_, reports):
+    def _report(self, round_, reports, grantor=wire.CLOCK):
         first_surfacing = round_ != wire.HELLO_ROUND and reports and not self.answered
         if round_ == wire.HELLO_ROUND and self.mode == "hello-planner" and not self.answered:
             self._as(PLANNER, round_, [])
         if self.mode == "sent-to" and round_ != wire.HELLO_ROUND and reports:
-            reports[0].sent_to |= 1 << 40
-        if first_surfacing and any(r.sent_to for r in reports):
+            wire.set_add(reports[0].sent_to, 40)
+        if first_surfacing and any(any(r.sent_to) for r in reports):
             self.answered = True
-        super()._report(round_, reports)
+        super()._report(round_, reports, grantor)
         if first_surfacing and self.answered and self.mode == "done-planner":
             self._as(PLANNER, round_, [])
+        if first_surfacing and self.answered and self.mode.startswith("handover-"):
+            self._forge_handover(round_, reports[0])
+
+    def _forge_handover(self, round_, report):
+        """A hand-over to auv:1 of the report's slot, a second after its instant."""
+        service = self._pubsub(f"{host.V}/grant/auv-1", wire.WireGrantEntry, wire.GrantHeader, self.n_feds)
+        publisher = self._publisher(service)
+        kind = wire.BEGIN if self.mode == "handover-begin" else wire.ADVANCE
+        entry = wire.WireGrantEntry(at_us=report.at_us + 1_000_000, at_micro=0, slot=report.slot, kind=kind,
+                                    until_us=report.at_us + 2_000_000, until_micro=0)
+        header = wire.GrantHeader(round=round_, protocol=wire.PROTOCOL_VERSION)
+        setattr(header, "from", wire.OCEAN)
+        self._send(publisher, header, [entry], wire.WireGrantEntry)
+        self._event(f"{host.V}/grant/auv-1", self.n_feds).notifier_builder().create().notify()
 
     def _as(self, fed, round_, reports):
         """A done sample on this process's own publisher, in another federate's name."""
-        h = wire.DoneHeader(round=round_, pad0=0, protocol=wire.PROTOCOL_VERSION)
+        h = wire.DoneHeader(round=round_, grantor=wire.CLOCK, protocol=wire.PROTOCOL_VERSION)
         setattr(h, "from", fed)
         self._send(self.done, h, reports, wire.WireReport)
         self.done_notifier.notify()

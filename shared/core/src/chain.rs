@@ -22,7 +22,7 @@
 //! granted next, with the same messages, so the results are the same bytes.
 //! Pure functions: both transports use them through [`crate::host::RoleHost`].
 
-use crate::clock::FedMask;
+use crate::fedset::FedSet;
 use crate::time::Instant;
 
 /// Whether a federate that sent nothing at its last instant may go on to its
@@ -39,12 +39,12 @@ pub fn may_continue(next: Instant, until: Instant) -> bool {
 /// receivers get if it may hand the slot over to them (they handle
 /// `at.next_micro()` in this round), or `None` if the clock must decide.
 #[inline]
-pub fn handoff_bound(at: Instant, until: Instant, next: Option<Instant>, receivers: FedMask) -> Option<Instant> {
+pub fn handoff_bound(at: Instant, until: Instant, next: Option<Instant>, receivers: FedSet) -> Option<Instant> {
     let due = at.next_micro();
-    if receivers == 0 || due.micro == u32::MAX {
+    if receivers.is_empty() || due.micro == u32::MAX {
         return None;
     }
-    if receivers.count_ones() == 1 {
+    if receivers.len() == 1 {
         // The receiver becomes the lone federate: nothing else may be due
         // before its bound, the sender's own next timer included.
         let bound = next.map_or(until, |t| until.min(t));
@@ -59,6 +59,7 @@ pub fn handoff_bound(at: Instant, until: Instant, next: Option<Instant>, receive
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ids::FedId;
 
     fn i(us: i64, micro: u32) -> Instant {
         Instant::new(us, micro)
@@ -74,7 +75,7 @@ mod tests {
 
     #[test]
     fn one_receiver_gets_the_bound_lowered_to_the_senders_timer() {
-        let one = 1 << 4;
+        let one = FedSet::of([FedId(4)]);
         assert_eq!(handoff_bound(i(5, 0), i(9, 0), None, one), Some(i(9, 0)));
         assert_eq!(handoff_bound(i(5, 0), i(9, 0), Some(i(7, 0)), one), Some(i(7, 0)));
         // The sender's timer at the receiver's instant: both act there.
@@ -85,10 +86,10 @@ mod tests {
 
     #[test]
     fn several_receivers_get_their_instant_only() {
-        let two = (1 << 4) | (1 << 5);
+        let two = FedSet::of([FedId(4), FedId(5)]);
         assert_eq!(handoff_bound(i(5, 0), i(9, 0), Some(i(5, 1)), two), Some(i(5, 2)));
         assert_eq!(handoff_bound(i(5, 0), i(5, 1), None, two), None);
-        assert_eq!(handoff_bound(i(5, 0), i(9, 0), None, 0), None, "nothing sent: nothing to hand over");
+        assert_eq!(handoff_bound(i(5, 0), i(9, 0), None, FedSet::EMPTY), None, "nothing sent: nothing to hand over");
         assert_eq!(handoff_bound(i(5, u32::MAX - 1), Instant::NEVER, None, two), None);
     }
 }

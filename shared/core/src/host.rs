@@ -3,7 +3,7 @@
 //! driven the same way in process and over iceoryx2.
 
 use crate::campaign::Campaign;
-use crate::clock::{mask_of, GrantEntry, GrantKind, Report};
+use crate::clock::{FedSet, GrantEntry, GrantKind, Report};
 use crate::federate::{Federate, Outbox, TraceEvent};
 use crate::federates;
 use crate::ids::{FedId, Role};
@@ -257,7 +257,7 @@ impl RoleHost {
                 self.durable.insert(entry.slot, log);
             }
         }
-        let sent_to = mask_of(inst.outbox.messages.iter().map(|m| m.to));
+        let sent_to = FedSet::of(inst.outbox.messages.iter().map(|m| m.to));
         sent.append(&mut inst.outbox.messages);
         let next = inst.fed.next_event();
         let at = inst.outbox.now.max(entry.at);
@@ -295,7 +295,7 @@ fn drop_unreachable(scenario: &Scenario, outbox: &mut Outbox) {
 /// instant after the report's, in the same round.
 pub fn handoffs(r: &Report) -> impl Iterator<Item = (FedId, GrantEntry)> + '_ {
     let entry = GrantEntry { slot: r.slot, at: r.at.next_micro(), kind: GrantKind::Advance, until: r.handoff_until };
-    crate::clock::ids_of(if r.handed_off { r.sent_to } else { 0 }).map(move |to| (to, entry))
+    (if r.handed_off { r.sent_to } else { crate::fedset::FedSet::EMPTY }).iter().map(move |to| (to, entry))
 }
 
 /// Messages a federate has received but not yet handled, by slot.

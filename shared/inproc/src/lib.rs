@@ -4,7 +4,7 @@
 //! they do not depend on the number of threads.
 
 use auvsim_core::campaign::Campaign;
-use auvsim_core::clock::{ids_of, CampaignError, GrantKind, Scheduler};
+use auvsim_core::clock::{CampaignError, GrantKind, Scheduler};
 use auvsim_core::host::{Applied, Finished, Mailbox, RoleHost};
 use auvsim_core::ids::Role;
 use auvsim_core::results::EpisodeRecord;
@@ -51,8 +51,8 @@ pub fn run_campaign(
     let mut failure = None;
     while chunks.peek().is_some() && !stop.load(std::sync::atomic::Ordering::SeqCst) {
         let batch: Vec<(u32, std::ops::Range<u32>)> = chunks.by_ref().take(wave).collect();
-        let parts: Vec<Chunk> =
-            pool.install(|| batch.into_par_iter().map(|c| run_work(campaign, vec![c], chains, stop, on_episode)).collect());
+        let parts: Vec<Chunk> = pool
+            .install(|| batch.into_par_iter().map(|c| run_work(campaign, vec![c], chains, stop, on_episode)).collect());
         for p in parts {
             out.episodes.extend(p.episodes);
             out.trace.extend(p.trace);
@@ -225,8 +225,7 @@ fn run_work(
         // The round's entries, then the entries handed over within the
         // round (`chain.rs`), until none is left.
         chained.clear();
-        let granted =
-            ids_of(round.woken).flat_map(|id| round.entries[id.index()].iter().map(move |e| (id.index(), *e)));
+        let granted = round.woken.iter().flat_map(|id| round.entries[id.index()].iter().map(move |e| (id.index(), *e)));
         let mut next_granted = granted.into_iter();
         loop {
             let (k, entry) = match next_granted.next() {

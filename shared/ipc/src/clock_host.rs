@@ -10,7 +10,7 @@ use super::wait::{waitset, WaitMode, Waiter};
 use super::wire::{DoneHeader, GrantHeader, WireGrantEntry, WireReport, CLOCK, HELLO_ROUND, PROTOCOL_VERSION};
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
-use auvsim_core::clock::{FedMask, Scheduler};
+use auvsim_core::clock::{FedSet, Scheduler};
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::run_output::Traffic;
 use auvsim_core::scenario::{FaultTarget, WallFaultKind};
@@ -129,8 +129,8 @@ struct Ports<'a, 'g, 'ws, 'att> {
     /// Each done publisher bound to the process that owns it: a federate
     /// cannot report, or say hello, in another's name.
     senders: &'a std::cell::RefCell<crate::identity::Senders>,
-    /// Every federate of the team (a bit per id).
-    team: FedMask,
+    /// Every federate of the team.
+    team: FedSet,
     waiter: &'a Waiter<'g, 'ws, 'att>,
     cfg: &'a iceoryx2::config::Config,
     wait: WaitMode,
@@ -144,7 +144,7 @@ struct Ports<'a, 'g, 'ws, 'att> {
 /// grants, and per federate the hand-overs announced to it (a count,
 /// since a hand-over's answer may come before the report announcing it).
 struct Pending {
-    grants: FedMask,
+    grants: FedSet,
     handoffs: Vec<i64>,
     /// How many entries of `handoffs` are not zero.
     open: usize,
@@ -166,12 +166,12 @@ impl Pending {
     }
 
     fn is_empty(&self) -> bool {
-        self.grants == 0 && self.open == 0
+        self.grants.is_empty() && self.open == 0
     }
 
     /// Who the clock still waits for, for the timeout's message.
     fn missing(&self) -> Vec<String> {
-        let mut missing: Vec<String> = auvsim_core::clock::ids_of(self.grants).map(|f| f.to_string()).collect();
+        let mut missing: Vec<String> = self.grants.iter().map(|f| f.to_string()).collect();
         for (k, n) in self.handoffs.iter().enumerate() {
             if *n > 0 {
                 missing.push(format!("{} ({n} hand-over(s) announced to it)", FedId(k as u16)));
@@ -184,7 +184,7 @@ impl Pending {
 /// A round granted and not yet collected.
 struct InFlight {
     number: u64,
-    woken: FedMask,
+    woken: FedSet,
     /// The latest instant granted (for messages).
     latest: auvsim_core::time::Instant,
     t0: std::time::Instant,
@@ -257,20 +257,20 @@ impl Ports<'_, '_, '_, '_> {
     #[allow(clippy::too_many_arguments)]
     fn collect(
         &self,
-        expect: FedMask,
+        expect: FedSet,
         round: u64,
         at: &str,
         budget: Duration,
         watch: &mut Watch,
         stale_ok: bool,
         early: &mut Early,
-        on_report: &mut dyn FnMut(FedId, u16, &[WireReport]) -> anyhow::Result<FedMask>,
+        on_report: &mut dyn FnMut(FedId, u16, &[WireReport]) -> anyhow::Result<FedSet>,
     ) -> anyhow::Result<()> {
         let mut pending = Pending { grants: expect, handoffs: Vec::new(), open: 0 };
         let mut handle = |h: DoneHeader, reports: &[WireReport], pending: &mut Pending| -> anyhow::Result<()> {
             // Checked before use: a federate written elsewhere may send anything.
             anyhow::ensure!(
-                h.from < 64 && self.team & (1u64 << h.from) != 0,
+                self.team.contains(FedId(h.from)),
                 "protocol error: a done sample names federate {} (field `from`), which is not in this team",
                 h.from
             );
@@ -287,15 +287,14 @@ impl Ports<'_, '_, '_, '_> {
                 h.round
             );
             if h.grantor == CLOCK || round == HELLO_ROUND {
-                let bit = 1u64 << h.from;
                 anyhow::ensure!(
-                    pending.grants & bit != 0,
+                    pending.grants.contains(from),
                     "protocol error: {from} answered round {round} twice (or was not granted in it)"
                 );
-                pending.grants &= !bit;
+                pending.grants.remove(from);
             } else {
                 anyhow::ensure!(
-                    h.grantor < 64 && self.team & (1u64 << h.grantor) != 0 && h.grantor != h.from,
+                    self.team.contains(FedId(h.grantor)) && h.grantor != h.from,
                     "protocol error: {from} answers a hand-over by federate {} (field `grantor`), which is not \
                      another federate of this team",
                     h.grantor
@@ -303,7 +302,7 @@ impl Ports<'_, '_, '_, '_> {
                 pending.add(from, -1);
             }
             let handed = on_report(from, h.grantor, reports)?;
-            for to in auvsim_core::clock::ids_of(handed) {
+            for to in handed.iter() {
                 pending.add(to, 1);
             }
             Ok(())
@@ -419,7 +418,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     let guard = ws.attach_notification(&done_listener).ctx("attach done listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &done_listener };
     let busy_wait = crate::wall::BusyWait::default();
-    let all: FedMask = roles.iter().fold(0, |m, r| m | (1u64 << r.id().0));
+    let all = FedSet::of(roles.iter().map(|r| r.id()));
     let senders = std::cell::RefCell::new(crate::identity::Senders::default());
     let ports = Ports {
         links: &links,
@@ -448,8 +447,17 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
         &mut watch,
         false,
         &mut Early::default(),
-        &mut |_, _, _| Ok(0),
+        &mut |_, _, _| Ok(FedSet::EMPTY),
     )?;
+    // Connect to every federate's grant subscriber now, saying ALIVE
+    // between: made by the first grant instead, the connections of a team
+    // of 250 took longer than a round's budget without a word.
+    for link in &links {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        link.publisher.update_connections().map_err(|e| anyhow::anyhow!("grant publisher: {e:?}"))?;
+        link.notifier.update_connections().map_err(|e| anyhow::anyhow!("grant notifier: {e:?}"))?;
+        watch.idle()?;
+    }
 
     let mut clock = Clock::new(&campaign, roles.len(), args);
     let outcome = clock.run(&ports, &mut watch, round_budget, startup_budget);
@@ -468,14 +476,15 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     watch.honour_stop = false;
     watch.control.send(ClockLine::Ending);
     let shutdown = GrantHeader::shutdown(clock.scheduler.clock_rounds + 1);
-    let living = all & !clock.dead;
+    let living = all.minus(clock.dead);
     let budget = if outcome.is_ok() { round_budget } else { round_budget.min(Duration::from_millis(500)) };
-    let mut ended = auvsim_core::clock::ids_of(living).try_for_each(|id| ports.grant(shutdown, &[], id));
+    let mut ended = living.iter().try_for_each(|id| ports.grant(shutdown, &[], id));
     if ended.is_ok() {
         let mut early = Early::default();
         ended =
-            ports
-                .collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut early, &mut |_, _, _| Ok(0));
+            ports.collect(living, shutdown.round, "the end", budget, &mut watch, true, &mut early, &mut |_, _, _| {
+                Ok(FedSet::EMPTY)
+            });
     }
     clock.traffic.instants_granted = clock.scheduler.instants_granted;
     clock.traffic.clock_rounds = clock.scheduler.clock_rounds;
@@ -499,7 +508,7 @@ struct Clock<'c> {
     scheduler: Scheduler,
     in_flight: usize,
     /// Federates lost for good (never granted again).
-    dead: FedMask,
+    dead: FedSet,
     traffic: Traffic,
     rounds_hist: auvsim_core::timing::LatencyHistogram,
     pacer: Option<Pacer>,
@@ -536,7 +545,7 @@ impl<'c> Clock<'c> {
                 true => Scheduler::new(n_feds, in_flight, campaign.work(), cells).without_chains(),
             },
             in_flight,
-            dead: 0,
+            dead: FedSet::EMPTY,
             traffic: Traffic::default(),
             rounds_hist: Default::default(),
             pacer: args.rt_factor.map(Pacer::new),
@@ -674,13 +683,13 @@ impl<'c> Clock<'c> {
     ) -> anyhow::Result<InFlight> {
         let t0 = std::time::Instant::now();
         let t0_mono = crate::timeline::monotonic_us();
-        let mut woken: FedMask = 0;
+        let mut woken = FedSet::EMPTY;
         let mut latest = auvsim_core::time::Instant::ZERO;
         for (k, entries) in round.entries.iter().enumerate() {
             if entries.is_empty() {
                 continue;
             }
-            woken |= 1u64 << k;
+            woken.insert(FedId(k as u16));
             latest = entries.iter().map(|e| e.at).fold(latest, |a, b| a.max(b));
             self.traffic.count("grant", entries.len() as u64);
             self.wire.clear();
@@ -708,14 +717,14 @@ impl<'c> Clock<'c> {
         let timeline = &mut self.timeline;
         let team = ports.team;
         ports.collect(f.woken, number, &at, budget, watch, false, early, &mut |from, grantor, answers| {
-            let mut handed: FedMask = 0;
+            let mut handed = FedSet::EMPTY;
             let mut take = |w: &WireReport| -> anyhow::Result<()> {
                 let window = scheduler.window(w.slot).ok_or_else(|| {
                     anyhow::anyhow!("{from}: a report for slot {}, which runs no episode (field `slot`)", w.slot)
                 })?;
                 let r = codec::decode_report(w, window, team).map_err(|e| anyhow::anyhow!("{from}: a report: {e}"))?;
                 if r.handed_off {
-                    handed |= r.sent_to;
+                    handed = handed.union(r.sent_to);
                 }
                 reports += 1;
                 scheduler.report(from, &r);
@@ -749,13 +758,13 @@ impl<'c> Clock<'c> {
             Ok(handed)
         })?;
         self.traffic.count("done", reports);
-        let args = serde_json::json!({ "woken": f.woken.count_ones(), "reports": reports, "at": at });
+        let args = serde_json::json!({ "woken": f.woken.len(), "reports": reports, "at": at });
         self.timeline.span(format!("round {number}"), "round", f.t0_mono, crate::timeline::monotonic_us(), args);
         self.rounds_hist.add(f.t0.elapsed().as_secs_f64() * 1e6);
         for fed in &round.lost {
             // Killed only now, after the round: its process has flushed
             // every episode it finished (an `End` may be in this round).
-            self.dead |= 1u64 << fed.0;
+            self.dead.insert(*fed);
             watch.control.send(ClockLine::Kill(Role::of(*fed)));
         }
         // Progress for the launcher (not a result).
@@ -815,7 +824,16 @@ impl<'c> Clock<'c> {
                 watch.control.send(ClockLine::Restart(Role::of(fed)));
                 let at = format!("{:.6} s", e.at.secs());
                 let mut early = Early::default();
-                ports.collect(1u64 << k, HELLO_ROUND, &at, budget, watch, false, &mut early, &mut |_, _, _| Ok(0))?;
+                ports.collect(
+                    FedSet::one(fed),
+                    HELLO_ROUND,
+                    &at,
+                    budget,
+                    watch,
+                    false,
+                    &mut early,
+                    &mut |_, _, _| Ok(FedSet::EMPTY),
+                )?;
             }
         }
         Ok(())

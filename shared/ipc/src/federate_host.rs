@@ -187,9 +187,15 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
 
-    // Publishers to other inboxes, and to other federates' grants (for
-    // hand-overs), made on first use.
+    // Publishers to every inbox this role may send to, made before the
+    // hello: opening one takes milliseconds, and a gate of a team of 250
+    // opening its 250 in its first round took longer than a round's budget.
+    // Publishers to other federates' grants (for hand-overs) are made on
+    // first use: most pairs never hand over.
     let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
+    for to in codec::receivers(role, n_auvs) {
+        outs.insert(to.id(), slice_publisher(&sizing.inbox(&node, to.id())?)?);
+    }
     let mut handoff_links: BTreeMap<FedId, HandoffLink> = BTreeMap::new();
     let mut host = RoleHost::with_factory(role, campaign.clone(), factory);
     let durable = crate::parts::durable_path(&args.run_dir, role);
@@ -295,7 +301,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                     anyhow::bail!(
                         "{role}: protocol violation by {}: one sample holds messages in the name of {} \
                          (field `from`)",
-                        Role::of(FedId(first.from.min(63))),
+                        Role::of(FedId(first.from)),
                         FedId(w.from)
                     );
                 }
@@ -376,8 +382,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         // One sample per receiver, with everything sent to it this round.
         // Receivers in id order, each sample in the order sent (no sort: an
         // envelope is large, and moving it costs more than a second look).
-        let receivers = auvsim_core::clock::mask_of(sent.iter().map(|m| m.to));
-        for to in auvsim_core::clock::ids_of(receivers) {
+        let receivers = auvsim_core::clock::FedSet::of(sent.iter().map(|m| m.to));
+        for to in receivers.iter() {
             let publisher = match outs.entry(to) {
                 std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
                 std::collections::btree_map::Entry::Vacant(v) => v.insert(slice_publisher(&sizing.inbox(&node, to)?)?),

@@ -143,14 +143,22 @@ pub struct WireReport {
     pub slot: u16,
     /// [`report_flags`].
     pub flags: u16,
-    /// Bit k: it sent messages to federate k in this entry.
-    pub sent_to: u64,
+    /// The federates it sent messages to in this entry: a [`WireSet`].
+    pub sent_to: WireSet,
     /// The last instant it handled: the entry's `at`, or a later instant
     /// of its own chain below the entry's bound. What it sent, it sent then.
     pub at_us: i64,
     pub at_micro: u32,
     pub pad0: u32,
 }
+
+/// A set of ids (federates, or AUVs by team number) on the wire: bit k of
+/// word k / 64 is id k, words least significant first; room for the ids
+/// `0..256` (`auvsim_core::fedset::CAPACITY`), so a team of up to 252 AUVs
+/// (docs/PROTOCOL.md §1). A bitset rather than an id list: it is the same
+/// size for every team, and the receiver checks it against the team with
+/// one mask per word.
+pub type WireSet = [u64; auvsim_core::fedset::WORDS];
 
 /// A 2-D position, km.
 #[repr(C)]
@@ -248,8 +256,8 @@ pub struct WireEnvelope {
     pub flags: u32,
     /// The one time a message carries (see the tags), µs.
     pub time_us: i64,
-    /// A partner set: bit k is AUV k.
-    pub partner: u64,
+    /// A partner set: AUV k is id k of the [`WireSet`].
+    pub partner: WireSet,
     /// The one position a message carries (see the tags), km.
     pub pos: WirePos,
     // SURFACING: the dive that ends: from `dive_from`, planned to end at
@@ -263,7 +271,7 @@ pub struct WireEnvelope {
     pub failing_kind: u32,
     pub uplink_pos: WirePos,
     pub failing_target: WirePos,
-    pub failing_partner: u64,
+    pub failing_partner: WireSet,
     /// Rendezvous id of a failing CANCONNECT (u32::MAX otherwise).
     pub failing_rendezvous: u32,
     // CRASHED and RESUME: the mission log.
@@ -344,7 +352,7 @@ pub fn layout() -> Vec<TypeLayout> {
             next_micro: "u32",
             slot: "u16",
             flags: "u16",
-            sent_to: "u64",
+            sent_to: "[u64; 4]",
             at_us: "i64",
             at_micro: "u32",
             pad0: "u32"
@@ -364,7 +372,7 @@ pub fn layout() -> Vec<TypeLayout> {
             count: "u32",
             flags: "u32",
             time_us: "i64",
-            partner: "u64",
+            partner: "[u64; 4]",
             pos: "auvsim::Pos",
             dive_from: "auvsim::Pos",
             dive_us: "i64",
@@ -373,7 +381,7 @@ pub fn layout() -> Vec<TypeLayout> {
             failing_kind: "u32",
             uplink_pos: "auvsim::Pos",
             failing_target: "auvsim::Pos",
-            failing_partner: "u64",
+            failing_partner: "[u64; 4]",
             failing_rendezvous: "u32",
             log_step: "u32",
             log_pos: "auvsim::Pos",

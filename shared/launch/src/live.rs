@@ -269,7 +269,7 @@ mod tests {
             y: -1.0,
             to: None,
             displaced: Some([0.001, -0.25]),
-            partner: 0,
+            partner: auvsim_core::plan::Partners::NONE,
             until_us: Some(42),
         };
         let p = TrackPoint { cell: 3, episode: 7, t_us: 1_000_000, micro: 2, seq: 0, track };

@@ -75,13 +75,17 @@ class ImpostorHost(host.Host):
     def _forge_handover(self, round_, report):
         """A hand-over to auv:1 of the report's slot, a second after its instant."""
         service = self._pubsub(f"{host.V}/grant/auv-1", wire.WireGrantEntry, wire.GrantHeader, self.n_feds)
-        publisher = self._publisher(service)
+        # Kept: a dropped publisher's samples are gone from the queues.
+        self.forged = (service, self._publisher(service))
+        publisher = self.forged[1]
         kind = wire.BEGIN if self.mode == "handover-begin" else wire.ADVANCE
         entry = wire.WireGrantEntry(at_us=report.at_us + 1_000_000, at_micro=0, slot=report.slot, kind=kind,
                                     until_us=report.at_us + 2_000_000, until_micro=0)
         header = wire.GrantHeader(round=round_, protocol=wire.PROTOCOL_VERSION)
         setattr(header, "from", wire.OCEAN)
-        self._send(publisher, header, [entry], wire.WireGrantEntry)
+        reached = self._send(publisher, header, [entry], wire.WireGrantEntry)
+        if reached != 1:
+            raise host.ProtocolError("the forged hand-over reached nobody")
         self._event(f"{host.V}/grant/auv-1", self.n_feds).notifier_builder().create().notify()
 
     def _as(self, fed, round_, reports):

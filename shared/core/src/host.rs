@@ -198,6 +198,15 @@ impl RoleHost {
         match entry.kind {
             GrantKind::Begin { .. } | GrantKind::Rejoin { .. } => {}
             GrantKind::Advance => {
+                // Never granted: a slot's time goes forward only. A hand-over
+                // whose bound reached past its sender's own next event could
+                // make it go back (docs/PROTOCOL.md §3); named, not absorbed.
+                if entry.at < inst.outbox.now {
+                    return Applied::Failed(format!(
+                        "{}: cell {} episode {}: granted {} after it had handled {} (simulated time went back)",
+                        self.role, inst.cell, inst.outbox.episode, entry.at, inst.outbox.now
+                    ));
+                }
                 inst.outbox.now = entry.at;
                 inst.fed.advance(inbound, &mut inst.outbox);
                 // A chain (`chain.rs`): on through its own timers while it

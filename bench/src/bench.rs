@@ -85,7 +85,7 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
                 wait: WaitMode::Block,
                 in_flight: auvsim_ipc::clock_host::DEFAULT_IN_FLIGHT,
                 threads: None,
-                round_timeout_ms: 5000,
+                round_timeout_ms: Some(5000),
                 prefix: None,
                 no_pipeline: false,
                 no_chains: false,

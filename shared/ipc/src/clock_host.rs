@@ -588,7 +588,11 @@ impl<'c> Clock<'c> {
             for g in 0..groups.len() {
                 if let Some(f) = flying[g].take() {
                     early.round = flying.iter().flatten().map(|o| o.number).next();
-                    self.finish(f, &rounds[g], ports, watch, round_budget, &mut early)?;
+                    // A process's first round maps every peer's shared memory
+                    // (a gate of a big team: hundreds of segments): it gets
+                    // the start-up budget.
+                    let budget = if f.number <= groups.len() as u64 { startup_budget } else { round_budget };
+                    self.finish(f, &rounds[g], ports, watch, budget, &mut early)?;
                 }
                 // A stop, or a failure, waits for the other group's round:
                 // federates must not send to peers that already shut down.

@@ -187,16 +187,16 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
 
-    // Publishers to every inbox this role may send to, made before the
-    // hello: opening one takes milliseconds, and a gate of a team of 250
-    // opening its 250 in its first round took longer than a round's budget.
-    // Publishers to other federates' grants (for hand-overs) are made on
-    // first use: most pairs never hand over.
+    // Publishers to every inbox this role may send to, and to their grants
+    // (for hand-overs), made before the hello: opening one takes
+    // milliseconds, and a gate of a team of 250 opening its 250 in its
+    // first rounds took longer than a round's budget.
     let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
+    let mut handoff_links: BTreeMap<FedId, HandoffLink> = BTreeMap::new();
     for to in codec::receivers(role, n_auvs) {
         outs.insert(to.id(), slice_publisher(&sizing.inbox(&node, to.id())?)?);
+        handoff_links.insert(to.id(), HandoffLink::open(&sizing, &node, to.id())?);
     }
-    let mut handoff_links: BTreeMap<FedId, HandoffLink> = BTreeMap::new();
     let mut host = RoleHost::with_factory(role, campaign.clone(), factory);
     let durable = crate::parts::durable_path(&args.run_dir, role);
     if args.incarnation > 0 {

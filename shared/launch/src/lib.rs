@@ -188,9 +188,11 @@ pub struct ExecArgs {
     /// Threads of the in-process transport (default: all cores); results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Wall-clock budget of one clock round before a process counts as hung.
-    #[arg(long, default_value_t = 2000)]
-    pub round_timeout_ms: u64,
+    /// Wall-clock budget of one clock round before a process counts as hung
+    /// (default: 2000 ms, plus 20 ms per AUV beyond 16: a round may wake
+    /// every vehicle's process, and a machine has few cores).
+    #[arg(long)]
+    pub round_timeout_ms: Option<u64>,
     /// iceoryx2 prefix of the run (default: unique per run).
     #[arg(long, hide = true)]
     pub prefix: Option<String>,
@@ -226,6 +228,15 @@ pub struct ExecArgs {
     /// <out>/live-url while the run goes).
     #[arg(long, default_value_t = 8717, requires = "live")]
     pub live_port: u16,
+}
+
+impl ExecArgs {
+    /// The round budget for a team of `n_auvs`: `--round-timeout-ms`, or
+    /// 2000 ms plus 20 ms per AUV beyond 16 (a round of a team of 250 that
+    /// wakes every vehicle took 1.6 s on the 2-core machine, BENCHMARKS.md).
+    pub fn round_timeout_for(&self, n_auvs: usize) -> u64 {
+        self.round_timeout_ms.unwrap_or(2000 + 20 * n_auvs.saturating_sub(16) as u64)
+    }
 }
 
 /// The outside programs of a run: the scenario's `[federates]` (the same in
@@ -370,10 +381,11 @@ pub fn execute(
                     dir.display()
                 );
             }
+            let n_auvs = campaign.max_auvs();
             let opts = CoSimOptions {
                 prefix,
                 wait: exec.wait,
-                round_timeout_ms: exec.round_timeout_ms,
+                round_timeout_ms: exec.round_timeout_for(n_auvs),
                 in_flight: exec.in_flight,
                 bin_dir: own_bin_dir(),
                 rt_factor: exec.rt_factor,
@@ -381,7 +393,6 @@ pub fn execute(
                 no_pipeline: exec.no_pipeline,
                 no_chains: exec.no_chains,
             };
-            let n_auvs = campaign.max_auvs();
             let live = match exec.live {
                 true => Some(start_live(campaign, dir, &opts.prefix, n_auvs, exec.live_port)?),
                 false => None,
@@ -486,12 +497,11 @@ pub fn check_exec(exec: &ExecArgs) -> Result<(), Failure> {
     if !(1..=u16::MAX as usize).contains(&exec.in_flight) {
         return Err(bad_input(format!("--in-flight: 1 to {}, got {}", u16::MAX, exec.in_flight)));
     }
-    if !ROUND_TIMEOUT_MS.contains(&exec.round_timeout_ms) {
+    if let Some(ms) = exec.round_timeout_ms.filter(|ms| !ROUND_TIMEOUT_MS.contains(ms)) {
         return Err(bad_input(format!(
-            "--round-timeout-ms: {} to {} ms, got {}",
+            "--round-timeout-ms: {} to {} ms, got {ms}",
             ROUND_TIMEOUT_MS.start(),
             ROUND_TIMEOUT_MS.end(),
-            exec.round_timeout_ms
         )));
     }
     if let Some(f) = exec.rt_factor {

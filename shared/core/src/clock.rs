@@ -305,7 +305,7 @@ pub struct Scheduler {
     pub clock_rounds: u64,
     /// Instants granted, summed over episodes (what K = 1 would need as rounds).
     pub instants_granted: u64,
-    /// Reports whose federate handed its slot over within the round (`chain.rs`).
+    /// Entries handed over within a round (`chain.rs`): one per receiver of a HANDED_OFF report.
     pub handoffs: u64,
     /// Whether a lone federate's grant may cover a chain (`chain.rs`); off
     /// when the wall clock paces simulated time grant by grant.
@@ -694,7 +694,7 @@ impl Scheduler {
             let sent_to = if r.handed_off { FedSet::EMPTY } else { r.sent_to };
             tk.report(fed, r.at, r.has_next.then_some(r.next), sent_to);
             *granted = (*granted).max(r.at);
-            self.handoffs += r.handed_off as u64;
+            self.handoffs += if r.handed_off { r.sent_to.len() as u64 } else { 0 };
             if r.restart {
                 rejoin.insert(fed);
             }

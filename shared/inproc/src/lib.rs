@@ -83,6 +83,7 @@ struct Counts {
     dones: u64,
     instants_granted: u64,
     clock_rounds: u64,
+    handoffs: u64,
     /// Wall time of the timed rounds, µs.
     round_us: Vec<f64>,
 }
@@ -95,6 +96,7 @@ impl Counts {
             dones: 0,
             instants_granted: 0,
             clock_rounds: 0,
+            handoffs: 0,
             round_us: Vec::new(),
         }
     }
@@ -105,6 +107,7 @@ impl Counts {
         self.dones += other.dones;
         self.instants_granted += other.instants_granted;
         self.clock_rounds += other.clock_rounds;
+        self.handoffs += other.handoffs;
         self.round_us.extend_from_slice(&other.round_us);
     }
 
@@ -114,6 +117,7 @@ impl Counts {
         }
         out.traffic.count("grant", self.grants);
         out.traffic.count("done", self.dones);
+        out.traffic.count("handover", self.handoffs);
         out.traffic.instants_granted += self.instants_granted;
         out.traffic.clock_rounds += self.clock_rounds;
         self.round_us.iter().for_each(|us| out.measured.round_histogram.add(*us));
@@ -296,6 +300,7 @@ fn run_work(
     out.counts.dones = dones;
     out.counts.instants_granted = scheduler.instants_granted;
     out.counts.clock_rounds = scheduler.clock_rounds;
+    out.counts.handoffs = scheduler.handoffs;
     for (role, host) in roles.iter().zip(&mut hosts) {
         if let Role::Auv(a) = role {
             out.learned.add_auv(*a, host.learned_tables());

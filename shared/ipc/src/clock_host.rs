@@ -488,6 +488,7 @@ fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool
     }
     clock.traffic.instants_granted = clock.scheduler.instants_granted;
     clock.traffic.clock_rounds = clock.scheduler.clock_rounds;
+    clock.traffic.count("handover", clock.scheduler.handoffs);
     let report = ClockReport {
         traffic: clock.traffic,
         round_latency_us: clock.rounds_hist.percentiles(),

@@ -128,7 +128,7 @@ pub fn timing_report(out: &RunOutput, meta: &RunMeta) -> auvsim_core::timing::Ti
     let element = |service: &str| -> usize {
         if service.starts_with("inbox/") {
             std::mem::size_of::<auvsim_core::msg::Envelope>()
-        } else if service == "grant" {
+        } else if service == "grant" || service == "handover" {
             std::mem::size_of::<auvsim_core::clock::GrantEntry>()
         } else {
             std::mem::size_of::<auvsim_core::clock::Report>()
@@ -635,9 +635,15 @@ pub fn human_summary(s: &Summary, out_dir: &Path) -> String {
         s.plan_bytes.with_rationales, s.plan_bytes.without_rationales
     ));
     let msgs: u64 = s.messages_per_service.values().sum();
+    let per_episode = if s.episodes > 0 { s.clock_rounds as f64 / s.episodes as f64 } else { 0.0 };
     t.push_str(&format!(
-        "  co-sim           {} instants granted in {} clock rounds, {} messages, {:.3} s wall\n",
-        s.instants_granted, s.clock_rounds, msgs, s.wall_time_s
+        "  co-sim           {} instants granted in {} clock rounds ({per_episode:.1} per episode), {} hand-overs, \
+         {} messages, {:.3} s wall\n",
+        s.instants_granted,
+        s.clock_rounds,
+        s.messages_per_service.get("handover").copied().unwrap_or(0),
+        msgs,
+        s.wall_time_s
     ));
     let tb = &s.timing;
     t.push_str(&format!(

@@ -44,7 +44,8 @@ pub struct BenchArgs {
     /// run counts) in process and through the co-sim, in this one run.
     #[arg(long)]
     pub reproduction: bool,
-    /// Instead: the scaling study, N = 2 … 32 AUVs × block/spin/hybrid × K = 1, 16, 256.
+    /// Instead: the scaling study, N = 2 … 32 AUVs × block/spin/hybrid × K = 1, 16, 256, then
+    /// N = 64, 128, 250 (block, K = 16), each also in process: scaling.png, scaling-cost.png.
     #[arg(long)]
     pub scaling: bool,
     /// Instead (or with --scaling): the lock-step peer benchmark against HELICS, N = 2 … 32.

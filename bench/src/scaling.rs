@@ -16,6 +16,18 @@ use std::sync::Arc;
 
 /// Team sizes of both studies.
 pub const TEAM_SIZES: [usize; 5] = [2, 4, 8, 16, 32];
+/// Team sizes the scaling study adds beyond [`TEAM_SIZES`]: one process per
+/// AUV on 2 cores, so blocking waits and K = 16 only, and few episodes.
+pub const LARGE_TEAMS: [usize; 3] = [64, 128, 250];
+
+/// Episodes of a large team's co-sim run.
+fn large_team_episodes(n: usize) -> u32 {
+    match n {
+        0..=64 => 16,
+        65..=128 => 8,
+        _ => 4,
+    }
+}
 /// Episodes in flight of the scaling study.
 pub const IN_FLIGHT: [usize; 3] = [1, 16, 256];
 
@@ -31,6 +43,8 @@ fn cores() -> usize {
 #[derive(Serialize, Debug, Clone)]
 pub struct ScalingRow {
     pub n_auvs: usize,
+    /// `iceoryx2` (the co-sim) or `inproc` (one thread).
+    pub transport: &'static str,
     pub processes: usize,
     pub wait: &'static str,
     pub in_flight: usize,
@@ -49,24 +63,35 @@ pub struct ScalingRow {
     /// (how many cores the wait mode kept busy).
     pub cpu_s: f64,
     pub cores_busy: f64,
+    /// Wall time per episode, ms (start-up included for the co-sim).
+    pub ms_per_episode: f64,
 }
 
 /// Runs the generated N-vehicle mission (with a current, so it replans)
 /// through the co-sim for every N × wait mode × K.
 pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) -> Result<Vec<ScalingRow>, Failure> {
     let mut rows = Vec::new();
-    for &n in &TEAM_SIZES {
+    for &n in TEAM_SIZES.iter().chain(&LARGE_TEAMS) {
         let text = format!(
             "name = \"team-{n}\"\n[plan]\nauvs = {n}\n[current]\nsd_x = 0.05\nsd_y = 0.05\n[run]\ntrace = false\n"
         );
         let base = Scenario::from_toml(&text, Path::new(".")).map_err(|e| failed(e.0))?;
         let processes = n + 5;
-        for &wait in waits {
-            for &k in &IN_FLIGHT {
+        let large = LARGE_TEAMS.contains(&n);
+        rows.push(inproc_row(&base, n, if large { 16 } else { 256 }, interrupted)?);
+        let waits: Vec<WaitMode> = if large { vec![WaitMode::Block] } else { waits.to_vec() };
+        let ks: &[usize] = if large { &[16] } else { &IN_FLIGHT };
+        for &wait in &waits {
+            for &k in ks {
                 // Spinning processes share 2 cores by time slices: few episodes.
-                let episodes = if wait == WaitMode::Spin { (k as u32).max(8) } else { (4 * k as u32).max(64) };
+                let episodes = match wait {
+                    _ if large => large_team_episodes(n),
+                    WaitMode::Spin => (k as u32).max(8),
+                    _ => (4 * k as u32).max(64),
+                };
                 let mut row = ScalingRow {
                     n_auvs: n,
+                    transport: "iceoryx2",
                     processes,
                     wait: wait.name(),
                     in_flight: k,
@@ -79,6 +104,7 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                     round_us: None,
                     cpu_s: 0.0,
                     cores_busy: 0.0,
+                    ms_per_episode: 0.0,
                 };
                 if wait == WaitMode::Spin && processes > 4 * cores() {
                     row.skipped = Some(format!(
@@ -109,6 +135,7 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                 let parts = auvsim_ipc::parts::collect(&run_dir, &campaign).map_err(|e| failed(e.to_string()))?;
                 row.cpu_s = parts.measured.processes.iter().filter_map(|p| p.cpu_s).sum();
                 row.cores_busy = row.cpu_s / row.wall_s;
+                row.ms_per_episode = row.wall_s * 1e3 / episodes as f64;
                 eprintln!(
                     "scaling N={n} {} K={k}: {:.0} rounds/s, {:.1} episodes/s, round p50 {:.0} µs",
                     wait.name(),
@@ -125,7 +152,8 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
         for &k in &IN_FLIGHT {
             let points: Vec<(f64, f64, f64)> = rows
                 .iter()
-                .filter(|r| r.wait == wait.name() && r.in_flight == k && r.skipped.is_none())
+                .filter(|r| r.transport == "iceoryx2" && r.wait == wait.name() && r.in_flight == k)
+                .filter(|r| r.skipped.is_none() && !LARGE_TEAMS.contains(&r.n_auvs))
                 .map(|r| (r.n_auvs as f64, r.rounds_per_s, 0.0))
                 .collect();
             if !points.is_empty() {
@@ -140,7 +168,64 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
         series,
     };
     render(&fig, &dir.join("scaling.png"), &dir.join("scaling.svg")).map_err(|e| failed(format!("{e:#}")))?;
+    render(&cost_figure(&rows), &dir.join("scaling-cost.png"), &dir.join("scaling-cost.svg"))
+        .map_err(|e| failed(format!("{e:#}")))?;
     Ok(rows)
+}
+
+/// The cost of an episode as the team grows, both transports: wall ms per
+/// episode on a log10 axis (the transports differ by orders of magnitude),
+/// team size on a log2 axis (2 … 250).
+fn cost_figure(rows: &[ScalingRow]) -> Figure {
+    let line = |label: &str, keep: &dyn Fn(&ScalingRow) -> bool| Series {
+        label: label.to_string(),
+        points: rows
+            .iter()
+            .filter(|r| r.skipped.is_none() && r.ms_per_episode > 0.0 && keep(r))
+            .map(|r| ((r.n_auvs as f64).log2(), r.ms_per_episode.log10(), 0.0))
+            .collect(),
+    };
+    Figure {
+        title: "Cost of an episode vs team size (default mission, N AUVs, Gaussian current)".into(),
+        x_label: "AUVs in the team, log2 (1 = 2 AUVs, 5 = 32, 8 = 256; co-sim processes = AUVs + 5)".into(),
+        y_label: "wall time per episode, log10 ms (0 = 1 ms, 3 = 1 s)".into(),
+        series: vec![
+            line("co-sim, block, K = 16", &|r| r.transport == "iceoryx2" && r.wait == "block" && r.in_flight == 16),
+            line("co-sim, block, K = 256", &|r| r.transport == "iceoryx2" && r.wait == "block" && r.in_flight == 256),
+            line("in process, 1 thread", &|r| r.transport == "inproc"),
+        ],
+    }
+}
+
+/// The same mission in process on one thread: its cost per episode.
+fn inproc_row(base: &Scenario, n: usize, episodes: u32, interrupted: &Arc<AtomicBool>) -> Result<ScalingRow, Failure> {
+    let mut s = base.clone();
+    s.set_episodes(episodes).map_err(|e| failed(e.0))?;
+    let campaign = Arc::new(auvsim_core::campaign::Campaign::single(Arc::new(s)));
+    let t0 = std::time::Instant::now();
+    let (out, error) = auvsim_inproc::run_campaign(&campaign, 1, true, interrupted, &|_| {});
+    if let Some(e) = error {
+        return Err(failed(format!("scaling N={n} in process: {e}")));
+    }
+    let wall_s = t0.elapsed().as_secs_f64();
+    eprintln!("scaling N={n} in process: {:.2} ms per episode", wall_s * 1e3 / episodes as f64);
+    Ok(ScalingRow {
+        n_auvs: n,
+        transport: "inproc",
+        processes: 1,
+        wait: "-",
+        in_flight: 1,
+        episodes,
+        skipped: None,
+        wall_s,
+        clock_rounds: out.traffic.clock_rounds,
+        rounds_per_s: 0.0,
+        episodes_per_s: episodes as f64 / wall_s,
+        round_us: None,
+        cpu_s: wall_s,
+        cores_busy: 1.0,
+        ms_per_episode: wall_s * 1e3 / episodes as f64,
+    })
 }
 
 /// One team size of the peer benchmark.
@@ -304,23 +389,27 @@ pub fn peer(dir: &Path, cores_list: &[String]) -> Result<Vec<PeerRow>, Failure> 
 pub fn markdown(scaling: &[ScalingRow], peer: &[PeerRow]) -> String {
     let mut t = String::new();
     if !scaling.is_empty() {
-        t.push_str("| N AUVs | processes | wait | K | episodes | rounds/s | episodes/s | round p50 / p99 (µs) | cores busy |\n");
-        t.push_str("|---|---|---|---|---|---|---|---|---|\n");
+        t.push_str(
+            "| N AUVs | transport | processes | wait | K | episodes | rounds/s | episodes/s | ms per episode | round p50 / p99 (µs) | cores busy |\n",
+        );
+        t.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
         for r in scaling {
             match &r.skipped {
                 Some(why) => t.push_str(&format!(
-                    "| {} | {} | {} | {} | – | skipped: {why} | | |\n",
-                    r.n_auvs, r.processes, r.wait, r.in_flight
+                    "| {} | {} | {} | {} | {} | – | skipped: {why} | | | | |\n",
+                    r.n_auvs, r.transport, r.processes, r.wait, r.in_flight
                 )),
                 None => t.push_str(&format!(
-                    "| {} | {} | {} | {} | {} | {:.0} | {:.1} | {:.0} / {:.0} | {:.2} |\n",
+                    "| {} | {} | {} | {} | {} | {} | {:.0} | {:.1} | {:.2} | {:.0} / {:.0} | {:.2} |\n",
                     r.n_auvs,
+                    r.transport,
                     r.processes,
                     r.wait,
                     r.in_flight,
                     r.episodes,
                     r.rounds_per_s,
                     r.episodes_per_s,
+                    r.ms_per_episode,
                     r.round_us.map_or(0.0, |u| u[0]),
                     r.round_us.map_or(0.0, |u| u[2]),
                     r.cores_busy

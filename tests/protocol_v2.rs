@@ -159,3 +159,26 @@ fn a_forged_hand_over_is_named() {
         assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new(), "{mode}: processes left");
     }
 }
+
+/// With two groups of episodes in flight (the pipelined clock), a federate
+/// sends several done samples in one round (its grant's and its hand-overs'
+/// answers); the clock must take a federate's samples in the order sent.
+/// It once kept the ones that came while it waited for the other group in
+/// a `swap_remove`d list: an AUV's later report lost to its earlier one, its
+/// timer was forgotten, and the episode ran to the time limit (1 in 2 runs
+/// of this scenario).
+#[test]
+fn the_pipelined_clock_takes_a_federates_answers_in_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = format!(
+        "seed = 1\nepisodes = 40\n[constants]\nwifi_range_km = 0.3\n[plan]\nfile = \"{}\"\n\
+         [current]\nmodel = \"gaussian\"\nmean_x = 1.0\nsd_x = 0.05\n\
+         [replan]\npolicies = [\"R-STAR-GOTO\", \"R-SATELLITE\"]\n",
+        repo().join("configs/table1.plan").display()
+    );
+    let inproc = run_scenario(tmp.path(), "inproc", &text, &["--transport", "inproc"]);
+    for k in 0..3 {
+        let ipc = run_scenario(tmp.path(), &format!("pipelined-{k}"), &text, &["--in-flight", "2"]);
+        assert_same_results(&ipc, &inproc, &format!("pipelined run {k}"));
+    }
+}

@@ -26,7 +26,7 @@ from .tap import position_of, run_config
 
 # Service settings: the same numbers as shared/ipc/src/services.rs (an
 # opener's requirements must not exceed what the creator set).
-QUEUE = 8
+QUEUE = 64
 # The services of this protocol version (docs/PROTOCOL.md §2); the tap keeps its name.
 V = f"auvsim/v{wire.PROTOCOL_VERSION}"
 INITIAL_SLICE = 64

@@ -169,15 +169,23 @@ impl Pending {
         self.grants.is_empty() && self.open == 0
     }
 
-    /// Who the clock still waits for, for the timeout's message.
-    fn missing(&self) -> Vec<String> {
+    /// Who the clock still waits for, for the timeout's message, and how
+    /// many hand-over answers of theirs it still expects.
+    fn missing(&self) -> (Vec<String>, String) {
         let mut missing: Vec<String> = self.grants.iter().map(|f| f.to_string()).collect();
+        let mut owed = Vec::new();
         for (k, n) in self.handoffs.iter().enumerate() {
             if *n > 0 {
-                missing.push(format!("{} ({n} hand-over(s) announced to it)", FedId(k as u16)));
+                let who = FedId(k as u16).to_string();
+                owed.push(format!("{n} from {who}"));
+                if !missing.contains(&who) {
+                    missing.push(who);
+                }
             }
         }
-        missing
+        let note =
+            if owed.is_empty() { String::new() } else { format!("; hand-over answers owed: {}", owed.join(", ")) };
+        (missing, note)
     }
 }
 
@@ -312,7 +320,10 @@ impl Ports<'_, '_, '_, '_> {
             let mut k = 0;
             while k < early.samples.len() {
                 if early.samples[k].0.round == round {
-                    let (h, reports) = early.samples.swap_remove(k);
+                    // In arrival order: with hand-overs a federate sends
+                    // several samples in a round, and its later report for
+                    // a slot must win (a `swap_remove` here lost timers).
+                    let (h, reports) = early.samples.remove(k);
                     handle(h, &reports, &mut pending)?;
                     early.spare.push(reports);
                 } else {
@@ -358,11 +369,11 @@ impl Ports<'_, '_, '_, '_> {
                     early.spare.push(reports);
                 }
                 None => {
-                    let missing = pending.missing();
+                    let (missing, owed) = pending.missing();
                     let dead = dead_nodes(self.cfg);
                     let phase = if round == HELLO_ROUND { "start-up".to_string() } else { format!("round {round}") };
                     anyhow::bail!(
-                        "{} did not answer within {} ms at simulated time {at} ({phase}){}",
+                        "{} did not answer within {} ms at simulated time {at} ({phase}){owed}{}",
                         missing.join(", "),
                         budget.as_millis(),
                         if dead.is_empty() {

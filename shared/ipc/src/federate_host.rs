@@ -5,7 +5,7 @@
 
 use super::codec;
 use super::parts::{FedTraffic, PartsWriter};
-use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
+use super::services::{config, node, slice_publisher, Sizing, Srv};
 use super::tap::{TapEvent, TapWriter};
 use super::wait::{waitset, WaitMode, Waiter};
 use super::wire::{
@@ -221,7 +221,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     };
     let report = |round: u64, grantor: u16, reports: &[WireReport]| -> anyhow::Result<()> {
         let header = DoneHeader { round, from: me.0, grantor, protocol: PROTOCOL_VERSION };
-        let reached = send_slice(&done, header, reports)?;
+        // The clock drains its queue whenever it waits: a full one empties.
+        let reached = super::services::send_until_taken(&done, header, reports, CLOCK_WORD)?;
         anyhow::ensure!(reached == 1, "{role}: the clock did not receive its report (clock gone or queue full)");
         if args.wait.notifies() {
             done_notifier.notify().ctx("notify clock")?;
@@ -390,7 +391,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             };
             wire_out.clear();
             wire_out.extend(sent.iter().filter(|m| m.to == to).map(codec::encode));
-            let reached = send_slice(publisher, (), &wire_out)?;
+            let reached = super::services::send_until_taken(publisher, (), &wire_out, CLOCK_WORD)?;
             if reached != 1 {
                 // The clock may have ended the run (a violation elsewhere)
                 // and shut the receiver down: then the clock names the
@@ -417,8 +418,9 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                 };
                 handoff_wire.clear();
                 handoff_wire.extend(group.iter().map(|(_, e)| *e));
-                let reached = send_slice(&link.publisher, GrantHeader::handoff(header.round, me.0), &handoff_wire)?;
-                anyhow::ensure!(reached == 1, "{role}: {to} is not listening for grants (process gone?)");
+                let handoff = GrantHeader::handoff(header.round, me.0);
+                let reached = super::services::send_until_taken(&link.publisher, handoff, &handoff_wire, CLOCK_WORD)?;
+                anyhow::ensure!(reached == 1, "{role}: {to} is not listening for grants (process gone or queue full)");
                 if args.wait.notifies() {
                     link.notifier.notify().ctx("notify hand-over")?;
                 }

@@ -65,9 +65,11 @@ pub fn node(cfg: &Config, name: &str) -> anyhow::Result<Node<Srv>> {
 }
 
 /// Samples a subscriber may hold per publisher. Every federate drains its
-/// queues whenever it is granted, and a sender sends at most one sample per
-/// receiver per round, so a handful is plenty.
-const QUEUE: usize = 8;
+/// queues whenever it is granted; within one round a sender sends a
+/// receiver one sample per step of a hand-over cascade (docs/PROTOCOL.md
+/// §3), and 8 overflowed with 50 episodes in flight. A sender whose done
+/// sample finds the clock's queue full sends it again ([`send_until_taken`]).
+pub const QUEUE: usize = 64;
 
 /// Slice length a publisher starts with; it grows (power of two) on demand.
 const INITIAL_SLICE: usize = 64;
@@ -195,6 +197,26 @@ pub fn send_slice<T: Debug + ZeroCopySend + Copy, H: Debug + ZeroCopySend + Copy
     let mut sample = publisher.loan_slice_uninit(items.len()).ctx("loan sample")?;
     *sample.user_header_mut() = header;
     sample.write_from_slice(items).send().ctx("send sample")
+}
+
+/// [`send_slice`] until a subscriber takes it: a full queue discards the
+/// sample, and the receiver drains its queue as it works, so the sender
+/// waits (in naps of 20 µs) up to `patience`; returns how many subscribers
+/// took it (0 only when `patience` ran out: the receiver is gone or stuck).
+pub fn send_until_taken<T: Debug + ZeroCopySend + Copy, H: Debug + ZeroCopySend + Copy + Default>(
+    publisher: &Publisher<Srv, [T], H>,
+    header: H,
+    items: &[T],
+    patience: std::time::Duration,
+) -> anyhow::Result<usize> {
+    let start = std::time::Instant::now();
+    loop {
+        let reached = send_slice(publisher, header, items)?;
+        if reached > 0 || start.elapsed() >= patience {
+            return Ok(reached);
+        }
+        std::thread::sleep(std::time::Duration::from_micros(20));
+    }
 }
 
 fn slug(fed: FedId) -> String {

@@ -214,7 +214,7 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     let s = Arc::new(s);
     let t0 = std::time::Instant::now();
     let campaign = Arc::new(auvsim_core::campaign::Campaign::single(s.clone()));
-    let out = match inproc::run_campaign(&campaign, 1, true, interrupted, &|_| {}) {
+    let out = match inproc::run_campaign(&campaign, 1, inproc::Chains::ALL, interrupted, &|_| {}) {
         (out, None) => out,
         (_, Some(e)) => return Err(failed(e.to_string())),
     };

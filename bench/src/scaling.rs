@@ -203,7 +203,7 @@ fn inproc_row(base: &Scenario, n: usize, episodes: u32, interrupted: &Arc<Atomic
     s.set_episodes(episodes).map_err(|e| failed(e.0))?;
     let campaign = Arc::new(auvsim_core::campaign::Campaign::single(Arc::new(s)));
     let t0 = std::time::Instant::now();
-    let (out, error) = auvsim_inproc::run_campaign(&campaign, 1, true, interrupted, &|_| {});
+    let (out, error) = auvsim_inproc::run_campaign(&campaign, 1, auvsim_inproc::Chains::ALL, interrupted, &|_| {});
     if let Some(e) = error {
         return Err(failed(format!("scaling N={n} in process: {e}")));
     }

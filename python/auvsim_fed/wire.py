@@ -22,6 +22,9 @@ CLOCK = 0xFFFF
 # WireGrantEntry.kind
 BEGIN, ADVANCE, REJOIN, END, ABANDON = 1, 2, 3, 4, 5
 
+# WireGrantEntry.flags
+MAY_HAND_OVER = 1
+
 # WireReport.flags
 HAS_NEXT, RESTART, FINISHED, HANDED_OFF = 1, 2, 4, 8
 
@@ -94,7 +97,7 @@ class WireGrantEntry(_Named):
     _type_name = "auvsim::GrantEntry"
     _fields_ = [("at_us", ctypes.c_int64), ("at_micro", ctypes.c_uint32), ("slot", ctypes.c_uint16),
                 ("kind", ctypes.c_uint16), ("cell", ctypes.c_uint32), ("episode", ctypes.c_uint32),
-                ("until_us", ctypes.c_int64), ("until_micro", ctypes.c_uint32), ("pad0", ctypes.c_uint32)]
+                ("until_us", ctypes.c_int64), ("until_micro", ctypes.c_uint32), ("flags", ctypes.c_uint32)]
 
 
 # A set of ids on the wire (docs/PROTOCOL.md §1): bit k of word k // 64 is

@@ -22,8 +22,24 @@
 //! granted next, with the same messages, so the results are the same bytes.
 //! Pure functions: both transports use them through [`crate::host::RoleHost`].
 
+use crate::campaign::Campaign;
 use crate::fedset::FedSet;
 use crate::time::Instant;
+
+/// Hand-overs are granted only with at most this many episodes in flight.
+/// A hand-over saves a clock round of one slot but costs a sample and a
+/// wake-up of its own; with many slots a round batches them all, and
+/// hand-overs made `experiment all` through the co-sim 1.6× slower
+/// (BENCHMARKS.md §11). Own-timer chains cost nothing and stay on.
+pub const HANDOVER_MAX_IN_FLIGHT: usize = 2;
+
+/// Whether a run may hand over: what both transports decide from the
+/// campaign and the requested `--in-flight` (a fault plan with process
+/// deaths, or pacing, runs one episode at a time).
+pub fn hand_overs(campaign: &Campaign, in_flight: usize, paced: bool) -> bool {
+    let one_at_a_time = paced || campaign.cells.iter().any(|c| c.scenario.has_process_deaths());
+    one_at_a_time || in_flight <= HANDOVER_MAX_IN_FLIGHT
+}
 
 /// Whether a federate that sent nothing at its last instant may go on to its
 /// own next timer `next` within the bound `until`.

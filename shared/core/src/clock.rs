@@ -142,12 +142,15 @@ pub struct GrantEntry {
     /// the receivers of what it sends (`chain.rs`). `at.next_micro()`
     /// allows `at` only.
     pub until: Instant,
+    /// It may hand the slot over within `until` (not only chain through
+    /// its own timers): `chain::hand_overs`.
+    pub hand_over: bool,
 }
 
 impl GrantEntry {
     /// An entry for the instant `at` alone.
     pub fn at(slot: u16, at: Instant, kind: GrantKind) -> Self {
-        GrantEntry { slot, at, kind, until: at.next_micro() }
+        GrantEntry { slot, at, kind, until: at.next_micro(), hand_over: false }
     }
 }
 
@@ -310,6 +313,8 @@ pub struct Scheduler {
     /// Whether a lone federate's grant may cover a chain (`chain.rs`); off
     /// when the wall clock paces simulated time grant by grant.
     chains: bool,
+    /// Chains may hand slots over (`chain::hand_overs`).
+    handovers: bool,
 }
 
 impl Scheduler {
@@ -346,6 +351,7 @@ impl Scheduler {
             instants_granted: 0,
             handoffs: 0,
             chains: true,
+            handovers: true,
         }
     }
 
@@ -354,6 +360,12 @@ impl Scheduler {
     /// what chains save; results are the same either way).
     pub fn without_chains(mut self) -> Self {
         self.chains = false;
+        self
+    }
+
+    /// Chains through own timers only, never a hand-over.
+    pub fn without_handovers(mut self) -> Self {
+        self.handovers = false;
         self
     }
 
@@ -438,7 +450,8 @@ impl Scheduler {
                                 GrantKind::Advance
                             };
                             let until = if kind == GrantKind::Advance { g.others } else { g.at.next_micro() };
-                            round.push(id.index(), GrantEntry { slot: s16, at: g.at, kind, until });
+                            let hand_over = self.handovers && kind == GrantKind::Advance;
+                            round.push(id.index(), GrantEntry { slot: s16, at: g.at, kind, until, hand_over });
                         }
                         continue;
                     }

@@ -270,7 +270,7 @@ impl RoleHost {
         sent.append(&mut inst.outbox.messages);
         let next = inst.fed.next_event();
         let at = inst.outbox.now.max(entry.at);
-        let handoff = match restart {
+        let handoff = match restart || !entry.hand_over {
             false => crate::chain::handoff_bound(at, entry.until, next, sent_to),
             true => None,
         };
@@ -303,7 +303,13 @@ fn drop_unreachable(scenario: &Scenario, outbox: &mut Outbox) {
 /// The entries a report hands over (`chain.rs`): one per receiver, for the
 /// instant after the report's, in the same round.
 pub fn handoffs(r: &Report) -> impl Iterator<Item = (FedId, GrantEntry)> + '_ {
-    let entry = GrantEntry { slot: r.slot, at: r.at.next_micro(), kind: GrantKind::Advance, until: r.handoff_until };
+    let entry = GrantEntry {
+        slot: r.slot,
+        at: r.at.next_micro(),
+        kind: GrantKind::Advance,
+        until: r.handoff_until,
+        hand_over: true,
+    };
     (if r.handed_off { r.sent_to } else { crate::fedset::FedSet::EMPTY }).iter().map(move |to| (to, entry))
 }
 

@@ -29,10 +29,34 @@ const CHUNK: u32 = 64;
 /// holds every episode that finished. On an error, the output holds the
 /// episodes before the failed one in campaign order (whatever the number of
 /// threads) and the failed episode's trace so far.
+/// What grants may cover (docs/PROTOCOL.md §3): the same as the co-sim
+/// decides, so both transports count the same traffic.
+#[derive(Clone, Copy, Debug)]
+pub struct Chains {
+    /// A lone federate goes on through its own timers below the bound.
+    pub chains: bool,
+    /// And hands slots over to its messages' receivers
+    /// (`auvsim_core::chain::hand_overs`).
+    pub hand_overs: bool,
+}
+
+impl Chains {
+    pub const ALL: Chains = Chains { chains: true, hand_overs: true };
+    pub const NONE: Chains = Chains { chains: false, hand_overs: false };
+
+    /// What a run with `--in-flight in_flight` (and `--no-chains`) does.
+    pub fn for_run(campaign: &Campaign, in_flight: usize, no_chains: bool, paced: bool) -> Chains {
+        match no_chains || paced {
+            true => Chains::NONE,
+            false => Chains { chains: true, hand_overs: auvsim_core::chain::hand_overs(campaign, in_flight, paced) },
+        }
+    }
+}
+
 pub fn run_campaign(
     campaign: &Arc<Campaign>,
     threads: usize,
-    chains: bool,
+    chains: Chains,
     stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> (RunOutput, Option<CampaignError>) {
@@ -148,7 +172,7 @@ fn chunks(campaign: &Campaign) -> impl Iterator<Item = (u32, std::ops::Range<u32
 pub fn run(scenario: &Arc<auvsim_core::scenario::Scenario>) -> Result<RunOutput, CampaignError> {
     let campaign = Arc::new(Campaign::single(scenario.clone()));
     let never = std::sync::atomic::AtomicBool::new(false);
-    let c = run_work(&campaign, campaign.work(), true, &never, &|_| {});
+    let c = run_work(&campaign, campaign.work(), Chains::ALL, &never, &|_| {});
     if let Some(e) = c.failure {
         return Err(e);
     }
@@ -168,15 +192,18 @@ pub fn run(scenario: &Arc<auvsim_core::scenario::Scenario>) -> Result<RunOutput,
 fn run_work(
     campaign: &Arc<Campaign>,
     work: Vec<(u32, std::ops::Range<u32>)>,
-    chains: bool,
+    chains: Chains,
     stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Chunk {
     let roles = Role::all(campaign.max_auvs());
     let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
     let mut scheduler = Scheduler::new(roles.len(), 1, work, cells);
-    if !chains {
+    if !chains.chains {
         scheduler = scheduler.without_chains();
+    }
+    if !chains.hand_overs {
+        scheduler = scheduler.without_handovers();
     }
     let mut hosts: Vec<RoleHost> = roles.iter().map(|r| RoleHost::new(*r, campaign.clone())).collect();
     let mut mailboxes: Vec<Mailbox> = roles.iter().map(|_| Mailbox::default()).collect();

@@ -189,6 +189,10 @@ impl Pending {
     }
 }
 
+/// What the clock does with one done sample's reports: (from, grantor,
+/// reports) → the federates they hand slots over to.
+type OnReport<'a> = dyn FnMut(FedId, u16, &[WireReport]) -> anyhow::Result<FedSet> + 'a;
+
 /// A round granted and not yet collected.
 struct InFlight {
     number: u64,
@@ -272,7 +276,7 @@ impl Ports<'_, '_, '_, '_> {
         watch: &mut Watch,
         stale_ok: bool,
         early: &mut Early,
-        on_report: &mut dyn FnMut(FedId, u16, &[WireReport]) -> anyhow::Result<FedSet>,
+        on_report: &mut OnReport<'_>,
     ) -> anyhow::Result<()> {
         let mut pending = Pending { grants: expect, handoffs: Vec::new(), open: 0 };
         let mut handle = |h: DoneHeader, reports: &[WireReport], pending: &mut Pending| -> anyhow::Result<()> {
@@ -552,9 +556,13 @@ impl<'c> Clock<'c> {
         };
         Clock {
             campaign,
-            scheduler: match args.no_chains || args.rt_factor.is_some() {
-                false => Scheduler::new(n_feds, in_flight, campaign.work(), cells),
-                true => Scheduler::new(n_feds, in_flight, campaign.work(), cells).without_chains(),
+            scheduler: {
+                let s = Scheduler::new(n_feds, in_flight, campaign.work(), cells);
+                let s = if args.no_chains || args.rt_factor.is_some() { s.without_chains() } else { s };
+                match auvsim_core::chain::hand_overs(campaign, args.in_flight, args.rt_factor.is_some()) {
+                    true => s,
+                    false => s.without_handovers(),
+                }
             },
             in_flight,
             dead: FedSet::EMPTY,

@@ -85,7 +85,7 @@ pub fn encode_entry(e: &GrantEntry) -> WireGrantEntry {
         episode,
         until_us: e.until.us,
         until_micro: e.until.micro,
-        pad0: 0,
+        flags: if e.hand_over { crate::wire::entry_flags::MAY_HAND_OVER } else { 0 },
     }
 }
 
@@ -103,7 +103,12 @@ pub fn decode_entry(w: &WireGrantEntry) -> Result<GrantEntry, WireError> {
     if until <= at {
         return Err(bad("until_us", format!("= {until} is not after the granted instant {at}")));
     }
-    Ok(GrantEntry { slot: w.slot, at, kind, until })
+    use crate::wire::entry_flags;
+    if w.flags & !entry_flags::ALL != 0 {
+        return Err(bad("flags", format!("= {:#x} has unknown bits (known: {:#x})", w.flags, entry_flags::ALL)));
+    }
+    let hand_over = w.flags & entry_flags::MAY_HAND_OVER != 0;
+    Ok(GrantEntry { slot: w.slot, at, kind, until, hand_over })
 }
 
 pub fn encode_report(r: &Report) -> WireReport {
@@ -609,7 +614,7 @@ mod tests {
             GrantKind::End,
             GrantKind::Abandon,
         ] {
-            let e = GrantEntry { slot: 5, at: Instant::new(10, 1), kind, until: Instant::new(12, 0) };
+            let e = GrantEntry { slot: 5, at: Instant::new(10, 1), kind, until: Instant::new(12, 0), hand_over: true };
             assert_eq!(decode_entry(&encode_entry(&e)), Ok(e));
         }
         let mut w = encode_entry(&GrantEntry::at(5, Instant::new(10, 1), GrantKind::Advance));

@@ -92,6 +92,9 @@ pub struct V1Report {
     pub sent_to: u64,
 }
 
+/// Protocol 1's done service and its event.
+pub type V1Done = (PubSubFactory<Srv, [V1Report], DoneHeader>, EventFactory<Srv>);
+
 /// Service sizes for a team, set explicitly (iceoryx2's defaults are small).
 #[derive(Clone, Copy, Debug)]
 pub struct Sizing {
@@ -162,10 +165,7 @@ impl Sizing {
     /// Protocol 1's done service and event, as protocol 1 made them (the
     /// clock makes them so that a federate of protocol 1 gets as far as
     /// its hello: [`legacy_hello`]).
-    pub fn v1_done(
-        &self,
-        node: &Node<Srv>,
-    ) -> anyhow::Result<(PubSubFactory<Srv, [V1Report], DoneHeader>, EventFactory<Srv>)> {
+    pub fn v1_done(&self, node: &Node<Srv>) -> anyhow::Result<V1Done> {
         Ok((self.pubsub(node, V1_DONE, self.n_feds)?, self.event(node, V1_DONE, self.n_feds)?))
     }
 

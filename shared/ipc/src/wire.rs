@@ -116,10 +116,20 @@ pub struct WireGrantEntry {
     /// microstep allows `at` alone.
     pub until_us: i64,
     pub until_micro: u32,
-    pub pad0: u32,
+    /// [`entry_flags`].
+    pub flags: u32,
 }
 
 /// Bits of [`WireReport::flags`].
+/// Bits of [`WireGrantEntry::flags`].
+pub mod entry_flags {
+    /// The entry may be handed on to the receivers of what the federate
+    /// sends (docs/PROTOCOL.md §3); without it, the federate only chains
+    /// through its own timers.
+    pub const MAY_HAND_OVER: u32 = 1;
+    pub const ALL: u32 = MAY_HAND_OVER;
+}
+
 pub mod report_flags {
     /// `next_us`/`next_micro` hold the federate's own next event.
     pub const HAS_NEXT: u16 = 1;
@@ -345,7 +355,7 @@ pub fn layout() -> Vec<TypeLayout> {
             episode: "u32",
             until_us: "i64",
             until_micro: "u32",
-            pad0: "u32"
+            flags: "u32"
         }),
         layout!(WireReport {
             next_us: "i64",

@@ -356,7 +356,13 @@ pub fn execute(
     };
     let (output, processes, failure) = match exec.transport {
         Transport::Inproc => {
-            let (mut out, error) = inproc::run_campaign(campaign, threads, !exec.no_chains, interrupted, &on_record);
+            let (mut out, error) = inproc::run_campaign(
+                campaign,
+                threads,
+                inproc::Chains::for_run(campaign, exec.in_flight, exec.no_chains, exec.rt_factor.is_some()),
+                interrupted,
+                &on_record,
+            );
             out.measured.processes.push(auvsim_core::timing::ProcessTiming {
                 name: format!("auvsim (in process, {threads} threads)"),
                 busy_s: started.elapsed().as_secs_f64(),

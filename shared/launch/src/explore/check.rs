@@ -68,7 +68,7 @@ pub fn run_inproc(s: &Arc<Scenario>, threads: usize) -> Ran {
     let campaign = Arc::new(Campaign::single(s.clone()));
     let never = AtomicBool::new(false);
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        auvsim_inproc::run_campaign(&campaign, threads, true, &never, &|_| {})
+        auvsim_inproc::run_campaign(&campaign, threads, auvsim_inproc::Chains::ALL, &never, &|_| {})
     }));
     match result {
         Ok((mut out, error)) => {

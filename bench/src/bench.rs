@@ -48,6 +48,10 @@ pub struct BenchArgs {
     /// N = 64, 128, 250 (block, K = 16), each also in process: scaling.png, scaling-cost.png.
     #[arg(long)]
     pub scaling: bool,
+    /// Instead: redraw scaling.png/svg into --out from a recorded scaling.json
+    /// (the figures' styles changed, the numbers did not).
+    #[arg(long, value_name = "SCALING_JSON")]
+    pub redraw_scaling: Option<PathBuf>,
     /// Instead (or with --scaling): the lock-step peer benchmark against HELICS, N = 2 … 32.
     #[arg(long)]
     pub peer: bool,
@@ -195,6 +199,9 @@ pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failur
     std::fs::create_dir_all(&dir).map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
     if args.reproduction {
         return reproduction(&dir, interrupted);
+    }
+    if let Some(json) = &args.redraw_scaling {
+        return crate::scaling::redraw(json, &dir);
     }
     if args.scaling || args.peer {
         return studies(args, &dir, interrupted);

@@ -147,30 +147,73 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
             }
         }
     }
+    let cells: Vec<RoundsCell> = rows
+        .iter()
+        .filter(|r| r.transport == "iceoryx2" && r.skipped.is_none() && !LARGE_TEAMS.contains(&r.n_auvs))
+        .map(|r| RoundsCell { n: r.n_auvs, wait: r.wait.to_string(), k: r.in_flight, rounds_per_s: r.rounds_per_s })
+        .collect();
+    let waits: Vec<String> = waits.iter().map(|w| w.name().to_string()).collect();
+    render(&rounds_figure(&cells, &waits), &dir.join("scaling.png"), &dir.join("scaling.svg"))
+        .map_err(|e| failed(format!("{e:#}")))?;
+    render(&cost_figure(&rows), &dir.join("scaling-cost.png"), &dir.join("scaling-cost.svg"))
+        .map_err(|e| failed(format!("{e:#}")))?;
+    Ok(rows)
+}
+
+/// One co-sim cell of the rounds-per-second figure.
+struct RoundsCell {
+    n: usize,
+    wait: String,
+    k: usize,
+    rounds_per_s: f64,
+}
+
+/// Clock rounds per second against the team size, a line per wait mode and K.
+fn rounds_figure(cells: &[RoundsCell], waits: &[String]) -> Figure {
     let mut series = Vec::new();
-    for &wait in waits {
+    for wait in waits {
         for &k in &IN_FLIGHT {
-            let points: Vec<(f64, f64, f64)> = rows
+            let points: Vec<(f64, f64, f64)> = cells
                 .iter()
-                .filter(|r| r.transport == "iceoryx2" && r.wait == wait.name() && r.in_flight == k)
-                .filter(|r| r.skipped.is_none() && !LARGE_TEAMS.contains(&r.n_auvs))
-                .map(|r| (r.n_auvs as f64, r.rounds_per_s, 0.0))
+                .filter(|c| &c.wait == wait && c.k == k)
+                .map(|c| (c.n as f64, c.rounds_per_s, 0.0))
                 .collect();
             if !points.is_empty() {
-                series.push(Series { label: format!("{}, K = {k}", wait.name()), points });
+                series.push(Series { label: format!("{wait}, K = {k}"), points });
             }
         }
     }
-    let fig = Figure {
+    Figure {
         title: "Co-sim scaling: clock rounds per second vs team size".into(),
         x_label: "AUVs in the team (processes = AUVs + 5)".into(),
         y_label: "clock rounds per second".into(),
         series,
-    };
-    render(&fig, &dir.join("scaling.png"), &dir.join("scaling.svg")).map_err(|e| failed(format!("{e:#}")))?;
-    render(&cost_figure(&rows), &dir.join("scaling-cost.png"), &dir.join("scaling-cost.svg"))
-        .map_err(|e| failed(format!("{e:#}")))?;
-    Ok(rows)
+    }
+}
+
+/// Redraws scaling.png/svg from a recorded scaling.json (the figure's
+/// styles change; the numbers do not), into `dir`.
+pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
+    let text = auvsim_core::input::read_text(json, auvsim_core::input::SMALL)
+        .map_err(|e| failed(format!("cannot read {}: {e}", json.display())))?;
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_str(&text).map_err(|e| failed(format!("{}: not a scaling.json: {e}", json.display())))?;
+    let mut cells = Vec::new();
+    for (i, r) in rows.iter().enumerate() {
+        let bad = || failed(format!("{}: row {i} lacks n_auvs, wait, in_flight or rounds_per_s", json.display()));
+        if !r["skipped"].is_null() || r["transport"].as_str().is_some_and(|t| t != "iceoryx2") {
+            continue;
+        }
+        cells.push(RoundsCell {
+            n: r["n_auvs"].as_u64().ok_or_else(bad)? as usize,
+            wait: r["wait"].as_str().ok_or_else(bad)?.to_string(),
+            k: r["in_flight"].as_u64().ok_or_else(bad)? as usize,
+            rounds_per_s: r["rounds_per_s"].as_f64().ok_or_else(bad)?,
+        });
+    }
+    let waits = ["block", "spin", "hybrid"].map(String::from);
+    render(&rounds_figure(&cells, &waits), &dir.join("scaling.png"), &dir.join("scaling.svg"))
+        .map_err(|e| failed(format!("{e:#}")))
 }
 
 /// The cost of an episode as the team grows, both transports: wall ms per

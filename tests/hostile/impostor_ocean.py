@@ -10,8 +10,8 @@ MODE, each at the first surfacing it answers unless said otherwise:
 - `done-planner`: after its report, sends a done sample in the planner's name;
 - `sent-to`: its first report (the first episodes' BEGIN) names a federate outside
   the team in `sent_to`;
-- `handover-silent`: after its first SURFACED reply, hands auv:1 a slot one second
-  later without a message for it (docs/PROTOCOL.md §3: a hand-over must carry one);
+- `handover-silent`: after its first SURFACED reply, hands the other AUV a slot one
+  second later without a message for it (docs/PROTOCOL.md §3: a hand-over must carry one);
 - `handover-begin`: the same, but the hand-over holds a BEGIN entry (only ADVANCE
   may be handed over).
 """
@@ -73,8 +73,12 @@ class ImpostorHost(host.Host):
             self._forge_handover(round_, reports[0])
 
     def _forge_handover(self, round_, report):
-        """A hand-over to auv:1 of the report's slot, a second after its instant."""
-        service = self._pubsub(f"{host.V}/grant/auv-1", wire.WireGrantEntry, wire.GrantHeader, self.n_feds)
+        """A hand-over of the report's slot, a second after its instant, to an
+        AUV its reply did not go to (so that no message of the ocean waits for
+        it there, and the violation named is always the missing message)."""
+        target = 1 if wire.auv_id(1) not in wire.set_ids(report.sent_to) else 2
+        self.forged_to = target
+        service = self._pubsub(f"{host.V}/grant/auv-{target}", wire.WireGrantEntry, wire.GrantHeader, self.n_feds)
         # Kept: a dropped publisher's samples are gone from the queues.
         self.forged = (service, self._publisher(service))
         publisher = self.forged[1]
@@ -86,7 +90,7 @@ class ImpostorHost(host.Host):
         reached = self._send(publisher, header, [entry], wire.WireGrantEntry)
         if reached != 1:
             raise host.ProtocolError("the forged hand-over reached nobody")
-        self._event(f"{host.V}/grant/auv-1", self.n_feds).notifier_builder().create().notify()
+        self._event(f"{host.V}/grant/auv-{target}", self.n_feds).notifier_builder().create().notify()
 
     def _as(self, fed, round_, reports):
         """A done sample on this process's own publisher, in another federate's name."""

@@ -92,37 +92,50 @@ fn chains_change_nothing_under_faults() {
     chains_change_nothing(tmp.path(), "drop-blackout", text, &["--in-flight", "1"]);
 }
 
-/// A federate of protocol 1 (its hello on protocol 1's done service, its
-/// reports in protocol 1's layout) is named with both versions, fast, and
-/// nothing of the run is left.
-#[test]
-fn a_federate_of_protocol_1_is_named_with_both_versions() {
-    let Some(py) = python() else { return };
+/// Runs `config` with `ocean` as the outside ocean under its own prefix;
+/// the run must fail (exit 1) with `needle` in its message and leave no
+/// process and no shared-memory file behind.
+fn fails_naming(config: &str, ocean: &str, tag: &str, needle: &str) {
     let tmp = tempfile::tempdir().unwrap();
-    let prefix = format!("auvsimtest_v1_{}_", std::process::id());
-    let ocean = format!("ocean={} python/tests/misbehaving_ocean.py --mode v1", py.display());
+    let prefix = format!("auvsimtest_{}_{}_", tag.replace('-', "_"), std::process::id());
+    let (config, out) = (repo().join(config), tmp.path().join("out"));
     let started = std::time::Instant::now();
-    let out = tmp.path().join("out");
-    let default = repo().join("configs/default.toml");
     let o = auvsim(&[
         "run",
-        default.to_str().unwrap(),
+        config.to_str().unwrap(),
         "--episodes",
         "2",
         "--out",
         out.to_str().unwrap(),
         "--quiet",
         "--federate",
-        &ocean,
+        ocean,
         "--prefix",
         &prefix,
+        "--round-timeout-ms",
+        "1000",
     ]);
     let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("ocean speaks auvsim protocol 1 but this clock speaks protocol 2"), "{err}");
-    assert!(started.elapsed() < DETECTION, "took {:?}", started.elapsed());
-    assert_eq!(files_with_prefix(&prefix), Vec::<PathBuf>::new(), "shared-memory files left");
-    assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new(), "processes left");
+    assert_eq!(o.status.code(), Some(1), "{tag}: {err}");
+    assert!(err.contains(needle), "{tag}: expected `{needle}`: {err}");
+    assert!(started.elapsed() < DETECTION, "{tag}: took {:?}", started.elapsed());
+    assert_eq!(files_with_prefix(&prefix), Vec::<PathBuf>::new(), "{tag}: shared-memory files left");
+    assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new(), "{tag}: processes left");
+}
+
+/// A federate of protocol 1 (its hello on protocol 1's done service, its
+/// reports in protocol 1's layout) is named with both versions, fast, and
+/// nothing of the run is left.
+#[test]
+fn a_federate_of_protocol_1_is_named_with_both_versions() {
+    let Some(py) = python() else { return };
+    let ocean = format!("ocean={} python/tests/misbehaving_ocean.py --mode v1", py.display());
+    fails_naming(
+        "configs/default.toml",
+        &ocean,
+        "v1",
+        "ocean speaks auvsim protocol 1 but this clock speaks protocol 2",
+    );
 }
 
 /// A hand-over the ocean forges (no message for it, or not an ADVANCE)
@@ -134,29 +147,8 @@ fn a_forged_hand_over_is_named() {
         ("handover-silent", "protocol violation by ocean: it handed over slot"),
         ("handover-begin", "protocol violation by ocean: a hand-over may only hold ADVANCE entries"),
     ] {
-        let tmp = tempfile::tempdir().unwrap();
-        let prefix = format!("auvsimtest_handover_{}_{}_", mode.replace('-', "_"), std::process::id());
         let ocean = format!("ocean={} tests/hostile/impostor_ocean.py --mode {mode}", py.display());
-        let out = tmp.path().join("out");
-        let scripted = repo().join("configs/scripted-current.toml");
-        let o = auvsim(&[
-            "run",
-            scripted.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--federate",
-            &ocean,
-            "--prefix",
-            &prefix,
-            "--round-timeout-ms",
-            "1000",
-        ]);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(1), "{mode}: {err}");
-        assert!(err.contains(needle), "{mode}: expected `{needle}`: {err}");
-        assert_eq!(files_with_prefix(&prefix), Vec::<PathBuf>::new(), "{mode}: shared-memory files left");
-        assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new(), "{mode}: processes left");
+        fails_naming("configs/scripted-current.toml", &ocean, mode, needle);
     }
 }
 

@@ -17,8 +17,13 @@ fn assert_same_results(a: &Path, b: &Path, what: &str) {
     assert_eq!(summary(a)["trace_hash"], summary(b)["trace_hash"], "{what}");
 }
 
+/// One big co-sim at a time: each of these runs hundreds of processes on
+/// the machine's few cores, and two at once only measure the scheduler.
+static BIG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Runs `text` on both transports; returns (co-sim, in-process) out folders.
 fn both(dir: &Path, name: &str, text: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let _one = BIG.lock().unwrap_or_else(|e| e.into_inner());
     let ipc = run_scenario(dir, name, text, &[]);
     let inproc = run_scenario(dir, &format!("{name}-inproc"), text, &["--transport", "inproc"]);
     (ipc, inproc)
@@ -65,6 +70,7 @@ fn a_team_beyond_the_open_file_limit_is_refused_naming_the_limit() {
         eprintln!("skipped: no prlimit");
         return;
     }
+    let _one = BIG.lock().unwrap_or_else(|e| e.into_inner());
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("n250.toml");
     std::fs::write(&path, "episodes = 1\n[plan]\nauvs = 250\n").unwrap();

@@ -41,6 +41,10 @@ pub struct CoSimOptions {
     pub no_chains: bool,
 }
 
+/// How long the clock may be silent before its first episode ends (its
+/// own start-up budget, `auvsim-clock --startup-timeout-ms`).
+const STARTUP_SILENCE: Duration = Duration::from_secs(20);
+
 /// What the clock reports as the run goes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Progress {
@@ -255,6 +259,11 @@ impl CoSim {
         // federates).
         let budget = Duration::from_millis(opts.round_timeout_ms);
         let mut heard = Instant::now();
+        // Until the first episode ends, the clock's first rounds are the
+        // ones where every process maps its peers' shared memory; with a
+        // team of 250 on 2 cores the clock was once silent for 6.7 s there
+        // (starved, not hung): the start-up budget applies until then.
+        let mut episodes_seen = false;
         // Whether the clock said ENDING: before it, no federate may exit.
         let mut ending = false;
         loop {
@@ -287,7 +296,10 @@ impl CoSim {
                 match line {
                     ClockLine::Ready | ClockLine::Alive => {}
                     ClockLine::Ending => ending = true,
-                    ClockLine::Episodes(n) => progress(Progress::Episodes(n)),
+                    ClockLine::Episodes(n) => {
+                        episodes_seen = true;
+                        progress(Progress::Episodes(n))
+                    }
                     ClockLine::Cell(c) => progress(Progress::Cell(c)),
                     ClockLine::Pause { target, seconds } => {
                         // SIGSTOP now, SIGCONT after the given wall seconds.
@@ -349,7 +361,11 @@ impl CoSim {
             // After ENDING the clock shuts the federates down and writes its
             // report, which on a loaded machine may take longer than a
             // round: it gets the grace period on top.
-            let silence = if ending { budget + GRACE } else { budget };
+            let silence = match (ending, episodes_seen) {
+                (true, _) => budget + GRACE,
+                (false, false) => budget.max(STARTUP_SILENCE),
+                (false, true) => budget,
+            };
             if !clock_paused && heard.elapsed() > silence {
                 // SIGKILL works on a stopped process; the federates have
                 // flushed every episode they reported, and without a clock

@@ -611,8 +611,15 @@ impl<'c> Clock<'c> {
                     // A process's first round maps every peer's shared memory
                     // (a gate of a big team: hundreds of segments): it gets
                     // the start-up budget.
-                    let budget = if f.number <= groups.len() as u64 { startup_budget } else { round_budget };
+                    let first = f.number <= groups.len() as u64;
+                    // The start-up rounds are over a few rounds on (the
+                    // launcher's watchdog waits for this, ClockLine::Running).
+                    let settled = f.number == 4 * groups.len() as u64;
+                    let budget = if first { startup_budget } else { round_budget };
                     self.finish(f, &rounds[g], ports, watch, budget, &mut early)?;
+                    if settled {
+                        watch.control.send(ClockLine::Running);
+                    }
                 }
                 // A stop, or a failure, waits for the other group's round:
                 // federates must not send to peers that already shut down.

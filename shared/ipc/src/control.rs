@@ -14,6 +14,10 @@ pub enum ClockLine {
     /// It is making progress (sent at least every [`heartbeat`] while it
     /// runs): the launcher's watchdog of the clock itself.
     Alive,
+    /// The first rounds (where every process maps its peers' shared
+    /// memory) are over: from now on a round's budget applies to the
+    /// clock's silence too.
+    Running,
     /// This many episodes finished in a round (progress only, never a
     /// result): one line per round, not per episode.
     Episodes(u32),
@@ -36,6 +40,7 @@ impl std::fmt::Display for ClockLine {
         match self {
             ClockLine::Ready => write!(f, "READY"),
             ClockLine::Alive => write!(f, "ALIVE"),
+            ClockLine::Running => write!(f, "RUNNING"),
             ClockLine::Episodes(n) => write!(f, "EPISODES {n}"),
             ClockLine::Cell(c) => write!(f, "CELL {c}"),
             ClockLine::Pause { target, seconds } => write!(f, "FAULT pause {target} {seconds}"),
@@ -54,6 +59,7 @@ impl std::str::FromStr for ClockLine {
         match words.as_slice() {
             ["READY"] => Ok(ClockLine::Ready),
             ["ALIVE"] => Ok(ClockLine::Alive),
+            ["RUNNING"] => Ok(ClockLine::Running),
             ["ENDING"] => Ok(ClockLine::Ending),
             ["EPISODES", n] => {
                 n.parse().map(ClockLine::Episodes).map_err(|_| format!("clock line `{line}`: bad count"))
@@ -119,6 +125,7 @@ mod tests {
         let lines = [
             ClockLine::Ready,
             ClockLine::Alive,
+            ClockLine::Running,
             ClockLine::Episodes(1),
             ClockLine::Episodes(4096),
             ClockLine::Cell(7),

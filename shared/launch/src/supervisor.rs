@@ -259,11 +259,11 @@ impl CoSim {
         // federates).
         let budget = Duration::from_millis(opts.round_timeout_ms);
         let mut heard = Instant::now();
-        // Until the first episode ends, the clock's first rounds are the
-        // ones where every process maps its peers' shared memory; with a
-        // team of 250 on 2 cores the clock was once silent for 6.7 s there
-        // (starved, not hung): the start-up budget applies until then.
-        let mut episodes_seen = false;
+        // The clock's first rounds are the ones where every process maps its
+        // peers' shared memory; with a team of 250 on 2 cores the clock was
+        // once silent for 6.7 s there (starved, not hung): the start-up
+        // budget applies until it says RUNNING (or an episode ends).
+        let mut running = false;
         // Whether the clock said ENDING: before it, no federate may exit.
         let mut ending = false;
         loop {
@@ -295,9 +295,10 @@ impl CoSim {
                 };
                 match line {
                     ClockLine::Ready | ClockLine::Alive => {}
+                    ClockLine::Running => running = true,
                     ClockLine::Ending => ending = true,
                     ClockLine::Episodes(n) => {
-                        episodes_seen = true;
+                        running = true;
                         progress(Progress::Episodes(n))
                     }
                     ClockLine::Cell(c) => progress(Progress::Cell(c)),
@@ -361,7 +362,7 @@ impl CoSim {
             // After ENDING the clock shuts the federates down and writes its
             // report, which on a loaded machine may take longer than a
             // round: it gets the grace period on top.
-            let silence = match (ending, episodes_seen) {
+            let silence = match (ending, running) {
                 (true, _) => budget + GRACE,
                 (false, false) => budget.max(STARTUP_SILENCE),
                 (false, true) => budget,

@@ -187,15 +187,17 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
 
-    // Publishers to every inbox this role may send to, and to their grants
-    // (for hand-overs), made before the hello: opening one takes
-    // milliseconds, and a gate of a team of 250 opening its 250 in its
-    // first rounds took longer than a round's budget.
+    // Publishers to every inbox this role may send to, made before the
+    // hello: opening one takes milliseconds, and a gate of a team of 250
+    // opening its 250 in its first rounds took longer than a round's
+    // budget. Links to other federates' grants (hand-overs) are made on
+    // first use: most runs never hand over (more than 2 episodes in
+    // flight, or --rt-factor), and each link costs descriptors (a run
+    // under a limit of 128 ran out).
     let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
     let mut handoff_links: BTreeMap<FedId, HandoffLink> = BTreeMap::new();
     for to in codec::receivers(role, n_auvs) {
         outs.insert(to.id(), slice_publisher(&sizing.inbox(&node, to.id())?)?);
-        handoff_links.insert(to.id(), HandoffLink::open(&sizing, &node, to.id())?);
     }
     let mut host = RoleHost::with_factory(role, campaign.clone(), factory);
     let durable = crate::parts::durable_path(&args.run_dir, role);

@@ -194,6 +194,8 @@ fn rounds_figure(cells: &[RoundsCell], waits: &[String]) -> Figure {
 /// Redraws scaling.png/svg from a recorded scaling.json (the figure's
 /// styles change; the numbers do not), into `dir`.
 pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
+    // A file that cannot be read or is not a scaling.json is bad input (exit 2).
+    let failed = |message: String| Failure { code: auvsim_launch::EXIT_BAD_INPUT, message };
     let text = auvsim_core::input::read_text(json, auvsim_core::input::SMALL)
         .map_err(|e| failed(format!("cannot read {}: {e}", json.display())))?;
     let rows: Vec<serde_json::Value> =

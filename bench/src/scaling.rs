@@ -215,7 +215,7 @@ pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
     }
     let waits = ["block", "spin", "hybrid"].map(String::from);
     render(&rounds_figure(&cells, &waits), &dir.join("scaling.png"), &dir.join("scaling.svg"))
-        .map_err(|e| failed(format!("{e:#}")))
+        .map_err(|e| Failure { code: auvsim_launch::EXIT_FAILED, message: format!("{e:#}") })
 }
 
 /// The cost of an episode as the team grows, both transports: wall ms per

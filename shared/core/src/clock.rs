@@ -28,10 +28,22 @@ pub struct Grant {
 
 #[derive(Clone, Debug)]
 pub struct TimeKeeper {
-    /// Each federate's own next event, packed (see [`pack`]); `NONE` if none.
-    timers: Vec<u128>,
-    /// Earliest undelivered message per federate, packed.
-    inbound: Vec<u128>,
+    /// Per federate, side by side: one allocation per slot, so a report
+    /// touches one place (BENCHMARKS.md §12).
+    due: Vec<Due>,
+}
+
+/// What one federate of a slot has due, packed (see [`pack`]); `NONE` if nothing.
+#[derive(Clone, Copy, Debug)]
+struct Due {
+    /// Its own next event.
+    timer: u128,
+    /// Its earliest undelivered message.
+    inbound: u128,
+}
+
+impl Due {
+    const NOTHING: Due = Due { timer: NONE, inbound: NONE };
 }
 
 /// No event.
@@ -51,19 +63,17 @@ fn unpack(k: u128) -> Instant {
 impl TimeKeeper {
     pub fn new(n_feds: usize) -> Self {
         assert!(n_feds <= crate::fedset::CAPACITY, "wake-up sets hold at most {} federates", crate::fedset::CAPACITY);
-        TimeKeeper { timers: vec![NONE; n_feds], inbound: vec![NONE; n_feds] }
+        TimeKeeper { due: vec![Due::NOTHING; n_feds] }
     }
 
     /// Drops a federate: it has no timer and no mail any more.
     pub fn forget(&mut self, fed: FedId) {
-        self.timers[fed.index()] = NONE;
-        self.inbound[fed.index()] = NONE;
+        self.due[fed.index()] = Due::NOTHING;
     }
 
     /// Forgets everything, for a new episode.
     pub fn reset(&mut self) {
-        self.timers.iter_mut().for_each(|t| *t = NONE);
-        self.inbound.iter_mut().for_each(|t| *t = NONE);
+        self.due.iter_mut().for_each(|d| *d = Due::NOTHING);
     }
 
     /// Records what `fed` reported after handling `at`: its next timer and the
@@ -72,10 +82,10 @@ impl TimeKeeper {
         if let Some(t) = next_timer {
             debug_assert!(t > at, "{fed} asked for {t}, not after {at}");
         }
-        self.timers[fed.index()] = next_timer.map_or(NONE, pack);
+        self.due[fed.index()].timer = next_timer.map_or(NONE, pack);
         let due = pack(at.next_micro());
         for to in sent_to.iter() {
-            let slot = &mut self.inbound[to.index()];
+            let slot = &mut self.due[to.index()].inbound;
             *slot = (*slot).min(due);
         }
     }
@@ -87,8 +97,8 @@ impl TimeKeeper {
         let mut at = NONE;
         let mut second = NONE;
         let mut woken = FedSet::EMPTY;
-        for (k, (t, m)) in self.timers.iter().zip(&self.inbound).enumerate() {
-            let d = (*t).min(*m);
+        for (k, due) in self.due.iter().enumerate() {
+            let d = due.timer.min(due.inbound);
             if d < at {
                 second = at;
                 at = d;
@@ -103,8 +113,8 @@ impl TimeKeeper {
             return None;
         }
         for k in woken.iter() {
-            if self.inbound[k.index()] == at {
-                self.inbound[k.index()] = NONE;
+            if self.due[k.index()].inbound == at {
+                self.due[k.index()].inbound = NONE;
             }
         }
         let others = if second == NONE { Instant::NEVER } else { unpack(second) };
@@ -219,6 +229,9 @@ impl CampaignError {
         })
     }
 }
+
+/// Cache lines of one slot's record.
+const SLOT_LINES: usize = std::mem::size_of::<Slot>().div_ceil(64);
 
 enum Slot {
     Idle,
@@ -684,6 +697,22 @@ impl Scheduler {
         match self.slots.get(slot as usize) {
             Some(Slot::Running { cell, episode, .. }) => Some((*cell, *episode)),
             _ => None,
+        }
+    }
+
+    /// Hints the CPU to load `slot`'s state before its report is taken
+    /// ([`crate::prefetch`]); no effect on any result.
+    #[inline]
+    pub fn prefetch(&self, slot: u16, stage: crate::prefetch::Stage) {
+        match (stage, self.slots.get(slot as usize)) {
+            (crate::prefetch::Stage::Record, _) => {
+                crate::prefetch::lines(self.slots.as_ptr().wrapping_add(slot as usize), SLOT_LINES)
+            }
+            (crate::prefetch::Stage::Contents, Some(Slot::Running { tk, .. })) => {
+                let bytes = std::mem::size_of_val(tk.due.as_slice());
+                crate::prefetch::lines(tk.due.as_ptr(), bytes.div_ceil(64).min(16))
+            }
+            _ => {}
         }
     }
 

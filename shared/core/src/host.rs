@@ -9,6 +9,7 @@ use crate::federates;
 use crate::ids::{FedId, Role};
 use crate::learning::{CellLearner, CostTable};
 use crate::msg::Envelope;
+use crate::prefetch::Stage;
 use crate::scenario::Scenario;
 use crate::stats::FedStats;
 use std::sync::Arc;
@@ -54,6 +55,9 @@ struct Instance {
     /// Trace events and track points of the episode already handed to the live tap.
     tapped: (usize, usize),
 }
+
+/// Cache lines of one slot's record.
+const INSTANCE_LINES: usize = std::mem::size_of::<Option<Instance>>().div_ceil(64);
 
 pub struct RoleHost {
     role: Role,
@@ -135,6 +139,27 @@ impl RoleHost {
                 (&o.trace[from.0..], &o.tracks[from.1..])
             }
             _ => (&[], &[]),
+        }
+    }
+
+    /// Hints the CPU to load `slot`'s record (stage 1: address arithmetic
+    /// only, no load) or, a few entries later, what the record points at:
+    /// the federate and its outbox's message buffer (stage 2). See
+    /// [`crate::prefetch`]; no effect on any result.
+    #[inline]
+    pub fn prefetch(&self, slot: u16, stage: Stage) {
+        match stage {
+            Stage::Record => {
+                crate::prefetch::lines(self.slots.as_ptr().wrapping_add(slot as usize), INSTANCE_LINES)
+            }
+            Stage::Contents => {
+                if let Some(Some(inst)) = self.slots.get(slot as usize) {
+                    let fed: &dyn Federate = &*inst.fed;
+                    let lines = std::mem::size_of_val(fed).div_ceil(64).min(16);
+                    crate::prefetch::lines(fed as *const dyn Federate, lines);
+                    crate::prefetch::lines(inst.outbox.messages.as_ptr(), 2);
+                }
+            }
         }
     }
 
@@ -337,6 +362,20 @@ impl Mailbox {
             self.pending.resize_with(s + 1, Vec::new);
         }
         self.pending[s].push(m);
+    }
+
+    /// Like [`RoleHost::prefetch`], for the messages waiting for `slot`.
+    #[inline]
+    pub fn prefetch(&self, slot: u16, stage: Stage) {
+        match stage {
+            Stage::Record => crate::prefetch::lines(self.pending.as_ptr().wrapping_add(slot as usize), 1),
+            Stage::Contents => {
+                if let Some(list) = self.pending.get(slot as usize) {
+                    let bytes = list.len() * std::mem::size_of::<Envelope>();
+                    crate::prefetch::lines(list.as_ptr(), bytes.div_ceil(64).min(8));
+                }
+            }
+        }
     }
 
     /// The messages of `slot` due by `at`, in delivery order.

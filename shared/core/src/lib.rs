@@ -32,6 +32,7 @@ pub mod params;
 pub mod plan;
 pub mod policy;
 pub mod predict;
+pub mod prefetch;
 pub mod results;
 pub mod rng;
 pub mod run_output;

@@ -12,6 +12,7 @@ use super::Ctx;
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{FedSet, Scheduler};
 use auvsim_core::ids::{FedId, Role};
+use auvsim_core::prefetch::{Stage, AHEAD as PREFETCH_AHEAD};
 use auvsim_core::run_output::Traffic;
 use auvsim_core::scenario::{FaultTarget, WallFaultKind};
 use iceoryx2::node::NodeView;
@@ -749,7 +750,16 @@ impl<'c> Clock<'c> {
         let team = ports.team;
         ports.collect(f.woken, number, &at, budget, watch, false, early, &mut |from, grantor, answers| {
             let mut handed = FedSet::EMPTY;
-            let mut take = |w: &WireReport| -> anyhow::Result<()> {
+            let mut take = |i: usize| -> anyhow::Result<()> {
+                // The slots a few reports ahead: their records, then their
+                // keepers (auvsim_core::prefetch, as the federate hosts do).
+                if let Some(w) = answers.get(i + 2 * PREFETCH_AHEAD) {
+                    scheduler.prefetch(w.slot, Stage::Record);
+                }
+                if let Some(w) = answers.get(i + PREFETCH_AHEAD) {
+                    scheduler.prefetch(w.slot, Stage::Contents);
+                }
+                let w = &answers[i];
                 let window = scheduler.window(w.slot).ok_or_else(|| {
                     anyhow::anyhow!("{from}: a report for slot {}, which runs no episode (field `slot`)", w.slot)
                 })?;
@@ -764,7 +774,7 @@ impl<'c> Clock<'c> {
             if grantor != CLOCK {
                 // A hand-over's answer: the receiver checked who handed
                 // over and why (its messages); the window bounds the rest.
-                answers.iter().try_for_each(&mut take)?;
+                (0..answers.len()).try_for_each(&mut take)?;
                 return Ok(handed);
             }
             timeline.flow("report", crate::timeline::flow_id(number, from.0, true), false);
@@ -776,7 +786,7 @@ impl<'c> Clock<'c> {
                 "{from} sent {} reports for {n_asked} grant entries that ask for one (round {number})",
                 answers.len()
             );
-            for w in answers {
+            for (i, w) in answers.iter().enumerate() {
                 let entry = asked.next().expect("counted");
                 anyhow::ensure!(
                     w.slot == entry.slot,
@@ -784,7 +794,7 @@ impl<'c> Clock<'c> {
                     w.slot,
                     entry.slot
                 );
-                take(w)?;
+                take(i)?;
             }
             Ok(handed)
         })?;

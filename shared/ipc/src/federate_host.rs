@@ -16,6 +16,7 @@ use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{GrantEntry, GrantKind};
 use auvsim_core::federate::Federate;
 use auvsim_core::host::{Applied, Factory, Mailbox, RoleHost};
+use auvsim_core::prefetch::{Stage, AHEAD as PREFETCH_AHEAD};
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::msg::Envelope;
 use auvsim_core::scenario::Scenario;
@@ -329,7 +330,17 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         if let Some(tap) = &mut tap {
             tap.begin_round();
         }
-        for entry in &entries {
+        for (i, entry) in entries.iter().enumerate() {
+            // The slots a few entries ahead: their records now, what the
+            // records point at once they are near (auvsim_core::prefetch).
+            if let Some(e) = entries.get(i + 2 * PREFETCH_AHEAD) {
+                host.prefetch(e.slot, Stage::Record);
+                mailbox.prefetch(e.slot, Stage::Record);
+            }
+            if let Some(e) = entries.get(i + PREFETCH_AHEAD) {
+                host.prefetch(e.slot, Stage::Contents);
+                mailbox.prefetch(e.slot, Stage::Contents);
+            }
             match entry.kind {
                 GrantKind::Advance | GrantKind::Rejoin { .. } => {
                     mailbox.take_due_into(entry.slot, entry.at, &mut inbound)

@@ -177,6 +177,7 @@ impl CoSim {
                 .arg(opts.wait.name())
                 .stdin(Stdio::null())
                 .process_group(0);
+            huge_pages_unless_told(cmd);
         };
         let binary = |name: &str| -> Result<PathBuf, RunFailure> {
             let p = opts.bin_dir.join(name);
@@ -518,4 +519,20 @@ fn free_bytes(path: &Path) -> Option<u64> {
     #[allow(clippy::useless_conversion)]
     let (avail, frsize) = (u64::from(s.f_bavail), u64::from(s.f_frsize));
     Some(avail.saturating_mul(frsize))
+}
+
+/// glibc's setting that backs its heap with transparent huge pages where
+/// the kernel allows them (`madvise` mode, the usual default).
+const HUGE_PAGE_HEAP: &str = "glibc.malloc.hugetlb=1";
+
+/// A co-sim process keeps thousands of episode slots on its heap, and
+/// eight other processes share its cores: with 4 KiB pages most of a
+/// slot's cost was a TLB miss. Huge pages measured 4-8 % less wall time
+/// on fig. 5 (BENCHMARKS.md §12). A user who set `GLIBC_TUNABLES` keeps
+/// theirs; elsewhere than glibc the variable means nothing. Wall time
+/// only: no result depends on it.
+fn huge_pages_unless_told(cmd: &mut Command) {
+    if std::env::var_os("GLIBC_TUNABLES").is_none() {
+        cmd.env("GLIBC_TUNABLES", HUGE_PAGE_HEAP);
+    }
 }

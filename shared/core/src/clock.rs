@@ -96,21 +96,26 @@ impl TimeKeeper {
         // instant after it (what the others have).
         let mut at = NONE;
         let mut second = NONE;
-        let mut woken = FedSet::EMPTY;
-        for (k, due) in self.due.iter().enumerate() {
+        for due in &self.due {
             let d = due.timer.min(due.inbound);
             if d < at {
                 second = at;
                 at = d;
-                woken = FedSet::one(FedId(k as u16));
-            } else if d == at && d != NONE {
-                woken.insert(FedId(k as u16));
-            } else if d < second {
+            } else if d > at && d < second {
                 second = d;
             }
         }
         if at == NONE {
             return None;
+        }
+        // Then who has it: a second pass over a few words is cheaper than
+        // rebuilding a 256-bit set at every new least (a profile in process
+        // put 15 % of this function on that copy).
+        let mut woken = FedSet::EMPTY;
+        for (k, due) in self.due.iter().enumerate() {
+            if due.timer.min(due.inbound) == at {
+                woken.insert(FedId(k as u16));
+            }
         }
         for k in woken.iter() {
             if self.due[k.index()].inbound == at {

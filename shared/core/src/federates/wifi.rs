@@ -111,16 +111,17 @@ impl WifiGate {
     /// for exactly this group, and every pair of them is closer than R.
     fn group_ready(&self, me: u16, now: Micros) -> Option<Partners> {
         let group = self.listeners.get(me)?.partner.with(me);
-        // A group has at most `CAPACITY` vehicles (`Partners` is a bit set): no allocation.
-        let mut positions = [DVec2::ZERO; crate::fedset::CAPACITY];
-        let mut n = 0;
+        // Pairs straight from the set: no buffer of `CAPACITY` (256)
+        // positions to zero per call (it was 3 % of a run in process), no
+        // allocation. Groups are a few vehicles: a position is looked up
+        // again per pair.
         for a in group.iter() {
-            positions[n] = self.listens_for(a, group, now)?;
-            n += 1;
+            self.listens_for(a, group, now)?;
         }
-        let at = &positions[..n];
         let r = self.scenario.params.wifi_range;
-        let close = at.iter().enumerate().all(|(i, p)| at[i + 1..].iter().all(|q| p.distance(*q) < r));
+        let position = |a| self.listens_for(a, group, now).expect("checked above");
+        let close =
+            group.iter().enumerate().all(|(i, a)| group.iter().skip(i + 1).all(|b| position(a).distance(position(b)) < r));
         close.then_some(group)
     }
 
@@ -128,34 +129,28 @@ impl WifiGate {
     /// its pair links (one draw per pair, lowest pair first). Every member's
     /// CONNECT then completes c_w from now, `me` first.
     fn link(&mut self, me: u16, group: Partners, out: &mut Outbox) -> bool {
-        let mut ids = [0u16; crate::fedset::CAPACITY];
-        let mut n = 0;
-        for a in group.iter() {
-            ids[n] = a;
-            n += 1;
-        }
-        let members = &ids[..n];
         let p = self.scenario.channels.wifi_drop;
-        for (i, a) in members.iter().enumerate() {
-            for b in &members[i + 1..] {
+        for (i, a) in group.iter().enumerate() {
+            for b in group.iter().skip(i + 1) {
                 if p > 0.0 {
                     let mut rng = stream(self.scenario.seed, self.episode as u64, 0, Purpose::WifiDrop, self.draws);
                     self.draws += 1;
                     if rng.random::<f64>() < p {
                         self.stats.dropped += 1;
-                        let (a, b) = if *a == me || *b != me { (*a, *b) } else { (*b, *a) };
+                        let (a, b) = if a == me || b != me { (a, b) } else { (b, a) };
                         out.trace("dropped", || format!("the link of auv:{a} and auv:{b} is lost"));
                         return false;
                     }
                 }
             }
         }
-        let pairs = members.len() * (members.len() - 1) / 2;
+        let members = group.iter().count();
+        let pairs = members * (members - 1) / 2;
         self.stats.links += pairs as u32;
         let complete_us = later(out.now.us, self.scenario.params.cw_us());
         let others = group.without(me);
         out.trace("link", || format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()));
-        let order = std::iter::once(me).chain(members.iter().copied().filter(|a| *a != me));
+        let order = std::iter::once(me).chain(group.iter().filter(|a| *a != me));
         for a in order {
             if let Some(l) = self.listeners.remove(a) {
                 out.send(FedId::auv(a), Body::Linked { partner: l.partner, complete_us });

@@ -132,7 +132,12 @@ fn a_federate_that_exits_0_before_its_hello_is_named_at_once() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("process wifi") && err.contains("status 0"), "names the process and its status: {err}");
-    assert!(took < Duration::from_secs(8), "noticed at once, not after the 20 s hello budget: {took:?}");
+    // Noticed as an exit, not as a silence: the message names the status
+    // and no budget. The time only has to beat the 20 s hello budget (it
+    // takes about a second idle, and was 8 s once under a parallel suite:
+    // a tighter bound measured the machine's load, not the launcher).
+    assert!(!err.contains("within"), "an exit, not a timeout: {err}");
+    assert!(took < Duration::from_secs(20), "noticed before the 20 s hello budget: {took:?}");
     one_message(&err);
 }
 

@@ -48,7 +48,8 @@ pub struct BenchArgs {
     /// N = 64, 128, 250 (block, K = 16), each also in process: scaling.png, scaling-cost.png.
     #[arg(long)]
     pub scaling: bool,
-    /// Instead: redraw scaling.png/svg into --out from a recorded scaling.json
+    /// Instead: redraw scaling.png/svg (and scaling-cost.png/svg when the rows
+    /// have a cost per episode) into --out from a recorded scaling.json
     /// (the figures' styles changed, the numbers did not).
     #[arg(long, value_name = "SCALING_JSON")]
     pub redraw_scaling: Option<PathBuf>,

@@ -7,7 +7,7 @@ use auvsim_ipc::clock_host::percentiles;
 use auvsim_ipc::wait::WaitMode;
 use auvsim_launch::supervisor::fresh_prefix;
 use auvsim_launch::Failure;
-use auvsim_plots::{render, Figure, Series};
+use auvsim_plots::{render, Figure, Scale, Series};
 use serde::Serialize;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -155,7 +155,8 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
     let waits: Vec<String> = waits.iter().map(|w| w.name().to_string()).collect();
     render(&rounds_figure(&cells, &waits), &dir.join("scaling.png"), &dir.join("scaling.svg"))
         .map_err(|e| failed(format!("{e:#}")))?;
-    render(&cost_figure(&rows), &dir.join("scaling-cost.png"), &dir.join("scaling-cost.svg"))
+    let costs: Vec<CostCell> = rows.iter().filter_map(CostCell::of).collect();
+    render(&cost_figure(&costs), &dir.join("scaling-cost.png"), &dir.join("scaling-cost.svg"))
         .map_err(|e| failed(format!("{e:#}")))?;
     Ok(rows)
 }
@@ -185,9 +186,12 @@ fn rounds_figure(cells: &[RoundsCell], waits: &[String]) -> Figure {
     }
     Figure {
         title: "Co-sim scaling: clock rounds per second vs team size".into(),
-        x_label: "AUVs in the team (processes = AUVs + 5)".into(),
+        x_label: "AUVs in the team (log scale; processes = AUVs + 5)".into(),
         y_label: "clock rounds per second".into(),
         series,
+        // Team sizes double: on a linear axis 2, 4 and 8 crowd the left edge.
+        x_scale: Scale::Log2,
+        ..Default::default()
     }
 }
 
@@ -198,12 +202,31 @@ pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
     let failed = |message: String| Failure { code: auvsim_launch::EXIT_BAD_INPUT, message };
     let text = auvsim_core::input::read_text(json, auvsim_core::input::SMALL)
         .map_err(|e| failed(format!("cannot read {}: {e}", json.display())))?;
-    let rows: Vec<serde_json::Value> =
+    let doc: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| failed(format!("{}: not a scaling.json: {e}", json.display())))?;
+    // Written as `{host, rows}` since the large teams; a bare list before.
+    let rows = match doc.get("rows").unwrap_or(&doc) {
+        serde_json::Value::Array(rows) => rows.clone(),
+        _ => return Err(failed(format!("{}: not a scaling.json: no list of rows", json.display()))),
+    };
     let mut cells = Vec::new();
+    let mut costs = Vec::new();
     for (i, r) in rows.iter().enumerate() {
         let bad = || failed(format!("{}: row {i} lacks n_auvs, wait, in_flight or rounds_per_s", json.display()));
-        if !r["skipped"].is_null() || r["transport"].as_str().is_some_and(|t| t != "iceoryx2") {
+        if !r["skipped"].is_null() {
+            continue;
+        }
+        // Recorded before the cost figure existed: no ms_per_episode.
+        if let Some(ms) = r["ms_per_episode"].as_f64() {
+            costs.push(CostCell {
+                n: r["n_auvs"].as_u64().ok_or_else(bad)? as usize,
+                transport: r["transport"].as_str().ok_or_else(bad)?.to_string(),
+                wait: r["wait"].as_str().ok_or_else(bad)?.to_string(),
+                k: r["in_flight"].as_u64().ok_or_else(bad)? as usize,
+                ms_per_episode: ms,
+            });
+        }
+        if r["transport"].as_str().is_some_and(|t| t != "iceoryx2") || LARGE_TEAMS.contains(&(r["n_auvs"].as_u64().unwrap_or(0) as usize)) {
             continue;
         }
         cells.push(RoundsCell {
@@ -214,31 +237,54 @@ pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
         });
     }
     let waits = ["block", "spin", "hybrid"].map(String::from);
-    render(&rounds_figure(&cells, &waits), &dir.join("scaling.png"), &dir.join("scaling.svg"))
-        .map_err(|e| Failure { code: auvsim_launch::EXIT_FAILED, message: format!("{e:#}") })
+    let drawn = |e: anyhow::Error| Failure { code: auvsim_launch::EXIT_FAILED, message: format!("{e:#}") };
+    render(&rounds_figure(&cells, &waits), &dir.join("scaling.png"), &dir.join("scaling.svg")).map_err(drawn)?;
+    if !costs.is_empty() {
+        render(&cost_figure(&costs), &dir.join("scaling-cost.png"), &dir.join("scaling-cost.svg")).map_err(drawn)?;
+    }
+    Ok(())
 }
 
 /// The cost of an episode as the team grows, both transports: wall ms per
 /// episode on a log10 axis (the transports differ by orders of magnitude),
 /// team size on a log2 axis (2 … 250).
-fn cost_figure(rows: &[ScalingRow]) -> Figure {
-    let line = |label: &str, keep: &dyn Fn(&ScalingRow) -> bool| Series {
+fn cost_figure(cells: &[CostCell]) -> Figure {
+    let line = |label: &str, keep: &dyn Fn(&CostCell) -> bool| Series {
         label: label.to_string(),
-        points: rows
-            .iter()
-            .filter(|r| r.skipped.is_none() && r.ms_per_episode > 0.0 && keep(r))
-            .map(|r| ((r.n_auvs as f64).log2(), r.ms_per_episode.log10(), 0.0))
-            .collect(),
+        points: cells.iter().filter(|c| c.ms_per_episode > 0.0 && keep(c)).map(|c| (c.n as f64, c.ms_per_episode, 0.0)).collect(),
     };
     Figure {
         title: "Cost of an episode vs team size (default mission, N AUVs, Gaussian current)".into(),
-        x_label: "AUVs in the team, log2 (1 = 2 AUVs, 5 = 32, 8 = 256; co-sim processes = AUVs + 5)".into(),
-        y_label: "wall time per episode, log10 ms (0 = 1 ms, 3 = 1 s)".into(),
+        x_label: "AUVs in the team (log scale; the co-sim runs AUVs + 5 processes; the last point is 250)".into(),
+        y_label: "wall time per episode, ms (log scale)".into(),
         series: vec![
-            line("co-sim, block, K = 16", &|r| r.transport == "iceoryx2" && r.wait == "block" && r.in_flight == 16),
-            line("co-sim, block, K = 256", &|r| r.transport == "iceoryx2" && r.wait == "block" && r.in_flight == 256),
-            line("in process, 1 thread", &|r| r.transport == "inproc"),
+            line("co-sim, block, K = 16", &|c| c.transport == "iceoryx2" && c.wait == "block" && c.k == 16),
+            line("co-sim, block, K = 256", &|c| c.transport == "iceoryx2" && c.wait == "block" && c.k == 256),
+            line("in process, 1 thread", &|c| c.transport == "inproc"),
         ],
+        x_scale: Scale::Log2,
+        y_scale: Scale::Log10,
+    }
+}
+
+/// One measured cell of the cost figure (from a run or a scaling.json).
+struct CostCell {
+    n: usize,
+    transport: String,
+    wait: String,
+    k: usize,
+    ms_per_episode: f64,
+}
+
+impl CostCell {
+    fn of(r: &ScalingRow) -> Option<CostCell> {
+        r.skipped.is_none().then(|| CostCell {
+            n: r.n_auvs,
+            transport: r.transport.to_string(),
+            wait: r.wait.to_string(),
+            k: r.in_flight,
+            ms_per_episode: r.ms_per_episode,
+        })
     }
 }
 
@@ -425,6 +471,7 @@ pub fn peer(dir: &Path, cores_list: &[String]) -> Result<Vec<PeerRow>, Failure> 
         x_label: "federates N".into(),
         y_label: "lock steps per second".into(),
         series,
+        ..Default::default()
     };
     render(&fig, &dir.join("peer.png"), &dir.join("peer.svg")).map_err(|e| failed(format!("{e:#}")))?;
     Ok(rows)

@@ -670,6 +670,7 @@ fn learning_outputs(
             .into_iter()
             .map(|(exp, pts)| Series { label: exp, points: pts.into_iter().map(|(x, y)| (x, y, 0.0)).collect() })
             .collect(),
+        ..Default::default()
     };
     render(&fig, &dir.join("learning-curves.png"), &dir.join("learning-curves.svg"))
         .map_err(|e| failed(format!("cannot draw the learning curves: {e:#}")))?;
@@ -713,6 +714,7 @@ fn figure(exp: &Experiment, rows: &[SummaryRow]) -> Figure {
         x_label: f.vary[0].label.clone(),
         y_label: "team plan completion time (s)".into(),
         series,
+        ..Default::default()
     }
 }
 

@@ -61,11 +61,46 @@ pub struct Series {
     pub points: Vec<(f64, f64, f64)>,
 }
 
+#[derive(Default)]
 pub struct Figure {
     pub title: String,
     pub x_label: String,
     pub y_label: String,
     pub series: Vec<Series>,
+    /// How x maps to the page (points are always given in real values).
+    pub x_scale: Scale,
+    pub y_scale: Scale,
+}
+
+/// An axis' mapping. On a log axis the ticks sit at the powers of the base
+/// and are labelled with real values (2, 4 … 256; 0.01 … 1000), points at
+/// or below zero are left out, and no ±sd band is drawn (it would not be
+/// symmetric).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Scale {
+    #[default]
+    Linear,
+    Log2,
+    Log10,
+}
+
+impl Scale {
+    fn base(self) -> Option<f64> {
+        match self {
+            Scale::Linear => None,
+            Scale::Log2 => Some(2.0),
+            Scale::Log10 => Some(10.0),
+        }
+    }
+
+    /// Where a real value lies on this axis (`None`: not drawable here).
+    fn place(self, v: f64) -> Option<f64> {
+        match self.base() {
+            None => Some(v),
+            Some(_) if v <= 0.0 => None,
+            Some(b) => Some(v.log(b)),
+        }
+    }
 }
 
 /// Renders the figure to a PNG (1200x800) and an SVG of the same layout.
@@ -567,6 +602,31 @@ impl Axis {
         let ticks = tick_values(lo, hi, step).into_iter().map(|v| (v, fmt.format(v))).collect();
         Self { lo, hi, ticks }
     }
+
+    /// A log axis over exponents `lo..hi`: from the power of `base` at or
+    /// below the data to the one at or above it, a tick at each power (every
+    /// other one past 12), labelled with its real value.
+    pub(crate) fn powers_of(base: f64, lo: f64, hi: f64) -> Self {
+        let (lo, hi) = (lo.floor(), hi.ceil().max(lo.floor() + 1.0));
+        let step = if hi - lo > 12.0 { 2.0 } else { 1.0 };
+        let mut ticks = Vec::new();
+        let mut k = lo;
+        while k <= hi {
+            ticks.push((k, real_value_label(base.powf(k))));
+            k += step;
+        }
+        Self { lo, hi, ticks }
+    }
+}
+
+/// A power of a base as people write it: 256, 1000, 0.01 (no exponent).
+fn real_value_label(v: f64) -> String {
+    if v >= 1.0 {
+        format!("{v:.0}")
+    } else {
+        // Shortest decimal that reads back as v (0.1, 0.01, 0.5, 0.25).
+        format!("{v}")
+    }
 }
 
 /// Everything derived from the figure before drawing.
@@ -586,11 +646,15 @@ impl<'a> Prepared<'a> {
             .iter()
             .enumerate()
             .map(|(i, s)| {
+                let logs = fig.x_scale != Scale::Linear || fig.y_scale != Scale::Linear;
                 let mut points: Vec<_> = s
                     .points
                     .iter()
                     .filter(|p| p.0.is_finite() && p.1.is_finite())
-                    .map(|&(x, m, sd)| (x, m, if sd.is_finite() { sd.abs() } else { 0.0 }))
+                    .filter_map(|&(x, m, sd)| {
+                        let sd = if sd.is_finite() && !logs { sd.abs() } else { 0.0 };
+                        Some((fig.x_scale.place(x)?, fig.y_scale.place(m)?, sd))
+                    })
                     .collect();
                 points.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let Style { color, marker, dash } = style(i);
@@ -610,7 +674,15 @@ impl<'a> Prepared<'a> {
             let (_, y_hi) = range(|p| p.1 + p.2);
             let (y_lo, y_hi) = widen_if_flat((y_lo, y_hi));
             let pad = (y_hi - y_lo) * Y_MARGIN;
-            (Axis::new(x_lo, x_hi, true), Axis::new(y_lo - pad, y_hi + pad, false))
+            let x = match fig.x_scale.base() {
+                None => Axis::new(x_lo, x_hi, true),
+                Some(b) => Axis::powers_of(b, x_lo, x_hi),
+            };
+            let y = match fig.y_scale.base() {
+                None => Axis::new(y_lo - pad, y_hi + pad, false),
+                Some(b) => Axis::powers_of(b, y_lo, y_hi),
+            };
+            (x, y)
         } else {
             (Axis::new(0.0, 1.0, true), Axis::new(0.0, 1.0, true))
         };
@@ -1083,6 +1155,7 @@ mod tests {
             x_label: "satellite cost (s)".into(),
             y_label: "completion time (s)".into(),
             series,
+            ..Default::default()
         }
     }
 
@@ -1133,6 +1206,28 @@ mod tests {
         assert_eq!(lines(vec![(0.0, 0.0, 0.1), (1.0, 10.0, 0.1)]), Some((10, 10)));
         // A band over everything leaves no room inside.
         assert_eq!(lines(vec![(0.0, 5.0, 5.0), (1.0, 5.0, 5.0)]), None);
+    }
+
+    #[test]
+    fn log_axes_tick_at_powers_with_real_values() {
+        let x = Axis::powers_of(2.0, 1.0, 250f64.log2());
+        let labels: Vec<_> = x.ticks.iter().map(|t| t.1.as_str()).collect();
+        assert_eq!(labels, ["2", "4", "8", "16", "32", "64", "128", "256"]);
+        let y = Axis::powers_of(10.0, 0.033f64.log10(), 13_830f64.log10());
+        let labels: Vec<_> = y.ticks.iter().map(|t| t.1.as_str()).collect();
+        assert_eq!(labels, ["0.01", "0.1", "1", "10", "100", "1000", "10000", "100000"]);
+        // Not drawable on a log axis: left out, not mapped to -inf.
+        assert_eq!(Scale::Log10.place(0.0), None);
+        assert_eq!(Scale::Log10.place(-1.0), None);
+        assert_eq!(Scale::Linear.place(-1.0), Some(-1.0));
+        let fig = Figure {
+            series: vec![Series { label: "a".into(), points: vec![(0.0, 1.0, 0.5), (4.0, 100.0, 9.0)] }],
+            x_scale: Scale::Log2,
+            y_scale: Scale::Log10,
+            ..Default::default()
+        };
+        let p = Prepared::new(&fig);
+        assert_eq!(p.lines[0].points, vec![(2.0, 2.0, 0.0)], "x = 0 dropped, no band on a log axis");
     }
 
     #[test]
@@ -1208,6 +1303,7 @@ mod style_tests {
                 Series { label: "C".into(), points: pts(0.0) },
                 Series { label: "D".into(), points: pts(3.0) },
             ],
+            ..Default::default()
         };
         let p = Prepared::new(&fig);
         let labels: Vec<_> = p.lines.iter().map(|l| l.legend_label()).collect();

@@ -226,7 +226,9 @@ pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
                 ms_per_episode: ms,
             });
         }
-        if r["transport"].as_str().is_some_and(|t| t != "iceoryx2") || LARGE_TEAMS.contains(&(r["n_auvs"].as_u64().unwrap_or(0) as usize)) {
+        if r["transport"].as_str().is_some_and(|t| t != "iceoryx2")
+            || LARGE_TEAMS.contains(&(r["n_auvs"].as_u64().unwrap_or(0) as usize))
+        {
             continue;
         }
         cells.push(RoundsCell {
@@ -251,7 +253,11 @@ pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
 fn cost_figure(cells: &[CostCell]) -> Figure {
     let line = |label: &str, keep: &dyn Fn(&CostCell) -> bool| Series {
         label: label.to_string(),
-        points: cells.iter().filter(|c| c.ms_per_episode > 0.0 && keep(c)).map(|c| (c.n as f64, c.ms_per_episode, 0.0)).collect(),
+        points: cells
+            .iter()
+            .filter(|c| c.ms_per_episode > 0.0 && keep(c))
+            .map(|c| (c.n as f64, c.ms_per_episode, 0.0))
+            .collect(),
     };
     Figure {
         title: "Cost of an episode vs team size (default mission, N AUVs, Gaussian current)".into(),

@@ -149,9 +149,7 @@ impl RoleHost {
     #[inline]
     pub fn prefetch(&self, slot: u16, stage: Stage) {
         match stage {
-            Stage::Record => {
-                crate::prefetch::lines(self.slots.as_ptr().wrapping_add(slot as usize), INSTANCE_LINES)
-            }
+            Stage::Record => crate::prefetch::lines(self.slots.as_ptr().wrapping_add(slot as usize), INSTANCE_LINES),
             Stage::Contents => {
                 if let Some(Some(inst)) = self.slots.get(slot as usize) {
                     let fed: &dyn Federate = &*inst.fed;

@@ -120,8 +120,10 @@ impl WifiGate {
         }
         let r = self.scenario.params.wifi_range;
         let position = |a| self.listens_for(a, group, now).expect("checked above");
-        let close =
-            group.iter().enumerate().all(|(i, a)| group.iter().skip(i + 1).all(|b| position(a).distance(position(b)) < r));
+        let close = group
+            .iter()
+            .enumerate()
+            .all(|(i, a)| group.iter().skip(i + 1).all(|b| position(a).distance(position(b)) < r));
         close.then_some(group)
     }
 

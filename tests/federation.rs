@@ -19,8 +19,11 @@ fn scripted() -> String {
 }
 
 fn run(out: &Path, extra: &[&str]) -> std::process::Output {
-    let scenario = scripted();
-    let mut args = vec!["run", &scenario, "--out", out.to_str().unwrap(), "--quiet"];
+    run_on(&scripted(), out, extra)
+}
+
+fn run_on(scenario: &str, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["run", scenario, "--out", out.to_str().unwrap(), "--quiet"];
     args.extend_from_slice(extra);
     Command::new(bin_dir().join("auvsim")).args(&args).current_dir(repo()).output().expect("run auvsim")
 }
@@ -72,6 +75,10 @@ fn misbehaves(mode: &str, needles: &[&str]) {
     for n in needles {
         assert!(last.contains(n), "{mode}: expected `{n}` in the final message: {err}");
     }
+    if mode != "hang" {
+        // A process that failed is named as failed, not also as silent.
+        assert!(!err.contains("did not answer"), "{mode}: a misleading timeout: {err}");
+    }
     assert!(started.elapsed() < DETECTION, "{mode}: took {:?}", started.elapsed());
     assert_eq!(files_with_prefix(&prefix), Vec::<PathBuf>::new(), "{mode}: shared-memory files left");
     assert_eq!(processes_mentioning(&prefix), Vec::<u32>::new(), "{mode}: processes left");
@@ -80,6 +87,24 @@ fn misbehaves(mode: &str, needles: &[&str]) {
 #[test]
 fn a_killed_python_federate_is_named() {
     misbehaves("die", &["process ocean", "killed (SIGKILL)"]);
+}
+
+/// The line of python/tests/misbehaving_ocean.py that carries `marker`.
+fn marker_line(marker: &str) -> usize {
+    let text = std::fs::read_to_string("python/tests/misbehaving_ocean.py").unwrap();
+    1 + text.lines().position(|l| l.contains(marker)).unwrap_or_else(|| panic!("no {marker} in the file"))
+}
+
+#[test]
+fn a_bug_in_a_python_federates_code_is_named_with_its_file_and_line() {
+    let at = format!("misbehaving_ocean.py:{}, in drift_per_surfacing", marker_line("BUG(raise)"));
+    misbehaves("raise", &["process ocean", "exited with status 1", "ZeroDivisionError: float division by zero", &at]);
+}
+
+#[test]
+fn a_python_hook_that_returns_the_wrong_shape_is_named_with_its_definition() {
+    let at = format!("misbehaving_ocean.py:{}: Misbehaving.displace", marker_line("BUG(arity)"));
+    misbehaves("arity", &[&at, "returned 2 values (0.0, 0.0); it must return (dx, dy, note)"]);
 }
 
 #[test]
@@ -108,7 +133,8 @@ fn the_gyre_ocean_moves_vehicles_the_built_in_ocean_cannot() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("gyre");
     let ocean = format!("ocean={} examples/python/gyre_ocean.py --amplitude 2e-5", py.display());
-    let o = run(&out, &["--federate", &ocean]);
+    let calm = repo().join("configs/calm.toml").to_string_lossy().into_owned();
+    let o = run_on(&calm, &out, &["--federate", &ocean]);
     assert!(o.status.success(), "{}", stderr(&o));
     let trace = std::fs::read_to_string(out.join("trace.jsonl")).unwrap();
     let drifts: Vec<&str> = trace.lines().filter(|l| l.contains("double gyre over a")).collect();
@@ -118,6 +144,27 @@ fn the_gyre_ocean_moves_vehicles_the_built_in_ocean_cannot() {
     let distinct: std::collections::BTreeSet<&str> =
         drifts.iter().filter_map(|l| l.split("displaced by ").nth(1)).collect();
     assert!(distinct.len() > 1, "every dive drifted the same: {distinct:?}");
+}
+
+/// An outside ocean that does not act on the scenario's current is refused
+/// naming the key, never run as if the sea were calm (issue 24: a user's
+/// ocean on sd 0.05 gave "sd 0.0 s" and no warning).
+#[test]
+fn an_outside_ocean_that_ignores_the_scenarios_current_is_refused_naming_it() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let ocean = format!("ocean={} examples/python/gyre_ocean.py", py.display());
+    let default = repo().join("configs/default.toml").to_string_lossy().into_owned();
+    let o = run_on(&default, &tmp.path().join("out"), &["--federate", &ocean]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let last = err.lines().rfind(|l| l.starts_with("error: ")).unwrap_or_default();
+    for needle in ["[current] (model gaussian, sd_x 0.05, sd_y 0.05)", "silently dropped", "GyreOcean", "honours"] {
+        assert!(last.contains(needle), "expected `{needle}`: {err}");
+    }
+    // No episode ran on a calm sea in the scenario's place.
+    let episodes = std::fs::read_to_string(tmp.path().join("out/episodes.csv")).unwrap_or_default();
+    assert!(episodes.lines().count() <= 1, "episodes were kept: {episodes}");
 }
 
 #[test]

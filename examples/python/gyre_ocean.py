@@ -7,7 +7,11 @@ AUV steers along its planned straight line in the water, and the water
 moves under it, so its drift is the integral of the current along its
 path over the dive, integrated here with fourth-order Runge-Kutta.
 
-    ./run.sh run --federate ocean=".venv/bin/python examples/python/gyre_ocean.py --amplitude 2e-5"
+    ./run.sh run configs/calm.toml --federate ocean=".venv/bin/python examples/python/gyre_ocean.py --amplitude 2e-5"
+
+Its current replaces the scenario's, so it runs only on a scenario without
+one (configs/calm.toml): on one with a [current] the run is refused rather
+than the scenario's current silently dropped (auvsim_fed/honours.py).
 
 Flags (before the co-sim's own arguments, which the launcher appends):
   --amplitude A   peak current speed scale, km/s (default 2e-5, ~0.07 km/h)

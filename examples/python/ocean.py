@@ -3,7 +3,7 @@
 Gives the same bytes (episodes.csv, trace hash) as the Rust ocean
 (`shared/core/src/federates/ocean.rs`) on such a scenario:
 
-    ./run.sh run configs/scenarios/scripted-current.toml \
+    ./run.sh run configs/scripted-current.toml \
         --federate ocean=".venv/bin/python examples/python/ocean.py"
 
 The Gaussian current draws from the Rust ChaCha8 stream and is not
@@ -15,6 +15,9 @@ from auvsim_fed.ocean import Ocean
 
 
 class ScriptedOcean(Ocean):
+    # It reads [current] and refuses every model it cannot play (below).
+    honours = frozenset({"current"})
+
     def __init__(self, scenario: dict):
         super().__init__()
         current = scenario.get("current", {})

@@ -84,6 +84,11 @@ class Outbox:
 class Federate:
     """Subclass this; the host calls these exactly as the Rust hosts call the Rust trait."""
 
+    # The scenario keys beyond the contract this federate reads and acts on
+    # (e.g. "current" for an ocean). A cell that sets a key the role must
+    # honour and the federate does not list is refused (honours.py).
+    honours: frozenset = frozenset()
+
     def begin_episode(self, episode: int, out: Outbox) -> None:
         """Resets all state for a new episode at time zero; may send messages."""
 

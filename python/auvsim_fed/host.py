@@ -20,6 +20,7 @@ from typing import Callable, Dict, List, Optional
 import iceoryx2 as iox2
 
 from . import campaign as campaign_file
+from . import honours
 from . import wire
 from .federate import Federate, Outbox
 from .tap import position_of, run_config
@@ -36,8 +37,7 @@ TAP_SLICE = 256
 IDLE_CHECK_MS = 50
 
 
-class ProtocolError(Exception):
-    """A sample that breaks the contract."""
+from .errors import ProtocolError, describe  # noqa: E402  (ProtocolError: re-exported, as before)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -60,13 +60,14 @@ def main(make: Callable[[str, "campaign_file.Cell"], Federate], parser: Optional
     args = parser.parse_args()
     try:
         Host(args, make).run()
-    except Exception as e:  # every failure is named, never a traceback dump
+    except Exception as e:  # every failure is named in one line, never a traceback dump
+        why = describe(e)  # a bug in the federate's code: with its file and line (errors.py)
         try:  # for the launcher's message, which quotes it, as the built-in federates do
             stem = args.role.replace(":", "-") + (f".r{args.incarnation}" if args.incarnation else "")
             with open(os.path.join(args.run_dir, "parts", f"{stem}.error"), "w", encoding="utf-8") as f:
-                f.write(f"{args.role}: {e}")
+                f.write(f"{args.role}: {why}")
         except OSError:  # printed only when the launcher cannot quote it: the error shows once
-            print(f"error: {args.role} process: {e}", file=sys.stderr)
+            print(f"error: {args.role} process: {why}", file=sys.stderr)
         sys.exit(1)
 
 
@@ -151,6 +152,8 @@ class Host:
     def __init__(self, args, make):
         self.args = args
         self.make = make
+        # Cells whose scenario keys this federate was checked against (honours.py).
+        self.honour_checked = set()
         self.role = args.role
         self.me = wire.role_id(args.role)
         self.cells = campaign_file.load(os.path.join(args.run_dir, "campaign.json"))
@@ -297,7 +300,11 @@ class Host:
             cell = self.cells[entry.cell]
             inst = self.slots.get(slot)
             if entry.kind == wire.REJOIN or inst is None or inst.cell != entry.cell:
-                inst = _Slot(entry.cell, self.make(self.role, cell), Outbox(self.me, slot, cell.tracing))
+                fed = self.make(self.role, cell)
+                if entry.cell not in self.honour_checked:
+                    honours.check(self.role, cell.scenario, fed)
+                    self.honour_checked.add(entry.cell)
+                inst = _Slot(entry.cell, fed, Outbox(self.me, slot, cell.tracing))
                 self.slots[slot] = inst
             inst.outbox.begin_episode(entry.cell, entry.episode)
             inst.tapped = 0

@@ -9,7 +9,12 @@ MODE, each at the first surfacing unless said otherwise:
 - `tag`: its reply carries an unknown message tag;
 - `version`: it speaks protocol 99 from its hello on;
 - `v1`: it is a federate of protocol 1: its hello goes to protocol 1's done
-  service with protocol 1's report layout (24 bytes, `sent_to` a 64-bit mask).
+  service with protocol 1's report layout (24 bytes, `sent_to` a 64-bit mask);
+- `arity`: its `displace` returns two values instead of three (a bug in
+  the author's code the SDK names with the hook's file and line);
+- `raise`: its `displace` raises (a bug the SDK names with the line).
+
+tests/federation.rs finds the lines by their `BUG(...)` markers.
 """
 
 import argparse
@@ -45,9 +50,21 @@ class Misbehaving(ScriptedOcean):
                 m.body = 77
 
 
+    def displace(self, m):  # BUG(arity): the hook whose answer has the wrong shape
+        if self.mode == "arity":
+            return 0.0, 0.0
+        if self.mode == "raise":
+            return self.drift_per_surfacing(m)
+        return super().displace(m)
+
+    def drift_per_surfacing(self, m):
+        surfacings_so_far = 0
+        return 1.0 / surfacings_so_far, 0.0, ""  # BUG(raise): divides by zero
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
-    parser.add_argument("--mode", required=True, choices=["die", "hang", "nan", "tag", "version", "v1"])
+    parser.add_argument("--mode", required=True, choices=["die", "hang", "nan", "tag", "version", "v1", "arity", "raise"])
     mode = parser.parse_known_args()[0].mode
     if mode == "version":
         wire.PROTOCOL_VERSION = 99

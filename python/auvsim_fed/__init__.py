@@ -3,7 +3,13 @@
 - `auvsim_fed.wire`: the wire contract (ctypes), checked against docs/protocol/layout.json;
 - `auvsim_fed.federate`: the sans-IO `Federate` base class and its `Outbox`;
 - `auvsim_fed.host`: the loop that speaks the contract (`host.main(make)`);
-- `auvsim_fed.tap`: a reader of a running co-sim's live tap.
+- `auvsim_fed.tap`: a reader of a running co-sim's live tap;
+- `auvsim_fed.results`: run a scenario or an experiment through the CLI and
+  read its out folder as pandas DataFrames (extra `pandas`);
+- `auvsim_fed.errors`, `auvsim_fed.honours`: how a federate's failures are
+  named, and the scenario keys it must act on or refuse.
+
+Install: `pip install ./python` (add `[pandas]` for results).
 """
 
 from . import wire  # noqa: F401

@@ -146,6 +146,33 @@ fn the_gyre_ocean_moves_vehicles_the_built_in_ocean_cannot() {
     assert!(distinct.len() > 1, "every dive drifted the same: {distinct:?}");
 }
 
+/// The SDK's satellite gate (python/auvsim_fed/satellite.py) gives the
+/// built-in gate's bytes on a scenario that calls the satellite in every
+/// episode, and is refused where the fault plan acts inside the gate.
+#[test]
+fn the_python_satellite_gate_gives_the_built_in_gates_bytes() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = repo().join("configs/satellite-only.toml").to_string_lossy().into_owned();
+    let gate = format!("satellite={} examples/python/satellite.py", py.display());
+    let (rust, python) = (tmp.path().join("rust"), tmp.path().join("python"));
+    let o = run_on(&scenario, &rust, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_on(&scenario, &python, &["--federate", &gate]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = |d: &Path| std::fs::read(d.join("episodes.csv")).unwrap();
+    assert_eq!(csv(&rust), csv(&python), "episodes.csv differs");
+    let (a, b) = (summary(&rust), summary(&python));
+    assert_eq!(a["trace_hash"], b["trace_hash"]);
+    assert!(a["sat_calls_mean"].as_f64().unwrap() >= 1.0, "the scenario must call the satellite: {a}");
+
+    let outage = repo().join("configs/faults/satellite-outage.toml").to_string_lossy().into_owned();
+    let o = run_on(&outage, &tmp.path().join("outage"), &["--federate", &gate]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("[faults] (a satellite outage) would be silently dropped"), "{err}");
+}
+
 /// An outside ocean that does not act on the scenario's current is refused
 /// naming the key, never run as if the sea were calm (issue 24: a user's
 /// ocean on sd 0.05 gave "sd 0.0 s" and no warning).

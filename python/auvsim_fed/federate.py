@@ -6,6 +6,7 @@ instant and the messages due then; it returns messages (through the
 same federate runs the same under any scheduling.
 """
 
+import ctypes
 from typing import Optional, Tuple
 
 from . import wire
@@ -70,6 +71,20 @@ class Outbox:
         self._seq += 1
         self.messages.append(m)
         return m
+
+    def forward(self, to: int, m: wire.WireEnvelope, body: int, **fields) -> wire.WireEnvelope:
+        """Sends a copy of `m`'s content (every field past the header) to
+        `to` as message `body`, with `fields` changed: how the satellite gate
+        passes an uplink or a reply on unchanged, as the Rust gate does."""
+        out = self.send(to, body)
+        header = ("sent_us", "sent_micro", "seq", "episode", "slot", "from", "to", "body")
+        kept = {name: getattr(out, name) for name in header}
+        ctypes.memmove(ctypes.addressof(out), ctypes.addressof(m), ctypes.sizeof(wire.WireEnvelope))
+        for name, value in kept.items():
+            setattr(out, name, value)
+        for k, v in fields.items():
+            setattr(out, k, v)
+        return out
 
     def trace(self, event: str, detail) -> None:
         """Records a trace event; `detail` may be a callable, called only when tracing."""

@@ -28,6 +28,12 @@ def keys_in_force(role: str, scenario: dict) -> list:
             detail = ", ".join(f"{k} {v}" for k, v in set_.items())
             return [("current", f"model gaussian, {detail}")]
         return [("current", f"model {model}")]
+    # The channel faults act inside the gates (the Rust gates draw drops from
+    # the ChaCha8 stream): a gate must act on them or refuse them.
+    channel_kinds = {"satellite": ("outage", "drop"), "wifi": ("blackout", "drop")}.get(role, ())
+    faults = [f for f in scenario.get("faults", []) if f.get("target") == role and f.get("kind") in channel_kinds]
+    if faults:
+        return [("faults", ", ".join(f"a {role} {f['kind']}" for f in faults))]
     return []
 
 
@@ -39,5 +45,9 @@ def check(role: str, scenario: dict, fed) -> None:
             name = type(fed).__name__
             raise ScenarioKeyError(
                 f"the scenario's [{key}] ({what}) would be silently dropped: {name} does not list "
-                f"\"{key}\" in its `honours`. Run a scenario without [{key}] (configs/calm.toml has no current), "
+                f"\"{key}\" in its `honours`. Run a scenario without it{_WITHOUT.get(key, '')}, "
                 f"or make {name} act on it and declare honours = frozenset({{\"{key}\"}})")
+
+
+# Where to find a scenario without the key, for the message.
+_WITHOUT = {"current": " (configs/calm.toml has no current)", "faults": " (or the built-in federate)"}

@@ -57,6 +57,18 @@ class ErrorsTest(unittest.TestCase):
         with self.assertRaises(errors.ScenarioKeyError):
             honours.check("ocean", {"current": {"model": "scripted"}}, Named())
 
+    def test_channel_faults_must_be_honoured_by_their_gate_only(self):
+        plan = {"faults": [{"target": "satellite", "kind": "drop", "p": 0.5},
+                           {"target": "wifi", "kind": "blackout", "at": 0, "until": 10}]}
+        with self.assertRaises(errors.ScenarioKeyError) as c:
+            honours.check("satellite", plan, Named())
+        self.assertIn("[faults] (a satellite drop)", str(c.exception))
+        with self.assertRaises(errors.ScenarioKeyError) as c:
+            honours.check("wifi", plan, Named())
+        self.assertIn("(a wifi blackout)", str(c.exception))
+        honours.check("planner", plan, Named())
+        honours.check("satellite", {"faults": [{"target": "auv:1", "kind": "kill"}]}, Named())
+
 
 if __name__ == "__main__":
     unittest.main()

@@ -1,0 +1,91 @@
+"""The satellite gate, as the built-in one (`shared/core/src/federates/satellite.rs`).
+
+A session of length S between an AUV and the planner: the uplink reaches
+the planner when the session opens (UPLINKED), the planner is asked for its
+reply when it ends (SESSION_END), and the reply is forwarded to the AUV at
+once. Each call opens its own session, per AUV.
+
+Subclass it and override `session_us` to model another link (a session
+whose length depends on the vehicle or the time, say); run it as it is and
+it gives the built-in gate's bytes (examples/python/satellite.py,
+tests/federation.rs). The fault plan's outages and drops act in the gate
+and draw from the Rust ChaCha8 stream: a scenario with them is refused
+(honours.py), as are kill and restart of a Python federate.
+
+Phases and microsteps (docs/PROTOCOL.md §9):
+- a SAT_REQUEST handled at `now` opens a session ending at
+  `schedule(now, now.us + S)`: (now.us + S, 0), or `now` plus one microstep
+  when S is 0; the UPLINKED to the planner carries the request's uplink
+  fields unchanged and `time_us` = the end's microseconds;
+- at a session's end (its own timer; sessions in AUV order) the gate sends
+  SESSION_END with `auv`, and keeps the session as unanswered;
+- the planner's REPLY is forwarded unchanged to the AUV it names; the line
+  was held from the session's end until then (`busy_us`).
+"""
+
+import math
+
+from . import wire
+from .federate import Federate, schedule
+
+NEVER = 2**63 - 1
+MAX_SIM_US = 2**53
+
+
+def secs_to_us(s: float) -> int:
+    """Seconds to microseconds as Rust's `time::secs_to_us` (round half away from zero)."""
+    us = math.floor(s * 1e6 + 0.5)
+    return us if 0 <= us <= MAX_SIM_US else NEVER
+
+
+def later(t: int, d: int) -> int:
+    """`t + d` on simulated time, as Rust's `time::later`."""
+    if t == NEVER or d == NEVER or t + d > MAX_SIM_US:
+        return NEVER
+    return t + d
+
+
+class SatelliteGate(Federate):
+    def __init__(self, scenario: dict):
+        self.s_us = secs_to_us(float(scenario["constants"]["satellite_cost_s"]))
+        self.sessions = {}  # auv -> (end instant, the SAT_REQUEST)
+        self.unanswered = {}  # auv -> end µs
+        self.calls = 0
+        self.busy_us = 0
+
+    def session_us(self, auv: int, request: wire.WireEnvelope) -> int:
+        """How long AUV `auv`'s session lasts, µs (the built-in: S)."""
+        return self.s_us
+
+    def begin_episode(self, episode, out):
+        self.sessions, self.unanswered = {}, {}
+        self.calls, self.busy_us = 0, 0
+
+    def advance(self, inbox, out):
+        for m in inbox:
+            if m.body == wire.SAT_REQUEST and m.sender > wire.SATELLITE:
+                self._open(m.sender - 3, m, out)
+            elif m.body == wire.REPLY and m.sender == wire.PLANNER:
+                end = self.unanswered.pop(m.auv, None)
+                if end is not None:  # the line stayed open from the session's end until now
+                    self.busy_us = later(self.busy_us, max(0, out.now[0] - end))
+                out.forward(wire.auv_id(m.auv), m, wire.REPLY)
+        for auv in sorted(a for a, (end, _) in self.sessions.items() if end <= out.now):
+            del self.sessions[auv]
+            self.unanswered[auv] = out.now[0]
+            out.send(wire.PLANNER, wire.SESSION_END, auv=auv)
+
+    def _open(self, auv, request, out):
+        self.calls += 1
+        length = self.session_us(auv, request)
+        end_us = later(out.now[0], length)
+        self.busy_us = later(self.busy_us, length)
+        self.sessions[auv] = (schedule(out.now, end_us), request)
+        out.trace("session", lambda: f"auv:{auv} opens a session until {end_us} µs")
+        out.forward(wire.PLANNER, request, wire.UPLINKED, time_us=end_us)
+
+    def next_event(self):
+        return min((end for end, _ in self.sessions.values()), default=None)
+
+    def episode_stats(self):
+        return {"Satellite": {"calls": self.calls, "busy_us": self.busy_us, "failed": 0}}

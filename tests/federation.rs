@@ -173,6 +173,46 @@ fn the_python_satellite_gate_gives_the_built_in_gates_bytes() {
     assert!(err.contains("[faults] (a satellite outage) would be silently dropped"), "{err}");
 }
 
+/// The SDK's wifi gate (python/auvsim_fed/wifi.py) gives the built-in
+/// gate's bytes: on the default scenario (the default trace hash), and on a
+/// 4-AUV team whose CONNECTs link groups of four and whose listens expire
+/// in the late phase, with the SDK's satellite gate beside it.
+#[test]
+fn the_python_wifi_gate_gives_the_built_in_gates_bytes() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let wifi = format!("wifi={} examples/python/wifi.py", py.display());
+    let satellite = format!("satellite={} examples/python/satellite.py", py.display());
+    let default = repo().join("configs/default.toml").to_string_lossy().into_owned();
+    let o = run_on(&default, &tmp.path().join("default"), &["--federate", &wifi]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = summary(&tmp.path().join("default"));
+    assert_eq!(s["trace_hash"], "ce17da6b02519e560566dced331490f0b8cfa7733e716669d57ee6587ea49ba1");
+
+    let team4 = tmp.path().join("team4.toml");
+    std::fs::write(
+        &team4,
+        "seed = 2\nepisodes = 8\n[plan]\nauvs = 4\n[current]\nsd_x = 0.08\nsd_y = 0.08\n[replan]\n\
+         policies = [\"R-STAR-GOTO\", \"R-CONNECT-GOTO\", \"R-GOTO-SATELLITE\"]\n",
+    )
+    .unwrap();
+    let team4 = team4.to_string_lossy().into_owned();
+    let (rust, python) = (tmp.path().join("rust"), tmp.path().join("python"));
+    let o = run_on(&team4, &rust, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_on(&team4, &python, &["--federate", &wifi, "--federate", &satellite]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(read(&rust, "episodes.csv"), read(&python, "episodes.csv"));
+    assert_eq!(summary(&rust)["trace_hash"], summary(&python)["trace_hash"]);
+    let trace = read(&python, "trace.jsonl");
+    assert!(
+        trace.contains("auv:1, auv:2, auv:3 linked") || trace.contains("auv:2, auv:3, auv:4 linked"),
+        "no group of four"
+    );
+    assert!(trace.contains("heard nothing from"), "no listen expired");
+}
+
 /// An outside ocean that does not act on the scenario's current is refused
 /// naming the key, never run as if the sea were calm (issue 24: a user's
 /// ocean on sd 0.05 gave "sd 0.0 s" and no warning).

@@ -12,7 +12,7 @@ tests/federation.rs). The fault plan's outages and drops act in the gate
 and draw from the Rust ChaCha8 stream: a scenario with them is refused
 (honours.py), as are kill and restart of a Python federate.
 
-Phases and microsteps (docs/PROTOCOL.md §9):
+Phases and microsteps (docs/PROTOCOL.md §10):
 - a SAT_REQUEST handled at `now` opens a session ending at
   `schedule(now, now.us + S)`: (now.us + S, 0), or `now` plus one microstep
   when S is 0; the UPLINKED to the planner carries the request's uplink

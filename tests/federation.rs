@@ -213,6 +213,49 @@ fn the_python_wifi_gate_gives_the_built_in_gates_bytes() {
     assert!(trace.contains("heard nothing from"), "no listen expired");
 }
 
+/// Issue 24's must-hold: the Python planner, wifi gate and satellite gate
+/// replacing the built-in ones at once give the built-in trace hash and
+/// episodes.csv on the default scenario, and on a 4-AUV team that calls the
+/// satellite about 30 times an episode (holds, gos and releases of groups
+/// of four).
+#[test]
+fn the_python_planner_and_gates_together_give_the_built_in_bytes() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let role = |r: &str, file: &str| format!("{r}={} examples/python/{file}", py.display());
+    let (planner, wifi, satellite) =
+        (role("planner", "planner.py"), role("wifi", "wifi.py"), role("satellite", "satellite.py"));
+    let all = ["--federate", &planner, "--federate", &wifi, "--federate", &satellite];
+    let team4 = tmp.path().join("team4-satellite.toml");
+    std::fs::write(
+        &team4,
+        "seed = 3\nepisodes = 6\n[plan]\nauvs = 4\n[current]\nsd_x = 0.08\nsd_y = 0.08\n[replan]\n\
+         policies = [\"R-SATELLITE\"]\n",
+    )
+    .unwrap();
+    let default = repo().join("configs/default.toml").to_string_lossy().into_owned();
+    for (name, scenario) in [("default", default), ("team4", team4.to_string_lossy().into_owned())] {
+        let (rust, python) = (tmp.path().join(format!("{name}-rust")), tmp.path().join(format!("{name}-python")));
+        let o = run_on(&scenario, &rust, &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let o = run_on(&scenario, &python, &all);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let csv = |d: &Path| std::fs::read(d.join("episodes.csv")).unwrap();
+        assert_eq!(csv(&rust), csv(&python), "{name}: episodes.csv differs");
+        let (a, b) = (summary(&rust), summary(&python));
+        assert_eq!(a["trace_hash"], b["trace_hash"], "{name}");
+        if name == "default" {
+            assert_eq!(a["trace_hash"], "ce17da6b02519e560566dced331490f0b8cfa7733e716669d57ee6587ea49ba1");
+        } else {
+            assert!(a["sat_calls_mean"].as_f64().unwrap() > 10.0, "{a}");
+            let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+            for order in ["hold: CONNECT", "go: GOTO", "proceed at"] {
+                assert!(trace.contains(order), "{name}: no `{order}` reply");
+            }
+        }
+    }
+}
+
 /// An outside ocean that does not act on the scenario's current is refused
 /// naming the key, never run as if the sea were calm (issue 24: a user's
 /// ocean on sd 0.05 gave "sd 0.0 s" and no warning).

@@ -3,8 +3,9 @@
 - `auvsim_fed.wire`: the wire contract (ctypes), checked against docs/protocol/layout.json;
 - `auvsim_fed.federate`: the sans-IO `Federate` base class and its `Outbox`;
 - `auvsim_fed.host`: the loop that speaks the contract (`host.main(make)`);
-- `auvsim_fed.ocean`, `auvsim_fed.wifi`, `auvsim_fed.satellite`: base classes
-  of the roles, the gates as the built-in ones (same bytes);
+- `auvsim_fed.ocean`, `auvsim_fed.planner`, `auvsim_fed.wifi`,
+  `auvsim_fed.satellite`: base classes of the roles; the planner and the
+  gates are the built-in ones (same bytes, docs/PROTOCOL.md §10-§12);
 - `auvsim_fed.tap`: a reader of a running co-sim's live tap;
 - `auvsim_fed.results`: run a scenario or an experiment through the CLI and
   read its out folder as pandas DataFrames (extra `pandas`);

@@ -28,6 +28,8 @@ def keys_in_force(role: str, scenario: dict) -> list:
             detail = ", ".join(f"{k} {v}" for k, v in set_.items())
             return [("current", f"model gaussian, {detail}")]
         return [("current", f"model {model}")]
+    if role == "planner" and scenario.get("readings", {}).get("eq5_hold") == "satellite":
+        return [("readings", "eq5_hold = \"satellite\"")]
     # The channel faults act inside the gates (the Rust gates draw drops from
     # the ChaCha8 stream): a gate must act on them or refuse them.
     channel_kinds = {"satellite": ("outage", "drop"), "wifi": ("blackout", "drop")}.get(role, ())

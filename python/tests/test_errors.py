@@ -67,6 +67,10 @@ class ErrorsTest(unittest.TestCase):
             honours.check("wifi", plan, Named())
         self.assertIn("(a wifi blackout)", str(c.exception))
         honours.check("planner", plan, Named())
+        with self.assertRaises(errors.ScenarioKeyError) as c:
+            honours.check("planner", {"readings": {"eq5_hold": "satellite"}}, Named())
+        self.assertIn("[readings] (eq5_hold", str(c.exception))
+        honours.check("planner", {"readings": {"eq5_hold": "wifi"}}, Named())
         honours.check("satellite", {"faults": [{"target": "auv:1", "kind": "kill"}]}, Named())
 
 

@@ -256,6 +256,30 @@ fn the_python_planner_and_gates_together_give_the_built_in_bytes() {
     }
 }
 
+/// docs/TUTORIAL.md's two programs run as written: the SDK's copy of the
+/// wifi gate gives the built-in trace hash, the murky gate changes the
+/// mission (more replans, a later team).
+#[test]
+fn the_tutorial_runs_as_written() {
+    let Some(py) = python() else { return };
+    let o = Command::new(py).args(["examples/python/murky_compare.py", "6"]).current_dir(repo()).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}{text}", stderr(&o));
+    let row = |name: &str| -> Vec<String> {
+        let line = text.lines().find(|l| l.starts_with(name)).unwrap_or_else(|| panic!("no {name} row: {text}"));
+        line[name.len()..].split_whitespace().map(String::from).collect()
+    };
+    let (rust, copy, murky) = (row("built-in"), row("SDK copy"), row("murky"));
+    assert_eq!(rust, copy, "the SDK's gate is the built-in one: {text}");
+    assert_ne!(rust[3], murky[3], "the murky gate changed nothing: {text}");
+    let replans = |r: &[String]| r[2].parse::<f64>().unwrap();
+    assert!(replans(&murky) > replans(&rust), "murky water should cost replans: {text}");
+    let doc = std::fs::read_to_string(repo().join("docs/TUTORIAL.md")).unwrap();
+    let program = std::fs::read_to_string(repo().join("examples/python/murky_wifi.py")).unwrap();
+    let class = &program[program.find("from auvsim_fed.host").unwrap()..];
+    assert!(doc.contains(class.trim_end()), "docs/TUTORIAL.md shows another murky_wifi.py than the one tested");
+}
+
 /// An outside ocean that does not act on the scenario's current is refused
 /// naming the key, never run as if the sea were calm (issue 24: a user's
 /// ocean on sd 0.05 gave "sd 0.0 s" and no warning).

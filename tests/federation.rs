@@ -28,6 +28,32 @@ fn run_on(scenario: &str, out: &Path, extra: &[&str]) -> std::process::Output {
     Command::new(bin_dir().join("auvsim")).args(&args).current_dir(repo()).output().expect("run auvsim")
 }
 
+/// Runs `scenario` with the built-in federates and with `federates` in their
+/// place (`--federate ROLE=COMMAND` pairs); both must succeed and give the
+/// same episodes.csv and trace hash. Returns the two out folders.
+fn same_bytes_as_built_in(scenario: &str, dir: &Path, federates: &[&str]) -> (PathBuf, PathBuf) {
+    let (rust, outside) = (dir.join("built-in"), dir.join("outside"));
+    let o = run_on(scenario, &rust, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run_on(scenario, &outside, federates);
+    assert!(o.status.success(), "{scenario}: {}", stderr(&o));
+    let csv = |d: &Path| std::fs::read(d.join("episodes.csv")).unwrap();
+    assert_eq!(csv(&rust), csv(&outside), "{scenario}: episodes.csv differs");
+    assert_eq!(summary(&rust)["trace_hash"], summary(&outside)["trace_hash"], "{scenario}");
+    (rust, outside)
+}
+
+/// A scenario file of a 4-AUV team in a current of sd 0.08 with `policies`.
+fn team_of_four(dir: &Path, seed: u32, episodes: u32, policies: &str) -> String {
+    let path = dir.join(format!("team4-seed{seed}.toml"));
+    let text = format!(
+        "seed = {seed}\nepisodes = {episodes}\n[plan]\nauvs = 4\n[current]\nsd_x = 0.08\nsd_y = 0.08\n\
+         [replan]\npolicies = [{policies}]\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
 #[test]
 fn the_layout_table_is_checked_from_python_too() {
     let Some(py) = python() else { return };
@@ -155,15 +181,8 @@ fn the_python_satellite_gate_gives_the_built_in_gates_bytes() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = repo().join("configs/satellite-only.toml").to_string_lossy().into_owned();
     let gate = format!("satellite={} examples/python/satellite.py", py.display());
-    let (rust, python) = (tmp.path().join("rust"), tmp.path().join("python"));
-    let o = run_on(&scenario, &rust, &[]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = run_on(&scenario, &python, &["--federate", &gate]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let csv = |d: &Path| std::fs::read(d.join("episodes.csv")).unwrap();
-    assert_eq!(csv(&rust), csv(&python), "episodes.csv differs");
-    let (a, b) = (summary(&rust), summary(&python));
-    assert_eq!(a["trace_hash"], b["trace_hash"]);
+    let (rust, _) = same_bytes_as_built_in(&scenario, tmp.path(), &["--federate", &gate]);
+    let a = summary(&rust);
     assert!(a["sat_calls_mean"].as_f64().unwrap() >= 1.0, "the scenario must call the satellite: {a}");
 
     let outage = repo().join("configs/faults/satellite-outage.toml").to_string_lossy().into_owned();
@@ -189,23 +208,10 @@ fn the_python_wifi_gate_gives_the_built_in_gates_bytes() {
     let s = summary(&tmp.path().join("default"));
     assert_eq!(s["trace_hash"], "ce17da6b02519e560566dced331490f0b8cfa7733e716669d57ee6587ea49ba1");
 
-    let team4 = tmp.path().join("team4.toml");
-    std::fs::write(
-        &team4,
-        "seed = 2\nepisodes = 8\n[plan]\nauvs = 4\n[current]\nsd_x = 0.08\nsd_y = 0.08\n[replan]\n\
-         policies = [\"R-STAR-GOTO\", \"R-CONNECT-GOTO\", \"R-GOTO-SATELLITE\"]\n",
-    )
-    .unwrap();
-    let team4 = team4.to_string_lossy().into_owned();
-    let (rust, python) = (tmp.path().join("rust"), tmp.path().join("python"));
-    let o = run_on(&team4, &rust, &[]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = run_on(&team4, &python, &["--federate", &wifi, "--federate", &satellite]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
-    assert_eq!(read(&rust, "episodes.csv"), read(&python, "episodes.csv"));
-    assert_eq!(summary(&rust)["trace_hash"], summary(&python)["trace_hash"]);
-    let trace = read(&python, "trace.jsonl");
+    let team4 = team_of_four(tmp.path(), 2, 8, "\"R-STAR-GOTO\", \"R-CONNECT-GOTO\", \"R-GOTO-SATELLITE\"");
+    let both = ["--federate", wifi.as_str(), "--federate", satellite.as_str()];
+    let (_, python) = same_bytes_as_built_in(&team4, &tmp.path().join("team4"), &both);
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
     assert!(
         trace.contains("auv:1, auv:2, auv:3 linked") || trace.contains("auv:2, auv:3, auv:4 linked"),
         "no group of four"
@@ -226,24 +232,11 @@ fn the_python_planner_and_gates_together_give_the_built_in_bytes() {
     let (planner, wifi, satellite) =
         (role("planner", "planner.py"), role("wifi", "wifi.py"), role("satellite", "satellite.py"));
     let all = ["--federate", &planner, "--federate", &wifi, "--federate", &satellite];
-    let team4 = tmp.path().join("team4-satellite.toml");
-    std::fs::write(
-        &team4,
-        "seed = 3\nepisodes = 6\n[plan]\nauvs = 4\n[current]\nsd_x = 0.08\nsd_y = 0.08\n[replan]\n\
-         policies = [\"R-SATELLITE\"]\n",
-    )
-    .unwrap();
+    let team4 = team_of_four(tmp.path(), 3, 6, "\"R-SATELLITE\"");
     let default = repo().join("configs/default.toml").to_string_lossy().into_owned();
-    for (name, scenario) in [("default", default), ("team4", team4.to_string_lossy().into_owned())] {
-        let (rust, python) = (tmp.path().join(format!("{name}-rust")), tmp.path().join(format!("{name}-python")));
-        let o = run_on(&scenario, &rust, &[]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        let o = run_on(&scenario, &python, &all);
-        assert!(o.status.success(), "{name}: {}", stderr(&o));
-        let csv = |d: &Path| std::fs::read(d.join("episodes.csv")).unwrap();
-        assert_eq!(csv(&rust), csv(&python), "{name}: episodes.csv differs");
-        let (a, b) = (summary(&rust), summary(&python));
-        assert_eq!(a["trace_hash"], b["trace_hash"], "{name}");
+    for (name, scenario) in [("default", default), ("team4", team4)] {
+        let (rust, python) = same_bytes_as_built_in(&scenario, &tmp.path().join(name), &all);
+        let a = summary(&rust);
         if name == "default" {
             assert_eq!(a["trace_hash"], "ce17da6b02519e560566dced331490f0b8cfa7733e716669d57ee6587ea49ba1");
         } else {

@@ -273,6 +273,32 @@ fn the_tutorial_runs_as_written() {
     assert!(doc.contains(class.trim_end()), "docs/TUTORIAL.md shows another murky_wifi.py than the one tested");
 }
 
+/// Issue 24's must-hold under faults: a fault plan that restarts the
+/// planner, the satellite gate and the wifi gate (with sessions open, so the
+/// gate resends to the fresh planner and the AUVs call the fresh gate
+/// again) gives the built-in bytes with the Python ones in their place;
+/// a plan that kills an AUV is refused naming the fault.
+#[test]
+fn the_python_planner_and_gates_survive_their_restarts_with_the_built_in_bytes() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let role = |r: &str, file: &str| format!("{r}={} examples/python/{file}", py.display());
+    let (planner, wifi, satellite) =
+        (role("planner", "planner.py"), role("wifi", "wifi.py"), role("satellite", "satellite.py"));
+    let all = ["--federate", &planner, "--federate", &wifi, "--federate", &satellite];
+    let plan = repo().join("configs/faults/restart-planner-and-gates.toml").to_string_lossy().into_owned();
+    let (_, python) = same_bytes_as_built_in(&plan, tmp.path(), &all);
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    assert_eq!(trace.matches("\"event\":\"rejoined\"").count(), 3, "three fresh processes");
+    assert!(trace.contains("open session to the restarted planner"), "no resend to the fresh planner");
+
+    let kill = repo().join("configs/faults/kill-auv2.toml").to_string_lossy().into_owned();
+    let o = run_on(&kill, &tmp.path().join("kill"), &["--federate", &wifi]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("(kill of auv:2)") && err.contains("not yet kills and restarts of AUVs"), "{err}");
+}
+
 /// An outside ocean that does not act on the scenario's current is refused
 /// naming the key, never run as if the sea were calm (issue 24: a user's
 /// ocean on sd 0.05 gave "sd 0.0 s" and no warning).

@@ -49,6 +49,13 @@ class Outbox:
         self._seq = 0
         self._trace_seq = 0
 
+    def hello(self, to) -> None:
+        """A fresh process's hello after a restart: a CRASHED with an empty
+        mission log to each of `to`, which tells each peer to send again what
+        it still waits on from this process (Rust `federates::hello`)."""
+        for fed in to:
+            self.send(fed, wire.CRASHED)
+
     def send(self, to: int, body: int, **fields) -> wire.WireEnvelope:
         """Sends message `body` (a `wire` tag) to federate `to`; `fields` set its content
         (`pos`-like fields as (x, y), `partner` and `failing_partner` as AUV ids)."""
@@ -113,6 +120,14 @@ class Federate:
     def rejoin(self, episode: int, out: Outbox) -> None:
         """A fresh process takes over mid-episode at `out.now` (the fault plan's restart)."""
         self.begin_episode(episode, out)
+
+    def durable_log(self):
+        """What survives a crash of this process (the fault plan's restart):
+        a JSON-able value handed to the fresh process's `restore`, or None."""
+        return None
+
+    def restore(self, log) -> None:
+        """A fresh process after a restart: takes back what `durable_log` kept."""
 
     def next_event(self) -> Optional[Instant]:
         """Its own next event, strictly after the instant it was granted, or None."""

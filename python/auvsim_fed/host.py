@@ -20,6 +20,7 @@ from typing import Callable, Dict, List, Optional
 import iceoryx2 as iox2
 
 from . import campaign as campaign_file
+from . import faults
 from . import honours
 from . import wire
 from .federate import Federate, Outbox
@@ -162,11 +163,21 @@ class Host:
         if self.me >= self.n_feds:
             raise ProtocolError(f"the campaign's teams have only {self.n_auvs} AUVs")
         for c in self.cells:
-            for f in c.scenario.get("faults", []):
-                if f.get("kind") in ("kill", "restart"):
-                    raise ProtocolError(
-                        f"cell {c.index}: the Python SDK does not implement the fault plan's kill and restart "
-                        "delivery rules yet; run this scenario with the built-in federates")
+            what = faults.unsupported(c.scenario)
+            if what is not None:
+                raise ProtocolError(
+                    f"cell {c.index}: {what}: the Python SDK plays restarts of the ocean, the planner and the "
+                    "gates, not yet kills and restarts of AUVs; run this scenario with the built-in federates")
+        # The fault plan's restarts of this role (faults.py): per slot, when
+        # its process crashes, and once crashed, when the fresh one takes over.
+        self.crash: Dict[int, list] = {}
+        # What this process leaves for the one that replaces it, by slot
+        # (the federates' durable logs), in the form the Rust hosts write.
+        self.durable: Dict[int, object] = {}
+        self.durable_path = os.path.join(args.run_dir, "parts", f"{args.role.replace(':', '-')}.durable.json")
+        if args.incarnation > 0 and os.path.exists(self.durable_path):
+            with open(self.durable_path, encoding="utf-8") as f:
+                self.durable = {int(k): v for k, v in json.load(f).get("logs", {}).items()}
         self.tracing = any(c.tracing for c in self.cells)
         self.slots: Dict[int, _Slot] = {}
         self.mailbox: Dict[int, List[wire.WireEnvelope]] = {}
@@ -213,7 +224,7 @@ class Host:
                      .signal_handling_mode(iox2.SignalHandlingMode.Disabled).create(iox2.ServiceType.Ipc))
         if self.args.incarnation > 0:
             # The process this one replaces was SIGKILLed: free its ports first.
-            iox2.Node.blocking_cleanup_dead_nodes(iox2.ServiceType.Ipc, cfg, iox2.Duration.from_secs(2))
+            self.node.blocking_cleanup_dead_nodes(iox2.Duration.from_secs(2))
         slug = self.role.replace(":", "-")
         # Grants come from the clock and, as hand-overs, from other
         # federates (docs/PROTOCOL.md §3): this host answers both, and
@@ -309,16 +320,35 @@ class Host:
             inst.outbox.begin_episode(entry.cell, entry.episode)
             inst.tapped = 0
             if entry.kind == wire.BEGIN:
+                self.crash[slot] = [faults.restart_of(cell.scenario, entry.episode, self.role), None]
                 inst.fed.begin_episode(entry.episode, inst.outbox)
             else:
+                # A fresh process takes over: what the old one left on disk.
+                self.crash[slot] = [None, None]
                 inst.outbox.now = at
+                log = self.durable.pop(slot, None)
+                if log is not None:
+                    inst.fed.restore(log)
                 inst.fed.rejoin(entry.episode, inst.outbox)
         inst = self.slots.get(slot)
         if inst is None:
             raise ProtocolError(f"a grant for slot {slot}, which no BEGIN started")
+        restart = False
+        crash = self.crash.setdefault(slot, [None, None])
         if entry.kind == wire.ADVANCE:
             inst.outbox.now = at
-            inst.fed.advance(inbound, inst.outbox)
+            if crash[1] is not None:
+                pass  # down: the process is being replaced
+            elif crash[0] is not None and at[0] >= crash[0]:
+                # The fault plan's restart: crashed now, before handling
+                # anything due; a fresh process takes over two microsteps on.
+                crash[0], crash[1] = None, (at[0], at[1] + 2)
+                restart = True
+                log = inst.fed.durable_log()
+                if log is not None:
+                    self.durable[slot] = log
+            else:
+                inst.fed.advance(inbound, inst.outbox)
         elif entry.kind in (wire.END, wire.ABANDON):
             abandoned = entry.kind == wire.ABANDON
             stats = "Idle" if abandoned else inst.fed.episode_stats()
@@ -332,9 +362,22 @@ class Host:
         if self.tap is not None:
             self._tap_trace(inst)
         nxt = inst.fed.next_event()
+        if crash[1] is not None:
+            nxt = crash[1]
+        elif crash[0] is not None:
+            nxt = min(nxt, (crash[0], 0)) if nxt is not None else (crash[0], 0)
+        # Nothing reaches a process at the instant it crashes (faults.py).
+        cell_scenario = self.cells[inst.cell].scenario
+        inst.outbox.messages = [
+            m for m in inst.outbox.messages
+            if m.to > wire.SATELLITE  # AUVs: their kills and restarts are refused above
+            or faults.reaches(cell_scenario, inst.outbox.episode, wire.role_name(m.to), inst.outbox.now)]
         # The instant `at` alone, whatever the entry's bound: a chain is
         # allowed, never required (docs/PROTOCOL.md §3).
         report = wire.WireReport(slot=slot, flags=0, at_us=at[0], at_micro=at[1])
+        if restart:
+            report.flags |= wire.RESTART
+            self._write_durable()
         if nxt is not None:
             if tuple(nxt) <= at:
                 raise ProtocolError(f"the federate asked for its next event at {tuple(nxt)}, not after {at}")
@@ -347,6 +390,14 @@ class Host:
         sent.extend(inst.outbox.messages)
         inst.outbox.messages = []
         return report
+
+    def _write_durable(self) -> None:
+        """The durable logs, before the report that says this process restarts
+        (the clock replaces it next): written whole, then renamed."""
+        tmp = self.durable_path + ".tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump({"logs": {str(k): v for k, v in sorted(self.durable.items())}, "learners": {}}, f)
+        os.replace(tmp, self.durable_path)
 
     def _tap_trace(self, inst: _Slot) -> None:
         if not self.tap_readers:  # nobody reads: nothing to build

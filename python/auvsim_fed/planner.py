@@ -12,7 +12,9 @@ Subclass it and override `decide` to try another repair; run it as it is
 and it gives the built-in planner's bytes (examples/python/planner.py,
 tests/federation.rs). Not implemented here, and refused (honours.py):
 `[readings] eq5_hold = "satellite"` (the hold as a second call), and the
-fault plan's kill and restart (lost partners, mission logs).
+fault plan's kills and restarts of AUVs (lost partners, mission logs). Its
+own restart it plays: statistics and releases survive in its durable log,
+the fresh planner's hello asks the satellite gate to resend.
 docs/PROTOCOL.md §12 lists the rules.
 """
 
@@ -64,6 +66,20 @@ class Planner(Federate):
         self.released = {}  # rendezvous -> t_rel
         self.open = {}  # auv -> Uplink
         self.stats = {"go_ons": 0, "proceeds": 0, "holds": 0, "gos": 0}
+
+    def rejoin(self, episode, out):
+        """A fresh planner after a restart: it knows what its durable log kept
+        (statistics, releases) but no report, hold or open session; its hello
+        asks the satellite gate to send again the uplinks still open."""
+        out.trace("rejoined", "a fresh planner process; reports and holds are rebuilt from new calls")
+        out.hello([wire.SATELLITE])
+
+    def durable_log(self):
+        return {"stats": dict(self.stats), "released": {str(k): v for k, v in self.released.items()}}
+
+    def restore(self, log):
+        self.stats = {k: int(v) for k, v in log["stats"].items()}
+        self.released = {int(k): int(v) for k, v in log["released"].items()}
 
     def _from_p(self, up: Uplink) -> bool:
         dx, dy = up.position[0] - up.target[0], up.position[1] - up.target[1]

@@ -10,7 +10,8 @@ whose length depends on the vehicle or the time, say); run it as it is and
 it gives the built-in gate's bytes (examples/python/satellite.py,
 tests/federation.rs). The fault plan's outages and drops act in the gate
 and draw from the Rust ChaCha8 stream: a scenario with them is refused
-(honours.py), as are kill and restart of a Python federate.
+(honours.py). The fault plan's restart of the gate (or of the planner)
+it plays: a durable log, the hello of the fresh process, the resends.
 
 Phases and microsteps (docs/PROTOCOL.md §10):
 - a SAT_REQUEST handled at `now` opens a session ending at
@@ -48,8 +49,9 @@ def later(t: int, d: int) -> int:
 class SatelliteGate(Federate):
     def __init__(self, scenario: dict):
         self.s_us = secs_to_us(float(scenario["constants"]["satellite_cost_s"]))
+        self.team = [wire.auv_id(a) for a in range(1, len(scenario["team"]["start"]) + 1)]
         self.sessions = {}  # auv -> (end instant, the SAT_REQUEST)
-        self.unanswered = {}  # auv -> end µs
+        self.unanswered = {}  # auv -> (end µs, the SAT_REQUEST)
         self.calls = 0
         self.busy_us = 0
 
@@ -61,19 +63,47 @@ class SatelliteGate(Federate):
         self.sessions, self.unanswered = {}, {}
         self.calls, self.busy_us = 0, 0
 
+    def rejoin(self, episode, out):
+        """A fresh gate after a restart: its sessions were lost with the
+        process; every AUV still waiting on one calls again on the hello."""
+        out.trace("rejoined", "a fresh satellite gate process; AUVs in a session call again")
+        out.hello(self.team)
+
+    def durable_log(self):
+        return {"calls": self.calls, "busy_us": self.busy_us}
+
+    def restore(self, log):
+        self.calls, self.busy_us = int(log["calls"]), int(log["busy_us"])
+
     def advance(self, inbox, out):
         for m in inbox:
             if m.body == wire.SAT_REQUEST and m.sender > wire.SATELLITE:
                 self._open(m.sender - 3, m, out)
+            elif m.body == wire.CRASHED and m.sender == wire.PLANNER:
+                self._planner_restarted(out)
             elif m.body == wire.REPLY and m.sender == wire.PLANNER:
-                end = self.unanswered.pop(m.auv, None)
-                if end is not None:  # the line stayed open from the session's end until now
-                    self.busy_us = later(self.busy_us, max(0, out.now[0] - end))
+                held = self.unanswered.pop(m.auv, None)
+                if held is not None:  # the line stayed open from the session's end until now
+                    self.busy_us = later(self.busy_us, max(0, out.now[0] - held[0]))
                 out.forward(wire.auv_id(m.auv), m, wire.REPLY)
         for auv in sorted(a for a, (end, _) in self.sessions.items() if end <= out.now):
-            del self.sessions[auv]
-            self.unanswered[auv] = out.now[0]
+            _, request = self.sessions.pop(auv)
+            self.unanswered[auv] = (out.now[0], request)
             out.send(wire.PLANNER, wire.SESSION_END, auv=auv)
+
+    def _planner_restarted(self, out):
+        """A restarted planner lost the uplinks it held: each open session's
+        uplink is sent again, and each session waiting for its answer asks
+        again (uplink, then its end)."""
+        for auv in sorted(self.sessions):
+            end, request = self.sessions[auv]
+            out.forward(wire.PLANNER, request, wire.UPLINKED, time_us=end[0])
+            out.trace("resend", lambda: f"auv:{auv}'s open session to the restarted planner")
+        for auv in sorted(self.unanswered):
+            end_us, request = self.unanswered[auv]
+            out.forward(wire.PLANNER, request, wire.UPLINKED, time_us=end_us)
+            out.send(wire.PLANNER, wire.SESSION_END, auv=auv)
+            out.trace("resend", lambda: f"auv:{auv}'s unanswered session to the restarted planner")
 
     def _open(self, auv, request, out):
         self.calls += 1

@@ -12,8 +12,10 @@ Subclass it and override `in_range` to model another radio (a range that
 depends on depth or sea state, say); run it as it is and it gives the
 built-in gate's bytes (examples/python/wifi.py, tests/federation.rs). The
 fault plan's blackouts and drops act in the gate and draw from the Rust
-ChaCha8 stream: a scenario with them is refused (honours.py), as are kill
-and restart of a Python federate. docs/PROTOCOL.md §11 lists the rules.
+ChaCha8 stream: a scenario with them is refused (honours.py). The fault
+plan's restart of the gate it plays (durable counters, the fresh process's
+hello); kills and restarts of AUVs it does not yet (faults.py).
+docs/PROTOCOL.md §11 lists the rules.
 """
 
 import math
@@ -35,8 +37,21 @@ class WifiGate(Federate):
         constants = scenario["constants"]
         self.range_km = float(constants["wifi_range_km"])
         self.cw_us = secs_to_us(float(constants["wifi_attempt_cost_s"]))
+        self.team = [wire.auv_id(a) for a in range(1, len(scenario["team"]["start"]) + 1)]
         self.listeners = {}  # auv -> (partners: frozenset, (x, y), until_us)
         self.links = self.attempts = 0
+
+    def rejoin(self, episode, out):
+        """A fresh gate after a restart: its listeners were lost with the
+        process; every AUV still listening sends its listen again on the hello."""
+        out.trace("rejoined", "a fresh wifi gate process; listening AUVs listen again")
+        out.hello(self.team)
+
+    def durable_log(self):
+        return {"links": self.links, "attempts": self.attempts}
+
+    def restore(self, log):
+        self.links, self.attempts = int(log["links"]), int(log["attempts"])
 
     def in_range(self, a, b) -> bool:
         """Whether two listening AUVs at positions `a` and `b` ((x, y) km) can

@@ -97,6 +97,7 @@ fn reproduction(dir: &std::path::Path, interrupted: &Arc<AtomicBool>) -> Result<
                 no_chains: false,
                 rt_factor: None,
                 federates: Vec::new(),
+                record: Vec::new(),
                 allow_federates: false,
                 live: false,
                 live_port: 0,

@@ -34,6 +34,7 @@ pub fn timed_cosim(
         external: external.clone(),
         no_pipeline: false,
         no_chains: false,
+        record: Vec::new(),
     };
     let t0 = std::time::Instant::now();
     CoSim::run(run_dir, campaign.max_auvs(), &opts, interrupted, |_| {}).map_err(|f| fail(f.message))?;

@@ -238,6 +238,10 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let mut timeline = crate::timeline::Recorder::new(campaign.tracing(), me.0 as u32 + 1);
     let mut wait_from = crate::timeline::monotonic_us();
     let mut entries: Vec<GrantEntry> = Vec::new();
+    // What this process receives and sends, for `auvsim replay` (only when
+    // the launcher asked: `--record ROLE`).
+    let mut recorder = crate::record::Recorder::from_env(&args.run_dir, role, args.incarnation)?;
+    let mut raw_entries: Vec<WireGrantEntry> = Vec::new();
     let mut reports = Vec::new();
     // What this sample's entries hand over, by receiver (`chain.rs`).
     let mut handoffs: Vec<(FedId, WireGrantEntry)> = Vec::new();
@@ -250,6 +254,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         let poll = || {
             Ok(grants.receive().ctx("receive grant")?.map(|s| {
                 entries.clear();
+                raw_entries.clear();
+                raw_entries.extend_from_slice(s.payload());
                 let decoded = s.payload().iter().map(|w: &WireGrantEntry| codec::decode_entry(w));
                 let bad = decoded.fold(None, |bad, e| match e {
                     Ok(e) => {
@@ -291,6 +297,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             report(header.round, header.from, &[])?;
             return Ok(());
         }
+        recorder.begin(header.round, header.from, &raw_entries);
         let busy_from = crate::timeline::monotonic_us();
         timeline.span("wait", "wait", wait_from, busy_from, serde_json::Value::Null);
         timeline.flow("grant", crate::timeline::flow_id(header.round, me.0, false), false);
@@ -309,6 +316,9 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                         FedId(w.from)
                     );
                 }
+            }
+            if recorder.on() {
+                recorder.round.inbox.push(payload.to_vec());
             }
             per_slot.check(payload).map_err(|(slot, max)| {
                 anyhow::anyhow!(
@@ -404,6 +414,9 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             };
             wire_out.clear();
             wire_out.extend(sent.iter().filter(|m| m.to == to).map(codec::encode));
+            if recorder.on() {
+                recorder.round.sent.push((to.0, wire_out.clone()));
+            }
             let reached = super::services::send_until_taken(publisher, (), &wire_out, CLOCK_WORD)?;
             if reached != 1 {
                 // The clock may have ended the run (a violation elsewhere)
@@ -431,6 +444,9 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                 };
                 handoff_wire.clear();
                 handoff_wire.extend(group.iter().map(|(_, e)| *e));
+                if recorder.on() {
+                    recorder.round.handed_over.push((to.0, handoff_wire.clone()));
+                }
                 let handoff = GrantHeader::handoff(header.round, me.0);
                 let reached = super::services::send_until_taken(&link.publisher, handoff, &handoff_wire, CLOCK_WORD)?;
                 anyhow::ensure!(reached == 1, "{role}: {to} is not listening for grants (process gone or queue full)");
@@ -451,6 +467,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         if header.from == CLOCK {
             timeline.flow("report", crate::timeline::flow_id(header.round, me.0, true), true);
         }
+        recorder.end(&reports)?;
         report(header.round, header.from, &reports)?;
         wait_from = crate::timeline::monotonic_us();
         let args = serde_json::json!({ "entries": entries.len(), "reports": reports.len() });

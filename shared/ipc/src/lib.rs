@@ -17,6 +17,7 @@ pub mod identity;
 pub mod logging;
 pub mod ownership;
 pub mod parts;
+pub mod record;
 pub mod services;
 pub mod tap;
 pub mod timeline;

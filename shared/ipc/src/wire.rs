@@ -101,7 +101,7 @@ pub mod grant_kind {
 
 /// One federate's work for one episode slot in one round.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("auvsim::GrantEntry")]
 pub struct WireGrantEntry {
     pub at_us: i64,
@@ -145,7 +145,7 @@ pub mod report_flags {
 
 /// A federate's answer to a BEGIN, ADVANCE or REJOIN entry.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("auvsim::Report")]
 pub struct WireReport {
     pub next_us: i64,
@@ -172,7 +172,7 @@ pub type WireSet = [u64; auvsim_core::fedset::WORDS];
 
 /// A 2-D position, km.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("auvsim::Pos")]
 pub struct WirePos {
     pub x: f64,
@@ -241,7 +241,7 @@ pub mod rationale_tag {
 /// and one field group per kind of content. Fields a message does not use
 /// are zero. Which fields each tag uses is in docs/PROTOCOL.md.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("auvsim::Envelope")]
 pub struct WireEnvelope {
     // Routing and ordering.

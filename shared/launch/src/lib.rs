@@ -7,12 +7,14 @@ pub mod limits;
 pub mod live;
 pub mod mission;
 pub mod output;
+pub mod replay;
 pub mod signals;
 pub mod stamp;
 pub mod supervisor;
 pub mod watch;
 
 use auvsim_core::campaign::Campaign;
+use auvsim_core::ids::Role;
 use auvsim_core::scenario::Scenario;
 use auvsim_inproc as inproc;
 use auvsim_ipc::parts;
@@ -100,6 +102,8 @@ pub enum Command {
     Watch(watch::WatchArgs),
     /// Draw the mission map of a traced episode (PNG and SVG) from a run's tracks.csv.
     Show(mission::ShowArgs),
+    /// Run one federate again alone from a run made with --record ROLE; fails at the first message that differs.
+    Replay(replay::ReplayArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -215,6 +219,11 @@ pub struct ExecArgs {
     /// Repeatable; overrides the scenario's `[federates]` (iceoryx2 only).
     #[arg(long = "federate", value_name = "ROLE=COMMAND")]
     pub federates: Vec<String>,
+    /// Record everything ROLE's process receives and sends
+    /// (`parts/ROLE.record.jsonl`), to run it again alone with `auvsim replay`
+    /// (iceoryx2 only; built-in federates). Repeatable.
+    #[arg(long, value_name = "ROLE")]
+    pub record: Vec<Role>,
     /// Let the scenario's (or experiment's) `[federates]` table start the
     /// commands it names; without it a file that names one is refused.
     #[arg(long)]
@@ -277,6 +286,19 @@ pub fn external_federates(campaign: &Campaign, exec: &ExecArgs) -> Result<BTreeM
             "outside federates ({}) join through iceoryx2; they need --transport iceoryx2",
             names.join(", ")
         )));
+    }
+    for role in &exec.record {
+        if exec.transport != Transport::Iceoryx2 {
+            return Err(bad_input("--record: a record is of one process of the co-sim; it needs --transport iceoryx2"));
+        }
+        if role.id().index() >= 4 + campaign.max_auvs() {
+            return Err(bad_input(format!("--record {role}: the team has only {} AUVs", campaign.max_auvs())));
+        }
+        if map.contains_key(&role.to_string()) {
+            return Err(bad_input(format!(
+                "--record {role}: an outside program plays it; `auvsim replay` replays the built-in federates"
+            )));
+        }
     }
     Ok(map)
 }
@@ -398,6 +420,7 @@ pub fn execute(
                 external: external.clone(),
                 no_pipeline: exec.no_pipeline,
                 no_chains: exec.no_chains,
+                record: exec.record.clone(),
             };
             let live = match exec.live {
                 true => Some(start_live(campaign, dir, &opts.prefix, n_auvs, exec.live_port)?),
@@ -696,6 +719,7 @@ pub fn main_with(cli: Cli) -> i32 {
             output::recover(dir).map(|s| print!("{}", auvsim_core::shown::escaped(&human_summary(&s, dir))))
         }
         Command::Watch(args) => watch::watch(args, &interrupted),
+        Command::Replay(args) => replay::replay(args).map(|s| print!("{s}")),
         Command::Show(args) => mission::show(args).map(|(png, svg)| println!("{}\n{}", png.display(), svg.display())),
     };
     match result {

@@ -39,6 +39,8 @@ pub struct CoSimOptions {
     pub no_pipeline: bool,
     /// The clock grants one instant at a time (hidden `--no-chains`).
     pub no_chains: bool,
+    /// Roles whose process records its rounds (`--record`, `auvsim_ipc::record`).
+    pub record: Vec<Role>,
 }
 
 /// How long the clock may be silent before its first episode ends (its
@@ -246,6 +248,9 @@ impl CoSim {
                 None => Command::new(binary("auvsim-federate")?),
             };
             common(&mut cmd);
+            if opts.record.contains(&role) {
+                cmd.env(auvsim_ipc::record::ENV, "1");
+            }
             cmd.arg("--role").arg(role.to_string()).arg("--incarnation").arg(incarnation.to_string());
             cmd.stdout(Stdio::null()).spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))
         };

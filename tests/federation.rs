@@ -43,6 +43,15 @@ fn same_bytes_as_built_in(scenario: &str, dir: &Path, federates: &[&str]) -> (Pa
     (rust, outside)
 }
 
+/// `--federate` flags putting the SDK's planner, wifi and satellite gates
+/// (examples/python) in place of the built-in ones.
+fn python_planner_and_gates(py: &Path) -> Vec<String> {
+    ["planner", "wifi", "satellite"]
+        .iter()
+        .flat_map(|r| ["--federate".to_string(), format!("{r}={} examples/python/{r}.py", py.display())])
+        .collect()
+}
+
 /// A scenario file of a 4-AUV team in a current of sd 0.08 with `policies`.
 fn team_of_four(dir: &Path, seed: u32, episodes: u32, policies: &str) -> String {
     let path = dir.join(format!("team4-seed{seed}.toml"));
@@ -228,10 +237,8 @@ fn the_python_wifi_gate_gives_the_built_in_gates_bytes() {
 fn the_python_planner_and_gates_together_give_the_built_in_bytes() {
     let Some(py) = python() else { return };
     let tmp = tempfile::tempdir().unwrap();
-    let role = |r: &str, file: &str| format!("{r}={} examples/python/{file}", py.display());
-    let (planner, wifi, satellite) =
-        (role("planner", "planner.py"), role("wifi", "wifi.py"), role("satellite", "satellite.py"));
-    let all = ["--federate", &planner, "--federate", &wifi, "--federate", &satellite];
+    let flags = python_planner_and_gates(&py);
+    let all: Vec<&str> = flags.iter().map(String::as_str).collect();
     let team4 = team_of_four(tmp.path(), 3, 6, "\"R-SATELLITE\"");
     let default = repo().join("configs/default.toml").to_string_lossy().into_owned();
     for (name, scenario) in [("default", default), ("team4", team4)] {
@@ -282,10 +289,8 @@ fn the_tutorial_runs_as_written() {
 fn the_python_planner_and_gates_survive_their_restarts_with_the_built_in_bytes() {
     let Some(py) = python() else { return };
     let tmp = tempfile::tempdir().unwrap();
-    let role = |r: &str, file: &str| format!("{r}={} examples/python/{file}", py.display());
-    let (planner, wifi, satellite) =
-        (role("planner", "planner.py"), role("wifi", "wifi.py"), role("satellite", "satellite.py"));
-    let all = ["--federate", &planner, "--federate", &wifi, "--federate", &satellite];
+    let flags = python_planner_and_gates(&py);
+    let all: Vec<&str> = flags.iter().map(String::as_str).collect();
     let plan = repo().join("configs/faults/restart-planner-and-gates.toml").to_string_lossy().into_owned();
     let (_, python) = same_bytes_as_built_in(&plan, tmp.path(), &all);
     let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
@@ -293,7 +298,7 @@ fn the_python_planner_and_gates_survive_their_restarts_with_the_built_in_bytes()
     assert!(trace.contains("open session to the restarted planner"), "no resend to the fresh planner");
 
     let kill = repo().join("configs/faults/kill-auv2.toml").to_string_lossy().into_owned();
-    let o = run_on(&kill, &tmp.path().join("kill"), &["--federate", &wifi]);
+    let o = run_on(&kill, &tmp.path().join("kill"), &all[2..4]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("(kill of auv:2)") && err.contains("not yet kills and restarts of AUVs"), "{err}");

@@ -121,13 +121,22 @@ class Federate:
         """A fresh process takes over mid-episode at `out.now` (the fault plan's restart)."""
         self.begin_episode(episode, out)
 
+    # The integer counters that survive a crash of this process (the fault
+    # plan's restart): `durable_log` keeps them, `restore` takes them back.
+    durable_counters: tuple = ()
+
     def durable_log(self):
-        """What survives a crash of this process (the fault plan's restart):
-        a JSON-able value handed to the fresh process's `restore`, or None."""
-        return None
+        """What survives a crash of this process: a JSON-able value handed to
+        the fresh process's `restore`, or None (the default: the counters
+        named in `durable_counters`)."""
+        if not self.durable_counters:
+            return None
+        return {name: getattr(self, name) for name in self.durable_counters}
 
     def restore(self, log) -> None:
         """A fresh process after a restart: takes back what `durable_log` kept."""
+        for name in self.durable_counters:
+            setattr(self, name, int(log[name]))
 
     def next_event(self) -> Optional[Instant]:
         """Its own next event, strictly after the instant it was granted, or None."""

@@ -47,6 +47,8 @@ def later(t: int, d: int) -> int:
 
 
 class SatelliteGate(Federate):
+    durable_counters = ("calls", "busy_us")
+
     def __init__(self, scenario: dict):
         self.s_us = secs_to_us(float(scenario["constants"]["satellite_cost_s"]))
         self.team = [wire.auv_id(a) for a in range(1, len(scenario["team"]["start"]) + 1)]
@@ -68,12 +70,6 @@ class SatelliteGate(Federate):
         process; every AUV still waiting on one calls again on the hello."""
         out.trace("rejoined", "a fresh satellite gate process; AUVs in a session call again")
         out.hello(self.team)
-
-    def durable_log(self):
-        return {"calls": self.calls, "busy_us": self.busy_us}
-
-    def restore(self, log):
-        self.calls, self.busy_us = int(log["calls"]), int(log["busy_us"])
 
     def advance(self, inbox, out):
         for m in inbox:

@@ -33,6 +33,8 @@ def names(auvs) -> str:
 
 
 class WifiGate(Federate):
+    durable_counters = ("links", "attempts")
+
     def __init__(self, scenario: dict):
         constants = scenario["constants"]
         self.range_km = float(constants["wifi_range_km"])
@@ -46,12 +48,6 @@ class WifiGate(Federate):
         process; every AUV still listening sends its listen again on the hello."""
         out.trace("rejoined", "a fresh wifi gate process; listening AUVs listen again")
         out.hello(self.team)
-
-    def durable_log(self):
-        return {"links": self.links, "attempts": self.attempts}
-
-    def restore(self, log):
-        self.links, self.attempts = int(log["links"]), int(log["attempts"])
 
     def in_range(self, a, b) -> bool:
         """Whether two listening AUVs at positions `a` and `b` ((x, y) km) can

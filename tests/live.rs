@@ -181,11 +181,26 @@ fn what_live_cannot_show_is_refused() {
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap().port().to_string();
     let busy = tmp.path().join("busy");
-    let r =
-        auvsim(&["run", "--episodes", "1", "--live", "--live-port", &port, "--quiet", "--out", busy.to_str().unwrap()]);
+    let prefix = format!("auvsimtest_live_busy_{}_", std::process::id());
+    let busy_out = busy.to_str().unwrap();
+    let r = auvsim(&[
+        "run",
+        "--episodes",
+        "1",
+        "--live",
+        "--live-port",
+        &port,
+        "--quiet",
+        "--out",
+        busy_out,
+        "--prefix",
+        &prefix,
+    ]);
     assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
     assert!(stderr(&r).contains(&format!("cannot serve on 127.0.0.1:{port}")), "{}", stderr(&r));
     assert!(!busy.join("prefix").exists() && !busy.join("live-url").exists());
+    // Each such run left the tap's two shared-memory files in /dev/shm.
+    assert_eq!(auvsim_ipc::cleanup::files_with_prefix(&prefix), Vec::<std::path::PathBuf>::new(), "files left");
 }
 
 #[test]

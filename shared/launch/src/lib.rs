@@ -423,7 +423,15 @@ pub fn execute(
                 record: exec.record.clone(),
             };
             let live = match exec.live {
-                true => Some(start_live(campaign, dir, &opts.prefix, n_auvs, exec.live_port)?),
+                true => match start_live(campaign, dir, &opts.prefix, n_auvs, exec.live_port) {
+                    Ok(live) => Some(live),
+                    Err(f) => {
+                        // The tap's node made the run's first shared memory;
+                        // no process started, so nothing else removes it.
+                        auvsim_ipc::cleanup::remove_prefix_files(&opts.prefix);
+                        return Err(f);
+                    }
+                },
                 false => None,
             };
             let result = CoSim::run(dir, n_auvs, &opts, interrupted, |p| match p {

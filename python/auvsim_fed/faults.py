@@ -12,7 +12,7 @@ vehicles, mission logs) it does not yet, and such a scenario is refused.
 
 from typing import Optional
 
-from .satellite import secs_to_us
+from .federate import secs_to_us
 
 
 def restart_of(scenario: dict, episode: int, role: str) -> Optional[int]:

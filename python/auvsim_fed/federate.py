@@ -7,11 +7,25 @@ same federate runs the same under any scheduling.
 """
 
 import ctypes
+import math
 from typing import Optional, Tuple
 
 from . import wire
 
 Instant = Tuple[int, int]  # (microseconds, microstep), ordered as a tuple
+
+
+def secs_to_us(s: float) -> int:
+    """Seconds to microseconds as Rust's `time::secs_to_us` (round half away from zero)."""
+    us = math.floor(s * 1e6 + 0.5)
+    return us if 0 <= us <= wire.MAX_SIM_US else wire.NEVER
+
+
+def later(t: int, d: int) -> int:
+    """`t + d` on simulated time, as Rust's `time::later`."""
+    if t == wire.NEVER or d == wire.NEVER or t + d > wire.MAX_SIM_US:
+        return wire.NEVER
+    return t + d
 
 
 def schedule(now: Instant, us: int) -> Instant:

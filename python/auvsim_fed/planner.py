@@ -21,8 +21,7 @@ docs/PROTOCOL.md §12 lists the rules.
 import math
 
 from . import wire
-from .federate import Federate
-from .satellite import later, secs_to_us
+from .federate import Federate, later, secs_to_us
 
 
 def rust_float(x: float) -> str:

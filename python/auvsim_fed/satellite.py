@@ -24,26 +24,8 @@ Phases and microsteps (docs/PROTOCOL.md §10):
   was held from the session's end until then (`busy_us`).
 """
 
-import math
-
 from . import wire
-from .federate import Federate, schedule
-
-NEVER = 2**63 - 1
-MAX_SIM_US = 2**53
-
-
-def secs_to_us(s: float) -> int:
-    """Seconds to microseconds as Rust's `time::secs_to_us` (round half away from zero)."""
-    us = math.floor(s * 1e6 + 0.5)
-    return us if 0 <= us <= MAX_SIM_US else NEVER
-
-
-def later(t: int, d: int) -> int:
-    """`t + d` on simulated time, as Rust's `time::later`."""
-    if t == NEVER or d == NEVER or t + d > MAX_SIM_US:
-        return NEVER
-    return t + d
+from .federate import Federate, later, schedule, secs_to_us
 
 
 class SatelliteGate(Federate):

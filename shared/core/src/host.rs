@@ -170,6 +170,16 @@ impl RoleHost {
             self.slots.resize_with(s + 1, || None);
         }
         let me = self.role.id();
+        if let GrantKind::Begin { cell, .. } | GrantKind::Rejoin { cell, .. } = entry.kind {
+            if cell as usize >= self.campaign.cells.len() {
+                return Applied::Failed(format!(
+                    "{}: slot {}: granted cell {cell}, but the campaign has {} cells",
+                    self.role,
+                    entry.slot,
+                    self.campaign.cells.len()
+                ));
+            }
+        }
         match entry.kind {
             GrantKind::Begin { cell, episode } => {
                 let scenario = &self.campaign.cell(cell).scenario;
@@ -217,7 +227,14 @@ impl RoleHost {
             }
             _ => {}
         }
-        let inst = self.slots[s].as_mut().expect("a slot is begun before it is used");
+        // A grant (or a hand-over, or a record replayed) for a slot no BEGIN
+        // started is a named failure, not a panic of the process.
+        let Some(inst) = self.slots[s].as_mut() else {
+            return Applied::Failed(format!(
+                "{}: slot {} was granted before any BEGIN started it",
+                self.role, entry.slot
+            ));
+        };
         match entry.kind {
             GrantKind::Begin { .. } | GrantKind::Rejoin { .. } => {}
             GrantKind::Advance => {
@@ -435,6 +452,25 @@ mod tests {
             Applied::Failed(why) => {
                 assert!(why.contains("protocol violation by ocean") && why.contains("surfaced"), "{why}")
             }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// A grant for a slot no BEGIN started, or for a cell the campaign does
+    /// not have (a forged hand-over, a crafted record), fails the entry
+    /// naming it instead of panicking the process.
+    #[test]
+    fn a_grant_for_an_unbegun_slot_or_a_missing_cell_fails_naming_it() {
+        let campaign = Arc::new(Campaign::single(Arc::new(Scenario::default_mission())));
+        let mut host = RoleHost::new(Role::Wifi, campaign);
+        let advance = GrantEntry::at(5, Instant::new(1, 0), GrantKind::Advance);
+        match host.apply(&advance, &[], &mut Vec::new()) {
+            Applied::Failed(why) => assert!(why.contains("slot 5 was granted before any BEGIN"), "{why}"),
+            other => panic!("{other:?}"),
+        }
+        let begin = GrantEntry::at(0, Instant::ZERO, GrantKind::Begin { cell: 7, episode: 0 });
+        match host.apply(&begin, &[], &mut Vec::new()) {
+            Applied::Failed(why) => assert!(why.contains("cell 7, but the campaign has 1 cells"), "{why}"),
             other => panic!("{other:?}"),
         }
     }

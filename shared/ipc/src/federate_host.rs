@@ -242,6 +242,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     // the launcher asked: `--record ROLE`).
     let mut recorder = crate::record::Recorder::from_env(&args.run_dir, role, args.incarnation)?;
     let mut raw_entries: Vec<WireGrantEntry> = Vec::new();
+    let recording = recorder.on();
     let mut reports = Vec::new();
     // What this sample's entries hand over, by receiver (`chain.rs`).
     let mut handoffs: Vec<(FedId, WireGrantEntry)> = Vec::new();
@@ -254,8 +255,10 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         let poll = || {
             Ok(grants.receive().ctx("receive grant")?.map(|s| {
                 entries.clear();
-                raw_entries.clear();
-                raw_entries.extend_from_slice(s.payload());
+                if recording {
+                    raw_entries.clear();
+                    raw_entries.extend_from_slice(s.payload());
+                }
                 let decoded = s.payload().iter().map(|w: &WireGrantEntry| codec::decode_entry(w));
                 let bad = decoded.fold(None, |bad, e| match e {
                     Ok(e) => {

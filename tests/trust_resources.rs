@@ -370,6 +370,9 @@ fn the_live_view_survives_more_idle_connections_than_it_has_descriptors() {
         .arg("--nofile=128:128")
         .arg(bin_dir().join("auvsim"))
         .args(["run", "--episodes", "8", "--rt-factor", "20000", "--live", "--live-port", "0", "--quiet"])
+        // A generous round budget: this test is about descriptors; under a
+        // loaded machine the 2 s default once timed a round out instead.
+        .args(["--round-timeout-ms", "20000"])
         .args(["--out", out.to_str().unwrap()])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())

@@ -24,7 +24,9 @@ static BIG: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// Runs `text` on both transports; returns (co-sim, in-process) out folders.
 fn both(dir: &Path, name: &str, text: &str) -> (std::path::PathBuf, std::path::PathBuf) {
     let _one = BIG.lock().unwrap_or_else(|e| e.into_inner());
-    let ipc = run_scenario(dir, name, text, &[]);
+    // The round budget is a hang detector, not what these tests check: a
+    // loaded CI machine once starved a team of 250's clock for 6.7 s.
+    let ipc = run_scenario(dir, name, text, &["--round-timeout-ms", "60000"]);
     let inproc = run_scenario(dir, &format!("{name}-inproc"), text, &["--transport", "inproc"]);
     (ipc, inproc)
 }

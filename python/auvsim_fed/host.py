@@ -36,6 +36,9 @@ INITIAL_SLICE = 64
 # memory allocated once.
 TAP_SLICE = 256
 IDLE_CHECK_MS = 50
+# How long a federate whose send failed waits for the clock's shutdown grant
+# before it fails by itself (the Rust host's CLOCK_WORD).
+CLOCK_WORD_S = 2.0
 
 
 from .errors import ProtocolError, describe  # noqa: E402  (ProtocolError: re-exported, as before)
@@ -264,8 +267,11 @@ class Host:
         if self.args.wait != "spin":
             self.done_notifier.notify()
 
-    def _wait_grant(self):
+    def _wait_grant(self, within_s: float | None = None):
+        """The next grant sample as (header, entries); with `within_s`, None
+        if none came in that many wall seconds."""
         parent = self._parent
+        deadline = None if within_s is None else time.monotonic() + within_s
         while True:
             sample = self.grants.receive()
             if sample is not None:
@@ -284,6 +290,8 @@ class Host:
             _interruptible(lambda: self.grant_listener.timed_wait(iox2.Duration.from_millis(IDLE_CHECK_MS)))
             if os.getppid() != parent:
                 raise ProtocolError("the launcher is gone, exiting")
+            if deadline is not None and time.monotonic() >= deadline:
+                return None
 
     # ---- validation ----------------------------------------------------------
 
@@ -419,6 +427,13 @@ class Host:
         t.detail[:] = (b"abandoned" if abandoned else b"completed").ljust(200, b"\0")
         self.tap_batch.append(t)
 
+    def _shut_down(self, header) -> None:
+        """The clock's shutdown grant: write what this process has and say done."""
+        self.parts.finish({"inbox_messages": self.inbox_messages,
+                           "timing": {"name": self.role, "busy_s": self.busy_s, "wait_s": self.wait_s,
+                                      "cpu_s": time.process_time()}})
+        self._report(header.round, [], getattr(header, "from"))
+
     def run(self) -> None:
         self._parent = os.getppid()
         self._connect()
@@ -438,11 +453,7 @@ class Host:
                                     f"this federate speaks {wire.PROTOCOL_VERSION}")
             if header.flags & wire.SHUTDOWN:
                 self.busy_s += time.perf_counter() - t_mark
-                cpu = time.process_time()
-                self.parts.finish({"inbox_messages": self.inbox_messages,
-                                   "timing": {"name": self.role, "busy_s": self.busy_s, "wait_s": self.wait_s,
-                                              "cpu_s": cpu}})
-                self._report(header.round, [], grantor)
+                self._shut_down(header)
                 return
             while True:
                 sample = self.inbox.receive()
@@ -479,6 +490,14 @@ class Host:
             for to in sorted({m.to for m in sent}):
                 group = [m for m in sent if m.to == to]
                 if self._send(self._out(to), None, group, wire.WireEnvelope) != 1:
+                    # The clock may have ended the run (a violation elsewhere)
+                    # and shut the receiver down: then the clock names the
+                    # cause, and this process ends in order (as the Rust host).
+                    late = self._wait_grant(within_s=CLOCK_WORD_S)
+                    if late is not None and late[0].flags & wire.SHUTDOWN:
+                        self.busy_s += time.perf_counter() - t_mark
+                        self._shut_down(late[0])
+                        return
                     raise ProtocolError(f"messages to {wire.role_name(to)} were not delivered (inbox full or gone)")
             for k in range(0, len(self.tap_batch), TAP_SLICE):
                 self._send(self.tap, None, self.tap_batch[k:k + TAP_SLICE], wire.TapEvent)

@@ -193,7 +193,7 @@ pub struct ExecArgs {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Wall-clock budget of one clock round before a process counts as hung
-    /// (default: 2000 ms, plus 20 ms per AUV beyond 16: a round may wake
+    /// (default: 2000 ms, plus 80 ms per AUV beyond 16: a round may wake
     /// every vehicle's process, and a machine has few cores).
     #[arg(long)]
     pub round_timeout_ms: Option<u64>,
@@ -241,10 +241,13 @@ pub struct ExecArgs {
 
 impl ExecArgs {
     /// The round budget for a team of `n_auvs`: `--round-timeout-ms`, or
-    /// 2000 ms plus 20 ms per AUV beyond 16 (a round of a team of 250 that
-    /// wakes every vehicle took 1.6 s on the 2-core machine, BENCHMARKS.md).
+    /// 2000 ms plus 80 ms per AUV beyond 16. A round of a team of 250 that
+    /// wakes every vehicle took 1.6 s on the idle 2-core machine
+    /// (BENCHMARKS.md), and one CI run on a loaded machine saw the clock
+    /// starved for 6.7 s: the budget is a hang detector, so it keeps a
+    /// margin of about 13x the idle round (20.7 s at 250).
     pub fn round_timeout_for(&self, n_auvs: usize) -> u64 {
-        self.round_timeout_ms.unwrap_or(2000 + 20 * n_auvs.saturating_sub(16) as u64)
+        self.round_timeout_ms.unwrap_or(2000 + 80 * n_auvs.saturating_sub(16) as u64)
     }
 }
 

@@ -80,3 +80,135 @@ fn a_replay_without_its_record_and_a_record_in_process_are_refused() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--record") && stderr(&o).contains("iceoryx2"), "{}", stderr(&o));
 }
+
+/// A gate that answers every CONNECT a microsecond later than the
+/// built-in one: the Python federate a user changed since the run.
+const LATE_GATE: &str = r#"
+from auvsim_fed.host import main
+from auvsim_fed.wifi import WifiGate
+
+
+class LateGate(WifiGate):
+    def advance(self, inbox, out):
+        before = len(out.messages)
+        super().advance(inbox, out)
+        for m in out.messages[before:]:
+            if m.time_us > 0:
+                m.time_us += 1
+
+
+if __name__ == "__main__":
+    main(lambda role, cell: LateGate(cell.scenario))
+"#;
+
+#[test]
+fn a_python_federate_replays_alone_under_pdb_and_a_changed_one_is_caught() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let out = run.to_str().unwrap();
+    let gate = repo().join("examples/python/wifi.py");
+    let command = format!("{} {}", py.display(), gate.display());
+    let o = auvsim(&[
+        "run",
+        "--episodes",
+        "6",
+        "--quiet",
+        "--out",
+        out,
+        "--record",
+        "wifi",
+        "--federate",
+        &format!("wifi={command}"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The Python host records the wire structs as the Rust host does, and
+    // marks the record as its own.
+    let first = std::fs::read_to_string(run.join("parts/wifi.record.jsonl")).unwrap();
+    let first: serde_json::Value = serde_json::from_str(first.lines().next().unwrap()).unwrap();
+    assert_eq!(first["host"], "python");
+    assert!(first["entries"][0]["at_us"].is_i64(), "{first}");
+
+    let replay = |script: &std::path::Path, pdb: bool| {
+        let mut c = std::process::Command::new(&py);
+        if pdb {
+            c.args(["-m", "pdb"]);
+        }
+        c.arg(script).args(["--replay", out, "--role", "wifi"]);
+        c.stdin(std::process::Stdio::piped()).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
+        let mut child = c.spawn().unwrap();
+        // Under pdb: continue to the end, then quit.
+        use std::io::Write;
+        child.stdin.take().unwrap().write_all(b"c\nq\n").unwrap();
+        child.wait_with_output().unwrap()
+    };
+    let o = replay(&gate, false);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("every one as recorded"), "{}", stdout(&o));
+    let o = replay(&gate, true);
+    assert!(stdout(&o).contains("replayed wifi:") && stdout(&o).contains("every one as recorded"), "{}", stdout(&o));
+
+    let late = tmp.path().join("late_gate.py");
+    std::fs::write(&late, LATE_GATE).unwrap();
+    let o = replay(&late, false);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("(granted by the clock): message 1 to auv:") && err.contains("differs in time_us"), "{err}");
+    let (recorded, replayed) = (
+        err.lines().find(|l| l.trim_start().starts_with("recorded:")).unwrap(),
+        err.lines().find(|l| l.trim_start().starts_with("replayed:")).unwrap(),
+    );
+    let time = |l: &str| -> i64 { l.split("time_us=").nth(1).unwrap().split(',').next().unwrap().parse().unwrap() };
+    assert_eq!(time(replayed), time(recorded) + 1, "{err}");
+
+    // Each host replays its own records, and says which to use.
+    let o = auvsim(&["replay", out, "--role", "wifi"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a Python host made this record"), "{}", stderr(&o));
+    let rust = tmp.path().join("rust");
+    let o = auvsim(&["run", "--episodes", "2", "--quiet", "--out", rust.to_str().unwrap(), "--record", "wifi"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = std::process::Command::new(&py)
+        .arg(&gate)
+        .args(["--replay", rust.to_str().unwrap(), "--role", "wifi"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a rust host made this record"), "{}", stderr(&o));
+    // A record that is not one is bad input, named by file and line.
+    std::fs::write(run.join("parts/wifi.record.jsonl"), "{\"host\":\"python\",\"round\":1}\n").unwrap();
+    let o = replay(&gate, false);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("wifi.record.jsonl:1:"), "{}", stderr(&o));
+}
+
+#[test]
+fn an_outside_program_that_does_not_record_fails_the_run_naming_it() {
+    let Some(py) = python() else { return };
+    // The Python gate with AUVSIM_RECORD taken away: a correct federate
+    // that does not honour the variable. The run's results are whole, but
+    // the record asked for is missing: the run fails naming it.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let gate = repo().join("examples/python/wifi.py");
+    let command = format!("wifi=env -u AUVSIM_RECORD {} {}", py.display(), gate.display());
+    let o = auvsim(&[
+        "run",
+        "--episodes",
+        "2",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--record",
+        "wifi",
+        "--federate",
+        &command,
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--record wifi: the outside program") && stderr(&o).contains("wrote no"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(out.join("episodes.csv").exists(), "the results are kept");
+}

@@ -7,6 +7,9 @@
   `auvsim_fed.satellite`: base classes of the roles; the planner and the
   gates are the built-in ones (same bytes, docs/PROTOCOL.md §10-§12);
 - `auvsim_fed.tap`: a reader of a running co-sim's live tap;
+- `auvsim_fed.record`, `auvsim_fed.replay`: a process's record (`--record
+  ROLE`) and the federate run again alone from it (`FEDERATE.py --replay
+  DIR --role ROLE`, under pdb if you like);
 - `auvsim_fed.results`: run a scenario or an experiment through the CLI and
   read its out folder as pandas DataFrames (extra `pandas`);
 - `auvsim_fed.errors`, `auvsim_fed.honours`: how a federate's failures are

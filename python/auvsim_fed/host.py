@@ -41,16 +41,22 @@ IDLE_CHECK_MS = 50
 CLOCK_WORD_S = 2.0
 
 
+from . import record  # noqa: E402
 from .errors import ProtocolError, describe  # noqa: E402  (ProtocolError: re-exported, as before)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The arguments the launcher appends to every federate's command line."""
-    parser.add_argument("--run-dir", required=True)
-    parser.add_argument("--prefix", required=True)
+    """The arguments the launcher appends to every federate's command line,
+    and `--replay DIR` (with `--role`): run the federate alone from a record
+    (replay.py), e.g. under `python -m pdb`."""
+    parser.add_argument("--run-dir")
+    parser.add_argument("--prefix")
     parser.add_argument("--role", required=True)
     parser.add_argument("--wait", default="block", choices=["block", "spin", "hybrid"])
     parser.add_argument("--incarnation", type=int, default=0)
+    parser.add_argument("--replay", metavar="DIR",
+                        help="run this federate alone from DIR/parts/<role>.record.jsonl (a run made with "
+                             "--record ROLE) and fail at the first message that differs")
 
 
 def main(make: Callable[[str, "campaign_file.Cell"], Federate], parser: Optional[argparse.ArgumentParser] = None):
@@ -62,6 +68,12 @@ def main(make: Callable[[str, "campaign_file.Cell"], Federate], parser: Optional
     parser = parser or argparse.ArgumentParser()
     add_arguments(parser)
     args = parser.parse_args()
+    if args.replay is not None:
+        from . import replay  # the federate alone: no iceoryx2, no launcher
+
+        sys.exit(replay.main(args, make))
+    if args.run_dir is None or args.prefix is None:
+        parser.error("--run-dir and --prefix are required (the launcher passes them), unless --replay DIR")
     try:
         Host(args, make).run()
     except Exception as e:  # every failure is named in one line, never a traceback dump
@@ -99,6 +111,12 @@ def _copy_out(sample, t) -> list:
     return [t.from_buffer_copy(raw, k * size) for k in range(n)]
 
 
+def _by_receiver(sent: list) -> list:
+    """(receiver, its messages in the order sent), receivers in id order:
+    one inbox sample each, as the Rust host sends."""
+    return [(to, [m for m in sent if m.to == to]) for to in sorted({m.to for m in sent})]
+
+
 class _Slot:
     __slots__ = ("cell", "fed", "outbox", "tapped")
 
@@ -109,8 +127,8 @@ class _Slot:
 class Parts:
     """The part files of this process, in the format `shared/ipc/src/parts.rs` reads."""
 
-    def __init__(self, run_dir: str, role: str, incarnation: int, tracing: bool):
-        d = os.path.join(run_dir, "parts")
+    def __init__(self, run_dir: str, role: str, incarnation: int, tracing: bool, out_dir: Optional[str] = None):
+        d = out_dir or os.path.join(run_dir, "parts")
         os.makedirs(d, exist_ok=True)
         stem = role.replace(":", "-") + (f".r{incarnation}" if incarnation else "")
         self.stats = open(os.path.join(d, f"{stem}.stats.jsonl"), "w", encoding="utf-8")
@@ -310,6 +328,39 @@ class Host:
 
     # ---- the loop --------------------------------------------------------
 
+    def _round(self, grantor: int, entries: list, samples: list) -> tuple:
+        """One round, sans I/O: the inbox samples taken, then every entry
+        applied. Returns (reports, messages sent); the live loop and the
+        replay (replay.py) both run this."""
+        for sample in samples:
+            for m in sample:
+                self._check_message(m)
+                self.mailbox.setdefault(m.slot, []).append(m)
+        reports, sent = [], []
+        for entry in entries:
+            at = (entry.at_us, entry.at_micro)
+            inbound = []
+            if entry.kind in (wire.ADVANCE, wire.REJOIN):
+                waiting = self.mailbox.get(entry.slot, [])
+                inbound = [m for m in waiting if m.delivery() <= at]
+                self.mailbox[entry.slot] = [m for m in waiting if m.delivery() > at]
+                inbound.sort(key=wire.WireEnvelope.order_key)
+                for m in inbound:
+                    if m.delivery() < at:
+                        raise ProtocolError(
+                            f"a message from {wire.role_name(m.sender)} ({m.name()}) was sent at {m.sent}, "
+                            f"before the instant it could reach {self.role} ({at}): field `sent_us` is a time "
+                            "in the past")
+            self.inbox_messages += len(inbound)
+            if grantor != wire.CLOCK and (entry.kind != wire.ADVANCE
+                                          or not any(m.sender == grantor for m in inbound)):
+                raise ProtocolError(f"protocol violation by {wire.role_name(grantor)}: it handed over slot "
+                                    f"{entry.slot} at {at} without a message for it (docs/PROTOCOL.md §3)")
+            r = self._apply(entry, inbound, sent)
+            if r is not None:
+                reports.append(r)
+        return reports, sent
+
     def _apply(self, entry: wire.WireGrantEntry, inbound: list, sent: list):
         slot = entry.slot
         at = (entry.at_us, entry.at_micro)
@@ -438,6 +489,7 @@ class Host:
         self._parent = os.getppid()
         self._connect()
         self.parts = Parts(self.args.run_dir, self.role, self.args.incarnation, self.tracing)
+        self.recorder = record.Recorder.from_env(self.args.run_dir, self.role, self.args.incarnation)
         self.tap_batch = []
         self._report(wire.HELLO_ROUND, [])
         t_mark = time.perf_counter()
@@ -455,40 +507,19 @@ class Host:
                 self.busy_s += time.perf_counter() - t_mark
                 self._shut_down(header)
                 return
+            samples = []
             while True:
                 sample = self.inbox.receive()
                 if sample is None:
                     break
-                for m in _copy_out(sample, wire.WireEnvelope):
-                    self._check_message(m)
-                    self.mailbox.setdefault(m.slot, []).append(m)
-            reports, sent = [], []
+                samples.append(_copy_out(sample, wire.WireEnvelope))
             # Whether anybody reads the tap this round (one read of shared memory).
             self.tap_readers = self.tap is not None and self.tap_service.dynamic_config.number_of_subscribers > 0
-            for entry in entries:
-                at = (entry.at_us, entry.at_micro)
-                inbound = []
-                if entry.kind in (wire.ADVANCE, wire.REJOIN):
-                    waiting = self.mailbox.get(entry.slot, [])
-                    inbound = [m for m in waiting if m.delivery() <= at]
-                    self.mailbox[entry.slot] = [m for m in waiting if m.delivery() > at]
-                    inbound.sort(key=wire.WireEnvelope.order_key)
-                    for m in inbound:
-                        if m.delivery() < at:
-                            raise ProtocolError(
-                                f"a message from {wire.role_name(m.sender)} ({m.name()}) was sent at {m.sent}, "
-                                f"before the instant it could reach {self.role} ({at}): field `sent_us` is a time "
-                                "in the past")
-                self.inbox_messages += len(inbound)
-                if grantor != wire.CLOCK and (entry.kind != wire.ADVANCE
-                                              or not any(m.sender == grantor for m in inbound)):
-                    raise ProtocolError(f"protocol violation by {wire.role_name(grantor)}: it handed over slot "
-                                        f"{entry.slot} at {at} without a message for it (docs/PROTOCOL.md §3)")
-                r = self._apply(entry, inbound, sent)
-                if r is not None:
-                    reports.append(r)
-            for to in sorted({m.to for m in sent}):
-                group = [m for m in sent if m.to == to]
+            reports, sent = self._round(grantor, entries, samples)
+            groups = _by_receiver(sent)
+            if self.recorder is not None:
+                self.recorder.round(header.round, grantor, entries, samples, groups, reports)
+            for to, group in groups:
                 if self._send(self._out(to), None, group, wire.WireEnvelope) != 1:
                     # The clock may have ended the run (a violation elsewhere)
                     # and shut the receiver down: then the clock names the

@@ -18,9 +18,24 @@ use std::path::{Path, PathBuf};
 /// The variable the launcher sets for a process to record.
 pub const ENV: &str = "AUVSIM_RECORD";
 
+/// Which host made a record. Each replays its own: the Rust host chains a
+/// federate's own timers within an entry (docs/PROTOCOL.md §3) and the
+/// Python host takes one instant per entry, so the same messages fall into
+/// different rounds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordHost {
+    #[default]
+    Rust,
+    Python,
+}
+
 /// One round of one process, as it happened.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RoundRecord {
+    /// Absent in records made before it was written: the Rust host.
+    #[serde(default)]
+    pub host: RecordHost,
     pub round: u64,
     /// Who granted: the clock ([`super::wire::CLOCK`]) or the federate
     /// that handed slots over.

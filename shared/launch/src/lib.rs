@@ -297,13 +297,25 @@ pub fn external_federates(campaign: &Campaign, exec: &ExecArgs) -> Result<BTreeM
         if role.id().index() >= 4 + campaign.max_auvs() {
             return Err(bad_input(format!("--record {role}: the team has only {} AUVs", campaign.max_auvs())));
         }
-        if map.contains_key(&role.to_string()) {
-            return Err(bad_input(format!(
-                "--record {role}: an outside program plays it; `auvsim replay` replays the built-in federates"
-            )));
-        }
+        // An outside program records too when it honours AUVSIM_RECORD
+        // (the Python SDK does); the run checks it wrote the record.
     }
     Ok(map)
+}
+
+/// A `--record` role whose process wrote no record: an outside program
+/// that does not honour `AUVSIM_RECORD` (docs/PROTOCOL.md §13).
+fn unwritten_record(dir: &Path, record: &[Role], external: &BTreeMap<String, String>) -> Option<Failure> {
+    let role = record.iter().find(|r| !auvsim_ipc::record::path(dir, **r).exists())?;
+    let who =
+        external.get(&role.to_string()).map_or("its process".to_string(), |c| format!("the outside program `{c}`"));
+    Some(Failure {
+        code: EXIT_FAILED,
+        message: format!(
+            "--record {role}: {who} wrote no {} (a federate records when AUVSIM_RECORD is set, docs/PROTOCOL.md §13)",
+            auvsim_ipc::record::path(dir, *role).display()
+        ),
+    })
 }
 
 /// Starts `--live`'s reader and server before the co-sim; says where to look.
@@ -458,6 +470,7 @@ pub fn execute(
                 code: f.stopped_by.map_or(EXIT_FAILED, signals::Stop::exit_code),
                 message: f.message,
             });
+            let failure = failure.or_else(|| unwritten_record(dir, &exec.record, &external));
             let out = parts::collect(dir, campaign).map_err(|e| failed(format!("cannot read the run's parts: {e}")))?;
             // Wall time only (docs/TIMING.md): the processes' spans, for Perfetto.
             let stamp = serde_json::to_value(stamp::stamp()).expect("plain data");

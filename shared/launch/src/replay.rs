@@ -64,6 +64,14 @@ pub fn replay(args: &ReplayArgs) -> Result<String, Failure> {
         let at_line = || format!("{}:{}", path.display(), i + 1);
         let rec: RoundRecord =
             serde_json::from_str(line).map_err(|e| bad_input(format!("{}: not a round record: {e}", at_line())))?;
+        if rec.host != auvsim_ipc::record::RecordHost::Rust {
+            return Err(bad_input(format!(
+                "{}: a Python host made this record; replay it with the federate's own script: \
+                 python FEDERATE.py --replay {} --role {role}",
+                at_line(),
+                args.dir.display()
+            )));
+        }
         for w in rec.inbox.iter().flatten() {
             let m = codec::decode(w, me, n_auvs).map_err(|e| bad_input(format!("{}: inbox: {e}", at_line())))?;
             mailbox.put(m);

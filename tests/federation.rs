@@ -283,8 +283,7 @@ fn the_tutorial_runs_as_written() {
 /// Issue 24's must-hold under faults: a fault plan that restarts the
 /// planner, the satellite gate and the wifi gate (with sessions open, so the
 /// gate resends to the fresh planner and the AUVs call the fresh gate
-/// again) gives the built-in bytes with the Python ones in their place;
-/// a plan that kills an AUV is refused naming the fault.
+/// again) gives the built-in bytes with the Python ones in their place.
 #[test]
 fn the_python_planner_and_gates_survive_their_restarts_with_the_built_in_bytes() {
     let Some(py) = python() else { return };
@@ -296,12 +295,37 @@ fn the_python_planner_and_gates_survive_their_restarts_with_the_built_in_bytes()
     let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
     assert_eq!(trace.matches("\"event\":\"rejoined\"").count(), 3, "three fresh processes");
     assert!(trace.contains("open session to the restarted planner"), "no resend to the fresh planner");
+}
 
-    let kill = repo().join("configs/faults/kill-auv2.toml").to_string_lossy().into_owned();
-    let o = run_on(&kill, &tmp.path().join("kill"), &all[2..4]);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("(kill of auv:2)") && err.contains("not yet kills and restarts of AUVs"), "{err}");
+/// The fault plan's kills and restarts of AUVs with the Python planner and
+/// gates in place of the built-in ones: a lost vehicle (nothing reaches it,
+/// its partners are released), a crashed one (its listen and session
+/// dropped, its mission log kept and handed back when the fresh process
+/// calls), and the explorer's regressions of a lost partner in a team of
+/// four (their satellite drops draw from the Rust stream, so the built-in
+/// satellite gate stays) give the built-in bytes.
+#[test]
+fn the_python_planner_and_gates_play_kills_and_restarts_of_auvs_with_the_built_in_bytes() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let flags = python_planner_and_gates(&py);
+    let all: Vec<&str> = flags.iter().map(String::as_str).collect();
+    let path = |p: &str| repo().join(p).to_string_lossy().into_owned();
+    let (_, killed) = same_bytes_as_built_in(&path("configs/faults/kill-auv2.toml"), &tmp.path().join("kill"), &all);
+    let (_, restarted) =
+        same_bytes_as_built_in(&path("configs/faults/restart-auv1.toml"), &tmp.path().join("restart"), &all);
+    let trace = |d: &Path| std::fs::read_to_string(d.join("trace.jsonl")).unwrap();
+    assert!(trace(&killed).contains("auv:2 is lost"), "no loss in the kill run");
+    let restarted = trace(&restarted);
+    for said in ["\"event\":\"crash_log\"", "resume at step"] {
+        assert!(restarted.contains(said), "the restart run has no `{said}`");
+    }
+    // planner and wifi only: every flag pair but the satellite's.
+    let (planner_wifi, _) = all.split_at(4);
+    for name in ["team4-lost-partner-release", "team4-restart-after-lost-release"] {
+        let scenario = path(&format!("tests/regressions/{name}.toml"));
+        same_bytes_as_built_in(&scenario, &tmp.path().join(name), planner_wifi);
+    }
 }
 
 /// An outside ocean that does not act on the scenario's current is refused

@@ -87,6 +87,8 @@ class Outbox:
             elif k in ("partner", "failing_partner"):  # AUV ids (team numbers)
                 for auv in v:
                     wire.set_add(getattr(m, k), auv)
+            elif isinstance(getattr(m, k), ctypes.Array):  # `log_policy_runs`: a list of counts
+                getattr(m, k)[:] = v
             else:
                 setattr(m, k, v)
         self._seq += 1

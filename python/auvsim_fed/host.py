@@ -183,12 +183,6 @@ class Host:
         self.n_feds = 4 + self.n_auvs
         if self.me >= self.n_feds:
             raise ProtocolError(f"the campaign's teams have only {self.n_auvs} AUVs")
-        for c in self.cells:
-            what = faults.unsupported(c.scenario)
-            if what is not None:
-                raise ProtocolError(
-                    f"cell {c.index}: {what}: the Python SDK plays restarts of the ocean, the planner and the "
-                    "gates, not yet kills and restarts of AUVs; run this scenario with the built-in federates")
         # The fault plan's restarts of this role (faults.py): per slot, when
         # its process crashes, and once crashed, when the fresh one takes over.
         self.crash: Dict[int, list] = {}
@@ -240,6 +234,9 @@ class Host:
         return sample.assume_init().send()
 
     def _connect(self):
+        # A peer the fault plan killed leaves a dead node that iceoryx2
+        # warns about when it cleans it up; the clock names what matters.
+        iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
         cfg = run_config(self.args.prefix)
         self.node = (iox2.NodeBuilder.new().name(iox2.NodeName.new(self.role)).config(cfg)
                      .signal_handling_mode(iox2.SignalHandlingMode.Disabled).create(iox2.ServiceType.Ipc))
@@ -429,8 +426,7 @@ class Host:
         cell_scenario = self.cells[inst.cell].scenario
         inst.outbox.messages = [
             m for m in inst.outbox.messages
-            if m.to > wire.SATELLITE  # AUVs: their kills and restarts are refused above
-            or faults.reaches(cell_scenario, inst.outbox.episode, wire.role_name(m.to), inst.outbox.now)]
+            if faults.reaches(cell_scenario, inst.outbox.episode, wire.role_name(m.to), inst.outbox.now)]
         # The instant `at` alone, whatever the entry's bound: a chain is
         # allowed, never required (docs/PROTOCOL.md §3).
         report = wire.WireReport(slot=slot, flags=0, at_us=at[0], at_micro=at[1])

@@ -11,7 +11,9 @@ it gives the built-in gate's bytes (examples/python/satellite.py,
 tests/federation.rs). The fault plan's outages and drops act in the gate
 and draw from the Rust ChaCha8 stream: a scenario with them is refused
 (honours.py). The fault plan's restart of the gate (or of the planner)
-it plays: a durable log, the hello of the fresh process, the resends.
+it plays: a durable log, the hello of the fresh process, the resends; and
+a crashed AUV's session is dropped (a fresh process calls again, with the
+uplink's rejoin flag, which the gate passes on).
 
 Phases and microsteps (docs/PROTOCOL.md §10):
 - a SAT_REQUEST handled at `now` opens a session ending at
@@ -59,6 +61,11 @@ class SatelliteGate(Federate):
                 self._open(m.sender - 3, m, out)
             elif m.body == wire.CRASHED and m.sender == wire.PLANNER:
                 self._planner_restarted(out)
+            elif m.body == wire.CRASHED and m.sender > wire.SATELLITE:
+                auv = m.sender - 3
+                self.unanswered.pop(auv, None)
+                if self.sessions.pop(auv, None) is not None:
+                    out.trace("session", lambda: f"auv:{auv} crashed; its session is dropped")
             elif m.body == wire.REPLY and m.sender == wire.PLANNER:
                 held = self.unanswered.pop(m.auv, None)
                 if held is not None:  # the line stayed open from the session's end until now

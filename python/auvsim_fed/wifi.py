@@ -14,13 +14,14 @@ built-in gate's bytes (examples/python/wifi.py, tests/federation.rs). The
 fault plan's blackouts and drops act in the gate and draw from the Rust
 ChaCha8 stream: a scenario with them is refused (honours.py). The fault
 plan's restart of the gate it plays (durable counters, the fresh process's
-hello); kills and restarts of AUVs it does not yet (faults.py).
+hello), and its kills and restarts of AUVs: a lost AUV listens for nobody,
+and a crashed one's listen is dropped (faults.py).
 docs/PROTOCOL.md §11 lists the rules.
 """
 
 import math
 
-from . import wire
+from . import faults, wire
 from .federate import Federate, later, secs_to_us
 
 LATE_PHASE = 1 << 20
@@ -35,6 +36,7 @@ class WifiGate(Federate):
     durable_counters = ("links", "attempts")
 
     def __init__(self, scenario: dict):
+        self.scenario, self.episode = scenario, 0
         constants = scenario["constants"]
         self.range_km = float(constants["wifi_range_km"])
         self.cw_us = secs_to_us(float(constants["wifi_attempt_cost_s"]))
@@ -45,6 +47,7 @@ class WifiGate(Federate):
     def rejoin(self, episode, out):
         """A fresh gate after a restart: its listeners were lost with the
         process; every AUV still listening sends its listen again on the hello."""
+        self.episode = episode
         out.trace("rejoined", "a fresh wifi gate process; listening AUVs listen again")
         out.hello(self.team)
 
@@ -55,12 +58,13 @@ class WifiGate(Federate):
         return math.sqrt(dx * dx + dy * dy) < self.range_km
 
     def begin_episode(self, episode, out):
+        self.episode = episode
         self.listeners = {}
         self.links = self.attempts = 0
 
     def _listens_for(self, a, group, now_us):
         l = self.listeners.get(a)
-        if l is None or l[0] | {a} != group or l[2] < now_us:
+        if l is None or l[0] | {a} != group or l[2] < now_us or faults.is_lost(self.scenario, self.episode, a, now_us):
             return None
         return l[1]
 
@@ -93,6 +97,10 @@ class WifiGate(Federate):
                 group = self._group_ready(me, out.now[0])
                 if group is not None:
                     self._link(me, group, out)
+            elif m.body == wire.CRASHED and m.sender > wire.SATELLITE:
+                me = m.sender - 3
+                if self.listeners.pop(me, None) is not None:
+                    out.trace("expired", lambda: f"auv:{me} crashed; its listen is dropped")
         for me in sorted(a for a, l in self.listeners.items() if (l[2], LATE_PHASE) <= out.now):
             partner = self.listeners.pop(me)[0]
             out.trace("expired", lambda: f"auv:{me} heard nothing from {names(partner)}")

@@ -24,7 +24,7 @@ from . import faults
 from . import honours
 from . import wire
 from .federate import Federate, Outbox
-from .tap import position_of, run_config
+from .tap import TAP, position_of, run_config
 
 # Service settings: the same numbers as shared/ipc/src/services.rs (an
 # opener's requirements must not exceed what the creator set).
@@ -35,6 +35,9 @@ INITIAL_SLICE = 64
 # The tap (shared/ipc/src/tap.rs): at most TAP_SLICE events per sample, in
 # memory allocated once.
 TAP_SLICE = 256
+# The tap's readers and their queue (shared/ipc/src/tap.rs).
+TAP_MAX_READERS = 8
+TAP_READER_QUEUE = 64
 IDLE_CHECK_MS = 50
 # How long a federate whose send failed waits for the clock's shutdown grant
 # before it fails by itself (the Rust host's CLOCK_WORD).
@@ -208,7 +211,7 @@ class Host:
         if header is not None:
             b = b.user_header(header)
         b = (b.max_publishers(max_publishers).max_subscribers(max_subscribers).max_nodes(self.n_feds + 3
-             + (8 if name == "auvsim/tap" else 0))
+             + (TAP_MAX_READERS if name == TAP else 0))
              .subscriber_max_buffer_size(buffer).subscriber_max_borrowed_samples(2).history_size(0)
              .enable_safe_overflow(safe_overflow))
         return b.open_or_create()
@@ -260,7 +263,7 @@ class Host:
         self.outs = {}
         self.tap = None
         if self.tracing:
-            tap = self._pubsub("auvsim/tap", wire.TapEvent, None, self.n_feds, 8, 64, True)
+            tap = self._pubsub(TAP, wire.TapEvent, None, self.n_feds, TAP_MAX_READERS, TAP_READER_QUEUE, True)
             self.tap_service = tap
             self.tap = (tap.publisher_builder().initial_max_slice_len(TAP_SLICE)
                         .allocation_strategy(iox2.AllocationStrategy.Static).create())

@@ -35,6 +35,9 @@ impl Cell {
     }
 }
 
+/// The file of a run folder that holds its campaign (every process reads it).
+pub const FILE: &str = "campaign.json";
+
 #[derive(Clone, Debug, Default)]
 pub struct Campaign {
     pub cells: Vec<Cell>,

@@ -407,7 +407,7 @@ impl Ports<'_, '_, '_, '_> {
 fn run_inner(args: &ClockArgs, stop: &AtomicBool, written: &std::cell::Cell<bool>) -> anyhow::Result<()> {
     let round_budget = Duration::from_millis(args.round_timeout_ms);
     let startup_budget = Duration::from_millis(args.startup_timeout_ms);
-    let campaign = Campaign::load(&args.run_dir.join("campaign.json"))?;
+    let campaign = Campaign::load(&args.run_dir.join(auvsim_core::campaign::FILE))?;
     let roles = Role::all(campaign.max_auvs());
     let sizing = Sizing::new(campaign.max_auvs());
     let cfg = config(&args.prefix)?;

@@ -156,7 +156,7 @@ pub fn run(args: &FederateArgs) -> anyhow::Result<()> {
 /// Runs one process of the federates `factory` builds until the clock says
 /// shut down.
 pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
-    let campaign = Arc::new(Campaign::load(&args.run_dir.join("campaign.json"))?);
+    let campaign = Arc::new(Campaign::load(&args.run_dir.join(auvsim_core::campaign::FILE))?);
     let role = args.role;
     let me = role.id();
     let sizing = Sizing::new(campaign.max_auvs());

@@ -11,6 +11,7 @@
 pub mod cleanup;
 pub mod clock_host;
 pub mod codec;
+pub mod contract;
 pub mod control;
 pub mod federate_host;
 pub mod identity;

@@ -66,8 +66,11 @@ pub struct ClockReport {
     pub failed_episode: Option<(u32, u32)>,
 }
 
+/// The folder of a run folder where every process writes its part files.
+pub const PARTS_DIR: &str = "parts";
+
 pub fn parts_dir(run_dir: &Path) -> PathBuf {
-    run_dir.join("parts")
+    run_dir.join(PARTS_DIR)
 }
 
 /// Where a process that the fault plan restarts leaves its durable log (its
@@ -115,7 +118,7 @@ impl Chain {
 
 /// The SHA-256 (hex) of the run's `campaign.json`, which seeds every chain.
 pub fn campaign_sum(run_dir: &Path) -> std::io::Result<String> {
-    let path = run_dir.join("campaign.json");
+    let path = run_dir.join(auvsim_core::campaign::FILE);
     let bytes = input::read(&path, input::CAMPAIGN)
         .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
     Ok(auvsim_core::results::sha256_hex(&bytes))

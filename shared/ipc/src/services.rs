@@ -72,9 +72,9 @@ pub fn node(cfg: &Config, name: &str) -> anyhow::Result<Node<Srv>> {
 pub const QUEUE: usize = 64;
 
 /// Slice length a publisher starts with; it grows (power of two) on demand.
-const INITIAL_SLICE: usize = 64;
+pub const INITIAL_SLICE: usize = 64;
 
-const DONE: &str = "auvsim/v2/done";
+pub const DONE: &str = "auvsim/v2/done";
 
 /// Protocol 1's done service, where a federate of protocol 1 says hello.
 const V1_DONE: &str = "auvsim/done";

@@ -365,7 +365,7 @@ pub fn execute(
         limits::ensure_open_files(campaign.max_auvs()).map_err(bad_input)?;
     }
     let external = external_federates(campaign, exec)?;
-    write_atomic(&dir.join("campaign.json"), &campaign.to_json())
+    write_atomic(&dir.join(auvsim_core::campaign::FILE), &campaign.to_json())
         .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
     let prefix = exec.prefix.clone().unwrap_or_else(fresh_prefix);
     let bar = progress_bar(campaign.episodes(), quiet);

@@ -542,7 +542,7 @@ pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
     if has_results() {
         return Err(refuse("the folder already holds the run's results (summary.json); nothing to recover".into()));
     }
-    for needed in ["campaign.json", "scenario.toml", "parts"] {
+    for needed in [auvsim_core::campaign::FILE, "scenario.toml", auvsim_ipc::parts::PARTS_DIR] {
         if !dir.join(needed).exists() {
             return Err(refuse(format!("no {needed}: not the folder of a co-sim run (`auvsim run`)")));
         }
@@ -551,7 +551,7 @@ pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
     if has_results() {
         return Err(refuse("the folder already holds the run's results (summary.json); nothing to recover".into()));
     }
-    let campaign = auvsim_core::campaign::Campaign::load(&dir.join("campaign.json"))
+    let campaign = auvsim_core::campaign::Campaign::load(&dir.join(auvsim_core::campaign::FILE))
         .map_err(|e| refuse(format!("campaign.json: {e:#}")))?;
     if campaign.cells.len() != 1 {
         return Err(refuse(format!(
@@ -589,7 +589,7 @@ pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
 /// About how long the run went: from `campaign.json` to the last part file written.
 fn written_span_s(dir: &Path) -> f64 {
     let modified = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
-    let Some(start) = modified(&dir.join("campaign.json")) else { return 0.0 };
+    let Some(start) = modified(&dir.join(auvsim_core::campaign::FILE)) else { return 0.0 };
     let last = fs::read_dir(dir.join("parts"))
         .into_iter()
         .flatten()

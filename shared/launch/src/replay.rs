@@ -44,7 +44,7 @@ struct Replayed {
 pub fn replay(args: &ReplayArgs) -> Result<String, Failure> {
     let role = args.role;
     let campaign = Arc::new(
-        Campaign::load(&args.dir.join("campaign.json"))
+        Campaign::load(&args.dir.join(auvsim_core::campaign::FILE))
             .map_err(|e| bad_input(format!("{}: not a run folder: {e:#}", args.dir.display())))?,
     );
     let n_auvs = campaign.max_auvs() as u16;

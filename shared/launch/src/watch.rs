@@ -127,7 +127,7 @@ fn resolve(args: &WatchArgs, interrupted: &AtomicBool) -> Result<Target, Failure
         .map_err(|e| refuse(&format!("cannot read {PREFIX_FILE}: {e}")))?
         .trim()
         .to_string();
-    if let Ok(c) = auvsim_core::campaign::Campaign::load(&run_dir.join("campaign.json")) {
+    if let Ok(c) = auvsim_core::campaign::Campaign::load(&run_dir.join(auvsim_core::campaign::FILE)) {
         if !c.tracing() {
             return Err(refuse(
                 "the run does not trace (--no-trace or [run] trace = false), and the tap carries the trace",

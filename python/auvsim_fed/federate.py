@@ -16,8 +16,16 @@ Instant = Tuple[int, int]  # (microseconds, microstep), ordered as a tuple
 
 
 def secs_to_us(s: float) -> int:
-    """Seconds to microseconds as Rust's `time::secs_to_us` (round half away from zero)."""
-    us = math.floor(s * 1e6 + 0.5)
+    """Seconds to microseconds as Rust's `time::secs_to_us` (round half away
+    from zero, exactly: no `+ 0.5` that could round up in floating point;
+    NEVER for what is not finite, negative or beyond 2^53 µs)."""
+    x = s * 1e6
+    if not math.isfinite(x):
+        return wire.NEVER
+    us = math.floor(abs(x))
+    if abs(x) - us >= 0.5:
+        us += 1
+    us = -us if x < 0 else us
     return us if 0 <= us <= wire.MAX_SIM_US else wire.NEVER
 
 
@@ -55,13 +63,16 @@ class Outbox:
         self.episode = 0
         self.messages = []
         self.trace_events = []
+        self.tracks = []
         self._seq = 0
         self._trace_seq = 0
+        self._track_seq = 0
 
     def begin_episode(self, cell: int, episode: int) -> None:
         self.cell, self.episode, self.now = cell, episode, (0, 0)
         self._seq = 0
         self._trace_seq = 0
+        self._track_seq = 0
 
     def hello(self, to) -> None:
         """A fresh process's hello after a restart: a CRASHED with an empty
@@ -117,6 +128,16 @@ class Outbox:
         self.trace_events.append(TraceEvent(self.cell, self.episode, self.now[0], self.now[1],
                                             self.me, self._trace_seq, event, text))
         self._trace_seq += 1
+
+    def track(self, track: dict) -> None:
+        """Records a vehicle track point (an AUV's; only when tracing): `track`
+        in the JSON form of Rust's `tracks::Track` (auv, event, activity,
+        mode, x, y, and optional to, displaced, partner, until_us)."""
+        if not self.tracing:
+            return
+        self.tracks.append({"cell": self.cell, "episode": self.episode, "t_us": self.now[0],
+                            "micro": self.now[1], "seq": self._track_seq, "track": track})
+        self._track_seq += 1
 
 
 class Federate:

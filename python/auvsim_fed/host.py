@@ -136,11 +136,16 @@ class Parts:
         stem = role.replace(":", "-") + (f".r{incarnation}" if incarnation else "")
         self.stats = open(os.path.join(d, f"{stem}.stats.jsonl"), "w", encoding="utf-8")
         self.trace = open(os.path.join(d, f"{stem}.trace.jsonl"), "w", encoding="utf-8") if tracing else None
+        # Only vehicles have tracks (`<stem>.tracks.jsonl`, Rust `tracks::TrackPoint` a line).
+        vehicle = role.startswith("auv:")
+        self.tracks = open(os.path.join(d, f"{stem}.tracks.jsonl"), "w", encoding="utf-8") \
+            if tracing and vehicle else None
         # Each line is sealed by a checksum chain seeded with the file's name
         # and the SHA-256 of the run's campaign.json (docs/PROTOCOL.md §6).
         with open(os.path.join(run_dir, "campaign.json"), "rb") as f:
             campaign = hashlib.sha256(f.read()).hexdigest()
-        self.chains = {"stats": f"{stem}.stats.jsonl:{campaign}", "trace": f"{stem}.trace.jsonl:{campaign}"}
+        self.chains = {"stats": f"{stem}.stats.jsonl:{campaign}", "trace": f"{stem}.trace.jsonl:{campaign}",
+                       "tracks": f"{stem}.tracks.jsonl:{campaign}"}
         self.traffic_path = os.path.join(d, f"{stem}.traffic.json")
         self.dirty = False
 
@@ -152,18 +157,23 @@ class Parts:
         self.chains[which] = s
         return f"{text}\t{s}\n"
 
-    def episode(self, cell: int, episode: int, stats, trace: list, abandoned: bool) -> None:
+    def episode(self, cell: int, episode: int, stats, trace: list, abandoned: bool, tracks: list = ()) -> None:
         if self.trace is not None:
             for e in trace:
                 self.trace.write(self._line("trace", e.to_json()))
+        if self.tracks is not None:
+            for p in tracks:
+                self.tracks.write(self._line("tracks", p))
         if not abandoned:
             self.stats.write(self._line("stats", {"cell": cell, "episode": episode, "stats": stats}))
         self.dirty = True
 
     def flush(self) -> None:
-        """Trace before stats, so a stats line never precedes its trace."""
+        """Trace and tracks before stats, so a stats line never precedes them."""
         if self.trace is not None:
             self.trace.flush()
+        if self.tracks is not None:
+            self.tracks.flush()
         self.stats.flush()
         self.dirty = False
 
@@ -411,10 +421,12 @@ class Host:
         elif entry.kind in (wire.END, wire.ABANDON):
             abandoned = entry.kind == wire.ABANDON
             stats = "Idle" if abandoned else inst.fed.episode_stats()
-            self.parts.episode(inst.cell, inst.outbox.episode, stats, inst.outbox.trace_events, abandoned)
+            self.parts.episode(inst.cell, inst.outbox.episode, stats, inst.outbox.trace_events, abandoned,
+                               inst.outbox.tracks)
             if self.tap_readers and self.role == "planner":
                 self._tap_end(inst, at, abandoned)
             inst.outbox.trace_events = []
+            inst.outbox.tracks = []
             return None
         elif entry.kind not in (wire.BEGIN, wire.REJOIN):
             raise ProtocolError(f"a malformed grant from the clock: field `kind` = {entry.kind} is not a grant kind")

@@ -6,6 +6,11 @@
 - `auvsim_fed.ocean`, `auvsim_fed.planner`, `auvsim_fed.wifi`,
   `auvsim_fed.satellite`: base classes of the roles; the planner and the
   gates are the built-in ones (same bytes, docs/PROTOCOL.md §10-§12);
+- `auvsim_fed.auv`: the built-in AUV (same bytes, docs/PROTOCOL.md §14),
+  with `auvsim_fed.plan` (the plan as an AUV reads it) and
+  `auvsim_fed.policies` (policy programs, the `predicted` cost, and the
+  `Policy` base class of your own replan policy, put into Algorithm 1 by
+  an `Auv` subclass's `custom_policies`; docs/TUTORIAL.md §6);
 - `auvsim_fed.tap`: a reader of a running co-sim's live tap;
 - `auvsim_fed.record`, `auvsim_fed.replay`: a process's record (`--record
   ROLE`) and the federate run again alone from it (`FEDERATE.py --replay

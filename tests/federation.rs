@@ -381,3 +381,167 @@ fn a_scenario_can_name_an_outside_federate() {
     let procs = s["processes"].to_string();
     assert!(procs.contains("ocean (outside: "), "{procs}");
 }
+
+// ---- the Python AUV (python/auvsim_fed/auv.py, docs/PROTOCOL.md §14) ----
+
+/// `--federate auv:i=…` for AUVs 1..=n, each running `script`.
+fn python_auvs(py: &Path, n: u16, script: &str) -> Vec<String> {
+    (1..=n).flat_map(|i| ["--federate".to_string(), format!("auv:{i}={} {script}", py.display())]).collect()
+}
+
+/// [`same_bytes_as_built_in`], and tracks.csv too (the AUVs write the tracks).
+fn same_bytes_and_tracks(scenario: &str, dir: &Path, federates: &[String]) -> (PathBuf, PathBuf) {
+    let flags: Vec<&str> = federates.iter().map(String::as_str).collect();
+    let (rust, python) = same_bytes_as_built_in(scenario, dir, &flags);
+    let tracks = |d: &Path| std::fs::read(d.join("tracks.csv")).unwrap();
+    assert!(tracks(&rust).len() > 1000, "{scenario}: the built-in run has no tracks to compare");
+    assert!(tracks(&rust) == tracks(&python), "{scenario}: tracks.csv differs");
+    (rust, python)
+}
+
+/// The Python AUV in place of both built-in ones gives the built-in trace
+/// hash, episodes.csv and tracks.csv on the default scenario, and so does
+/// one Python AUV beside a built-in one.
+#[test]
+fn the_python_auvs_give_the_built_in_bytes_on_the_default_scenario() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let default = repo().join("configs/default.toml").to_string_lossy().into_owned();
+    let both = python_auvs(&py, 2, "examples/python/auv.py");
+    let (rust, python) = same_bytes_and_tracks(&default, &tmp.path().join("both"), &both);
+    assert_eq!(summary(&python)["trace_hash"], "ce17da6b02519e560566dced331490f0b8cfa7733e716669d57ee6587ea49ba1");
+    // The Python processes wrote the AUVs' parts (their traffic file says so).
+    let traffic = std::fs::read_to_string(python.join("parts/auv-2.traffic.json")).unwrap();
+    assert!(traffic.contains("\"cpu_s\": "), "auv:2 was not the Python AUV: {traffic}");
+    assert!(std::fs::read_to_string(rust.join("trace.jsonl")).unwrap().contains("running R-GOTO"));
+    let one = python_auvs(&py, 1, "examples/python/auv.py");
+    same_bytes_and_tracks(&default, &tmp.path().join("one"), &one);
+}
+
+/// A 4-AUV team (rendezvous of four, satellite calls and the planner's
+/// orders) with every AUV in Python; then with the planner and the gates in
+/// Python too, only the ocean and the clock being the built-in ones.
+#[test]
+fn four_python_auvs_give_the_built_in_bytes() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let team4 = team_of_four(tmp.path(), 2, 8, "\"R-GOTO\", \"R-SATELLITE\"");
+    let auvs = python_auvs(&py, 4, "examples/python/auv.py");
+    let (_, python) = same_bytes_and_tracks(&team4, &tmp.path().join("auvs"), &auvs);
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    for said in ["running R-SATELLITE", "\"event\":\"orders\"", "CONNECT with auv:2, auv:3, auv:4 complete"] {
+        assert!(trace.contains(said), "the team of four has no `{said}`");
+    }
+    let mut all = auvs.clone();
+    all.extend(python_planner_and_gates(&py));
+    same_bytes_and_tracks(&team4, &tmp.path().join("all"), &all);
+}
+
+/// The AUV's rules beyond the default scenario (PROTOCOL §14): AT and NEAR
+/// with a β that lets R-GOTO restore NEAR, a plan SATELLITE step, a
+/// rendezvous of three, the `predicted` sort over four policies; failed
+/// satellite sessions (an outage in `fail` mode); the planner's and gates'
+/// restarts (the AUVs send their requests again).
+#[test]
+fn the_python_auv_follows_the_rules_beyond_the_default_scenario() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let plan_file = repo().join("configs/table1.plan").to_string_lossy().into_owned();
+    let rules = tmp.path().join("rules.toml");
+    std::fs::write(
+        &rules,
+        "seed = 7\nepisodes = 10\n[team]\nstart = [[1.0, 3.0], [1.0, 3.0], [2.0, 2.0]]\n[plan]\ninline = \"\"\"\n\
+         AUV 1\nINITIAL\nCONNECT 2\nYOYO 4 4; AT(4, 4)\nYOYO 6 5; NEAR(6, 5, 0.05, 0.05); CANCONNECT(2)\n\
+         CONNECT 2\nSATELLITE\nCONNECT 2 3\nGOTO 2 2; AT(2, 2)\nEND\n\
+         AUV 2\nINITIAL\nCONNECT 1\nYOYO 6 5; CANCONNECT(1)\nCONNECT 1\nCONNECT 1 3\nEND\n\
+         AUV 3\nINITIAL\nYOYO 3 2; NEAR(3, 2, 0.02, 0.2)\nCONNECT 1 2\nEND\n\"\"\"\n\
+         [current]\nsd_x = 0.06\nsd_y = 0.06\n[replan]\n\
+         policies = [\"R-GOTO\", \"R-CONNECT-GOTO\", \"R-GOTO-SATELLITE\", \"R-SATELLITE\"]\ncost = \"predicted\"\n\
+         beta = { \"R-GOTO\" = [\"CANCONNECT\", \"NEAR\"] }\n",
+    )
+    .unwrap();
+    let (_, python) = same_bytes_and_tracks(
+        rules.to_str().unwrap(),
+        &tmp.path().join("rules"),
+        &python_auvs(&py, 3, "examples/python/auv.py"),
+    );
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    for said in ["NEAR(6, 5, 0.05, 0.05) at", "AT(4, 4) at", "session opened", "CANCONNECT failing; policies"] {
+        assert!(trace.contains(said), "the rules scenario has no `{said}`");
+    }
+    let outage = std::fs::read_to_string(repo().join("configs/faults/satellite-outage.toml"))
+        .unwrap()
+        .replace("mode = \"wait\"", "mode = \"fail\"")
+        .replace("until = 6000", "until = 60000")
+        .replace("file = \"../table1.plan\"", &format!("file = \"{plan_file}\""))
+        .replace("policies = [\"R-GOTO\", \"R-SATELLITE\"]", "policies = [\"R-GOTO-SATELLITE\", \"R-SATELLITE\"]");
+    let outage_file = tmp.path().join("outage.toml");
+    std::fs::write(&outage_file, outage).unwrap();
+    let auvs = python_auvs(&py, 2, "examples/python/auv.py");
+    let (_, python) = same_bytes_and_tracks(outage_file.to_str().unwrap(), &tmp.path().join("outage"), &auvs);
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("CANCONNECT: the satellite session failed"), "no failed session");
+    let restarts = repo().join("configs/faults/restart-planner-and-gates.toml").to_string_lossy().into_owned();
+    let (_, python) = same_bytes_and_tracks(&restarts, &tmp.path().join("restarts"), &auvs);
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("sat_request to the restarted satellite"), "no AUV resent to the fresh gate");
+}
+
+/// examples/python/spiral_auv.py puts its own policy into Algorithm 1: it
+/// runs end to end, the trace names it, its runs are counted in the slot it
+/// names (R-CONNECT-GOTO) and the mission changes. What the Python AUV
+/// cannot reproduce is refused naming the key: R-STAR-GOTO, learned costs,
+/// a kill of itself.
+#[test]
+fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let default = repo().join("configs/default.toml").to_string_lossy().into_owned();
+    let (rust, spiral) = (tmp.path().join("rust"), tmp.path().join("spiral"));
+    let o = run_on(&default, &rust, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let flags = python_auvs(&py, 2, "examples/python/spiral_auv.py");
+    let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
+    let o = run_on(&default, &spiral, &flags);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let trace = std::fs::read_to_string(spiral.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("running SPIRAL-SEARCH"), "the custom policy never ran");
+    assert!(!trace.contains("running R-GOTO"), "R-GOTO ran before the custom policy");
+    let (a, b) = (summary(&rust), summary(&spiral));
+    assert_ne!(a["trace_hash"], b["trace_hash"]);
+    let csv = std::fs::read_to_string(spiral.join("episodes.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let runs: u32 = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(col("runs_R-CONNECT-GOTO")).unwrap().parse::<u32>().unwrap())
+        .sum();
+    assert!(runs > 0, "SPIRAL-SEARCH's runs are not counted as R-CONNECT-GOTO");
+    assert_ne!(std::fs::read(rust.join("episodes.csv")).unwrap(), csv.as_bytes(), "the policy changed nothing");
+
+    let refused_with = |name: &str, text: String, needles: &[&str]| {
+        let file = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let auvs = python_auvs(&py, 2, "examples/python/auv.py");
+        let auvs: Vec<&str> = auvs.iter().map(String::as_str).collect();
+        let o = run_on(file.to_str().unwrap(), &tmp.path().join(name), &auvs);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{name}: expected `{n}` in: {err}");
+        }
+    };
+    let text = std::fs::read_to_string(&default).unwrap().replace("file = \"table1.plan\"", "auvs = 2");
+    refused_with(
+        "star",
+        text.replace("[\"R-GOTO\", \"R-SATELLITE\"]", "[\"R-STAR-GOTO\", \"R-SATELLITE\"]"),
+        &["Auv refuses this scenario: [replan] policies lists R-STAR-GOTO", "ChaCha8"],
+    );
+    refused_with("learned", text.replace("cost = \"fixed\"", "cost = \"learned\""), &["[replan] cost = \"learned\""]);
+    refused_with(
+        "kill",
+        format!("{text}\n[[faults]]\ntarget = \"auv:2\"\nkind = \"kill\"\nat = 100\n"),
+        &["auv:2: Auv refuses this scenario: [faults] a kill of auv:2"],
+    );
+}

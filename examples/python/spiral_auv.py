@@ -3,9 +3,11 @@ Algorithm 1 before the scenario's policies (auvsim_fed.auv, policies.py).
 
 When CANCONNECT fails, the partner is often close to the rendezvous point P
 but just out of wifi range: the current pushed it off P as it pushed this
-AUV. SPIRAL-SEARCH goes to P and listens briefly, then flies an outward
-spiral around P (POINTS points, out to RADIUS times the wifi range R),
-listening c_w at each, and finally waits W at P. If that does not restore
+AUV, and often no farther from this AUV than R. SPIRAL-SEARCH listens c_w
+where it surfaced first (a link there saves the way to P), then goes to P
+and listens c_w, then flies an outward spiral around P (POINTS points, out
+to RADIUS times the wifi range R) listening c_w at each, and finally
+waits W at P. If that does not restore
 the rationale, Algorithm 1 falls through to the scenario's next policy
 (R-GOTO, then R-SATELLITE on the default scenario).
 
@@ -46,7 +48,7 @@ class SpiralSearch(Policy):
     def program(self, s):
         c = s.constants
         attempt = Connect(s.partner, c.cw_us)
-        ops = [Goto(s.target), attempt]
+        ops = [attempt, Goto(s.target), attempt]
         for p in self.spiral(s.target, c.wifi_range):
             ops += [Goto(p), attempt]
         return ops + [Goto(s.target), Connect(s.partner, c.w_us)]

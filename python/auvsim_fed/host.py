@@ -121,10 +121,23 @@ def _by_receiver(sent: list) -> list:
 
 
 class _Slot:
-    __slots__ = ("cell", "fed", "outbox", "tapped")
+    __slots__ = ("cell", "fed", "outbox", "tapped", "tapped_tracks")
 
     def __init__(self, cell, fed, outbox):
-        self.cell, self.fed, self.outbox, self.tapped = cell, fed, outbox, 0
+        self.cell, self.fed, self.outbox, self.tapped, self.tapped_tracks = cell, fed, outbox, 0, 0
+
+
+def _track_detail(t: dict) -> str:
+    """The tap's detail of a track point, as Rust's `TapEvent::of_track`:
+    `activity,mode,to_x_km,to_y_km,dx_km,dy_km,partner,until_us`."""
+    from .planner import rust_float
+
+    mode = t["mode"] if isinstance(t["mode"], str) else t["mode"]["policy"]
+    to, d = t.get("to"), t.get("displaced")
+    pair = lambda v: [rust_float(v[0]), rust_float(v[1])] if v is not None else ["", ""]  # noqa: E731
+    until = t.get("until_us")
+    return ",".join([t["activity"], mode, *pair(to), *pair(d), " ".join(str(a) for a in t.get("partner", [])),
+                     "" if until is None else str(until)])
 
 
 class Parts:
@@ -387,7 +400,7 @@ class Host:
                 inst = _Slot(entry.cell, fed, Outbox(self.me, slot, cell.tracing))
                 self.slots[slot] = inst
             inst.outbox.begin_episode(entry.cell, entry.episode)
-            inst.tapped = 0
+            inst.tapped = inst.tapped_tracks = 0
             if entry.kind == wire.BEGIN:
                 self.crash[slot] = [faults.restart_of(cell.scenario, entry.episode, self.role), None]
                 inst.fed.begin_episode(entry.episode, inst.outbox)
@@ -472,6 +485,7 @@ class Host:
     def _tap_trace(self, inst: _Slot) -> None:
         if not self.tap_readers:  # nobody reads: nothing to build
             inst.tapped = len(inst.outbox.trace_events)
+            inst.tapped_tracks = len(inst.outbox.tracks)
             return
         for e in inst.outbox.trace_events[inst.tapped:]:
             x, y = position_of(e.detail) or (float("nan"), float("nan"))
@@ -481,6 +495,15 @@ class Host:
             t.detail[:] = bytes(e.detail.encode()[:199]).ljust(200, b"\0")
             self.tap_batch.append(t)
         inst.tapped = len(inst.outbox.trace_events)
+        # An AUV's track points after its trace events, as the Rust tap.
+        for p in inst.outbox.tracks[inst.tapped_tracks:]:
+            tr = p["track"]
+            t = wire.TapEvent(t_us=p["t_us"], t_micro=p["micro"], cell=p["cell"], episode=p["episode"], fed=self.me,
+                              kind=wire.TAP_TRACK, x=tr["x"], y=tr["y"])
+            t.event[:] = bytes(tr["event"].encode()[:23]).ljust(24, b"\0")
+            t.detail[:] = bytes(_track_detail(tr).encode()[:199]).ljust(200, b"\0")
+            self.tap_batch.append(t)
+        inst.tapped_tracks = len(inst.outbox.tracks)
 
     def _tap_end(self, inst: _Slot, at, abandoned: bool) -> None:
         t = wire.TapEvent(t_us=at[0], t_micro=at[1], cell=inst.cell, episode=inst.outbox.episode, fed=self.me,

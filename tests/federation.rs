@@ -509,16 +509,24 @@ fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused
     assert!(!trace.contains("running R-GOTO"), "R-GOTO ran before the custom policy");
     let (a, b) = (summary(&rust), summary(&spiral));
     assert_ne!(a["trace_hash"], b["trace_hash"]);
-    let csv = std::fs::read_to_string(spiral.join("episodes.csv")).unwrap();
-    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let runs: u32 = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(col("runs_R-CONNECT-GOTO")).unwrap().parse::<u32>().unwrap())
-        .sum();
-    assert!(runs > 0, "SPIRAL-SEARCH's runs are not counted as R-CONNECT-GOTO");
-    assert_ne!(std::fs::read(rust.join("episodes.csv")).unwrap(), csv.as_bytes(), "the policy changed nothing");
+    // The sum of an episodes.csv column.
+    let total = |d: &Path, name: &str| -> f64 {
+        let csv = std::fs::read_to_string(d.join("episodes.csv")).unwrap();
+        let col = csv.lines().next().unwrap().split(',').position(|h| h == name).unwrap();
+        csv.lines().skip(1).map(|l| l.split(',').nth(col).unwrap().parse::<f64>().unwrap()).sum()
+    };
+    assert!(total(&spiral, "runs_R-CONNECT-GOTO") > 0.0, "SPIRAL-SEARCH's runs are not counted as R-CONNECT-GOTO");
+    assert_eq!(total(&spiral, "runs_R-GOTO"), 0.0, "R-GOTO ran");
+    let csv = |d: &Path| std::fs::read(d.join("episodes.csv")).unwrap();
+    assert_ne!(csv(&rust), csv(&spiral), "the policy changed nothing");
+    // As docs/TUTORIAL.md §6 says: the search listens more than R-GOTO does.
+    let (more, fewer) = (total(&spiral, "wifi_attempts"), total(&rust, "wifi_attempts"));
+    assert!(more > fewer, "{more} wifi attempts against the built-in {fewer}");
+    let doc = std::fs::read_to_string(repo().join("docs/TUTORIAL.md")).unwrap();
+    let program = std::fs::read_to_string(repo().join("examples/python/spiral_auv.py")).unwrap();
+    let class =
+        &program[program.find("class SpiralSearch").unwrap()..program.find("\n\n\ndef make_auv_class").unwrap()];
+    assert!(doc.contains(class), "docs/TUTORIAL.md shows another SpiralSearch than examples/python/spiral_auv.py's");
 
     let refused_with = |name: &str, text: String, needles: &[&str]| {
         let file = tmp.path().join(format!("{name}.toml"));

@@ -487,11 +487,37 @@ fn the_python_auv_follows_the_rules_beyond_the_default_scenario() {
     assert!(trace.contains("sat_request to the restarted satellite"), "no AUV resent to the fresh gate");
 }
 
+/// The fault plan's kill and restart of a Python AUV: a lost vehicle (the
+/// clock and the launcher end it), a restarted one (its crash with the
+/// mission log, the fresh process's rejoin call and RESUME, also while
+/// linked), a lost partner in a team of four with satellite drops: the
+/// built-in bytes.
+#[test]
+fn python_auvs_play_their_kills_and_restarts_with_the_built_in_bytes() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let path = |p: &str| repo().join(p).to_string_lossy().into_owned();
+    let two = python_auvs(&py, 2, "examples/python/auv.py");
+    let (_, killed) = same_bytes_and_tracks(&path("configs/faults/kill-auv2.toml"), &tmp.path().join("kill"), &two);
+    let (_, restarted) =
+        same_bytes_and_tracks(&path("configs/faults/restart-auv1.toml"), &tmp.path().join("restart"), &two);
+    let trace = |d: &Path| std::fs::read_to_string(d.join("trace.jsonl")).unwrap();
+    assert!(trace(&killed).contains("auv:2 is lost"), "no loss in the kill run");
+    let restarted = trace(&restarted);
+    for said in ["asking the planner for plan and position", "\"event\":\"rejoined\"", "resume at step"] {
+        assert!(restarted.contains(said), "the restart run has no `{said}`");
+    }
+    let linked = path("tests/regressions/restart-while-linked.toml");
+    same_bytes_and_tracks(&linked, &tmp.path().join("linked"), &two);
+    let four = python_auvs(&py, 4, "examples/python/auv.py");
+    let lost = path("tests/regressions/team4-lost-partner-release.toml");
+    same_bytes_and_tracks(&lost, &tmp.path().join("lost"), &four);
+}
+
 /// examples/python/spiral_auv.py puts its own policy into Algorithm 1: it
 /// runs end to end, the trace names it, its runs are counted in the slot it
 /// names (R-CONNECT-GOTO) and the mission changes. What the Python AUV
-/// cannot reproduce is refused naming the key: R-STAR-GOTO, learned costs,
-/// a kill of itself.
+/// cannot reproduce is refused naming the key: R-STAR-GOTO, learned costs.
 #[test]
 fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused() {
     let Some(py) = python() else { return };
@@ -547,9 +573,4 @@ fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused
         &["Auv refuses this scenario: [replan] policies lists R-STAR-GOTO", "ChaCha8"],
     );
     refused_with("learned", text.replace("cost = \"fixed\"", "cost = \"learned\""), &["[replan] cost = \"learned\""]);
-    refused_with(
-        "kill",
-        format!("{text}\n[[faults]]\ntarget = \"auv:2\"\nkind = \"kill\"\nat = 100\n"),
-        &["auv:2: Auv refuses this scenario: [faults] a kill of auv:2"],
-    );
 }

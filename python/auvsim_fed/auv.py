@@ -22,15 +22,17 @@ and override `policy_table` (which policies, in which configured order) or
 `sort` (the cost function) for more. docs/PROTOCOL.md §14 lists the rules.
 
 Refused, with the key named (`refusals`): R-STAR-GOTO (its points are drawn
-from the Rust core's ChaCha8 stream), `cost = "learned"` (the tables live in
-the Rust host), and the fault plan's kill or restart of this AUV (crash and
-rejoin are not ported). A restart of the ocean or a gate it plays: it
-sends again the request that process lost.
+from the Rust core's ChaCha8 stream) and `cost = "learned"` (the tables live
+in the Rust host). The fault plan it plays: its own restart (the crash with
+its mission log to the planner and the gates, the fresh process's rejoin
+call and RESUME), its loss to a kill (the clock and the launcher do that),
+and a restart of the ocean or a gate (it sends again the request that
+process lost).
 """
 
 from typing import List, NamedTuple, Optional
 
-from . import wire
+from . import faults, wire
 from .errors import HookError, ProtocolError, ScenarioKeyError
 from .federate import Federate, later, schedule
 from .planner import rust_float
@@ -106,10 +108,6 @@ def refusals(scenario: dict, role: str) -> List[str]:
     if cost not in ("fixed", "predicted"):
         out.append(f"[replan] cost = \"{cost}\": the learned cost tables live in the Rust host; the Python AUV "
                    "sorts by \"fixed\" or \"predicted\" only")
-    for f in scenario.get("faults", []):
-        if f.get("target") == role and f.get("kind") in ("kill", "restart"):
-            out.append(f"[faults] a {f['kind']} of {role}: the Python AUV does not play its own crash, "
-                       "loss or rejoin")
     return out
 
 
@@ -118,6 +116,10 @@ class Auv(Federate):
     (policies.Policy instances), tried in Algorithm 1 like the built-in ones."""
 
     custom_policies: tuple = ()
+    # The fault plan's restart of an AUV is the federate's own act (it
+    # sends its mission log, then the host replaces the process), not the
+    # host's generic crash of a process (host.py).
+    plays_own_restart = True
 
     def __init__(self, scenario: dict, auv: int):
         role = f"auv:{auv}"
@@ -202,6 +204,7 @@ class Auv(Federate):
         self.leg_target = (0.0, 0.0)
         self.last_request = {}  # ocean/wifi/satellite -> (body, fields), resent when it restarts
         self.completion_us = None
+        self.crash_at = None  # when the fault plan restarts this AUV's process in this episode
         self.surfaced_km = self.submerged_km = 0.0
         self.replans = 0
         self.policy_runs = [0] * len(BUILT_IN)
@@ -215,6 +218,7 @@ class Auv(Federate):
     def begin_episode(self, episode, out):
         self._reset()
         self.episode = episode
+        self.crash_at = faults.restart_of(self.scenario, episode, f"auv:{self.id}")
         self._mark(out, "start", "surfaced")
         self._run(out)
 
@@ -222,6 +226,9 @@ class Auv(Federate):
         return self.activity == "done"
 
     def next_event(self):
+        if self.crash_at is not None and self.activity != "done":
+            crash = (self.crash_at, 0)
+            return crash if self.timer is None else min(self.timer, crash)
         return self.timer
 
     def episode_stats(self):
@@ -517,6 +524,8 @@ class Auv(Federate):
     # ---- messages and timer ----------------------------------------------
 
     def advance(self, inbox, out):
+        if self.crash_at is not None and out.now[0] >= self.crash_at and self.activity != "done":
+            return self._crash(out)  # nothing is due to it at this instant (the hosts hold it back)
         for m in inbox:
             self._on_message(m, out)
         if self.timer is not None and self.timer <= out.now:
@@ -525,7 +534,7 @@ class Auv(Federate):
     def _peer_restarted(self, sender, out):
         """The ocean or a gate restarted (its fresh process's hello): if this
         AUV still waits on it, it sends its request again."""
-        waits = {wire.OCEAN: ("surfacing",), wire.WIFI: ("listening",), wire.SATELLITE: ("satellite",)}
+        waits = {wire.OCEAN: ("surfacing",), wire.WIFI: ("listening",), wire.SATELLITE: ("satellite", "rejoining")}
         if self.activity in waits.get(sender, ()) and sender in self.last_request:
             body, fields = self.last_request[sender]
             out.trace("resend", lambda: f"{wire.BODY_NAMES[body]} to the restarted {wire.role_name(sender)}")
@@ -553,6 +562,8 @@ class Auv(Federate):
         elif m.body == wire.REPLY and self.activity == "satellite":
             self._mark(out, "session_end", "surfaced")
             outcome = ("reply", Order.of(m))
+        elif m.body == wire.REPLY and self.activity == "rejoining":
+            return self._rejoined(m, out)
         else:
             # Not a state the protocol allows: the sender broke it.
             raise ProtocolError(f"protocol violation by {wire.role_name(m.sender)}: a {m.name()} message sent at "
@@ -589,6 +600,89 @@ class Auv(Federate):
             out.trace("unexpected", lambda: f"timer while {self.activity}")
             return
         self._finish(outcome, out)
+        self._run(out)
+
+
+    # ---- the fault plan's restart of this AUV ---------------------------
+
+    def _hull_position(self, now):
+        """Where the hull is now: on a move, the point reached along its leg."""
+        if self.activity == "moving" and self.timer is not None:
+            to = self.move_to
+            total = self.constants.travel_us(distance(self.pos, to))
+            left = min(max(self.timer[0] - now[0], 0), total)
+            if total == 0:
+                return to
+            f = left / total
+            return (to[0] + (self.pos[0] - to[0]) * f, to[1] + (self.pos[1] - to[1]) * f)
+        return self.pos
+
+    def _crash(self, out):
+        """The mission computer goes down: the hull stops where it is; its
+        log goes to the planner, and the gates forget its listen and session."""
+        position = self._hull_position(out.now)
+        if self.activity == "moving":  # the rest of an interrupted leg is never flown
+            unflown = distance(position, self.move_to)
+            if self.submerged:
+                self.submerged_km -= unflown
+            else:
+                self.surfaced_km -= unflown
+        # A CONNECT whose link formed is complete for the partners, so it is
+        # complete in the log too: the fresh process goes on after it.
+        r = self.recovery
+        if self.activity == "linked" and r is not None and r.failure.kind == "CANCONNECT" \
+                and r.failure.partner <= self.linked_with:
+            step = r.failure.resume
+        elif self.activity == "linked" and r is None:
+            step = min(self.pc + 1, max(len(self.steps()) - 1, 0))
+        else:
+            step = self.pc
+        log = {"log_step": step, "log_pos": position, "log_surfacings": self.surfacings, "log_star_draws": 0,
+               "log_replans": self.replans, "log_policy_runs": list(self.policy_runs),
+               "log_surfaced_km": self.surfaced_km, "log_submerged_km": self.submerged_km}
+        out.trace("crash", lambda: f"mission computer down at step {self.pc} at ({position[0]:.6f}, {position[1]:.6f})")
+        for to in (wire.PLANNER, wire.WIFI, wire.SATELLITE):
+            out.send(to, wire.CRASHED, **log)
+        self.activity = "crashed"
+        # The fresh process takes over two microsteps later, once the log has
+        # reached the planner and the gates.
+        self.timer = (out.now[0], out.now[1] + 2)
+        self.recovery = None
+        self.crash_at = None
+        out.restart = True
+
+    def rejoin(self, episode, out):
+        """A fresh process: it asks the planner, over the satellite, for its
+        plan and position (one session of cost S)."""
+        self._reset()
+        self.episode = episode
+        self._call_for_rejoin(out)
+
+    def _call_for_rejoin(self, out):
+        self.activity = "rejoining"
+        uplink = self._uplink()
+        uplink["flags"] |= wire.UPLINK_REJOIN
+        out.trace("rejoin", "asking the planner for plan and position")
+        self._request(wire.SATELLITE, wire.SAT_REQUEST, out, **uplink)
+
+    def _rejoined(self, m, out):
+        """The planner's answer to a rejoin call."""
+        order = Order.of(m)
+        if order.tag == wire.FAILED:  # the session failed (outage, drop): call again
+            out.trace("rejoin_failed", order.describe)
+            return self._call_for_rejoin(out)
+        if order.tag != wire.RESUME:  # the answer to a call the crashed process made
+            out.trace("unexpected", lambda: f"stale reply while rejoining: {order.describe()}")
+            return
+        self.pc = m.log_step
+        self.pos = (m.log_pos.x, m.log_pos.y)
+        self.surfacings = m.log_surfacings
+        self.replans = m.log_replans
+        self.policy_runs = list(m.log_policy_runs)
+        self.surfaced_km, self.submerged_km = m.log_surfaced_km, m.log_submerged_km
+        self.activity = "idle"
+        out.trace("rejoined", lambda: f"resuming step {self.pc} at ({self.pos[0]:.6f}, {self.pos[1]:.6f})")
+        self._mark(out, "rejoined", "surfaced")
         self._run(out)
 
 

@@ -9,11 +9,11 @@ docs/FAULTS.md).
   from 0 s in every later episode; nothing reaches it once lost.
 - A restart of an AUV: its process crashes at `at` (it tells the planner
   and the gates, with its mission log), and a fresh one asks the planner
-  for its plan and position. The Python AUV (auv.py) does not play its
-  own crash or loss and refuses a scenario that kills or restarts it; the
-  planner and the gates here play their part (planner.py, wifi.py,
-  satellite.py), and the Python AUV resends its request to a restarted
-  ocean or gate.
+  for its plan and position. The Python AUV (auv.py) plays its own
+  crash and rejoin (`plays_own_restart`: the host leaves the crash to
+  it); the planner and the gates here play their part (planner.py,
+  wifi.py, satellite.py), and the Python AUV resends its request to a
+  restarted ocean or gate.
 
 A message sent to a process at the instant it crashes does not reach it
 (its sender drops it), nor one sent to a lost vehicle.

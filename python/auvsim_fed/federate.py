@@ -64,6 +64,10 @@ class Outbox:
         self.messages = []
         self.trace_events = []
         self.tracks = []
+        # Set by a federate whose process must now be replaced (the fault
+        # plan's restart of an AUV, which the AUV plays itself): the host
+        # reports RESTART.
+        self.restart = False
         self._seq = 0
         self._trace_seq = 0
         self._track_seq = 0

@@ -401,8 +401,9 @@ class Host:
                 self.slots[slot] = inst
             inst.outbox.begin_episode(entry.cell, entry.episode)
             inst.tapped = inst.tapped_tracks = 0
+            own = getattr(inst.fed, "plays_own_restart", False)  # an AUV crashes itself (auv.py)
             if entry.kind == wire.BEGIN:
-                self.crash[slot] = [faults.restart_of(cell.scenario, entry.episode, self.role), None]
+                self.crash[slot] = [None if own else faults.restart_of(cell.scenario, entry.episode, self.role), None]
                 inst.fed.begin_episode(entry.episode, inst.outbox)
             else:
                 # A fresh process takes over: what the old one left on disk.
@@ -431,6 +432,12 @@ class Host:
                     self.durable[slot] = log
             else:
                 inst.fed.advance(inbound, inst.outbox)
+                if inst.outbox.restart:  # the federate crashed itself: the clock replaces the process
+                    inst.outbox.restart = False
+                    restart = True
+                    log = inst.fed.durable_log()
+                    if log is not None:
+                        self.durable[slot] = log
         elif entry.kind in (wire.END, wire.ABANDON):
             abandoned = entry.kind == wire.ABANDON
             stats = "Idle" if abandoned else inst.fed.episode_stats()

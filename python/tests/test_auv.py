@@ -100,9 +100,8 @@ class RefusalTest(unittest.TestCase):
             Auv(scenario(policies=["R-STAR-GOTO", "R-SATELLITE"]), 1)
         self.assertIn("[replan] policies lists R-STAR-GOTO", str(c.exception))
         self.assertIn("learned", refusals(scenario(cost="learned"), "auv:1")[0])
-        kill = dict(scenario(), faults=[{"kind": "kill", "target": "auv:2", "episode": 0, "at": 10.0}])
-        self.assertEqual(refusals(kill, "auv:1"), [])
-        self.assertIn("[faults] a kill of auv:2", refusals(kill, "auv:2")[0])
+        restart = dict(scenario(), faults=[{"kind": "restart", "target": "auv:2", "episode": 0, "at": 10.0}])
+        self.assertEqual(refusals(restart, "auv:2"), [], "it plays its own restart")
 
     def test_a_custom_policy_with_a_built_in_name_is_refused(self):
         class Bad(Auv):

@@ -82,8 +82,11 @@ def test_the_run_folder_names_are_the_contracts(tmp_path):
     (tmp_path / names["campaign"]).write_text("[]")
     parts = host.Parts(str(tmp_path), "auv:2", 1, tracing=True)
     parts.finish({})
+    wifi = host.Parts(str(tmp_path), "wifi", 0, tracing=True)
+    wifi.finish({})
     made = sorted(os.listdir(tmp_path / names["parts"]))
-    stem = "auv-2.r1"
-    assert made == sorted(names[k].replace("{stem}", stem) for k in ("stats", "trace", "traffic"))
+    vehicle = [names[k].replace("{stem}", "auv-2.r1") for k in ("stats", "trace", "tracks", "traffic")]
+    gate = [names[k].replace("{stem}", "wifi") for k in ("stats", "trace", "traffic")]  # only vehicles have tracks
+    assert made == sorted(vehicle + gate)
     assert record.path(str(tmp_path), "auv:2") == str(tmp_path / names["parts"] / names["record"].replace(
         "{slug}", "auv-2"))

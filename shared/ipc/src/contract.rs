@@ -98,6 +98,8 @@ pub fn contract_json() -> String {
             // `{stem}`: the role's slug, `.r{n}` after it for the n-th restart.
             "stats": "{stem}.stats.jsonl",
             "trace": "{stem}.trace.jsonl",
+            // An AUV's track points (only vehicles have tracks).
+            "tracks": "{stem}.tracks.jsonl",
             "traffic": "{stem}.traffic.json",
             "error": "{stem}.error",
             "durable": "{slug}.durable.json",

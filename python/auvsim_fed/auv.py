@@ -162,7 +162,9 @@ class Auv(Federate):
     def sort(self, candidates: List[Policy], situation: Situation) -> List[Policy]:
         """`candidates` cheapest first (Algorithm 1 line 7): `fixed` keeps
         their order; `predicted` sorts by `Policy.cost`, else the predicted
-        seconds of the program (ties keep the order)."""
+        seconds of the program (ties keep the order). Asked when Algorithm 1
+        starts and again, for the policies not yet tried, each time one is
+        chosen (the AUV has moved): return the same policies, reordered."""
         if self.cost_function != "predicted":
             return list(candidates)
 

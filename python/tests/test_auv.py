@@ -136,5 +136,69 @@ class SansIoTest(unittest.TestCase):
         self.assertIn("Empty.program", str(c.exception))
 
 
+class ListenBriefly(Policy):
+    """Listens c_w where the AUV is: fails when nobody is in range."""
+
+    name = "LISTEN-BRIEFLY"
+
+    def program(self, s):
+        return [Connect(s.partner, s.constants.cw_us)]
+
+
+def expired():
+    return wire.WireEnvelope(body=wire.LISTEN_EXPIRED, to=wire.auv_id(1))
+
+
+def started(cls):
+    auv, out = cls(scenario(), 1), Outbox(wire.auv_id(1), 0, True)
+    out.begin_episode(0, 0)
+    auv.begin_episode(0, out)
+    return auv, out
+
+
+class AlgorithmOneTest(unittest.TestCase):
+    """A custom policy takes part in Algorithm 1 like a built-in one."""
+
+    def test_a_custom_policy_runs_first_and_falls_through_to_the_next_on_failure(self):
+        class A(Auv):
+            custom_policies = (ListenBriefly(),)
+        auv, out = started(A)
+        auv.advance([expired()], out)  # the first CONNECT hears nobody: CANCONNECT fails (stage 2)
+        texts = [(e.event, e.detail) for e in out.trace_events]
+        self.assertIn(("algorithm1", "CANCONNECT failing; policies LISTEN-BRIEFLY, R-GOTO, R-SATELLITE"), texts)
+        self.assertEqual(texts[-1], ("connect", "listening for auv:2 until 3.000000 s"))
+        self.assertEqual(out.messages[-1].time_us, 3_000_000)
+        auv.advance([expired()], out)  # its listen expires too: the next policy, R-GOTO
+        texts = [(e.event, e.detail) for e in out.trace_events]
+        self.assertIn(("policy_failed", "LISTEN-BRIEFLY did not restore CANCONNECT"), texts)
+        self.assertIn(("policy", "running R-GOTO"), texts)
+        self.assertEqual(auv.policy_runs, [0, 0, 2, 0, 0], "LISTEN-BRIEFLY counts as R-GOTO (its default)")
+        self.assertEqual(auv.runs_by_name, {"LISTEN-BRIEFLY": 1, "R-GOTO": 1})
+        modes = [p["track"]["mode"] for p in out.tracks if p["track"]["event"] == "policy"]
+        self.assertEqual(modes, [{"policy": "R-GOTO"}, {"policy": "R-GOTO"}])
+
+    def test_the_sort_hook_orders_algorithm_1(self):
+        class ByName(Auv):
+            custom_policies = (ListenBriefly(),)
+
+            def sort(self, candidates, situation):  # asked again for the rest each time one is chosen
+                return sorted(candidates, key=lambda p: p.name, reverse=True)
+        auv, out = started(ByName)
+        auv.advance([expired()], out)
+        texts = [(e.event, e.detail) for e in out.trace_events]
+        self.assertIn(("algorithm1", "CANCONNECT failing; policies R-SATELLITE, R-GOTO, LISTEN-BRIEFLY"), texts)
+        self.assertIn(("policy", "running R-SATELLITE"), texts)
+        self.assertEqual(out.messages[-1].body, wire.SAT_REQUEST)
+
+    def test_a_sort_that_drops_a_candidate_is_named(self):
+        class Dropping(Auv):
+            def sort(self, candidates, situation):
+                return candidates[:1]
+        auv, out = started(Dropping)
+        with self.assertRaises(HookError) as c:
+            auv.advance([expired()], out)
+        self.assertIn("Dropping.sort returned", str(c.exception))
+
+
 if __name__ == "__main__":
     unittest.main()

@@ -485,6 +485,29 @@ fn the_python_auv_follows_the_rules_beyond_the_default_scenario() {
     let (_, python) = same_bytes_and_tracks(&restarts, &tmp.path().join("restarts"), &auvs);
     let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
     assert!(trace.contains("sat_request to the restarted satellite"), "no AUV resent to the fresh gate");
+
+    // A campaign of 16 cells (Fig. 7's wifi ranges 0 to 0.3 km, four policies, untraced).
+    let fig7 = std::fs::read_to_string(repo().join("configs/experiments/fig7-wifi-range.toml"))
+        .unwrap()
+        .replace("runs = 400", "runs = 6")
+        .replace(", \"R-STAR-GOTO\"]", "]")
+        .replace("step = 0.02", "step = 0.1")
+        .replace("file = \"../table1.plan\"", &format!("file = \"{plan_file}\""));
+    let fig7_file = tmp.path().join("fig7.toml");
+    std::fs::write(&fig7_file, fig7).unwrap();
+    let experiment = |out: &Path, extra: &[String]| {
+        let o = Command::new(bin_dir().join("auvsim"))
+            .args(["experiment", fig7_file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+            .args(extra)
+            .current_dir(repo())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        ["episodes.csv", "summary.csv"].map(|f| std::fs::read(out.join(f)).unwrap())
+    };
+    let built_in = experiment(&tmp.path().join("fig7-rust"), &[]);
+    assert!(built_in[0].len() > 5000, "the experiment ran too little to compare");
+    assert!(built_in == experiment(&tmp.path().join("fig7-python"), &auvs), "the experiment's results differ");
 }
 
 /// The fault plan's kill and restart of a Python AUV: a lost vehicle (the

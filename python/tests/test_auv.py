@@ -190,6 +190,22 @@ class AlgorithmOneTest(unittest.TestCase):
         self.assertIn(("policy", "running R-SATELLITE"), texts)
         self.assertEqual(out.messages[-1].body, wire.SAT_REQUEST)
 
+    def test_the_predicted_sort_asks_a_policys_cost_else_walks_its_program(self):
+        class Cheap(ListenBriefly):
+            name = "CHEAP"
+
+            def cost(self, s):
+                return 0.0
+
+        class Predicting(Auv):
+            custom_policies = (ListenBriefly(), Cheap())
+        auv = Predicting(scenario(cost="predicted"), 1)
+        s = situation(position=(8.128, 4.0))
+        # LISTEN-BRIEFLY's one listen is its last: c_w = 3 s; R-GOTO 100 s + 3 s; R-SATELLITE 600 + 100 + 3 s.
+        self.assertEqual([p.name for p in auv.sort(auv.table, s)], ["CHEAP", "LISTEN-BRIEFLY", "R-GOTO", "R-SATELLITE"])
+        fixed = Predicting(scenario(), 1)
+        self.assertEqual([p.name for p in fixed.sort(fixed.table, s)], ["LISTEN-BRIEFLY", "CHEAP", "R-GOTO", "R-SATELLITE"])
+
     def test_a_sort_that_drops_a_candidate_is_named(self):
         class Dropping(Auv):
             def sort(self, candidates, situation):

@@ -432,6 +432,11 @@ fn four_python_auvs_give_the_built_in_bytes() {
     for said in ["running R-SATELLITE", "\"event\":\"orders\"", "CONNECT with auv:2, auv:3, auv:4 complete"] {
         assert!(trace.contains(said), "the team of four has no `{said}`");
     }
+    // R-STAR-GOTO: its phase and first point are the Rust core's ChaCha8 draws (chacha.py).
+    let star = team_of_four(tmp.path(), 5, 6, "\"R-STAR-GOTO\", \"R-CONNECT-GOTO\", \"R-GOTO-SATELLITE\"");
+    let (_, python) = same_bytes_and_tracks(&star, &tmp.path().join("star"), &auvs);
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    assert!(trace.matches("running R-STAR-GOTO").count() > 20, "R-STAR-GOTO hardly ran");
     let mut all = auvs.clone();
     all.extend(python_planner_and_gates(&py));
     same_bytes_and_tracks(&team4, &tmp.path().join("all"), &all);
@@ -486,11 +491,10 @@ fn the_python_auv_follows_the_rules_beyond_the_default_scenario() {
     let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
     assert!(trace.contains("sat_request to the restarted satellite"), "no AUV resent to the fresh gate");
 
-    // A campaign of 16 cells (Fig. 7's wifi ranges 0 to 0.3 km, four policies, untraced).
+    // A campaign of 20 cells (Fig. 7's wifi ranges 0 to 0.3 km, the five policies, untraced).
     let fig7 = std::fs::read_to_string(repo().join("configs/experiments/fig7-wifi-range.toml"))
         .unwrap()
         .replace("runs = 400", "runs = 6")
-        .replace(", \"R-STAR-GOTO\"]", "]")
         .replace("step = 0.02", "step = 0.1")
         .replace("file = \"../table1.plan\"", &format!("file = \"{plan_file}\""));
     let fig7_file = tmp.path().join("fig7.toml");
@@ -533,14 +537,15 @@ fn python_auvs_play_their_kills_and_restarts_with_the_built_in_bytes() {
     let linked = path("tests/regressions/restart-while-linked.toml");
     same_bytes_and_tracks(&linked, &tmp.path().join("linked"), &two);
     let four = python_auvs(&py, 4, "examples/python/auv.py");
-    let lost = path("tests/regressions/team4-lost-partner-release.toml");
-    same_bytes_and_tracks(&lost, &tmp.path().join("lost"), &four);
+    for name in ["team4-lost-partner-release", "team4-restart-after-lost-release"] {
+        same_bytes_and_tracks(&path(&format!("tests/regressions/{name}.toml")), &tmp.path().join(name), &four);
+    }
 }
 
 /// examples/python/spiral_auv.py puts its own policy into Algorithm 1: it
 /// runs end to end, the trace names it, its runs are counted in the slot it
 /// names (R-CONNECT-GOTO) and the mission changes. What the Python AUV
-/// cannot reproduce is refused naming the key: R-STAR-GOTO, learned costs.
+/// cannot reproduce is refused naming the key: learned costs.
 #[test]
 fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused() {
     let Some(py) = python() else { return };
@@ -590,10 +595,5 @@ fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused
         }
     };
     let text = std::fs::read_to_string(&default).unwrap().replace("file = \"table1.plan\"", "auvs = 2");
-    refused_with(
-        "star",
-        text.replace("[\"R-GOTO\", \"R-SATELLITE\"]", "[\"R-STAR-GOTO\", \"R-SATELLITE\"]"),
-        &["Auv refuses this scenario: [replan] policies lists R-STAR-GOTO", "ChaCha8"],
-    );
     refused_with("learned", text.replace("cost = \"fixed\"", "cost = \"learned\""), &["[replan] cost = \"learned\""]);
 }

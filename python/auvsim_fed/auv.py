@@ -21,9 +21,9 @@ replan policy into Algorithm 1 (policies.py, docs/TUTORIAL.md):
 and override `policy_table` (which policies, in which configured order) or
 `sort` (the cost function) for more. docs/PROTOCOL.md §14 lists the rules.
 
-Refused, with the key named (`refusals`): R-STAR-GOTO (its points are drawn
-from the Rust core's ChaCha8 stream) and `cost = "learned"` (the tables live
-in the Rust host). The fault plan it plays: its own restart (the crash with
+R-STAR-GOTO's phase and first point are the Rust core's ChaCha8 draws,
+reproduced by chacha.py. Refused, with the key named (`refusals`):
+`cost = "learned"` (the tables live in the Rust host). The fault plan it plays: its own restart (the crash with
 its mission log to the planner and the gates, the fresh process's rejoin
 call and RESUME), its loss to a kill (the clock and the launcher do that),
 and a restart of the ocean or a gate (it sends again the request that
@@ -32,7 +32,7 @@ process lost).
 
 from typing import List, NamedTuple, Optional
 
-from . import faults, wire
+from . import chacha, faults, wire
 from .errors import HookError, ProtocolError, ScenarioKeyError
 from .federate import Federate, later, schedule
 from .planner import rust_float
@@ -101,9 +101,6 @@ def refusals(scenario: dict, role: str) -> List[str]:
     """What in `scenario` this AUV cannot reproduce, one sentence each, naming the key."""
     out = []
     replan = scenario.get("replan", {})
-    if "R-STAR-GOTO" in [p.upper() for p in replan.get("policies", [])]:
-        out.append("[replan] policies lists R-STAR-GOTO, whose star points are drawn from the Rust core's "
-                   "ChaCha8 stream; the Python AUV cannot reproduce them")
     cost = replan.get("cost", "fixed")
     if cost not in ("fixed", "predicted"):
         out.append(f"[replan] cost = \"{cost}\": the learned cost tables live in the Rust host; the Python AUV "
@@ -135,6 +132,9 @@ class Auv(Federate):
         except PlanError as e:
             raise ScenarioKeyError(f"[plan] cannot be read by the Python AUV: {e}") from None
         self.start = tuple(scenario["team"]["start"][auv - 1])
+        self.seed = int(scenario.get("seed", 1))
+        star_radius = scenario.get("readings", {}).get("star_radius_km")
+        self.star_radius_km = self.constants.wifi_range if star_radius is None else float(star_radius)
         self.satellite_fallback = BuiltInPolicy("R-SATELLITE", RATIONALE_KINDS)
         self.table = self.policy_table()
         self._check_table()
@@ -203,6 +203,7 @@ class Auv(Federate):
         self.recovery: Optional[Recovery] = None
         self.link = NONE  # the paper's C: the partners of the link the last CONNECT formed
         self.surfacings = 0
+        self.star_draws = 0  # R-STAR-GOTO starts so far: the counter of its random stream
         self.leg_target = (0.0, 0.0)
         self.last_request = {}  # ocean/wifi/satellite -> (body, fields), resent when it restarts
         self.completion_us = None
@@ -426,7 +427,8 @@ class Auv(Federate):
 
     def situation(self, f: Failure, now_us: int) -> Situation:
         """What the sort and the policies see for failure `f` from here."""
-        return Situation(self.id, f.kind, f.target, f.partner, self.pos, f.stage, now_us, self.constants)
+        return Situation(self.id, f.kind, f.target, f.partner, self.pos, f.stage, now_us, self.constants,
+                         star_radius_km=self.star_radius_km)
 
     def _sorted(self, candidates, f, now_us):
         got = self.sort(list(candidates), self.situation(f, now_us))
@@ -453,6 +455,11 @@ class Auv(Federate):
         # Should the queue run dry, the satellite is the fallback of last resort.
         policy = choice if choice is not None else self.satellite_fallback
         s = self.situation(r.failure, out.now[0])
+        if isinstance(policy, BuiltInPolicy) and policy.name == "R-STAR-GOTO":
+            rng = chacha.Stream(self.seed, self.episode, self.id, chacha.STAR, self.star_draws)
+            self.star_draws += 1
+            phase = rng.random_f64()
+            s = s._replace(star_phase=phase, star_first=rng.random_below(5))
         r.program = self._program(policy, s)
         r.op = 0
         r.policy, r.completes = policy, False
@@ -639,7 +646,8 @@ class Auv(Federate):
             step = min(self.pc + 1, max(len(self.steps()) - 1, 0))
         else:
             step = self.pc
-        log = {"log_step": step, "log_pos": position, "log_surfacings": self.surfacings, "log_star_draws": 0,
+        log = {"log_step": step, "log_pos": position, "log_surfacings": self.surfacings,
+               "log_star_draws": self.star_draws,
                "log_replans": self.replans, "log_policy_runs": list(self.policy_runs),
                "log_surfaced_km": self.surfaced_km, "log_submerged_km": self.submerged_km}
         out.trace("crash", lambda: f"mission computer down at step {self.pc} at ({position[0]:.6f}, {position[1]:.6f})")
@@ -679,6 +687,7 @@ class Auv(Federate):
         self.pc = m.log_step
         self.pos = (m.log_pos.x, m.log_pos.y)
         self.surfacings = m.log_surfacings
+        self.star_draws = m.log_star_draws
         self.replans = m.log_replans
         self.policy_runs = list(m.log_policy_runs)
         self.surfaced_km, self.submerged_km = m.log_surfaced_km, m.log_submerged_km

@@ -89,6 +89,11 @@ class Situation(NamedTuple):
     stage: int  # CANCONNECT: 1 GPS check failed, 2 listen timed out; 0 for AT/NEAR
     now_us: int
     constants: Constants
+    # R-STAR-GOTO's draws (a uniform phase in [0, 1) and first point in 0..5,
+    # from the Rust core's stream: chacha.py) and its circle's radius, km.
+    star_phase: float = 0.0
+    star_first: int = 0
+    star_radius_km: float = 0.0
 
     @property
     def distance_km(self) -> float:
@@ -151,9 +156,37 @@ class BuiltInPolicy(Policy):
             return [goto_p, wait]
         if self.name == "R-CONNECT-GOTO":
             return [attempt, goto_p, wait]
-        # R-STAR-GOTO draws its points from the Rust core's ChaCha8 stream:
-        # the Python AUV refuses scenarios that list it (auv.refusals).
-        raise NotImplementedError("R-STAR-GOTO is not available in the Python AUV")
+        ops = [attempt]  # R-STAR-GOTO
+        for p in star_points(s.position, s.star_radius_km, s.star_phase, s.star_first):
+            ops += [Goto(p), attempt]
+        return ops + [goto_p, wait]
+
+
+STAR_POINTS = 5
+
+
+def star_points(center: Point, r: float, phase: float, first: int) -> list:
+    """R-STAR-GOTO's visiting order (Rust `policy::star_points`): five points
+    evenly spaced on a circle of radius `r` around `center` at `phase` (a
+    fraction of a turn); `first` first, then always the unvisited point
+    farthest from the current one (ties: lowest index)."""
+    pts = []
+    for k in range(STAR_POINTS):
+        a = math.tau * (phase + k / STAR_POINTS)
+        pts.append((center[0] + r * math.cos(a), center[1] + r * math.sin(a)))
+    visited = [False] * STAR_POINTS
+    order, cur = [], first % STAR_POINTS
+    while True:
+        visited[cur] = True
+        order.append(pts[cur])
+        here = pts[cur]
+        best = None
+        for k in range(STAR_POINTS):
+            if not visited[k] and (best is None or distance(pts[best], here) < distance(pts[k], here)):
+                best = k
+        if best is None:
+            return order
+        cur = best
 
 
 def predicted_cost_s(policy: Policy, s: Situation) -> float:
@@ -164,7 +197,7 @@ def predicted_cost_s(policy: Policy, s: Situation) -> float:
     c = s.constants
     if c.wifi_range <= 0.0 and not policy.calls_satellite:
         return math.inf
-    ops = policy.program(s)
+    ops = policy.program(s._replace(star_phase=0.0, star_first=0))  # the shape does not depend on the draws
     listens = [k for k, op in enumerate(ops) if isinstance(op, Connect)]
     last_listen = listens[-1] if listens else None
     at, t = s.position, 0.0

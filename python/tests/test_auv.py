@@ -80,6 +80,25 @@ class PolicyTest(unittest.TestCase):
                          Connect(frozenset({2}), 3_000_000))
 
 
+class StarTest(unittest.TestCase):
+    def test_the_star_visits_five_points_farthest_first(self):
+        # As shared/core/src/policy.rs's star_visits_five_points_on_the_circle_farthest_first.
+        import math
+        from auvsim_fed.policies import star_points
+        c = (2.0, 3.0)
+        pts = star_points(c, 0.1, 0.0, 0)
+        every = [(c[0] + 0.1 * math.cos(math.tau * k / 5), c[1] + 0.1 * math.sin(math.tau * k / 5)) for k in range(5)]
+        self.assertEqual([every.index(p) for p in pts], [0, 2, 4, 1, 3])
+
+    def test_the_stream_is_pinned(self):
+        # Values this port drew when its R-STAR-GOTO runs gave the Rust AUV's
+        # bytes (tests/federation.rs): a change to chacha.py shows here first.
+        from auvsim_fed import chacha
+        r = chacha.Stream(1, 2, 3, chacha.STAR, 4)
+        self.assertEqual((r.random_f64(), r.random_below(5)), (0.8830470339850044, 2))
+        self.assertEqual(chacha.Stream(1, 0, 1, chacha.STAR, 0).next_u64(), 9315364104332375500)
+
+
 class Wrongly(Policy):
     name = "R-GOTO"
 
@@ -97,9 +116,9 @@ class Empty(Policy):
 class RefusalTest(unittest.TestCase):
     def test_what_the_python_auv_cannot_reproduce_is_refused_naming_the_key(self):
         with self.assertRaises(ScenarioKeyError) as c:
-            Auv(scenario(policies=["R-STAR-GOTO", "R-SATELLITE"]), 1)
-        self.assertIn("[replan] policies lists R-STAR-GOTO", str(c.exception))
-        self.assertIn("learned", refusals(scenario(cost="learned"), "auv:1")[0])
+            Auv(scenario(cost="learned"), 1)
+        self.assertIn("[replan] cost = \"learned\"", str(c.exception))
+        self.assertEqual(refusals(scenario(policies=["R-STAR-GOTO", "R-SATELLITE"]), "auv:1"), [])
         restart = dict(scenario(), faults=[{"kind": "restart", "target": "auv:2", "episode": 0, "at": 10.0}])
         self.assertEqual(refusals(restart, "auv:2"), [], "it plays its own restart")
 

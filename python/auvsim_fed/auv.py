@@ -30,6 +30,7 @@ and a restart of the ocean or a gate (it sends again the request that
 process lost).
 """
 
+import math
 from typing import List, NamedTuple, Optional
 
 from . import chacha, faults, wire
@@ -468,12 +469,16 @@ class Auv(Federate):
         out.trace("policy", lambda: f"running {policy.name}")
         self._mark(out, "policy", "surfaced", to=s.target, partner=s.partner)
 
-    @staticmethod
-    def _program(policy: Policy, s: Situation) -> list:
+    def _program(self, policy: Policy, s: Situation) -> list:
         ops = policy.program(s)
         if not isinstance(ops, (list, tuple)) or not ops or not all(isinstance(op, OPS) for op in ops):
             raise HookError(policy.program, f"returned {ops!r}; it must return a non-empty list of "
                                             "Goto, Connect, Satellite and HoldUntil")
+        team = set(range(1, len(self.scenario["team"]["start"]) + 1)) - {self.id}
+        for op in ops:
+            why = _bad_op(op, team)
+            if why:
+                raise HookError(policy.program, f"returned {op!r}: {why}")
         return list(ops)
 
     def _finish_recovery_op(self, outcome, out):
@@ -695,6 +700,26 @@ class Auv(Federate):
         out.trace("rejoined", lambda: f"resuming step {self.pc} at ({self.pos[0]:.6f}, {self.pos[1]:.6f})")
         self._mark(out, "rejoined", "surfaced")
         self._run(out)
+
+
+def _bad_op(op, partners) -> str:
+    """Why a policy's op cannot be run (so the error names the policy, not a message later), or ""."""
+    def finite(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    def time(v):
+        return isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= wire.MAX_SIM_US
+
+    if isinstance(op, Goto) and not (len(op.point) == 2 and all(finite(v) for v in op.point)):
+        return "the point must be two finite numbers of km"
+    if isinstance(op, Connect) and not set(op.partner) <= partners:
+        # Empty is allowed: R-GOTO restoring NEAR listens for nobody, as in Rust.
+        return f"the partners must be a set of this team's other AUVs {sorted(partners)}"
+    if isinstance(op, Connect) and not time(op.limit_us):
+        return "the limit must be whole µs, 0 ..= 2^53"
+    if isinstance(op, HoldUntil) and not time(op.t_us):
+        return "the time must be whole µs, 0 ..= 2^53"
+    return ""
 
 
 def at(pos, l, g) -> bool:

@@ -116,6 +116,9 @@ class Policy:
     - optionally `cost(situation)`: seconds it expects to need, used by the
       `predicted` sort (None, the default: walk its program as the built-in
       prediction does).
+
+    One instance serves every AUV and episode of the process: keep what a
+    run needs in its program, not in the instance.
     """
 
     name: str = ""

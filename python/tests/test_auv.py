@@ -225,6 +225,27 @@ class AlgorithmOneTest(unittest.TestCase):
         fixed = Predicting(scenario(), 1)
         self.assertEqual([p.name for p in fixed.sort(fixed.table, s)], ["LISTEN-BRIEFLY", "CHEAP", "R-GOTO", "R-SATELLITE"])
 
+    def test_an_op_that_cannot_run_is_named_with_its_policy(self):
+        class Nan(Policy):
+            name = "NAN"
+
+            def program(self, s):
+                return [Goto((float("nan"), 0.0))]
+
+        class Stranger(Policy):
+            name = "STRANGER"
+
+            def program(self, s):
+                return [Connect(frozenset({9}), 1)]
+        for policy, why in ((Nan(), "two finite numbers"), (Stranger(), "this team's other AUVs [2]")):
+            class A(Auv):
+                custom_policies = (policy,)
+            auv, out = started(A)
+            with self.assertRaises(HookError) as c:
+                auv.advance([expired()], out)
+            self.assertIn(f"{type(policy).__name__}.program returned", str(c.exception))
+            self.assertIn(why, str(c.exception))
+
     def test_a_sort_that_drops_a_candidate_is_named(self):
         class Dropping(Auv):
             def sort(self, candidates, situation):

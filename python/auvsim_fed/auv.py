@@ -23,11 +23,11 @@ and override `policy_table` (which policies, in which configured order) or
 
 R-STAR-GOTO's phase and first point are the Rust core's ChaCha8 draws,
 reproduced by chacha.py. Refused, with the key named (`refusals`):
-`cost = "learned"` (the tables live in the Rust host). The fault plan it plays: its own restart (the crash with
-its mission log to the planner and the gates, the fresh process's rejoin
-call and RESUME), its loss to a kill (the clock and the launcher do that),
-and a restart of the ocean or a gate (it sends again the request that
-process lost).
+`cost = "learned"` (the tables live in the Rust host). The fault plan it
+plays: its own restart (the crash with its mission log to the planner and
+the gates, the fresh process's rejoin call and RESUME), its loss to a kill
+(the clock and the launcher do that), and a restart of the ocean or a
+gate (it sends again the request that process lost).
 """
 
 import math

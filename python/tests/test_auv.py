@@ -223,7 +223,8 @@ class AlgorithmOneTest(unittest.TestCase):
         # LISTEN-BRIEFLY's one listen is its last: c_w = 3 s; R-GOTO 100 s + 3 s; R-SATELLITE 600 + 100 + 3 s.
         self.assertEqual([p.name for p in auv.sort(auv.table, s)], ["CHEAP", "LISTEN-BRIEFLY", "R-GOTO", "R-SATELLITE"])
         fixed = Predicting(scenario(), 1)
-        self.assertEqual([p.name for p in fixed.sort(fixed.table, s)], ["LISTEN-BRIEFLY", "CHEAP", "R-GOTO", "R-SATELLITE"])
+        self.assertEqual([p.name for p in fixed.sort(fixed.table, s)],
+                         ["LISTEN-BRIEFLY", "CHEAP", "R-GOTO", "R-SATELLITE"])
 
     def test_an_op_that_cannot_run_is_named_with_its_policy(self):
         class Nan(Policy):

@@ -416,6 +416,17 @@ fn the_python_auvs_give_the_built_in_bytes_on_the_default_scenario() {
     assert!(std::fs::read_to_string(rust.join("trace.jsonl")).unwrap().contains("running R-GOTO"));
     let one = python_auvs(&py, 1, "examples/python/auv.py");
     same_bytes_and_tracks(&default, &tmp.path().join("one"), &one);
+
+    // `[run] trace_episodes`: only the first episodes are traced, by the
+    // Python host as by the Rust one (it traced every episode before).
+    let text = std::fs::read_to_string(&default).unwrap().replace("file = \"table1.plan\"", "auvs = 2");
+    let few = tmp.path().join("few.toml");
+    std::fs::write(&few, format!("{text}\n[run]\ntrace_episodes = 3\n")).unwrap();
+    let mut all = both.clone();
+    all.extend(python_planner_and_gates(&py));
+    let (_, python) = same_bytes_and_tracks(few.to_str().unwrap(), &tmp.path().join("few"), &all);
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("\"episode\":2,") && !trace.contains("\"episode\":3,"), "episodes 0-2 traced, no more");
 }
 
 /// A 4-AUV team (rendezvous of four, satellite calls and the planner's

@@ -19,6 +19,12 @@ class Cell:
     def tracing(self) -> bool:
         return bool(self.scenario.get("run", {}).get("trace", True))
 
+    def traces(self, episode: int) -> bool:
+        """Whether `episode` is traced (Rust `Scenario::traces`): `[run] trace`,
+        and only episodes below `[run] trace_episodes` when it is set."""
+        limit = self.scenario.get("run", {}).get("trace_episodes")
+        return self.tracing and (limit is None or episode < int(limit))
+
     @property
     def seed(self) -> int:
         return int(self.scenario.get("seed", 1))

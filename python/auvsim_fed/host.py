@@ -400,6 +400,8 @@ class Host:
                 inst = _Slot(entry.cell, fed, Outbox(self.me, slot, cell.tracing))
                 self.slots[slot] = inst
             inst.outbox.begin_episode(entry.cell, entry.episode)
+            # Only the episodes the cell traces (`[run] trace_episodes`), as the Rust host.
+            inst.outbox.tracing = cell.traces(entry.episode)
             inst.tapped = inst.tapped_tracks = 0
             own = getattr(inst.fed, "plays_own_restart", False)  # an AUV crashes itself (auv.py)
             if entry.kind == wire.BEGIN:

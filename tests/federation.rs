@@ -502,10 +502,12 @@ fn the_python_auv_follows_the_rules_beyond_the_default_scenario() {
     let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
     assert!(trace.contains("sat_request to the restarted satellite"), "no AUV resent to the fresh gate");
 
-    // A campaign of 20 cells (Fig. 7's wifi ranges 0 to 0.3 km, the five policies, untraced).
+    // A campaign of 28 cells (Fig. 7's wifi ranges 0 to 0.3 km; the five
+    // policies, `predicted` and `learned`; untraced).
     let fig7 = std::fs::read_to_string(repo().join("configs/experiments/fig7-wifi-range.toml"))
         .unwrap()
-        .replace("runs = 400", "runs = 6")
+        .replace("runs = 400", "runs = 8")
+        .replace("\"R-STAR-GOTO\"]", "\"R-STAR-GOTO\", \"predicted\", \"learned\"]")
         .replace("step = 0.02", "step = 0.1")
         .replace("file = \"../table1.plan\"", &format!("file = \"{plan_file}\""));
     let fig7_file = tmp.path().join("fig7.toml");
@@ -553,10 +555,47 @@ fn python_auvs_play_their_kills_and_restarts_with_the_built_in_bytes() {
     }
 }
 
+/// `cost = "learned"`: the Python AUVs learn the built-in costs (batches,
+/// UCB exploration, then greedy) and write the same learned.json, on a pair
+/// and on a team of four.
+#[test]
+fn python_auvs_learn_the_built_in_costs() {
+    let Some(py) = python() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let default = std::fs::read_to_string(repo().join("configs/default.toml")).unwrap();
+    let pair = tmp.path().join("pair.toml");
+    std::fs::write(
+        &pair,
+        default.replace("file = \"table1.plan\"", "auvs = 2").replace("sd_x = 0.05", "sd_x = 0.1").replace(
+            "policies = [\"R-GOTO\", \"R-SATELLITE\"]\ncost = \"fixed\"",
+            "policies = [\"R-GOTO\", \"R-CONNECT-GOTO\", \"R-STAR-GOTO\", \"R-GOTO-SATELLITE\", \"R-SATELLITE\"]\n\
+             cost = \"learned\"\nbatch = 4\nexplore_episodes = 12",
+        ),
+    )
+    .unwrap();
+    let learned = |d: &Path| std::fs::read(d.join("learned.json")).unwrap();
+    let (rust, python) = same_bytes_and_tracks(
+        pair.to_str().unwrap(),
+        &tmp.path().join("pair"),
+        &python_auvs(&py, 2, "examples/python/auv.py"),
+    );
+    assert!(learned(&rust).len() > 200, "nothing learned to compare");
+    assert!(learned(&rust) == learned(&python), "learned.json differs");
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("running R-CONNECT-GOTO") && trace.contains("running R-STAR-GOTO"), "no exploration");
+    let team4 = team_of_four(tmp.path(), 4, 12, "\"R-GOTO\", \"R-CONNECT-GOTO\", \"R-STAR-GOTO\", \"R-SATELLITE\"");
+    let text = std::fs::read_to_string(&team4).unwrap() + "cost = \"learned\"\nbatch = 3\nexplore_episodes = 6\n";
+    std::fs::write(&team4, text).unwrap();
+    let (rust, python) =
+        same_bytes_and_tracks(&team4, &tmp.path().join("team4"), &python_auvs(&py, 4, "examples/python/auv.py"));
+    assert!(learned(&rust) == learned(&python), "the team of four's learned.json differs");
+}
+
 /// examples/python/spiral_auv.py puts its own policy into Algorithm 1: it
 /// runs end to end, the trace names it, its runs are counted in the slot it
 /// names (R-CONNECT-GOTO) and the mission changes. What the Python AUV
-/// cannot reproduce is refused naming the key: learned costs.
+/// cannot reproduce is refused naming the key: learned costs with a restart
+/// of the AUV (the learners' durable state is not ported).
 #[test]
 fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused() {
     let Some(py) = python() else { return };
@@ -606,5 +645,10 @@ fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused
         }
     };
     let text = std::fs::read_to_string(&default).unwrap().replace("file = \"table1.plan\"", "auvs = 2");
-    refused_with("learned", text.replace("cost = \"fixed\"", "cost = \"learned\""), &["[replan] cost = \"learned\""]);
+    let learned = text.replace("cost = \"fixed\"", "cost = \"learned\"");
+    refused_with(
+        "learned-restart",
+        format!("{learned}\n[[faults]]\ntarget = \"auv:1\"\nkind = \"restart\"\nat = 100\n"),
+        &["auv:1: Auv refuses this scenario: [faults] a restart of auv:1 with cost = \"learned\""],
+    );
 }

@@ -33,7 +33,7 @@ gate (it sends again the request that process lost).
 import math
 from typing import List, NamedTuple, Optional
 
-from . import chacha, faults, wire
+from . import chacha, faults, learning, wire
 from .errors import HookError, ProtocolError, ScenarioKeyError
 from .federate import Federate, later, schedule
 from .planner import rust_float
@@ -86,10 +86,12 @@ class Order(NamedTuple):
 class Recovery:
     """Algorithm 1 in progress for one failing rationale."""
 
-    __slots__ = ("failure", "queue", "program", "op", "policy", "completes")
+    __slots__ = ("failure", "queue", "program", "op", "policy", "completes", "runs")
 
-    def __init__(self, failure: Failure, queue: List[Policy]):
+    def __init__(self, failure: Failure, queue: List[Policy], runs: list):
         self.failure, self.queue = failure, queue
+        # Policies run for this failure so far: (context, name, start µs), for learning.
+        self.runs = runs
         self.program: list = []
         self.op = 0
         # Who wrote the program: a policy, or (None) the planner's orders,
@@ -103,9 +105,15 @@ def refusals(scenario: dict, role: str) -> List[str]:
     out = []
     replan = scenario.get("replan", {})
     cost = replan.get("cost", "fixed")
-    if cost not in ("fixed", "predicted"):
-        out.append(f"[replan] cost = \"{cost}\": the learned cost tables live in the Rust host; the Python AUV "
-                   "sorts by \"fixed\" or \"predicted\" only")
+    if cost not in ("fixed", "predicted", "learned"):
+        out.append(f"[replan] cost = \"{cost}\" is not a cost function the Python AUV knows")
+    if cost == "learned" and replan.get("table") is not None:
+        out.append("[replan] table: learning from a prior run's table is not ported; the Python AUV learns "
+                   "from an empty table only")
+    restarted = any(f.get("target") == role and f.get("kind") == "restart" for f in scenario.get("faults", []))
+    if cost == "learned" and restarted:
+        out.append(f"[faults] a restart of {role} with cost = \"learned\": the learners' durable state is not "
+                   "ported")
     return out
 
 
@@ -119,7 +127,7 @@ class Auv(Federate):
     # host's generic crash of a process (host.py).
     plays_own_restart = True
 
-    def __init__(self, scenario: dict, auv: int):
+    def __init__(self, scenario: dict, auv: int, learner: Optional[learning.CellLearner] = None):
         role = f"auv:{auv}"
         refused = refusals(scenario, role)
         if refused:
@@ -139,6 +147,20 @@ class Auv(Federate):
         self.satellite_fallback = BuiltInPolicy("R-SATELLITE", RATIONALE_KINDS)
         self.table = self.policy_table()
         self._check_table()
+        # `learned` costs: this process's learner of the cell (shared by its slots: `factory`).
+        replan = scenario.get("replan", {})
+        self.learner = learner if self.cost_function == "learned" else None
+        self.ucb_c = float(replan.get("ucb_c", 0.5))
+        self.explore_episodes = int(replan.get("explore_episodes", 100))
+        self.batch = int(replan.get("batch", 16))
+        if self.cost_function == "learned":
+            if learner is None:
+                raise ScenarioKeyError(f"[replan] cost = \"learned\": build {type(self).__name__} with "
+                                       "auv.factory, which keeps a learner per cell")
+            custom = [p.name for p in self.table if not isinstance(p, BuiltInPolicy)]
+            if custom:
+                raise ScenarioKeyError(f"[replan] cost = \"learned\" learns the five built-in policies only; "
+                                       f"{type(self).__name__} adds {', '.join(custom)}")
         self._reset()
 
     # ---- hooks ----------------------------------------------------------
@@ -166,6 +188,13 @@ class Auv(Federate):
         seconds of the program (ties keep the order). Asked when Algorithm 1
         starts and again, for the policies not yet tried, each time one is
         chosen (the AUV has moved): return the same policies, reordered."""
+        if self.cost_function == "learned":
+            if self.costs is None:
+                return list(candidates)
+            c = self.ucb_c if self.episode < self.explore_episodes else 0.0
+            ctx = learning.context(situation.kind, situation.stage, situation.distance_km)
+            by_name = {p.name: p for p in candidates}
+            return [by_name[n] for n in self.costs.order(ctx, [p.name for p in candidates], c)]
         if self.cost_function != "predicted":
             return list(candidates)
 
@@ -215,6 +244,8 @@ class Auv(Federate):
         # Runs of each policy by its own name (custom ones included): what
         # `policy_runs` cannot tell apart.
         self.runs_by_name = {}
+        self.costs = None  # the learned table this episode sees
+        self.experience = []  # this episode's (context, policy, cost_s), for the learner
 
     def steps(self):
         return self.plan.steps(self.id)
@@ -223,6 +254,8 @@ class Auv(Federate):
         self._reset()
         self.episode = episode
         self.crash_at = faults.restart_of(self.scenario, episode, f"auv:{self.id}")
+        if self.learner is not None:
+            self.costs = self.learner.table_for(episode, self.batch)
         self._mark(out, "start", "surfaced")
         self._run(out)
 
@@ -236,6 +269,11 @@ class Auv(Federate):
         return self.timer
 
     def episode_stats(self):
+        # Asked once, when the episode ends (not when it is abandoned): the
+        # learner takes its experience then, as the Rust host does.
+        if self.learner is not None:
+            self.learner.finished(self.episode, self.experience)
+            self.experience = []
         return {"Auv": {"id": self.id, "stats": {
             "completion_us": self.completion_us, "surfaced_km": self.surfaced_km,
             "submerged_km": self.submerged_km, "replans": self.replans, "policy_runs": list(self.policy_runs),
@@ -443,8 +481,11 @@ class Auv(Federate):
         self.replans += 1
         applicable = [p for p in self.table if f.kind in p.beta]
         queue = self._sorted(applicable, f, out.now[0])
+        # A failure that comes back (a failed session, a planner's CONNECT that
+        # timed out) is the same failure to the learner: its runs carry on.
+        runs = self.recovery.runs if self.recovery is not None else []
         out.trace("algorithm1", lambda: f"{f.kind} failing; policies {', '.join(p.name for p in queue)}")
-        self.recovery = Recovery(f, queue)
+        self.recovery = Recovery(f, queue, runs)
         self._next_policy(out)
 
     def _next_policy(self, out):
@@ -456,6 +497,7 @@ class Auv(Federate):
         # Should the queue run dry, the satellite is the fallback of last resort.
         policy = choice if choice is not None else self.satellite_fallback
         s = self.situation(r.failure, out.now[0])
+        r.runs.append((learning.context(s.kind, s.stage, s.distance_km), policy.name, out.now[0]))
         if isinstance(policy, BuiltInPolicy) and policy.name == "R-STAR-GOTO":
             rng = chacha.Stream(self.seed, self.episode, self.id, chacha.STAR, self.star_draws)
             self.star_draws += 1
@@ -531,6 +573,9 @@ class Auv(Federate):
     def _recovered(self, out):
         r = self.recovery
         self.recovery = None
+        if self.learner is not None:
+            for ctx, name, start in r.runs:
+                self.experience.append((ctx, name, (out.now[0] - start) / 1e6))
         out.trace("recovered", lambda: f"{r.failure.kind} holds; plan resumes at step {r.failure.resume}")
         self.pc = r.failure.resume
         self._mark(out, "recovered", "surfaced")
@@ -735,10 +780,19 @@ def near(pos, l, tol) -> bool:
 def factory(cls=Auv):
     """`make(role, cell)` for `host.main`: an instance of `cls` for each AUV
     of the cell's team, the idle federate for an AUV beyond it."""
+    learners = {}  # cell -> this process's learner of `learned` costs, shared by its slots
+
     def make(role, cell):
         auv = int(role[4:])
         if auv > cell.n_auvs:
             return Federate()
-        return cls(cell.scenario, auv)
+        learned = cell.scenario.get("replan", {}).get("cost") == "learned"
+        return cls(cell.scenario, auv, learners.setdefault(cell.index, learning.CellLearner()) if learned else None)
+
+    def learned_tables():
+        """Every cell's table, every finished episode applied (`parts/<stem>.learned.json`)."""
+        return {str(c): l.final_table().to_json() for c, l in sorted(learners.items())}
+
+    make.learned_tables = learned_tables
     return make
 

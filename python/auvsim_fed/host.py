@@ -523,6 +523,12 @@ class Host:
 
     def _shut_down(self, header) -> None:
         """The clock's shutdown grant: write what this process has and say done."""
+        learned = getattr(self.make, "learned_tables", None)  # an AUV's `learned` costs (auv.factory)
+        tables = learned() if learned is not None else {}
+        if tables:
+            stem = self.role.replace(":", "-") + (f".r{self.args.incarnation}" if self.args.incarnation else "")
+            with open(os.path.join(self.args.run_dir, "parts", f"{stem}.learned.json"), "w", encoding="utf-8") as f:
+                json.dump(tables, f, separators=(",", ":"), allow_nan=False)
         self.parts.finish({"inbox_messages": self.inbox_messages,
                            "timing": {"name": self.role, "busy_s": self.busy_s, "wait_s": self.wait_s,
                                       "cpu_s": time.process_time()}})

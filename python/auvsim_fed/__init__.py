@@ -11,7 +11,8 @@
   `auvsim_fed.policies` (policy programs, the `predicted` cost, and the
   `Policy` base class of your own replan policy, put into Algorithm 1 by
   an `Auv` subclass's `custom_policies`; docs/TUTORIAL.md §6), and
-  `auvsim_fed.chacha` (the Rust core's random streams, for R-STAR-GOTO);
+  `auvsim_fed.chacha` (the Rust core's random streams, for R-STAR-GOTO)
+  and `auvsim_fed.learning` (`learned` costs);
 - `auvsim_fed.tap`: a reader of a running co-sim's live tap;
 - `auvsim_fed.record`, `auvsim_fed.replay`: a process's record (`--record
   ROLE`) and the federate run again alone from it (`FEDERATE.py --replay

@@ -22,8 +22,10 @@ and override `policy_table` (which policies, in which configured order) or
 `sort` (the cost function) for more. docs/PROTOCOL.md §14 lists the rules.
 
 R-STAR-GOTO's phase and first point are the Rust core's ChaCha8 draws,
-reproduced by chacha.py. Refused, with the key named (`refusals`):
-`cost = "learned"` (the tables live in the Rust host). The fault plan it
+reproduced by chacha.py; `learned` costs by learning.py (a learner per
+cell, shared by the process's slots: build AUVs with `factory`). Refused,
+with the key named (`refusals`): a prior run's `[replan] table`, and
+`learned` with a restart of this AUV. The fault plan it
 plays: its own restart (the crash with its mission log to the planner and
 the gates, the fresh process's rejoin call and RESUME), its loss to a kill
 (the clock and the launcher do that), and a restart of the ocean or a

@@ -583,6 +583,16 @@ fn python_auvs_learn_the_built_in_costs() {
     assert!(learned(&rust) == learned(&python), "learned.json differs");
     let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
     assert!(trace.contains("running R-CONNECT-GOTO") && trace.contains("running R-STAR-GOTO"), "no exploration");
+    // Learning on from that table (`[replan] table`), which changes what the AUVs do.
+    let on = tmp.path().join("on.toml");
+    let table = rust.join("learned.json").to_string_lossy().into_owned();
+    let text = std::fs::read_to_string(&pair).unwrap().replace("batch = 4", &format!("batch = 4\ntable = \"{table}\""));
+    std::fs::write(&on, text).unwrap();
+    let auvs = python_auvs(&py, 2, "examples/python/auv.py");
+    let (rust_on, python_on) = same_bytes_and_tracks(on.to_str().unwrap(), &tmp.path().join("on"), &auvs);
+    assert!(learned(&rust_on) == learned(&python_on), "learned.json differs when learning on from a table");
+    let csv = |d: &Path| std::fs::read(d.join("episodes.csv")).unwrap();
+    assert_ne!(csv(&rust_on), csv(&rust), "the table changed nothing: the test would not see it ignored");
     let team4 = team_of_four(tmp.path(), 4, 12, "\"R-GOTO\", \"R-CONNECT-GOTO\", \"R-STAR-GOTO\", \"R-SATELLITE\"");
     let text = std::fs::read_to_string(&team4).unwrap() + "cost = \"learned\"\nbatch = 3\nexplore_episodes = 6\n";
     std::fs::write(&team4, text).unwrap();

@@ -24,8 +24,7 @@ and override `policy_table` (which policies, in which configured order) or
 R-STAR-GOTO's phase and first point are the Rust core's ChaCha8 draws,
 reproduced by chacha.py; `learned` costs by learning.py (a learner per
 cell, shared by the process's slots: build AUVs with `factory`). Refused,
-with the key named (`refusals`): a prior run's `[replan] table`, and
-`learned` with a restart of this AUV. The fault plan it
+with the key named (`refusals`): `learned` with a restart of this AUV. The fault plan it
 plays: its own restart (the crash with its mission log to the planner and
 the gates, the fresh process's rejoin call and RESUME), its loss to a kill
 (the clock and the launcher do that), and a restart of the ocean or a
@@ -109,9 +108,6 @@ def refusals(scenario: dict, role: str) -> List[str]:
     cost = replan.get("cost", "fixed")
     if cost not in ("fixed", "predicted", "learned"):
         out.append(f"[replan] cost = \"{cost}\" is not a cost function the Python AUV knows")
-    if cost == "learned" and replan.get("table") is not None:
-        out.append("[replan] table: learning from a prior run's table is not ported; the Python AUV learns "
-                   "from an empty table only")
     restarted = any(f.get("target") == role and f.get("kind") == "restart" for f in scenario.get("faults", []))
     if cost == "learned" and restarted:
         out.append(f"[faults] a restart of {role} with cost = \"learned\": the learners' durable state is not "
@@ -789,7 +785,9 @@ def factory(cls=Auv):
         if auv > cell.n_auvs:
             return Federate()
         learned = cell.scenario.get("replan", {}).get("cost") == "learned"
-        return cls(cell.scenario, auv, learners.setdefault(cell.index, learning.CellLearner()) if learned else None)
+        if learned and cell.index not in learners:
+            learners[cell.index] = learning.CellLearner(learning.start_table(cell.scenario, auv))
+        return cls(cell.scenario, auv, learners[cell.index] if learned else None)
 
     def learned_tables():
         """Every cell's table, every finished episode applied (`parts/<stem>.learned.json`)."""

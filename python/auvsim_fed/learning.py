@@ -65,12 +65,40 @@ class CostTable:
         return rows
 
 
+    @staticmethod
+    def from_json(rows: list) -> "CostTable":
+        """A table in the file form (`to_json`; a run's learned.json holds one per cell and AUV)."""
+        kinds = {v: k for k, v in _KIND_NAME.items()}
+        t = CostTable()
+        for r in rows:
+            c = r["context"]
+            arms = t.arms.setdefault((kinds[c["kind"]], int(c["stage"]), int(c["bucket"])), [[0, 0.0] for _ in BUILT_IN])
+            for name, a in r["arms"].items():
+                arms[BUILT_IN.index(name)] = [int(a["n"]), float(a["mean_s"])]
+        return t
+
+
+def start_table(scenario: dict, auv: int) -> CostTable:
+    """The table AUV `auv` starts from: `[replan] table` (a run's learned.json,
+    its path made absolute by the launcher), cell `table_cell`; else empty."""
+    replan = scenario.get("replan", {})
+    path = replan.get("table")
+    if path is None:
+        return CostTable()
+    import json
+
+    with open(path, encoding="utf-8") as f:
+        cells = json.load(f)["cells"]
+    rows = cells[str(int(replan.get("table_cell", 0)))].get(str(auv), [])
+    return CostTable.from_json(rows)
+
+
 class CellLearner:
     """A cell's learner in one AUV process: the table, and the experience of
     finished episodes not yet applied."""
 
-    def __init__(self):
-        self.table = CostTable()
+    def __init__(self, table: "CostTable" = None):
+        self.table = table if table is not None else CostTable()
         self.pending: Dict[int, list] = {}  # episode -> [(context, policy, cost_s)]
         self.applied = 0
 

@@ -115,7 +115,6 @@ class Empty(Policy):
 
 class RefusalTest(unittest.TestCase):
     def test_what_the_python_auv_cannot_reproduce_is_refused_naming_the_key(self):
-        self.assertIn("[replan] table", refusals(scenario(cost="learned", table="old/learned.json"), "auv:1")[0])
         restart = dict(scenario(cost="learned"), faults=[{"kind": "restart", "target": "auv:1", "at": 10.0}])
         self.assertIn("[faults] a restart of auv:1 with cost = \"learned\"", refusals(restart, "auv:1")[0])
         self.assertEqual(refusals(scenario(cost="learned"), "auv:1"), [])

@@ -599,15 +599,34 @@ fn python_auvs_learn_the_built_in_costs() {
     let (rust, python) =
         same_bytes_and_tracks(&team4, &tmp.path().join("team4"), &python_auvs(&py, 4, "examples/python/auv.py"));
     assert!(learned(&rust) == learned(&python), "the team of four's learned.json differs");
+    // A restart of auv:1 in episode 4 of 10, one episode per batch: the fresh
+    // process learns on from its predecessor's learners (durable state).
+    let restart = std::fs::read_to_string(repo().join("configs/faults/restart-auv1.toml"))
+        .unwrap()
+        .replace("episodes = 3", "episodes = 10")
+        .replace("file = \"../table1.plan\"", "auvs = 2")
+        .replace(
+            "policies = [\"R-GOTO\", \"R-SATELLITE\"]\ncost = \"fixed\"",
+            "policies = [\"R-GOTO\", \"R-CONNECT-GOTO\", \"R-STAR-GOTO\", \"R-SATELLITE\"]\ncost = \"learned\"\n\
+             batch = 1\nexplore_episodes = 5",
+        )
+        .replace("at = \"12000s\"", "at = \"12000s\"\nepisode = 4");
+    let restart_file = tmp.path().join("restart.toml");
+    std::fs::write(&restart_file, restart).unwrap();
+    let two = python_auvs(&py, 2, "examples/python/auv.py");
+    let (rust, python) = same_bytes_and_tracks(restart_file.to_str().unwrap(), &tmp.path().join("restart"), &two);
+    assert!(learned(&rust) == learned(&python), "learned.json differs after a restart");
+    let trace = std::fs::read_to_string(python.join("trace.jsonl")).unwrap();
+    assert!(trace.contains("\"episode\":4,") && trace.contains("resuming step"), "no restart in episode 4");
 }
 
 /// examples/python/spiral_auv.py puts its own policy into Algorithm 1: it
 /// runs end to end, the trace names it, its runs are counted in the slot it
 /// names (R-CONNECT-GOTO) and the mission changes. What the Python AUV
-/// cannot reproduce is refused naming the key: learned costs with a restart
-/// of the AUV (the learners' durable state is not ported).
+/// cannot do is refused naming the key: `learned` costs with a policy of
+/// its own.
 #[test]
-fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused() {
+fn a_python_auv_with_its_own_policy_runs_and_learned_costs_with_it_are_refused() {
     let Some(py) = python() else { return };
     let tmp = tempfile::tempdir().unwrap();
     let default = repo().join("configs/default.toml").to_string_lossy().into_owned();
@@ -642,23 +661,18 @@ fn a_python_auv_with_its_own_policy_runs_and_what_it_cannot_reproduce_is_refused
         &program[program.find("class SpiralSearch").unwrap()..program.find("\n\n\ndef make_auv_class").unwrap()];
     assert!(doc.contains(class), "docs/TUTORIAL.md shows another SpiralSearch than examples/python/spiral_auv.py's");
 
-    let refused_with = |name: &str, text: String, needles: &[&str]| {
-        let file = tmp.path().join(format!("{name}.toml"));
-        std::fs::write(&file, text).unwrap();
-        let auvs = python_auvs(&py, 2, "examples/python/auv.py");
-        let auvs: Vec<&str> = auvs.iter().map(String::as_str).collect();
-        let o = run_on(file.to_str().unwrap(), &tmp.path().join(name), &auvs);
-        let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
-        for n in needles {
-            assert!(err.contains(n), "{name}: expected `{n}` in: {err}");
-        }
-    };
-    let text = std::fs::read_to_string(&default).unwrap().replace("file = \"table1.plan\"", "auvs = 2");
-    let learned = text.replace("cost = \"fixed\"", "cost = \"learned\"");
-    refused_with(
-        "learned-restart",
-        format!("{learned}\n[[faults]]\ntarget = \"auv:1\"\nkind = \"restart\"\nat = 100\n"),
-        &["auv:1: Auv refuses this scenario: [faults] a restart of auv:1 with cost = \"learned\""],
-    );
+    // What the Python AUV cannot do is refused naming the key: `learned`
+    // costs learn the five built-in policies, not SPIRAL-SEARCH.
+    let text = std::fs::read_to_string(&default)
+        .unwrap()
+        .replace("file = \"table1.plan\"", "auvs = 2")
+        .replace("cost = \"fixed\"", "cost = \"learned\"");
+    let file = tmp.path().join("learned-spiral.toml");
+    std::fs::write(&file, text).unwrap();
+    let o = run_on(file.to_str().unwrap(), &tmp.path().join("learned-spiral"), &flags);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let said =
+        "auv:1: [replan] cost = \"learned\" learns the five built-in policies only; SpiralAuv adds SPIRAL-SEARCH";
+    assert!(err.contains(said), "{err}");
 }

@@ -24,7 +24,8 @@ and override `policy_table` (which policies, in which configured order) or
 R-STAR-GOTO's phase and first point are the Rust core's ChaCha8 draws,
 reproduced by chacha.py; `learned` costs by learning.py (a learner per
 cell, shared by the process's slots: build AUVs with `factory`). Refused,
-with the key named (`refusals`): `learned` with a restart of this AUV. The fault plan it
+with the key named: a cost function it does not know (`refusals`), and
+`learned` for a subclass with policies of its own. The fault plan it
 plays: its own restart (the crash with its mission log to the planner and
 the gates, the fresh process's rejoin call and RESUME), its loss to a kill
 (the clock and the launcher do that), and a restart of the ocean or a
@@ -108,10 +109,6 @@ def refusals(scenario: dict, role: str) -> List[str]:
     cost = replan.get("cost", "fixed")
     if cost not in ("fixed", "predicted", "learned"):
         out.append(f"[replan] cost = \"{cost}\" is not a cost function the Python AUV knows")
-    restarted = any(f.get("target") == role and f.get("kind") == "restart" for f in scenario.get("faults", []))
-    if cost == "learned" and restarted:
-        out.append(f"[faults] a restart of {role} with cost = \"learned\": the learners' durable state is not "
-                   "ported")
     return out
 
 
@@ -793,6 +790,14 @@ def factory(cls=Auv):
         """Every cell's table, every finished episode applied (`parts/<stem>.learned.json`)."""
         return {str(c): l.final_table().to_json() for c, l in sorted(learners.items())}
 
+    def durable_learners():
+        """The learners, for the process that replaces this one (the fault plan's restart)."""
+        return {str(c): l.to_json() for c, l in sorted(learners.items())}
+
+    def restore_learners(saved: dict):
+        learners.update({int(c): learning.CellLearner.from_json(d) for c, d in saved.items()})
+
     make.learned_tables = learned_tables
+    make.durable_learners, make.restore_learners = durable_learners, restore_learners
     return make
 

@@ -218,7 +218,11 @@ class Host:
         self.durable_path = os.path.join(args.run_dir, "parts", f"{args.role.replace(':', '-')}.durable.json")
         if args.incarnation > 0 and os.path.exists(self.durable_path):
             with open(self.durable_path, encoding="utf-8") as f:
-                self.durable = {int(k): v for k, v in json.load(f).get("logs", {}).items()}
+                saved = json.load(f)
+            self.durable = {int(k): v for k, v in saved.get("logs", {}).items()}
+            restore = getattr(make, "restore_learners", None)  # an AUV's `learned` costs (auv.factory)
+            if restore is not None:
+                restore(saved.get("learners", {}))
         self.tracing = any(c.tracing for c in self.cells)
         self.slots: Dict[int, _Slot] = {}
         self.mailbox: Dict[int, List[wire.WireEnvelope]] = {}
@@ -488,7 +492,9 @@ class Host:
         (the clock replaces it next): written whole, then renamed."""
         tmp = self.durable_path + ".tmp"
         with open(tmp, "w", encoding="utf-8") as f:
-            json.dump({"logs": {str(k): v for k, v in sorted(self.durable.items())}, "learners": {}}, f)
+            learners = getattr(self.make, "durable_learners", None)  # an AUV's `learned` costs (auv.factory)
+            json.dump({"logs": {str(k): v for k, v in sorted(self.durable.items())},
+                       "learners": learners() if learners is not None else {}}, f)
         os.replace(tmp, self.durable_path)
 
     def _tap_trace(self, inst: _Slot) -> None:

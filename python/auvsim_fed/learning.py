@@ -118,6 +118,18 @@ class CellLearner:
             self.table = table
         return self.table
 
+    def to_json(self) -> dict:
+        """What survives a restart of the process (its durable state)."""
+        return {"table": self.table.to_json(), "applied": self.applied,
+                "pending": {str(e): [[list(ctx), p, c] for ctx, p, c in xs] for e, xs in sorted(self.pending.items())}}
+
+    @staticmethod
+    def from_json(d: dict) -> "CellLearner":
+        learner = CellLearner(CostTable.from_json(d["table"]))
+        learner.applied = int(d["applied"])
+        learner.pending = {int(e): [(tuple(ctx), p, float(c)) for ctx, p, c in xs] for e, xs in d["pending"].items()}
+        return learner
+
     def final_table(self) -> CostTable:
         end = max(self.pending) + 1 if self.pending else self.applied
         return self.table_for(end, 1)

@@ -115,8 +115,7 @@ class Empty(Policy):
 
 class RefusalTest(unittest.TestCase):
     def test_what_the_python_auv_cannot_reproduce_is_refused_naming_the_key(self):
-        restart = dict(scenario(cost="learned"), faults=[{"kind": "restart", "target": "auv:1", "at": 10.0}])
-        self.assertIn("[faults] a restart of auv:1 with cost = \"learned\"", refusals(restart, "auv:1")[0])
+        self.assertIn("[replan] cost = \"cheapest\"", refusals(scenario(cost="cheapest"), "auv:1")[0])
         self.assertEqual(refusals(scenario(cost="learned"), "auv:1"), [])
         with self.assertRaises(ScenarioKeyError) as c:
             Auv(scenario(cost="learned"), 1)

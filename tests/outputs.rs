@@ -34,7 +34,7 @@ fn spawn(args: &[&str]) -> Child {
 
 #[test]
 fn write_atomic_never_shows_half_a_file_even_with_concurrent_writers() {
-    use auvsim_launch::output::write_atomic;
+    use auvsim_launch::files::write_atomic;
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("summary.json");
     // Payloads of different sizes, each a single repeated byte: a torn or

@@ -22,7 +22,7 @@ pub fn timed_cosim(
     interrupted: &Arc<AtomicBool>,
 ) -> Result<(f64, ClockReport), Failure> {
     std::fs::create_dir_all(run_dir).map_err(|e| fail(e.to_string()))?;
-    auvsim_launch::output::write_atomic(&run_dir.join(auvsim_core::campaign::FILE), &campaign.to_json())
+    auvsim_launch::files::write_atomic(&run_dir.join(auvsim_core::campaign::FILE), &campaign.to_json())
         .map_err(|e| fail(e.to_string()))?;
     let opts = CoSimOptions {
         prefix: fresh_prefix(),

@@ -9,7 +9,7 @@
 //! results depend on that order.
 //!
 //! The capacity is the one place a team's size is capped by the
-//! representation (`ids::MAX_AUVS`, the wire's fixed-width set fields in
+//! representation ([`MAX_AUVS`], the wire's fixed-width set fields in
 //! `auvsim-ipc` `wire.rs`, docs/PROTOCOL.md §1); raising [`WORDS`] raises it.
 
 use crate::ids::FedId;
@@ -22,6 +22,10 @@ pub const WORDS: usize = 4;
 
 /// Ids a set can hold: `0..CAPACITY`.
 pub const CAPACITY: usize = WORDS * 64;
+
+/// Largest team the federate sets allow: 4 fixed federates and the AUVs
+/// fill the ids `0..CAPACITY` (docs/PROTOCOL.md §1).
+pub const MAX_AUVS: usize = CAPACITY - crate::ids::Role::FIXED.len();
 
 /// A set of ids `0..CAPACITY`, lowest first.
 #[repr(C)]

@@ -10,10 +10,6 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// Largest team the federate sets allow: 4 fixed federates and the AUVs
-/// fill the ids `0..fedset::CAPACITY` (docs/PROTOCOL.md §1).
-pub const MAX_AUVS: usize = crate::fedset::CAPACITY - Role::FIXED.len();
-
 /// Dense federate index.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, ZeroCopySend, Serialize, Deserialize)]

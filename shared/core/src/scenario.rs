@@ -493,7 +493,7 @@ impl Scenario {
             }
             _ if generated.is_some() => {
                 let n = generated.unwrap_or_default();
-                let max = crate::ids::MAX_AUVS.min(crate::plan::MAX_AUV_ID as usize) as u16;
+                let max = crate::fedset::MAX_AUVS.min(crate::plan::MAX_AUV_ID as usize) as u16;
                 if !(2..=max).contains(&n) {
                     return Err(bad(format!("plan.auvs: a team of 2 to {max} AUVs, got {n}")));
                 }
@@ -510,8 +510,8 @@ impl Scenario {
         };
         let plan = TeamPlan::parse(&plan_text).map_err(|e| bad(format!("plan: {e}")))?;
         let n = plan.n_auvs();
-        if n > crate::ids::MAX_AUVS {
-            return Err(bad(format!("plan: {n} AUVs, at most {} are supported", crate::ids::MAX_AUVS)));
+        if n > crate::fedset::MAX_AUVS {
+            return Err(bad(format!("plan: {n} AUVs, at most {} are supported", crate::fedset::MAX_AUVS)));
         }
 
         let starts = match file.team.and_then(|t| t.start) {

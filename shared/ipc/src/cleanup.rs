@@ -7,10 +7,10 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 /// Where iceoryx2 0.10 puts its files on Linux: shared memory, this
-/// user's root folder ([`crate::ownership::root_folder`]) and iceoryx2's
+/// user's root folder ([`crate::root_folder::root_folder`]) and iceoryx2's
 /// default one (older runs).
 fn roots() -> [PathBuf; 3] {
-    [PathBuf::from("/dev/shm"), crate::ownership::root_folder(), PathBuf::from("/tmp/iceoryx2")]
+    [PathBuf::from("/dev/shm"), crate::root_folder::root_folder(), PathBuf::from("/tmp/iceoryx2")]
 }
 
 /// Every file of the run with this prefix.

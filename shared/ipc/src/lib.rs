@@ -19,6 +19,7 @@ pub mod logging;
 pub mod ownership;
 pub mod parts;
 pub mod record;
+pub mod root_folder;
 pub mod services;
 pub mod tap;
 pub mod timeline;

@@ -1,11 +1,10 @@
 //! A run's iceoryx2 files belong to the user who runs it, and to nobody else.
 //!
-//! Two things iceoryx2 0.10 does by default are fixed here:
+//! Two things iceoryx2 0.10 does by default are fixed:
 //! - Its root folder is `/tmp/iceoryx2/`, created 0750 by whoever comes
 //!   first; a second user then cannot create a node there at all. Every
-//!   process of ours uses a folder of its own user instead,
-//!   [`root_folder`] (`/tmp/iceoryx2-<uid>/`, 0700), and refuses one that
-//!   another user made or may write.
+//!   process of ours uses a folder of its own user instead
+//!   (`root_folder.rs`).
 //! - It creates the node-counter segment of a prefix
 //!   (`<prefix>node.0_10_0.global_mgmt` in /dev/shm) with
 //!   `enable_global_access(true)`: 0666. [`claim`] has the launcher create
@@ -15,40 +14,8 @@
 use crate::Ctx;
 use std::ffi::CString;
 use std::os::unix::ffi::OsStrExt;
-use std::os::unix::fs::{DirBuilderExt, MetadataExt};
-use std::path::{Path, PathBuf};
-
-/// This user's iceoryx2 root folder (with its trailing slash, as iceoryx2 wants).
-pub fn root_folder() -> PathBuf {
-    // SAFETY: geteuid(2) cannot fail and touches no memory.
-    let uid = unsafe { libc::geteuid() };
-    PathBuf::from(format!("/tmp/iceoryx2-{uid}/"))
-}
-
-/// Creates [`root_folder`] (0700) if it is missing; refuses one that is not
-/// a real folder of this user that only this user may write.
-pub fn ensure_root_folder() -> anyhow::Result<PathBuf> {
-    let root = root_folder();
-    match std::fs::DirBuilder::new().mode(0o700).create(&root) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-        Err(e) => anyhow::bail!("cannot create iceoryx2's folder {}: {e}", root.display()),
-    }
-    let m =
-        std::fs::symlink_metadata(&root).map_err(|e| anyhow::anyhow!("iceoryx2's folder {}: {e}", root.display()))?;
-    // SAFETY: as above.
-    let me = unsafe { libc::geteuid() };
-    if !m.file_type().is_dir() || m.uid() != me || m.mode() & 0o022 != 0 {
-        anyhow::bail!(
-            "iceoryx2's folder {} belongs to uid {} (mode {:o}{}), not to this user (uid {me}) alone: remove it",
-            root.display(),
-            m.uid(),
-            m.mode() & 0o7777,
-            if m.file_type().is_dir() { "" } else { ", not a folder" }
-        );
-    }
-    Ok(root)
-}
+use std::os::unix::fs::MetadataExt;
+use std::path::Path;
 
 /// Makes the run's node-counter segment exist and belong to this user
 /// alone. The launcher calls it before it starts any process of the run,

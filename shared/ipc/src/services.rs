@@ -31,7 +31,7 @@ use std::fmt::Debug;
 pub type Srv = ipc::Service;
 
 /// The iceoryx2 config of a run: its own prefix, so runs never collide,
-/// and this user's own root folder ([`crate::ownership::root_folder`]), so
+/// and this user's own root folder ([`crate::root_folder::root_folder`]), so
 /// users never share one.
 pub fn config(prefix: &str) -> anyhow::Result<Config> {
     let mut cfg = Config::default();
@@ -46,7 +46,7 @@ pub fn config(prefix: &str) -> anyhow::Result<Config> {
     // connections; iceoryx2's default, 128, drops the last answers of a
     // team of more than 128 federates that all exit at once.
     cfg.defaults.publish_subscribe.subscriber_expired_connection_buffer = 2 * auvsim_core::fedset::CAPACITY;
-    let root = crate::ownership::ensure_root_folder()?;
+    let root = crate::root_folder::ensure_root_folder()?;
     cfg.global.set_root_path(&iceoryx2::prelude::Path::new(root.as_os_str().as_encoded_bytes()).ctx("iceoryx2 root")?);
     Ok(cfg)
 }

@@ -42,39 +42,7 @@ pub const MAX_READERS: usize = 8;
 /// Samples a reader's queue holds before the oldest is overwritten.
 pub const READER_QUEUE: usize = 64;
 
-/// Tags of [`TapEvent::kind`].
-pub mod tap_kind {
-    /// A trace event; `x`, `y` are the first position its detail names (NaN if none).
-    pub const TRACE: u16 = 1;
-    /// An episode ended (from the planner: one per episode); `detail` is
-    /// `completed` or `abandoned`.
-    pub const EPISODE_END: u16 = 2;
-    /// A vehicle track point (a row of `tracks.csv`, `tracks.rs`): `x`, `y`
-    /// its position, `event` its event, `detail` the rest of the row (see
-    /// [`TapEvent::of_track`]).
-    pub const TRACK: u16 = 3;
-}
-
-/// One telemetry record, with fixed-size, NUL-padded UTF-8 text (cut at a
-/// character boundary when longer).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("auvsim::TapEvent")]
-pub struct TapEvent {
-    pub t_us: i64,
-    pub t_micro: u32,
-    pub cell: u32,
-    pub episode: u32,
-    /// The federate id it comes from.
-    pub fed: u16,
-    /// [`tap_kind`].
-    pub kind: u16,
-    pub x: f64,
-    pub y: f64,
-    /// The trace event's name (`surfaced`, `policy`, `linked`, …).
-    pub event: [u8; 24],
-    pub detail: [u8; 200],
-}
+pub use crate::wire::{tap_kind, TapEvent};
 
 /// Copies `s` into a NUL-padded buffer, cutting at a character boundary.
 fn text<const N: usize>(s: &str) -> [u8; N] {

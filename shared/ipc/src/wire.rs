@@ -333,6 +333,41 @@ macro_rules! layout {
     }};
 }
 
+// The live tap's record (`tap.rs` publishes and reads it).
+/// Tags of [`TapEvent::kind`].
+pub mod tap_kind {
+    /// A trace event; `x`, `y` are the first position its detail names (NaN if none).
+    pub const TRACE: u16 = 1;
+    /// An episode ended (from the planner: one per episode); `detail` is
+    /// `completed` or `abandoned`.
+    pub const EPISODE_END: u16 = 2;
+    /// A vehicle track point (a row of `tracks.csv`, `tracks.rs`): `x`, `y`
+    /// its position, `event` its event, `detail` the rest of the row (see
+    /// [`TapEvent::of_track`]).
+    pub const TRACK: u16 = 3;
+}
+
+/// One telemetry record, with fixed-size, NUL-padded UTF-8 text (cut at a
+/// character boundary when longer).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("auvsim::TapEvent")]
+pub struct TapEvent {
+    pub t_us: i64,
+    pub t_micro: u32,
+    pub cell: u32,
+    pub episode: u32,
+    /// The federate id it comes from.
+    pub fed: u16,
+    /// [`tap_kind`].
+    pub kind: u16,
+    pub x: f64,
+    pub y: f64,
+    /// The trace event's name (`surfaced`, `policy`, `linked`, …).
+    pub event: [u8; 24],
+    pub detail: [u8; 200],
+}
+
 /// Every wire type's layout, in the order docs/PROTOCOL.md lists them.
 pub fn layout() -> Vec<TypeLayout> {
     vec![
@@ -402,7 +437,7 @@ pub fn layout() -> Vec<TypeLayout> {
             log_surfaced_km: "f64",
             log_submerged_km: "f64",
         }),
-        layout!(crate::tap::TapEvent {
+        layout!(crate::wire::TapEvent {
             t_us: "i64",
             t_micro: "u32",
             cell: "u32",

@@ -9,7 +9,8 @@
 //! `summary.json`.
 
 use super::{bad_input, execute, ExecArgs, Failure, EXIT_FAILED};
-use crate::output::{lock_out_dir, lock_prefix, write_atomic, FolderLock, LOCK_FILE};
+use crate::files::{lock_out_dir, write_atomic, FolderLock, LOCK_FILE};
+use crate::output::lock_prefix;
 use auvsim_core::campaign::{Campaign, CellLabel};
 use auvsim_core::experiment::summary::{self, SummaryRow};
 use auvsim_core::experiment::{all_in, Experiment};
@@ -517,14 +518,14 @@ fn run_one(
 }
 
 /// Writes `cells/NNNNN.json` of every cell in `cells`, serialized in parallel
-/// and synced as one batch ([`crate::output::write_atomic_all`]).
+/// and synced as one batch ([`crate::files::write_atomic_all`]).
 fn write_cells(dir: &Path, cells: &BTreeMap<u32, CellResult>) -> std::io::Result<()> {
     use rayon::prelude::*;
     let files = cells
         .par_iter()
         .map(|(index, c)| (dir.join("cells").join(format!("{index:05}.json")), cell_bytes(c)))
         .collect();
-    crate::output::write_atomic_all(files)
+    crate::files::write_atomic_all(files)
 }
 
 /// `--tracks`: `tracks.csv` and `replay.html` of the cells this launch ran

@@ -3,11 +3,13 @@
 
 pub mod experiment;
 pub mod explore;
+pub mod files;
 pub mod limits;
 pub mod live;
 pub mod mission;
 pub mod output;
 pub mod replay;
+pub mod show;
 pub mod signals;
 pub mod stamp;
 pub mod supervisor;
@@ -20,8 +22,9 @@ use auvsim_inproc as inproc;
 use auvsim_ipc::parts;
 use auvsim_ipc::wait::WaitMode;
 use clap::{Parser, Subcommand, ValueEnum};
+use files::write_atomic;
 use indicatif::{ProgressBar, ProgressStyle};
-use output::{human_summary, prepare_out_dir, write_atomic, write_run, RunMeta};
+use output::{human_summary, prepare_out_dir, write_run, RunMeta};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -101,7 +104,7 @@ pub enum Command {
     /// Print a running co-sim's live tap, one line per event, until it ends.
     Watch(watch::WatchArgs),
     /// Draw the mission map of a traced episode (PNG and SVG) from a run's tracks.csv.
-    Show(mission::ShowArgs),
+    Show(show::ShowArgs),
     /// Run one federate again alone from a run made with --record ROLE; fails at the first message that differs.
     Replay(replay::ReplayArgs),
 }
@@ -325,7 +328,7 @@ fn start_live(
     prefix: &str,
     n_auvs: usize,
     port: u16,
-) -> Result<(live::LiveView, output::RemovedOnDrop), Failure> {
+) -> Result<(live::LiveView, files::RemovedOnDrop), Failure> {
     let title = match campaign.cells.as_slice() {
         [one] => one.scenario.name.clone(),
         cells => format!("{} cells", cells.len()),
@@ -335,7 +338,7 @@ fn start_live(
         dir.display()
     );
     let view = live::LiveView::start(prefix, n_auvs, port, mission::live_page(campaign, &title, &note))?;
-    let url_file = output::RemovedOnDrop::write(&dir.join("live-url"), &format!("{}\n", view.url()))
+    let url_file = files::RemovedOnDrop::write(&dir.join("live-url"), &format!("{}\n", view.url()))
         .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
     eprintln!("live view: {} (open it in a browser; it ends with the run)", view.url());
     Ok((view, url_file))
@@ -475,7 +478,7 @@ pub fn execute(
             // Wall time only (docs/TIMING.md): the processes' spans, for Perfetto.
             let stamp = serde_json::to_value(stamp::stamp()).expect("plain data");
             match auvsim_ipc::timeline::merge(&parts::parts_dir(dir), stamp) {
-                Ok(Some(json)) => output::write_atomic(&dir.join("timeline.json"), &json)
+                Ok(Some(json)) => files::write_atomic(&dir.join("timeline.json"), &json)
                     .map_err(|e| failed(format!("cannot write timeline.json: {e}")))?,
                 Ok(None) => {}
                 Err(e) => eprintln!("warning: no timeline.json: {e}"),
@@ -744,7 +747,7 @@ pub fn main_with(cli: Cli) -> i32 {
         }
         Command::Watch(args) => watch::watch(args, &interrupted),
         Command::Replay(args) => replay::replay(args).map(|s| print!("{s}")),
-        Command::Show(args) => mission::show(args).map(|(png, svg)| println!("{}\n{}", png.display(), svg.display())),
+        Command::Show(args) => show::show(args).map(|(png, svg)| println!("{}\n{}", png.display(), svg.display())),
     };
     match result {
         Ok(()) => 0,

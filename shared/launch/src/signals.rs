@@ -81,7 +81,7 @@ impl Stop {
     }
 
     /// The signal as an I/O error, so that writing a result file can stop
-    /// on it (see `output::stop_point`); [`Stop::of_error`] finds it again.
+    /// on it (see `files::stop_point`); [`Stop::of_error`] finds it again.
     pub fn into_error(self) -> std::io::Error {
         std::io::Error::other(self)
     }

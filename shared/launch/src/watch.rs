@@ -3,7 +3,7 @@
 //! The reader is an iceoryx2 subscriber of `auvsim/tap` (`auvsim-ipc`
 //! [`TapReader`]); the publishers never wait for it, so watching cannot slow
 //! or change a run. It finds the run by its out folder, where the launcher
-//! keeps the run's iceoryx2 prefix in [`PREFIX_FILE`] while the co-sim runs,
+//! keeps the run's iceoryx2 prefix in [`crate::files::PREFIX_FILE`] while the co-sim runs,
 //! or by `--prefix`. It polls (a few ms of sleep between empty polls), and
 //! ends when the run ends (the tap's publishers are gone, no node of the run
 //! lives, or the folder's prefix file is removed), after `--for SECONDS`, or
@@ -16,11 +16,6 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
-
-/// The file in a run's out folder that names its iceoryx2 prefix, present
-/// while the co-sim runs (written before the clock starts, removed after the
-/// run's shared memory is).
-pub const PREFIX_FILE: &str = "prefix";
 
 /// Sleep between two empty polls of the tap.
 const POLL: Duration = Duration::from_millis(5);
@@ -53,8 +48,8 @@ pub struct WatchArgs {
 pub struct PrefixFile;
 
 impl PrefixFile {
-    pub fn write(dir: &Path, prefix: &str) -> std::io::Result<super::output::RemovedOnDrop> {
-        super::output::RemovedOnDrop::write(&dir.join(PREFIX_FILE), &format!("{prefix}\n"))
+    pub fn write(dir: &Path, prefix: &str) -> std::io::Result<crate::files::RemovedOnDrop> {
+        crate::files::RemovedOnDrop::write(&dir.join(crate::files::PREFIX_FILE), &format!("{prefix}\n"))
     }
 }
 
@@ -105,7 +100,9 @@ fn resolve(args: &WatchArgs, interrupted: &AtomicBool) -> Result<Target, Failure
     // `work/`. A launcher that holds the folder is starting its run: wait.
     let started = Instant::now();
     let run_dir = loop {
-        if let Some(d) = [dir.clone(), dir.join("work")].into_iter().find(|d| d.join(PREFIX_FILE).exists()) {
+        if let Some(d) =
+            [dir.clone(), dir.join("work")].into_iter().find(|d| d.join(crate::files::PREFIX_FILE).exists())
+        {
             break d;
         }
         if dir.join("summary.json").exists() {
@@ -114,7 +111,7 @@ fn resolve(args: &WatchArgs, interrupted: &AtomicBool) -> Result<Target, Failure
         if let Some(stop) = Stop::received(interrupted) {
             return Err(Failure { code: stop.exit_code(), message: stop.describe().into() });
         }
-        let starting = holder_alive(&dir.join(super::output::LOCK_FILE));
+        let starting = holder_alive(&dir.join(crate::files::LOCK_FILE));
         if !starting {
             return Err(refuse("no co-sim is running there (no `prefix` file: not started, or ended)"));
         }
@@ -123,8 +120,8 @@ fn resolve(args: &WatchArgs, interrupted: &AtomicBool) -> Result<Target, Failure
         }
         std::thread::sleep(Duration::from_millis(20));
     };
-    let prefix = auvsim_core::input::read_text(&run_dir.join(PREFIX_FILE), auvsim_core::input::SMALL)
-        .map_err(|e| refuse(&format!("cannot read {PREFIX_FILE}: {e}")))?
+    let prefix = auvsim_core::input::read_text(&run_dir.join(crate::files::PREFIX_FILE), auvsim_core::input::SMALL)
+        .map_err(|e| refuse(&format!("cannot read {}: {e}", crate::files::PREFIX_FILE)))?
         .trim()
         .to_string();
     if let Ok(c) = auvsim_core::campaign::Campaign::load(&run_dir.join(auvsim_core::campaign::FILE)) {
@@ -135,11 +132,9 @@ fn resolve(args: &WatchArgs, interrupted: &AtomicBool) -> Result<Target, Failure
         }
     }
     // The launcher's lock: in the run's folder, or the experiment's above `work/`.
-    let lock_file = [run_dir.clone(), run_dir.join("..")]
-        .into_iter()
-        .map(|d| d.join(super::output::LOCK_FILE))
-        .find(|l| l.exists());
-    let target = Target { prefix, prefix_file: Some(run_dir.join(PREFIX_FILE)), lock_file };
+    let lock_file =
+        [run_dir.clone(), run_dir.join("..")].into_iter().map(|d| d.join(crate::files::LOCK_FILE)).find(|l| l.exists());
+    let target = Target { prefix, prefix_file: Some(run_dir.join(crate::files::PREFIX_FILE)), lock_file };
     if target.launcher_says_live() == Some(false) {
         return Err(refuse(
             "no co-sim is running there (its launcher is gone: a stale `prefix` file; `auvsim recover` rebuilds the results)",

@@ -8,7 +8,8 @@ pub mod schedule;
 pub mod shrink;
 
 use super::{bad_input, Failure, EXIT_FAILED};
-use crate::output::{prepare_out_dir, write_atomic};
+use crate::files::write_atomic;
+use crate::output::prepare_out_dir;
 use auvsim_core::scenario::Scenario;
 use check::{Baseline, Ran, Violation};
 use indicatif::{ProgressBar, ProgressStyle};

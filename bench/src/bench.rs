@@ -9,9 +9,10 @@ use auvsim_inproc as inproc;
 use auvsim_ipc::clock_host::percentiles;
 use auvsim_ipc::parts::ClockReport;
 use auvsim_ipc::wait::WaitMode;
+use auvsim_launch::failed;
 use auvsim_launch::output::Moments;
 use auvsim_launch::supervisor::fresh_prefix;
-use auvsim_launch::{default_scenario, Failure, EXIT_FAILED};
+use auvsim_launch::{default_scenario, Failure};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -166,10 +167,6 @@ struct BenchReport {
     team_completion_s: Option<Moments>,
 }
 
-fn failed(message: impl Into<String>) -> Failure {
-    Failure { code: EXIT_FAILED, message: message.into() }
-}
-
 /// The raw baseline: this process pings, a child `auvsim-bench pingpong` pongs.
 fn raw_pingpong(mode: WaitMode, pings: usize) -> Result<Vec<f64>, Failure> {
     let prefix = fresh_prefix();
@@ -190,7 +187,7 @@ fn raw_pingpong(mode: WaitMode, pings: usize) -> Result<Vec<f64>, Failure> {
 
 pub fn run(args: &BenchArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
     let base = match &args.scenario {
-        Some(p) => Scenario::load(p).map_err(|e| Failure { code: auvsim_launch::EXIT_BAD_INPUT, message: e.0 })?,
+        Some(p) => Scenario::load(p).map_err(|e| auvsim_launch::bad_input(e.0))?,
         None => default_scenario().map_err(failed)?,
     };
     let dir = args.out.clone().unwrap_or_else(|| {

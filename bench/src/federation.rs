@@ -4,7 +4,8 @@
 use auvsim_core::campaign::Campaign;
 use auvsim_core::scenario::Scenario;
 use auvsim_ipc::wait::WaitMode;
-use auvsim_launch::{Failure, EXIT_BAD_INPUT, EXIT_FAILED};
+use auvsim_launch::failed;
+use auvsim_launch::Failure;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
@@ -13,14 +14,13 @@ use std::sync::Arc;
 const REPEATS: usize = 3;
 
 pub fn run(episodes: u32, dir: &Path, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
-    let failed = |m: String| Failure { code: EXIT_FAILED, message: m };
     let root = std::env::current_dir().map_err(|e| failed(e.to_string()))?;
     let python = root.join(".venv/bin/python");
     if !python.exists() {
-        return Err(Failure {
-            code: EXIT_BAD_INPUT,
-            message: format!("--federation: no Python venv at {} (run python/setup-venv.sh)", python.display()),
-        });
+        return Err(auvsim_launch::bad_input(format!(
+            "--federation: no Python venv at {} (run python/setup-venv.sh)",
+            python.display()
+        )));
     }
     let base = Scenario::load(&root.join("configs/scripted-current.toml")).map_err(|e| failed(e.0))?;
     // One episode in flight: every round is one instant of one episode (the

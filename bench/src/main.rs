@@ -9,6 +9,7 @@ mod scaling;
 mod timed;
 
 use auvsim_ipc::wait::WaitMode;
+use auvsim_launch::failed;
 use clap::{Parser, Subcommand};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -61,9 +62,7 @@ fn main() {
         eprintln!("error: cannot install the signal handlers: {e}");
         std::process::exit(auvsim_launch::EXIT_FAILED);
     }
-    let worker = |r: anyhow::Result<()>| {
-        r.map_err(|e| auvsim_launch::Failure { code: auvsim_launch::EXIT_FAILED, message: format!("{e:#}") })
-    };
+    let worker = |r: anyhow::Result<()>| r.map_err(|e| failed(format!("{e:#}")));
     let result = match &cli.worker {
         None => bench::run(&cli.args, &interrupted),
         Some(Worker::Pingpong { prefix, end, wait }) => worker(pingpong::run(prefix, *end, *wait, 0).map(|_| ())),

@@ -4,7 +4,8 @@
 //! `./run.sh` and on the whole reproduction (`experiment all` in process,
 //! where tracks are off unless `--tracks N`).
 
-use auvsim_launch::{Failure, EXIT_FAILED};
+use auvsim_launch::failed;
+use auvsim_launch::Failure;
 use std::path::Path;
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
@@ -16,7 +17,6 @@ const REPEATS: usize = 3;
 const TRACKS: &str = "1";
 
 pub fn run(dir: &Path, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
-    let failed = |m: String| Failure { code: EXIT_FAILED, message: m };
     let auvsim = auvsim_launch::supervisor::own_bin_dir().join("auvsim");
     let variants: [(&str, &str, Vec<&str>); 4] = [
         ("run", "without", vec!["run", "--no-trace"]),
@@ -28,7 +28,7 @@ pub fn run(dir: &Path, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
     for rep in 0..REPEATS {
         for (job, mission, args) in &variants {
             if auvsim_launch::signals::Stop::received(interrupted).is_some() {
-                return Err(failed("interrupted".into()));
+                return Err(failed("interrupted"));
             }
             let out = dir.join(format!("{job}-{mission}-{rep}"));
             let t0 = std::time::Instant::now();

@@ -5,6 +5,7 @@
 use auvsim_core::scenario::Scenario;
 use auvsim_ipc::clock_host::percentiles;
 use auvsim_ipc::wait::WaitMode;
+use auvsim_launch::failed;
 use auvsim_launch::supervisor::fresh_prefix;
 use auvsim_launch::Failure;
 use auvsim_plots::{render, Figure, Scale, Series};
@@ -30,10 +31,6 @@ fn large_team_episodes(n: usize) -> u32 {
 }
 /// Episodes in flight of the scaling study.
 pub const IN_FLIGHT: [usize; 3] = [1, 16, 256];
-
-fn failed(message: impl Into<String>) -> Failure {
-    Failure { code: auvsim_launch::EXIT_FAILED, message: message.into() }
-}
 
 fn cores() -> usize {
     std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
@@ -120,7 +117,7 @@ pub fn scaling(dir: &Path, waits: &[WaitMode], interrupted: &Arc<AtomicBool>) ->
                     continue;
                 }
                 let mut s = base.clone();
-                s.set_episodes(episodes).map_err(|e| Failure { code: auvsim_launch::EXIT_FAILED, message: e.0 })?;
+                s.set_episodes(episodes).map_err(|e| failed(e.0))?;
                 let run_dir = dir.join(format!("scaling-n{n}-{}-k{k}", wait.name()));
                 let campaign = auvsim_core::campaign::Campaign::single(Arc::new(s));
                 let (wall_s, report) =
@@ -199,7 +196,7 @@ fn rounds_figure(cells: &[RoundsCell], waits: &[String]) -> Figure {
 /// styles change; the numbers do not), into `dir`.
 pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
     // A file that cannot be read or is not a scaling.json is bad input (exit 2).
-    let failed = |message: String| Failure { code: auvsim_launch::EXIT_BAD_INPUT, message };
+    let failed = |message: String| auvsim_launch::bad_input(message);
     let text = auvsim_core::input::read_text(json, auvsim_core::input::SMALL)
         .map_err(|e| failed(format!("cannot read {}: {e}", json.display())))?;
     let doc: serde_json::Value =
@@ -239,7 +236,7 @@ pub fn redraw(json: &Path, dir: &Path) -> Result<(), Failure> {
         });
     }
     let waits = ["block", "spin", "hybrid"].map(String::from);
-    let drawn = |e: anyhow::Error| Failure { code: auvsim_launch::EXIT_FAILED, message: format!("{e:#}") };
+    let drawn = |e: anyhow::Error| failed(format!("{e:#}"));
     render(&rounds_figure(&cells, &waits), &dir.join("scaling.png"), &dir.join("scaling.svg")).map_err(drawn)?;
     if !costs.is_empty() {
         render(&cost_figure(&costs), &dir.join("scaling-cost.png"), &dir.join("scaling-cost.svg")).map_err(drawn)?;

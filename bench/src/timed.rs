@@ -2,14 +2,11 @@
 
 use auvsim_ipc::parts::{read_clock_report, ClockReport};
 use auvsim_ipc::wait::WaitMode;
+use auvsim_launch::failed;
 use auvsim_launch::supervisor::{fresh_prefix, own_bin_dir, CoSim, CoSimOptions};
-use auvsim_launch::{Failure, EXIT_FAILED};
+use auvsim_launch::Failure;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-
-fn fail(message: impl Into<String>) -> Failure {
-    Failure { code: EXIT_FAILED, message: message.into() }
-}
 
 /// Runs a campaign through the co-sim in `run_dir`: its wall time, process
 /// start-up included, and what the clock reported.
@@ -21,9 +18,9 @@ pub fn timed_cosim(
     external: &std::collections::BTreeMap<String, String>,
     interrupted: &Arc<AtomicBool>,
 ) -> Result<(f64, ClockReport), Failure> {
-    std::fs::create_dir_all(run_dir).map_err(|e| fail(e.to_string()))?;
+    std::fs::create_dir_all(run_dir).map_err(|e| failed(e.to_string()))?;
     auvsim_launch::files::write_atomic(&run_dir.join(auvsim_core::campaign::FILE), &campaign.to_json())
-        .map_err(|e| fail(e.to_string()))?;
+        .map_err(|e| failed(e.to_string()))?;
     let opts = CoSimOptions {
         prefix: fresh_prefix(),
         wait,
@@ -37,8 +34,8 @@ pub fn timed_cosim(
         record: Vec::new(),
     };
     let t0 = std::time::Instant::now();
-    CoSim::run(run_dir, campaign.max_auvs(), &opts, interrupted, |_| {}).map_err(|f| fail(f.message))?;
+    CoSim::run(run_dir, campaign.max_auvs(), &opts, interrupted, |_| {}).map_err(|f| failed(f.message))?;
     let wall = t0.elapsed().as_secs_f64();
-    let report = read_clock_report(run_dir).ok_or_else(|| fail("the clock wrote no report"))?;
+    let report = read_clock_report(run_dir).ok_or_else(|| failed("the clock wrote no report"))?;
     Ok((wall, report))
 }

@@ -1,6 +1,7 @@
-//! Messages between federates. These exact types travel through iceoryx2 shared
-//! memory (`#[repr(C)]`, fixed size, `ZeroCopySend`) and through the in-process
-//! engine, so both transports carry byte-identical content.
+//! Messages between federates, as the model sees them. The in-process engine
+//! moves these types; the iceoryx2 transport encodes each into its wire form
+//! (`auvsim-ipc` `wire.rs`, `codec.rs`) and decodes it back exactly, so both
+//! transports carry the same content.
 
 use crate::ids::FedId;
 use crate::plan::{Partners, RationaleKind};

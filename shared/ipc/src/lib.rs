@@ -4,9 +4,10 @@
 //! **Invariant:** this crate moves messages and wakes processes; it decides
 //! nothing about the simulation (that is `auvsim-core`). It owns the
 //! processes' hosts (`clock_host`, `federate_host`), the services and wait
-//! modes, the part files and their merge, and the cleanup of a run's files. This layer is thin on purpose: it moves the same
-//! `#[repr(C)]` messages the in-process engine moves, and wakes processes with
-//! iceoryx2 events; all semantics live in the sans-IO federates and the clock.
+//! modes, the part files and their merge, and the cleanup of a run's files. This layer is thin on purpose: it encodes the
+//! model's messages into the `#[repr(C)]` wire structs of `wire.rs` and back
+//! exactly (`codec.rs`), and wakes processes with iceoryx2 events; all
+//! semantics live in the sans-IO federates and the clock.
 
 pub mod cleanup;
 pub mod clock_host;

@@ -8,7 +8,8 @@
 //! run is done: `summary.csv`, `episodes.csv`, the figure (PNG, SVG) and
 //! `summary.json`.
 
-use super::{bad_input, execute, ExecArgs, Failure, EXIT_FAILED};
+use super::{bad_input, execute, ExecArgs, Failure};
+use crate::failed;
 use crate::files::{lock_out_dir, write_atomic, FolderLock, LOCK_FILE};
 use crate::output::lock_prefix;
 use auvsim_core::campaign::{Campaign, CellLabel};
@@ -222,10 +223,6 @@ struct LearningSummary {
     learned_max_regret_pct: f64,
     /// Whether `learned`'s overall mean is below every fixed policy's.
     learned_beats_every_fixed_overall: bool,
-}
-
-fn failed(message: impl Into<String>) -> Failure {
-    Failure { code: EXIT_FAILED, message: message.into() }
 }
 
 /// The configs folder: `configs/experiments` under the working directory, or in the source tree.

@@ -1,8 +1,13 @@
-//! The launcher's commands (`auvsim run | check | bench`), kept in the library
-//! so the binary is a one-liner and tests can call them.
+//! The launcher's commands (`auvsim run | check | experiment | merge |
+//! explore | recover | watch | show | replay | completions | man`), kept in
+//! the library so the binary is a one-liner and tests can call them; the
+//! benchmarks are `auvsim-bench`. Each command's arguments and work live in
+//! its module (`experiment`, `explore`, `watch`, `show`, `replay`); `run`,
+//! `check` and `recover` are here, with the error type and exit statuses.
 
 pub mod experiment;
 pub mod explore;
+pub mod failure;
 pub mod files;
 pub mod limits;
 pub mod live;
@@ -14,6 +19,8 @@ pub mod signals;
 pub mod stamp;
 pub mod supervisor;
 pub mod watch;
+
+pub use failure::{bad_input, failed, Failure, EXIT_BAD_INPUT, EXIT_FAILED};
 
 use auvsim_core::campaign::Campaign;
 use auvsim_core::ids::Role;
@@ -39,11 +46,6 @@ pub fn default_scenario() -> Result<Scenario, String> {
     let configs = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"));
     Scenario::from_toml(DEFAULT_SCENARIO, configs).map_err(|e| format!("built-in default scenario: {}", e.0))
 }
-
-/// Exit statuses (a stopping signal exits with 128 + its number: 130
-/// SIGINT, 143 SIGTERM, 129 SIGHUP; see [`signals::Stop`]).
-pub const EXIT_FAILED: i32 = 1;
-pub const EXIT_BAD_INPUT: i32 = 2;
 
 /// Limits on what a launch may ask for: beyond them a machine runs out of
 /// memory or threads long before a result (refused with exit 2).
@@ -147,17 +149,6 @@ pub struct RunArgs {
     /// Print only the out folder.
     #[arg(long)]
     pub quiet: bool,
-}
-
-/// A command's failure: its exit status and one clear message.
-#[derive(Debug)]
-pub struct Failure {
-    pub code: i32,
-    pub message: String,
-}
-
-pub fn bad_input(message: impl Into<String>) -> Failure {
-    Failure { code: EXIT_BAD_INPUT, message: message.into() }
 }
 
 /// Loads the scenario a run asks for, with its command-line overrides.
@@ -312,13 +303,10 @@ fn unwritten_record(dir: &Path, record: &[Role], external: &BTreeMap<String, Str
     let role = record.iter().find(|r| !auvsim_ipc::record::path(dir, **r).exists())?;
     let who =
         external.get(&role.to_string()).map_or("its process".to_string(), |c| format!("the outside program `{c}`"));
-    Some(Failure {
-        code: EXIT_FAILED,
-        message: format!(
-            "--record {role}: {who} wrote no {} (a federate records when AUVSIM_RECORD is set, docs/PROTOCOL.md §13)",
-            auvsim_ipc::record::path(dir, *role).display()
-        ),
-    })
+    Some(failed(format!(
+        "--record {role}: {who} wrote no {} (a federate records when AUVSIM_RECORD is set, docs/PROTOCOL.md §13)",
+        auvsim_ipc::record::path(dir, *role).display()
+    )))
 }
 
 /// Starts `--live`'s reader and server before the co-sim; says where to look.
@@ -339,7 +327,7 @@ fn start_live(
     );
     let view = live::LiveView::start(prefix, n_auvs, port, mission::live_page(campaign, &title, &note))?;
     let url_file = files::RemovedOnDrop::write(&dir.join("live-url"), &format!("{}\n", view.url()))
-        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
+        .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
     eprintln!("live view: {} (open it in a browser; it ends with the run)", view.url());
     Ok((view, url_file))
 }
@@ -360,7 +348,6 @@ pub fn execute(
     quiet: bool,
     interrupted: &Arc<AtomicBool>,
 ) -> Result<Executed, Failure> {
-    let failed = |message: String| Failure { code: EXIT_FAILED, message };
     check_exec(exec)?;
     check_size(campaign)?;
     check_live(campaign, exec)?;
@@ -411,7 +398,7 @@ pub fn execute(
             });
             let failure = match (error, signals::Stop::received(interrupted)) {
                 (Some(e), _) => Some(failed(e.to_string())),
-                (None, Some(stop)) => Some(Failure { code: stop.exit_code(), message: stop.describe().into() }),
+                (None, Some(stop)) => Some(Failure::stopped(stop)),
                 (None, None) => None,
             };
             (out, Vec::new(), failure)
@@ -607,7 +594,7 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
     let _prefix_lock = output::lock_prefix(&args.exec)?;
     let (dir, _out_lock) = prepare_out_dir(args.out.as_deref(), &scenario.name).map_err(bad_input)?;
     write_atomic(&dir.join("scenario.toml"), scenario.to_toml().as_bytes())
-        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) })?;
+        .map_err(|e| failed(format!("cannot write {}: {e}", dir.display())))?;
     let scenario = Arc::new(scenario);
     let campaign = Arc::new(Campaign::single(scenario.clone()));
     let done = execute(&campaign, &dir, &args.exec, args.quiet, interrupted)?;
@@ -624,7 +611,7 @@ pub fn run(args: &RunArgs, interrupted: &Arc<AtomicBool>) -> Result<PathBuf, Fai
                     dir.display()
                 ),
             },
-            None => Failure { code: EXIT_FAILED, message: format!("cannot write results to {}: {e}", dir.display()) },
+            None => failed(format!("cannot write results to {}: {e}", dir.display())),
         })?;
     if args.quiet {
         println!("{}", dir.display());
@@ -738,7 +725,7 @@ pub fn main_with(cli: Cli) -> i32 {
         }
         Command::Man => clap_mangen::Man::new(<Cli as clap::CommandFactory>::command())
             .render(&mut std::io::stdout())
-            .map_err(|e| Failure { code: EXIT_FAILED, message: format!("man: cannot write the page: {e}") }),
+            .map_err(|e| failed(format!("man: cannot write the page: {e}"))),
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
         Command::Explore(args) => explore::run(args, &interrupted),

@@ -14,7 +14,8 @@
 
 mod server;
 
-use crate::{Failure, EXIT_FAILED};
+use crate::failed;
+use crate::Failure;
 use auvsim_core::ids::{FedId, Role};
 use auvsim_ipc::tap::{tap_kind, TapEvent, TapReader};
 use serde_json::{json, Value};
@@ -133,7 +134,6 @@ impl LiveView {
     /// Creates the tap of the run with `prefix` and serves `page` on
     /// 127.0.0.1:`port` (0: any free port). Call before the co-sim starts.
     pub fn start(prefix: &str, n_auvs: usize, port: u16, page: String) -> Result<LiveView, Failure> {
-        let failed = |m: String| Failure { code: EXIT_FAILED, message: m };
         // The tap's node is the run's first: its shared memory is this user's first.
         auvsim_ipc::ownership::claim(prefix)
             .map_err(|e| failed(crate::supervisor::shm_full(prefix).unwrap_or_else(|| format!("--live: {e:#}"))))?;
@@ -178,7 +178,7 @@ impl LiveView {
         match ready.recv() {
             Ok(Ok(())) => {}
             Ok(Err(e)) => return Err(failed(format!("--live: cannot open the run's tap: {e}"))),
-            Err(_) => return Err(failed("--live: the tap reader ended at start".into())),
+            Err(_) => return Err(failed("--live: the tap reader ended at start")),
         }
 
         let handler: Arc<server::Handler> = Arc::new(move |target: &str| respond(target, &page, &log));

@@ -5,6 +5,7 @@
 //! `files::AtomicWriter`); an out folder has one writer at a time
 //! (`files::lock_folder`).
 
+use crate::failed;
 use crate::files::{lock_folder, lock_out_dir, stop_point, write_atomic, AtomicWriter, FolderLock, LockError};
 use auvsim_core::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
 use auvsim_core::run_output::RunOutput;
@@ -188,9 +189,7 @@ pub fn lock_prefix(exec: &super::ExecArgs) -> Result<Option<FolderLock>, super::
     let path = std::env::temp_dir().join(format!("auvsim-prefix-{}.lock", prefix.replace('/', "_")));
     let lock = lock_folder(&path).map_err(|e| match e {
         LockError::Busy(_) => in_use(),
-        LockError::Io(e) => {
-            super::Failure { code: super::EXIT_FAILED, message: format!("cannot lock {}: {e}", path.display()) }
-        }
+        LockError::Io(e) => failed(format!("cannot lock {}: {e}", path.display())),
     })?;
     if !auvsim_ipc::cleanup::files_with_prefix(prefix).is_empty() {
         return Err(in_use());
@@ -330,8 +329,7 @@ pub const RECOVERED: &str = "recovered from part files: the launcher ended befor
 /// `scenario.toml` and the processes' `parts/`, marked incomplete.
 pub fn recover(dir: &Path) -> Result<Summary, super::Failure> {
     let refuse = |why: String| super::bad_input(format!("recover {}: {why}", dir.display()));
-    let failed =
-        |why: String| super::Failure { code: super::EXIT_FAILED, message: format!("recover {}: {why}", dir.display()) };
+    let failed = |why: String| failed(format!("recover {}: {why}", dir.display()));
     if !dir.is_dir() {
         return Err(refuse("no such folder".into()));
     }

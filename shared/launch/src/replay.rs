@@ -9,7 +9,8 @@
 //! Nothing else runs, so a debugger sees only this federate:
 //! `gdb --args target/release/auvsim replay DIR --role wifi`.
 
-use crate::{bad_input, Failure, EXIT_FAILED};
+use crate::failed;
+use crate::{bad_input, Failure};
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{FedSet, GrantKind};
 use auvsim_core::host::{Applied, Mailbox, RoleHost};
@@ -27,10 +28,6 @@ pub struct ReplayArgs {
     /// The federate to run again (`ocean`, `planner`, `wifi`, `satellite`, `auv:N`).
     #[arg(long)]
     pub role: Role,
-}
-
-fn diverged(message: String) -> Failure {
-    Failure { code: EXIT_FAILED, message }
 }
 
 /// What one replayed round sent, in the form the record keeps.
@@ -92,7 +89,7 @@ pub fn replay(args: &ReplayArgs) -> Result<String, Failure> {
                     handed.extend(auvsim_core::host::handoffs(&r).map(|(to, e)| (to, codec::encode_entry(&e))));
                 }
                 Applied::Finished(_) => {}
-                Applied::Failed(why) => return Err(diverged(format!("round {}: {why}", rec.round))),
+                Applied::Failed(why) => return Err(failed(format!("round {}: {why}", rec.round))),
             }
         }
         // Grouped as the federate host sends: receivers in id order, each
@@ -121,7 +118,7 @@ fn compare(rec: &RoundRecord, out: &Replayed, n_auvs: u16) -> Result<(), Failure
     };
     let receivers = |s: &[(u16, Vec<WireEnvelope>)]| s.iter().map(|(to, _)| FedId(*to).to_string()).collect::<Vec<_>>();
     if receivers(&rec.sent) != receivers(&out.sent) {
-        return Err(diverged(format!(
+        return Err(failed(format!(
             "{round}: sent to {:?}, recorded {:?}",
             receivers(&out.sent),
             receivers(&rec.sent)
@@ -133,7 +130,7 @@ fn compare(rec: &RoundRecord, out: &Replayed, n_auvs: u16) -> Result<(), Failure
             let (a, b) = (recorded.get(k), replayed.get(k));
             if a != b {
                 let side = |w: Option<&WireEnvelope>| w.map_or("(none)".to_string(), |w| show(*to, w));
-                return Err(diverged(format!(
+                return Err(failed(format!(
                     "{round}: message {} to {} differs\n  recorded: {}\n  replayed: {}",
                     k + 1,
                     FedId(*to),
@@ -150,7 +147,7 @@ fn compare(rec: &RoundRecord, out: &Replayed, n_auvs: u16) -> Result<(), Failure
             .zip(&out.reports)
             .position(|(a, b)| a != b)
             .unwrap_or(rec.reports.len().min(out.reports.len()));
-        return Err(diverged(format!(
+        return Err(failed(format!(
             "{round}: report {} differs\n  recorded: {:?}\n  replayed: {:?}",
             k + 1,
             rec.reports.get(k),
@@ -158,7 +155,7 @@ fn compare(rec: &RoundRecord, out: &Replayed, n_auvs: u16) -> Result<(), Failure
         )));
     }
     if rec.handed_over != out.handed_over {
-        return Err(diverged(format!(
+        return Err(failed(format!(
             "{round}: the hand-overs differ\n  recorded: {:?}\n  replayed: {:?}",
             rec.handed_over, out.handed_over
         )));

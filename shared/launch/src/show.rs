@@ -2,8 +2,9 @@
 //! finished run or experiment, drawn from its `tracks.csv` (the map itself
 //! is `mission::draw_map`).
 
+use crate::failed;
 use crate::mission::draw_map;
-use crate::{bad_input, Failure, EXIT_FAILED};
+use crate::{bad_input, Failure};
 use auvsim_core::campaign::Campaign;
 use auvsim_core::tracks;
 use std::path::{Path, PathBuf};
@@ -68,7 +69,7 @@ pub fn show(args: &ShowArgs) -> Result<(PathBuf, PathBuf), Failure> {
                     .into(),
             ))
         }
-        Err(e) => return Err(Failure { code: EXIT_FAILED, message: format!("show: cannot read {}: {e}", path.display()) }),
+        Err(e) => return Err(failed(format!("show: cannot read {}: {e}", path.display()))),
     };
     let points = tracks::read_csv_episode(&text, cell, episode).map_err(|e| refuse(format!("tracks.csv {e}")))?;
     if points.is_empty() {
@@ -84,6 +85,5 @@ pub fn show(args: &ShowArgs) -> Result<(PathBuf, PathBuf), Failure> {
     if let Err(e) = std::fs::create_dir_all(&out) {
         return Err(bad_input(format!("--out {}: cannot create the folder: {e}", out.display())));
     }
-    draw_map(&out, &campaign, cell, episode, &points)
-        .map_err(|e| Failure { code: EXIT_FAILED, message: format!("show: cannot draw the map: {e:#}") })
+    draw_map(&out, &campaign, cell, episode, &points).map_err(|e| failed(format!("show: cannot draw the map: {e:#}")))
 }

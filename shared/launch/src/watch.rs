@@ -9,7 +9,8 @@
 //! lives, or the folder's prefix file is removed), after `--for SECONDS`, or
 //! on SIGINT/SIGTERM/SIGHUP (exit 128 + the signal).
 
-use super::{bad_input, signals::Stop, Failure, EXIT_FAILED};
+use super::{bad_input, signals::Stop, Failure};
+use crate::failed;
 use auvsim_core::ids::FedId;
 use auvsim_ipc::tap::{tap_kind, TapEvent, TapOpenError, TapReader};
 use std::io::Write;
@@ -109,7 +110,7 @@ fn resolve(args: &WatchArgs, interrupted: &AtomicBool) -> Result<Target, Failure
             return Err(refuse("the run has ended (summary.json is written); nothing to watch"));
         }
         if let Some(stop) = Stop::received(interrupted) {
-            return Err(Failure { code: stop.exit_code(), message: stop.describe().into() });
+            return Err(Failure::stopped(stop));
         }
         let starting = holder_alive(&dir.join(crate::files::LOCK_FILE));
         if !starting {
@@ -207,7 +208,6 @@ pub fn watch(args: &WatchArgs, interrupted: &AtomicBool) -> Result<(), Failure> 
     let started = Instant::now();
     let limit = args.for_s.and_then(|s| Duration::try_from_secs_f64(s).ok());
     let time_up = || limit.is_some_and(|l| started.elapsed() >= l);
-    let failed = |m: String| Failure { code: EXIT_FAILED, message: m };
     let gone = || bad_input(format!("watch: no co-sim is running with {}", target.name()));
 
     // Attach: the run may still be starting (the tap is opened by its federates).
@@ -221,7 +221,7 @@ pub fn watch(args: &WatchArgs, interrupted: &AtomicBool) -> Result<(), Failure> 
             Err(TapOpenError::Other(e)) => return Err(failed(format!("watch {}: {e:#}", target.name()))),
         }
         if let Some(stop) = Stop::received(interrupted) {
-            return Err(Failure { code: stop.exit_code(), message: stop.describe().into() });
+            return Err(Failure::stopped(stop));
         }
         if time_up() {
             return Ok(());
@@ -299,7 +299,7 @@ pub fn watch(args: &WatchArgs, interrupted: &AtomicBool) -> Result<(), Failure> 
     };
     eprintln!("watch: {events} events, {ends} episode ends; {what}");
     match end {
-        End::Stopped(stop) => Err(Failure { code: stop.exit_code(), message: stop.describe().into() }),
+        End::Stopped(stop) => Err(Failure::stopped(stop)),
         _ => Ok(()),
     }
 }

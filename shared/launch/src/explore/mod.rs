@@ -7,7 +7,8 @@ pub mod check;
 pub mod schedule;
 pub mod shrink;
 
-use super::{bad_input, Failure, EXIT_FAILED};
+use super::{bad_input, Failure};
+use crate::failed;
 use crate::files::write_atomic;
 use crate::output::prepare_out_dir;
 use auvsim_core::scenario::Scenario;
@@ -152,14 +153,11 @@ fn baseline(base: &Scenario, episodes: u32) -> Result<(Baseline, f64), Failure> 
     let s = Arc::new(schedule::to_scenario(base, &empty).map_err(bad_input)?);
     let ran = check::run_inproc(&s, 1);
     if ran.panic.is_some() || ran.error.is_some() {
-        return Err(Failure {
-            code: EXIT_FAILED,
-            message: format!(
-                "the scenario fails without faults: {:?} {:?}",
-                ran.panic,
-                ran.error.map(|e| e.to_string())
-            ),
-        });
+        return Err(failed(format!(
+            "the scenario fails without faults: {:?} {:?}",
+            ran.panic,
+            ran.error.map(|e| e.to_string())
+        )));
     }
     let per: Baseline = ran.records.iter().map(|r| r.auvs.iter().map(|a| a.completion_us).collect()).collect();
     let horizon = ran.records.iter().map(|r| r.team_completion_s()).fold(0.0, f64::max);
@@ -198,8 +196,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
     let mut base = load(args.scenario.as_deref(), args.allow_federates)?;
     base.trace = true;
     let (dir, _lock) = prepare_out_dir(args.out.as_deref(), &format!("explore-{}", base.name)).map_err(bad_input)?;
-    let failed =
-        |e: std::io::Error| Failure { code: EXIT_FAILED, message: format!("cannot write {}: {e}", dir.display()) };
+    let unwritten = |e: std::io::Error| failed(format!("cannot write {}: {e}", dir.display()));
     let (base_line, horizon_s) = baseline(&base, args.max_episodes)?;
     let space = schedule::Space {
         n_auvs: base.n_auvs(),
@@ -211,8 +208,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
         restartable: schedule::RESTARTABLE.to_vec(),
     };
     let limit = args.schedules.unwrap_or(if args.wall_s.is_some() { u64::MAX } else { 100 });
-    let exe =
-        std::env::current_exe().map_err(|e| Failure { code: EXIT_FAILED, message: format!("own binary: {e}") })?;
+    let exe = std::env::current_exe().map_err(|e| failed(format!("own binary: {e}")))?;
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else if limit == u64::MAX {
@@ -259,7 +255,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
                     let work = dir.join("work").join(format!("schedule-{k}"));
                     let _ = std::fs::create_dir_all(&work);
                     let file = work.join("schedule.toml");
-                    write_atomic(&file, schedule::to_toml(&base, &s).as_bytes()).map_err(failed)?;
+                    write_atomic(&file, schedule::to_toml(&base, &s).as_bytes()).map_err(unwritten)?;
                     v.extend(check::check_cosim(&exe, &file, &work, ran, args.round_timeout_ms));
                     cosim_runs += 1;
                     let _ = std::fs::remove_dir_all(&work);
@@ -302,7 +298,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
         let cosim = uses_cosim.then_some((exe.as_path(), work.as_path()));
         let (minimal_violations, _) = check_all(&base, &min, &base_line, cosim, args.round_timeout_ms);
         let _ = std::fs::remove_dir_all(dir.join("work"));
-        std::fs::create_dir_all(&repro_dir).map_err(failed)?;
+        std::fs::create_dir_all(&repro_dir).map_err(unwritten)?;
         let path = repro_dir.join(format!("{invariant}-schedule-{}.toml", s.index));
         let header = format!(
             "# auvsim explore: a minimal reproducer of `{invariant}` (schedule {} of seed {}, shrunk in {runs} runs).\n\
@@ -313,7 +309,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
             path.display(),
             path.display()
         );
-        write_atomic(&path, format!("{header}{}", schedule::to_toml(&base, &min)).as_bytes()).map_err(failed)?;
+        write_atomic(&path, format!("{header}{}", schedule::to_toml(&base, &min)).as_bytes()).map_err(unwritten)?;
         findings.push(Finding {
             invariant,
             schedule: s.index,
@@ -341,9 +337,9 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
         findings,
     };
     write_atomic(&dir.join("explore.json"), &serde_json::to_vec_pretty(&report).expect("plain data"))
-        .map_err(failed)?;
+        .map_err(unwritten)?;
     let md = markdown(&report);
-    write_atomic(&dir.join("explore.md"), md.as_bytes()).map_err(failed)?;
+    write_atomic(&dir.join("explore.md"), md.as_bytes()).map_err(unwritten)?;
     if !args.quiet {
         println!(
             "explore {}: {} schedules (seed {}), {} through the co-sim, {:.1} s; {} failing, {} finding(s); report {}",
@@ -360,16 +356,13 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
         println!("{}", dir.display());
     }
     if report.failures > 0 {
-        return Err(Failure {
-            code: EXIT_FAILED,
-            message: format!(
-                "{} of {} schedules broke an invariant ({}); reproducers in {}",
-                report.failures,
-                report.schedules_run,
-                report.findings.iter().map(|f| f.invariant).collect::<Vec<_>>().join(", "),
-                repro_dir.display()
-            ),
-        });
+        return Err(failed(format!(
+            "{} of {} schedules broke an invariant ({}); reproducers in {}",
+            report.failures,
+            report.schedules_run,
+            report.findings.iter().map(|f| f.invariant).collect::<Vec<_>>().join(", "),
+            repro_dir.display()
+        )));
     }
     Ok(())
 }
@@ -430,9 +423,8 @@ fn replay(file: &Path, args: &ExploreArgs) -> Result<(), Failure> {
         faults: s.fault_files.clone(),
     };
     let (base_line, _) = baseline(&s, s.episodes())?;
-    let exe =
-        std::env::current_exe().map_err(|e| Failure { code: EXIT_FAILED, message: format!("own binary: {e}") })?;
-    let work = tempfile::tempdir().map_err(|e| Failure { code: EXIT_FAILED, message: e.to_string() })?;
+    let exe = std::env::current_exe().map_err(|e| failed(format!("own binary: {e}")))?;
+    let work = tempfile::tempdir().map_err(|e| failed(e.to_string()))?;
     let cosim = (!args.no_cosim).then_some((exe.as_path(), work.path()));
     let (v, _) = check_all(&s, &schedule, &base_line, cosim, args.round_timeout_ms);
     if let Some(stop) = crate::signals::received() {
@@ -449,5 +441,5 @@ fn replay(file: &Path, args: &ExploreArgs) -> Result<(), Failure> {
             println!("  first diverging trace line {n}:\n    ours:   {a}\n    theirs: {b}");
         }
     }
-    Err(Failure { code: EXIT_FAILED, message: format!("{}: {} invariant(s) broken", file.display(), v.len()) })
+    Err(failed(format!("{}: {} invariant(s) broken", file.display(), v.len())))
 }

@@ -1,0 +1,335 @@
+//! The fault plan: what a `[[faults]]` entry means once resolved (vehicle
+//! losses, process restarts, wall-clock faults, channel faults) and the
+//! checks that refuse a fault that could never fire or means nothing.
+
+use super::*;
+
+/// The process a wall-clock fault hits: a federate, or the clock (no federate).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum FaultTarget {
+    Clock,
+    Federate(crate::ids::Role),
+}
+
+impl std::fmt::Display for FaultTarget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FaultTarget::Clock => write!(f, "clock"),
+            FaultTarget::Federate(r) => r.fmt(f),
+        }
+    }
+}
+
+/// A fault that costs wall time only (it cannot change a result).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct WallFault {
+    pub target: FaultTarget,
+    pub episode: u32,
+    pub at_us: Micros,
+    pub kind: WallFaultKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum WallFaultKind {
+    /// SIGSTOP for this many wall seconds, then SIGCONT.
+    Pause { seconds: f64 },
+    /// This many wall milliseconds added to each step from then on.
+    Slow { millis: f64 },
+}
+
+/// A window of simulated time `[from, until)`, in one episode or in all.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Window {
+    pub episode: Option<u32>,
+    pub from_us: Micros,
+    pub until_us: Micros,
+}
+
+impl Window {
+    pub fn contains(&self, episode: u32, t: Micros) -> bool {
+        self.episode.is_none_or(|e| e == episode) && self.from_us <= t && t < self.until_us
+    }
+}
+
+/// How a satellite call inside an outage behaves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum OutageMode {
+    /// The session runs its S and then fails; the AUV tries again.
+    Fail,
+    /// The session starts when the outage ends.
+    Wait,
+}
+
+/// Faults of the channels: deterministic functions of simulated time and seed.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ChannelFaults {
+    pub sat_outages: Vec<(Window, OutageMode)>,
+    pub wifi_blackouts: Vec<Window>,
+    pub sat_drop: f64,
+    pub wifi_drop: f64,
+}
+
+impl ChannelFaults {
+    /// The outage covering time `t`, if any.
+    pub fn sat_outage(&self, episode: u32, t: Micros) -> Option<(Window, OutageMode)> {
+        self.sat_outages.iter().copied().find(|(w, _)| w.contains(episode, t))
+    }
+
+    pub fn wifi_blackout(&self, episode: u32, t: Micros) -> Option<Window> {
+        self.wifi_blackouts.iter().copied().find(|w| w.contains(episode, t))
+    }
+}
+
+/// A vehicle killed by the fault plan: lost in `episode` from `at_us`, and from
+/// the start of every later episode (its process is gone).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct VehicleLoss {
+    pub auv: u16,
+    pub episode: u32,
+    pub at_us: Micros,
+}
+
+/// An AUV whose mission computer the fault plan restarts: its process is
+/// SIGKILLed at `at_us` of `episode` and a fresh one rejoins (FAULTS.md).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct VehicleRestart {
+    pub auv: u16,
+    pub episode: u32,
+    pub at_us: Micros,
+}
+
+/// A process other than an AUV (the ocean, the planner, a gate) that the
+/// fault plan restarts: it crashes at `at_us` of `episode`, and a fresh
+/// process recovers its durable log and rejoins (docs/FAULTS.md).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ProcessRestart {
+    pub role: crate::ids::Role,
+    pub episode: u32,
+    pub at_us: Micros,
+}
+
+/// What a lost vehicle does to the run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum OnVehicleLoss {
+    /// The run ends with an error naming the vehicle.
+    Abort,
+    /// The vehicle is declared lost; the survivors finish the plan.
+    Continue,
+}
+
+/// The longest a `pause` fault may stop a process, wall seconds (a day).
+pub const MAX_PAUSE_S: f64 = 86_400.0;
+
+/// The most wall time a `slow` fault may add to each step, ms (a minute).
+pub const MAX_DELAY_MS: f64 = 60_000.0;
+
+/// The optional fields each fault kind uses (the table of docs/FAULTS.md);
+/// any other field given is refused. `target` and `kind` are always required.
+pub const FAULT_FIELDS: [(&str, &[&str]); 7] = [
+    ("kill", &["at", "episode"]),
+    ("restart", &["at", "episode"]),
+    ("pause", &["at", "episode", "duration_s"]),
+    ("slow", &["at", "episode", "delay_ms"]),
+    ("outage", &["at", "until", "episode", "mode"]),
+    ("blackout", &["at", "until", "episode"]),
+    ("drop", &["probability"]),
+];
+
+impl FaultFile {
+    /// The optional fields given, by their names in the file.
+    pub(super) fn given(&self) -> impl Iterator<Item = &'static str> {
+        [
+            ("at", self.at.is_some()),
+            ("until", self.until.is_some()),
+            ("episode", self.episode.is_some()),
+            ("duration_s", self.duration_s.is_some()),
+            ("delay_ms", self.delay_ms.is_some()),
+            ("mode", self.mode.is_some()),
+            ("probability", self.probability.is_some()),
+        ]
+        .into_iter()
+        .filter(|(_, given)| *given)
+        .map(|(name, _)| name)
+    }
+}
+
+/// The resolved fault plan.
+pub(super) struct FaultPlan {
+    pub(super) losses: Vec<VehicleLoss>,
+    pub(super) restarts: Vec<VehicleRestart>,
+    pub(super) process_restarts: Vec<ProcessRestart>,
+    pub(super) wall: Vec<WallFault>,
+    pub(super) channels: ChannelFaults,
+}
+
+pub(super) fn resolve_faults(
+    faults: Vec<FaultFile>,
+    n: usize,
+    satellite_cost: f64,
+    max_sim_us: Micros,
+) -> Result<FaultPlan, ScenarioError> {
+    use crate::ids::Role;
+    let mut plan = FaultPlan {
+        losses: Vec::new(),
+        restarts: Vec::new(),
+        process_restarts: Vec::new(),
+        wall: Vec::new(),
+        channels: ChannelFaults::default(),
+    };
+    // The channels that have a drop fault, and which fault it is.
+    let (mut drops, mut drop_keys) = (Vec::new(), Vec::new());
+    for (k, f) in faults.into_iter().enumerate() {
+        let key = format!("faults[{k}]");
+        let target = if f.target == "clock" {
+            FaultTarget::Clock
+        } else {
+            FaultTarget::Federate(f.target.parse().map_err(|e| bad(format!("{key}.target: {e} (or clock)")))?)
+        };
+        if let FaultTarget::Federate(Role::Auv(a)) = target {
+            if a as usize > n {
+                return Err(bad(format!("{key}.target: no AUV {a} in a team of {n}")));
+            }
+        }
+        let Some((_, fields)) = FAULT_FIELDS.iter().find(|(kind, _)| *kind == f.kind) else {
+            return Err(bad(format!(
+                "{key}.kind: unknown fault `{}` (expected kill, restart, pause, slow, outage, blackout or drop)",
+                f.kind
+            )));
+        };
+        if let Some(field) = f.given().find(|g| !fields.contains(g)) {
+            return Err(bad(format!("{key}.{field}: not used by kind `{}` (it uses {})", f.kind, fields.join(", "))));
+        }
+        let episode = f.episode.unwrap_or(0);
+        let at = || fault_at(&format!("{key}.at"), f.at.as_ref(), max_sim_us);
+        match f.kind.as_str() {
+            "kill" => {
+                let FaultTarget::Federate(Role::Auv(auv)) = target else {
+                    return Err(bad(format!(
+                        "{key}.target: only an AUV can be killed and survived; killing `{}` would just end the run",
+                        f.target
+                    )));
+                };
+                plan.losses.push(VehicleLoss { auv, episode, at_us: at()? });
+            }
+            "restart" if !matches!(target, FaultTarget::Federate(Role::Auv(_))) => {
+                let FaultTarget::Federate(role) = target else {
+                    return Err(bad(format!(
+                        "{key}.target: the clock cannot be restarted; it is the one process whose death ends the run"
+                    )));
+                };
+                if plan.process_restarts.iter().any(|r| r.role == role && r.episode == episode) {
+                    return Err(bad(format!("{key}: {role} is already restarted in episode {episode}")));
+                }
+                let at_us = at()?;
+                if at_us == 0 {
+                    return Err(bad(format!("{key}.at: a restart must come after 0 s (the process has just started)")));
+                }
+                plan.process_restarts.push(ProcessRestart { role, episode, at_us });
+            }
+            "restart" => {
+                let FaultTarget::Federate(Role::Auv(auv)) = target else { unreachable!("matched above") };
+                if plan.restarts.iter().any(|r| r.auv == auv && r.episode == episode) {
+                    return Err(bad(format!("{key}: auv:{auv} is already restarted in episode {episode}")));
+                }
+                let at_us = at()?;
+                if at_us == 0 {
+                    return Err(bad(format!("{key}.at: a restart must come after 0 s (the process has just started)")));
+                }
+                plan.restarts.push(VehicleRestart { auv, episode, at_us });
+            }
+            "pause" | "slow" => {
+                let at_us = at()?;
+                // Wall time, bounded so that a `Duration` can always hold it.
+                let required = |field: &str, v: Option<f64>, max: f64, unit: &str| -> Result<f64, ScenarioError> {
+                    let v = v.ok_or_else(|| bad(format!("{key}.{field}: required for `{}`", f.kind)))?;
+                    let v = positive(&format!("{key}.{field}"), Some(v), 0.0)?;
+                    if v > max {
+                        let v = show(v);
+                        return Err(bad(format!("{key}.{field}: {v} {unit} is more than the {max} {unit} allowed")));
+                    }
+                    Ok(v)
+                };
+                let kind = if f.kind == "pause" {
+                    WallFaultKind::Pause { seconds: required("duration_s", f.duration_s, MAX_PAUSE_S, "s")? }
+                } else {
+                    WallFaultKind::Slow { millis: required("delay_ms", f.delay_ms, MAX_DELAY_MS, "ms")? }
+                };
+                plan.wall.push(WallFault { target, episode, at_us, kind });
+            }
+            "outage" | "blackout" => {
+                let from_us = at()?;
+                let until_us = sim_time(&format!("{key}.until"), f.until.as_ref())?;
+                if until_us <= from_us {
+                    return Err(bad(format!("{key}.until: must be after `at`")));
+                }
+                let window = Window { episode: f.episode, from_us, until_us };
+                match (f.kind.as_str(), target) {
+                    ("outage", FaultTarget::Federate(Role::Satellite)) => {
+                        let mode = match f.mode.as_deref().unwrap_or("wait") {
+                            "wait" => OutageMode::Wait,
+                            "fail" if satellite_cost > 0.0 => OutageMode::Fail,
+                            "fail" => return Err(bad(format!("{key}.mode: `fail` needs a satellite cost S > 0"))),
+                            other => return Err(bad(format!("{key}.mode: `{other}` (expected fail or wait)"))),
+                        };
+                        plan.channels.sat_outages.push((window, mode));
+                    }
+                    ("blackout", FaultTarget::Federate(Role::Wifi)) => plan.channels.wifi_blackouts.push(window),
+                    _ => {
+                        return Err(bad(format!(
+                            "{key}: `{}` is for the {} channel (target = \"{}\")",
+                            f.kind,
+                            if f.kind == "outage" { "satellite" } else { "wifi" },
+                            if f.kind == "outage" { "satellite" } else { "wifi" }
+                        )))
+                    }
+                }
+            }
+            "drop" => {
+                let p = f.probability.ok_or_else(|| bad(format!("{key}.probability: required for `drop`")))?;
+                let p = non_negative(&format!("{key}.probability"), Some(p), 0.0)?;
+                if p >= 1.0 {
+                    return Err(bad(format!("{key}.probability: must be below 1, or nothing ever gets through")));
+                }
+                if let Some(j) = drops.iter().position(|t| *t == target) {
+                    return Err(bad(format!(
+                        "{key}: the {} channel already has a drop fault (faults[{}])",
+                        f.target, drop_keys[j]
+                    )));
+                }
+                drops.push(target);
+                drop_keys.push(k);
+                match target {
+                    FaultTarget::Federate(Role::Wifi) => plan.channels.wifi_drop = p,
+                    FaultTarget::Federate(Role::Satellite) if satellite_cost > 0.0 => plan.channels.sat_drop = p,
+                    FaultTarget::Federate(Role::Satellite) => {
+                        return Err(bad(format!("{key}: dropping sessions needs a satellite cost S > 0")))
+                    }
+                    _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),
+                }
+            }
+            _ => unreachable!("every kind of FAULT_FIELDS is handled"),
+        }
+    }
+    Ok(plan)
+}
+
+/// `[federates]`: every key a role of this team, every command non-empty.
+pub fn resolve_federates(
+    map: BTreeMap<String, String>,
+    n_auvs: usize,
+) -> Result<BTreeMap<String, String>, ScenarioError> {
+    let mut out = BTreeMap::new();
+    for (key, command) in map {
+        let role: crate::ids::Role = key.parse().map_err(|e| bad(format!("federates.{key}: {e}")))?;
+        if let crate::ids::Role::Auv(i) = role {
+            if i as usize > n_auvs {
+                return Err(bad(format!("federates.{key}: the team has only {n_auvs} AUVs")));
+            }
+        }
+        if command.trim().is_empty() {
+            return Err(bad(format!("federates.{key}: the command is empty")));
+        }
+        out.insert(role.to_string(), command);
+    }
+    Ok(out)
+}

@@ -16,8 +16,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
 
-use crate::{mix_white, Axis, Mapper, Painter, Rect, TextSpec, VAlign};
-use crate::{AXIS_LABEL_EM, GRID, LEGEND_EDGE, LEGEND_EM, MUTED, PALETTE, TICK_EM, TITLE_EM};
+use crate::paint::{mix_white, Axis, Mapper, Painter, Rect, TextSpec, VAlign};
+use crate::paint::{AXIS_LABEL_EM, GRID, LEGEND_EDGE, LEGEND_EM, MUTED, PALETTE, TICK_EM, TITLE_EM};
 use auvsim_core::tracks::{Mode, PlannedMission, TrackActivity, TrackEvent, TrackPoint};
 
 /// What to draw: the plan and one episode's track points (merged order).
@@ -75,12 +75,20 @@ fn vehicle_color(k: usize) -> RGBColor {
 /// How vehicle `k` is drawn: its colour, the marker of its END and its dash
 /// on the surface, so two vehicles on nearly one path stay apart without
 /// colour (issue 23). Colour and marker pairs repeat only after 20 vehicles.
-pub fn vehicle_style(k: usize) -> crate::Style {
+pub fn vehicle_style(k: usize) -> crate::paint::Style {
     const ORDER: [usize; 5] = [0, 1, 4, 6, 7];
-    const MARKERS: [crate::Marker; 4] =
-        [crate::Marker::Square, crate::Marker::Diamond, crate::Marker::Triangle, crate::Marker::TriangleDown];
+    const MARKERS: [crate::paint::Marker; 4] = [
+        crate::paint::Marker::Square,
+        crate::paint::Marker::Diamond,
+        crate::paint::Marker::Triangle,
+        crate::paint::Marker::TriangleDown,
+    ];
     const DASHES: [&[f64]; 2] = [&[], &[12.0, 6.0]];
-    crate::Style { color: PALETTE[ORDER[k % ORDER.len()]], marker: MARKERS[k % MARKERS.len()], dash: DASHES[k % 2] }
+    crate::paint::Style {
+        color: PALETTE[ORDER[k % ORDER.len()]],
+        marker: MARKERS[k % MARKERS.len()],
+        dash: DASHES[k % 2],
+    }
 }
 
 /// A strip's colour for an activity (`None`: nothing drawn).
@@ -128,7 +136,7 @@ impl Layer {
 
 /// The pixels of a segment from `a` to `b` drawn in `style`, as a [`Layer`] key.
 fn key(a: (f64, f64), b: (f64, f64), style: i32) -> [i32; 5] {
-    let (a, b) = (crate::round(a), crate::round(b));
+    let (a, b) = (crate::paint::round(a), crate::paint::round(b));
     [a.0, a.1, b.0, b.1, style]
 }
 
@@ -141,8 +149,8 @@ pub fn render(map: &MissionMap, png: &Path, svg: &Path) -> Result<()> {
     let vector = SVGBackend::new(svg, (WIDTH, layout.height)).into_drawing_area();
     paint(&vector, false, map, &layout).with_context(|| format!("rendering SVG {}", svg.display()))?;
     drop(vector);
-    crate::ensure_written(png)?;
-    crate::ensure_written(svg)
+    crate::paint::ensure_written(png)?;
+    crate::paint::ensure_written(svg)
 }
 
 /// A close-up: the window around a place where a rationale failed.
@@ -207,7 +215,7 @@ fn paint<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let p = Painter { area, raster, fonts: crate::fonts()? };
+    let p = Painter { area, raster, fonts: crate::paint::fonts()? };
     area.fill(&WHITE)?;
     let mut title = TextSpec::new(TITLE_EM, HPos::Center, VAlign::Center);
     title.bold = true;
@@ -224,7 +232,7 @@ where
         let b = m.map(inset.centre.0 + hx, inset.centre.1 - hy);
         let c = Clipped { p: &p, rect };
         c.line(&[a, (b.0, a.1), b, (a.0, b.1), a], BLACK, 1.0)?;
-        let at = crate::round((a.0 - 3.0, a.1));
+        let at = crate::paint::round((a.0 - 3.0, a.1));
         if inside((f64::from(at.0) - 8.0, f64::from(at.1)), rect, 6.0) {
             let mut spec = TextSpec::new(TICK_EM, HPos::Right, VAlign::Center);
             spec.bold = true;
@@ -443,14 +451,14 @@ where
 
     /// A line through `pts` with a dash pattern (solid when empty).
     fn styled(&self, pts: &[(f64, f64)], dash: &[f64], color: RGBColor, width: f64) -> Result<()> {
-        for run in crate::dash_runs(pts, dash) {
+        for run in crate::paint::dash_runs(pts, dash) {
             self.line(&run, color, width)?;
         }
         Ok(())
     }
 
     /// A vehicle's marker centred at `c` (only if it fits).
-    fn marker(&self, marker: crate::Marker, c: (f64, f64), color: RGBColor) -> Result<()> {
+    fn marker(&self, marker: crate::paint::Marker, c: (f64, f64), color: RGBColor) -> Result<()> {
         if !inside(c, self.rect, 6.0) {
             return Ok(());
         }
@@ -503,7 +511,7 @@ where
         if !inside(c, self.rect, r) {
             return Ok(());
         }
-        let pts: Vec<(i32, i32)> = ring(c, r).into_iter().map(crate::round).collect();
+        let pts: Vec<(i32, i32)> = ring(c, r).into_iter().map(crate::paint::round).collect();
         self.p.draw(&Polygon::new(pts, color.filled()))?;
         self.p.polyline(&ring(c, r), color, 1.0)
     }
@@ -514,7 +522,7 @@ where
             return Ok(());
         }
         let pts = [(c.0, c.1 - r), (c.0 - 0.87 * r, c.1 + 0.5 * r), (c.0 + 0.87 * r, c.1 + 0.5 * r), (c.0, c.1 - r)];
-        self.p.draw(&Polygon::new(pts.iter().map(|&q| crate::round(q)).collect::<Vec<_>>(), color.filled()))?;
+        self.p.draw(&Polygon::new(pts.iter().map(|&q| crate::paint::round(q)).collect::<Vec<_>>(), color.filled()))?;
         self.p.polyline(&pts, color, 1.0)
     }
 
@@ -522,7 +530,7 @@ where
         if !inside(c, self.rect, half) {
             return Ok(());
         }
-        let (a, b) = (crate::round((c.0 - half, c.1 - half)), crate::round((c.0 + half, c.1 + half)));
+        let (a, b) = (crate::paint::round((c.0 - half, c.1 - half)), crate::paint::round((c.0 + half, c.1 + half)));
         self.p.draw(&Rectangle::new([a, b], color.filled()))
     }
 
@@ -564,7 +572,7 @@ where
         let centre = m.map(*x, *y);
         if radius >= 1.0 {
             if inside(centre, m.rect, radius) {
-                let pts: Vec<(i32, i32)> = ring(centre, radius).into_iter().map(crate::round).collect();
+                let pts: Vec<(i32, i32)> = ring(centre, radius).into_iter().map(crate::paint::round).collect();
                 p.draw(&Polygon::new(pts, RANGE.mix(0.12).filled()))?;
             }
             c.line(&ring(centre, radius), RANGE, 1.0)?;
@@ -659,7 +667,7 @@ where
         }
         if labels && placed.len() < MAX_LABELS {
             // Labels at one place stack downwards, as far as the map goes.
-            let mut spot = crate::round((at.0 + 9.0, at.1 - 10.0));
+            let mut spot = crate::paint::round((at.0 + 9.0, at.1 - 10.0));
             while spot.1 <= m.rect.y1 && placed.iter().any(|q| (q.0 - spot.0).abs() < 120 && (q.1 - spot.1).abs() < 16)
             {
                 spot.1 += 16;

@@ -11,8 +11,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
 
-use crate::{Axis, Mapper, Marker, Painter, Rect, Style, TextSpec, VAlign};
-use crate::{AXIS_LABEL_EM, GRID, LEGEND_EM, MUTED, PALETTE, TICK_EM, TITLE_EM};
+use crate::paint::{Axis, Mapper, Marker, Painter, Rect, Style, TextSpec, VAlign};
+use crate::paint::{AXIS_LABEL_EM, GRID, LEGEND_EM, MUTED, PALETTE, TICK_EM, TITLE_EM};
 use auvsim_core::timing::{LatencyStats, ProcessTiming, TimingReport};
 
 /// Canvas size: wider than the result figures, to fit two panels.
@@ -49,8 +49,8 @@ pub fn render(t: &TimingReport, png: &Path, svg: &Path) -> Result<()> {
     let vector = SVGBackend::new(svg, (WIDTH, HEIGHT)).into_drawing_area();
     paint(&vector, false, t).with_context(|| format!("rendering SVG {}", svg.display()))?;
     drop(vector);
-    crate::ensure_written(png)?;
-    crate::ensure_written(svg)
+    crate::paint::ensure_written(png)?;
+    crate::paint::ensure_written(svg)
 }
 
 /// Draws the whole figure on one backend and flushes it.
@@ -58,7 +58,7 @@ fn paint<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, raster: bool, t: &Ti
 where
     DB::ErrorType: 'static,
 {
-    let p = Painter { area, raster, fonts: crate::fonts()? };
+    let p = Painter { area, raster, fonts: crate::paint::fonts()? };
     area.fill(&WHITE)?;
     let mut title = TextSpec::new(TITLE_EM, HPos::Center, VAlign::Center);
     title.bold = true;
@@ -216,7 +216,7 @@ where
     DB::ErrorType: 'static,
 {
     panel_title(p, "where each process's wall time went", x0, x1)?;
-    let (busy_c, wait_c) = (PALETTE[0], crate::mix_white(PALETTE[0], 0.65));
+    let (busy_c, wait_c) = (PALETTE[0], crate::paint::mix_white(PALETTE[0], 0.65));
     let has_cpu = procs.iter().any(|q| q.cpu_s.is_some());
     legend(p, (x0 + x1) / 2, busy_c, wait_c, has_cpu)?;
 

@@ -96,15 +96,31 @@ impl Campaign {
         serde_json::to_vec(&cells).expect("plain data")
     }
 
-    pub fn load(path: &Path) -> anyhow::Result<Campaign> {
-        let cells: Vec<CellFile> = serde_json::from_slice(&crate::input::read(path, crate::input::CAMPAIGN)?)?;
+    pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
+        let bytes = crate::input::read(path, crate::input::CAMPAIGN).map_err(CampaignError::Read)?;
+        let cells: Vec<CellFile> = serde_json::from_slice(&bytes).map_err(CampaignError::Json)?;
         let mut out = Vec::with_capacity(cells.len());
         for (k, c) in cells.into_iter().enumerate() {
-            anyhow::ensure!(c.index as usize == k, "campaign cells out of order");
+            if c.index as usize != k {
+                return Err(CampaignError::OutOfOrder { at: k, index: c.index });
+            }
             let scenario = Scenario::from_toml(&c.scenario, Path::new("."))
-                .map_err(|e| anyhow::anyhow!("campaign cell {k}: {}", e.0))?;
+                .map_err(|e| CampaignError::Cell { cell: k, why: e.0 })?;
             out.push(Cell { index: c.index, label: c.label, scenario: Arc::new(scenario) });
         }
         Ok(Campaign { cells: out })
     }
+}
+
+/// Why a `campaign.json` cannot be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    #[error("{0}")]
+    Read(std::io::Error),
+    #[error("not a campaign: {0}")]
+    Json(serde_json::Error),
+    #[error("campaign cells out of order: cell {at} has index {index}")]
+    OutOfOrder { at: usize, index: u32 },
+    #[error("campaign cell {cell}: {why}")]
+    Cell { cell: usize, why: String },
 }

@@ -672,7 +672,7 @@ fn a_python_auv_with_its_own_policy_runs_and_learned_costs_with_it_are_refused()
     let o = run_on(file.to_str().unwrap(), &tmp.path().join("learned-spiral"), &flags);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    let said =
-        "auv:1: [replan] cost = \"learned\" learns the five built-in policies only; SpiralAuv adds SPIRAL-SEARCH";
-    assert!(err.contains(said), "{err}");
+    // Both AUV processes refuse it; whichever exits first is the one named.
+    let said = "[replan] cost = \"learned\" learns the five built-in policies only; SpiralAuv adds SPIRAL-SEARCH";
+    assert!(["auv:1: ", "auv:2: "].iter().any(|who| err.contains(&format!("{who}{said}"))), "{err}");
 }

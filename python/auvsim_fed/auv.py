@@ -706,11 +706,27 @@ class Auv(Federate):
         self.crash_at = None
         out.restart = True
 
+    def durable_log(self):
+        """With `learned` costs, the episode's policy outcomes so far survive
+        a crash (the Rust AUV's `durable_log`): the learner still gets them."""
+        if self.learner is None:
+            return None
+        return [[list(ctx), name, cost_s] for ctx, name, cost_s in self.experience]
+
+    def restore(self, log) -> None:
+        self.experience = [(tuple(ctx), name, float(cost_s)) for ctx, name, cost_s in log]
+
     def rejoin(self, episode, out):
         """A fresh process: it asks the planner, over the satellite, for its
-        plan and position (one session of cost S)."""
+        plan and position (one session of cost S). Nothing of the crashed
+        one survives but what was durable: the outcomes `restore`d just
+        before, and the learned table (the process's learners are durable)."""
+        experience = self.experience
         self._reset()
+        self.experience = experience
         self.episode = episode
+        if self.learner is not None:
+            self.costs = self.learner.table_for(episode, self.batch)
         self._call_for_rejoin(out)
 
     def _call_for_rejoin(self, out):

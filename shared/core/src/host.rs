@@ -217,6 +217,12 @@ impl RoleHost {
                 inst.outbox.begin_episode(cell, episode);
                 inst.outbox.tracing = scenario.traces(episode);
                 inst.outbox.now = entry.at;
+                // The learned table the crashed process had (the host's
+                // learners are durable): the fresh one sorts by it too.
+                let batch = scenario.learning.exploration.batch;
+                if let Some(t) = self.learner(cell).map(|l| l.table_for(episode, batch)) {
+                    inst.fed.set_costs(t);
+                }
                 if let Some(log) = self.durable.remove(&entry.slot) {
                     if let Err(why) = inst.fed.restore(log) {
                         return Applied::Failed(format!("{}: slot {}: {why}", self.role, entry.slot));

@@ -859,9 +859,14 @@ impl Federate for Auv {
         self.run(out);
     }
 
+    /// A fresh process: nothing of the crashed one but what was durable (the
+    /// episode's policy outcomes, `restore`d just before) and the learned
+    /// table its host gives it (`set_costs`, also just before).
     fn rejoin(&mut self, episode: u32, out: &mut Outbox) {
         let id = self.id;
+        let (experience, costs) = (std::mem::take(&mut self.experience), self.costs.take());
         *self = Auv::new(id, self.scenario.clone());
+        (self.experience, self.costs) = (experience, costs);
         self.episode = episode;
         self.call_for_rejoin(out);
     }
@@ -914,5 +919,39 @@ impl Federate for Auv {
 
     fn episode_stats(&self) -> FedStats {
         FedStats::Auv { id: self.id, stats: self.stats.clone() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learning::Context;
+
+    /// A restarted AUV's fresh process keeps what was durable: the
+    /// episode's policy outcomes so far (restored from the crashed
+    /// process's log) and the learned table its host gives it, so it goes
+    /// on sorting by the table and the learner still gets those outcomes
+    /// (docs/FAULTS.md). It once threw both away in `rejoin`.
+    #[test]
+    fn a_fresh_process_keeps_the_restored_outcomes_and_the_table() {
+        let text = "[replan]\npolicies = [\"R-GOTO\", \"R-SATELLITE\"]\ncost = \"learned\"\n";
+        let scenario = Arc::new(Scenario::from_toml(text, std::path::Path::new(".")).unwrap());
+        let outcome = Experience {
+            context: Context::new(RationaleKind::CanConnect, 2, 0.3),
+            policy: PolicyKind::Goto,
+            cost_s: 420.0,
+        };
+        let mut crashed = Auv::new(1, scenario.clone());
+        crashed.set_costs(Arc::new(CostTable::default()));
+        crashed.experience.push(outcome);
+        let log = crashed.durable_log().expect("learned costs keep a durable log");
+
+        let mut fresh = Auv::new(1, scenario);
+        fresh.set_costs(Arc::new(CostTable::default()));
+        fresh.restore(log).unwrap();
+        let mut out = Outbox::new(Role::Auv(1).id(), 0, false);
+        fresh.rejoin(0, &mut out);
+        assert!(fresh.costs.is_some(), "the fresh process sorts by the learned table");
+        assert_eq!(fresh.take_experience(), vec![outcome]);
     }
 }

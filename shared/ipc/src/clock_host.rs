@@ -92,7 +92,49 @@ pub fn run(args: &ClockArgs) -> anyhow::Result<()> {
 /// `parts/clock.error`, which the launcher quotes (best effort: the folder may be gone).
 fn write_error(run_dir: &std::path::Path, e: &anyhow::Error) {
     let _ = std::fs::create_dir_all(parts_dir(run_dir));
-    let _ = std::fs::write(clock_error_path(run_dir), format!("{e:#}"));
+    let _ = std::fs::write(clock_error_path(run_dir), cause(run_dir, e));
+}
+
+/// A federate the clock's grant did not reach: its process is gone or no
+/// longer listens.
+#[derive(Debug, thiserror::Error)]
+#[error("{0} is not listening for grants (process gone?)")]
+struct Unreachable(FedId);
+
+/// How long the clock waits for a federate it could not reach to say why
+/// it stopped: the federate drops its ports as its host returns, a moment
+/// before its process writes `parts/<role>.error`.
+const ITS_OWN_WORD: Duration = Duration::from_secs(1);
+
+/// The run's failure as the launcher will name it. A federate that failed
+/// by itself (a violation it detected, say) was its own cause: its error,
+/// not "not listening", is what the clock reports.
+fn cause(run_dir: &std::path::Path, e: &anyhow::Error) -> String {
+    let Some(Unreachable(id)) = e.downcast_ref::<Unreachable>() else { return format!("{e:#}") };
+    let stem = Role::of(*id).to_string().replace(':', "-");
+    let deadline = std::time::Instant::now() + ITS_OWN_WORD;
+    loop {
+        // Its latest incarnation's error (`<stem>.error`, `<stem>.rN.error`).
+        let own = std::fs::read_dir(parts_dir(run_dir)).ok().and_then(|dir| {
+            dir.flatten()
+                .filter(|f| {
+                    let name = f.file_name().to_string_lossy().into_owned();
+                    name.strip_prefix(&stem)
+                        .is_some_and(|rest| rest == ".error" || rest.starts_with(".r") && rest.ends_with(".error"))
+                })
+                .filter_map(|f| Some((f.metadata().ok()?.modified().ok()?, f.path())))
+                .max()
+                .and_then(|(_, path)| std::fs::read_to_string(path).ok())
+                .filter(|text| !text.trim().is_empty())
+        });
+        if let Some(text) = own {
+            return text.trim().to_string();
+        }
+        if std::time::Instant::now() >= deadline {
+            return format!("{e:#}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 /// The launcher died without tearing the run down: wait (a few seconds at
@@ -396,7 +438,9 @@ impl Ports<'_, '_, '_, '_> {
     fn grant(&self, header: GrantHeader, entries: &[WireGrantEntry], id: FedId) -> anyhow::Result<()> {
         let link = &self.links[id.index()];
         let reached = send_slice(&link.publisher, header, entries)?;
-        anyhow::ensure!(reached == 1, "{id} is not listening for grants (process gone?)");
+        if reached != 1 {
+            return Err(Unreachable(id).into());
+        }
         if self.wait.notifies() {
             link.notifier.notify().ctx("notify federate")?;
         }
@@ -956,4 +1000,29 @@ pub fn dead_nodes(cfg: &iceoryx2::config::Config) -> Vec<String> {
         CallbackProgression::Continue
     });
     dead
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A federate the clock could not reach that said why it stopped is
+    /// named by its own error (a violation it detected), not as "not
+    /// listening": under load the clock's grant once found the victim of a
+    /// forged hand-over gone before the launcher saw its error.
+    #[test]
+    fn an_unreachable_federate_is_named_by_its_own_error() {
+        let run = std::env::temp_dir().join(format!("auvsim-cause-{}", std::process::id()));
+        std::fs::create_dir_all(parts_dir(&run)).unwrap();
+        let gone: anyhow::Error = Unreachable(FedId::auv(2)).into();
+        let gone = gone.context("round 7");
+        assert!(cause(&run, &gone).contains("auv:2 is not listening for grants"), "no word from it: the clock's");
+        let said = "auv:2: protocol violation by ocean: a hand-over may only hold ADVANCE entries";
+        std::fs::write(parts_dir(&run).join("auv-2.r1.error"), format!("{said}\n")).unwrap();
+        std::fs::write(parts_dir(&run).join("auv-20.error"), "auv:20: another federate").unwrap();
+        assert_eq!(cause(&run, &gone), said);
+        let other = anyhow::anyhow!("ocean did not answer");
+        assert_eq!(cause(&run, &other), "ocean did not answer");
+        std::fs::remove_dir_all(&run).unwrap();
+    }
 }

@@ -180,6 +180,10 @@ fn a_python_federate_replays_alone_under_pdb_and_a_changed_one_is_caught() {
     let o = replay(&gate, false);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("wifi.record.jsonl:1:"), "{}", stderr(&o));
+    // A role that is none is bad input too, named.
+    let o = std::process::Command::new(&py).arg(&gate).args(["--replay", out, "--role", "bogus"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--role: unknown federate `bogus`"), "{}", stderr(&o));
 }
 
 #[test]

@@ -22,7 +22,7 @@ import sys
 import tempfile
 
 from . import record, wire
-from .errors import describe
+from .errors import ProtocolError, describe
 from .host import Host, Parts, _by_receiver
 
 
@@ -82,13 +82,20 @@ def replay(run_dir: str, role: str, make) -> str:
     """Replays `role` from `run_dir`'s record with federates from `make`;
     returns the summary line, raises Diverged at the first difference and
     record.BadRecord when the folder or the record cannot be read."""
+    try:
+        wire.role_id(role)
+    except ValueError as e:
+        raise record.BadRecord(f"--role: {e}") from None
     rec_path = record.path(run_dir, role)
     if not os.path.exists(os.path.join(run_dir, "campaign.json")):
         raise record.BadRecord(f"{run_dir}: not a run folder (no campaign.json)")
     if not os.path.exists(rec_path):
         raise record.BadRecord(f"{rec_path}: no record (make the run with --record {role} to replay {role})")
     args = argparse.Namespace(run_dir=run_dir, prefix=None, role=role, wait="block", incarnation=0)
-    host = Host(args, make)
+    try:
+        host = Host(args, make)
+    except ProtocolError as e:  # a role the run's team has not (the campaign is read here)
+        raise record.BadRecord(f"--role {role}: {e}") from None
     rounds = messages = 0
     # What the federate writes (part files, durable logs) goes to a scratch
     # folder: the run folder is only read.

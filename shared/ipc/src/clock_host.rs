@@ -124,7 +124,8 @@ fn cause(run_dir: &std::path::Path, e: &anyhow::Error) -> String {
                 })
                 .filter_map(|f| Some((f.metadata().ok()?.modified().ok()?, f.path())))
                 .max()
-                .and_then(|(_, path)| std::fs::read_to_string(path).ok())
+                // Capped: a federate's error file is its word, not a way to grow the clock.
+                .and_then(|(_, path)| auvsim_core::input::read_text(&path, auvsim_core::input::SMALL).ok())
                 .filter(|text| !text.trim().is_empty())
         });
         if let Some(text) = own {

@@ -17,11 +17,10 @@ fn of(events: &[TraceEvent], fed: FedId, event: &str) -> Vec<TraceEvent> {
     events.iter().filter(|e| e.fed == fed && e.event == event).cloned().collect()
 }
 
-/// `(x, y)` of a goto/yoyo trace detail "to (x, y), …".
+/// Where a goto/yoyo sends the vehicle (the event's values).
 fn target(e: &TraceEvent) -> (f64, f64) {
-    let inner = e.detail.split('(').nth(1).unwrap().split(')').next().unwrap();
-    let mut it = inner.split(", ").map(|v| v.parse::<f64>().unwrap());
-    (it.next().unwrap(), it.next().unwrap())
+    let [x, y] = e.facts.point.expect("a move names its target");
+    (x, y)
 }
 
 const T0_US: i64 = 3_000_000 + 5_524_271_728; // first surfacing: c_w + √50 / v

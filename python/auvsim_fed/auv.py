@@ -37,7 +37,7 @@ from typing import List, NamedTuple, Optional
 
 from . import chacha, faults, learning, wire
 from .errors import HookError, ProtocolError, ScenarioKeyError
-from .federate import Federate, later, schedule
+from .federate import Federate, facts, later, schedule
 from .planner import rust_float
 from .plan import PlanError, TeamPlan, partner_names, partners_text
 from .policies import (BUILT_IN, OPS, RATIONALE_KINDS, BuiltInPolicy, Connect, Constants, Goto, HoldUntil, Policy,
@@ -71,6 +71,11 @@ class Order(NamedTuple):
     @staticmethod
     def of(m: wire.WireEnvelope) -> "Order":
         return Order(m.order, frozenset(wire.set_ids(m.partner)), m.time_us, (m.pos.x, m.pos.y))
+
+    def facts(self) -> dict:
+        """As Rust's `planner::order_facts`: the order, and where a go order sends the vehicle."""
+        goes = self.tag in (wire.GOTO_CONNECT, wire.GOTO_GO_ON)
+        return facts(self.target if goes else None, order=self.tag)
 
     def describe(self) -> str:
         """As Rust's `planner::describe` (the `orders` trace)."""
@@ -337,7 +342,7 @@ class Auv(Federate):
         if kind == "end":
             self.activity = "done"
             self.completion_us = out.now[0]
-            out.trace("end", lambda: f"END at ({self.pos[0]:.6f}, {self.pos[1]:.6f})")
+            out.trace_with("end", lambda: (facts(self.pos), f"END at ({self.pos[0]:.6f}, {self.pos[1]:.6f})"))
             self._mark(out, "end", "done")
             return None
         if kind == "move":
@@ -350,7 +355,8 @@ class Auv(Federate):
                 self.surfaced_km += km
             dt = self.constants.travel_us(km)
             verb = "yoyo" if submerged else "goto"
-            out.trace(verb, lambda: f"to ({rust_float(to[0])}, {rust_float(to[1])}), {km:.6f} km, {dt / 1e6:.6f} s")
+            out.trace_with(verb, lambda: (facts(to), f"to ({rust_float(to[0])}, {rust_float(to[1])}), {km:.6f} km, "
+                                                     f"{dt / 1e6:.6f} s"))
             self.activity, self.move_to, self.submerged = "moving", to, submerged
             self._mark(out, "dive" if submerged else "transit", "diving" if submerged else "transit", to=to)
             if dt == 0 and not submerged:
@@ -365,7 +371,8 @@ class Auv(Federate):
             self.link = NONE
             self.activity = "listening"
             until_us = later(out.now[0], limit_us)
-            out.trace("connect", lambda: f"listening for {partner_names(partner)} until {until_us / 1e6:.6f} s")
+            out.trace_with("connect", lambda: (facts(self.pos, partner),
+                                               f"listening for {partner_names(partner)} until {until_us / 1e6:.6f} s"))
             self._mark(out, "listen", "listening", partner=partner, until_us=until_us)
             self._request(wire.WIFI, wire.LISTEN, out, partner=sorted(partner), pos=self.pos, time_us=until_us)
             return None
@@ -451,8 +458,8 @@ class Auv(Federate):
                     f = Failure("CANCONNECT", s.point, (0.0, 0.0), r.partner,
                                 self.plan.connect_index[(self.id, step + 1)], step + 2, 1)
             if f is not None:
-                out.trace("rationale_failed", lambda: (f"{r} at ({self.pos[0]:.6f}, {self.pos[1]:.6f}), "
-                                                       f"{distance(self.pos, f.target):.6f} km from its target"))
+                out.trace_with("rationale_failed", lambda: (facts(self.pos), f"{r} at ({self.pos[0]:.6f}, {self.pos[1]:.6f}), "
+                                                            f"{distance(self.pos, f.target):.6f} km from its target"))
                 self._mark_failure(f, out)
                 return self._algorithm1(f, out)
         self.pc = step + 1
@@ -541,7 +548,7 @@ class Auv(Federate):
             if program is None:
                 raise ProtocolError(f"protocol violation by satellite: a reply with order {order.tag} reached "
                                     f"auv:{self.id} while it recovers (only a rejoining AUV is resumed)")
-            out.trace("orders", order.describe)
+            out.trace_with("orders", lambda: (order.facts(), order.describe()))
             r.program, r.op, r.policy, r.completes = program, 0, None, completes
             self._mark(out, "orders", "surfaced")
             return
@@ -599,7 +606,7 @@ class Auv(Federate):
             return self._peer_restarted(m.sender, out)
         if m.body == wire.SURFACED and self.activity == "surfacing":
             self.pos = (m.pos.x, m.pos.y)
-            out.trace("surfaced", lambda: f"at ({self.pos[0]:.6f}, {self.pos[1]:.6f})")
+            out.trace_with("surfaced", lambda: (facts(self.pos), f"at ({self.pos[0]:.6f}, {self.pos[1]:.6f})"))
             d = (self.pos[0] - self.leg_target[0], self.pos[1] - self.leg_target[1])
             self._mark(out, "surfaced", "surfaced", displaced=d)
             outcome = ("completed",)
@@ -644,7 +651,7 @@ class Auv(Federate):
             outcome = ("completed",)
         elif self.activity == "linked":
             partner = self.linked_with
-            out.trace("connected", lambda: f"CONNECT with {partner_names(partner)} complete")
+            out.trace_with("connected", lambda: (facts(vehicles=partner), f"CONNECT with {partner_names(partner)} complete"))
             self._mark(out, "connected", "surfaced", partner=partner)
             outcome = ("linked", partner)
         elif self.activity == "holding":
@@ -695,7 +702,8 @@ class Auv(Federate):
                "log_star_draws": self.star_draws,
                "log_replans": self.replans, "log_policy_runs": list(self.policy_runs),
                "log_surfaced_km": self.surfaced_km, "log_submerged_km": self.submerged_km}
-        out.trace("crash", lambda: f"mission computer down at step {self.pc} at ({position[0]:.6f}, {position[1]:.6f})")
+        out.trace_with("crash", lambda: (facts(position), f"mission computer down at step {self.pc} "
+                                                         f"at ({position[0]:.6f}, {position[1]:.6f})"))
         for to in (wire.PLANNER, wire.WIFI, wire.SATELLITE):
             out.send(to, wire.CRASHED, **log)
         self.activity = "crashed"
@@ -740,7 +748,7 @@ class Auv(Federate):
         """The planner's answer to a rejoin call."""
         order = Order.of(m)
         if order.tag == wire.FAILED:  # the session failed (outage, drop): call again
-            out.trace("rejoin_failed", order.describe)
+            out.trace_with("rejoin_failed", lambda: (order.facts(), order.describe()))
             return self._call_for_rejoin(out)
         if order.tag != wire.RESUME:  # the answer to a call the crashed process made
             out.trace("unexpected", lambda: f"stale reply while rejoining: {order.describe()}")
@@ -753,7 +761,8 @@ class Auv(Federate):
         self.policy_runs = list(m.log_policy_runs)
         self.surfaced_km, self.submerged_km = m.log_surfaced_km, m.log_submerged_km
         self.activity = "idle"
-        out.trace("rejoined", lambda: f"resuming step {self.pc} at ({self.pos[0]:.6f}, {self.pos[1]:.6f})")
+        out.trace_with("rejoined", lambda: (facts(self.pos), f"resuming step {self.pc} "
+                                                             f"at ({self.pos[0]:.6f}, {self.pos[1]:.6f})"))
         self._mark(out, "rejoined", "surfaced")
         self._run(out)
 

@@ -41,16 +41,40 @@ def schedule(now: Instant, us: int) -> Instant:
     return (us, 0) if us > now[0] else (now[0], now[1] + 1)
 
 
-class TraceEvent:
-    __slots__ = ("cell", "episode", "t_us", "micro", "fed", "seq", "event", "detail")
+# Rust's `msg::OrderKind` names, by the wire's order tag.
+ORDER_KINDS = {1: "connect", 2: "goto_connect", 3: "proceed_at", 4: "goto_go_on", 5: "failed", 6: "resume",
+               7: "call_again"}
 
-    def __init__(self, cell, episode, t_us, micro, fed, seq, event, detail):
+
+def facts(point=None, vehicles=(), order=None) -> dict:
+    """The values a trace event names beside its text (Rust's
+    `federate::Facts`, in its JSON form: empty ones left out). Readers (the
+    tap) read these, never the text: `point` where the vehicle is or is
+    sent, `vehicles` the AUV ids it names, `order` a planner's order tag."""
+    f = {}
+    if point is not None:
+        f["point"] = [float(point[0]), float(point[1])]
+    if vehicles:
+        f["vehicles"] = sorted(set(vehicles))
+    if order is not None:
+        f["order"] = ORDER_KINDS[order]
+    return f
+
+
+class TraceEvent:
+    __slots__ = ("cell", "episode", "t_us", "micro", "fed", "seq", "event", "detail", "facts")
+
+    def __init__(self, cell, episode, t_us, micro, fed, seq, event, detail, facts=None):
         self.cell, self.episode, self.t_us, self.micro = cell, episode, t_us, micro
         self.fed, self.seq, self.event, self.detail = fed, seq, event, detail
+        self.facts = facts or {}
 
     def to_json(self) -> dict:
-        return {"cell": self.cell, "episode": self.episode, "t_us": self.t_us, "micro": self.micro,
-                "fed": self.fed, "seq": self.seq, "event": self.event, "detail": self.detail}
+        j = {"cell": self.cell, "episode": self.episode, "t_us": self.t_us, "micro": self.micro,
+             "fed": self.fed, "seq": self.seq, "event": self.event, "detail": self.detail}
+        if self.facts:
+            j["facts"] = self.facts
+        return j
 
 
 class Outbox:
@@ -129,8 +153,16 @@ class Outbox:
         if not self.tracing:
             return
         text = detail() if callable(detail) else detail
+        self.trace_with(event, lambda: ({}, text))
+
+    def trace_with(self, event: str, what) -> None:
+        """Records a trace event with the values it names: `what()` gives
+        (`facts(...)`, text), called only when tracing (Rust's `trace_with`)."""
+        if not self.tracing:
+            return
+        f, text = what()
         self.trace_events.append(TraceEvent(self.cell, self.episode, self.now[0], self.now[1],
-                                            self.me, self._trace_seq, event, text))
+                                            self.me, self._trace_seq, event, text, f))
         self._trace_seq += 1
 
     def track(self, track: dict) -> None:

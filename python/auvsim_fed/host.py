@@ -24,7 +24,7 @@ from . import faults
 from . import honours
 from . import wire
 from .federate import Federate, Outbox
-from .tap import TAP, position_of, run_config
+from .tap import TAP, run_config
 
 # Service settings: the same numbers as shared/ipc/src/services.rs (an
 # opener's requirements must not exceed what the creator set).
@@ -503,7 +503,7 @@ class Host:
             inst.tapped_tracks = len(inst.outbox.tracks)
             return
         for e in inst.outbox.trace_events[inst.tapped:]:
-            x, y = position_of(e.detail) or (float("nan"), float("nan"))
+            x, y = e.facts.get("point") or (float("nan"), float("nan"))
             t = wire.TapEvent(t_us=e.t_us, t_micro=e.micro, cell=e.cell, episode=e.episode, fed=e.fed,
                               kind=wire.TAP_TRACE, x=x, y=y)
             t.event[:] = bytes(e.event.encode()[:23]).ljust(24, b"\0")

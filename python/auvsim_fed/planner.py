@@ -23,7 +23,7 @@ docs/PROTOCOL.md §12 lists the rules.
 import math
 
 from . import faults, wire
-from .federate import Federate, later, secs_to_us
+from .federate import Federate, facts, later, secs_to_us
 
 # The mission log an AUV leaves when it crashes (Rust `MissionLog`), by
 # its wire fields; `log_pos` as (x, y), `log_policy_runs` as 5 counts.
@@ -125,7 +125,8 @@ class Planner(Federate):
 
     def _reply(self, auv, up, out):
         order, fields, text = self.decide(up, out.now[0])
-        out.trace("reply", lambda: f"to auv:{auv}: {text}")
+        point = fields.get("log_pos") if order == wire.RESUME else fields.get("pos")
+        out.trace_with("reply", lambda: (facts(point, [auv], order), f"to auv:{auv}: {text}"))
         out.send(wire.SATELLITE, wire.REPLY, auv=auv, order=order, **fields)
 
     def _release(self, rendezvous, t_rel):

@@ -81,29 +81,6 @@ class Event:
         return f"Event(e{self.episode} {self.t_s:.6f} s {self.federate} {self.event}: {self.detail})"
 
 
-def position_of(detail: str):
-    """The first `(x, y)` position a trace detail names, or None: the first
-    parenthesised pair of numbers that is not a displacement (`displaced by
-    (dx, dy)`); the same rule as `shared/ipc/src/tap.rs` (`first_position`)."""
-    start = 0
-    while True:
-        open_ = detail.find("(", start)
-        if open_ < 0:
-            return None
-        close = detail.find(")", open_ + 1)
-        if close < 0:
-            return None
-        start = open_ + 1
-        if detail[:open_].endswith("by "):
-            continue
-        parts = detail[open_ + 1:close].split(",")
-        if len(parts) == 2:
-            try:
-                return float(parts[0]), float(parts[1])
-            except ValueError:
-                pass
-
-
 def root_folder() -> str:
     """This user's iceoryx2 root folder, as `shared/ipc/src/ownership.rs` has it."""
     return f"/tmp/iceoryx2-{os.geteuid()}/"

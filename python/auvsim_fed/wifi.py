@@ -22,7 +22,7 @@ docs/PROTOCOL.md §11 lists the rules.
 import math
 
 from . import faults, wire
-from .federate import Federate, later, secs_to_us
+from .federate import Federate, facts, later, secs_to_us
 
 LATE_PHASE = 1 << 20
 
@@ -82,7 +82,7 @@ class WifiGate(Federate):
         self.links += n * (n - 1) // 2
         complete_us = later(out.now[0], self.cw_us)
         others = names(group - {me})
-        out.trace("link", lambda: f"auv:{me} and {others} linked; CONNECTs complete at {complete_us} µs")
+        out.trace_with("link", lambda: (facts(vehicles=group), f"auv:{me} and {others} linked; CONNECTs complete at {complete_us} µs"))
         for a in [me] + sorted(group - {me}):
             l = self.listeners.pop(a, None)
             if l is not None:

@@ -3,7 +3,8 @@
 //! transports (in-process, iceoryx2) drive federates through this trait only.
 
 use crate::ids::FedId;
-use crate::msg::{Body, Envelope};
+use crate::msg::{Body, Envelope, OrderKind};
+use crate::plan::Partners;
 use crate::stats::FedStats;
 use crate::time::Instant;
 use serde::{Deserialize, Serialize};
@@ -18,7 +19,50 @@ pub struct TraceEvent {
     pub fed: FedId,
     pub seq: u32,
     pub event: String,
+    /// Words for people; readers of the trace read [`Facts`], never this.
     pub detail: String,
+    /// What the event names, as values: the tap, the explorer and the
+    /// Python SDK read these. Not a column of `trace.jsonl` (its lines, and
+    /// so the trace hash, are the text alone); kept in part files.
+    #[serde(default, skip_serializing_if = "Facts::is_empty")]
+    pub facts: Facts,
+}
+
+/// The values a trace event names beside its text, so that no reader
+/// parses words: only the federate that traces an event formats its
+/// numbers into text, and only for people.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Facts {
+    /// The place the event names: where the vehicle is (surfaced, a failed
+    /// rationale, a crash, a rejoin, the end) or where it is sent (a GOTO,
+    /// a YOYO, a planner's go order).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<[f64; 2]>,
+    /// The vehicles the event names besides its federate: a listen's
+    /// partners, a link's whole group, a reply's receiver.
+    #[serde(default, skip_serializing_if = "Partners::is_empty")]
+    pub vehicles: Partners,
+    /// The planner's order an event carries (its reply, the AUV's orders).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub order: Option<OrderKind>,
+}
+
+impl Facts {
+    pub const NONE: Facts = Facts { point: None, vehicles: Partners::NONE, order: None };
+
+    /// An event at, or to, a place.
+    pub fn at(point: impl Into<[f64; 2]>) -> Facts {
+        Facts { point: Some(point.into()), ..Facts::NONE }
+    }
+
+    /// An event naming vehicles.
+    pub fn naming(vehicles: Partners) -> Facts {
+        Facts { vehicles, ..Facts::NONE }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        *self == Facts::NONE
+    }
 }
 
 impl TraceEvent {
@@ -107,9 +151,16 @@ impl Outbox {
 
     /// Records a trace event; the detail is only formatted when tracing is on.
     pub fn trace(&mut self, event: &'static str, detail: impl FnOnce() -> String) {
+        self.trace_with(event, || (Facts::NONE, detail()))
+    }
+
+    /// Records a trace event with the values it names (only when tracing
+    /// is on, like [`Outbox::trace`]).
+    pub fn trace_with(&mut self, event: &'static str, what: impl FnOnce() -> (Facts, String)) {
         if !self.tracing {
             return;
         }
+        let (facts, detail) = what();
         self.trace.push(TraceEvent {
             cell: self.cell,
             episode: self.episode,
@@ -118,7 +169,8 @@ impl Outbox {
             fed: self.me,
             seq: self.trace_seq,
             event: event.to_string(),
-            detail: detail(),
+            detail,
+            facts,
         });
         self.trace_seq += 1;
     }

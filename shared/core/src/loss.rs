@@ -7,7 +7,8 @@
 //! and traced episode, the same bytes on both transports. A run without
 //! losses gets nothing, so its trace and tracks are unchanged.
 
-use crate::federate::TraceEvent;
+use crate::federate::{Facts, TraceEvent};
+use crate::plan::Partners;
 use crate::ids::Role;
 use crate::results::EpisodeRecord;
 use crate::scenario::Scenario;
@@ -81,6 +82,7 @@ pub fn trace_event(l: &Loss) -> TraceEvent {
         seq: 0,
         event: "lost".to_string(),
         detail: format!("auv:{} is lost: {}", l.auv, l.reason),
+        facts: Facts::naming(Partners::one(l.auv)),
     }
 }
 

@@ -97,6 +97,44 @@ pub enum Order {
     CallAgain,
 }
 
+/// Which order a planner's reply is, without its data: what the trace's
+/// [`crate::federate::Facts`] carry, so that a reader tells a release
+/// (`proceed_at`) from a hold without reading text.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OrderKind {
+    Connect,
+    GotoConnect,
+    ProceedAt,
+    GotoGoOn,
+    Failed,
+    Resume,
+    CallAgain,
+}
+
+impl Order {
+    pub fn kind(&self) -> OrderKind {
+        match self {
+            Order::Connect { .. } => OrderKind::Connect,
+            Order::GotoConnect { .. } => OrderKind::GotoConnect,
+            Order::ProceedAt { .. } => OrderKind::ProceedAt,
+            Order::GotoGoOn { .. } => OrderKind::GotoGoOn,
+            Order::Failed => OrderKind::Failed,
+            Order::Resume { .. } => OrderKind::Resume,
+            Order::CallAgain => OrderKind::CallAgain,
+        }
+    }
+
+    /// The place the order sends the vehicle to, or (a resume) puts it at.
+    pub fn point(&self) -> Option<[f64; 2]> {
+        match self {
+            Order::GotoConnect { target, .. } | Order::GotoGoOn { target } => Some([target.x, target.y]),
+            Order::Resume { log } => Some([log.position.x, log.position.y]),
+            _ => None,
+        }
+    }
+}
+
 /// The content of a message.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]

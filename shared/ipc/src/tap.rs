@@ -55,31 +55,9 @@ fn text<const N: usize>(s: &str) -> [u8; N] {
     buf
 }
 
-/// The first `(x, y)` position a detail text names, as the trace writes
-/// them: the first parenthesised pair of numbers (`CANCONNECT(1)` and
-/// `NEAR(3, 3, 0.1, 0.1)` are not pairs) that is not a displacement
-/// (`displaced by (dx, dy)`).
-fn first_position(detail: &str) -> Option<(f64, f64)> {
-    let mut from = 0;
-    while let Some(open) = detail[from..].find('(').map(|k| from + k) {
-        let rest = &detail[open + 1..];
-        let close = rest.find(')')?;
-        from = open + 1;
-        if detail[..open].ends_with("by ") {
-            continue;
-        }
-        let mut parts = rest[..close].split(',');
-        let (Some(x), Some(y), None) = (parts.next(), parts.next(), parts.next()) else { continue };
-        if let (Ok(x), Ok(y)) = (x.trim().parse(), y.trim().parse()) {
-            return Some((x, y));
-        }
-    }
-    None
-}
-
 impl TapEvent {
     pub fn of(e: &TraceEvent) -> TapEvent {
-        let (x, y) = first_position(&e.detail).unwrap_or((f64::NAN, f64::NAN));
+        let [x, y] = e.facts.point.unwrap_or([f64::NAN; 2]);
         TapEvent {
             t_us: e.t_us,
             t_micro: e.micro,
@@ -353,15 +331,5 @@ mod tests {
         assert_eq!(until_nul(&b), "ab€");
         let b: [u8; 4] = text("abcdef");
         assert_eq!(until_nul(&b), "abc");
-    }
-
-    #[test]
-    fn positions_are_read_from_the_detail() {
-        assert_eq!(first_position("at (0.500000, -1.250000)"), Some((0.5, -1.25)));
-        assert_eq!(first_position("CONNECT with auv:2 complete"), None);
-        assert_eq!(first_position("CANCONNECT(1) at (0.79, 7.09), 0.22 km from its target"), Some((0.79, 7.09)));
-        assert_eq!(first_position("NEAR(3, 3, 0.1, 0.1) at (2.5, 3), 0.5 km"), Some((2.5, 3.0)));
-        assert_eq!(first_position("auv:1 surfacing #2 displaced by (0.003987, 0.085681) km"), None);
-        assert_eq!(first_position("go: GOTO (3, 3), then CONNECT auv:2"), Some((3.0, 3.0)));
     }
 }

@@ -6,7 +6,8 @@
 //! takes a task's outcome and moves the cursor (next step, next op, next
 //! policy, or the planner's orders). Zero-length tasks finish inline.
 
-use crate::federate::{Federate, Outbox};
+use crate::federate::{Facts, Federate, Outbox};
+use crate::federates::planner::{describe, order_facts};
 use crate::ids::Role;
 use crate::learning::{Context, CostTable, Experience};
 use crate::msg::{Body, Envelope, Failing, MissionLog, Order, Uplink};
@@ -231,7 +232,7 @@ impl Auv {
             Task::End => {
                 self.activity = Activity::Done;
                 self.stats.completion_us = Some(out.now.us);
-                out.trace("end", || format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y));
+                out.trace_with("end", || (Facts::at(self.pos), format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y)));
                 self.mark(out, TrackEvent::End, TrackActivity::Done, |_| {});
                 Started::Waiting
             }
@@ -245,7 +246,9 @@ impl Auv {
                 }
                 let dt = params.travel_us(km);
                 let verb = if submerged { "yoyo" } else { "goto" };
-                out.trace(verb, || format!("to ({}, {}), {km:.6} km, {:.6} s", to.x, to.y, dt as f64 / 1e6));
+                out.trace_with(verb, || {
+                    (Facts::at(to), format!("to ({}, {}), {km:.6} km, {:.6} s", to.x, to.y, dt as f64 / 1e6))
+                });
                 self.activity = Activity::Moving { to, submerged };
                 let (event, activity) = if submerged {
                     (TrackEvent::Dive, TrackActivity::Diving)
@@ -266,8 +269,9 @@ impl Auv {
                 self.link = Partners::NONE;
                 self.activity = Activity::Listening;
                 let until_us = later(out.now.us, limit_us);
-                out.trace("connect", || {
-                    format!("listening for {} until {:.6} s", partner.names(), until_us as f64 / 1e6)
+                out.trace_with("connect", || {
+                    let words = format!("listening for {} until {:.6} s", partner.names(), until_us as f64 / 1e6);
+                    (Facts { point: Some(self.pos.into()), ..Facts::naming(partner) }, words)
                 });
                 self.mark(out, TrackEvent::Listen, TrackActivity::Listening, |t| {
                     t.partner = partner;
@@ -414,13 +418,14 @@ impl Auv {
                 },
             };
             if let Some(f) = failure {
-                out.trace("rationale_failed", || {
-                    format!(
+                out.trace_with("rationale_failed", || {
+                    let words = format!(
                         "{r} at ({:.6}, {:.6}), {:.6} km from its target",
                         self.pos.x,
                         self.pos.y,
                         self.pos.distance(f.target)
-                    )
+                    );
+                    (Facts::at(self.pos), words)
                 });
                 self.mark_failure(&f, out);
                 self.algorithm1(f, out);
@@ -547,7 +552,7 @@ impl Auv {
                     Order::Failed => unreachable!("handled above"),
                     Order::Resume { .. } => unreachable!("the planner resumes only a rejoining AUV"),
                 };
-                out.trace("orders", || crate::federates::planner::describe(&order));
+                out.trace_with("orders", || (order_facts(&order), describe(&order)));
                 r.program = program;
                 r.op = 0;
                 r.source = Source::Planner { completes };
@@ -685,8 +690,9 @@ impl Auv {
             surfaced_km: self.stats.surfaced_km,
             submerged_km: self.stats.submerged_km,
         };
-        out.trace("crash", || {
-            format!("mission computer down at step {} at ({:.6}, {:.6})", self.pc, position.x, position.y)
+        out.trace_with("crash", || {
+            let words = format!("mission computer down at step {} at ({:.6}, {:.6})", self.pc, position.x, position.y);
+            (Facts::at(position), words)
         });
         for to in [Role::Planner, Role::Wifi, Role::Satellite] {
             out.send(to.id(), Body::Crashed { log });
@@ -717,7 +723,7 @@ impl Auv {
             Order::Resume { log } => log,
             Order::Failed => {
                 // The session failed (outage, drop): call again.
-                out.trace("rejoin_failed", || crate::federates::planner::describe(&order));
+                out.trace_with("rejoin_failed", || (order_facts(&order), describe(&order)));
                 return self.call_for_rejoin(out);
             }
             // The answer to a call the crashed process made: not for this one.
@@ -732,7 +738,9 @@ impl Auv {
         self.stats.surfaced_km = log.surfaced_km;
         self.stats.submerged_km = log.submerged_km;
         self.activity = Activity::Idle;
-        out.trace("rejoined", || format!("resuming step {} at ({:.6}, {:.6})", self.pc, self.pos.x, self.pos.y));
+        out.trace_with("rejoined", || {
+            (Facts::at(self.pos), format!("resuming step {} at ({:.6}, {:.6})", self.pc, self.pos.x, self.pos.y))
+        });
         self.mark(out, TrackEvent::Rejoined, TrackActivity::Surfaced, |_| {});
         self.run(out);
     }
@@ -744,7 +752,7 @@ impl Auv {
         let outcome = match (m.body, self.activity) {
             (Body::Surfaced { position }, Activity::Surfacing) => {
                 self.pos = position.into();
-                out.trace("surfaced", || format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y));
+                out.trace_with("surfaced", || (Facts::at(self.pos), format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y)));
                 let d = self.pos - self.leg_target;
                 self.mark(out, TrackEvent::Surfaced, TrackActivity::Surfaced, |t| t.displaced = Some([d.x, d.y]));
                 Outcome::Completed
@@ -809,7 +817,7 @@ impl Auv {
                 Outcome::Completed
             }
             Activity::Linked { partner } => {
-                out.trace("connected", || format!("CONNECT with {} complete", partner.names()));
+                out.trace_with("connected", || (Facts::naming(partner), format!("CONNECT with {} complete", partner.names())));
                 self.mark(out, TrackEvent::Connected, TrackActivity::Surfaced, |t| t.partner = partner);
                 Outcome::Linked(partner)
             }

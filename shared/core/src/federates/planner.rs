@@ -10,10 +10,10 @@
 //! only once every partner has reported from P (or is lost): until then the
 //! call waits in `waiting`, so a zero-length session never repeats.
 
-use crate::federate::{Federate, Outbox};
+use crate::federate::{Facts, Federate, Outbox};
 use crate::ids::Role;
 use crate::msg::{Body, Envelope, MissionLog, Order, Uplink};
-use crate::plan::RationaleKind;
+use crate::plan::{Partners, RationaleKind};
 use crate::scenario::{Eq5Hold, Scenario};
 use crate::stats::{FedStats, PlannerStats};
 use crate::time::{later, Instant, Micros};
@@ -128,7 +128,9 @@ impl Planner {
 
     fn reply(&mut self, auv: u16, up: &Uplink, out: &mut Outbox) {
         let order = self.decide(up, out.now.us);
-        out.trace("reply", || format!("to auv:{auv}: {}", describe(&order)));
+        out.trace_with("reply", || {
+            (Facts { vehicles: Partners::one(auv), ..order_facts(&order) }, format!("to auv:{auv}: {}", describe(&order)))
+        });
         out.send(Role::Satellite.id(), Body::Reply { auv, order });
     }
 
@@ -315,6 +317,11 @@ impl Federate for Planner {
     fn episode_stats(&self) -> FedStats {
         FedStats::Planner(self.stats.clone())
     }
+}
+
+/// The values of an order, for the trace ([`Facts`]).
+pub fn order_facts(order: &Order) -> Facts {
+    Facts { point: order.point(), order: Some(order.kind()), ..Facts::NONE }
 }
 
 /// Human text of an order, for the trace.

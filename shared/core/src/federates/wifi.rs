@@ -8,7 +8,7 @@
 //! All their CONNECTs then complete c_w later. For two AUVs this is the pair
 //! link of MODEL.md.
 
-use crate::federate::{Federate, Outbox};
+use crate::federate::{Facts, Federate, Outbox};
 use crate::ids::{FedId, Role};
 use crate::msg::{Body, Envelope};
 use crate::plan::Partners;
@@ -140,7 +140,9 @@ impl WifiGate {
                     if rng.random::<f64>() < p {
                         self.stats.dropped += 1;
                         let (a, b) = if a == me || b != me { (a, b) } else { (b, a) };
-                        out.trace("dropped", || format!("the link of auv:{a} and auv:{b} is lost"));
+                        out.trace_with("dropped", || {
+                            (Facts::naming(Partners::of([a, b])), format!("the link of auv:{a} and auv:{b} is lost"))
+                        });
                         return false;
                     }
                 }
@@ -151,7 +153,9 @@ impl WifiGate {
         self.stats.links += pairs as u32;
         let complete_us = later(out.now.us, self.scenario.params.cw_us());
         let others = group.without(me);
-        out.trace("link", || format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()));
+        out.trace_with("link", || {
+            (Facts::naming(group), format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()))
+        });
         let order = std::iter::once(me).chain(group.iter().filter(|a| *a != me));
         for a in order {
             if let Some(l) = self.listeners.remove(a) {

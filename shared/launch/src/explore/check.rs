@@ -1,11 +1,14 @@
 //! Running one schedule and checking the invariants after it.
 
+pub use super::invariant::Invariant;
 use super::schedule::{self, Schedule};
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::CampaignError;
 use auvsim_core::current::CurrentModel;
 use auvsim_core::federate::TraceEvent;
 use auvsim_core::ids::Role;
+use auvsim_core::msg::OrderKind;
+use auvsim_core::plan::Partners;
 use auvsim_core::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
 use auvsim_core::scenario::{OnVehicleLoss, Scenario};
 use serde::Serialize;
@@ -14,27 +17,11 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-/// The invariants, by name (the report lists them; a violation names one).
-pub const INVARIANTS: [(&str, &str); 13] = [
-    ("valid-schedule", "the generated fault plan is accepted by the scenario checks"),
-    ("no-panic", "no federate, host or scheduler panics"),
-    ("no-livelock", "the run never passes run.max_sim_time_s (simulated time stays bounded)"),
-    ("named-failure", "a run that fails ends with a failure the fault plan explains: `abort` after a kill, or every vehicle killed"),
-    ("reaches-end", "every vehicle that is not lost reaches END in every finished episode"),
-    ("loss-explained", "a vehicle is lost only in or after the episode of a kill of it"),
-    ("release-safe", "the planner releases a vehicle (`proceed`) only once every partner it waits for has listened at the rendezvous or is lost (holding one forever for a lost partner is `no-livelock`)"),
-    ("counters", "the statistics agree with the trace: wifi links and drops, satellite calls, replans, policy runs, planner releases"),
-    ("no-unexpected", "no federate handles a message or timer its state does not expect (`unexpected` trace events)"),
-    ("zero-current-bound", "without current, no surviving vehicle finishes before it does without faults"),
-    ("deterministic", "the same schedule gives the same episodes.csv and trace twice (1 and 2 threads)"),
-    ("cosim-identical", "the iceoryx2 co-sim gives the same exit status, episodes.csv and trace bytes as in process"),
-    ("cosim-clean", "the co-sim leaves no process and no shared-memory file of the run behind"),
-];
 
 /// One violated invariant.
 #[derive(Clone, Debug, Serialize)]
 pub struct Violation {
-    pub invariant: &'static str,
+    pub invariant: Invariant,
     pub detail: String,
     /// For a divergence: the first trace line that differs (line number, ours, theirs).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -42,7 +29,7 @@ pub struct Violation {
 }
 
 impl Violation {
-    pub fn new(invariant: &'static str, detail: impl Into<String>) -> Self {
+    pub fn new(invariant: Invariant, detail: impl Into<String>) -> Self {
         Violation { invariant, detail: detail.into(), first_diverging_line: None }
     }
 }
@@ -126,12 +113,12 @@ pub type Baseline = Vec<Vec<Option<i64>>>;
 pub fn check_inproc(base: &Scenario, schedule: &Schedule, baseline: &Baseline) -> (Vec<Violation>, Option<Ran>) {
     let scenario = match schedule::to_scenario(base, schedule) {
         Ok(s) => Arc::new(s),
-        Err(e) => return (vec![Violation::new("valid-schedule", e)], None),
+        Err(e) => return (vec![Violation::new(Invariant::ValidSchedule, e)], None),
     };
     let ran = run_inproc(&scenario, 1);
     let mut v = Vec::new();
     if let Some(p) = &ran.panic {
-        v.push(Violation::new("no-panic", format!("panicked: {p}")));
+        v.push(Violation::new(Invariant::NoPanic, format!("panicked: {p}")));
         return (v, Some(ran));
     }
     outcome(&scenario, &ran, &mut v);
@@ -144,7 +131,7 @@ pub fn check_inproc(base: &Scenario, schedule: &Schedule, baseline: &Baseline) -
     let again = run_inproc(&scenario, 2);
     if again.panic.is_some() || again.hashes() != ran.hashes() {
         let mut x = Violation::new(
-            "deterministic",
+            Invariant::Deterministic,
             format!(
                 "a second run (2 threads) gave episodes.csv {} and trace {}, the first {} and {}",
                 sha256_hex(&again.csv),
@@ -170,13 +157,13 @@ fn outcome(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
             let auv = k as u16 + 1;
             if a.lost && !killed(s, r.episode, auv) {
                 v.push(Violation::new(
-                    "loss-explained",
+                    Invariant::LossExplained,
                     format!("episode {}: auv:{auv} is lost, but no kill of it comes by then", r.episode),
                 ));
             }
             if !a.lost && a.completion_us.is_none() {
                 v.push(Violation::new(
-                    "reaches-end",
+                    Invariant::ReachesEnd,
                     format!("episode {}: auv:{auv} is not lost and never reached END", r.episode),
                 ));
             }
@@ -185,33 +172,33 @@ fn outcome(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
     let Some(e) = &ran.error else {
         if ran.records.len() as u32 != s.episodes() {
             v.push(Violation::new(
-                "reaches-end",
+                Invariant::ReachesEnd,
                 format!("{} of {} episodes finished, without an error", ran.records.len(), s.episodes()),
             ));
         }
         return;
     };
     match e {
-        CampaignError::Exceeded { .. } => v.push(Violation::new("no-livelock", e.to_string())),
+        CampaignError::Exceeded { .. } => v.push(Violation::new(Invariant::NoLivelock, e.to_string())),
         CampaignError::VehicleLost { fed, episode, .. } => {
             let ok = s.on_vehicle_loss == OnVehicleLoss::Abort
                 && matches!(Role::of(*fed), Role::Auv(a) if killed(s, *episode, a));
             if !ok {
-                v.push(Violation::new("named-failure", format!("not explained by the fault plan: {e}")));
+                v.push(Violation::new(Invariant::NamedFailure, format!("not explained by the fault plan: {e}")));
             }
         }
         CampaignError::TeamLost { episode, .. } => {
             let all = (1..=s.n_auvs() as u16).all(|a| killed(s, *episode, a));
             if !all {
-                v.push(Violation::new("named-failure", format!("not every vehicle is killed by then: {e}")));
+                v.push(Violation::new(Invariant::NamedFailure, format!("not every vehicle is killed by then: {e}")));
             }
         }
-        other => v.push(Violation::new("named-failure", format!("an unexplained failure: {other}"))),
+        other => v.push(Violation::new(Invariant::NamedFailure, format!("an unexplained failure: {other}"))),
     }
     if let Some((_, episode)) = e.episode() {
         if ran.records.len() as u32 != episode {
             v.push(Violation::new(
-                "named-failure",
+                Invariant::NamedFailure,
                 format!("the run failed in episode {episode} but kept {} episodes", ran.records.len()),
             ));
         }
@@ -235,7 +222,7 @@ fn counters(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
     };
     for r in &ran.records {
         let ep = r.episode;
-        let mut bad = |what: String| v.push(Violation::new("counters", format!("episode {ep}: {what}")));
+        let mut bad = |what: String| v.push(Violation::new(Invariant::Counters, format!("episode {ep}: {what}")));
         // Wifi links: the gate's `link` events, each a group of m AUVs = m(m-1)/2 pairs.
         if !restarted(ep, "wifi") {
             let pairs: u32 = ran
@@ -243,7 +230,7 @@ fn counters(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
                 .iter()
                 .filter(|e| e.episode == ep && e.fed == Role::Wifi.id() && e.event == "link")
                 .map(|e| {
-                    let m = e.detail.matches("auv:").count() as u32;
+                    let m = e.facts.vehicles.iter().count() as u32;
                     m * (m.saturating_sub(1)) / 2
                 })
                 .sum();
@@ -282,7 +269,7 @@ fn counters(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
                 .events
                 .iter()
                 .filter(|e| e.episode == ep && e.fed == Role::Planner.id() && e.event == "reply")
-                .filter(|e| e.detail.contains(": proceed at "))
+                .filter(|e| e.facts.order == Some(OrderKind::ProceedAt))
                 .count() as u32;
             if proceeds != r.planner.proceeds {
                 bad(format!("the planner counted {} releases, the trace shows {proceeds}", r.planner.proceeds));
@@ -292,19 +279,10 @@ fn counters(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
 }
 
 /// An AUV's listen in the trace: when, where it was, the partners it named.
-type Listen = (i64, (f64, f64), Vec<u16>);
+type Listen = (i64, [f64; 2], Partners);
 
-/// The first "(x, y)" of a trace detail.
-fn first_point(detail: &str) -> Option<(f64, f64)> {
-    let open = detail.find('(')?;
-    let close = open + detail[open..].find(')')?;
-    let (x, y) = detail[open + 1..close].split_once(',')?;
-    Some((x.trim().parse().ok()?, y.trim().parse().ok()?))
-}
-
-/// `release-safe`: from the trace alone. Each AUV's position is followed
-/// through its `surfaced`, `goto` and `rejoined` events; a listen (`connect`)
-/// is where it was then. A `proceed` reply to auv:a at t must find every
+/// `release-safe`: from the trace alone (its values, `Facts`). A listen
+/// (`connect`) names where the AUV was and its partners. A `proceed` reply to auv:a at t must find every
 /// partner of a's latest listen either lost by t or with a listen naming a,
 /// at most 2 R from a's, at or before t. Episodes where an AUV restarted are
 /// skipped, and so are partners killed in the episode (the trace of a
@@ -316,56 +294,36 @@ fn release_safe(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
         if s.restarts.iter().any(|x| x.episode == ep) {
             continue;
         }
-        let mut pos: Vec<(f64, f64)> = s.starts.iter().map(|p| (p.x, p.y)).collect();
-        let dist = |p: (f64, f64), q: (f64, f64)| (p.0 - q.0).hypot(p.1 - q.1);
+        let dist = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]);
         // Per AUV: its listens (t, position, partners).
         let mut listens: Vec<Vec<Listen>> = vec![Vec::new(); s.n_auvs()];
         for e in ran.events.iter().filter(|e| e.episode == ep) {
             match Role::of(e.fed) {
-                Role::Auv(a) => {
-                    let k = a as usize - 1;
-                    match e.event.as_str() {
-                        "surfaced" | "goto" | "rejoined" => {
-                            if let Some(p) = first_point(&e.detail) {
-                                pos[k] = p;
-                            }
-                        }
-                        "connect" => {
-                            let head = e.detail.split(" until ").next().unwrap_or("");
-                            let partners = head
-                                .split("auv:")
-                                .skip(1)
-                                .filter_map(|x| x.trim_end_matches([',', ' ']).split(' ').next()?.parse().ok())
-                                .collect();
-                            listens[k].push((e.t_us, pos[k], partners));
-                        }
-                        _ => {}
+                Role::Auv(a) if e.event == "connect" => {
+                    if let Some(here) = e.facts.point {
+                        listens[a as usize - 1].push((e.t_us, here, e.facts.vehicles));
                     }
                 }
-                Role::Planner if e.event == "reply" && e.detail.contains(": proceed at ") => {
-                    let Some(a) =
-                        e.detail.strip_prefix("to auv:").and_then(|x| x.split(':').next()?.parse::<u16>().ok())
-                    else {
-                        continue;
-                    };
+                Role::Planner if e.event == "reply" && e.facts.order == Some(OrderKind::ProceedAt) => {
+                    let Some(a) = e.facts.vehicles.iter().next() else { continue };
                     let Some((_, here, partners)) = listens.get(a as usize - 1).and_then(|l| l.last()).cloned() else {
                         continue;
                     };
-                    for m in partners {
+                    for m in partners.iter() {
                         // A partner killed in this episode, before or after: lost
                         // in time, or its trace (which died with its process)
                         // cannot show where it was.
                         let lost = s.lost_at(ep, m).is_some();
                         let came = listens.get(m as usize - 1).is_some_and(|l| {
-                            l.iter().any(|(t, p, with)| *t <= e.t_us && with.contains(&a) && dist(*p, here) <= radius)
+                            l.iter().any(|(t, p, with)| *t <= e.t_us && with.contains(a) && dist(*p, here) <= radius)
                         });
                         if !lost && !came {
                             v.push(Violation::new(
-                                "release-safe",
+                                Invariant::ReleaseSafe,
                                 format!(
                                     "episode {ep} t = {} µs: the planner released auv:{a} at ({:.3}, {:.3}), but auv:{m} \
                                      is not lost and has not listened there",
-                                    e.t_us, here.0, here.1
+                                    e.t_us, here[0], here[1]
                                 ),
                             ));
                         }
@@ -381,7 +339,7 @@ fn unexpected(ran: &Ran, v: &mut Vec<Violation>) {
     if let Some(e) = ran.events.iter().find(|e| e.event == "unexpected") {
         let count = ran.events.iter().filter(|e| e.event == "unexpected").count();
         v.push(Violation::new(
-            "no-unexpected",
+            Invariant::NoUnexpected,
             format!("{count} event(s), the first: episode {} t = {} µs {}: {}", e.episode, e.t_us, e.fed, e.detail),
         ));
     }
@@ -394,7 +352,7 @@ fn zero_current_bound(s: &Scenario, ran: &Ran, baseline: &Baseline, v: &mut Vec<
             if let (Some(t), Some(Some(b))) = (a.completion_us, base.get(k)) {
                 if t < *b {
                     v.push(Violation::new(
-                        "zero-current-bound",
+                        Invariant::ZeroCurrentBound,
                         format!(
                             "episode {}: auv:{} finished at {} µs, before its fault-free {} µs",
                             r.episode,
@@ -433,28 +391,28 @@ pub fn check_cosim(exe: &Path, file: &Path, dir: &Path, ran: &Ran, timeout_ms: u
         .spawn();
     let o = match status.and_then(wait_passing_stops) {
         Ok(o) => o,
-        Err(e) => return vec![Violation::new("cosim-identical", format!("cannot start {}: {e}", exe.display()))],
+        Err(e) => return vec![Violation::new(Invariant::CosimIdentical, format!("cannot start {}: {e}", exe.display()))],
     };
     let expected = if ran.error.is_some() { 1 } else { 0 };
     let code = o.status.code();
     if code != Some(expected) {
         let err = String::from_utf8_lossy(&o.stderr).trim().to_string();
         v.push(Violation::new(
-            "cosim-identical",
+            Invariant::CosimIdentical,
             format!("the co-sim exited with {code:?}, in process {expected}: {err}"),
         ));
     }
     let csv = auvsim_core::input::read(&out.join("episodes.csv"), auvsim_core::input::PART).unwrap_or_default();
     if csv != ran.csv {
         v.push(Violation::new(
-            "cosim-identical",
+            Invariant::CosimIdentical,
             format!("episodes.csv differs: co-sim {}, in process {}", sha256_hex(&csv), sha256_hex(&ran.csv)),
         ));
     }
     let trace = auvsim_core::input::read(&out.join("trace.jsonl"), auvsim_core::input::PART).unwrap_or_default();
     if trace != ran.trace {
         let mut x = Violation::new(
-            "cosim-identical",
+            Invariant::CosimIdentical,
             format!("trace.jsonl differs: co-sim {}, in process {}", sha256_hex(&trace), sha256_hex(&ran.trace)),
         );
         x.first_diverging_line = first_diverging_line(&ran.trace, &trace);
@@ -464,7 +422,7 @@ pub fn check_cosim(exe: &Path, file: &Path, dir: &Path, ran: &Ran, timeout_ms: u
     let procs = processes_mentioning(&prefix);
     if !files.is_empty() || !procs.is_empty() {
         v.push(Violation::new(
-            "cosim-clean",
+            Invariant::CosimClean,
             format!("left behind: {} shared-memory file(s), processes {procs:?}", files.len()),
         ));
     }

@@ -4,6 +4,7 @@
 //! and written as an ordinary scenario that reproduces it (docs/FAULTS.md).
 
 pub mod check;
+pub mod invariant;
 pub mod schedule;
 pub mod shrink;
 
@@ -13,6 +14,7 @@ use crate::files::write_atomic;
 use crate::output::prepare_out_dir;
 use auvsim_core::scenario::Scenario;
 use check::{Baseline, Ran, Violation};
+use invariant::Invariant;
 use indicatif::{ProgressBar, ProgressStyle};
 use schedule::Schedule;
 use serde::Serialize;
@@ -104,7 +106,7 @@ pub fn nonce() -> u64 {
 /// One failing schedule, shrunk.
 #[derive(Serialize)]
 pub struct Finding {
-    pub invariant: &'static str,
+    pub invariant: Invariant,
     pub schedule: u64,
     pub violations: Vec<Violation>,
     pub faults: Vec<String>,
@@ -175,7 +177,7 @@ fn check_all(
 ) -> (Vec<Violation>, Option<Ran>) {
     let (mut v, ran) = check::check_inproc(base, s, baseline);
     if let (Some((exe, work)), Some(ran)) = (cosim, &ran) {
-        if ran.panic.is_none() && !v.iter().any(|x| x.invariant == "valid-schedule") {
+        if ran.panic.is_none() && !v.iter().any(|x| x.invariant == Invariant::ValidSchedule) {
             let _ = std::fs::create_dir_all(work);
             let file = work.join("schedule.toml");
             if write_atomic(&file, schedule::to_toml(base, s).as_bytes()).is_ok() {
@@ -251,7 +253,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
         let sample = args.cosim_every > 0 && k % args.cosim_every == 0;
         if !args.no_cosim && (sample || !v.is_empty()) {
             if let Some(ran) = &ran {
-                if ran.panic.is_none() && !v.iter().any(|x| x.invariant == "valid-schedule") {
+                if ran.panic.is_none() && !v.iter().any(|x| x.invariant == Invariant::ValidSchedule) {
                     let work = dir.join("work").join(format!("schedule-{k}"));
                     let _ = std::fs::create_dir_all(&work);
                     let file = work.join("schedule.toml");
@@ -284,7 +286,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
             f.also.push(s.index);
             continue;
         }
-        let uses_cosim = invariant.starts_with("cosim") && !args.no_cosim;
+        let uses_cosim = matches!(invariant, Invariant::CosimIdentical | Invariant::CosimClean) && !args.no_cosim;
         let work = dir.join("work").join("shrink");
         let mut fails = |c: &Schedule| {
             let cosim = uses_cosim.then_some((exe.as_path(), work.as_path()));
@@ -331,7 +333,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
         wall_s: started.elapsed().as_secs_f64(),
         schedules_per_s_inproc: if inproc_s > 0.0 { k as f64 / inproc_s } else { 0.0 },
         horizon_s,
-        invariants: check::INVARIANTS.to_vec(),
+        invariants: Invariant::ALL.iter().map(|i| (i.name(), i.what())).collect(),
         kinds: kinds.into_iter().collect(),
         failures: failing.len(),
         findings,
@@ -360,7 +362,7 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
             "{} of {} schedules broke an invariant ({}); reproducers in {}",
             report.failures,
             report.schedules_run,
-            report.findings.iter().map(|f| f.invariant).collect::<Vec<_>>().join(", "),
+            report.findings.iter().map(|f| f.invariant.name()).collect::<Vec<_>>().join(", "),
             repro_dir.display()
         )));
     }

@@ -50,7 +50,8 @@ fn check(name: &str, events: &[TraceEvent], seen: &mut BTreeSet<String>) {
     for e in events {
         seen.insert(e.event.clone());
         let f = &e.facts;
-        let at = || format!("{name}: episode {} t = {} µs {} {}: {:?} / {f:?}", e.episode, e.t_us, e.fed, e.event, e.detail);
+        let at =
+            || format!("{name}: episode {} t = {} µs {} {}: {:?} / {f:?}", e.episode, e.t_us, e.fed, e.event, e.detail);
         match (place_in_words(&e.detail), f.point) {
             // Words round to 6 decimals; the values are exact.
             (Some(w), Some(p)) => assert!((w[0] - p[0]).abs() <= 5e-7 && (w[1] - p[1]).abs() <= 5e-7, "{}", at()),
@@ -61,12 +62,17 @@ fn check(name: &str, events: &[TraceEvent], seen: &mut BTreeSet<String>) {
         }
         let named: BTreeSet<u16> = f.vehicles.iter().collect();
         match (Role::of(e.fed), e.event.as_str()) {
-            (Role::Auv(_), "connect" | "connected") | (Role::Wifi, "link" | "dropped") | (Role::Planner, "reply" | "lost") => {
+            (Role::Auv(_), "connect" | "connected")
+            | (Role::Wifi, "link" | "dropped")
+            | (Role::Planner, "reply" | "lost") => {
                 assert_eq!(named, vehicles_in_words(&e.detail), "vehicles: {}", at())
             }
             _ => assert!(named.is_empty(), "vehicles the words do not name: {}", at()),
         }
-        let reply = matches!((Role::of(e.fed), e.event.as_str()), (Role::Planner, "reply") | (Role::Auv(_), "orders" | "rejoin_failed"));
+        let reply = matches!(
+            (Role::of(e.fed), e.event.as_str()),
+            (Role::Planner, "reply") | (Role::Auv(_), "orders" | "rejoin_failed")
+        );
         assert_eq!(f.order.is_some(), reply, "an order: {}", at());
         if reply {
             assert_eq!(f.order == Some(OrderKind::ProceedAt), e.detail.contains("proceed at "), "{}", at());
@@ -93,7 +99,19 @@ fn the_values_of_every_trace_event_say_what_its_words_say() {
                 [replan]\npolicies = [\"R-STAR-GOTO\", \"R-CONNECT-GOTO\", \"R-GOTO\", \"R-GOTO-SATELLITE\", \"R-SATELLITE\"]\n\
                 [[faults]]\ntarget = \"wifi\"\nkind = \"drop\"\nprobability = 0.2\n";
     check("team of four", &events_of(Scenario::from_toml(team, std::path::Path::new(".")).unwrap()), &mut seen);
-    for kind in ["connect", "surfaced", "goto", "yoyo", "reply", "orders", "link", "dropped", "rejoined", "end", "rationale_failed"] {
+    for kind in [
+        "connect",
+        "surfaced",
+        "goto",
+        "yoyo",
+        "reply",
+        "orders",
+        "link",
+        "dropped",
+        "rejoined",
+        "end",
+        "rationale_failed",
+    ] {
         assert!(seen.contains(kind), "no `{kind}` event was checked (seen: {seen:?})");
     }
 }

@@ -8,8 +8,8 @@
 //! losses gets nothing, so its trace and tracks are unchanged.
 
 use crate::federate::{Facts, TraceEvent};
-use crate::plan::Partners;
 use crate::ids::Role;
+use crate::plan::Partners;
 use crate::results::EpisodeRecord;
 use crate::scenario::Scenario;
 use crate::time::us_to_secs;

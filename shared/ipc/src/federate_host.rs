@@ -4,24 +4,22 @@
 //! the simulation.
 
 use super::codec;
+use super::inbound::Inbound;
+use super::outbound::Outbound;
 use super::parts::{FedTraffic, PartsWriter};
-use super::services::{config, node, slice_publisher, Sizing, Srv};
+use super::services::{config, node, slice_publisher, Sizing};
 use super::tap::{TapEvent, TapWriter};
 use super::wait::{waitset, WaitMode, Waiter};
-use super::wire::{
-    DoneHeader, GrantHeader, WireEnvelope, WireGrantEntry, WireReport, CLOCK, HELLO_ROUND, PROTOCOL_VERSION,
-};
+use super::wire::{DoneHeader, GrantHeader, WireGrantEntry, WireReport, CLOCK, HELLO_ROUND, PROTOCOL_VERSION};
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{GrantEntry, GrantKind};
 use auvsim_core::federate::Federate;
-use auvsim_core::host::{Applied, Factory, Mailbox, RoleHost};
+use auvsim_core::host::{Applied, Factory, RoleHost};
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::msg::Envelope;
 use auvsim_core::prefetch::{Stage, AHEAD as PREFETCH_AHEAD};
 use auvsim_core::scenario::Scenario;
-use iceoryx2::port::publisher::Publisher;
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
@@ -29,57 +27,6 @@ use std::time::Duration;
 /// How long a federate whose messages could not be delivered waits for
 /// the clock's shutdown before it fails by itself.
 const CLOCK_WORD: Duration = Duration::from_secs(2);
-
-/// Counts one sample's messages per episode slot against the protocol's
-/// bound ([`codec::max_per_slot`]) before any is decoded.
-struct PerSlot {
-    max: usize,
-    counts: Vec<u32>,
-    touched: Vec<u16>,
-}
-
-impl PerSlot {
-    fn new(max: usize) -> Self {
-        PerSlot { max, counts: Vec::new(), touched: Vec::new() }
-    }
-
-    /// `Err((slot, bound))` for the first slot over the bound.
-    fn check(&mut self, sample: &[WireEnvelope]) -> Result<(), (u16, usize)> {
-        let mut over = None;
-        for w in sample {
-            let s = w.slot as usize;
-            if self.counts.len() <= s {
-                self.counts.resize(s + 1, 0);
-            }
-            if self.counts[s] == 0 {
-                self.touched.push(w.slot);
-            }
-            self.counts[s] += 1;
-            if self.counts[s] as usize > self.max {
-                over = Some((w.slot, self.max));
-                break;
-            }
-        }
-        for s in self.touched.drain(..) {
-            self.counts[s as usize] = 0;
-        }
-        over.map_or(Ok(()), Err)
-    }
-}
-
-/// A federate's ends on another federate's grant service, to hand it slots.
-struct HandoffLink {
-    publisher: Publisher<Srv, [WireGrantEntry], GrantHeader>,
-    notifier: iceoryx2::port::notifier::Notifier<Srv>,
-}
-
-impl HandoffLink {
-    fn open(sizing: &Sizing, node: &iceoryx2::node::Node<Srv>, to: FedId) -> anyhow::Result<Self> {
-        let publisher = slice_publisher(&sizing.grant(node, to)?)?;
-        let notifier = sizing.grant_event(node, to)?.notifier_builder().create().ctx("hand-over notifier")?;
-        Ok(HandoffLink { publisher, notifier })
-    }
-}
 
 /// Command-line arguments every federate process takes.
 #[derive(Clone, Debug, clap::Parser)]
@@ -172,8 +119,6 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let grants = grant_service.subscriber_builder().create().ctx("grant subscriber")?;
     let grant_event = sizing.grant_event(&node, me)?;
     let grant_listener = grant_event.listener_builder().create().ctx("grant listener")?;
-    let inbox_service = sizing.inbox(&node, me)?;
-    let inbox = inbox_service.subscriber_builder().create().ctx("inbox subscriber")?;
     let done_service = sizing.done(&node)?;
     let done = slice_publisher(&done_service)?;
     let done_event = sizing.done_event(&node)?;
@@ -188,18 +133,8 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let guard = ws.attach_notification(&grant_listener).ctx("attach grant listener")?;
     let waiter = Waiter { mode: args.wait, waitset: &ws, guard: &guard, listener: &grant_listener };
 
-    // Publishers to every inbox this role may send to, made before the
-    // hello: opening one takes milliseconds, and a gate of a team of 250
-    // opening its 250 in its first rounds took longer than a round's
-    // budget. Links to other federates' grants (hand-overs) are made on
-    // first use: most runs never hand over (more than 2 episodes in
-    // flight, or --rt-factor), and each link costs descriptors (a run
-    // under a limit of 128 ran out).
-    let mut outs: BTreeMap<FedId, Publisher<Srv, [WireEnvelope], ()>> = BTreeMap::new();
-    let mut handoff_links: BTreeMap<FedId, HandoffLink> = BTreeMap::new();
-    for to in codec::receivers(role, n_auvs) {
-        outs.insert(to.id(), slice_publisher(&sizing.inbox(&node, to.id())?)?);
-    }
+    let mut inbound = Inbound::open(&sizing, &node, role, n_auvs)?;
+    let mut outbound = Outbound::open(&sizing, &node, role, n_auvs, CLOCK_WORD)?;
     let mut host = RoleHost::with_factory(role, campaign.clone(), factory);
     let durable = crate::parts::durable_path(&args.run_dir, role);
     if args.incarnation > 0 {
@@ -212,9 +147,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             Err(e) => anyhow::bail!("{role}: cannot read its durable log {}: {e}", durable.display()),
         }
     }
-    let mut mailbox = Mailbox::default();
     let mut senders = crate::identity::Senders::default();
-    let mut per_slot = PerSlot::new(codec::max_per_slot(n_auvs));
     let mut parts = PartsWriter::create(&args.run_dir, role, args.incarnation, campaign.tracing())?;
     let mut traffic = FedTraffic::default();
     let parent = std::os::unix::process::parent_id();
@@ -246,11 +179,9 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
     let mut reports = Vec::new();
     // What this sample's entries hand over, by receiver (`chain.rs`).
     let mut handoffs: Vec<(FedId, WireGrantEntry)> = Vec::new();
-    let mut handoff_wire: Vec<WireGrantEntry> = Vec::new();
     let mut sent: Vec<Envelope> = Vec::new();
-    let mut wire_out: Vec<WireEnvelope> = Vec::new();
     // The messages due for one entry, reused for every entry.
-    let mut inbound: Vec<Envelope> = Vec::new();
+    let mut due: Vec<Envelope> = Vec::new();
     loop {
         let poll = || {
             Ok(grants.receive().ctx("receive grant")?.map(|s| {
@@ -304,40 +235,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
         let busy_from = crate::timeline::monotonic_us();
         timeline.span("wait", "wait", wait_from, busy_from, serde_json::Value::Null);
         timeline.flow("grant", crate::timeline::flow_id(header.round, me.0, false), false);
-        while let Some(sample) = inbox.receive().ctx("receive inbox")? {
-            let payload = sample.payload();
-            // Who sent it (the publisher's process), then how much, then what.
-            if let Some(first) = payload.first() {
-                senders
-                    .check(&inbox_service, sample.header().publisher_id(), first.from)
-                    .map_err(|e| anyhow::anyhow!("{role}: {e}"))?;
-                if let Some(w) = payload.iter().find(|w| w.from != first.from) {
-                    anyhow::bail!(
-                        "{role}: protocol violation by {}: one sample holds messages in the name of {} \
-                         (field `from`)",
-                        Role::of(FedId(first.from)),
-                        FedId(w.from)
-                    );
-                }
-            }
-            if recorder.on() {
-                recorder.round.inbox.push(payload.to_vec());
-            }
-            per_slot.check(payload).map_err(|(slot, max)| {
-                anyhow::anyhow!(
-                    "{role}: protocol violation by {}: more than {max} messages for episode slot {slot} in one \
-                     sample (the protocol's bound for this team, docs/PROTOCOL.md §4)",
-                    FedId(payload[0].from)
-                )
-            })?;
-            for w in payload {
-                // Validated on receipt: a federate written elsewhere may send anything.
-                let m = codec::decode(w, me, n_auvs).map_err(|e| {
-                    anyhow::anyhow!("{role}: a malformed message from {}: {e}", auvsim_core::ids::FedId(w.from))
-                })?;
-                mailbox.put(m);
-            }
-        }
+        inbound.drain(&mut senders, &mut recorder)?;
         reports.clear();
         handoffs.clear();
         if let Some(tap) = &mut tap {
@@ -348,20 +246,20 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
             // records point at once they are near (auvsim_core::prefetch).
             if let Some(e) = entries.get(i + 2 * PREFETCH_AHEAD) {
                 host.prefetch(e.slot, Stage::Record);
-                mailbox.prefetch(e.slot, Stage::Record);
+                inbound.mailbox.prefetch(e.slot, Stage::Record);
             }
             if let Some(e) = entries.get(i + PREFETCH_AHEAD) {
                 host.prefetch(e.slot, Stage::Contents);
-                mailbox.prefetch(e.slot, Stage::Contents);
+                inbound.mailbox.prefetch(e.slot, Stage::Contents);
             }
             match entry.kind {
                 GrantKind::Advance | GrantKind::Rejoin { .. } => {
-                    mailbox.take_due_into(entry.slot, entry.at, &mut inbound)
+                    inbound.mailbox.take_due_into(entry.slot, entry.at, &mut due)
                 }
-                _ => inbound.clear(),
+                _ => due.clear(),
             }
-            traffic.inbox_messages += inbound.len() as u64;
-            if header.from != CLOCK && !inbound.iter().any(|m| m.from.0 == header.from) {
+            traffic.inbox_messages += due.len() as u64;
+            if header.from != CLOCK && !due.iter().any(|m| m.from.0 == header.from) {
                 anyhow::bail!(
                     "{role}: protocol violation by {grantor}: it handed over slot {} at {} without a message for it \
                      (docs/PROTOCOL.md §3)",
@@ -369,7 +267,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                     entry.at
                 );
             }
-            if let Some(m) = inbound.iter().find(|m| m.delivery() < entry.at) {
+            if let Some(m) = due.iter().find(|m| m.delivery() < entry.at) {
                 anyhow::bail!(
                     "{role}: a message from {} ({}) was sent at {}, before the instant it could reach {role} \
                      ({}): field `sent_us` is a time in the past",
@@ -379,7 +277,7 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                     entry.at
                 );
             }
-            match host.apply(entry, &inbound, &mut sent) {
+            match host.apply(entry, &due, &mut sent) {
                 Applied::Reported(r) => {
                     if r.restart {
                         // Before the report: the clock replaces this process next.
@@ -406,57 +304,21 @@ pub fn run_with(args: &FederateArgs, factory: Factory) -> anyhow::Result<()> {
                 }
             }
         }
-        // One sample per receiver, with everything sent to it this round.
-        // Receivers in id order, each sample in the order sent (no sort: an
-        // envelope is large, and moving it costs more than a second look).
-        let receivers = auvsim_core::clock::FedSet::of(sent.iter().map(|m| m.to));
-        for to in receivers.iter() {
-            let publisher = match outs.entry(to) {
-                std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
-                std::collections::btree_map::Entry::Vacant(v) => v.insert(slice_publisher(&sizing.inbox(&node, to)?)?),
-            };
-            wire_out.clear();
-            wire_out.extend(sent.iter().filter(|m| m.to == to).map(codec::encode));
-            if recorder.on() {
-                recorder.round.sent.push((to.0, wire_out.clone()));
+        if let Some(to) = outbound.messages(&sizing, &node, &sent, &mut recorder)? {
+            // The clock may have ended the run (a violation elsewhere)
+            // and shut the receiver down: then the clock names the
+            // cause, and this process ends in order.
+            let shutdown = || Ok(grants.receive().ctx("receive grant")?.map(|s| *s.user_header()));
+            if let Some(h) = waiter.until(shutdown, CLOCK_WORD, &mut idle)?.filter(GrantHeader::is_shutdown) {
+                parts.finish(&traffic)?;
+                report(h.round, CLOCK, &[])?;
+                return Ok(());
             }
-            let reached = super::services::send_until_taken(publisher, (), &wire_out, CLOCK_WORD)?;
-            if reached != 1 {
-                // The clock may have ended the run (a violation elsewhere)
-                // and shut the receiver down: then the clock names the
-                // cause, and this process ends in order.
-                let shutdown = || Ok(grants.receive().ctx("receive grant")?.map(|s| *s.user_header()));
-                if let Some(h) = waiter.until(shutdown, CLOCK_WORD, &mut idle)?.filter(GrantHeader::is_shutdown) {
-                    parts.finish(&traffic)?;
-                    report(h.round, CLOCK, &[])?;
-                    return Ok(());
-                }
-                anyhow::bail!("{role}: messages to {to} were not delivered (inbox full or gone)");
-            }
+            anyhow::bail!("{role}: messages to {to} were not delivered (inbox full or gone)");
         }
         sent.clear();
-        // Then the hand-overs: one grant sample per receiver, after its
-        // messages (which it drains when the grant comes).
         if !handoffs.is_empty() {
-            handoffs.sort_by_key(|(to, _)| *to);
-            for group in handoffs.chunk_by(|a, b| a.0 == b.0) {
-                let to = group[0].0;
-                let link = match handoff_links.entry(to) {
-                    std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
-                    std::collections::btree_map::Entry::Vacant(v) => v.insert(HandoffLink::open(&sizing, &node, to)?),
-                };
-                handoff_wire.clear();
-                handoff_wire.extend(group.iter().map(|(_, e)| *e));
-                if recorder.on() {
-                    recorder.round.handed_over.push((to.0, handoff_wire.clone()));
-                }
-                let handoff = GrantHeader::handoff(header.round, me.0);
-                let reached = super::services::send_until_taken(&link.publisher, handoff, &handoff_wire, CLOCK_WORD)?;
-                anyhow::ensure!(reached == 1, "{role}: {to} is not listening for grants (process gone or queue full)");
-                if args.wait.notifies() {
-                    link.notifier.notify().ctx("notify hand-over")?;
-                }
-            }
+            outbound.hand_overs(&sizing, &node, header.round, &mut handoffs, args.wait.notifies(), &mut recorder)?;
         }
         if let Some(tap) = &mut tap {
             tap.publish()?;

@@ -232,7 +232,9 @@ impl Auv {
             Task::End => {
                 self.activity = Activity::Done;
                 self.stats.completion_us = Some(out.now.us);
-                out.trace_with("end", || (Facts::at(self.pos), format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y)));
+                out.trace_with("end", || {
+                    (Facts::at(self.pos), format!("END at ({:.6}, {:.6})", self.pos.x, self.pos.y))
+                });
                 self.mark(out, TrackEvent::End, TrackActivity::Done, |_| {});
                 Started::Waiting
             }
@@ -752,7 +754,9 @@ impl Auv {
         let outcome = match (m.body, self.activity) {
             (Body::Surfaced { position }, Activity::Surfacing) => {
                 self.pos = position.into();
-                out.trace_with("surfaced", || (Facts::at(self.pos), format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y)));
+                out.trace_with("surfaced", || {
+                    (Facts::at(self.pos), format!("at ({:.6}, {:.6})", self.pos.x, self.pos.y))
+                });
                 let d = self.pos - self.leg_target;
                 self.mark(out, TrackEvent::Surfaced, TrackActivity::Surfaced, |t| t.displaced = Some([d.x, d.y]));
                 Outcome::Completed
@@ -817,7 +821,9 @@ impl Auv {
                 Outcome::Completed
             }
             Activity::Linked { partner } => {
-                out.trace_with("connected", || (Facts::naming(partner), format!("CONNECT with {} complete", partner.names())));
+                out.trace_with("connected", || {
+                    (Facts::naming(partner), format!("CONNECT with {} complete", partner.names()))
+                });
                 self.mark(out, TrackEvent::Connected, TrackActivity::Surfaced, |t| t.partner = partner);
                 Outcome::Linked(partner)
             }

@@ -129,7 +129,10 @@ impl Planner {
     fn reply(&mut self, auv: u16, up: &Uplink, out: &mut Outbox) {
         let order = self.decide(up, out.now.us);
         out.trace_with("reply", || {
-            (Facts { vehicles: Partners::one(auv), ..order_facts(&order) }, format!("to auv:{auv}: {}", describe(&order)))
+            (
+                Facts { vehicles: Partners::one(auv), ..order_facts(&order) },
+                format!("to auv:{auv}: {}", describe(&order)),
+            )
         });
         out.send(Role::Satellite.id(), Body::Reply { auv, order });
     }

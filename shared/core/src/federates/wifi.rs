@@ -154,7 +154,10 @@ impl WifiGate {
         let complete_us = later(out.now.us, self.scenario.params.cw_us());
         let others = group.without(me);
         out.trace_with("link", || {
-            (Facts::naming(group), format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()))
+            (
+                Facts::naming(group),
+                format!("auv:{me} and {} linked; CONNECTs complete at {complete_us} µs", others.names()),
+            )
         });
         let order = std::iter::once(me).chain(group.iter().filter(|a| *a != me));
         for a in order {

@@ -17,7 +17,6 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-
 /// One violated invariant.
 #[derive(Clone, Debug, Serialize)]
 pub struct Violation {
@@ -391,7 +390,9 @@ pub fn check_cosim(exe: &Path, file: &Path, dir: &Path, ran: &Ran, timeout_ms: u
         .spawn();
     let o = match status.and_then(wait_passing_stops) {
         Ok(o) => o,
-        Err(e) => return vec![Violation::new(Invariant::CosimIdentical, format!("cannot start {}: {e}", exe.display()))],
+        Err(e) => {
+            return vec![Violation::new(Invariant::CosimIdentical, format!("cannot start {}: {e}", exe.display()))]
+        }
     };
     let expected = if ran.error.is_some() { 1 } else { 0 };
     let code = o.status.code();

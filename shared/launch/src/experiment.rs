@@ -235,7 +235,11 @@ fn experiments_dir() -> PathBuf {
     }
 }
 
-pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+/// The experiments `args` asks for and their campaigns (with `--runs`,
+/// `--seed`, `--tracks`), and whether they go into one subfolder each
+/// (`all`): everything refusable about them is refused here, before any
+/// folder exists.
+fn prepare(args: &ExperimentArgs) -> Result<(Vec<Experiment>, Vec<Campaign>, bool), Failure> {
     if let Some(0) = args.runs {
         return Err(bad_input("--runs: must be at least 1"));
     }
@@ -254,11 +258,6 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
     };
     let experiments: Vec<Experiment> =
         files.iter().map(|f| Experiment::load(f)).collect::<Result<_, _>>().map_err(bad_input)?;
-    let root = args.out.clone().unwrap_or_else(|| {
-        let stamp =
-            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-        PathBuf::from(format!("runs/experiment-{}-{stamp}", if nested { "all" } else { &experiments[0].name }))
-    });
     super::check_exec(&args.exec)?;
     // The files' own runs were checked when they were loaded: a refusal here is
     // the --runs override's (e.g. a fault in an episode the cells no longer have).
@@ -274,10 +273,43 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
             trace_first(c, n);
         }
     }
-    // Everything refusable is refused before the out folder exists.
     for c in &campaigns {
         super::check_campaign(c, &args.exec)?;
     }
+    Ok((experiments, campaigns, nested))
+}
+
+/// What `auvsim experiment` with `args` would run, refused as it would be
+/// (without creating anything): each experiment's name and number of
+/// cells, and whether each has its own subfolder (`all`). `auvsim slurm`
+/// checks a job's command with it before submitting.
+pub fn plan(args: &ExperimentArgs) -> Result<(Vec<(String, u32)>, bool), Failure> {
+    let (experiments, campaigns, nested) = prepare(args)?;
+    let cells = experiments.iter().zip(&campaigns).map(|(e, c)| (e.name.clone(), c.cells.len() as u32)).collect();
+    Ok((cells, nested))
+}
+
+/// Whether the experiment folder `dir` holds every cell its shard asks for
+/// (all cells when unsharded): the test `merge` applies to a shard. `Ok(false)`
+/// when it has no `experiment.json` yet; an error names a broken file.
+pub fn folder_complete(dir: &Path) -> Result<bool, String> {
+    if !dir.join("experiment.json").exists() {
+        return Ok(false);
+    }
+    let request = read_request(dir).map_err(|f| f.message)?;
+    let full = stored_campaign(dir).map_err(|f| f.message)?;
+    let cells = load_cells(dir, &full)?;
+    Ok((0..request.cells).filter(|i| request.shard.is_none_or(|s| s.takes(*i))).all(|i| cells.contains_key(&i)))
+}
+
+pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
+    // Everything refusable is refused before the out folder exists.
+    let (experiments, campaigns, nested) = prepare(args)?;
+    let root = args.out.clone().unwrap_or_else(|| {
+        let stamp =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+        PathBuf::from(format!("runs/experiment-{}-{stamp}", if nested { "all" } else { &experiments[0].name }))
+    });
     // Held until every experiment is done.
     let _prefix_lock = lock_prefix(&args.exec)?;
     let _root_lock = lock_new_or_own(&root)?;

@@ -1,8 +1,8 @@
 //! The launcher's commands (`auvsim run | check | experiment | merge |
-//! explore | recover | watch | show | replay | completions | man`), kept in
+//! slurm | explore | recover | watch | show | replay | completions | man`), kept in
 //! the library so the binary is a one-liner and tests can call them; the
 //! benchmarks are `auvsim-bench`. Each command's arguments and work live in
-//! its module (`experiment`, `explore`, `watch`, `show`, `replay`); `run`,
+//! its module (`experiment`, `slurm`, `explore`, `watch`, `show`, `replay`); `run`,
 //! `check` and `recover` are here, with the error type and exit statuses.
 
 pub mod experiment;
@@ -16,6 +16,7 @@ pub mod output;
 pub mod replay;
 pub mod show;
 pub mod signals;
+pub mod slurm;
 pub mod stamp;
 pub mod supervisor;
 pub mod watch;
@@ -96,6 +97,8 @@ pub enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Merge shard folders of an experiment into the unsharded result.
     Merge(experiment::MergeArgs),
+    /// Run an experiment on a Slurm cluster: a job array of shards and a merge job (docs/DISTRIBUTED.md).
+    Slurm(slurm::SlurmArgs),
     /// Search random fault schedules for broken invariants; shrink and write each failure as a scenario.
     Explore(explore::ExploreArgs),
     /// Rebuild the results of a co-sim run whose launcher was killed, from its part files.
@@ -728,6 +731,7 @@ pub fn main_with(cli: Cli) -> i32 {
             .map_err(|e| failed(format!("man: cannot write the page: {e}"))),
         Command::Experiment(args) => experiment::run(args, &interrupted),
         Command::Merge(args) => experiment::merge(args),
+        Command::Slurm(args) => slurm::run(args, &interrupted),
         Command::Explore(args) => explore::run(args, &interrupted),
         Command::Recover { dir } => {
             output::recover(dir).map(|s| print!("{}", auvsim_core::shown::escaped(&human_summary(&s, dir))))

@@ -66,7 +66,8 @@ struct Cluster {
 impl Cluster {
     fn start() -> Cluster {
         let dir = tempfile::Builder::new().prefix("auvsim-slurm-").tempdir().unwrap();
-        let d = |n: &str| dir.path().join(n);
+        let root = dir.path().to_path_buf();
+        let d = |n: &str| root.join(n);
         for sub in ["munge", "state", "spool", "log"] {
             std::fs::create_dir(d(sub)).unwrap();
         }
@@ -134,7 +135,7 @@ impl Cluster {
             socket = socket.display(),
             state = d("state").display(),
             spool = d("spool").display(),
-            dir = cluster.dir.path().display(),
+            dir = root.display(),
         );
         std::fs::write(&cluster.conf, conf).unwrap();
         for (name, args) in [("slurmctld", vec!["-D", "-i"]), ("slurmd", vec!["-D", "-N", host.as_str()])] {
@@ -218,7 +219,6 @@ impl Drop for Cluster {
                 let _ = child.wait();
             }
         }
-        eprintln!("slurm cluster stopped in {:.1} s", started.elapsed().as_secs_f64());
     }
 }
 
@@ -264,6 +264,8 @@ fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard() {
     }
     let test_start = Instant::now();
     bin_dir();
+    let phase = |what: &str, since: Instant| eprintln!("{what}: {:.1} s", since.elapsed().as_secs_f64());
+    let t = Instant::now();
     let tmp = tempfile::tempdir().unwrap();
     let reference = tmp.path().join("one-machine");
     let sub = tmp.path().join("campaign");
@@ -271,6 +273,7 @@ fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard() {
     let runs = ["--runs", "2"];
     let o = auvsim(&[&["experiment", FIG7, "--quiet", "--out", ref_s][..], &runs].concat());
     assert!(o.status.success(), "{}", stderr(&o));
+    phase("the experiment on one machine", t);
 
     let t = Instant::now();
     let cluster = Cluster::start();
@@ -295,7 +298,9 @@ fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard() {
 
     cluster.must("scancel", &[&format!("{array}_2")]);
     cluster.must("scontrol", &["release", &array]);
+    let t = Instant::now();
     let o = cluster.auvsim(&["slurm", "status", sub_s, "--wait", "--poll-ms", "300"]);
+    phase("3 shards run, the merge dropped (status --wait)", t);
     let (out, err) = (String::from_utf8_lossy(&o.stdout), stderr(&o));
     assert_eq!(o.status.code(), Some(1), "the merge cannot run without shard 2: {out}{err}");
     assert!(err.contains("shard 2 missing") && err.contains("resubmit"), "{err}");
@@ -305,7 +310,9 @@ fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard() {
     assert!(out.contains("shards: 3 done, 1 missing; merge: cancelled"), "{out}");
     assert!(!sub.join("merged").exists() && !sub.join("shard-2").exists(), "{out}");
 
+    let t = Instant::now();
     let o = cluster.auvsim(&["slurm", "resubmit", sub_s, "--wait", "--poll-ms", "300"]);
+    phase("shard 2 and the merge (resubmit --wait)", t);
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "resubmit: {out}{}", stderr(&o));
     assert!(out.contains("shards: 4 done; merge: done"), "{out}");
@@ -341,7 +348,9 @@ fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard() {
         );
     }
     assert_eq!(summary_results(&merged), summary_results(&reference));
+    let t = Instant::now();
     drop(cluster);
+    phase("the cluster stopped", t);
     eprintln!("the whole test took {:.1} s", test_start.elapsed().as_secs_f64());
 }
 

@@ -85,10 +85,11 @@ pub fn complete(s: &Submission, dir: &Path) -> Result<bool, String> {
     Ok(true)
 }
 
-fn item(job: Option<String>, folder: Result<bool, String>, known: Option<&JobState>) -> Item {
+/// A line of the report; `incomplete` says what an incomplete folder means.
+fn item(job: Option<String>, folder: Result<bool, String>, known: Option<&JobState>, incomplete: &str) -> Item {
     let folder_says = match &folder {
         Ok(true) => return Item { phase: Phase::Done, job, detail: String::new() },
-        Ok(false) => "its folder is not complete".to_string(),
+        Ok(false) => incomplete.to_string(),
         Err(e) => e.clone(),
     };
     let Some(job_id) = &job else {
@@ -135,7 +136,7 @@ pub fn report(s: &Submission, dir: &Path) -> Result<Report, Failure> {
             ask(a, &mut jobs)?;
         }
         let known = job.as_ref().and_then(|j| jobs.get(j));
-        shards.push(item(job, folder, known));
+        shards.push(item(job, folder, known, "its folder is not complete"));
     }
     let merged = complete(s, &dir.join(MERGED));
     let merge_job = s.merge_job().map(str::to_string);
@@ -143,7 +144,7 @@ pub fn report(s: &Submission, dir: &Path) -> Result<Report, Failure> {
         ask(m, &mut jobs)?;
     }
     let known = merge_job.as_ref().and_then(|j| jobs.get(j));
-    let mut merge = item(merge_job, merged, known);
+    let mut merge = item(merge_job, merged, known, "no merged result yet");
     // A merge held by a dependency that can never be met is over too.
     if merge.phase == Phase::Pending && merge.detail.contains("DependencyNeverSatisfied") {
         merge.phase = Phase::Failed;
@@ -181,7 +182,9 @@ impl Report {
     pub fn text(&self, s: &Submission, dir: &Path) -> String {
         let mut out = format!("{}: {} shards in {}\n", s.title(), s.shards, dir.display());
         let row = |what: String, i: &Item| {
-            format!("  {what:<9} {:<9} {:<10} {}\n", i.phase.name(), i.job.as_deref().unwrap_or("-"), i.detail)
+            let line =
+                format!("  {what:<9} {:<9} {:<10} {}", i.phase.name(), i.job.as_deref().unwrap_or("-"), i.detail);
+            format!("{}\n", line.trim_end())
         };
         for (k, i) in self.shards.iter().enumerate() {
             out.push_str(&row(format!("shard {k}"), i));

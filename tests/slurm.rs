@@ -1,7 +1,7 @@
 //! `auvsim slurm` on a real one-node Slurm cluster (Debian's slurm-wlm and
 //! munge) started in a temp folder: an experiment submitted as a job array
-//! of 4 shards, one shard cancelled with scancel while held, the merge
-//! dropped by Slurm, `resubmit` running only that shard, and the merged
+//! of 4 shards, one shard cancelled with scancel while held and one made
+//! to fail, the merge dropped by Slurm, `resubmit` running only those two, and the merged
 //! result the same bytes as the experiment run on one machine.
 //!
 //! The cluster has its own ports (free ones, chosen now), cluster name,
@@ -258,8 +258,8 @@ fn summary_results(dir: &Path) -> serde_json::Value {
 }
 
 #[test]
-fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard() {
-    if skip("a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard") {
+fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_and_a_failed_shard() {
+    if skip("a_campaign_on_a_one_node_cluster_survives_a_cancelled_and_a_failed_shard") {
         return;
     }
     let test_start = Instant::now();
@@ -279,7 +279,8 @@ fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard() {
     let cluster = Cluster::start();
     eprintln!("slurm cluster up in {:.1} s", t.elapsed().as_secs_f64());
 
-    // Held, so that shard 2 is cancelled before it could start: no race.
+    // Held, so that shard 2 is cancelled and shard 1 made to fail before
+    // either could start: no race.
     let o =
         cluster.auvsim(&[&["slurm", "submit", FIG7, "--shards", "4", "--out", sub_s, "--hold"][..], &runs].concat());
     assert!(o.status.success(), "submit: {}", stderr(&o));
@@ -297,35 +298,47 @@ fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_shard() {
     assert!(held_text.contains("JobHeldUser"), "{held_text}");
 
     cluster.must("scancel", &[&format!("{array}_2")]);
+    // A file where shard 1's folder goes: its `experiment` fails.
+    std::fs::write(sub.join("shard-1"), "in the way\n").unwrap();
     cluster.must("scontrol", &["release", &array]);
     let t = Instant::now();
     let o = cluster.auvsim(&["slurm", "status", sub_s, "--wait", "--poll-ms", "300"]);
-    phase("3 shards run, the merge dropped (status --wait)", t);
+    phase("3 shards run (1 fails), the merge dropped (status --wait)", t);
     let (out, err) = (String::from_utf8_lossy(&o.stdout), stderr(&o));
-    assert_eq!(o.status.code(), Some(1), "the merge cannot run without shard 2: {out}{err}");
-    assert!(err.contains("shard 2 missing") && err.contains("resubmit"), "{err}");
-    for k in [0, 1, 3] {
+    assert_eq!(o.status.code(), Some(1), "the merge cannot run without shards 1 and 2: {out}{err}");
+    assert!(err.contains("shard 1 failed, shard 2 missing") && err.contains("resubmit"), "{err}");
+    for k in [0, 3] {
         assert!(out.contains(&format!("shard {k}   done")), "shard {k}: {out}");
     }
-    assert!(out.contains("shards: 3 done, 1 missing; merge: cancelled"), "{out}");
+    let row1 = out.lines().find(|l| l.trim_start().starts_with("shard 1 ")).unwrap_or_default();
+    assert!(row1.contains("failed") && row1.contains(&format!("{array}_1")) && row1.contains("FAILED"), "{out}");
+    assert!(out.contains("shards: 2 done, 1 failed, 1 missing; merge: cancelled"), "{out}");
     assert!(!sub.join("merged").exists() && !sub.join("shard-2").exists(), "{out}");
+    let log1 = std::fs::read_to_string(sub.join(format!("slurm/shard-1.{array}.out"))).unwrap();
+    assert!(log1.contains("error: ") && log1.contains("shard-1"), "{log1}");
+    std::fs::remove_file(sub.join("shard-1")).unwrap();
 
     let t = Instant::now();
     let o = cluster.auvsim(&["slurm", "resubmit", sub_s, "--wait", "--poll-ms", "300"]);
-    phase("shard 2 and the merge (resubmit --wait)", t);
+    phase("shards 1, 2 and the merge (resubmit --wait)", t);
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "resubmit: {out}{}", stderr(&o));
     assert!(out.contains("shards: 4 done; merge: done"), "{out}");
     let second = state(&sub);
-    assert_eq!(second["rounds"][1]["shards"], serde_json::json!([2]), "only the cancelled shard runs again");
+    assert_eq!(
+        second["rounds"][1]["shards"],
+        serde_json::json!([1, 2]),
+        "only the failed and the cancelled shard run again"
+    );
     let array2 = second["rounds"][1]["array_job"].as_str().unwrap();
-    // Each shard ran once: one log per shard, shard 2's from the second array.
+    // Shards 0 and 3 ran once, shard 1 twice, shard 2 in the second array only.
     let logs: Vec<String> = files(&sub.join("slurm")).iter().map(|p| p.display().to_string()).collect();
     let expected: Vec<String> =
         ["merge.sh".to_string(), format!("merge.{}.out", second["rounds"][1]["merge_job"].as_str().unwrap())]
             .into_iter()
             .chain([0, 1, 3].map(|k| format!("shard-{k}.{array}.out")))
-            .chain([format!("shard-2.{array2}.out"), "shard.sh".to_string()])
+            .chain([1, 2].map(|k| format!("shard-{k}.{array2}.out")))
+            .chain(["shard.sh".to_string()])
             .collect();
     let mut expected = expected;
     expected.sort();

@@ -279,6 +279,15 @@ fn a_campaign_on_a_one_node_cluster_survives_a_cancelled_and_a_failed_shard() {
     let cluster = Cluster::start();
     eprintln!("slurm cluster up in {:.1} s", t.elapsed().as_secs_f64());
 
+    // A partition the cluster lacks: sbatch's refusal, named (exit 1); the
+    // folder is left empty for the next try.
+    let o = cluster.auvsim(
+        &[&["slurm", "submit", FIG7, "--shards", "4", "--out", sub_s, "--partition", "nowhere"][..], &runs].concat(),
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("sbatch") && stderr(&o).contains("invalid partition"), "{}", stderr(&o));
+    assert!(files(&sub).is_empty(), "{:?}", files(&sub));
+
     // Held, so that shard 2 is cancelled and shard 1 made to fail before
     // either could start: no race.
     let o =

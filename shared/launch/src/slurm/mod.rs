@@ -204,7 +204,11 @@ fn submit(a: &SubmitArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
             .map_err(|e| failed(format!("cannot write {}: {e}", scripts.join(name).display())))?;
     }
     let all: Vec<u32> = (0..a.shards).collect();
-    let round = submit_round(&s, &dir, &all, a.hold)?;
+    // Refused by sbatch (a partition, a limit): nothing was submitted, and
+    // the folder is left empty again for the next try.
+    let round = submit_round(&s, &dir, &all, a.hold).inspect_err(|_| {
+        let _ = std::fs::remove_dir_all(&scripts);
+    })?;
     println!(
         "submitted {}: array job {} ({} shards{}), merge job {} → {}",
         s.title(),

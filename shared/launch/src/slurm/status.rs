@@ -245,3 +245,45 @@ pub fn wait(s: &Submission, dir: &Path, poll: Duration, interrupted: &AtomicBool
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn js(state: &str) -> JobState {
+        JobState { state: state.into(), reason: "None".into() }
+    }
+
+    fn phase(folder: Result<bool, String>, known: Option<JobState>) -> Phase {
+        item(Some("7_1".into()), folder, known.as_ref(), "incomplete").phase
+    }
+
+    #[test]
+    fn a_complete_folder_is_done_whatever_the_scheduler_says() {
+        for s in ["FAILED", "CANCELLED", "RUNNING", "COMPLETED"] {
+            assert_eq!(phase(Ok(true), Some(js(s))), Phase::Done, "{s}");
+        }
+        assert_eq!(phase(Ok(true), None), Phase::Done);
+    }
+
+    #[test]
+    fn an_incomplete_folder_takes_the_schedulers_word() {
+        let cases = [
+            ("PENDING", Phase::Pending),
+            ("RUNNING", Phase::Running),
+            ("COMPLETING", Phase::Running),
+            ("CANCELLED", Phase::Cancelled),
+            ("FAILED", Phase::Failed),
+            ("TIMEOUT", Phase::Failed),
+            ("OUT_OF_MEMORY", Phase::Failed),
+            // Finished by Slurm's account, yet a cell is missing: not done.
+            ("COMPLETED", Phase::Failed),
+        ];
+        for (s, p) in cases {
+            assert_eq!(phase(Ok(false), Some(js(s))), p, "{s}");
+        }
+        assert_eq!(phase(Ok(false), None), Phase::Missing, "forgotten by the controller");
+        assert_eq!(phase(Err("broken cell".into()), Some(js("FAILED"))), Phase::Failed);
+        assert_eq!(item(None, Ok(false), None, "x").phase, Phase::Missing, "never submitted");
+    }
+}

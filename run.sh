@@ -7,6 +7,8 @@
 #   ./run.sh check SCENARIO.toml                          validates a scenario
 #   ./run.sh experiment (CONFIG | all) [--runs N] [--seed S] [--transport T] [--out DIR] [--shard I/N] [--resume]
 #   ./run.sh merge SHARD_DIR... --out DIR                 merges experiment shards
+#   ./run.sh slurm submit CONFIG --shards N --out DIR [--wait] | status DIR [--wait] | resubmit DIR [--wait]
+#                                                         an experiment as a Slurm job array (docs/DISTRIBUTED.md)
 #   ./run.sh recover RUN_DIR                              rebuilds the results of a run whose launcher was killed
 #   ./run.sh watch RUN_DIR [--json] [--for S]             prints a running co-sim's events live
 #   ./run.sh show RUN_DIR --episode N                     draws the mission map of a traced episode
@@ -36,6 +38,6 @@ python_venv
 bin="$here/target/release/auvsim"
 case "${1:-}" in
     bench) shift; exec "$here/target/release/auvsim-bench" "$@" ;;
-    run | check | experiment | merge | recover | watch | show | explore | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
+    run | check | experiment | merge | slurm | recover | watch | show | explore | help | --help | -h | --version | -V) exec "$bin" "$@" ;;
     *) exec "$bin" run "$@" ;;
 esac

@@ -64,7 +64,21 @@ struct Cluster {
 }
 
 impl Cluster {
+    /// Starts the cluster; a daemon that exits while starting (e.g. a port
+    /// taken between choosing it and binding it) means a fresh try with
+    /// fresh ports, 3 at most.
     fn start() -> Cluster {
+        let mut why = Vec::new();
+        for _ in 0..3 {
+            match Cluster::try_start() {
+                Ok(c) => return c,
+                Err(e) => why.push(e),
+            }
+        }
+        panic!("the cluster did not start in 3 tries:\n{}", why.join("\n"));
+    }
+
+    fn try_start() -> Result<Cluster, String> {
         let dir = tempfile::Builder::new().prefix("auvsim-slurm-").tempdir().unwrap();
         let root = dir.path().to_path_buf();
         let d = |n: &str| root.join(n);
@@ -148,20 +162,37 @@ impl Cluster {
                 .unwrap_or_else(|e| panic!("start {name}: {e}"));
             cluster.daemons.push((name, child));
         }
-        cluster.until("the node to be idle", || {
-            cluster
-                .tool("sinfo", &["-h", "-o", "%T"])
-                .is_some_and(|o| String::from_utf8_lossy(&o.stdout).contains("idle"))
-        });
-        cluster
+        cluster.wait_idle()?;
+        Ok(cluster)
     }
 
-    /// Waits up to 30 s for `ready`, failing with the daemons' logs.
+    /// Waits for `sinfo` to call the node idle; `Err` if a daemon exited first.
+    fn wait_idle(&mut self) -> Result<(), String> {
+        let start = Instant::now();
+        loop {
+            if self
+                .tool("sinfo", &["-h", "-o", "%T"])
+                .is_some_and(|o| String::from_utf8_lossy(&o.stdout).contains("idle"))
+            {
+                return Ok(());
+            }
+            let exited = self.daemons.iter_mut().find_map(|(name, c)| c.try_wait().ok().flatten().map(|s| (*name, s)));
+            if let Some((name, status)) = exited {
+                return Err(format!("{name} exited while starting ({status}); logs:\n{}", self.logs()));
+            }
+            if start.elapsed() > Duration::from_secs(60) {
+                panic!("the cluster: the node is not idle after 60 s; logs:\n{}", self.logs());
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// Waits up to 60 s for `ready`, failing with the daemons' logs.
     fn until(&self, what: &str, ready: impl Fn() -> bool) {
         let start = Instant::now();
         while !ready() {
-            if start.elapsed() > Duration::from_secs(30) {
-                panic!("the cluster: no {what} after 30 s; logs:\n{}", self.logs());
+            if start.elapsed() > Duration::from_secs(60) {
+                panic!("the cluster: no {what} after 60 s; logs:\n{}", self.logs());
             }
             std::thread::sleep(Duration::from_millis(100));
         }

@@ -7,6 +7,7 @@ use super::control::{ClockLine, ControlOut};
 use super::parts::{clock_error_path, parts_dir, write_clock_report, ClockReport};
 use super::services::{config, node, send_slice, slice_publisher, Sizing, Srv};
 use super::wait::{waitset, WaitMode, Waiter};
+use super::wall_faults::WallFaults;
 use super::wire::{DoneHeader, GrantHeader, WireGrantEntry, WireReport, CLOCK, HELLO_ROUND, PROTOCOL_VERSION};
 use super::Ctx;
 use auvsim_core::campaign::Campaign;
@@ -14,7 +15,6 @@ use auvsim_core::clock::{FedSet, Scheduler};
 use auvsim_core::ids::{FedId, Role};
 use auvsim_core::prefetch::{Stage, AHEAD as PREFETCH_AHEAD};
 use auvsim_core::run_output::Traffic;
-use auvsim_core::scenario::{FaultTarget, WallFaultKind};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -575,12 +575,8 @@ struct Clock<'c> {
     rounds_hist: auvsim_core::timing::LatencyHistogram,
     pacer: Option<Pacer>,
     cell_left: Vec<u32>,
-    /// Wall-clock faults (pause, slow) fired so far: once each, when their
-    /// episode reaches their time.
-    fired: std::collections::BTreeSet<(u32, usize)>,
-    delays: Vec<u64>,
-    clock_delay: Duration,
-    has_wall_faults: bool,
+    /// The fault plan's pause and slow.
+    wall: WallFaults,
     /// `--no-pipeline`.
     no_pipeline: bool,
     /// The episode whose failure ended the run.
@@ -616,10 +612,7 @@ impl<'c> Clock<'c> {
             rounds_hist: Default::default(),
             pacer: args.rt_factor.map(Pacer::new),
             cell_left: campaign.cells.iter().map(|c| c.runs()).collect(),
-            fired: Default::default(),
-            delays: vec![0; n_feds],
-            clock_delay: Duration::ZERO,
-            has_wall_faults: campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty()),
+            wall: WallFaults::new(campaign, n_feds),
             no_pipeline: args.no_pipeline,
             failed_episode: None,
             wire: Vec::new(),
@@ -690,11 +683,9 @@ impl<'c> Clock<'c> {
                 }
                 debug_assert_eq!(number, self.scheduler.clock_rounds);
                 let round = &rounds[g];
-                if self.has_wall_faults {
-                    self.fire_wall_faults(round, watch.control);
-                }
-                if !self.clock_delay.is_zero() {
-                    watch.nap(self.clock_delay)?;
+                self.wall.fire(self.campaign, &self.scheduler, round, watch.control);
+                if !self.wall.clock_delay().is_zero() {
+                    watch.nap(self.wall.clock_delay())?;
                 }
                 self.restarts(round, ports, watch, startup_budget)?;
                 if let Some(p) = &mut self.pacer {
@@ -735,7 +726,7 @@ impl<'c> Clock<'c> {
     /// wall clock between rounds. The hidden flag `--no-pipeline` turns it
     /// off (for measurements; results are the same either way).
     fn pipelined(&self) -> bool {
-        self.scheduler.in_flight() >= 2 && !self.has_wall_faults && self.pacer.is_none() && !self.no_pipeline
+        self.scheduler.in_flight() >= 2 && !self.wall.any() && self.pacer.is_none() && !self.no_pipeline
     }
 
     /// Grants a round to every federate with entries and collects their reports.
@@ -772,7 +763,7 @@ impl<'c> Clock<'c> {
             self.wire.clear();
             self.wire.extend(entries.iter().map(codec::encode_entry));
             self.timeline.flow("grant", crate::timeline::flow_id(number, k as u16, false), true);
-            ports.grant(GrantHeader::round(number, self.delays[k]), &self.wire, FedId(k as u16))?;
+            ports.grant(GrantHeader::round(number, self.wall.delay_us(k)), &self.wire, FedId(k as u16))?;
         }
         Ok(InFlight { number, woken, latest, t0, t0_mono })
     }
@@ -865,34 +856,6 @@ impl<'c> Clock<'c> {
             }
         }
         Ok(())
-    }
-
-    /// The fault plan's `pause` and `slow`, when their episode reaches their time.
-    fn fire_wall_faults(&mut self, round: &auvsim_core::clock::Round, control: &mut ControlOut) {
-        for entries in &round.entries {
-            for e in entries {
-                let Some((cell, episode)) = self.scheduler.slot_of(e.slot) else { continue };
-                for (k, f) in self.campaign.cell(cell).scenario.wall_faults.iter().enumerate() {
-                    if f.episode != episode || f.at_us > e.at.us || !self.fired.insert((cell, k)) {
-                        continue;
-                    }
-                    match f.kind {
-                        WallFaultKind::Pause { seconds } => {
-                            control.send(ClockLine::Pause { target: f.target.to_string(), seconds })
-                        }
-                        WallFaultKind::Slow { millis } => {
-                            let d = Duration::try_from_secs_f64(millis / 1000.0).unwrap_or(Duration::MAX);
-                            match f.target {
-                                FaultTarget::Clock => self.clock_delay = d,
-                                FaultTarget::Federate(r) => {
-                                    self.delays[r.id().index()] = d.as_micros().min(u64::MAX as u128) as u64
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
     }
 
     /// The fault plan's restart: the launcher kills the process and starts a

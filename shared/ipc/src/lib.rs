@@ -28,6 +28,7 @@ pub mod tap;
 pub mod timeline;
 pub mod wait;
 pub mod wall;
+pub mod wall_faults;
 pub mod wire;
 
 /// Turns any iceoryx2 error (they are `Debug`) into an `anyhow` error with context.

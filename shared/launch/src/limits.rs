@@ -33,16 +33,14 @@ pub fn max_auvs_for(limit: u64) -> usize {
 /// and refuses (the message) a team the hard limit cannot hold.
 pub fn ensure_open_files(n_auvs: usize) -> Result<(), String> {
     let need = fds_needed(n_auvs);
-    let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
-    // SAFETY: getrlimit writes the struct it is given.
-    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
+    use nix::sys::resource::{getrlimit, setrlimit, Resource};
+    let Ok((soft, hard)) = getrlimit(Resource::RLIMIT_NOFILE) else {
         return Ok(()); // unknown: the run names whatever fails
-    }
-    if lim.rlim_cur >= need {
+    };
+    if soft >= need {
         return Ok(());
     }
-    if lim.rlim_max < need {
-        let hard = lim.rlim_max;
+    if hard < need {
         return Err(format!(
             "open files: a co-sim of {n_auvs} AUVs needs about {need} file descriptors per process, but the hard \
              limit (`ulimit -Hn`, RLIMIT_NOFILE) is {hard}, which allows at most {} AUVs; raise it, use a smaller \
@@ -50,14 +48,10 @@ pub fn ensure_open_files(n_auvs: usize) -> Result<(), String> {
             max_auvs_for(hard)
         ));
     }
-    let raised = libc::rlimit { rlim_cur: need.max(lim.rlim_cur), rlim_max: lim.rlim_max };
-    // SAFETY: setrlimit reads the struct it is given; a soft limit up to the hard one is always allowed.
-    if unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } != 0 {
-        let soft = lim.rlim_cur;
+    if let Err(e) = setrlimit(Resource::RLIMIT_NOFILE, need.max(soft), hard) {
         return Err(format!(
             "open files: a co-sim of {n_auvs} AUVs needs about {need} file descriptors per process; the soft \
-             limit (`ulimit -n`) is {soft} and could not be raised: {}",
-            std::io::Error::last_os_error()
+             limit (`ulimit -n`) is {soft} and could not be raised: {e}"
         ));
     }
     Ok(())

@@ -13,6 +13,8 @@ use auvsim_ipc::cleanup::remove_prefix_files;
 use auvsim_ipc::control::ClockLine;
 use auvsim_ipc::parts::clock_error_path;
 use auvsim_ipc::wait::WaitMode;
+use nix::sys::signal::Signal;
+use nix::unistd::Pid;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
@@ -80,7 +82,9 @@ struct Proc {
 
 /// The processes of one run.
 pub struct CoSim {
-    procs: Vec<Proc>,
+    /// The clock-master, once started.
+    clock: Option<Proc>,
+    federates: Vec<Proc>,
     prefix: String,
     /// Process groups stopped by a `pause` fault, with when to continue
     /// them. Whatever ends the run continues them first: a FAULT line can
@@ -119,86 +123,81 @@ pub fn describe_status(status: ExitStatus) -> String {
     }
 }
 
-impl CoSim {
-    fn teardown(&mut self) {
-        for p in &mut self.procs {
-            // The whole group, exited leader or not: its children may live on.
-            kill_group(&mut p.child);
-            let _ = p.child.wait();
-        }
-        self.procs.clear();
-        remove_prefix_files(&self.prefix);
+impl Proc {
+    fn new(name: String, child: Child) -> Self {
+        Proc { name, child, faulted: false, incarnation: 0, early_exit: None }
     }
 
-    /// Asks the clock to end the run in order (SIGTERM: it tells every
-    /// federate to shut down, so each flushes what it finished and exits),
-    /// and waits up to `grace` for every process to exit by itself; the
-    /// teardown SIGKILLs what is left.
-    fn end_in_order(&mut self, grace: Duration) {
-        self.continue_paused();
-        if let Some(clock) = self.procs.first_mut() {
-            if matches!(clock.child.try_wait(), Ok(None)) {
-                signal(clock.child.id(), libc::SIGTERM);
-            }
+    fn running(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+}
+
+/// What the launcher knows of the clock's voice: when it last spoke, and
+/// how far the run has come, which sets how long it may be silent.
+struct ClockWatch {
+    lines: mpsc::Receiver<String>,
+    budget: Duration,
+    heard: Instant,
+    /// The clock's first rounds are the ones where every process maps its
+    /// peers' shared memory; with a team of 250 on 2 cores the clock was
+    /// once silent for 6.7 s there (starved, not hung): the start-up
+    /// budget applies until it says RUNNING (or an episode ends).
+    running: bool,
+    /// Whether the clock said ENDING: before it, no federate may exit.
+    ending: bool,
+}
+
+impl ClockWatch {
+    /// How long the clock may be silent now. After ENDING the clock shuts
+    /// the federates down and writes its report, which on a loaded machine
+    /// may take longer than a round: it gets the grace period on top.
+    fn silence(&self) -> Duration {
+        match (self.ending, self.running) {
+            (true, _) => self.budget + GRACE,
+            (false, false) => self.budget.max(STARTUP_SILENCE),
+            (false, true) => self.budget,
         }
-        self.wait_all(grace);
+    }
+}
+
+/// How the launcher starts the run's processes.
+struct Spawner<'a> {
+    run_dir: &'a Path,
+    opts: &'a CoSimOptions,
+}
+
+impl Spawner<'_> {
+    /// The arguments and settings every process of the run gets.
+    fn common(&self, cmd: &mut Command) {
+        cmd.arg("--run-dir")
+            .arg(self.run_dir)
+            .arg("--prefix")
+            .arg(&self.opts.prefix)
+            .arg("--wait")
+            .arg(self.opts.wait.name())
+            .stdin(Stdio::null())
+            .process_group(0);
+        huge_pages_unless_told(cmd);
     }
 
-    /// Sends SIGCONT to every process group a pause still holds.
-    fn continue_paused(&mut self) {
-        for (_, pid) in self.paused.drain(..) {
-            signal_group(pid, libc::SIGCONT);
+    fn binary(&self, name: &str) -> Result<PathBuf, RunFailure> {
+        let p = self.opts.bin_dir.join(name);
+        if p.exists() {
+            Ok(p)
+        } else {
+            Err(failure(format!(
+                "missing process binary {} (build them with `cargo build --release --workspace`)",
+                p.display()
+            )))
         }
     }
 
-    /// Waits up to `grace` for every process to exit by itself.
-    fn wait_all(&mut self, grace: Duration) {
-        self.continue_paused();
-        let deadline = Instant::now() + grace;
-        while Instant::now() < deadline && self.procs.iter_mut().any(|p| matches!(p.child.try_wait(), Ok(None))) {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    /// Runs the co-sim to its end. `progress` sees each finished episode.
-    pub fn run(
-        run_dir: &Path,
-        n_auvs: usize,
-        opts: &CoSimOptions,
-        interrupted: &AtomicBool,
-        mut progress: impl FnMut(Progress),
-    ) -> Result<(), RunFailure> {
-        let fail = |message: String| RunFailure { stopped_by: None, message };
-        let mut cosim = CoSim { procs: Vec::new(), prefix: opts.prefix.clone(), paused: Vec::new() };
-        let common = |cmd: &mut Command| {
-            cmd.arg("--run-dir")
-                .arg(run_dir)
-                .arg("--prefix")
-                .arg(&opts.prefix)
-                .arg("--wait")
-                .arg(opts.wait.name())
-                .stdin(Stdio::null())
-                .process_group(0);
-            huge_pages_unless_told(cmd);
-        };
-        let binary = |name: &str| -> Result<PathBuf, RunFailure> {
-            let p = opts.bin_dir.join(name);
-            if p.exists() {
-                Ok(p)
-            } else {
-                Err(fail(format!(
-                    "missing process binary {} (build them with `cargo build --release --workspace`)",
-                    p.display()
-                )))
-            }
-        };
-
-        // The run's shared memory is this user's before any process of it starts.
-        auvsim_ipc::ownership::claim(&opts.prefix)
-            .map_err(|e| fail(shm_full(&opts.prefix).unwrap_or_else(|| format!("{e:#}"))))?;
-        // The clock first: its READY line says its services exist.
-        let mut clock = Command::new(binary("auvsim-clock")?);
-        common(&mut clock);
+    /// Starts the clock and waits for its READY line (its services exist).
+    fn clock(&self) -> Result<(Proc, mpsc::Receiver<String>), RunFailure> {
+        let opts = self.opts;
+        let mut clock = Command::new(self.binary("auvsim-clock")?);
+        self.common(&mut clock);
         clock
             .arg("--round-timeout-ms")
             .arg(opts.round_timeout_ms.to_string())
@@ -208,9 +207,9 @@ impl CoSim {
             .args(opts.no_pipeline.then_some("--no-pipeline"))
             .args(opts.no_chains.then_some("--no-chains"))
             .stdout(Stdio::piped());
-        let mut child = clock.spawn().map_err(|e| fail(format!("cannot start the clock: {e}")))?;
-        let Some(stdout) = child.stdout.take() else { return Err(fail("the clock has no stdout".into())) };
-        cosim.procs.push(Proc { name: "clock".into(), child, faulted: false, incarnation: 0, early_exit: None });
+        let mut child = clock.spawn().map_err(|e| failure(format!("cannot start the clock: {e}")))?;
+        let Some(stdout) = child.stdout.take() else { return Err(failure("the clock has no stdout".into())) };
+        let proc = Proc::new("clock".into(), child);
         let (lines_tx, lines) = mpsc::channel::<String>();
         // Under a process or thread limit the thread cannot start: a named failure, not a panic.
         std::thread::Builder::new()
@@ -223,217 +222,286 @@ impl CoSim {
                 }
             })
             .map_err(|e| {
-                fail(format!("cannot start the thread that reads the clock (process or thread limit?): {e}"))
+                failure(format!("cannot start the thread that reads the clock (process or thread limit?): {e}"))
             })?;
         match lines.recv_timeout(Duration::from_secs(20)).map(|l| l.parse::<ClockLine>()) {
-            Ok(Ok(ClockLine::Ready)) => {}
+            Ok(Ok(ClockLine::Ready)) => Ok((proc, lines)),
             _ => {
-                let why = clock_error(run_dir).unwrap_or_else(|| "the clock did not start".into());
-                return Err(fail(shm_full(&opts.prefix).unwrap_or(why)));
+                let why = clock_error(self.run_dir).unwrap_or_else(|| "the clock did not start".into());
+                Err(failure(shm_full(&opts.prefix).unwrap_or(why)))
             }
         }
-        let spawn_federate = |role: Role, incarnation: u32| -> Result<Child, RunFailure> {
-            // One binary for every federate role; one OS process per federate.
-            // An outside program gets the same arguments, appended to its
-            // command line by the shell, which it replaces (`exec`), so its
-            // pid is the one supervised and killed.
-            let mut cmd = match opts.external.get(&role.to_string()) {
-                // The group the launcher makes for it (`process_group(0)`)
-                // holds whatever it starts; teardown kills that group.
-                Some(command) => {
-                    let mut c = Command::new("/bin/sh");
-                    c.arg("-c").arg(format!("exec {command} \"$@\"")).arg(role.to_string());
-                    c
-                }
-                None => Command::new(binary("auvsim-federate")?),
-            };
-            common(&mut cmd);
-            if opts.record.contains(&role) {
-                cmd.env(auvsim_ipc::record::ENV, "1");
-            }
-            cmd.arg("--role").arg(role.to_string()).arg("--incarnation").arg(incarnation.to_string());
-            cmd.stdout(Stdio::null()).spawn().map_err(|e| fail(format!("cannot start {role}: {e}")))
-        };
-        for role in Role::all(n_auvs) {
-            let child = spawn_federate(role, 0)?;
-            cosim.procs.push(Proc { name: role.to_string(), child, faulted: false, incarnation: 0, early_exit: None });
-        }
+    }
 
+    /// One binary for every federate role; one OS process per federate.
+    /// An outside program gets the same arguments, appended to its command
+    /// line by the shell, which it replaces (`exec`), so its pid is the
+    /// one supervised and killed.
+    fn federate(&self, role: Role, incarnation: u32) -> Result<Child, RunFailure> {
+        let opts = self.opts;
+        let mut cmd = match opts.external.get(&role.to_string()) {
+            // The group the launcher makes for it (`process_group(0)`)
+            // holds whatever it starts; teardown kills that group.
+            Some(command) => {
+                let mut c = Command::new("/bin/sh");
+                c.arg("-c").arg(format!("exec {command} \"$@\"")).arg(role.to_string());
+                c
+            }
+            None => Command::new(self.binary("auvsim-federate")?),
+        };
+        self.common(&mut cmd);
+        if opts.record.contains(&role) {
+            cmd.env(auvsim_ipc::record::ENV, "1");
+        }
+        cmd.arg("--role").arg(role.to_string()).arg("--incarnation").arg(incarnation.to_string());
+        cmd.stdout(Stdio::null()).spawn().map_err(|e| failure(format!("cannot start {role}: {e}")))
+    }
+}
+
+fn failure(message: String) -> RunFailure {
+    RunFailure { stopped_by: None, message }
+}
+
+impl CoSim {
+    /// Every process of the run, the clock first.
+    fn all(&mut self) -> impl Iterator<Item = &mut Proc> {
+        self.clock.iter_mut().chain(self.federates.iter_mut())
+    }
+
+    fn teardown(&mut self) {
+        for p in self.all() {
+            // The whole group, exited leader or not: its children may live on.
+            kill_group(&mut p.child);
+            let _ = p.child.wait();
+        }
+        self.clock = None;
+        self.federates.clear();
+        remove_prefix_files(&self.prefix);
+    }
+
+    /// Asks the clock to end the run in order (SIGTERM: it tells every
+    /// federate to shut down, so each flushes what it finished and exits),
+    /// and waits up to `grace` for every process to exit by itself; the
+    /// teardown SIGKILLs what is left.
+    fn end_in_order(&mut self, grace: Duration) {
+        self.continue_paused();
+        if let Some(clock) = self.clock.as_mut() {
+            if clock.running() {
+                signal(clock.child.id(), Signal::SIGTERM);
+            }
+        }
+        self.wait_all(grace);
+    }
+
+    /// Sends SIGCONT to every process group a pause still holds.
+    fn continue_paused(&mut self) {
+        for (_, pid) in self.paused.drain(..) {
+            signal_group(pid, Signal::SIGCONT);
+        }
+    }
+
+    /// SIGCONT to the groups whose pause is over; a clock that comes back
+    /// counts as heard from.
+    fn continue_due(&mut self, watch: &mut ClockWatch) {
+        let clock_pid = self.clock.as_ref().map(|c| c.child.id());
+        self.paused.retain(|(when, pid)| {
+            let due = Instant::now() >= *when;
+            if due {
+                signal_group(*pid, Signal::SIGCONT);
+                if Some(*pid) == clock_pid {
+                    watch.heard = Instant::now();
+                }
+            }
+            !due
+        });
+    }
+
+    /// Waits up to `grace` for every process to exit by itself.
+    fn wait_all(&mut self, grace: Duration) {
+        self.continue_paused();
+        let deadline = Instant::now() + grace;
+        while Instant::now() < deadline && self.all().any(Proc::running) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Runs the co-sim to its end. `progress` sees each finished episode.
+    pub fn run(
+        run_dir: &Path,
+        n_auvs: usize,
+        opts: &CoSimOptions,
+        interrupted: &AtomicBool,
+        mut progress: impl FnMut(Progress),
+    ) -> Result<(), RunFailure> {
+        let spawner = Spawner { run_dir, opts };
+        let mut cosim = CoSim { clock: None, federates: Vec::new(), prefix: opts.prefix.clone(), paused: Vec::new() };
+        // The run's shared memory is this user's before any process of it starts.
+        auvsim_ipc::ownership::claim(&opts.prefix)
+            .map_err(|e| failure(shm_full(&opts.prefix).unwrap_or_else(|| format!("{e:#}"))))?;
+        // The clock first: its READY line says its services exist.
+        let (clock, lines) = spawner.clock()?;
+        cosim.clock = Some(clock);
+        for role in Role::all(n_auvs) {
+            cosim.federates.push(Proc::new(role.to_string(), spawner.federate(role, 0)?));
+        }
         // The launcher's watchdog of the clock: the clock says something at
         // least every heartbeat while it runs, so silence for a whole round
         // budget means it is stopped or hung (its own watchdog covers the
         // federates).
         let budget = Duration::from_millis(opts.round_timeout_ms);
-        let mut heard = Instant::now();
-        // The clock's first rounds are the ones where every process maps its
-        // peers' shared memory; with a team of 250 on 2 cores the clock was
-        // once silent for 6.7 s there (starved, not hung): the start-up
-        // budget applies until it says RUNNING (or an episode ends).
-        let mut running = false;
-        // Whether the clock said ENDING: before it, no federate may exit.
-        let mut ending = false;
+        let mut watch = ClockWatch { lines, budget, heard: Instant::now(), running: false, ending: false };
         loop {
-            let clock_pid = cosim.procs[0].child.id();
-            cosim.paused.retain(|(when, pid)| {
-                let due = Instant::now() >= *when;
-                if due {
-                    signal_group(*pid, libc::SIGCONT);
-                    if *pid == clock_pid {
-                        heard = Instant::now();
-                    }
-                }
-                !due
-            });
+            cosim.continue_due(&mut watch);
             if let Some(stop) = Stop::received(interrupted) {
                 cosim.end_in_order(GRACE);
                 return Err(RunFailure { stopped_by: Some(stop), message: stop.describe().into() });
             }
-            // Everything the clock said since the last look.
-            let mut next = lines.recv_timeout(Duration::from_millis(5)).ok();
-            while let Some(line) = next.take() {
-                heard = Instant::now();
-                let line = match line.parse::<ClockLine>() {
-                    Ok(l) => l,
-                    Err(e) => {
-                        cosim.end_in_order(GRACE);
-                        return Err(fail(format!("protocol error: {e}")));
-                    }
-                };
-                match line {
-                    ClockLine::Ready | ClockLine::Alive => {}
-                    ClockLine::Running => running = true,
-                    ClockLine::Ending => ending = true,
-                    ClockLine::Episodes(n) => {
-                        running = true;
-                        progress(Progress::Episodes(n))
-                    }
-                    ClockLine::Cell(c) => progress(Progress::Cell(c)),
-                    ClockLine::Pause { target, seconds } => {
-                        // SIGSTOP now, SIGCONT after the given wall seconds.
-                        if let Some(p) = cosim.procs.iter().find(|p| p.name == target) {
-                            let pid = p.child.id();
-                            let hold = Duration::try_from_secs_f64(seconds).unwrap_or(Duration::MAX);
-                            let when = Instant::now().checked_add(hold).unwrap_or_else(|| Instant::now() + budget);
-                            signal_group(pid, libc::SIGSTOP);
-                            cosim.paused.push((when, pid));
-                        }
-                    }
-                    ClockLine::Restart(role) => {
-                        // SIGKILL, reap, and start a fresh process, which the clock awaits.
-                        let name = role.to_string();
-                        if let Some(k) = cosim.procs.iter().position(|p| p.name == name) {
-                            let p = &mut cosim.procs[k];
-                            kill_group(&mut p.child);
-                            let _ = p.child.wait();
-                            p.incarnation += 1;
-                            let incarnation = p.incarnation;
-                            match spawn_federate(role, incarnation) {
-                                Ok(child) => {
-                                    cosim.procs[k].child = child;
-                                    cosim.procs[k].early_exit = None;
-                                }
-                                Err(e) => {
-                                    cosim.end_in_order(GRACE);
-                                    return Err(e);
-                                }
-                            }
-                        }
-                    }
-                    ClockLine::Kill(role) => {
-                        // The fault plan: the clock has stopped granting it; kill it for real.
-                        let name = role.to_string();
-                        if let Some(p) = cosim.procs.iter_mut().find(|p| p.name == name) {
-                            p.faulted = true;
-                            kill_group(&mut p.child);
-                        }
-                    }
-                }
-                next = lines.try_recv().ok();
+            if let Err(e) = cosim.hear_clock(&mut watch, &spawner, &mut progress) {
+                cosim.end_in_order(GRACE);
+                return Err(e);
             }
-            let clock_status = cosim.procs[0].child.try_wait().map_err(|e| fail(e.to_string()))?;
-            if let Some(status) = clock_status {
-                if status.success() {
-                    return cosim.wait_federates(Duration::from_secs(5)).map_err(fail);
-                }
-                // The clock has told the federates to shut down: they flush and exit.
-                let why = clock_error(run_dir).unwrap_or_else(|| format!("the clock {}", describe_status(status)));
-                let why =
-                    if status.signal() == Some(libc::SIGBUS) { shm_full(&opts.prefix).unwrap_or(why) } else { why };
-                if status.code().is_some() {
-                    cosim.wait_all(GRACE);
-                }
-                return Err(fail(why));
+            if let Some(end) = cosim.clock_end(&watch, &spawner)? {
+                return end;
             }
-            let clock_paused = cosim.paused.iter().any(|(_, pid)| *pid == clock_pid);
-            // After ENDING the clock shuts the federates down and writes its
-            // report, which on a loaded machine may take longer than a
-            // round: it gets the grace period on top.
-            let silence = match (ending, running) {
-                (true, _) => budget + GRACE,
-                (false, false) => budget.max(STARTUP_SILENCE),
-                (false, true) => budget,
-            };
-            if !clock_paused && heard.elapsed() > silence {
-                // SIGKILL works on a stopped process; the federates have
-                // flushed every episode they reported, and without a clock
-                // they cannot end by themselves.
-                let _ = cosim.procs[0].child.kill();
-                // A clock that already named the cause (it writes its error
-                // before the shutdown) is not the one to blame.
-                return Err(fail(clock_error(run_dir).unwrap_or_else(|| {
-                    format!(
-                        "the clock (pid {clock_pid}) did not finish a round within {} ms (stopped or hung)",
-                        budget.as_millis()
-                    )
-                })));
-            }
-            // A federate exits with success only after the clock's shutdown; the
-            // clock notices one that exits early. Anything else is a failure.
-            let mut died = None;
-            for p in &mut cosim.procs[1..] {
-                if let Some(status) = p.child.try_wait().map_err(|e| fail(e.to_string()))? {
-                    let early = status.success() && !ending && !p.faulted;
-                    let seen = *p.early_exit.get_or_insert_with(Instant::now);
-                    if early && seen.elapsed() >= ENDING_SLACK {
-                        died = Some(format!(
-                            "process {} (pid {}) exited with status 0 before the clock ended the run (it must run until told to shut down)",
-                            p.name,
-                            p.child.id()
-                        ));
-                        break;
-                    }
-                    if !status.success() && !p.faulted {
-                        let why = p.name.parse::<Role>().ok().and_then(|r| {
-                            let path = auvsim_ipc::parts::federate_error_path(run_dir, r, p.incarnation);
-                            error_file(&path)
-                        });
-                        let sigbus = status.signal() == Some(libc::SIGBUS);
-                        died = Some(format!(
-                            "process {} (pid {}) {} during the run{}",
-                            p.name,
-                            p.child.id(),
-                            describe_status(status),
-                            why.map(|w| format!(": {}", w.trim())).unwrap_or_default()
-                        ));
-                        if sigbus {
-                            died = shm_full(&opts.prefix).or(died);
-                        }
-                        break;
-                    }
-                }
-            }
-            if let Some(message) = died {
+            if let Some(message) = cosim.federate_failure(&spawner, watch.ending)? {
                 // The others end in order and keep what they finished.
                 cosim.end_in_order(GRACE);
-                return Err(fail(message));
+                return Err(failure(message));
             }
         }
+    }
+
+    /// Acts on everything the clock said since the last look.
+    fn hear_clock(
+        &mut self,
+        watch: &mut ClockWatch,
+        spawner: &Spawner,
+        progress: &mut impl FnMut(Progress),
+    ) -> Result<(), RunFailure> {
+        let mut next = watch.lines.recv_timeout(Duration::from_millis(5)).ok();
+        while let Some(line) = next.take() {
+            watch.heard = Instant::now();
+            match line.parse::<ClockLine>().map_err(|e| failure(format!("protocol error: {e}")))? {
+                ClockLine::Ready | ClockLine::Alive => {}
+                ClockLine::Running => watch.running = true,
+                ClockLine::Ending => watch.ending = true,
+                ClockLine::Episodes(n) => {
+                    watch.running = true;
+                    progress(Progress::Episodes(n))
+                }
+                ClockLine::Cell(c) => progress(Progress::Cell(c)),
+                ClockLine::Pause { target, seconds } => {
+                    // SIGSTOP now, SIGCONT after the given wall seconds.
+                    let pid = self.all().find(|p| p.name == target).map(|p| p.child.id());
+                    if let Some(pid) = pid {
+                        let hold = Duration::try_from_secs_f64(seconds).unwrap_or(Duration::MAX);
+                        let when = Instant::now().checked_add(hold).unwrap_or_else(|| Instant::now() + watch.budget);
+                        signal_group(pid, Signal::SIGSTOP);
+                        self.paused.push((when, pid));
+                    }
+                }
+                ClockLine::Restart(role) => {
+                    // SIGKILL, reap, and start a fresh process, which the clock awaits.
+                    let name = role.to_string();
+                    if let Some(p) = self.federates.iter_mut().find(|p| p.name == name) {
+                        kill_group(&mut p.child);
+                        let _ = p.child.wait();
+                        p.incarnation += 1;
+                        p.child = spawner.federate(role, p.incarnation)?;
+                        p.early_exit = None;
+                    }
+                }
+                ClockLine::Kill(role) => {
+                    // The fault plan: the clock has stopped granting it; kill it for real.
+                    let name = role.to_string();
+                    if let Some(p) = self.federates.iter_mut().find(|p| p.name == name) {
+                        p.faulted = true;
+                        kill_group(&mut p.child);
+                    }
+                }
+            }
+            next = watch.lines.try_recv().ok();
+        }
+        Ok(())
+    }
+
+    /// The run's end if the clock has ended (or must be taken as hung).
+    fn clock_end(
+        &mut self,
+        watch: &ClockWatch,
+        spawner: &Spawner,
+    ) -> Result<Option<Result<(), RunFailure>>, RunFailure> {
+        let (run_dir, prefix) = (spawner.run_dir, &spawner.opts.prefix);
+        let Some(clock) = self.clock.as_mut() else { return Err(failure("the clock was never started".into())) };
+        let clock_pid = clock.child.id();
+        if let Some(status) = clock.child.try_wait().map_err(|e| failure(e.to_string()))? {
+            if status.success() {
+                return Ok(Some(self.wait_federates(Duration::from_secs(5)).map_err(failure)));
+            }
+            // The clock has told the federates to shut down: they flush and exit.
+            let why = clock_error(run_dir).unwrap_or_else(|| format!("the clock {}", describe_status(status)));
+            let why = if status.signal() == Some(libc::SIGBUS) { shm_full(prefix).unwrap_or(why) } else { why };
+            if status.code().is_some() {
+                self.wait_all(GRACE);
+            }
+            return Ok(Some(Err(failure(why))));
+        }
+        let clock_paused = self.paused.iter().any(|(_, pid)| *pid == clock_pid);
+        if !clock_paused && watch.heard.elapsed() > watch.silence() {
+            // SIGKILL works on a stopped process; the federates have
+            // flushed every episode they reported, and without a clock
+            // they cannot end by themselves.
+            let _ = clock.child.kill();
+            // A clock that already named the cause (it writes its error
+            // before the shutdown) is not the one to blame.
+            return Ok(Some(Err(failure(clock_error(run_dir).unwrap_or_else(|| {
+                format!(
+                    "the clock (pid {clock_pid}) did not finish a round within {} ms (stopped or hung)",
+                    watch.budget.as_millis()
+                )
+            })))));
+        }
+        Ok(None)
+    }
+
+    /// The first federate that failed, named: one that exited with an
+    /// error, or with success before the clock ended the run (a federate
+    /// runs until told to shut down; the clock notices one that exits early).
+    fn federate_failure(&mut self, spawner: &Spawner, ending: bool) -> Result<Option<String>, RunFailure> {
+        for p in &mut self.federates {
+            let Some(status) = p.child.try_wait().map_err(|e| failure(e.to_string()))? else { continue };
+            let early = status.success() && !ending && !p.faulted;
+            let seen = *p.early_exit.get_or_insert_with(Instant::now);
+            if early && seen.elapsed() >= ENDING_SLACK {
+                return Ok(Some(format!(
+                    "process {} (pid {}) exited with status 0 before the clock ended the run (it must run until told to shut down)",
+                    p.name,
+                    p.child.id()
+                )));
+            }
+            if !status.success() && !p.faulted {
+                let why = p.name.parse::<Role>().ok().and_then(|r| {
+                    let path = auvsim_ipc::parts::federate_error_path(spawner.run_dir, r, p.incarnation);
+                    error_file(&path)
+                });
+                let died = format!(
+                    "process {} (pid {}) {} during the run{}",
+                    p.name,
+                    p.child.id(),
+                    describe_status(status),
+                    why.map(|w| format!(": {}", w.trim())).unwrap_or_default()
+                );
+                let sigbus = status.signal() == Some(libc::SIGBUS);
+                return Ok(Some(if sigbus { shm_full(&spawner.opts.prefix).unwrap_or(died) } else { died }));
+            }
+        }
+        Ok(None)
     }
 
     fn wait_federates(&mut self, budget: Duration) -> Result<(), String> {
         self.continue_paused();
         let start = Instant::now();
-        for p in &mut self.procs[1..] {
+        for p in &mut self.federates {
             loop {
                 match p.child.try_wait() {
                     Ok(Some(s)) if s.success() || p.faulted => break,
@@ -454,20 +522,22 @@ impl CoSim {
 /// ENDING line (written before the shutdown it answers) to come through the pipe.
 const ENDING_SLACK: Duration = Duration::from_millis(500);
 
-/// Sends a signal to one process (no helper process: that could not start
-/// under a process limit).
-fn signal(pid: u32, sig: i32) {
-    if let Ok(pid) = libc::pid_t::try_from(pid) {
-        // SAFETY: kill(2) with a pid of our own child; no memory is involved.
-        unsafe { libc::kill(pid, sig) };
+fn pid_of(pid: u32) -> Option<Pid> {
+    i32::try_from(pid).ok().map(Pid::from_raw)
+}
+
+/// Sends a signal to one process, by kill(2) (no helper process: that
+/// could not start under a process limit).
+fn signal(pid: u32, sig: Signal) {
+    if let Some(pid) = pid_of(pid) {
+        let _ = nix::sys::signal::kill(pid, sig);
     }
 }
 
 /// Sends a signal to the process group a child leads (`process_group(0)`).
-fn signal_group(pid: u32, sig: i32) {
-    if let Ok(pid) = libc::pid_t::try_from(pid) {
-        // SAFETY: killpg(2) of the group our child leads; no memory is involved.
-        unsafe { libc::killpg(pid, sig) };
+fn signal_group(pid: u32, sig: Signal) {
+    if let Some(pid) = pid_of(pid) {
+        let _ = nix::sys::signal::killpg(pid, sig);
     }
 }
 
@@ -475,7 +545,7 @@ fn signal_group(pid: u32, sig: i32) {
 /// its group). Sent before the child is reaped, while its pid still names
 /// the group.
 fn kill_group(child: &mut Child) {
-    signal_group(child.id(), libc::SIGKILL);
+    signal_group(child.id(), Signal::SIGKILL);
     let _ = child.kill();
 }
 
@@ -511,18 +581,10 @@ pub fn shm_full(prefix: &str) -> Option<String> {
 
 /// Bytes an unprivileged process may still write in the file system at `path`.
 fn free_bytes(path: &Path) -> Option<u64> {
-    use std::os::unix::ffi::OsStrExt;
-    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
-    let mut s = std::mem::MaybeUninit::<libc::statvfs>::uninit();
-    // SAFETY: a valid C string and a buffer statvfs(3) fills on success.
-    if unsafe { libc::statvfs(c.as_ptr(), s.as_mut_ptr()) } != 0 {
-        return None;
-    }
-    // SAFETY: statvfs returned 0, so it filled the struct.
-    let s = unsafe { s.assume_init() };
+    let s = nix::sys::statvfs::statvfs(path).ok()?;
     // Both are `c_ulong`: u64 here, and u32 widened losslessly elsewhere.
     #[allow(clippy::useless_conversion)]
-    let (avail, frsize) = (u64::from(s.f_bavail), u64::from(s.f_frsize));
+    let (avail, frsize) = (u64::from(s.blocks_available()), u64::from(s.fragment_size()));
     Some(avail.saturating_mul(frsize))
 }
 

@@ -123,19 +123,77 @@ pub const MAX_PAUSE_S: f64 = 86_400.0;
 /// The most wall time a `slow` fault may add to each step, ms (a minute).
 pub const MAX_DELAY_MS: f64 = 60_000.0;
 
-/// The optional fields each fault kind uses (the table of docs/FAULTS.md);
-/// any other field given is refused. `target` and `kind` are always required.
-pub const FAULT_FIELDS: [(&str, &[&str]); 7] = [
-    ("kill", &["at", "episode"]),
-    ("restart", &["at", "episode"]),
-    ("pause", &["at", "episode", "duration_s"]),
-    ("slow", &["at", "episode", "delay_ms"]),
-    ("outage", &["at", "until", "episode", "mode"]),
-    ("blackout", &["at", "until", "episode"]),
-    ("drop", &["probability"]),
-];
+/// What a `[[faults]]` entry does (docs/FAULTS.md): to a process
+/// (`kill`, `restart`, `pause`, `slow`) or to a channel (`outage`,
+/// `blackout`, `drop`). The file keeps the word as written
+/// ([`FaultFile::kind`]); everything that acts on it reads this.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FaultKind {
+    Kill,
+    Restart,
+    Pause,
+    Slow,
+    Outage,
+    Blackout,
+    Drop,
+}
+
+impl FaultKind {
+    /// Every kind, in the order docs/FAULTS.md lists them.
+    pub const ALL: [FaultKind; 7] = [
+        FaultKind::Kill,
+        FaultKind::Restart,
+        FaultKind::Pause,
+        FaultKind::Slow,
+        FaultKind::Outage,
+        FaultKind::Blackout,
+        FaultKind::Drop,
+    ];
+
+    /// Its word in a scenario file.
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::Kill => "kill",
+            FaultKind::Restart => "restart",
+            FaultKind::Pause => "pause",
+            FaultKind::Slow => "slow",
+            FaultKind::Outage => "outage",
+            FaultKind::Blackout => "blackout",
+            FaultKind::Drop => "drop",
+        }
+    }
+
+    pub fn parse(word: &str) -> Option<FaultKind> {
+        FaultKind::ALL.into_iter().find(|k| k.name() == word)
+    }
+
+    /// The optional fields it uses (the table of docs/FAULTS.md); any
+    /// other field given is refused. `target` and `kind` are always required.
+    pub fn fields(self) -> &'static [&'static str] {
+        match self {
+            FaultKind::Kill | FaultKind::Restart => &["at", "episode"],
+            FaultKind::Pause => &["at", "episode", "duration_s"],
+            FaultKind::Slow => &["at", "episode", "delay_ms"],
+            FaultKind::Outage => &["at", "until", "episode", "mode"],
+            FaultKind::Blackout => &["at", "until", "episode"],
+            FaultKind::Drop => &["probability"],
+        }
+    }
+}
+
+impl std::fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 impl FaultFile {
+    /// What it does, if its `kind` is a word [`FaultKind`] knows.
+    pub fn kind(&self) -> Option<FaultKind> {
+        FaultKind::parse(&self.kind)
+    }
+
     /// The optional fields given, by their names in the file.
     pub(super) fn given(&self) -> impl Iterator<Item = &'static str> {
         [
@@ -190,19 +248,20 @@ pub(super) fn resolve_faults(
                 return Err(bad(format!("{key}.target: no AUV {a} in a team of {n}")));
             }
         }
-        let Some((_, fields)) = FAULT_FIELDS.iter().find(|(kind, _)| *kind == f.kind) else {
+        let Some(kind) = f.kind() else {
             return Err(bad(format!(
                 "{key}.kind: unknown fault `{}` (expected kill, restart, pause, slow, outage, blackout or drop)",
                 f.kind
             )));
         };
+        let fields = kind.fields();
         if let Some(field) = f.given().find(|g| !fields.contains(g)) {
             return Err(bad(format!("{key}.{field}: not used by kind `{}` (it uses {})", f.kind, fields.join(", "))));
         }
         let episode = f.episode.unwrap_or(0);
         let at = || fault_at(&format!("{key}.at"), f.at.as_ref(), max_sim_us);
-        match f.kind.as_str() {
-            "kill" => {
+        match kind {
+            FaultKind::Kill => {
                 let FaultTarget::Federate(Role::Auv(auv)) = target else {
                     return Err(bad(format!(
                         "{key}.target: only an AUV can be killed and survived; killing `{}` would just end the run",
@@ -211,7 +270,7 @@ pub(super) fn resolve_faults(
                 };
                 plan.losses.push(VehicleLoss { auv, episode, at_us: at()? });
             }
-            "restart" if !matches!(target, FaultTarget::Federate(Role::Auv(_))) => {
+            FaultKind::Restart if !matches!(target, FaultTarget::Federate(Role::Auv(_))) => {
                 let FaultTarget::Federate(role) = target else {
                     return Err(bad(format!(
                         "{key}.target: the clock cannot be restarted; it is the one process whose death ends the run"
@@ -226,7 +285,7 @@ pub(super) fn resolve_faults(
                 }
                 plan.process_restarts.push(ProcessRestart { role, episode, at_us });
             }
-            "restart" => {
+            FaultKind::Restart => {
                 let FaultTarget::Federate(Role::Auv(auv)) = target else { unreachable!("matched above") };
                 if plan.restarts.iter().any(|r| r.auv == auv && r.episode == episode) {
                     return Err(bad(format!("{key}: auv:{auv} is already restarted in episode {episode}")));
@@ -237,7 +296,7 @@ pub(super) fn resolve_faults(
                 }
                 plan.restarts.push(VehicleRestart { auv, episode, at_us });
             }
-            "pause" | "slow" => {
+            FaultKind::Pause | FaultKind::Slow => {
                 let at_us = at()?;
                 // Wall time, bounded so that a `Duration` can always hold it.
                 let required = |field: &str, v: Option<f64>, max: f64, unit: &str| -> Result<f64, ScenarioError> {
@@ -249,22 +308,23 @@ pub(super) fn resolve_faults(
                     }
                     Ok(v)
                 };
-                let kind = if f.kind == "pause" {
+                let kind = if kind == FaultKind::Pause {
                     WallFaultKind::Pause { seconds: required("duration_s", f.duration_s, MAX_PAUSE_S, "s")? }
                 } else {
                     WallFaultKind::Slow { millis: required("delay_ms", f.delay_ms, MAX_DELAY_MS, "ms")? }
                 };
                 plan.wall.push(WallFault { target, episode, at_us, kind });
             }
-            "outage" | "blackout" => {
+            FaultKind::Outage | FaultKind::Blackout => {
                 let from_us = at()?;
                 let until_us = sim_time(&format!("{key}.until"), f.until.as_ref())?;
                 if until_us <= from_us {
                     return Err(bad(format!("{key}.until: must be after `at`")));
                 }
                 let window = Window { episode: f.episode, from_us, until_us };
-                match (f.kind.as_str(), target) {
-                    ("outage", FaultTarget::Federate(Role::Satellite)) => {
+                let outage = kind == FaultKind::Outage;
+                match (kind, target) {
+                    (FaultKind::Outage, FaultTarget::Federate(Role::Satellite)) => {
                         let mode = match f.mode.as_deref().unwrap_or("wait") {
                             "wait" => OutageMode::Wait,
                             "fail" if satellite_cost > 0.0 => OutageMode::Fail,
@@ -273,18 +333,20 @@ pub(super) fn resolve_faults(
                         };
                         plan.channels.sat_outages.push((window, mode));
                     }
-                    ("blackout", FaultTarget::Federate(Role::Wifi)) => plan.channels.wifi_blackouts.push(window),
+                    (FaultKind::Blackout, FaultTarget::Federate(Role::Wifi)) => {
+                        plan.channels.wifi_blackouts.push(window)
+                    }
                     _ => {
                         return Err(bad(format!(
                             "{key}: `{}` is for the {} channel (target = \"{}\")",
                             f.kind,
-                            if f.kind == "outage" { "satellite" } else { "wifi" },
-                            if f.kind == "outage" { "satellite" } else { "wifi" }
+                            if outage { "satellite" } else { "wifi" },
+                            if outage { "satellite" } else { "wifi" }
                         )))
                     }
                 }
             }
-            "drop" => {
+            FaultKind::Drop => {
                 let p = f.probability.ok_or_else(|| bad(format!("{key}.probability: required for `drop`")))?;
                 let p = non_negative(&format!("{key}.probability"), Some(p), 0.0)?;
                 if p >= 1.0 {
@@ -307,7 +369,6 @@ pub(super) fn resolve_faults(
                     _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),
                 }
             }
-            _ => unreachable!("every kind of FAULT_FIELDS is handled"),
         }
     }
     Ok(plan)

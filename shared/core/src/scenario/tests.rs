@@ -95,7 +95,7 @@ const FIELD_VALUES: [(&str, &str); 7] = [
 fn a_fault_field_its_kind_does_not_use_is_refused() {
     let fault = |body: &str| format!("episodes = 2\n[[faults]]\n{body}\n");
     for (kind, body) in FAULT_OF {
-        let uses = FAULT_FIELDS.iter().find(|(k, _)| *k == kind).unwrap().1;
+        let uses = FaultKind::parse(kind).unwrap().fields();
         parse(&fault(body)).unwrap_or_else(|e| panic!("{kind}: {e}"));
         for (field, value) in FIELD_VALUES {
             // The kind's own field, given again or for the first time, is fine.
@@ -129,7 +129,7 @@ fn a_fault_field_its_kind_does_not_use_is_refused() {
     keys.sort();
     given.sort();
     assert_eq!(keys, given);
-    let kinds: Vec<&str> = FAULT_FIELDS.iter().map(|(k, _)| *k).collect();
+    let kinds: Vec<&str> = FaultKind::ALL.iter().map(|k| k.name()).collect();
     assert_eq!(kinds, FAULT_OF.map(|(k, _)| k));
     assert!(refused("[[faults]]\ntarget = \"wifi\"\nkind = \"reboot\"\nprobability = 0.1")
         .starts_with("faults[0].kind: unknown fault `reboot`"));

@@ -10,6 +10,7 @@ use auvsim_core::ids::Role;
 use auvsim_core::msg::OrderKind;
 use auvsim_core::plan::Partners;
 use auvsim_core::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
+use auvsim_core::scenario::FaultKind;
 use auvsim_core::scenario::{OnVehicleLoss, Scenario};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -217,7 +218,9 @@ fn counters(s: &Scenario, ran: &Ran, v: &mut Vec<Violation>) {
     let counts = event_counts(&ran.events);
     let n = |ep: u32, fed: &str, ev: &str| counts.get(&(ep, fed.to_string(), ev.to_string())).copied().unwrap_or(0);
     let restarted = |ep: u32, role: &str| {
-        s.fault_files.iter().any(|f| f.kind == "restart" && f.target == role && f.episode.unwrap_or(0) == ep)
+        s.fault_files
+            .iter()
+            .any(|f| f.kind() == Some(FaultKind::Restart) && f.target == role && f.episode.unwrap_or(0) == ep)
     };
     for r in &ran.records {
         let ep = r.episode;

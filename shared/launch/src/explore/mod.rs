@@ -12,6 +12,7 @@ use super::{bad_input, Failure};
 use crate::failed;
 use crate::files::write_atomic;
 use crate::output::prepare_out_dir;
+use auvsim_core::scenario::FaultKind;
 use auvsim_core::scenario::Scenario;
 use check::{Baseline, Ran, Violation};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -238,10 +239,14 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
                 .find(|n| {
                     let n = **n;
                     n == f.kind
-                        || (n == "outage-wait" && f.kind == "outage" && f.mode.as_deref() == Some("wait"))
-                        || (n == "outage-fail" && f.kind == "outage" && f.mode.as_deref() == Some("fail"))
-                        || (n == "drop-wifi" && f.kind == "drop" && f.target == "wifi")
-                        || (n == "drop-satellite" && f.kind == "drop" && f.target == "satellite")
+                        || (n == "outage-wait"
+                            && f.kind() == Some(FaultKind::Outage)
+                            && f.mode.as_deref() == Some("wait"))
+                        || (n == "outage-fail"
+                            && f.kind() == Some(FaultKind::Outage)
+                            && f.mode.as_deref() == Some("fail"))
+                        || (n == "drop-wifi" && f.kind() == Some(FaultKind::Drop) && f.target == "wifi")
+                        || (n == "drop-satellite" && f.kind() == Some(FaultKind::Drop) && f.target == "satellite")
                 })
                 .copied()
                 .unwrap_or("other");

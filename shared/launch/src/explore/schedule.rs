@@ -1,6 +1,7 @@
 //! Random fault schedules: generated from (seed, k), written as ordinary
 //! scenario TOML.
 
+use auvsim_core::scenario::FaultKind;
 use auvsim_core::scenario::{FaultFile, Scenario, ScenarioFile};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -111,7 +112,10 @@ pub fn generate(seed: u64, k: u64, space: &Space) -> Schedule {
                 } else {
                     auv(&mut rng)
                 };
-                if faults.iter().any(|g| g.kind == "restart" && g.target == target && g.episode == Some(episode)) {
+                if faults
+                    .iter()
+                    .any(|g| g.kind() == Some(FaultKind::Restart) && g.target == target && g.episode == Some(episode))
+                {
                     continue;
                 }
                 let mut f = blank(&target, "restart");
@@ -154,7 +158,7 @@ pub fn generate(seed: u64, k: u64, space: &Space) -> Schedule {
             _ => {
                 let channel = if kind == "drop-wifi" { "wifi" } else { "satellite" };
                 if (channel == "satellite" && !space.satellite)
-                    || faults.iter().any(|g| g.kind == "drop" && g.target == channel)
+                    || faults.iter().any(|g| g.kind() == Some(FaultKind::Drop) && g.target == channel)
                 {
                     continue;
                 }

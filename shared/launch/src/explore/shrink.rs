@@ -3,6 +3,7 @@
 //! still fails the same invariant.
 
 use super::schedule::{at_s, secs, until_s, Schedule};
+use auvsim_core::scenario::FaultKind;
 
 /// Shrinks `s` while `fails` holds, calling it at most `budget` times.
 pub fn shrink(s: &Schedule, budget: usize, fails: &mut dyn FnMut(&Schedule) -> bool) -> (Schedule, usize) {
@@ -61,7 +62,7 @@ pub fn shrink(s: &Schedule, budget: usize, fails: &mut dyn FnMut(&Schedule) -> b
     // 3. Earliest times (a window keeps its length), then shortest windows.
     for k in 0..best.faults.len() {
         let Some(at) = at_s(&best.faults[k]) else { continue };
-        let low = if best.faults[k].kind == "restart" { 1 } else { 0 };
+        let low = if best.faults[k].kind() == Some(FaultKind::Restart) { 1 } else { 0 };
         let moved = |best: &Schedule, to: u64| {
             let mut cand = best.clone();
             let f = &mut cand.faults[k];
@@ -134,14 +135,16 @@ mod tests {
             let s = generate(1, k, &space());
             if s.faults.len() >= 3
                 && s.episodes > 1
-                && s.faults.iter().any(|f| f.kind == "kill" && at_s(f) >= Some(1000))
+                && s.faults.iter().any(|f| f.kind() == Some(FaultKind::Kill) && at_s(f) >= Some(1000))
             {
                 break s;
             }
             k += 1;
         };
         let mut fails = |c: &Schedule| {
-            c.faults.iter().any(|f| f.kind == "kill" && f.target == s_target(&s) && at_s(f).unwrap_or(0) >= 1000)
+            c.faults
+                .iter()
+                .any(|f| f.kind() == Some(FaultKind::Kill) && f.target == s_target(&s) && at_s(f).unwrap_or(0) >= 1000)
         };
         let (min, runs) = shrink(&s, 200, &mut fails);
         assert_eq!(min.faults.len(), 1, "{min:?}");
@@ -151,6 +154,6 @@ mod tests {
     }
 
     fn s_target(s: &Schedule) -> String {
-        s.faults.iter().find(|f| f.kind == "kill" && at_s(f) >= Some(1000)).unwrap().target.clone()
+        s.faults.iter().find(|f| f.kind() == Some(FaultKind::Kill) && at_s(f) >= Some(1000)).unwrap().target.clone()
     }
 }

@@ -8,10 +8,11 @@
 //! run is done: `summary.csv`, `episodes.csv`, the figure (PNG, SVG) and
 //! `summary.json`.
 
-use super::{bad_input, execute, ExecArgs, Failure};
+use crate::args::ExecArgs;
+use crate::engine::execute;
 use crate::failed;
-use crate::files::{lock_out_dir, write_atomic, FolderLock, LOCK_FILE};
-use crate::output::lock_prefix;
+use crate::failure::{bad_input, Failure};
+use crate::files::{lock_out_dir, lock_prefix, write_atomic, FolderLock, LOCK_FILE};
 use auvsim_core::campaign::{Campaign, CellLabel};
 use auvsim_core::experiment::summary::{self, SummaryRow};
 use auvsim_core::experiment::{all_in, Experiment};
@@ -311,7 +312,7 @@ pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), F
         PathBuf::from(format!("runs/experiment-{}-{stamp}", if nested { "all" } else { &experiments[0].name }))
     });
     // Held until every experiment is done.
-    let _prefix_lock = lock_prefix(&args.exec)?;
+    let _prefix_lock = args.exec.cosim_prefix().map(lock_prefix).transpose()?;
     let _root_lock = lock_new_or_own(&root)?;
     for (exp, full) in experiments.iter().zip(campaigns) {
         let dir = if nested { root.join(&exp.name) } else { root.clone() };

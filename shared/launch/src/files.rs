@@ -233,3 +233,21 @@ impl Drop for RemovedOnDrop {
         let _ = std::fs::remove_file(&self.0);
     }
 }
+
+/// Takes the lock of an iceoryx2 prefix given with `--prefix`, held for the
+/// command's duration (a per-run prefix needs none), and refuses a prefix
+/// another co-sim holds or has left files under.
+pub fn lock_prefix(prefix: &str) -> Result<FolderLock, crate::failure::Failure> {
+    let in_use =
+        || crate::failure::bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another"));
+    // In the temporary folder, not /dev/shm: a lock file is not iceoryx2's.
+    let path = std::env::temp_dir().join(format!("auvsim-prefix-{}.lock", prefix.replace('/', "_")));
+    let lock = lock_folder(&path).map_err(|e| match e {
+        LockError::Busy(_) => in_use(),
+        LockError::Io(e) => crate::failure::failed(format!("cannot lock {}: {e}", path.display())),
+    })?;
+    if !auvsim_ipc::cleanup::files_with_prefix(prefix).is_empty() {
+        return Err(in_use());
+    }
+    Ok(lock)
+}

@@ -6,7 +6,7 @@
 //! (`files::lock_folder`).
 
 use crate::failed;
-use crate::files::{lock_folder, lock_out_dir, stop_point, write_atomic, AtomicWriter, FolderLock, LockError};
+use crate::files::{lock_out_dir, stop_point, write_atomic, AtomicWriter, FolderLock};
 use auvsim_core::results::{episodes_csv, merge_trace, sha256_hex, write_trace, EpisodeRecord};
 use auvsim_core::run_output::RunOutput;
 use auvsim_core::scenario::Scenario;
@@ -177,24 +177,6 @@ pub fn prepare_out_dir(given: Option<&Path>, name: &str) -> Result<(PathBuf, Fol
         return Err(format!("--out {}: the folder already holds a run; choose another folder", dir.display()));
     }
     Ok((dir, lock))
-}
-
-/// Takes the lock of an iceoryx2 prefix given with `--prefix`, held for the
-/// command's duration (a per-run prefix needs none), and refuses a prefix
-/// another co-sim holds or has left files under.
-pub fn lock_prefix(exec: &super::ExecArgs) -> Result<Option<FolderLock>, super::Failure> {
-    let (super::Transport::Iceoryx2, Some(prefix)) = (exec.transport, &exec.prefix) else { return Ok(None) };
-    let in_use = || super::bad_input(format!("iceoryx2 prefix `{prefix}` is in use by another co-sim; choose another"));
-    // In the temporary folder, not /dev/shm: a lock file is not iceoryx2's.
-    let path = std::env::temp_dir().join(format!("auvsim-prefix-{}.lock", prefix.replace('/', "_")));
-    let lock = lock_folder(&path).map_err(|e| match e {
-        LockError::Busy(_) => in_use(),
-        LockError::Io(e) => failed(format!("cannot lock {}: {e}", path.display())),
-    })?;
-    if !auvsim_ipc::cleanup::files_with_prefix(prefix).is_empty() {
-        return Err(in_use());
-    }
-    Ok(Some(lock))
 }
 
 fn sanitize(name: &str) -> String {

@@ -11,8 +11,9 @@ pub mod scripts;
 pub mod state;
 pub mod status;
 
+use crate::args::Transport;
 use crate::files::{lock_out_dir, write_atomic, FolderLock};
-use crate::{bad_input, failed, Failure, Transport};
+use crate::{bad_input, failed, Failure};
 use clap::Parser;
 use scripts::{MERGE_SCRIPT, SCRIPTS, SHARD_SCRIPT};
 use state::{Round, Submission};
@@ -132,12 +133,18 @@ fn experiment_args(a: &SubmitArgs) -> Result<Vec<String>, Failure> {
 /// The shard command as `experiment` would parse it, checked as it would
 /// check it: a job that would be refused is refused here, before sbatch.
 fn check_command(args: &[String], shards: u32) -> Result<(Vec<(String, u32)>, bool), Failure> {
-    let mut argv = vec!["auvsim".to_string(), "experiment".to_string()];
+    /// `auvsim experiment`'s own arguments, parsed alone.
+    #[derive(clap::Parser)]
+    #[command(name = "auvsim experiment")]
+    struct ShardCommand {
+        #[command(flatten)]
+        args: crate::experiment::ExperimentArgs,
+    }
+    let mut argv = vec!["auvsim experiment".to_string()];
     argv.extend_from_slice(args);
     argv.extend(["--shard".into(), format!("0/{shards}")]);
-    let parsed = crate::Cli::try_parse_from(&argv).map_err(|e| bad_input(format!("the shard command: {e}")))?;
-    let crate::Command::Experiment(ea) = parsed.command else { unreachable!("parsed as experiment") };
-    crate::experiment::plan(&ea)
+    let parsed = ShardCommand::try_parse_from(&argv).map_err(|e| bad_input(format!("the shard command: {e}")))?;
+    crate::experiment::plan(&parsed.args)
 }
 
 /// Locks DIR (creating it) against a second submit or resubmit at once.

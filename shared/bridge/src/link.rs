@@ -1,0 +1,195 @@
+//! The zenoh side: one session to one peer at one explicit endpoint (no
+//! scouting, no gossip: nothing goes to any other address), one reliable,
+//! blocking, ordered publisher per direction, and the peer's liveliness
+//! token to notice its loss. What arrives is handed to one channel, in
+//! order, with the peer's coming and going among it.
+
+use std::sync::mpsc;
+use std::time::Duration;
+use zenoh::Wait;
+
+/// How long the link may stay silent before zenoh closes it (its lease;
+/// keep-alives go four times per lease). The loss of a peer that closed its
+/// socket (a killed process) is seen at once; a cut cable within this.
+pub const LEASE: Duration = Duration::from_millis(2000);
+
+/// Which end of the link this process is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// `connect`: this host's side, which plays the role for the run.
+    Near,
+    /// `serve`: the other host, which runs the real federate.
+    Far,
+}
+
+impl Side {
+    fn name(self) -> &'static str {
+        match self {
+            Side::Near => "near",
+            Side::Far => "far",
+        }
+    }
+    fn other(self) -> Side {
+        match self {
+            Side::Near => Side::Far,
+            Side::Far => Side::Near,
+        }
+    }
+}
+
+/// What the link hands the relay, in arrival order.
+#[derive(Debug)]
+pub enum Event {
+    Frame(Vec<u8>),
+    PeerUp,
+    PeerGone,
+}
+
+/// The zenoh config of one end: peer mode, one endpoint, nothing else.
+pub fn config_json(side: Side, endpoint: &str) -> String {
+    let ep = serde_json::to_string(endpoint).unwrap_or_default();
+    let (listen, connect) = match side {
+        Side::Far => (format!("[{ep}]"), "[]".to_string()),
+        Side::Near => ("[]".to_string(), format!("[{ep}]")),
+    };
+    format!(
+        r#"{{
+  mode: "peer",
+  listen: {{ endpoints: {listen} }},
+  connect: {{ endpoints: {connect}, timeout_ms: 10000, exit_on_failure: true }},
+  scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+  adminspace: {{ enabled: false }},
+  transport: {{ link: {{ tx: {{ lease: {lease}, keep_alive: 4 }} }} }}
+}}"#,
+        lease = LEASE.as_millis()
+    )
+}
+
+/// Checks an endpoint given on the command line: `tcp/HOST:PORT` only.
+pub fn check_endpoint(endpoint: &str) -> Result<(), String> {
+    let Some(rest) = endpoint.strip_prefix("tcp/") else {
+        return Err(format!("endpoint `{endpoint}`: only tcp/HOST:PORT is supported"));
+    };
+    let port = rest.rsplit_once(':').map(|(h, p)| (h, p.parse::<u16>()));
+    match port {
+        Some((h, Ok(_))) if !h.is_empty() => Ok(()),
+        _ => Err(format!("endpoint `{endpoint}`: not tcp/HOST:PORT")),
+    }
+}
+
+/// An open link: the session, this side's publisher and token, and the
+/// subscribers that feed [`Link::events`].
+pub struct Link {
+    pub endpoint: String,
+    session: zenoh::Session,
+    publisher: std::sync::Arc<zenoh::pubsub::Publisher<'static>>,
+    _token: zenoh::liveliness::LivelinessToken,
+    _frames: zenoh::pubsub::Subscriber<()>,
+    _peer: zenoh::pubsub::Subscriber<()>,
+    pub events: mpsc::Receiver<Event>,
+}
+
+impl Link {
+    pub fn open(side: Side, endpoint: &str) -> anyhow::Result<Link> {
+        let cfg = zenoh::Config::from_json5(&config_json(side, endpoint))
+            .map_err(|e| anyhow::anyhow!("zenoh config for {endpoint}: {e}"))?;
+        let what = match side {
+            Side::Near => "cannot reach",
+            Side::Far => "cannot listen on",
+        };
+        let session = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("{what} {endpoint}: {e}"))?;
+        let (tx, events) = mpsc::channel();
+        let zerr = |e: zenoh::Error| anyhow::anyhow!("zenoh on {endpoint}: {e}");
+        // Subscribers before the token: a peer that sees the token knows
+        // this side's subscriber exists (zenoh keeps declarations in order).
+        let frames_tx = tx.clone();
+        let frames = session
+            .declare_subscriber(key(side.other()))
+            .callback(move |s| {
+                let _ = frames_tx.send(Event::Frame(s.payload().to_bytes().into_owned()));
+            })
+            .wait()
+            .map_err(zerr)?;
+        let peer = session
+            .liveliness()
+            .declare_subscriber(token_key(side.other()))
+            .history(true)
+            .callback(move |s| {
+                let _ = tx.send(match s.kind() {
+                    zenoh::sample::SampleKind::Put => Event::PeerUp,
+                    zenoh::sample::SampleKind::Delete => Event::PeerGone,
+                });
+            })
+            .wait()
+            .map_err(zerr)?;
+        let publisher = session
+            .declare_publisher(key(side))
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .map_err(zerr)?;
+        let token = session.liveliness().declare_token(token_key(side)).wait().map_err(zerr)?;
+        Ok(Link {
+            endpoint: endpoint.to_string(),
+            session,
+            publisher: std::sync::Arc::new(publisher),
+            _token: token,
+            _frames: frames,
+            _peer: peer,
+            events,
+        })
+    }
+
+    /// A handle to send frames from another thread.
+    pub fn sender(&self) -> Sender {
+        Sender { publisher: self.publisher.clone(), endpoint: self.endpoint.clone() }
+    }
+
+    pub fn close(self) {
+        let _ = self.session.close().wait();
+    }
+}
+
+/// Sends frames on the link's one publisher (in order: one publisher, one
+/// key, congestion control Block, reliable).
+#[derive(Clone)]
+pub struct Sender {
+    publisher: std::sync::Arc<zenoh::pubsub::Publisher<'static>>,
+    endpoint: String,
+}
+
+impl Sender {
+    pub fn send(&self, frame: &super::frame::Frame) -> anyhow::Result<()> {
+        self.publisher.put(frame.encode()).wait().map_err(|e| anyhow::anyhow!("link to {} lost: {e}", self.endpoint))
+    }
+}
+
+fn key(side: Side) -> String {
+    format!("auvsim/bridge/{}", side.name())
+}
+
+fn token_key(side: Side) -> String {
+    format!("auvsim/bridge/alive/{}", side.name())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn configs_parse_and_name_only_the_endpoint() {
+        for side in [Side::Near, Side::Far] {
+            let j = config_json(side, "tcp/10.0.0.2:7447");
+            assert!(zenoh::Config::from_json5(&j).is_ok(), "{j}");
+            assert!(j.contains("multicast: { enabled: false }") && j.contains("gossip: { enabled: false }"));
+        }
+    }
+
+    #[test]
+    fn endpoints_are_checked() {
+        assert!(check_endpoint("tcp/10.0.0.2:7447").is_ok());
+        assert!(check_endpoint("tcp/[::1]:7447").is_ok());
+        assert!(check_endpoint("udp/10.0.0.2:7447").is_err());
+        assert!(check_endpoint("tcp/10.0.0.2").is_err());
+        assert!(check_endpoint("tcp/:7").is_err());
+    }
+}

@@ -233,8 +233,14 @@ fn module_cycles(src: &std::path::Path) -> Vec<String> {
 #[test]
 fn no_crate_has_a_module_cycle() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let crates =
-        ["shared/core/src", "shared/ipc/src", "shared/launch/src", "shared/plots/src", "shared/inproc/src", "shared/bridge/src"];
+    let crates = [
+        "shared/core/src",
+        "shared/ipc/src",
+        "shared/launch/src",
+        "shared/plots/src",
+        "shared/inproc/src",
+        "shared/bridge/src",
+    ];
     let mut found = Vec::new();
     for c in crates.iter().chain(&["processes/src", "bench/src"]) {
         found.extend(module_cycles(&root.join(c)).into_iter().map(|x| format!("{c}: {x}")));

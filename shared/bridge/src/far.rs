@@ -64,6 +64,7 @@ fn session(link: &Link, tx: &Sender, a: &SessionArgs) -> Result<(), String> {
     };
     let fail = |why: String| {
         let _ = tx.send(&Frame::Failed { why: why.clone() });
+        wait_bye(link);
         why
     };
     let (role, campaign) = prepare(start, &a.work).map_err(fail)?;

@@ -106,11 +106,9 @@ fn run_linked(link: &Link, campaign: &Campaign, campaign_bytes: Vec<u8>, args: &
         Err(_) => Err(format!("{role}: the grant thread ended before its ports existed")),
     };
     stop.store(true, Ordering::SeqCst);
-    let pumped = pump.join().unwrap_or_else(|_| Err(format!("{role}: the grant thread panicked")));
-    match (out, pumped) {
-        (Err(e), _) => Err(e),
-        (Ok(()), _) => Ok(()),
-    }
+    // The relay's outcome decides; the grant thread only ends with it.
+    let _ = pump.join();
+    out
 }
 
 /// The launcher, this process's parent at the start.

@@ -42,6 +42,8 @@ struct Hosts {
     near: String,
     far: String,
     far_ip: String,
+    /// The far end of the veth pair.
+    far_dev: String,
     tag: PathBuf,
 }
 
@@ -65,7 +67,7 @@ impl Hosts {
         let (va, vb) = (format!("zb{}{n}a", pid % 1_000_000), format!("zb{}{n}b", pid % 1_000_000));
         let net = 1 + (pid + n) % 250;
         let (near_ip, far_ip) = (format!("10.211.{net}.1"), format!("10.211.{net}.2"));
-        let hosts = Hosts { near, far, far_ip, tag: tag.to_path_buf() };
+        let hosts = Hosts { near, far, far_ip, far_dev: vb.clone(), tag: tag.to_path_buf() };
         let made = (|| {
             let root = Command::new("id").arg("-u").output().map_err(|e| format!("id: {e}"))?;
             if String::from_utf8_lossy(&root.stdout).trim() != "0" {
@@ -131,11 +133,11 @@ impl Hosts {
     }
 
     /// `auvsim run SCENARIO` on the near host with `role` across the bridge.
-    fn run(&self, scenario: &str, role: &str) -> Child {
+    fn run(&self, scenario: &str, role: &str, extra: &[&str]) -> Child {
         let out = self.tag.join("out");
         let connect = format!("{role}={} connect {}", bin_dir().join("auvsim-bridge").display(), self.endpoint());
         let auvsim = bin_dir().join("auvsim");
-        let argv = [
+        let mut argv = vec![
             auvsim.to_str().unwrap(),
             "run",
             scenario,
@@ -145,6 +147,7 @@ impl Hosts {
             "--federate",
             &connect,
         ];
+        argv.extend_from_slice(extra);
         self.spawn(&self.near.clone(), "run", &argv)
     }
 
@@ -211,7 +214,7 @@ fn auv2_on_another_host_gives_the_one_host_bytes() {
     let scenario = default_scenario();
     one_host(&scenario, &tmp.path().join("one-host"));
     let mut serve = h.serve(None);
-    let mut run = h.run(&scenario, "auv:2");
+    let mut run = h.run(&scenario, "auv:2", &[]);
     let code = wait(&mut run, "the bridged run");
     assert_eq!(code, Some(0), "bridged run: {}\nserve: {}", h.log("run"), h.log("serve"));
     assert_eq!(wait(&mut serve, "serve"), Some(0), "serve: {}", h.log("serve"));
@@ -234,7 +237,7 @@ fn a_python_ocean_on_another_host_gives_the_one_host_bytes() {
     one_host(&scenario, &tmp.path().join("one-host"));
     let ocean = format!("{} examples/python/ocean.py", py.display());
     let mut serve = h.serve(Some(&ocean));
-    let mut run = h.run(&scenario, "ocean");
+    let mut run = h.run(&scenario, "ocean", &[]);
     let code = wait(&mut run, "the bridged run");
     assert_eq!(code, Some(0), "bridged run: {}\nserve: {}", h.log("run"), h.log("serve"));
     assert_eq!(wait(&mut serve, "serve"), Some(0), "serve: {}", h.log("serve"));
@@ -247,14 +250,13 @@ fn a_python_ocean_on_another_host_gives_the_one_host_bytes() {
     nothing_left(&h);
 }
 
-/// SIGKILL of the far session mid-run: the run fails (exit 1) naming the
-/// link; serve removes the session's processes and files; nothing is left
-/// on either host.
-#[test]
-fn killing_the_far_session_fails_the_run_naming_the_link() {
+/// Runs a long default scenario in lock step (one episode in flight, so
+/// it lasts tens of seconds) with auv:2 across the bridge, does `break_it`
+/// once the far federate has played for a while, and checks that the run
+/// fails (exit 1) naming the link, and that nothing is left on either host.
+fn fails_naming_the_link(break_it: impl FnOnce(&Hosts, u32)) {
     let tmp = tempfile::tempdir().unwrap();
     let Some(h) = Hosts::new(tmp.path()) else { return };
-    // The default scenario, long enough to be killed in the middle.
     let text = std::fs::read_to_string(default_scenario()).unwrap();
     let plan = repo().join("configs/table1.plan");
     let text = text
@@ -263,8 +265,7 @@ fn killing_the_far_session_fails_the_run_naming_the_link() {
     let scenario = tmp.path().join("long.toml");
     std::fs::write(&scenario, text).unwrap();
     let mut serve = h.serve(None);
-    let mut run = h.run(scenario.to_str().unwrap(), "auv:2");
-    // Mid-run: the far federate has been playing for a while.
+    let mut run = h.run(scenario.to_str().unwrap(), "auv:2", &["--in-flight", "1"]);
     let far = tmp.path().join("far").to_string_lossy().into_owned();
     let start = Instant::now();
     let session = loop {
@@ -273,13 +274,13 @@ fn killing_the_far_session_fails_the_run_naming_the_link() {
         if let (true, Some(s)) = (federate, session) {
             break s;
         }
-        assert!(run.try_wait().unwrap().is_none(), "the run ended before the kill: {}", h.log("run"));
+        assert!(run.try_wait().unwrap().is_none(), "the run ended before the far federate started: {}", h.log("run"));
         assert!(start.elapsed() < HUNG, "the far federate never started: {}", h.log("serve"));
         std::thread::sleep(Duration::from_millis(20));
     };
     std::thread::sleep(Duration::from_millis(1500));
-    assert!(run.try_wait().unwrap().is_none(), "the run ended before the kill: {}", h.log("run"));
-    Command::new("kill").args(["-9", &session.to_string()]).status().unwrap();
+    assert!(run.try_wait().unwrap().is_none(), "the run ended before the link broke: {}", h.log("run"));
+    break_it(&h, session);
     let code = wait(&mut run, "the bridged run");
     let err = h.log("run");
     assert_eq!(code, Some(1), "{err}");
@@ -287,6 +288,21 @@ fn killing_the_far_session_fails_the_run_naming_the_link() {
     assert!(err.contains(&line) && err.contains("auv:2"), "expected `{line}` naming auv:2 in: {err}");
     assert_eq!(wait(&mut serve, "serve"), Some(1), "serve: {}", h.log("serve"));
     nothing_left(&h);
+}
+
+/// SIGKILL of the far session mid-run: its socket closes at once.
+#[test]
+fn killing_the_far_session_fails_the_run_naming_the_link() {
+    fails_naming_the_link(|_, session| {
+        Command::new("kill").args(["-9", &session.to_string()]).status().unwrap();
+    });
+}
+
+/// The cable cut mid-run (the far end of the veth pair down): silence,
+/// named within the bridge's 1 s, before the clock's 2 s round budget.
+#[test]
+fn cutting_the_link_fails_the_run_naming_the_link() {
+    fails_naming_the_link(|h, _| ip(&["-n", &h.far, "link", "set", &h.far_dev, "down"]).unwrap());
 }
 
 fn cmdline(pid: u32) -> String {

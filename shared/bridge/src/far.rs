@@ -42,19 +42,31 @@ pub struct SessionArgs {
 pub fn run(a: &SessionArgs) -> Result<(), Failure> {
     let link = Link::open(Side::Far, &a.listen).map_err(|e| Failure::Run(format!("{e:#}")))?;
     let tx = link.sender();
-    let out = session(&link, &tx, a);
-    if let Err(why) = &out {
-        eprintln!("auvsim-bridge: session on {}: {why}", a.listen);
+    match session(&link, &tx, a) {
+        Ok(()) => {
+            link.close();
+            Ok(())
+        }
+        Err(why) => {
+            eprintln!("auvsim-bridge: session on {}: {why}", a.listen);
+            // A lost link can block zenoh's close: `serve` cleans up after
+            // this process's exit.
+            std::mem::forget(link);
+            Err(Failure::Run(why))
+        }
     }
-    link.close();
-    out.map_err(Failure::Run)
+}
+
+/// The failure of a link that is gone: nothing more can cross it.
+fn lost(ep: &str) -> String {
+    format!("link to {ep} lost")
 }
 
 fn session(link: &Link, tx: &Sender, a: &SessionArgs) -> Result<(), String> {
     let ep = &a.listen;
     let parent = std::os::unix::process::parent_id();
     let start = loop {
-        match link.events.recv_timeout(Duration::from_millis(200)) {
+        match link.recv(Duration::from_millis(200)) {
             Ok(Event::Frame(b)) => break Frame::decode(&b).map_err(|w| format!("a bad first frame: {w}"))?,
             Ok(Event::PeerGone) => return Err(format!("link to {ep} lost before the session started")),
             Ok(Event::PeerUp) => {}
@@ -70,10 +82,11 @@ fn session(link: &Link, tx: &Sender, a: &SessionArgs) -> Result<(), String> {
     let (role, campaign) = prepare(start, &a.work).map_err(fail)?;
     let run_dir = a.work.join("run");
     let out = relay(link, tx, a, role, &campaign, &run_dir);
-    if let Err(why) = &out {
+    // Unless the link is gone, the near side hears why.
+    if let Some(why) = out.as_ref().err().filter(|w| **w != lost(&a.listen)).cloned() {
         // The federate's own words first (its error file is among its parts).
         let _ = ship_parts(tx, &run_dir);
-        let _ = tx.send(&Frame::Failed { why: why.clone() });
+        let _ = tx.send(&Frame::Failed { why });
         wait_bye(link);
     }
     out
@@ -164,15 +177,15 @@ fn relay(
                 }
                 return Err(format!("{role} ({}) exited ({status}) before the run's end", a.command));
             }
-            let ev = match link.events.recv_timeout(Duration::from_millis(50)) {
+            let ev = match link.recv(Duration::from_millis(50)) {
                 Ok(ev) => ev,
                 Err(mpsc::RecvTimeoutError::Timeout) => continue,
-                Err(mpsc::RecvTimeoutError::Disconnected) => return Err(format!("link to {ep} lost")),
+                Err(mpsc::RecvTimeoutError::Disconnected) => return Err(lost(ep)),
             };
             let bytes = match ev {
                 Event::Frame(b) => b,
                 Event::PeerUp => continue,
-                Event::PeerGone => return Err(format!("link to {ep} lost")),
+                Event::PeerGone => return Err(lost(ep)),
             };
             match Frame::decode(&bytes).map_err(|w| format!("a bad frame from the near side: {w}"))? {
                 Frame::Inbox { to, messages } if to == me.0 => {
@@ -207,9 +220,14 @@ fn relay(
             }
         }
     })();
-    stopped(pump);
     let _ = child.kill();
     let _ = child.wait();
+    if out.as_ref().err() == Some(&lost(ep)) {
+        // The done thread may be blocked on the lost link: the exit ends it.
+        stop.store(true, Ordering::SeqCst);
+    } else {
+        stopped(pump);
+    }
     out
 }
 
@@ -222,6 +240,7 @@ fn kind(f: &Frame) -> &'static str {
         Frame::Part { .. } => "part",
         Frame::Failed { .. } => "failed",
         Frame::Bye => "bye",
+        Frame::Beat => "beat",
     }
 }
 
@@ -279,7 +298,7 @@ fn ship_parts(tx: &Sender, run_dir: &Path) -> Result<(), String> {
 fn wait_bye(link: &Link) {
     let deadline = Instant::now() + END;
     while Instant::now() < deadline {
-        match link.events.recv_timeout(Duration::from_millis(50)) {
+        match link.recv(Duration::from_millis(50)) {
             Ok(Event::Frame(b)) if matches!(Frame::decode(&b), Ok(Frame::Bye)) => return,
             Ok(Event::PeerGone) | Err(mpsc::RecvTimeoutError::Disconnected) => return,
             _ => {}

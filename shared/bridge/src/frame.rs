@@ -29,6 +29,9 @@ pub enum Frame {
     Failed { why: String },
     /// Near → far: every frame arrived; the session may end.
     Bye,
+    /// Either way, a few times a second: the link lives (the receiver
+    /// names it lost after [`crate::link::SILENCE`] without any frame).
+    Beat,
 }
 
 const START: u8 = 1;
@@ -38,6 +41,7 @@ const DONE: u8 = 4;
 const PART: u8 = 5;
 const FAILED: u8 = 6;
 const BYE: u8 = 7;
+pub(crate) const BEAT: u8 = 8;
 
 impl Frame {
     pub fn encode(&self) -> Vec<u8> {
@@ -78,6 +82,7 @@ impl Frame {
                 text(why, &mut o);
             }
             Frame::Bye => o.push(BYE),
+            Frame::Beat => o.push(BEAT),
         }
         o
     }
@@ -102,6 +107,7 @@ impl Frame {
             PART => Frame::Part { name: r.text()?, bytes: r.blob()?.to_vec() },
             FAILED => Frame::Failed { why: r.text()? },
             BYE => Frame::Bye,
+            BEAT => Frame::Beat,
             t => return Err(format!("a frame of unknown kind {t}")),
         };
         if !r.0.is_empty() {
@@ -184,6 +190,7 @@ mod tests {
             Frame::Part { name: "auv-2.trace.jsonl".into(), bytes: vec![0, 1, 2] },
             Frame::Failed { why: "it died".into() },
             Frame::Bye,
+            Frame::Beat,
         ]
     }
 

@@ -4,14 +4,20 @@
 //! token to notice its loss. What arrives is handed to one channel, in
 //! order, with the peer's coming and going among it.
 
+use super::frame::Frame;
 use std::sync::mpsc;
 use std::time::Duration;
 use zenoh::Wait;
 
-/// How long the link may stay silent before zenoh closes it (its lease;
-/// keep-alives go four times per lease). The loss of a peer that closed its
-/// socket (a killed process) is seen at once; a cut cable within this.
-pub const LEASE: Duration = Duration::from_millis(2000);
+/// zenoh's own lease (keep-alives four times per lease): a peer that
+/// closed its socket (a killed process) is seen gone at once.
+const LEASE: Duration = Duration::from_millis(2000);
+/// How long the link may stay silent before it counts as lost (a cut
+/// cable, a host gone): each side sends a [`Frame::Beat`] every [`BEAT`].
+/// Below the clock's round budget (2 s), so a run names the link, not a
+/// federate that did not answer. zenoh's lease alone took 4–12 s here.
+pub const SILENCE: Duration = Duration::from_millis(1000);
+const BEAT: Duration = Duration::from_millis(200);
 
 /// Which end of the link this process is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -86,7 +92,11 @@ pub struct Link {
     _token: zenoh::liveliness::LivelinessToken,
     _frames: zenoh::pubsub::Subscriber<()>,
     _peer: zenoh::pubsub::Subscriber<()>,
-    pub events: mpsc::Receiver<Event>,
+    events: mpsc::Receiver<Event>,
+    /// When anything last came from the peer (none before it appeared).
+    heard: std::cell::Cell<Option<std::time::Instant>>,
+    beating: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    beat: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Link {
@@ -128,15 +138,58 @@ impl Link {
             .wait()
             .map_err(zerr)?;
         let token = session.liveliness().declare_token(token_key(side)).wait().map_err(zerr)?;
+        let publisher = std::sync::Arc::new(publisher);
+        let beating = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+        let beat = {
+            let (publisher, beating) = (publisher.clone(), beating.clone());
+            let beat = Frame::Beat.encode();
+            std::thread::Builder::new()
+                .name("link-beat".into())
+                .spawn(move || {
+                    while beating.load(std::sync::atomic::Ordering::SeqCst) {
+                        let _ = publisher.put(beat.clone()).wait();
+                        std::thread::sleep(BEAT);
+                    }
+                })
+                .map_err(|e| anyhow::anyhow!("cannot start a thread: {e}"))?
+        };
         Ok(Link {
             endpoint: endpoint.to_string(),
             session,
-            publisher: std::sync::Arc::new(publisher),
+            publisher,
             _token: token,
             _frames: frames,
             _peer: peer,
             events,
+            heard: std::cell::Cell::new(None),
+            beating,
+            beat: Some(beat),
         })
+    }
+
+    /// The next event within `timeout`, beats left out; [`Event::PeerGone`]
+    /// once the peer, seen before, has been silent for [`SILENCE`].
+    pub fn recv(&self, timeout: Duration) -> Result<Event, mpsc::RecvTimeoutError> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match self.events.recv_timeout(left) {
+                Ok(ev) => {
+                    self.heard.set(Some(std::time::Instant::now()));
+                    match ev {
+                        Event::Frame(b) if b == [super::frame::BEAT] => continue,
+                        ev => return Ok(ev),
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    return match self.heard.get() {
+                        Some(t) if t.elapsed() > SILENCE => Ok(Event::PeerGone),
+                        _ => Err(mpsc::RecvTimeoutError::Timeout),
+                    }
+                }
+                Err(e) => return Err(e),
+            }
+        }
     }
 
     /// A handle to send frames from another thread.
@@ -144,7 +197,11 @@ impl Link {
         Sender { publisher: self.publisher.clone(), endpoint: self.endpoint.clone() }
     }
 
-    pub fn close(self) {
+    pub fn close(mut self) {
+        self.beating.store(false, std::sync::atomic::Ordering::SeqCst);
+        if let Some(b) = self.beat.take() {
+            let _ = b.join();
+        }
         let _ = self.session.close().wait();
     }
 }
@@ -158,7 +215,7 @@ pub struct Sender {
 }
 
 impl Sender {
-    pub fn send(&self, frame: &super::frame::Frame) -> anyhow::Result<()> {
+    pub fn send(&self, frame: &Frame) -> anyhow::Result<()> {
         self.publisher.put(frame.encode()).wait().map_err(|e| anyhow::anyhow!("link to {} lost: {e}", self.endpoint))
     }
 }

@@ -54,20 +54,33 @@ pub fn run(endpoint: &str, args: &FederateArgs) -> Result<(), Failure> {
         return Err(Failure::Input(format!("{role}: the campaign's teams have only {} AUVs", campaign.max_auvs())));
     }
     let link = Link::open(Side::Near, endpoint).map_err(|e| Failure::Run(format!("{role}: {e:#}")))?;
-    let out = run_linked(&link, &campaign, campaign_bytes, args);
-    link.close();
-    out.map_err(Failure::Run)
+    match run_linked(&link, &campaign, campaign_bytes, args) {
+        Ok(()) => {
+            link.close();
+            Ok(())
+        }
+        Err(why) => {
+            // A lost link can block zenoh's close and the sending thread
+            // (congestion control Block): name the failure now, and let
+            // the process's exit end them.
+            std::mem::forget(link);
+            Err(Failure::Run(why))
+        }
+    }
 }
 
 fn run_linked(link: &Link, campaign: &Campaign, campaign_bytes: Vec<u8>, args: &FederateArgs) -> Result<(), String> {
     let role = args.role;
     let ep = &link.endpoint;
     let lost = || {
-        format!("link to {ep} lost (the far side's session ended, or its host was silent for {:?})", super::link::LEASE)
+        format!(
+            "link to {ep} lost (the far side's session ended, or its host was silent for {:?})",
+            super::link::SILENCE
+        )
     };
     let start = Instant::now();
     loop {
-        match link.events.recv_timeout(Duration::from_millis(50)) {
+        match link.recv(Duration::from_millis(50)) {
             Ok(Event::PeerUp) => break,
             Ok(Event::PeerGone) => return Err(lost()),
             Ok(Event::Frame(_)) => return Err(format!("link to {ep}: the far side spoke before the start")),
@@ -106,8 +119,11 @@ fn run_linked(link: &Link, campaign: &Campaign, campaign_bytes: Vec<u8>, args: &
         Err(_) => Err(format!("{role}: the grant thread ended before its ports existed")),
     };
     stop.store(true, Ordering::SeqCst);
-    // The relay's outcome decides; the grant thread only ends with it.
-    let _ = pump.join();
+    // The relay's outcome decides. After a failure the grant thread may be
+    // blocked on the lost link: the process's exit ends it.
+    if out.is_ok() {
+        let _ = pump.join();
+    }
     out
 }
 
@@ -223,7 +239,10 @@ fn relay_back(
     let mut handoffs: BTreeMap<u16, Handoff> = BTreeMap::new();
     let parts = auvsim_ipc::parts::parts_dir(&args.run_dir);
     let lost = || {
-        format!("link to {ep} lost (the far side's session ended, or its host was silent for {:?})", super::link::LEASE)
+        format!(
+            "link to {ep} lost (the far side's session ended, or its host was silent for {:?})",
+            super::link::SILENCE
+        )
     };
     let valid_to = |to: u16| -> Result<FedId, String> {
         if (to as usize) < sizing.n_feds && to != me.0 {
@@ -233,7 +252,7 @@ fn relay_back(
         }
     };
     loop {
-        let ev = match link.events.recv_timeout(Duration::from_millis(50)) {
+        let ev = match link.recv(Duration::from_millis(50)) {
             Ok(ev) => ev,
             Err(mpsc::RecvTimeoutError::Timeout) => {
                 if let Ok(Err(why)) = pump.try_recv() {
@@ -310,7 +329,7 @@ fn relay_back(
                     None => format!("{role} on the far side of the link to {ep}: {why}"),
                 });
             }
-            Frame::Start { .. } | Frame::Bye => {
+            Frame::Start { .. } | Frame::Bye | Frame::Beat => {
                 return Err(format!("link to {ep}: the far side sent a frame only this side sends"))
             }
         }

@@ -308,3 +308,37 @@ fn cutting_the_link_fails_the_run_naming_the_link() {
 fn cmdline(pid: u32) -> String {
     String::from_utf8_lossy(&std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default()).into_owned()
 }
+
+/// What a bridged role cannot do is refused by the bridge before any link
+/// (exit 2, quoted by the launcher, which fails the run); an endpoint
+/// nobody serves is named with the fix. No namespace needed.
+#[test]
+fn a_bridge_refuses_what_it_cannot_carry_and_names_an_unreachable_peer() {
+    let tmp = tempfile::tempdir().unwrap();
+    let connect = |ep: &str| format!("auv:2={} connect {ep}", bin_dir().join("auvsim-bridge").display());
+    let cases: [(&[&str], &str, &str); 3] = [
+        (&["--wait", "spin"], "tcp/127.0.0.1:9", "--wait spin: auv:2 runs on another host"),
+        (&["--record", "auv:2"], "tcp/127.0.0.1:9", "--record auv:2: a role on another host"),
+        (&[], "udp/127.0.0.1:9", "only tcp/HOST:PORT is supported"),
+    ];
+    for (i, (extra, ep, needle)) in cases.iter().enumerate() {
+        let out = tmp.path().join(format!("refused-{i}"));
+        let federate = connect(ep);
+        let mut args = vec!["run", "configs/default.toml", "--out", out.to_str().unwrap(), "--quiet"];
+        args.extend(["--federate", &federate]);
+        args.extend_from_slice(extra);
+        let o = Command::new(bin_dir().join("auvsim")).args(&args).current_dir(repo()).output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains("exited with status 2") && err.contains(needle), "expected `{needle}` in: {err}");
+    }
+    // Nobody listens on port 9 of loopback: named within the bridge's 10 s.
+    let out = tmp.path().join("unreachable");
+    let federate = connect("tcp/127.0.0.1:9");
+    let args = ["run", "configs/default.toml", "--out", out.to_str().unwrap(), "--quiet", "--federate", &federate];
+    let o = Command::new(bin_dir().join("auvsim")).args(args).current_dir(repo()).output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("cannot reach the bridge at tcp/127.0.0.1:9"), "{err}");
+    assert!(!err.contains(".rs:"), "zenoh's source paths leaked into the message: {err}");
+}

@@ -75,7 +75,10 @@ fn main() {
 /// A federate's failure goes to its error file, which the launcher quotes;
 /// the rest to stderr.
 fn report(f: &Failure, error_file: Option<PathBuf>) {
-    let written = error_file.is_some_and(|p| std::fs::write(p, f.message()).is_ok());
+    // The parts folder may not exist yet (a refusal before any federate wrote).
+    let written = error_file.is_some_and(|p| {
+        p.parent().is_some_and(|d| std::fs::create_dir_all(d).is_ok()) && std::fs::write(p, f.message()).is_ok()
+    });
     if !written {
         eprintln!("error: {}", f.message());
     }

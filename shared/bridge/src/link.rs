@@ -103,11 +103,14 @@ impl Link {
     pub fn open(side: Side, endpoint: &str) -> anyhow::Result<Link> {
         let cfg = zenoh::Config::from_json5(&config_json(side, endpoint))
             .map_err(|e| anyhow::anyhow!("zenoh config for {endpoint}: {e}"))?;
-        let what = match side {
-            Side::Near => "cannot reach",
-            Side::Far => "cannot listen on",
-        };
-        let session = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("{what} {endpoint}: {e}"))?;
+        let session = zenoh::open(cfg).wait().map_err(|e| match side {
+            // zenoh's own words name its source file: ours name the fix.
+            Side::Near => anyhow::anyhow!(
+                "cannot reach the bridge at {endpoint} within 10 s (is `auvsim-bridge serve --listen {endpoint}` \
+                 running there, and the port open?)"
+            ),
+            Side::Far => anyhow::anyhow!("cannot listen on {endpoint}: {e}"),
+        })?;
         let (tx, events) = mpsc::channel();
         let zerr = |e: zenoh::Error| anyhow::anyhow!("zenoh on {endpoint}: {e}");
         // Subscribers before the token: a peer that sees the token knows

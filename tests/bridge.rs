@@ -63,8 +63,8 @@ impl Hosts {
         let n = N.fetch_add(1, Ordering::SeqCst);
         let pid = std::process::id();
         let (near, far) = (format!("auvsim-zb-{pid}-{n}-near"), format!("auvsim-zb-{pid}-{n}-far"));
-        // Interface names have at most 15 bytes.
-        let (va, vb) = (format!("zb{}{n}a", pid % 1_000_000), format!("zb{}{n}b", pid % 1_000_000));
+        // Interface names have at most 15 bytes: 2 + 7 (pid_max 4194304) + 1 + n + 1.
+        let (va, vb) = (format!("zb{pid}x{n}a"), format!("zb{pid}x{n}b"));
         let net = 1 + (pid + n) % 250;
         let (near_ip, far_ip) = (format!("10.211.{net}.1"), format!("10.211.{net}.2"));
         let hosts = Hosts { near, far, far_ip, far_dev: vb.clone(), tag: tag.to_path_buf() };

@@ -48,15 +48,26 @@ pub fn run(a: &ServeArgs) -> Result<(), super::Failure> {
         signal_hook::flag::register(sig, term.clone()).map_err(|e| Run(format!("signal handler: {e}")))?;
     }
     eprintln!("auvsim-bridge: serving {command} on {}", a.listen);
+    let out = sessions(a, &exe, &command, &work, &term);
+    if a.work.is_none() {
+        // The folder this process made (its sessions' folders are gone).
+        let _ = std::fs::remove_dir(&work);
+    }
+    out
+}
+
+fn sessions(a: &ServeArgs, exe: &Path, command: &str, work: &Path, term: &AtomicBool) -> Result<(), super::Failure> {
+    use super::Failure::Run;
+    let pid = std::process::id();
     for n in 1u64.. {
         let prefix = format!("auvsim_bridge_{pid}_{n}_");
         let dir = work.join(format!("session-{n}"));
-        let mut child = Command::new(&exe)
+        let mut child = Command::new(exe)
             .arg("session")
             .arg("--listen")
             .arg(&a.listen)
             .arg("--command")
-            .arg(&command)
+            .arg(command)
             .arg("--work")
             .arg(&dir)
             .arg("--prefix")

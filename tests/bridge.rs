@@ -226,6 +226,33 @@ fn auv2_on_another_host_gives_the_one_host_bytes() {
     nothing_left(&h);
 }
 
+/// In lock step (one episode in flight) slots are handed over between
+/// federates within a round (docs/PROTOCOL.md §3), to and from auv:2
+/// across the link: the same bytes as one host, trace and tracks included.
+#[test]
+fn in_lock_step_with_hand_overs_auv2_on_another_host_gives_the_one_host_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let Some(h) = Hosts::new(tmp.path()) else { return };
+    let scenario = default_scenario();
+    let one = tmp.path().join("one-host");
+    let o = auvsim(&["run", &scenario, "--out", one.to_str().unwrap(), "--quiet", "--in-flight", "1"]);
+    assert!(o.status.success(), "one-host run: {}", stderr(&o));
+    let mut serve = h.serve(None);
+    let mut run = h.run(&scenario, "auv:2", &["--in-flight", "1"]);
+    let code = wait(&mut run, "the bridged run");
+    assert_eq!(code, Some(0), "bridged run: {}\nserve: {}", h.log("run"), h.log("serve"));
+    assert_eq!(wait(&mut serve, "serve"), Some(0), "serve: {}", h.log("serve"));
+    for file in ["episodes.csv", "trace.jsonl", "tracks.csv"] {
+        let read = |d: &str| std::fs::read(tmp.path().join(d).join(file)).unwrap();
+        assert!(read("one-host") == read("out"), "{file} differs");
+    }
+    let s = summary(&tmp.path().join("out"));
+    assert_eq!(s["trace_hash"], DEFAULT_TRACE_HASH);
+    assert!(s["messages_per_service"]["handover"].as_u64().unwrap_or(0) > 0, "no hand-over: {s}");
+    assert_eq!(s["clock_rounds"], summary(&one)["clock_rounds"]);
+    nothing_left(&h);
+}
+
 /// The SDK's Python ocean on the other host (the far side's own command)
 /// gives the one-host Rust ocean's episodes.csv and trace.
 #[test]

@@ -369,3 +369,20 @@ fn a_bridge_refuses_what_it_cannot_carry_and_names_an_unreachable_peer() {
     assert!(err.contains("cannot reach the bridge at tcp/127.0.0.1:9"), "{err}");
     assert!(!err.contains(".rs:"), "zenoh's source paths leaked into the message: {err}");
 }
+
+/// The far federate dies at once (the far host's command is `false`): the
+/// run fails (exit 1) naming the far side of the link, and nothing is left.
+#[test]
+fn a_far_federate_that_dies_is_named_across_the_link() {
+    let tmp = tempfile::tempdir().unwrap();
+    let Some(h) = Hosts::new(tmp.path()) else { return };
+    let mut serve = h.serve(Some("false"));
+    let mut run = h.run(&default_scenario(), "auv:2", &[]);
+    let code = wait(&mut run, "the bridged run");
+    let err = h.log("run");
+    assert_eq!(code, Some(1), "{err}");
+    let far = format!("on the far side of the link to {}", h.endpoint());
+    assert!(err.contains(&far) && err.contains("auv:2 (false) exited"), "expected `{far}` in: {err}");
+    assert_eq!(wait(&mut serve, "serve"), Some(1), "serve: {}", h.log("serve"));
+    nothing_left(&h);
+}

@@ -51,7 +51,9 @@ pub enum Event {
     PeerGone,
 }
 
-/// The zenoh config of one end: peer mode, one endpoint, nothing else.
+/// The zenoh config of one end: peer mode, one endpoint, nothing else, and
+/// one session at a time (a second run that connects to a busy `serve` is
+/// refused instead of disturbing the run it serves).
 pub fn config_json(side: Side, endpoint: &str) -> String {
     let ep = serde_json::to_string(endpoint).unwrap_or_default();
     let (listen, connect) = match side {
@@ -65,7 +67,7 @@ pub fn config_json(side: Side, endpoint: &str) -> String {
   connect: {{ endpoints: {connect}, timeout_ms: 10000, exit_on_failure: true }},
   scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
   adminspace: {{ enabled: false }},
-  transport: {{ link: {{ tx: {{ lease: {lease}, keep_alive: 4 }} }} }}
+  transport: {{ unicast: {{ max_sessions: 1 }}, link: {{ tx: {{ lease: {lease}, keep_alive: 4 }} }} }}
 }}"#,
         lease = LEASE.as_millis()
     )
@@ -107,7 +109,7 @@ impl Link {
             // zenoh's own words name its source file: ours name the fix.
             Side::Near => anyhow::anyhow!(
                 "cannot reach the bridge at {endpoint} within 10 s (is `auvsim-bridge serve --listen {endpoint}` \
-                 running there, and the port open?)"
+                 running there, not busy with another run, and the port open?)"
             ),
             Side::Far => anyhow::anyhow!("cannot listen on {endpoint}: {e}"),
         })?;

@@ -359,6 +359,21 @@ fn a_bridge_refuses_what_it_cannot_carry_and_names_an_unreachable_peer() {
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert!(err.contains("exited with status 2") && err.contains(needle), "expected `{needle}` in: {err}");
     }
+    // The fault plan restarts the bridged role: refused before the run starts.
+    let plan = repo().join("configs/table1.plan");
+    let text = std::fs::read_to_string(default_scenario())
+        .unwrap()
+        .replace("file = \"table1.plan\"", &format!("file = {:?}", plan.to_string_lossy()));
+    let restart = tmp.path().join("restart.toml");
+    std::fs::write(&restart, format!("{text}\n[[faults]]\ntarget = \"auv:2\"\nkind = \"restart\"\nat = \"700s\"\n"))
+        .unwrap();
+    let out = tmp.path().join("restart");
+    let federate = connect("tcp/127.0.0.1:9");
+    let args = ["run", restart.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--federate", &federate];
+    let o = Command::new(bin_dir().join("auvsim")).args(args).current_dir(repo()).output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("exited with status 2") && err.contains("cannot be restarted by the fault plan"), "{err}");
     // Nobody listens on port 9 of loopback: named within the bridge's 10 s.
     let out = tmp.path().join("unreachable");
     let federate = connect("tcp/127.0.0.1:9");

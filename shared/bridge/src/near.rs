@@ -53,6 +53,17 @@ pub fn run(endpoint: &str, args: &FederateArgs) -> Result<(), Failure> {
     if role.id().index() >= sizing.n_feds {
         return Err(Failure::Input(format!("{role}: the campaign's teams have only {} AUVs", campaign.max_auvs())));
     }
+    // Refused before the run goes anywhere, not at the restart.
+    let restarted = campaign.cells.iter().any(|c| {
+        c.scenario.restarts.iter().any(|r| Role::Auv(r.auv) == role)
+            || c.scenario.process_restarts.iter().any(|r| r.role == role)
+    });
+    if restarted {
+        return Err(Failure::Input(format!(
+            "{role} runs on another host (auvsim-bridge) and cannot be restarted by the fault plan: remove the \
+             restart of {role}, or run it on this host"
+        )));
+    }
     let link = Link::open(Side::Near, endpoint).map_err(|e| Failure::Run(format!("{role}: {e:#}")))?;
     match run_linked(&link, &campaign, campaign_bytes, args) {
         Ok(()) => {

@@ -401,3 +401,43 @@ fn a_far_federate_that_dies_is_named_across_the_link() {
     assert_eq!(wait(&mut serve, "serve"), Some(1), "serve: {}", h.log("serve"));
     nothing_left(&h);
 }
+
+/// The fault plan acts on the clock's side or through the grant's
+/// `delay_us`, so it works unchanged across the bridge: a satellite outage,
+/// the kill of the bridged AUV itself (the run goes on without it; the far
+/// session ends and is cleaned up), and a slow auv:2 with wifi drops give
+/// the one-host bytes.
+#[test]
+fn fault_plans_give_the_one_host_bytes_across_the_bridge() {
+    let tmp = tempfile::tempdir().unwrap();
+    let Some(h) = Hosts::new(tmp.path()) else { return };
+    let plan = repo().join("configs/table1.plan");
+    let slow = std::fs::read_to_string(default_scenario())
+        .unwrap()
+        .replace("file = \"table1.plan\"", &format!("file = {:?}", plan.to_string_lossy()))
+        + "\n[[faults]]\ntarget = \"auv:2\"\nkind = \"slow\"\nat = \"5000s\"\ndelay_ms = 2\n\
+           \n[[faults]]\ntarget = \"wifi\"\nkind = \"drop\"\nprobability = 0.3\n";
+    std::fs::write(tmp.path().join("slow-drop.toml"), slow).unwrap();
+    let scenarios = [
+        (repo().join("configs/faults/satellite-outage.toml"), 0),
+        (repo().join("configs/faults/kill-auv2.toml"), 1),
+        (tmp.path().join("slow-drop.toml"), 0),
+    ];
+    for (scenario, serve_code) in scenarios {
+        let scenario = scenario.to_string_lossy().into_owned();
+        let _ = std::fs::remove_dir_all(tmp.path().join("out"));
+        let one = tmp.path().join("one-host");
+        let _ = std::fs::remove_dir_all(&one);
+        one_host(&scenario, &one);
+        let mut serve = h.serve(None);
+        let mut run = h.run(&scenario, "auv:2", &[]);
+        let code = wait(&mut run, "the bridged run");
+        assert_eq!(code, Some(0), "{scenario}: {}\nserve: {}", h.log("run"), h.log("serve"));
+        assert_eq!(wait(&mut serve, "serve"), Some(serve_code), "{scenario}: {}", h.log("serve"));
+        for file in ["episodes.csv", "trace.jsonl"] {
+            let read = |d: &str| std::fs::read(tmp.path().join(d).join(file)).unwrap();
+            assert!(read("one-host") == read("out"), "{scenario}: {file} differs");
+        }
+        nothing_left(&h);
+    }
+}

@@ -13,23 +13,33 @@ use std::sync::Arc;
 /// What a cell is in its experiment's grid (empty for a plain run).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CellLabel {
+    /// The experiment's id.
     pub experiment: String,
+    /// The parameter varied along the grid's first axis.
     pub param: String,
+    /// Its value in this cell.
     pub value: Option<f64>,
+    /// The parameter varied along the second axis (empty if none).
     pub param2: String,
+    /// Its value in this cell.
     pub value2: Option<f64>,
+    /// The replan policy column's name.
     pub policy: String,
 }
 
 /// One cell: a scenario run `runs` times (episodes `0..runs`).
 #[derive(Clone, Debug)]
 pub struct Cell {
+    /// Position in the campaign, from 0.
     pub index: u32,
+    /// Where it sits in its experiment's grid.
     pub label: CellLabel,
+    /// The scenario every episode of the cell runs.
     pub scenario: Arc<Scenario>,
 }
 
 impl Cell {
+    /// Episodes of this cell (the scenario's `episodes`).
     pub fn runs(&self) -> u32 {
         self.scenario.episodes()
     }
@@ -38,8 +48,10 @@ impl Cell {
 /// The file of a run folder that holds its campaign (every process reads it).
 pub const FILE: &str = "campaign.json";
 
+/// The cells a launch runs, in order.
 #[derive(Clone, Debug, Default)]
 pub struct Campaign {
+    /// The cells, each at its `index`.
     pub cells: Vec<Cell>,
 }
 
@@ -57,6 +69,7 @@ impl Campaign {
         Campaign { cells: vec![Cell { index: 0, label: CellLabel::default(), scenario }] }
     }
 
+    /// Episodes over all cells.
     pub fn episodes(&self) -> u64 {
         self.cells.iter().map(|c| c.runs() as u64).sum()
     }
@@ -72,10 +85,12 @@ impl Campaign {
         self.cells.iter().map(|c| c.scenario.n_auvs()).max().unwrap_or(0)
     }
 
+    /// The cell at `index`.
     pub fn cell(&self, index: u32) -> &Cell {
         &self.cells[index as usize]
     }
 
+    /// Whether any cell traces.
     pub fn tracing(&self) -> bool {
         self.cells.iter().any(|c| c.scenario.trace)
     }
@@ -96,6 +111,7 @@ impl Campaign {
         serde_json::to_vec(&cells).expect("plain data")
     }
 
+    /// Reads `campaign.json`.
     pub fn load(path: &Path) -> Result<Campaign, CampaignError> {
         let bytes = crate::input::read(path, crate::input::CAMPAIGN).map_err(CampaignError::Read)?;
         let cells: Vec<CellFile> = serde_json::from_slice(&bytes).map_err(CampaignError::Json)?;
@@ -115,12 +131,26 @@ impl Campaign {
 /// Why a `campaign.json` cannot be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum CampaignError {
+    /// The file could not be read.
     #[error("{0}")]
     Read(std::io::Error),
+    /// The file is not a campaign's JSON.
     #[error("not a campaign: {0}")]
     Json(serde_json::Error),
+    /// A cell's index is not its position.
     #[error("campaign cells out of order: cell {at} has index {index}")]
-    OutOfOrder { at: usize, index: u32 },
+    OutOfOrder {
+        /// The position, from 0.
+        at: usize,
+        /// The index the cell holds.
+        index: u32,
+    },
+    /// A cell's scenario does not parse.
     #[error("campaign cell {cell}: {why}")]
-    Cell { cell: usize, why: String },
+    Cell {
+        /// The cell's position, from 0.
+        cell: usize,
+        /// What the scenario parser said.
+        why: String,
+    },
 }

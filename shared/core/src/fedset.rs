@@ -35,6 +35,7 @@ pub struct Bits {
 }
 
 impl Bits {
+    /// The empty set.
     pub const EMPTY: Bits = Bits { words: [0; WORDS] };
 
     /// The set of `0..n` (`n` at most [`CAPACITY`]).
@@ -51,12 +52,14 @@ impl Bits {
         b
     }
 
+    /// The set of `i` alone.
     pub fn one(i: u16) -> Bits {
         let mut b = Bits::EMPTY;
         b.insert(i);
         b
     }
 
+    /// The set of the given ids.
     pub fn of(ids: impl IntoIterator<Item = u16>) -> Bits {
         let mut b = Bits::EMPTY;
         for i in ids {
@@ -72,6 +75,7 @@ impl Bits {
         self.words[i as usize >> 6] |= 1u64 << (i & 63);
     }
 
+    /// Removes `i` (an id beyond the capacity is never in the set).
     #[inline]
     pub fn remove(&mut self, i: u16) {
         if let Some(w) = self.words.get_mut(i as usize >> 6) {
@@ -85,20 +89,24 @@ impl Bits {
         self.words.get(i as usize >> 6).is_some_and(|w| w & (1u64 << (i & 63)) != 0)
     }
 
+    /// Whether the set has no id.
     #[inline]
     pub fn is_empty(&self) -> bool {
         self.words.iter().all(|w| *w == 0)
     }
 
+    /// The number of ids in the set.
     pub fn len(&self) -> usize {
         self.words.iter().map(|w| w.count_ones() as usize).sum()
     }
 
+    /// The ids in either set.
     #[inline]
     pub fn union(self, other: Bits) -> Bits {
         Bits { words: std::array::from_fn(|k| self.words[k] | other.words[k]) }
     }
 
+    /// The ids in both sets.
     #[inline]
     pub fn intersection(self, other: Bits) -> Bits {
         Bits { words: std::array::from_fn(|k| self.words[k] & other.words[k]) }
@@ -136,6 +144,7 @@ impl Bits {
         self.words
     }
 
+    /// The set of the wire form (see [`Bits::words`]).
     pub fn from_words(words: [u64; WORDS]) -> Bits {
         Bits { words }
     }
@@ -168,6 +177,7 @@ impl std::fmt::Debug for Bits {
 pub struct FedSet(Bits);
 
 impl FedSet {
+    /// The empty set.
     pub const EMPTY: FedSet = FedSet(Bits::EMPTY);
 
     /// Federates `0..n` (a team of `n` federates).
@@ -175,47 +185,57 @@ impl FedSet {
         FedSet(Bits::below(n))
     }
 
+    /// The set of `id` alone.
     pub fn one(id: FedId) -> FedSet {
         FedSet(Bits::one(id.0))
     }
 
+    /// The set of the given federates.
     pub fn of(ids: impl IntoIterator<Item = FedId>) -> FedSet {
         FedSet(Bits::of(ids.into_iter().map(|id| id.0)))
     }
 
+    /// Adds `id`.
     #[inline]
     pub fn insert(&mut self, id: FedId) {
         self.0.insert(id.0)
     }
 
+    /// Removes `id`.
     #[inline]
     pub fn remove(&mut self, id: FedId) {
         self.0.remove(id.0)
     }
 
+    /// Whether `id` is in the set.
     #[inline]
     pub fn contains(&self, id: FedId) -> bool {
         self.0.contains(id.0)
     }
 
+    /// Whether the set has no federate.
     #[inline]
     pub fn is_empty(&self) -> bool {
         self.0.is_empty()
     }
 
+    /// The number of federates in the set.
     pub fn len(&self) -> usize {
         self.0.len()
     }
 
+    /// The federates in either set.
     #[inline]
     pub fn union(self, other: FedSet) -> FedSet {
         FedSet(self.0.union(other.0))
     }
 
+    /// `self` without the federates of `other`.
     pub fn minus(self, other: FedSet) -> FedSet {
         FedSet(self.0.minus(other.0))
     }
 
+    /// Whether every federate of `self` is in `other`.
     pub fn is_subset(&self, other: &FedSet) -> bool {
         self.0.is_subset(&other.0)
     }
@@ -226,10 +246,12 @@ impl FedSet {
         self.0.iter().map(FedId)
     }
 
+    /// The ids as a [`Bits`] set.
     pub fn bits(&self) -> Bits {
         self.0
     }
 
+    /// The federates with the ids of `b`.
     pub fn from_bits(b: Bits) -> FedSet {
         FedSet(b)
     }

@@ -37,6 +37,7 @@ use std::fmt;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, ZeroCopySend)]
 pub struct Partners {
+    /// Bit k set: AUV k is a partner.
     pub bits: Bits,
 }
 
@@ -44,16 +45,20 @@ pub struct Partners {
 pub const MAX_AUV_ID: u16 = (crate::fedset::CAPACITY - 1) as u16;
 
 impl Partners {
+    /// The empty set.
     pub const NONE: Partners = Partners { bits: Bits::EMPTY };
 
+    /// The set of one AUV.
     pub fn one(auv: u16) -> Partners {
         Partners { bits: Bits::one(auv) }
     }
 
+    /// The set of the given AUVs.
     pub fn of(auvs: impl IntoIterator<Item = u16>) -> Partners {
         Partners { bits: Bits::of(auvs) }
     }
 
+    /// Whether `auv` is in the set.
     pub fn contains(self, auv: u16) -> bool {
         self.bits.contains(auv)
     }
@@ -63,6 +68,7 @@ impl Partners {
         other.bits.is_subset(&self.bits)
     }
 
+    /// `self` with `auv`.
     pub fn with(self, auv: u16) -> Partners {
         let mut bits = self.bits;
         bits.insert(auv);
@@ -76,6 +82,7 @@ impl Partners {
         Partners { bits }
     }
 
+    /// Whether the set has no AUV.
     pub fn is_empty(&self) -> bool {
         self.bits.is_empty()
     }
@@ -124,23 +131,38 @@ impl fmt::Display for Partners {
 /// One action of MODEL.md §3.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum Action {
+    /// The start (takes no time).
     Initial,
+    /// Go to (x, y) on the surface, km.
     Goto(DVec2),
+    /// Dive to (x, y), km, and surface there, displaced by the current.
     Yoyo(DVec2),
+    /// Listen for these partners until linked with each, or until the limit.
     Connect(Partners),
+    /// One exchange with the central planner.
     Satellite,
+    /// This AUV is done.
     End,
 }
 
 /// One rationale of MODEL.md §5.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum Rationale {
+    /// The AUV is within the GPS tolerance of (x, y), km (eq. 2).
     At(DVec2),
-    Near { at: DVec2, tol: DVec2 },
+    /// The AUV is strictly within `tol` of `at` in x and in y, km (eq. 3).
+    Near {
+        /// The location, km.
+        at: DVec2,
+        /// The tolerance (dx, dy), km.
+        tol: DVec2,
+    },
+    /// The AUV is linked with these partners (eq. 4).
     CanConnect(Partners),
 }
 
 impl Rationale {
+    /// Which of the three rationales it is.
     pub fn kind(&self) -> RationaleKind {
         match self {
             Rationale::At(_) => RationaleKind::At,
@@ -154,14 +176,19 @@ impl Rationale {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, serde::Deserialize, ZeroCopySend)]
 pub enum RationaleKind {
+    /// [`Rationale::At`].
     At,
+    /// [`Rationale::Near`].
     Near,
+    /// [`Rationale::CanConnect`].
     CanConnect,
 }
 
 impl RationaleKind {
+    /// Every kind, in this order.
     pub const ALL: [RationaleKind; 3] = [RationaleKind::At, RationaleKind::Near, RationaleKind::CanConnect];
 
+    /// The name as the plan text writes it: `AT`, `NEAR`, `CANCONNECT`.
     pub fn name(self) -> &'static str {
         match self {
             RationaleKind::At => "AT",
@@ -170,6 +197,7 @@ impl RationaleKind {
         }
     }
 
+    /// The kind named `s` (any case).
     pub fn parse(s: &str) -> Option<Self> {
         RationaleKind::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(s))
     }
@@ -178,7 +206,9 @@ impl RationaleKind {
 /// One plan step: an action and the rationales it carries.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Step {
+    /// What the AUV does.
     pub action: Action,
+    /// What must hold when the action completes (MODEL.md §5).
     pub rationales: Vec<Rationale>,
     /// 1-based line in the plan text, for error messages.
     pub line: usize,
@@ -191,6 +221,7 @@ pub struct Step {
 /// member's CONNECT listing exactly the other members.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Rendezvous {
+    /// Index in [`TeamPlan::rendezvous`].
     pub id: u32,
     /// Lowest id first.
     pub members: Vec<u16>,
@@ -205,6 +236,7 @@ pub struct Rendezvous {
 pub struct TeamPlan {
     /// Steps of AUV i at index i-1.
     pub auvs: Vec<Vec<Step>>,
+    /// Every rendezvous, indexed by id.
     pub rendezvous: Vec<Rendezvous>,
     /// `(auv, step) -> rendezvous id` for CONNECT steps.
     #[serde(skip)]
@@ -216,8 +248,11 @@ pub struct TeamPlan {
 /// (`line` is the first of them).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlanError {
+    /// 1-based line.
     pub line: usize,
+    /// 1-based column, or 0 when the problem spans several lines.
     pub column: usize,
+    /// What is wrong.
     pub message: String,
 }
 
@@ -292,10 +327,12 @@ impl TeamPlan {
         Ok(plan)
     }
 
+    /// The team's size.
     pub fn n_auvs(&self) -> usize {
         self.auvs.len()
     }
 
+    /// The steps of AUV `auv` (1-based).
     pub fn steps(&self, auv: u16) -> &[Step] {
         &self.auvs[auv as usize - 1]
     }

@@ -21,10 +21,14 @@ const SIGNIFICANT_DIGITS: u8 = 3;
 /// encoding (hex), so a clock's record merges with any other.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LatencyHistogram {
+    /// The full-resolution record, ns.
     #[serde(with = "hdr_hex")]
     pub hdr: hdrhistogram::Histogram<u64>,
+    /// Samples recorded.
     pub count: u64,
+    /// Sum of the samples, µs.
     pub sum_us: f64,
+    /// The largest sample, µs.
     pub max_us: f64,
 }
 
@@ -64,6 +68,7 @@ impl LatencyHistogram {
         h
     }
 
+    /// Records one sample, µs (clamped to 1 ns ..= 100 s in the histogram; exact in count, sum and maximum).
     pub fn add(&mut self, us: f64) {
         let ns = (us * 1000.0).round();
         let ns = if ns.is_finite() { ns.clamp(1.0, HIGH_NS as f64) as u64 } else { HIGH_NS };
@@ -73,6 +78,7 @@ impl LatencyHistogram {
         self.max_us = self.max_us.max(us);
     }
 
+    /// Adds another record's samples to this one.
     pub fn merge(&mut self, other: &LatencyHistogram) {
         // Same bounds on both sides: adding cannot fail.
         let _ = self.hdr.add(&other.hdr);
@@ -94,6 +100,7 @@ impl LatencyHistogram {
         (self.count > 0).then(|| [self.quantile(0.5), self.quantile(0.9), self.quantile(0.99), self.max_us])
     }
 
+    /// The summary `timing.json` lists: count, mean, percentiles and bins.
     pub fn stats(&self) -> LatencyStats {
         let step = 10f64.powf(1.0 / BINS_PER_DECADE as f64);
         let mut from_us = 0.0;
@@ -125,18 +132,28 @@ impl LatencyHistogram {
 /// One histogram bin of `timing.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bin {
+    /// Lower edge, µs.
     pub from_us: f64,
+    /// Upper edge, µs.
     pub to_us: f64,
+    /// Samples in the bin.
     pub count: u64,
 }
 
+/// A summary of a [`LatencyHistogram`] as `timing.json` lists it.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LatencyStats {
+    /// Samples.
     pub count: u64,
+    /// Mean, µs (0 with no sample).
     pub mean_us: f64,
+    /// Median, µs.
     pub p50_us: f64,
+    /// 90th percentile, µs.
     pub p90_us: f64,
+    /// 99th percentile, µs.
     pub p99_us: f64,
+    /// Largest sample, µs.
     pub max_us: f64,
     /// The non-empty bins.
     pub histogram: Vec<Bin>,
@@ -145,6 +162,7 @@ pub struct LatencyStats {
 /// Where one process's wall time went.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ProcessTiming {
+    /// The process: `clock`, or the federate's role (`inproc` for the in-process transport).
     pub name: String,
     /// Wall time handling grants (federates) or scheduling rounds (clock).
     pub busy_s: f64,
@@ -157,14 +175,18 @@ pub struct ProcessTiming {
 /// Messages and bytes through one service.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ServiceTraffic {
+    /// The service's name (`grant`, `handover`, `inbox/…`, …).
     pub name: String,
+    /// Samples sent through it.
     pub messages: u64,
+    /// Bytes: `messages` × the size of one element (`Envelope`, `GrantEntry` or `Report`).
     pub bytes: u64,
 }
 
 /// `--rt-factor`: how well the run kept simulated time at F × wall time.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RealTime {
+    /// F, the factor asked for: simulated seconds per wall second.
     pub factor: f64,
     /// Simulated seconds of the paced episodes over F: the wall time pacing aims at.
     pub target_wall_s: f64,
@@ -174,22 +196,32 @@ pub struct RealTime {
     pub max_lag_s: f64,
     /// Grants that came more than 1 ms late.
     pub late_grants: u64,
+    /// Grants paced.
     pub paced_grants: u64,
 }
 
 /// `timing.json`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TimingReport {
+    /// The transport that ran it: `iceoryx2` or `inproc`.
     pub transport: String,
+    /// The iceoryx2 wait mode (`spin`, …); none for the in-process transport.
     pub wait_mode: Option<String>,
+    /// Wall time of the run, s.
     pub wall_time_s: f64,
     /// Σ over episodes of the episode's last simulated instant (its team completion).
     pub simulated_time_s: f64,
+    /// `simulated_time_s` / `wall_time_s`.
     pub sim_to_wall: f64,
+    /// Rounds the clock ran.
     pub clock_rounds: u64,
+    /// Wall latency of a clock round, µs.
     pub round_latency_us: LatencyStats,
+    /// Per process: busy, waiting and CPU time.
     pub processes: Vec<ProcessTiming>,
+    /// Per service: messages and bytes.
     pub services: Vec<ServiceTraffic>,
+    /// Pacing, with `--rt-factor` only.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub realtime: Option<RealTime>,
 }
@@ -197,8 +229,11 @@ pub struct TimingReport {
 /// What a transport measured, before the run's outputs are known.
 #[derive(Clone, Debug, Default)]
 pub struct Measured {
+    /// Per process: busy, waiting and CPU time.
     pub processes: Vec<ProcessTiming>,
+    /// Wall latency of the clock's rounds, µs.
     pub round_histogram: LatencyHistogram,
+    /// Pacing, with `--rt-factor` only.
     pub realtime: Option<RealTime>,
 }
 

@@ -76,6 +76,7 @@ pub enum TrackEvent {
 }
 
 impl TrackEvent {
+    /// The name `tracks.csv` writes.
     pub fn name(self) -> &'static str {
         match self {
             TrackEvent::Start => "start",
@@ -102,6 +103,7 @@ impl TrackEvent {
         }
     }
 
+    /// Every event, in declaration order.
     pub const ALL: [TrackEvent; 21] = [
         TrackEvent::Start,
         TrackEvent::Dive,
@@ -126,6 +128,7 @@ impl TrackEvent {
         TrackEvent::Lost,
     ];
 
+    /// The event named `s` (as [`TrackEvent::name`] writes it).
     pub fn parse(s: &str) -> Option<TrackEvent> {
         TrackEvent::ALL.into_iter().find(|e| e.name() == s)
     }
@@ -151,10 +154,12 @@ pub enum TrackActivity {
     Satellite,
     /// Holding at the planner's order.
     Holding,
+    /// At END, or lost: the vehicle does nothing more.
     Done,
 }
 
 impl TrackActivity {
+    /// The name `tracks.csv` writes.
     pub fn name(self) -> &'static str {
         match self {
             TrackActivity::Surfaced => "surfaced",
@@ -169,6 +174,7 @@ impl TrackActivity {
         }
     }
 
+    /// Every activity, in declaration order.
     pub const ALL: [TrackActivity; 9] = [
         TrackActivity::Surfaced,
         TrackActivity::Diving,
@@ -181,6 +187,7 @@ impl TrackActivity {
         TrackActivity::Done,
     ];
 
+    /// The activity named `s` (as [`TrackActivity::name`] writes it).
     pub fn parse(s: &str) -> Option<TrackActivity> {
         TrackActivity::ALL.into_iter().find(|a| a.name() == s)
     }
@@ -205,6 +212,7 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// The name `tracks.csv` writes: `plan`, `planner`, or the policy's name.
     pub fn name(self) -> &'static str {
         match self {
             Mode::Plan => "plan",
@@ -213,6 +221,7 @@ impl Mode {
         }
     }
 
+    /// The mode named `s` (as [`Mode::name`] writes it).
     pub fn parse(s: &str) -> Option<Mode> {
         match s {
             "plan" => Some(Mode::Plan),
@@ -225,12 +234,17 @@ impl Mode {
 /// What a vehicle reports at a track point (the federate fills this in).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Track {
+    /// The vehicle's AUV id, 1-based.
     pub auv: u16,
+    /// What happened at this point.
     pub event: TrackEvent,
+    /// What the vehicle does from here on.
     pub activity: TrackActivity,
+    /// Who commands it from here on.
     pub mode: Mode,
-    /// Position, km.
+    /// Position x, km.
     pub x: f64,
+    /// Position y, km.
     pub y: f64,
     /// A move's destination, or a failing rationale's target P.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -267,12 +281,17 @@ impl Track {
 /// One row of `tracks.csv`: a [`Track`] at an instant of an episode.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrackPoint {
+    /// The campaign cell.
     pub cell: u32,
+    /// The episode within the cell.
     pub episode: u32,
+    /// Simulated time, µs.
     pub t_us: i64,
+    /// The microstep of the instant.
     pub micro: u32,
     /// Order of the vehicle's points within an instant.
     pub seq: u32,
+    /// What the vehicle reports.
     pub track: Track,
 }
 
@@ -282,6 +301,7 @@ impl TrackPoint {
         (self.cell, self.episode, self.t_us, self.micro, self.track.auv, self.seq)
     }
 
+    /// The partner set of the point (empty if none).
     pub fn partners(&self) -> Partners {
         self.track.partner
     }
@@ -442,10 +462,12 @@ pub struct PlannedMission {
     pub paths: Vec<(u16, Vec<Waypoint>)>,
     /// (rendezvous id, members, location).
     pub rendezvous: Vec<(u32, Vec<u16>, (f64, f64))>,
+    /// The wifi range R, km.
     pub wifi_range_km: f64,
 }
 
 impl PlannedMission {
+    /// The planned mission of a scenario's team plan.
     pub fn of(s: &Scenario) -> PlannedMission {
         let mut paths = Vec::new();
         for auv in 1..=s.n_auvs() as u16 {

@@ -34,6 +34,7 @@ pub const CLOCK: u16 = u16::MAX;
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("auvsim::GrantHeader")]
 pub struct GrantHeader {
+    /// The round this grant belongs to.
     pub round: u64,
     /// Wall microseconds to stall before answering (the fault plan's `slow`).
     pub delay_us: u64,
@@ -43,7 +44,9 @@ pub struct GrantHeader {
     pub protocol: u32,
     /// Who granted: [`CLOCK`], or the id of the federate that hands over.
     pub from: u16,
+    /// Padding, zero.
     pub pad0: u16,
+    /// Padding, zero.
     pub pad1: u32,
 }
 
@@ -54,6 +57,7 @@ pub mod grant_flags {
 }
 
 impl GrantHeader {
+    /// The clock's grant for round `round`, asking for a stall of `delay_us` wall µs.
     pub fn round(round: u64, delay_us: u64) -> Self {
         GrantHeader { round, delay_us, flags: 0, protocol: PROTOCOL_VERSION, from: CLOCK, pad0: 0, pad1: 0 }
     }
@@ -61,9 +65,11 @@ impl GrantHeader {
     pub fn handoff(round: u64, from: u16) -> Self {
         GrantHeader { from, ..GrantHeader::round(round, 0) }
     }
+    /// The clock's last grant: write results, answer, exit.
     pub fn shutdown(round: u64) -> Self {
         GrantHeader { flags: grant_flags::SHUTDOWN, ..GrantHeader::round(round, 0) }
     }
+    /// Whether the SHUTDOWN bit is set.
     pub fn is_shutdown(&self) -> bool {
         self.flags & grant_flags::SHUTDOWN != 0
     }
@@ -75,6 +81,7 @@ impl GrantHeader {
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
 #[type_name("auvsim::DoneHeader")]
 pub struct DoneHeader {
+    /// The round of the grant it answers, or [`HELLO_ROUND`] in a hello.
     pub round: u64,
     /// The sender's federate id.
     pub from: u16,
@@ -104,32 +111,38 @@ pub mod grant_kind {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("auvsim::GrantEntry")]
 pub struct WireGrantEntry {
+    /// The instant to handle, µs of simulated time.
     pub at_us: i64,
+    /// The microstep of `at`.
     pub at_micro: u32,
+    /// The episode slot this entry is for.
     pub slot: u16,
     /// [`grant_kind`].
     pub kind: u16,
     /// Meaningful for BEGIN and REJOIN only (zero otherwise).
     pub cell: u32,
+    /// The episode's index within its cell (BEGIN and REJOIN only).
     pub episode: u32,
     /// The chain bound, exclusive (docs/PROTOCOL.md §3): `at` + one
     /// microstep allows `at` alone.
     pub until_us: i64,
+    /// The microstep of `until`.
     pub until_micro: u32,
     /// [`entry_flags`].
     pub flags: u32,
 }
 
-/// Bits of [`WireReport::flags`].
 /// Bits of [`WireGrantEntry::flags`].
 pub mod entry_flags {
     /// The entry may be handed on to the receivers of what the federate
     /// sends (docs/PROTOCOL.md §3); without it, the federate only chains
     /// through its own timers.
     pub const MAY_HAND_OVER: u32 = 1;
+    /// Every known bit.
     pub const ALL: u32 = MAY_HAND_OVER;
 }
 
+/// Bits of [`WireReport::flags`].
 pub mod report_flags {
     /// `next_us`/`next_micro` hold the federate's own next event.
     pub const HAS_NEXT: u16 = 1;
@@ -140,6 +153,7 @@ pub mod report_flags {
     /// It handed the slot over to every federate in `sent_to` (one grant
     /// sample each, with this round's number); they report for it.
     pub const HANDED_OFF: u16 = 8;
+    /// Every known bit.
     pub const ALL: u16 = HAS_NEXT | RESTART | FINISHED | HANDED_OFF;
 }
 
@@ -148,8 +162,11 @@ pub mod report_flags {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("auvsim::Report")]
 pub struct WireReport {
+    /// The federate's own next event, µs of simulated time (if HAS_NEXT).
     pub next_us: i64,
+    /// The microstep of `next`.
     pub next_micro: u32,
+    /// The slot of the entry it answers.
     pub slot: u16,
     /// [`report_flags`].
     pub flags: u16,
@@ -158,7 +175,9 @@ pub struct WireReport {
     /// The last instant it handled: the entry's `at`, or a later instant
     /// of its own chain below the entry's bound. What it sent, it sent then.
     pub at_us: i64,
+    /// The microstep of `at`.
     pub at_micro: u32,
+    /// Padding, zero.
     pub pad0: u32,
 }
 
@@ -175,7 +194,9 @@ pub type WireSet = [u64; auvsim_core::fedset::WORDS];
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[type_name("auvsim::Pos")]
 pub struct WirePos {
+    /// x, km.
     pub x: f64,
+    /// y, km.
     pub y: f64,
 }
 
@@ -227,13 +248,17 @@ pub mod uplink_flags {
     pub const REJOIN: u32 = 1;
     /// The `failing_*` fields hold the failing rationale.
     pub const HAS_FAILURE: u32 = 2;
+    /// Every known bit.
     pub const ALL: u32 = REJOIN | HAS_FAILURE;
 }
 
 /// Tags of [`WireEnvelope::failing_kind`].
 pub mod rationale_tag {
+    /// AT: within the GPS tolerance of a location.
     pub const AT: u32 = 1;
+    /// NEAR: within given x and y distances of a location.
     pub const NEAR: u32 = 2;
+    /// CANCONNECT: linked with the partners.
     pub const CANCONNECT: u32 = 3;
 }
 
@@ -247,12 +272,17 @@ pub struct WireEnvelope {
     // Routing and ordering.
     /// When it was sent; it is delivered at the next microstep.
     pub sent_us: i64,
+    /// The microstep of `sent`.
     pub sent_micro: u32,
     /// Sender's counter within the episode: the last tie-break.
     pub seq: u32,
+    /// The episode it belongs to (its index within the cell).
     pub episode: u32,
+    /// The episode slot it belongs to.
     pub slot: u16,
+    /// The sender's federate id.
     pub from: u16,
+    /// The receiver's federate id.
     pub to: u16,
     /// [`body_tag`].
     pub body: u16,
@@ -272,26 +302,41 @@ pub struct WireEnvelope {
     pub pos: WirePos,
     // SURFACING: the dive that ends: from `dive_from`, planned to end at
     // `pos`, `dive_us` long (it began at `sent_us - dive_us`).
+    /// SURFACING: where the dive began, km.
     pub dive_from: WirePos,
+    /// SURFACING: how long the dive took, µs.
     pub dive_us: i64,
     // SAT_REQUEST and UPLINKED: the uplink.
+    /// The AUV that uplinks (1-based team id).
     pub uplink_auv: u16,
+    /// Padding, zero.
     pub pad0: u16,
     /// [`rationale_tag`], if `flags` has HAS_FAILURE.
     pub failing_kind: u32,
+    /// The AUV's position at the uplink, km.
     pub uplink_pos: WirePos,
+    /// The failing rationale's location (P, or the AT/NEAR location), km.
     pub failing_target: WirePos,
+    /// The failing CANCONNECT's partners (empty otherwise).
     pub failing_partner: WireSet,
     /// Rendezvous id of a failing CANCONNECT (u32::MAX otherwise).
     pub failing_rendezvous: u32,
     // CRASHED and RESUME: the mission log.
+    /// The plan step in progress; it is run again from its start.
     pub log_step: u32,
+    /// The hull's position, km.
     pub log_pos: WirePos,
+    /// Surfacings so far (a random stream's counter).
     pub log_surfacings: u32,
+    /// R-STAR-GOTO draws so far (a random stream's counter).
     pub log_star_draws: u32,
+    /// Replans so far in the episode.
     pub log_replans: u32,
+    /// Runs of each replan policy so far, indexed as `PolicyKind`.
     pub log_policy_runs: [u32; 5],
+    /// Distance travelled surfaced so far, km.
     pub log_surfaced_km: f64,
+    /// Distance travelled submerged so far, km.
     pub log_submerged_km: f64,
 }
 
@@ -299,18 +344,26 @@ pub struct WireEnvelope {
 /// type (`u16`, `f64`, `[u32; 5]` …).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Field {
+    /// The field's name in the Rust struct.
     pub name: &'static str,
+    /// Byte offset within the struct.
     pub offset: usize,
+    /// Size, bytes.
     pub size: usize,
+    /// Its scalar type as written in Rust (`u16`, `[u64; 4]`, `auvsim::Pos`).
     pub ty: &'static str,
 }
 
 /// One wire type: its iceoryx2 type name, size, alignment and fields.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct TypeLayout {
+    /// The iceoryx2 type name (`auvsim::…`).
     pub type_name: &'static str,
+    /// Size, bytes.
     pub size: usize,
+    /// Alignment, bytes.
     pub align: usize,
+    /// Its fields in declaration order.
     pub fields: Vec<Field>,
 }
 
@@ -353,18 +406,25 @@ pub mod tap_kind {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[type_name("auvsim::TapEvent")]
 pub struct TapEvent {
+    /// Simulated time of the event, µs.
     pub t_us: i64,
+    /// The microstep of `t`.
     pub t_micro: u32,
+    /// The campaign cell it belongs to.
     pub cell: u32,
+    /// The episode within the cell.
     pub episode: u32,
     /// The federate id it comes from.
     pub fed: u16,
     /// [`tap_kind`].
     pub kind: u16,
+    /// x of the place the event names, km (NaN if none).
     pub x: f64,
+    /// y of the place the event names, km (NaN if none).
     pub y: f64,
     /// The trace event's name (`surfaced`, `policy`, `linked`, …).
     pub event: [u8; 24],
+    /// The rest of the event: its detail, or a track row's remaining fields.
     pub detail: [u8; 200],
 }
 

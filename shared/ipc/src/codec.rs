@@ -17,7 +17,9 @@ use auvsim_core::time::{Instant, Micros, MAX_SIM_US, NEVER};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("field `{field}` {why}")]
 pub struct WireError {
+    /// The field's name in the wire struct.
     pub field: &'static str,
+    /// What is wrong with its value.
     pub why: String,
 }
 
@@ -68,6 +70,7 @@ fn rationale_tag(k: RationaleKind) -> u32 {
 
 // ---- grants and reports -------------------------------------------------
 
+/// A grant entry's wire form.
 pub fn encode_entry(e: &GrantEntry) -> WireGrantEntry {
     let (kind, cell, episode) = match e.kind {
         GrantKind::Begin { cell, episode } => (grant_kind::BEGIN, cell, episode),
@@ -89,6 +92,7 @@ pub fn encode_entry(e: &GrantEntry) -> WireGrantEntry {
     }
 }
 
+/// Decodes and checks a grant entry (kind, flags, instants).
 pub fn decode_entry(w: &WireGrantEntry) -> Result<GrantEntry, WireError> {
     let kind = match w.kind {
         grant_kind::BEGIN => GrantKind::Begin { cell: w.cell, episode: w.episode },
@@ -111,6 +115,7 @@ pub fn decode_entry(w: &WireGrantEntry) -> Result<GrantEntry, WireError> {
     Ok(GrantEntry { slot: w.slot, at, kind, until, hand_over })
 }
 
+/// A report's wire form.
 pub fn encode_report(r: &Report) -> WireReport {
     let flags = (r.has_next as u16 * report_flags::HAS_NEXT)
         | (r.restart as u16 * report_flags::RESTART)
@@ -259,6 +264,7 @@ fn partners(field: &'static str, words: WireSet, n_auvs: u16) -> Result<Partners
     Ok(Partners { bits })
 }
 
+/// A message's wire form.
 pub fn encode(m: &Envelope) -> WireEnvelope {
     let mut w = WireEnvelope {
         sent_us: m.sent.us,

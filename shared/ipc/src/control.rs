@@ -24,7 +24,12 @@ pub enum ClockLine {
     /// Every episode of this cell finished.
     Cell(u32),
     /// The fault plan: SIGSTOP this process (`clock` or a role) for wall seconds.
-    Pause { target: String, seconds: f64 },
+    Pause {
+        /// `clock`, or a role (`auv:2`).
+        target: String,
+        /// How long, wall seconds.
+        seconds: f64,
+    },
     /// The fault plan: SIGKILL the role's process and start a fresh one.
     Restart(Role),
     /// The fault plan: the role is lost; kill its process for good.
@@ -94,10 +99,12 @@ pub struct ControlOut {
 }
 
 impl ControlOut {
+    /// The channel on stdout, with the heartbeat of `round_budget` ([`heartbeat`]).
     pub fn new(round_budget: std::time::Duration) -> Self {
         ControlOut { out: std::io::stdout(), every: heartbeat(round_budget), last: std::time::Instant::now() }
     }
 
+    /// Writes one line and flushes it (a write to a gone launcher fails quietly).
     pub fn send(&mut self, line: ClockLine) {
         let mut out = self.out.lock();
         let _ = writeln!(out, "{line}").and_then(|_| out.flush());
@@ -111,6 +118,7 @@ impl ControlOut {
         }
     }
 
+    /// How often it says [`ClockLine::Alive`].
     pub fn heartbeat(&self) -> std::time::Duration {
         self.every
     }

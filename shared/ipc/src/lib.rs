@@ -33,6 +33,7 @@ pub mod wire;
 
 /// Turns any iceoryx2 error (they are `Debug`) into an `anyhow` error with context.
 pub trait Ctx<T> {
+    /// The error, if any, as an `anyhow` error prefixed with `what`.
     fn ctx(self, what: &str) -> anyhow::Result<T>;
 }
 

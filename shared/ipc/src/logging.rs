@@ -2,6 +2,7 @@
 //! (default: warnings, with iceoryx2's start-up notes hidden, so a run's
 //! output stays its summary).
 
+/// Installs the stderr logger (once per process; later calls do nothing).
 pub fn init() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,iceoryx2_bb_loggers=error"));

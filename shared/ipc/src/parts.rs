@@ -39,6 +39,7 @@ struct StatsLine {
 /// What a federate process counted, written when it shuts down.
 #[derive(Serialize, Deserialize, Default)]
 pub struct FedTraffic {
+    /// Messages it took from its inbox.
     pub inbox_messages: u64,
     /// Its busy and waiting wall time, and CPU time.
     #[serde(default)]
@@ -48,16 +49,19 @@ pub struct FedTraffic {
 /// What the clock process counted.
 #[derive(Serialize, Deserialize, Default, Clone, Debug)]
 pub struct ClockReport {
+    /// The clock's counts: instants granted, rounds, messages per service.
     pub traffic: Traffic,
     /// Wall-clock latency of clock rounds, µs: p50, p90, p99, max.
     pub round_latency_us: Option<[f64; 4]>,
     /// Episodes kept in flight.
     pub in_flight: usize,
+    /// The clock's busy and waiting wall time, and CPU time.
     #[serde(default)]
     pub timing: Option<auvsim_core::timing::ProcessTiming>,
     /// Wall latency of every clock round.
     #[serde(default)]
     pub round_histogram: auvsim_core::timing::LatencyHistogram,
+    /// Pacing, with `--rt-factor` only.
     #[serde(default)]
     pub realtime: Option<auvsim_core::timing::RealTime>,
     /// The (cell, episode) whose failure ended the run: the merge keeps
@@ -69,6 +73,7 @@ pub struct ClockReport {
 /// The folder of a run folder where every process writes its part files.
 pub const PARTS_DIR: &str = "parts";
 
+/// The parts folder of the run folder `run_dir`.
 pub fn parts_dir(run_dir: &Path) -> PathBuf {
     run_dir.join(PARTS_DIR)
 }
@@ -167,6 +172,7 @@ pub struct PartsWriter {
 }
 
 impl PartsWriter {
+    /// Opens the part files of `role`'s process (`incarnation` 0, or the n-th restart), with trace and track files if `tracing`.
     pub fn create(run_dir: &Path, role: Role, incarnation: u32, tracing: bool) -> std::io::Result<Self> {
         let dir = parts_dir(run_dir);
         fs::create_dir_all(&dir)?;
@@ -241,16 +247,19 @@ impl PartsWriter {
         fs::write(&self.learned_path, serde_json::to_vec(tables)?)
     }
 
+    /// Flushes the parts and writes what the process counted (its `.traffic.json`); at shutdown.
     pub fn finish(mut self, traffic: &FedTraffic) -> std::io::Result<()> {
         self.flush()?;
         fs::write(&self.traffic_path, serde_json::to_vec(traffic)?)
     }
 }
 
-pub fn write_clock_report(run_dir: &Path, report: &ClockReport) -> std::io::Result<()> {
+/// Writes the clock's report, `parts/clock.json`.
+pub(crate) fn write_clock_report(run_dir: &Path, report: &ClockReport) -> std::io::Result<()> {
     fs::write(parts_dir(run_dir).join("clock.json"), serde_json::to_vec_pretty(report)?)
 }
 
+/// Reads `parts/clock.json` (`None` if it is missing or unreadable).
 pub fn read_clock_report(run_dir: &Path) -> Option<ClockReport> {
     serde_json::from_slice(&input::read(&parts_dir(run_dir).join("clock.json"), input::SMALL).ok()?).ok()
 }
@@ -266,6 +275,7 @@ pub fn federate_error_path(run_dir: &Path, role: Role, incarnation: u32) -> Path
     parts_dir(run_dir).join(format!("{}.error", file_stem(role, incarnation)))
 }
 
+/// Where the clock writes why it failed (the launcher names it).
 pub fn clock_error_path(run_dir: &Path) -> PathBuf {
     parts_dir(run_dir).join("clock.error")
 }

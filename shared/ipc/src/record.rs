@@ -25,8 +25,10 @@ pub const ENV: &str = "AUVSIM_RECORD";
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RecordHost {
+    /// The Rust federate host (`auvsim_ipc::federate_host`).
     #[default]
     Rust,
+    /// The Python SDK's host.
     Python,
 }
 
@@ -36,10 +38,12 @@ pub struct RoundRecord {
     /// Absent in records made before it was written: the Rust host.
     #[serde(default)]
     pub host: RecordHost,
+    /// The grant's round number.
     pub round: u64,
     /// Who granted: the clock ([`super::wire::CLOCK`]) or the federate
     /// that handed slots over.
     pub grantor: u16,
+    /// The grant's entries, as received.
     pub entries: Vec<WireGrantEntry>,
     /// The inbox samples taken this round, each as it arrived.
     pub inbox: Vec<Vec<WireEnvelope>>,
@@ -47,6 +51,7 @@ pub struct RoundRecord {
     pub sent: Vec<(u16, Vec<WireEnvelope>)>,
     /// The hand-overs it made: one grant sample per receiver.
     pub handed_over: Vec<(u16, Vec<WireGrantEntry>)>,
+    /// Its reports, in the entries' order.
     pub reports: Vec<WireReport>,
 }
 
@@ -59,6 +64,7 @@ pub fn path(run_dir: &Path, role: Role) -> PathBuf {
 /// that fails keeps its record up to the failure).
 pub struct Recorder {
     out: Option<std::io::BufWriter<std::fs::File>>,
+    /// The round being recorded.
     pub round: RoundRecord,
 }
 
@@ -77,6 +83,7 @@ impl Recorder {
         Ok(Recorder { out, round: RoundRecord::default() })
     }
 
+    /// Whether this process records.
     pub fn on(&self) -> bool {
         self.out.is_some()
     }

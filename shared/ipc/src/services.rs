@@ -28,6 +28,7 @@ use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use std::fmt::Debug;
 
+/// The iceoryx2 service flavour of every port: inter-process.
 pub type Srv = ipc::Service;
 
 /// The iceoryx2 config of a run: its own prefix, so runs never collide,
@@ -74,7 +75,8 @@ pub const QUEUE: usize = 64;
 /// Slice length a publisher starts with; it grows (power of two) on demand.
 pub const INITIAL_SLICE: usize = 64;
 
-pub const DONE: &str = "auvsim/v2/done";
+/// The done service's name (federates → clock).
+pub(crate) const DONE: &str = "auvsim/v2/done";
 
 /// Protocol 1's done service, where a federate of protocol 1 says hello.
 const V1_DONE: &str = "auvsim/done";
@@ -85,10 +87,15 @@ const V1_DONE: &str = "auvsim/done";
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ZeroCopySend)]
 #[type_name("auvsim::Report")]
 pub struct V1Report {
+    /// The federate's next event, µs (if HAS_NEXT).
     pub next_us: i64,
+    /// The microstep of `next`.
     pub next_micro: u32,
+    /// The slot of the entry it answers.
     pub slot: u16,
+    /// Protocol 1's report flags.
     pub flags: u16,
+    /// The federates it sent to: bit k is federate k (ids below 64 only).
     pub sent_to: u64,
 }
 
@@ -98,10 +105,12 @@ pub type V1Done = (PubSubFactory<Srv, [V1Report], DoneHeader>, EventFactory<Srv>
 /// Service sizes for a team, set explicitly (iceoryx2's defaults are small).
 #[derive(Clone, Copy, Debug)]
 pub struct Sizing {
+    /// Federates in the team: the four fixed ones and the AUVs.
     pub n_feds: usize,
 }
 
 impl Sizing {
+    /// The sizes for a team of `n_auvs` AUVs.
     pub fn new(n_auvs: usize) -> Self {
         Sizing { n_feds: Role::all(n_auvs).len() }
     }
@@ -141,6 +150,7 @@ impl Sizing {
             .ctx(name)
     }
 
+    /// The grant service of federate `fed` (clock, or a federate handing over → `fed`).
     pub fn grant(
         &self,
         node: &Node<Srv>,
@@ -150,14 +160,17 @@ impl Sizing {
         self.pubsub(node, &grant_name(fed), self.n_feds)
     }
 
+    /// The event beside `fed`'s grant service, which wakes it.
     pub fn grant_event(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<EventFactory<Srv>> {
         self.event(node, &grant_name(fed), self.n_feds)
     }
 
+    /// The done service (federates → clock).
     pub fn done(&self, node: &Node<Srv>) -> anyhow::Result<PubSubFactory<Srv, [WireReport], DoneHeader>> {
         self.pubsub(node, DONE, self.n_feds)
     }
 
+    /// The event beside the done service, which wakes the clock.
     pub fn done_event(&self, node: &Node<Srv>) -> anyhow::Result<EventFactory<Srv>> {
         self.event(node, DONE, self.n_feds)
     }
@@ -169,6 +182,7 @@ impl Sizing {
         Ok((self.pubsub(node, V1_DONE, self.n_feds)?, self.event(node, V1_DONE, self.n_feds)?))
     }
 
+    /// The inbox of federate `fed` (any federate → `fed`; the grant wakes it).
     pub fn inbox(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [WireEnvelope], ()>> {
         self.pubsub(node, &inbox_name(fed), self.n_feds)
     }
@@ -223,11 +237,13 @@ fn slug(fed: FedId) -> String {
     fed.to_string().replace(':', "-")
 }
 
-pub fn grant_name(fed: FedId) -> String {
+/// The grant service's name for federate `fed`.
+pub(crate) fn grant_name(fed: FedId) -> String {
     format!("auvsim/v2/grant/{}", slug(fed))
 }
 
-pub fn inbox_name(fed: FedId) -> String {
+/// The inbox service's name for federate `fed`.
+pub(crate) fn inbox_name(fed: FedId) -> String {
     format!("auvsim/v2/inbox/{}", slug(fed))
 }
 

@@ -34,7 +34,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
-pub const TAP: &str = "auvsim/tap";
+/// The tap service's name.
+pub(crate) const TAP: &str = "auvsim/tap";
 
 /// Readers that may be attached at once.
 pub const MAX_READERS: usize = 8;
@@ -56,6 +57,7 @@ fn text<const N: usize>(s: &str) -> [u8; N] {
 }
 
 impl TapEvent {
+    /// A trace event's record.
     pub fn of(e: &TraceEvent) -> TapEvent {
         let [x, y] = e.facts.point.unwrap_or([f64::NAN; 2]);
         TapEvent {
@@ -105,6 +107,7 @@ impl TapEvent {
         }
     }
 
+    /// The record of an episode's end, at `at`, from federate `fed`.
     pub fn episode_end(f: &Finished, at: Instant, fed: FedId) -> TapEvent {
         TapEvent {
             t_us: at.us,
@@ -120,10 +123,12 @@ impl TapEvent {
         }
     }
 
+    /// The event's name (its text up to the first NUL).
     pub fn event_str(&self) -> String {
         until_nul(&self.event)
     }
 
+    /// The detail (its text up to the first NUL).
     pub fn detail_str(&self) -> String {
         until_nul(&self.detail)
     }
@@ -166,6 +171,7 @@ pub struct TapWriter {
 }
 
 impl TapWriter {
+    /// Makes the publisher (allocated once, at its full [`TAP_SLICE`] size) on the tap service.
     pub fn create(factory: PubSubFactory<Srv, [TapEvent], ()>) -> anyhow::Result<Self> {
         let publisher = factory
             .publisher_builder()
@@ -183,6 +189,7 @@ impl TapWriter {
         self.readers = self.factory.dynamic_config().number_of_subscribers() > 0;
     }
 
+    /// Adds one event to this round's batch; dropped if no reader was attached when the round began.
     pub fn push(&mut self, e: TapEvent) {
         if self.readers {
             self.batch.push(e);
@@ -244,6 +251,7 @@ pub enum TapOpenError {
     /// Every reader place is taken.
     #[error("the tap already has its {MAX_READERS} readers")]
     Full,
+    /// Any other failure (iceoryx2), with its context.
     #[error("{0:#}")]
     Other(anyhow::Error),
 }

@@ -27,24 +27,32 @@ pub fn monotonic_us() -> f64 {
 /// One Chrome trace event (the subset used here).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Event {
+    /// The span's or flow's name (`process_name` in metadata).
     pub name: String,
     /// `X` a span, `s`/`f` a flow's start and end, `M` metadata.
     pub ph: String,
+    /// The category (a flow's is its name).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub cat: String,
+    /// When (a span's start), monotonic µs; from the earliest event once merged.
     #[serde(default)]
     pub ts: f64,
+    /// A span's length, µs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dur: Option<f64>,
+    /// The process lane: 0 the clock, 1 + id a federate.
     #[serde(default)]
     pub pid: u32,
+    /// The thread lane (always 0).
     #[serde(default)]
     pub tid: u32,
+    /// A flow's id ([`flow_id`]), the same at its start and end.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub id: Option<u64>,
     /// `e`: a flow end binds to the slice that encloses it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bp: Option<String>,
+    /// Extra fields the viewer shows with the event.
     #[serde(default, skip_serializing_if = "serde_json::Value::is_null")]
     pub args: serde_json::Value,
 }
@@ -63,8 +71,11 @@ pub fn flow_id(round: u64, fed: u16, report: bool) -> u64 {
 /// One process's recorder.
 #[derive(Debug, Default)]
 pub struct Recorder {
+    /// Whether it records (the run traces).
     pub on: bool,
+    /// The events recorded so far, at most [`MAX_EVENTS`].
     pub events: Vec<Event>,
+    /// Whether events were dropped past [`MAX_EVENTS`].
     pub cut: bool,
     pid: u32,
 }

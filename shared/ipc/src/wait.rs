@@ -12,15 +12,20 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use std::time::{Duration, Instant};
 
+/// How a process waits for its next message (`--wait`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum WaitMode {
+    /// Sleep on an iceoryx2 event: no CPU while idle, a wake-up per message.
     Block,
+    /// Poll in a loop: lowest latency, a busy core per process.
     Spin,
+    /// Spin briefly, then block.
     Hybrid,
 }
 
 impl WaitMode {
+    /// The name `--wait` takes.
     pub fn name(self) -> &'static str {
         match self {
             WaitMode::Block => "block",
@@ -43,9 +48,13 @@ const IDLE_CHECK: Duration = Duration::from_millis(50);
 
 /// Waits on one listener in the configured mode.
 pub struct Waiter<'a, 'ws, 'att> {
+    /// How to wait.
     pub mode: WaitMode,
+    /// The waitset the listener is attached to.
     pub waitset: &'ws WaitSet<Srv>,
+    /// The listener's attachment to `waitset`.
     pub guard: &'a WaitSetGuard<'ws, 'att, Srv>,
+    /// The event listener that wakes the process.
     pub listener: &'att Listener<Srv>,
 }
 

@@ -44,6 +44,7 @@ impl BusyWait {
         self.wait.set(self.wait.get() + d);
     }
 
+    /// The process's timing so far, as `name`: busy = wall time since it started − waiting.
     pub fn report(&self, name: &str) -> ProcessTiming {
         let wait = self.wait.get();
         ProcessTiming {

@@ -12,7 +12,12 @@ pub enum CurrentModel {
     /// No current at all.
     None,
     /// Independent normals per axis: mean and standard deviation, km.
-    Gaussian { mean: DVec2, sd: DVec2 },
+    Gaussian {
+        /// Mean displacement (x, y), km.
+        mean: DVec2,
+        /// Standard deviation (x, y), km.
+        sd: DVec2,
+    },
     /// Exact displacements for tests: `(auv, k-th surfacing) -> (dx, dy)`;
     /// surfacings not listed get none.
     Scripted(BTreeMap<(u16, u32), DVec2>),

@@ -24,9 +24,13 @@ pub type Factory = Box<dyn Fn(Role, Arc<Scenario>) -> Box<dyn Federate>>;
 /// A finished episode as one federate saw it.
 #[derive(Debug)]
 pub struct Finished {
+    /// The campaign cell.
     pub cell: u32,
+    /// The episode within the cell.
     pub episode: u32,
+    /// The federate's statistics for the episode.
     pub stats: FedStats,
+    /// Its trace events (in traced episodes).
     pub trace: Vec<TraceEvent>,
     /// Its vehicle track points (an AUV's, in traced episodes).
     pub tracks: Vec<crate::tracks::TrackPoint>,
@@ -59,6 +63,7 @@ struct Instance {
 /// Cache lines of one slot's record.
 const INSTANCE_LINES: usize = std::mem::size_of::<Option<Instance>>().div_ceil(64);
 
+/// The instances of one federate role, one per episode slot, and what a restart hands on.
 pub struct RoleHost {
     role: Role,
     campaign: Arc<Campaign>,
@@ -75,7 +80,9 @@ pub struct RoleHost {
 /// What survives a restarted process (see [`RoleHost::durable_state`]).
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct DurableState {
+    /// Durable logs of crashed federates, by slot.
     pub logs: std::collections::BTreeMap<u16, serde_json::Value>,
+    /// Per cell with `learned` costs: the AUV's learner.
     pub learners: std::collections::BTreeMap<u32, CellLearner>,
 }
 

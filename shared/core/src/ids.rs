@@ -18,17 +18,23 @@ pub struct FedId(pub u16);
 /// The kind of a federate (and of its OS process).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 pub enum Role {
+    /// The ocean: displaces a surfacing AUV by the current.
     Ocean,
+    /// The central planner, reached over the satellite.
     Planner,
+    /// The wifi channel between surfaced AUVs.
     Wifi,
+    /// The satellite channel between AUVs and the planner.
     Satellite,
     /// AUV with its 1-based team id.
     Auv(u16),
 }
 
 impl Role {
+    /// The four federates every team has, in id order (ids 0..4).
     pub const FIXED: [Role; 4] = [Role::Ocean, Role::Planner, Role::Wifi, Role::Satellite];
 
+    /// The role's dense id.
     pub fn id(self) -> FedId {
         match self {
             Role::Ocean => FedId(0),
@@ -39,6 +45,7 @@ impl Role {
         }
     }
 
+    /// The role of id `id`.
     pub fn of(id: FedId) -> Role {
         match id.0 {
             0 => Role::Ocean,
@@ -58,9 +65,11 @@ impl Role {
 }
 
 impl FedId {
+    /// The id of AUV `i` (1-based).
     pub fn auv(i: u16) -> FedId {
         Role::Auv(i).id()
     }
+    /// The id as a table index.
     pub fn index(self) -> usize {
         self.0 as usize
     }

@@ -14,6 +14,7 @@ const MIB: u64 = 1024 * 1024;
 /// A size limit for one kind of input file, and what to call that kind.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Cap {
+    /// The largest size allowed, bytes.
     pub bytes: u64,
     /// "a scenario", "a plan file": completes "larger than the … may be".
     pub what: &'static str,

@@ -28,6 +28,7 @@ pub const DISTANCE_EDGES_KM: [f64; 5] = [0.02, 0.05, 0.1, 0.2, 0.4];
 /// What the AUV observes when a policy starts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct Context {
+    /// The failing rationale's kind.
     pub kind: RationaleKind,
     /// CANCONNECT: 1 when the GPS check failed (not within R of P), 2 when
     /// the listen at P timed out; 0 for AT and NEAR.
@@ -37,6 +38,7 @@ pub struct Context {
 }
 
 impl Context {
+    /// The context of a rationale `kind` failing at `stage`, `distance_km` from its target.
     pub fn new(kind: RationaleKind, stage: u8, distance_km: f64) -> Context {
         let bucket = DISTANCE_EDGES_KM.iter().position(|e| distance_km < *e).unwrap_or(DISTANCE_EDGES_KM.len());
         Context { kind, stage, bucket: bucket as u8 }
@@ -46,15 +48,20 @@ impl Context {
 /// One policy run's outcome: its context, and its cost in seconds.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Experience {
+    /// What the AUV observed when the policy started.
     pub context: Context,
+    /// The policy run.
     pub policy: PolicyKind,
+    /// Simulated seconds from the policy's start until the plan resumed.
     pub cost_s: f64,
 }
 
 /// Running mean of one policy's cost in one context.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Arm {
+    /// Runs measured.
     pub n: u32,
+    /// Their mean cost, s.
     pub mean_s: f64,
 }
 
@@ -69,12 +76,14 @@ impl Arm {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(into = "Vec<TableRow>", from = "Vec<TableRow>")]
 pub struct CostTable {
+    /// Per context, each policy's arm.
     pub arms: BTreeMap<Context, [Arm; 5]>,
 }
 
 /// A table's file form: one row per context (JSON keys must be strings).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TableRow {
+    /// What the AUV observed.
     pub context: Context,
     /// By policy name.
     pub arms: BTreeMap<PolicyKind, Arm>,
@@ -123,6 +132,7 @@ impl Default for Exploration {
 }
 
 impl CostTable {
+    /// Adds one run's cost to its context's and policy's arm.
     pub fn learn(&mut self, e: &Experience) {
         self.arms.entry(e.context).or_default()[e.policy.index()].add(e.cost_s);
     }
@@ -152,6 +162,7 @@ impl CostTable {
 /// episode order).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct CellLearner {
+    /// The table as of the batches applied so far.
     #[serde(with = "arc_table")]
     pub table: std::sync::Arc<CostTable>,
     pending: BTreeMap<u32, Vec<Experience>>,
@@ -160,6 +171,7 @@ pub struct CellLearner {
 }
 
 impl CellLearner {
+    /// A learner that starts from `table`.
     pub fn new(table: CostTable) -> Self {
         CellLearner { table: std::sync::Arc::new(table), pending: BTreeMap::new(), applied: 0 }
     }
@@ -211,10 +223,12 @@ mod arc_table {
 /// The learned tables of a run, as saved to `learned.json`: per cell, per AUV.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LearnedFile {
+    /// Per cell, per AUV id: its table.
     pub cells: BTreeMap<u32, BTreeMap<u16, CostTable>>,
 }
 
 impl LearnedFile {
+    /// Whether no table was learned.
     pub fn is_empty(&self) -> bool {
         self.cells.is_empty()
     }
@@ -226,6 +240,7 @@ impl LearnedFile {
         }
     }
 
+    /// Adds another file's tables (an AUV's table there replaces this one's).
     pub fn add(&mut self, other: LearnedFile) {
         for (cell, auvs) in other.cells {
             self.cells.entry(cell).or_default().extend(auvs);

@@ -19,13 +19,17 @@ use serde::{Deserialize, Serialize};
 /// One vehicle lost in one episode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Loss {
+    /// The campaign cell.
     pub cell: u32,
+    /// The episode within the cell.
     pub episode: u32,
     /// `auv:N`.
     pub vehicle: String,
+    /// The AUV's id, 1-based.
     pub auv: u16,
     /// Simulated time of the loss (0: lost from the start of the episode).
     pub t_s: f64,
+    /// Simulated time of the loss, µs.
     pub t_us: i64,
     /// Why, in words.
     pub reason: String,

@@ -48,13 +48,16 @@ impl Params {
     pub fn travel_us(&self, km: f64) -> Micros {
         secs_to_us(km / self.speed)
     }
-    pub fn s_us(&self) -> Micros {
+    /// `S`, the satellite session duration, µs.
+    pub(crate) fn s_us(&self) -> Micros {
         secs_to_us(self.satellite_cost)
     }
-    pub fn cw_us(&self) -> Micros {
+    /// `c_w`, the cost of forming a link and the length of one policy attempt, µs.
+    pub(crate) fn cw_us(&self) -> Micros {
         secs_to_us(self.wifi_attempt_cost)
     }
-    pub fn w_us(&self) -> Micros {
+    /// `W`, the maximum wifi wait of a plan or planner CONNECT, µs.
+    pub(crate) fn w_us(&self) -> Micros {
         secs_to_us(self.max_wifi_wait)
     }
     /// Radius within which the planner counts a report as made "from P".

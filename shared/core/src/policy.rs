@@ -14,19 +14,25 @@ use std::f64::consts::TAU;
 /// The paper's replan policies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub enum PolicyKind {
+    /// SATELLITE; the planner's reply takes over.
     #[serde(rename = "R-SATELLITE")]
     Satellite,
+    /// GOTO P; SATELLITE; the reply takes over.
     #[serde(rename = "R-GOTO-SATELLITE")]
     GotoSatellite,
+    /// GOTO P; CONNECT j (limit W).
     #[serde(rename = "R-GOTO")]
     Goto,
+    /// CONNECT j (one attempt); if no link, as R-GOTO.
     #[serde(rename = "R-CONNECT-GOTO")]
     ConnectGoto,
+    /// Attempt CONNECT j, then at each of five points on a circle around the AUV; if no link, as R-GOTO.
     #[serde(rename = "R-STAR-GOTO")]
     StarGoto,
 }
 
 impl PolicyKind {
+    /// Every policy, in the paper's order (the index of [`PolicyKind::index`]).
     pub const ALL: [PolicyKind; 5] = [
         PolicyKind::Satellite,
         PolicyKind::GotoSatellite,
@@ -35,6 +41,7 @@ impl PolicyKind {
         PolicyKind::StarGoto,
     ];
 
+    /// The paper's name: `R-SATELLITE`, `R-GOTO` ….
     pub fn name(self) -> &'static str {
         match self {
             PolicyKind::Satellite => "R-SATELLITE",
@@ -45,6 +52,7 @@ impl PolicyKind {
         }
     }
 
+    /// The policy named `s` (any case).
     pub fn parse(s: &str) -> Option<PolicyKind> {
         PolicyKind::ALL.into_iter().find(|p| p.name().eq_ignore_ascii_case(s))
     }
@@ -72,7 +80,9 @@ impl PolicyKind {
 /// One entry of the scenario's policy table.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PolicySpec {
+    /// The policy.
     pub kind: PolicyKind,
+    /// The rationale kinds it can restore (its β).
     pub beta: Vec<RationaleKind>,
 }
 
@@ -82,7 +92,12 @@ pub enum Op {
     /// Travel on the surface to a point.
     Goto(DVec2),
     /// Listen for `partner` for at most `limit_us`.
-    Connect { partner: Partners, limit_us: Micros },
+    Connect {
+        /// The partners to link with.
+        partner: Partners,
+        /// The longest the listen lasts, µs.
+        limit_us: Micros,
+    },
     /// One satellite session with the planner.
     Satellite,
     /// Stay surfaced and stopped until the given time (planner's *proceed at*).
@@ -100,6 +115,7 @@ pub struct PolicyInput {
     pub position: DVec2,
     /// For R-STAR-GOTO: a uniform phase in [0, 1) and a uniform first point in 0..5.
     pub star_phase: f64,
+    /// The index of the first point of the circle to visit, 0..5.
     pub star_first: usize,
     /// Radius of R-STAR-GOTO's circle, km: the wifi range R unless
     /// `readings.star_radius_km` says otherwise ([`Scenario::star_radius_km`]).

@@ -14,7 +14,9 @@
 /// later when the record is near, what the record points at.
 #[derive(Clone, Copy, Debug)]
 pub enum Stage {
+    /// The slot's record in the slots' array.
     Record,
+    /// What the record points at.
     Contents,
 }
 

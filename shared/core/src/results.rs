@@ -17,11 +17,17 @@ pub struct EpisodeRecord {
     pub cell: u32,
     /// The episode within its cell.
     pub episode: u32,
+    /// The scenario's seed (the same for every episode of the cell).
     pub seed: u64,
+    /// Team plan completion time: the latest END over all AUVs, µs (0 if none reached END).
     pub team_completion_us: i64,
+    /// The satellite's statistics.
     pub sat: SatelliteStats,
+    /// The wifi channel's statistics.
     pub wifi: WifiStats,
+    /// The central planner's statistics.
     pub planner: PlannerStats,
+    /// Each AUV's statistics, AUV i at index i-1 (a lost AUV's: `lost` only).
     pub auvs: Vec<AuvStats>,
 }
 
@@ -53,22 +59,27 @@ impl EpisodeRecord {
         r
     }
 
+    /// Team plan completion time, s.
     pub fn team_completion_s(&self) -> f64 {
         us_to_secs(self.team_completion_us)
     }
 
+    /// Algorithm 1 invocations over the team.
     pub fn replans(&self) -> u32 {
         self.auvs.iter().map(|a| a.replans).sum()
     }
 
+    /// AUVs lost to the fault plan.
     pub fn lost_auvs(&self) -> u32 {
         self.auvs.iter().filter(|a| a.lost).count() as u32
     }
 
+    /// Runs of policy `kind` over the team.
     pub fn policy_runs(&self, kind: PolicyKind) -> u32 {
         self.auvs.iter().map(|a| a.policy_runs[kind.index()]).sum()
     }
 
+    /// The columns of `episodes.csv` for a team of `n_auvs` AUVs.
     pub fn csv_header(n_auvs: usize) -> Vec<String> {
         let mut h: Vec<String> = [
             "episode",
@@ -92,6 +103,7 @@ impl EpisodeRecord {
         h
     }
 
+    /// The row's fields as strings, in the order of [`EpisodeRecord::csv_header`].
     pub fn csv_row(&self) -> Vec<String> {
         let mut row = Vec::new();
         self.csv_fields(&mut String::new(), &mut |f| row.push(f.to_string()));
@@ -244,6 +256,7 @@ pub fn write_trace(events: &[TraceEvent], mut w: impl Write) -> std::io::Result<
     Ok(hex::encode(hasher.finalize()))
 }
 
+/// SHA-256 of `bytes`, lowercase hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     hex::encode(Sha256::digest(bytes))
 }

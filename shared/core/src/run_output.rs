@@ -20,6 +20,7 @@ pub struct Traffic {
 }
 
 impl Traffic {
+    /// Adds `n` messages to `service`'s count.
     pub fn count(&mut self, service: &str, n: u64) {
         // No allocation for a service already counted (the clock counts every round).
         match self.messages.get_mut(service) {
@@ -30,6 +31,7 @@ impl Traffic {
         }
     }
 
+    /// Adds another process's counters to these.
     pub fn add(&mut self, other: &Traffic) {
         self.instants_granted += other.instants_granted;
         self.clock_rounds += other.clock_rounds;
@@ -42,10 +44,13 @@ impl Traffic {
 /// Everything a run produces, whatever the transport.
 #[derive(Debug, Default)]
 pub struct RunOutput {
+    /// One record per finished episode.
     pub episodes: Vec<EpisodeRecord>,
+    /// Trace events of the traced episodes.
     pub trace: Vec<TraceEvent>,
     /// Vehicle track points of the traced episodes (`tracks.csv`).
     pub tracks: Vec<crate::tracks::TrackPoint>,
+    /// Counters every transport keeps the same way.
     pub traffic: Traffic,
     /// The learned tables of cells with `learned` costs (empty otherwise).
     pub learned: crate::learning::LearnedFile,

@@ -14,10 +14,13 @@ pub fn applicable(scenario: &Scenario, kind: RationaleKind) -> Vec<PolicyKind> {
 
 /// What the cost functions look at when a policy is to be chosen.
 pub struct Situation<'a> {
+    /// What the AUV observes (the learned table's key).
     pub context: Context,
+    /// The policy's α: target, partners, position.
     pub input: PolicyInput,
     /// The learned table (`learned` only).
     pub table: Option<&'a CostTable>,
+    /// The episode within its cell (exploration lasts `explore_episodes`).
     pub episode: u32,
 }
 

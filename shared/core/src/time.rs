@@ -76,15 +76,19 @@ pub fn us_to_secs(us: Micros) -> f64 {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, ZeroCopySend, Serialize, Deserialize)]
 pub struct Instant {
+    /// Simulated time, µs.
     pub us: Micros,
+    /// The microstep within `us`: the order of zero-time steps at one time.
     pub micro: u32,
 }
 
 impl Instant {
+    /// Time zero, microstep zero: the start of an episode.
     pub const ZERO: Instant = Instant { us: 0, micro: 0 };
     /// After every instant that can be granted (no event).
     pub const NEVER: Instant = Instant { us: NEVER, micro: 0 };
 
+    /// The instant (`us`, `micro`).
     pub fn new(us: Micros, micro: u32) -> Self {
         Instant { us, micro }
     }
@@ -106,6 +110,7 @@ impl Instant {
         }
     }
 
+    /// The time in seconds (the microstep dropped).
     pub fn secs(self) -> f64 {
         us_to_secs(self.us)
     }

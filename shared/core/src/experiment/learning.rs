@@ -15,7 +15,9 @@ pub const ONLINE: &str = "learned-online";
 
 /// One cell's episodes with its label.
 pub struct CellEpisodes<'a> {
+    /// The cell's place in the grid.
     pub label: &'a CellLabel,
+    /// Its episodes.
     pub episodes: &'a [EpisodeRecord],
 }
 
@@ -49,10 +51,15 @@ pub fn rows(cells: &[CellEpisodes], warmup: u32) -> Vec<SummaryRow> {
 /// One line of `regret.csv`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Regret {
+    /// The experiment's id.
     pub experiment: String,
+    /// The parameter varied.
     pub param: String,
+    /// Its value at this point.
     pub value: f64,
+    /// The fixed policy with the lowest mean after the warm-up.
     pub best_fixed: String,
+    /// Its mean team completion time, s.
     pub best_fixed_mean_s: f64,
     /// Per non-fixed row (learned, learned-online, predicted): % above the best fixed.
     pub regret_pct: BTreeMap<String, f64>,

@@ -33,8 +33,11 @@ pub struct Vary {
     pub unit: String,
     /// Scenario keys set to the value (dotted, e.g. `current.sd_x`).
     pub keys: Vec<String>,
+    /// The first value.
     pub from: f64,
+    /// The last value (inclusive, if the steps reach it).
     pub to: f64,
+    /// The step between values (positive).
     pub step: f64,
 }
 
@@ -46,10 +49,13 @@ pub struct ExperimentFile {
     pub id: String,
     /// The paper's figure, e.g. `Fig. 4`.
     pub figure: String,
+    /// The figure's title.
     pub title: String,
     /// Runs per cell (the paper's).
     pub runs: u32,
+    /// The seed of every cell.
     pub seed: u64,
+    /// The policy columns: policy names, or a cost function (`predicted`, `learned`).
     pub policies: Vec<String>,
     /// Policy run after each one when it fails (empty: none).
     #[serde(default)]
@@ -83,6 +89,7 @@ fn is_cost_policy(p: &str) -> bool {
 /// A loaded experiment.
 #[derive(Clone, Debug)]
 pub struct Experiment {
+    /// The file as read.
     pub file: ExperimentFile,
     /// Where the file is (plan files are found relative to it).
     pub dir: PathBuf,
@@ -97,6 +104,7 @@ pub fn grid(from: f64, to: f64, step: f64) -> Vec<f64> {
 }
 
 impl Experiment {
+    /// Reads and checks an experiment file; the file name is its name.
     pub fn load(path: &Path) -> Result<Experiment, String> {
         let text = crate::input::read_text(path, crate::input::EXPERIMENT)
             .map_err(|e| format!("cannot read experiment `{}`: {e}", path.display()))?;

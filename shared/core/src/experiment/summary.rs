@@ -20,15 +20,22 @@ pub const HEADER: [&str; 12] = [
     "replans_mean",
 ];
 
+/// One row of `summary.csv`: one cell's episodes summed up.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SummaryRow {
+    /// The cell's place in the grid.
     pub label: CellLabel,
+    /// Episodes summed up.
     pub runs: u32,
+    /// Mean team completion time, s.
     pub mean_s: f64,
     /// Sample standard deviation (n − 1) of team completion time.
     pub sd_s: f64,
+    /// Mean satellite sessions per episode.
     pub sat_calls_mean: f64,
+    /// Mean wifi links per episode.
     pub wifi_links_mean: f64,
+    /// Mean Algorithm 1 invocations per episode.
     pub replans_mean: f64,
 }
 
@@ -54,6 +61,7 @@ impl SummaryRow {
         }
     }
 
+    /// The row's fields, in the order of [`HEADER`].
     pub fn fields(&self) -> Vec<String> {
         // The label columns as in episodes.csv, without the cell index.
         let mut f: Vec<String> = crate::results::cell_fields(0, &self.label).split_off(1);

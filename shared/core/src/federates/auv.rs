@@ -115,6 +115,7 @@ enum Started {
     Inline(Outcome),
 }
 
+/// One AUV of the team (module doc).
 pub struct Auv {
     id: u16,
     scenario: Arc<Scenario>,
@@ -143,6 +144,7 @@ pub struct Auv {
 }
 
 impl Auv {
+    /// AUV `id` (1-based) of `scenario`'s team, at its start, before any episode.
     pub fn new(id: u16, scenario: Arc<Scenario>) -> Self {
         Auv {
             id,

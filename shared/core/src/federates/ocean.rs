@@ -9,6 +9,7 @@ use crate::time::Instant;
 use glam::DVec2;
 use std::sync::Arc;
 
+/// The ocean federate: displaces surfacing AUVs (module doc).
 pub struct Ocean {
     scenario: Arc<Scenario>,
     episode: u32,
@@ -17,6 +18,7 @@ pub struct Ocean {
 }
 
 impl Ocean {
+    /// The ocean for `scenario`, before any episode.
     pub fn new(scenario: Arc<Scenario>) -> Self {
         Ocean { scenario, episode: 0, stats: OceanStats::default(), crash: Default::default() }
     }

@@ -31,6 +31,7 @@ struct RendezvousState {
     called_again: BTreeSet<u16>,
 }
 
+/// The central planner federate (module doc).
 pub struct Planner {
     scenario: Arc<Scenario>,
     episode: u32,
@@ -61,6 +62,7 @@ struct PlannerLog {
 }
 
 impl Planner {
+    /// The planner for `scenario`, before any episode.
     pub fn new(scenario: Arc<Scenario>) -> Self {
         Planner {
             scenario,

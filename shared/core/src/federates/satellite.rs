@@ -42,6 +42,7 @@ impl Session {
     }
 }
 
+/// The satellite federate: sessions between AUVs and the planner (module doc).
 pub struct SatelliteGate {
     scenario: Arc<Scenario>,
     episode: u32,
@@ -63,6 +64,7 @@ struct SatelliteLog {
 }
 
 impl SatelliteGate {
+    /// The gate for `scenario`, before any episode.
     pub fn new(scenario: Arc<Scenario>) -> Self {
         SatelliteGate {
             scenario,

@@ -68,6 +68,7 @@ struct Listener {
     until_us: Micros,
 }
 
+/// The wifi federate: links listening AUVs (module doc).
 pub struct WifiGate {
     scenario: Arc<Scenario>,
     episode: u32,
@@ -88,6 +89,7 @@ struct WifiLog {
 }
 
 impl WifiGate {
+    /// The gate for `scenario`, before any episode.
     pub fn new(scenario: Arc<Scenario>) -> Self {
         WifiGate {
             scenario,

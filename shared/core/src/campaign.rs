@@ -13,7 +13,7 @@ use std::sync::Arc;
 /// What a cell is in its experiment's grid (empty for a plain run).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CellLabel {
-    /// The experiment's id.
+    /// The experiment's id (its paper section, e.g. `V-B`).
     pub experiment: String,
     /// The parameter varied along the grid's first axis.
     pub param: String,
@@ -23,7 +23,7 @@ pub struct CellLabel {
     pub param2: String,
     /// Its value in this cell.
     pub value2: Option<f64>,
-    /// The replan policy column's name.
+    /// The policy column: a policy's name, or `predicted` or `learned`.
     pub policy: String,
 }
 

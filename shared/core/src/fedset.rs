@@ -60,7 +60,7 @@ impl Bits {
     }
 
     /// The set of the given ids.
-    pub fn of(ids: impl IntoIterator<Item = u16>) -> Bits {
+    pub(crate) fn of(ids: impl IntoIterator<Item = u16>) -> Bits {
         let mut b = Bits::EMPTY;
         for i in ids {
             b.insert(i);
@@ -77,7 +77,7 @@ impl Bits {
 
     /// Removes `i` (an id beyond the capacity is never in the set).
     #[inline]
-    pub fn remove(&mut self, i: u16) {
+    pub(crate) fn remove(&mut self, i: u16) {
         if let Some(w) = self.words.get_mut(i as usize >> 6) {
             *w &= !(1u64 << (i & 63));
         }
@@ -236,7 +236,7 @@ impl FedSet {
     }
 
     /// Whether every federate of `self` is in `other`.
-    pub fn is_subset(&self, other: &FedSet) -> bool {
+    pub(crate) fn is_subset(&self, other: &FedSet) -> bool {
         self.0.is_subset(&other.0)
     }
 

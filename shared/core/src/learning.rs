@@ -39,7 +39,7 @@ pub struct Context {
 
 impl Context {
     /// The context of a rationale `kind` failing at `stage`, `distance_km` from its target.
-    pub fn new(kind: RationaleKind, stage: u8, distance_km: f64) -> Context {
+    pub(crate) fn new(kind: RationaleKind, stage: u8, distance_km: f64) -> Context {
         let bucket = DISTANCE_EDGES_KM.iter().position(|e| distance_km < *e).unwrap_or(DISTANCE_EDGES_KM.len());
         Context { kind, stage, bucket: bucket as u8 }
     }
@@ -133,7 +133,7 @@ impl Default for Exploration {
 
 impl CostTable {
     /// Adds one run's cost to its context's and policy's arm.
-    pub fn learn(&mut self, e: &Experience) {
+    pub(crate) fn learn(&mut self, e: &Experience) {
         self.arms.entry(e.context).or_default()[e.policy.index()].add(e.cost_s);
     }
 
@@ -172,7 +172,7 @@ pub struct CellLearner {
 
 impl CellLearner {
     /// A learner that starts from `table`.
-    pub fn new(table: CostTable) -> Self {
+    pub(crate) fn new(table: CostTable) -> Self {
         CellLearner { table: std::sync::Arc::new(table), pending: BTreeMap::new(), applied: 0 }
     }
 

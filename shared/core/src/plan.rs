@@ -69,7 +69,7 @@ impl Partners {
     }
 
     /// `self` with `auv`.
-    pub fn with(self, auv: u16) -> Partners {
+    pub(crate) fn with(self, auv: u16) -> Partners {
         let mut bits = self.bits;
         bits.insert(auv);
         Partners { bits }
@@ -83,7 +83,7 @@ impl Partners {
     }
 
     /// Whether the set has no AUV.
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.bits.is_empty()
     }
 
@@ -163,7 +163,7 @@ pub enum Rationale {
 
 impl Rationale {
     /// Which of the three rationales it is.
-    pub fn kind(&self) -> RationaleKind {
+    pub(crate) fn kind(&self) -> RationaleKind {
         match self {
             Rationale::At(_) => RationaleKind::At,
             Rationale::Near { .. } => RationaleKind::Near,
@@ -186,10 +186,10 @@ pub enum RationaleKind {
 
 impl RationaleKind {
     /// Every kind, in this order.
-    pub const ALL: [RationaleKind; 3] = [RationaleKind::At, RationaleKind::Near, RationaleKind::CanConnect];
+    pub(crate) const ALL: [RationaleKind; 3] = [RationaleKind::At, RationaleKind::Near, RationaleKind::CanConnect];
 
     /// The name as the plan text writes it: `AT`, `NEAR`, `CANCONNECT`.
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             RationaleKind::At => "AT",
             RationaleKind::Near => "NEAR",
@@ -198,7 +198,7 @@ impl RationaleKind {
     }
 
     /// The kind named `s` (any case).
-    pub fn parse(s: &str) -> Option<Self> {
+    pub(crate) fn parse(s: &str) -> Option<Self> {
         RationaleKind::ALL.into_iter().find(|k| k.name().eq_ignore_ascii_case(s))
     }
 }
@@ -328,12 +328,12 @@ impl TeamPlan {
     }
 
     /// The team's size.
-    pub fn n_auvs(&self) -> usize {
+    pub(crate) fn n_auvs(&self) -> usize {
         self.auvs.len()
     }
 
     /// The steps of AUV `auv` (1-based).
-    pub fn steps(&self, auv: u16) -> &[Step] {
+    pub(crate) fn steps(&self, auv: u16) -> &[Step] {
         &self.auvs[auv as usize - 1]
     }
 

@@ -53,7 +53,7 @@ impl PolicyKind {
     }
 
     /// The policy named `s` (any case).
-    pub fn parse(s: &str) -> Option<PolicyKind> {
+    pub(crate) fn parse(s: &str) -> Option<PolicyKind> {
         PolicyKind::ALL.into_iter().find(|p| p.name().eq_ignore_ascii_case(s))
     }
 

@@ -80,7 +80,7 @@ impl EpisodeRecord {
     }
 
     /// The columns of `episodes.csv` for a team of `n_auvs` AUVs.
-    pub fn csv_header(n_auvs: usize) -> Vec<String> {
+    pub(crate) fn csv_header(n_auvs: usize) -> Vec<String> {
         let mut h: Vec<String> = [
             "episode",
             "seed",
@@ -103,7 +103,7 @@ impl EpisodeRecord {
         h
     }
 
-    /// The row's fields as strings, in the order of [`EpisodeRecord::csv_header`].
+    /// The row's fields as strings, in the order of the `episodes.csv` columns.
     pub fn csv_row(&self) -> Vec<String> {
         let mut row = Vec::new();
         self.csv_fields(&mut String::new(), &mut |f| row.push(f.to_string()));

@@ -104,7 +104,7 @@ impl FedStats {
 
 impl AuvStats {
     /// Counts one run of policy `kind`.
-    pub fn count_policy(&mut self, kind: PolicyKind) {
+    pub(crate) fn count_policy(&mut self, kind: PolicyKind) {
         self.policy_runs[kind.index()] += 1;
     }
 }

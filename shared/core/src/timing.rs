@@ -162,7 +162,7 @@ pub struct LatencyStats {
 /// Where one process's wall time went.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ProcessTiming {
-    /// The process: `clock`, or the federate's role (`inproc` for the in-process transport).
+    /// The process: `clock`, or the federate's role (`auv:2`).
     pub name: String,
     /// Wall time handling grants (federates) or scheduling rounds (clock).
     pub busy_s: f64,

@@ -129,7 +129,7 @@ impl TrackEvent {
     ];
 
     /// The event named `s` (as [`TrackEvent::name`] writes it).
-    pub fn parse(s: &str) -> Option<TrackEvent> {
+    pub(crate) fn parse(s: &str) -> Option<TrackEvent> {
         TrackEvent::ALL.into_iter().find(|e| e.name() == s)
     }
 }
@@ -188,7 +188,7 @@ impl TrackActivity {
     ];
 
     /// The activity named `s` (as [`TrackActivity::name`] writes it).
-    pub fn parse(s: &str) -> Option<TrackActivity> {
+    pub(crate) fn parse(s: &str) -> Option<TrackActivity> {
         TrackActivity::ALL.into_iter().find(|a| a.name() == s)
     }
 
@@ -222,7 +222,7 @@ impl Mode {
     }
 
     /// The mode named `s` (as [`Mode::name`] writes it).
-    pub fn parse(s: &str) -> Option<Mode> {
+    pub(crate) fn parse(s: &str) -> Option<Mode> {
         match s {
             "plan" => Some(Mode::Plan),
             "planner" => Some(Mode::Planner),

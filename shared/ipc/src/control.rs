@@ -100,12 +100,12 @@ pub struct ControlOut {
 
 impl ControlOut {
     /// The channel on stdout, with the heartbeat of `round_budget` ([`heartbeat`]).
-    pub fn new(round_budget: std::time::Duration) -> Self {
+    pub(crate) fn new(round_budget: std::time::Duration) -> Self {
         ControlOut { out: std::io::stdout(), every: heartbeat(round_budget), last: std::time::Instant::now() }
     }
 
     /// Writes one line and flushes it (a write to a gone launcher fails quietly).
-    pub fn send(&mut self, line: ClockLine) {
+    pub(crate) fn send(&mut self, line: ClockLine) {
         let mut out = self.out.lock();
         let _ = writeln!(out, "{line}").and_then(|_| out.flush());
         self.last = std::time::Instant::now();
@@ -119,7 +119,7 @@ impl ControlOut {
     }
 
     /// How often it says [`ClockLine::Alive`].
-    pub fn heartbeat(&self) -> std::time::Duration {
+    pub(crate) fn heartbeat(&self) -> std::time::Duration {
         self.every
     }
 }

@@ -173,7 +173,7 @@ pub struct PartsWriter {
 
 impl PartsWriter {
     /// Opens the part files of `role`'s process (`incarnation` 0, or the n-th restart), with trace and track files if `tracing`.
-    pub fn create(run_dir: &Path, role: Role, incarnation: u32, tracing: bool) -> std::io::Result<Self> {
+    pub(crate) fn create(run_dir: &Path, role: Role, incarnation: u32, tracing: bool) -> std::io::Result<Self> {
         let dir = parts_dir(run_dir);
         fs::create_dir_all(&dir)?;
         let stem = file_stem(role, incarnation);
@@ -248,7 +248,7 @@ impl PartsWriter {
     }
 
     /// Flushes the parts and writes what the process counted (its `.traffic.json`); at shutdown.
-    pub fn finish(mut self, traffic: &FedTraffic) -> std::io::Result<()> {
+    pub(crate) fn finish(mut self, traffic: &FedTraffic) -> std::io::Result<()> {
         self.flush()?;
         fs::write(&self.traffic_path, serde_json::to_vec(traffic)?)
     }

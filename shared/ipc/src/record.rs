@@ -84,7 +84,7 @@ impl Recorder {
     }
 
     /// Whether this process records.
-    pub fn on(&self) -> bool {
+    pub(crate) fn on(&self) -> bool {
         self.out.is_some()
     }
 

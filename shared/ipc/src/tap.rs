@@ -58,7 +58,7 @@ fn text<const N: usize>(s: &str) -> [u8; N] {
 
 impl TapEvent {
     /// A trace event's record.
-    pub fn of(e: &TraceEvent) -> TapEvent {
+    pub(crate) fn of(e: &TraceEvent) -> TapEvent {
         let [x, y] = e.facts.point.unwrap_or([f64::NAN; 2]);
         TapEvent {
             t_us: e.t_us,
@@ -108,7 +108,7 @@ impl TapEvent {
     }
 
     /// The record of an episode's end, at `at`, from federate `fed`.
-    pub fn episode_end(f: &Finished, at: Instant, fed: FedId) -> TapEvent {
+    pub(crate) fn episode_end(f: &Finished, at: Instant, fed: FedId) -> TapEvent {
         TapEvent {
             t_us: at.us,
             t_micro: at.micro,
@@ -172,7 +172,7 @@ pub struct TapWriter {
 
 impl TapWriter {
     /// Makes the publisher (allocated once, at its full [`TAP_SLICE`] size) on the tap service.
-    pub fn create(factory: PubSubFactory<Srv, [TapEvent], ()>) -> anyhow::Result<Self> {
+    pub(crate) fn create(factory: PubSubFactory<Srv, [TapEvent], ()>) -> anyhow::Result<Self> {
         let publisher = factory
             .publisher_builder()
             .initial_max_slice_len(TAP_SLICE)
@@ -190,7 +190,7 @@ impl TapWriter {
     }
 
     /// Adds one event to this round's batch; dropped if no reader was attached when the round began.
-    pub fn push(&mut self, e: TapEvent) {
+    pub(crate) fn push(&mut self, e: TapEvent) {
         if self.readers {
             self.batch.push(e);
         }

@@ -20,7 +20,7 @@ pub enum WaitMode {
     Block,
     /// Poll in a loop: lowest latency, a busy core per process.
     Spin,
-    /// Spin briefly, then block.
+    /// Spin for 50 µs, then block.
     Hybrid,
 }
 

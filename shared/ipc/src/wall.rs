@@ -45,7 +45,7 @@ impl BusyWait {
     }
 
     /// The process's timing so far, as `name`: busy = wall time since it started − waiting.
-    pub fn report(&self, name: &str) -> ProcessTiming {
+    pub(crate) fn report(&self, name: &str) -> ProcessTiming {
         let wait = self.wait.get();
         ProcessTiming {
             name: name.to_string(),

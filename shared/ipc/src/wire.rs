@@ -418,9 +418,9 @@ pub struct TapEvent {
     pub fed: u16,
     /// [`tap_kind`].
     pub kind: u16,
-    /// x of the place the event names, km (NaN if none).
+    /// x, km: the place a trace event names, or a track point's position (NaN if none).
     pub x: f64,
-    /// y of the place the event names, km (NaN if none).
+    /// y, km: as `x`.
     pub y: f64,
     /// The trace event's name (`surfaced`, `policy`, `linked`, …).
     pub event: [u8; 24],

@@ -53,7 +53,7 @@ pub struct ExperimentFile {
     pub title: String,
     /// Runs per cell (the paper's).
     pub runs: u32,
-    /// The seed of every cell.
+    /// The seed of every cell, unless [`Experiment::campaign`] is given another.
     pub seed: u64,
     /// The policy columns: policy names, or a cost function (`predicted`, `learned`).
     pub policies: Vec<String>,

@@ -62,7 +62,7 @@ impl SummaryRow {
     }
 
     /// The row's fields, in the order of [`HEADER`].
-    pub fn fields(&self) -> Vec<String> {
+    pub(crate) fn fields(&self) -> Vec<String> {
         // The label columns as in episodes.csv, without the cell index.
         let mut f: Vec<String> = crate::results::cell_fields(0, &self.label).split_off(1);
         f.extend([

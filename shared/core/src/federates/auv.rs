@@ -145,7 +145,7 @@ pub struct Auv {
 
 impl Auv {
     /// AUV `id` (1-based) of `scenario`'s team, at its start, before any episode.
-    pub fn new(id: u16, scenario: Arc<Scenario>) -> Self {
+    pub(crate) fn new(id: u16, scenario: Arc<Scenario>) -> Self {
         Auv {
             id,
             pos: scenario.starts[id as usize - 1],

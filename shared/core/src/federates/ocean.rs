@@ -19,7 +19,7 @@ pub struct Ocean {
 
 impl Ocean {
     /// The ocean for `scenario`, before any episode.
-    pub fn new(scenario: Arc<Scenario>) -> Self {
+    pub(crate) fn new(scenario: Arc<Scenario>) -> Self {
         Ocean { scenario, episode: 0, stats: OceanStats::default(), crash: Default::default() }
     }
 }

@@ -63,7 +63,7 @@ struct PlannerLog {
 
 impl Planner {
     /// The planner for `scenario`, before any episode.
-    pub fn new(scenario: Arc<Scenario>) -> Self {
+    pub(crate) fn new(scenario: Arc<Scenario>) -> Self {
         Planner {
             scenario,
             episode: 0,

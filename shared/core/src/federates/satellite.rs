@@ -65,7 +65,7 @@ struct SatelliteLog {
 
 impl SatelliteGate {
     /// The gate for `scenario`, before any episode.
-    pub fn new(scenario: Arc<Scenario>) -> Self {
+    pub(crate) fn new(scenario: Arc<Scenario>) -> Self {
         SatelliteGate {
             scenario,
             episode: 0,

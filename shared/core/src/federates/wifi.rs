@@ -90,7 +90,7 @@ struct WifiLog {
 
 impl WifiGate {
     /// The gate for `scenario`, before any episode.
-    pub fn new(scenario: Arc<Scenario>) -> Self {
+    pub(crate) fn new(scenario: Arc<Scenario>) -> Self {
         WifiGate {
             scenario,
             episode: 0,

@@ -24,7 +24,8 @@ pub struct WallFaults {
 }
 
 impl WallFaults {
-    pub fn new(campaign: &Campaign, n_feds: usize) -> Self {
+    /// None fired yet, for a co-sim of `n_feds` federates.
+    pub(crate) fn new(campaign: &Campaign, n_feds: usize) -> Self {
         WallFaults {
             any: campaign.cells.iter().any(|c| !c.scenario.wall_faults.is_empty()),
             fired: BTreeSet::new(),
@@ -33,7 +34,8 @@ impl WallFaults {
         }
     }
 
-    pub fn any(&self) -> bool {
+    /// Whether the campaign has any wall-clock fault (without, the clock pipelines).
+    pub(crate) fn any(&self) -> bool {
         self.any
     }
 
@@ -42,7 +44,8 @@ impl WallFaults {
         self.delays_us[index]
     }
 
-    pub fn clock_delay(&self) -> Duration {
+    /// What the clock adds to each of its own rounds (a `slow` of the clock).
+    pub(crate) fn clock_delay(&self) -> Duration {
         self.clock_delay
     }
 

@@ -44,7 +44,8 @@ impl BusyWait {
         self.wait.set(self.wait.get() + d);
     }
 
-    pub fn report(&self, name: &str) -> ProcessTiming {
+    /// The process's timing so far, as `name`: busy = wall time since it started − waiting.
+    pub(crate) fn report(&self, name: &str) -> ProcessTiming {
         let wait = self.wait.get();
         ProcessTiming {
             name: name.to_string(),

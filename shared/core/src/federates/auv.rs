@@ -115,6 +115,7 @@ enum Started {
     Inline(Outcome),
 }
 
+/// One AUV of the team (module doc).
 pub struct Auv {
     id: u16,
     scenario: Arc<Scenario>,
@@ -143,7 +144,8 @@ pub struct Auv {
 }
 
 impl Auv {
-    pub fn new(id: u16, scenario: Arc<Scenario>) -> Self {
+    /// AUV `id` (1-based) of `scenario`'s team, at its start, before any episode.
+    pub(crate) fn new(id: u16, scenario: Arc<Scenario>) -> Self {
         Auv {
             id,
             pos: scenario.starts[id as usize - 1],

@@ -31,6 +31,7 @@ struct RendezvousState {
     called_again: BTreeSet<u16>,
 }
 
+/// The central planner federate (module doc).
 pub struct Planner {
     scenario: Arc<Scenario>,
     episode: u32,
@@ -61,7 +62,8 @@ struct PlannerLog {
 }
 
 impl Planner {
-    pub fn new(scenario: Arc<Scenario>) -> Self {
+    /// The planner for `scenario`, before any episode.
+    pub(crate) fn new(scenario: Arc<Scenario>) -> Self {
         Planner {
             scenario,
             episode: 0,

@@ -42,6 +42,7 @@ impl Session {
     }
 }
 
+/// The satellite federate: sessions between AUVs and the planner (module doc).
 pub struct SatelliteGate {
     scenario: Arc<Scenario>,
     episode: u32,
@@ -63,7 +64,8 @@ struct SatelliteLog {
 }
 
 impl SatelliteGate {
-    pub fn new(scenario: Arc<Scenario>) -> Self {
+    /// The gate for `scenario`, before any episode.
+    pub(crate) fn new(scenario: Arc<Scenario>) -> Self {
         SatelliteGate {
             scenario,
             episode: 0,

@@ -68,6 +68,7 @@ struct Listener {
     until_us: Micros,
 }
 
+/// The wifi federate: links listening AUVs (module doc).
 pub struct WifiGate {
     scenario: Arc<Scenario>,
     episode: u32,
@@ -88,7 +89,8 @@ struct WifiLog {
 }
 
 impl WifiGate {
-    pub fn new(scenario: Arc<Scenario>) -> Self {
+    /// The gate for `scenario`, before any episode.
+    pub(crate) fn new(scenario: Arc<Scenario>) -> Self {
         WifiGate {
             scenario,
             episode: 0,

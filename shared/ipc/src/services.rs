@@ -183,7 +183,7 @@ impl Sizing {
     }
 
     /// The inbox of federate `fed` (any federate → `fed`; the grant wakes it).
-    pub(crate) fn inbox(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [WireEnvelope], ()>> {
+    pub fn inbox(&self, node: &Node<Srv>, fed: FedId) -> anyhow::Result<PubSubFactory<Srv, [WireEnvelope], ()>> {
         self.pubsub(node, &inbox_name(fed), self.n_feds)
     }
 }

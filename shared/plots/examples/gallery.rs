@@ -240,9 +240,5 @@ fn maps() -> Vec<(&'static str, PlannedMission, Vec<TrackPoint>)> {
         }
     }
     merge_tracks(&mut long);
-    vec![
-        ("map-episode", plan, pts),
-        ("map-long", small, long),
-        ("map-empty", PlannedMission::default(), Vec::new()),
-    ]
+    vec![("map-episode", plan, pts), ("map-long", small, long), ("map-empty", PlannedMission::default(), Vec::new())]
 }

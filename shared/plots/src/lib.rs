@@ -41,9 +41,14 @@
 //! legend's last row says what the shaded bands are.
 //!
 //! Modules: `paint` (the toolkit every figure draws with: text sizes,
-//! palette, markers, dashes, fonts, the anti-aliased painter, axes, ticks),
-//! `line_figure` (this figure), `mission_map`, `timing_plot`.
+//! palette, markers, dashes, fonts, the anti-aliased painter, axis ranges
+//! and ticks, the segment clip), `axes` (grid, ticks, tick labels, axis
+//! titles and frame, drawn one way for all figures), `legend` (column and
+//! row legends, laid out one way for all figures), `line_figure` (this
+//! figure), `mission_map`, `timing_plot`.
 
+mod axes;
+mod legend;
 pub mod line_figure;
 pub mod mission_map;
 pub mod paint;

@@ -2,6 +2,8 @@
 //! its layout, the coinciding lines, and where the legend goes (the crate's
 //! docs say how).
 
+use crate::axes::{self, Axes, X_TITLE_BELOW, Y_TITLE_INSET};
+use crate::legend::{Column, Entry, Swatch, COLUMN_PAD};
 use crate::paint::Rect;
 use crate::paint::*;
 use anyhow::{Context, Result};
@@ -275,19 +277,6 @@ pub(crate) fn widen_if_flat((lo, hi): (f64, f64)) -> (f64, f64) {
     }
 }
 
-/// Legend geometry.
-pub(crate) struct Legend {
-    rect: Rect,
-    row: i32,
-    em: f64,
-}
-
-pub(crate) const LEGEND_PAD: i32 = 10;
-
-pub(crate) const SWATCH_W: i32 = 34;
-
-pub(crate) const SWATCH_GAP: i32 = 8;
-
 /// Draws the whole figure.
 pub(crate) fn draw_figure<DB: DrawingBackend>(p: &Painter<DB>, fig: &Prepared) -> Result<()>
 where
@@ -301,20 +290,29 @@ where
     p.text(&fig.fig.title, (w / 2, 28), title)?;
 
     // Plot rectangle: room for the rotated y label and the y tick labels.
-    let y_tick_w = fig.y.ticks.iter().map(|(_, s)| p.text_width(s, TICK_EM, false)).fold(0.0, f64::max).ceil() as i32;
-    let mut rect = Rect { x0: 16 + AXIS_LABEL_EM as i32 + 14 + y_tick_w + 10, y0: 58, x1: w - 30, y1: h - 78 };
+    let mut rect = Rect { x0: axes::left_margin(p, &fig.y), y0: 58, x1: w - 30, y1: h - 78 };
 
-    // Legend size: rows shrink if there are very many series.
-    // One row per series, and the band note when there are bands.
+    // The legend: one row per series, and the band note when there are
+    // bands; rows shrink if there are very many series.
     let has_band = fig.lines.iter().any(|l| l.points.iter().any(|pt| pt.2 > 0.0));
-    let n = fig.lines.len() as i32 + i32::from(has_band && !fig.lines.is_empty());
-    let row = 24.min((rect.y1 - rect.y0 - 2 * LEGEND_PAD) / n.max(1)).max(8);
+    let n = fig.lines.len() + usize::from(has_band && !fig.lines.is_empty());
+    let row = 24.min((rect.y1 - rect.y0 - 2 * COLUMN_PAD) / (n as i32).max(1)).max(8);
     let em = LEGEND_EM.min(f64::from(row) * 0.6);
-    let label_w =
-        fig.lines.iter().map(|l| p.text_width(&l.legend_label(), em, false)).fold(0.0, f64::max).ceil() as i32;
-    let note_w = if has_band { p.text_width(BAND_NOTE, em, false).ceil() as i32 - SWATCH_W - SWATCH_GAP } else { 0 };
-    let legend_w = 2 * LEGEND_PAD + SWATCH_W + SWATCH_GAP + label_w.max(note_w);
-    let legend_h = 2 * LEGEND_PAD + n * row - (row - em as i32);
+    let mut entries = legend_entries(&fig.lines, row);
+    if n > fig.lines.len() {
+        entries.push(Entry::note(BAND_NOTE));
+    }
+    let legend_w = Column::width_for(p, &entries, em);
+    let column = |x0, y0| Column {
+        x0,
+        y0,
+        width: legend_w,
+        row,
+        inset: COLUMN_PAD + em as i32 / 2,
+        em,
+        background: Some(LEGEND_ALPHA),
+    };
+    let legend_h = column(0, 0).height(n);
 
     let legend = if n == 0 {
         None
@@ -332,48 +330,17 @@ where
     };
     let m = Mapper { rect, x: &fig.x, y: &fig.y };
 
-    draw_axes(p, &m, fig)?;
+    let titles = Axes {
+        x_title: Some((&fig.fig.x_label, X_TITLE_BELOW)),
+        y_title: Some((&fig.fig.y_label, Y_TITLE_INSET)),
+        ..Axes::default()
+    };
+    titles.draw(p, &m)?;
     draw_data(p, &m, &fig.lines)?;
-    // Frame on top of the data, like matplotlib's spines.
-    p.draw(&Rectangle::new([(rect.x0, rect.y0), (rect.x1, rect.y1)], BLACK.stroke_width(1)))?;
-    if !fig.has_data {
-        let mut spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
-        spec.color = MUTED;
-        let centre = ((rect.x0 + rect.x1) / 2, (rect.y0 + rect.y1) / 2);
-        p.text("no data", centre, spec)?;
+    axes::frame(p, rect, (!fig.has_data).then_some("no data"))?;
+    if let Some(r) = legend {
+        column(r.x0, r.y0).draw(p, &entries)?;
     }
-    if let Some(rect) = legend {
-        draw_legend(p, &Legend { rect, row, em }, &fig.lines, has_band)?;
-    }
-    Ok(())
-}
-
-/// Grid, tick marks, tick labels and axis labels.
-pub(crate) fn draw_axes<DB: DrawingBackend>(p: &Painter<DB>, m: &Mapper, fig: &Prepared) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let r = m.rect;
-    let grid = GRID.stroke_width(1);
-    let tick = BLACK.stroke_width(1);
-    for (v, label) in &fig.x.ticks {
-        let px = m.map(*v, fig.y.lo).0.round() as i32;
-        p.draw(&PathElement::new(vec![(px, r.y0), (px, r.y1)], grid))?;
-        p.draw(&PathElement::new(vec![(px, r.y1), (px, r.y1 + 5)], tick))?;
-        let spec = TextSpec::new(TICK_EM, HPos::Center, VAlign::Top);
-        p.text(label, (px, r.y1 + 10), spec)?;
-    }
-    for (v, label) in &fig.y.ticks {
-        let py = m.map(fig.x.lo, *v).1.round() as i32;
-        p.draw(&PathElement::new(vec![(r.x0, py), (r.x1, py)], grid))?;
-        p.draw(&PathElement::new(vec![(r.x0 - 5, py), (r.x0, py)], tick))?;
-        let spec = TextSpec::new(TICK_EM, HPos::Right, VAlign::Center);
-        p.text(label, (r.x0 - 9, py), spec)?;
-    }
-    let spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
-    p.text(&fig.fig.x_label, ((r.x0 + r.x1) / 2, r.y1 + 52), spec)?;
-    let spec = TextSpec { rotated: true, ..spec };
-    p.text(&fig.fig.y_label, (16, (r.y0 + r.y1) / 2), spec)?;
     Ok(())
 }
 
@@ -418,37 +385,27 @@ where
     Ok(())
 }
 
-/// Legend box: band swatch, line, marker and label per series.
-pub(crate) fn draw_legend<DB: DrawingBackend>(
-    p: &Painter<DB>,
-    legend: &Legend,
-    lines: &[Line],
-    band_note: bool,
-) -> Result<()>
+/// The legend's entry of each series: its band swatch, line and marker,
+/// and its label; `row` is the legend's row height.
+pub(crate) fn legend_entries<'a, DB: DrawingBackend>(lines: &[Line], row: i32) -> Vec<Entry<'a, DB>>
 where
     DB::ErrorType: 'static,
 {
-    let r = legend.rect;
-    let corners = [(r.x0, r.y0), (r.x1, r.y1)];
-    p.draw(&Rectangle::new(corners, WHITE.mix(LEGEND_ALPHA).filled()))?;
-    p.draw(&Rectangle::new(corners, LEGEND_EDGE.stroke_width(1)))?;
-    let half_band = (legend.row / 3).max(3);
-    for (i, line) in lines.iter().enumerate() {
-        let cy = r.y0 + LEGEND_PAD + legend.row * i as i32 + legend.em as i32 / 2;
-        let (sx0, sx1) = (r.x0 + LEGEND_PAD, r.x0 + LEGEND_PAD + SWATCH_W);
-        p.draw(&Rectangle::new([(sx0, cy - half_band), (sx1, cy + half_band)], line.color.mix(BAND_ALPHA).filled()))?;
-        let (y, a, b) = (f64::from(cy), f64::from(sx0), f64::from(sx1));
-        p.dashed(&[(a, y), (b, y)], line.dash, line.color, LINE_WIDTH)?;
-        p.marker(line.marker, ((a + b) / 2.0, y), line.color)?;
-        let spec = TextSpec::new(legend.em, HPos::Left, VAlign::Center);
-        p.text(&line.legend_label(), (sx1 + SWATCH_GAP, cy), spec)?;
-    }
-    if band_note {
-        let cy = r.y0 + LEGEND_PAD + legend.row * lines.len() as i32 + legend.em as i32 / 2;
-        let spec = TextSpec { color: MUTED, ..TextSpec::new(legend.em, HPos::Left, VAlign::Center) };
-        p.text(BAND_NOTE, (r.x0 + LEGEND_PAD, cy), spec)?;
-    }
-    Ok(())
+    let half_band = (row / 3).max(3);
+    lines
+        .iter()
+        .map(|line| {
+            let (color, marker, dash) = (line.color, line.marker, line.dash);
+            let swatch = move |p: &Painter<DB>, s: Swatch| {
+                let (x0, x1, cy) = (s.x0 as i32, s.x1 as i32, s.y as i32);
+                let band = [(x0, cy - half_band), (x1, cy + half_band)];
+                p.draw(&Rectangle::new(band, color.mix(BAND_ALPHA).filled()))?;
+                p.dashed(&[(s.x0, s.y), (s.x1, s.y)], dash, color, LINE_WIDTH)?;
+                p.marker(marker, s.mid(), color)
+            };
+            Entry::new(line.legend_label(), Box::new(swatch))
+        })
+        .collect()
 }
 
 /// Best legend rectangle inside the axes: among candidates (in matplotlib's
@@ -482,41 +439,15 @@ pub(crate) fn best_inside(m: &Mapper, lines: &[Line], w: i32, h: i32) -> Option<
 
 /// Whether any mean line or marker comes within a few pixels of `rect`.
 pub(crate) fn crosses_line(m: &Mapper, lines: &[Line], rect: Rect) -> bool {
-    let pad = MARKER_RADIUS + 3.0;
-    let bounds =
-        (f64::from(rect.x0) - pad, f64::from(rect.y0) - pad, f64::from(rect.x1) + pad, f64::from(rect.y1) + pad);
+    let bounds = rect.bounds(MARKER_RADIUS + 3.0);
     lines.iter().any(|line| {
         let pts: Vec<_> = line.points.iter().map(|&(x, y, _)| m.map(x, y)).collect();
         match pts.as_slice() {
             [] => false,
-            [p] => segment_hits_box(*p, *p, bounds),
-            _ => pts.windows(2).any(|s| segment_hits_box(s[0], s[1], bounds)),
+            [p] => clip(*p, *p, bounds).is_some(),
+            _ => pts.windows(2).any(|s| clip(s[0], s[1], bounds).is_some()),
         }
     })
-}
-
-/// Liang–Barsky test: does segment `a`–`b` touch the box `(x0, y0, x1, y1)`?
-pub(crate) fn segment_hits_box(a: (f64, f64), b: (f64, f64), (x0, y0, x1, y1): (f64, f64, f64, f64)) -> bool {
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
-    for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {
-        if p.abs() < 1e-12 {
-            if q < 0.0 {
-                return false;
-            }
-        } else {
-            let t = q / p;
-            if p < 0.0 {
-                t0 = t0.max(t);
-            } else {
-                t1 = t1.min(t);
-            }
-            if t0 > t1 {
-                return false;
-            }
-        }
-    }
-    true
 }
 
 /// Approximate band area (px²) under `rect`, summed over series.

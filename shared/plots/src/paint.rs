@@ -1,7 +1,8 @@
 //! The painter's toolkit every figure of this crate draws with: sizes of
 //! text, the palette, markers and dashes ([`style`]), the embedded fonts, the
-//! anti-aliased [`Painter`], axes and ticks, rectangles and the data-to-pixel
-//! [`Mapper`].
+//! anti-aliased [`Painter`], axis ranges and their ticks ([`Axis`]),
+//! rectangles, the data-to-pixel [`Mapper`] and the segment [`clip`]. How
+//! axes and legends are drawn from these is `axes` and `legend`.
 
 use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
 use anyhow::{anyhow, Context, Result};
@@ -443,6 +444,49 @@ pub(crate) struct Rect {
     pub(crate) y1: i32,
 }
 
+impl Rect {
+    /// The rectangle grown by `pad` pixels on every side, as the
+    /// `(x0, y0, x1, y1)` box [`clip`] takes.
+    pub(crate) fn bounds(self, pad: f64) -> (f64, f64, f64, f64) {
+        (f64::from(self.x0) - pad, f64::from(self.y0) - pad, f64::from(self.x1) + pad, f64::from(self.y1) + pad)
+    }
+}
+
+/// The part of segment `a`–`b` inside the box `(x0, y0, x1, y1)`, edges
+/// included (Liang–Barsky), or `None` when it misses the box. A segment
+/// with a coordinate that is not finite is refused (`None`): it has no
+/// place on the page. A degenerate segment (`a == b`) is kept when its
+/// point is inside.
+pub(crate) fn clip(
+    a: (f64, f64),
+    b: (f64, f64),
+    (x0, y0, x1, y1): (f64, f64, f64, f64),
+) -> Option<((f64, f64), (f64, f64))> {
+    if ![a.0, a.1, b.0, b.1].iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {
+        if p.abs() < 1e-12 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+            if t0 > t1 {
+                return None;
+            }
+        }
+    }
+    Some(((a.0 + t0 * dx, a.1 + t0 * dy), (a.0 + t1 * dx, a.1 + t1 * dy)))
+}
+
 /// Maps data coordinates into the plot rectangle.
 pub(crate) struct Mapper<'a> {
     pub(crate) rect: Rect,
@@ -567,3 +611,72 @@ pub(crate) fn dist_to_segment(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f6
 
 /// Marker radius (half side for squares).
 pub(crate) const MARKER_RADIUS: f64 = 4.0;
+
+#[cfg(test)]
+mod clip_tests {
+    use super::clip;
+
+    const BOX: (f64, f64, f64, f64) = (0.0, 0.0, 10.0, 10.0);
+
+    type Segment = ((f64, f64), (f64, f64));
+
+    /// Whether `got` is `want` up to rounding.
+    fn near(got: Option<Segment>, want: Segment) -> bool {
+        let close = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9;
+        got.is_some_and(|(a, b)| close(a, want.0) && close(b, want.1))
+    }
+
+    #[test]
+    fn a_segment_inside_is_kept_whole() {
+        assert_eq!(clip((1.0, 2.0), (9.0, 8.0), BOX), Some(((1.0, 2.0), (9.0, 8.0))));
+        // Lying on an edge counts as inside.
+        assert_eq!(clip((0.0, 3.0), (0.0, 7.0), BOX), Some(((0.0, 3.0), (0.0, 7.0))));
+    }
+
+    #[test]
+    fn a_segment_outside_is_refused() {
+        assert_eq!(clip((11.0, 0.0), (20.0, 10.0), BOX), None, "right of the box");
+        assert_eq!(clip((-5.0, -1.0), (15.0, -1.0), BOX), None, "above it, spanning its width");
+        // On a line through the box, but stopping short of it.
+        assert_eq!(clip((-4.0, -4.0), (-1.0, -1.0), BOX), None);
+        // Passing a corner without touching it.
+        assert_eq!(clip((-1.0, 9.5), (2.0, 12.5), BOX), None);
+    }
+
+    #[test]
+    fn a_crossing_segment_is_cut_at_the_edges() {
+        let c = clip((-5.0, 5.0), (15.0, 5.0), BOX);
+        assert!(near(c, ((0.0, 5.0), (10.0, 5.0))), "through both sides: {c:?}");
+        let c = clip((5.0, 5.0), (5.0, 20.0), BOX);
+        assert!(near(c, ((5.0, 5.0), (5.0, 10.0))), "from inside out through the bottom: {c:?}");
+        let c = clip((-2.0, 0.0), (8.0, 5.0), BOX);
+        assert!(near(c, ((0.0, 1.0), (8.0, 5.0))), "from outside in: {c:?}");
+    }
+
+    #[test]
+    fn touching_a_corner_keeps_that_point() {
+        let c = clip((9.0, 11.0), (11.0, 9.0), BOX);
+        assert!(near(c, ((10.0, 10.0), (10.0, 10.0))), "only the corner: {c:?}");
+        let c = clip((-1.0, 11.0), (0.0, 10.0), BOX);
+        assert!(near(c, ((0.0, 10.0), (0.0, 10.0))), "ending on the corner: {c:?}");
+        let c = clip((-1.0, 11.0), (1.0, 9.0), BOX);
+        assert!(near(c, ((0.0, 10.0), (1.0, 9.0))), "entering through the corner: {c:?}");
+    }
+
+    #[test]
+    fn a_degenerate_segment_is_a_point() {
+        assert_eq!(clip((3.0, 4.0), (3.0, 4.0), BOX), Some(((3.0, 4.0), (3.0, 4.0))));
+        assert_eq!(clip((10.0, 10.0), (10.0, 10.0), BOX), Some(((10.0, 10.0), (10.0, 10.0))), "on the corner");
+        assert_eq!(clip((10.5, 4.0), (10.5, 4.0), BOX), None);
+    }
+
+    #[test]
+    fn a_coordinate_that_is_not_finite_is_refused() {
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(clip((bad, 5.0), (5.0, 5.0), BOX), None, "{bad} in a.x");
+            assert_eq!(clip((5.0, bad), (5.0, 5.0), BOX), None, "{bad} in a.y");
+            assert_eq!(clip((5.0, 5.0), (bad, 5.0), BOX), None, "{bad} in b.x");
+            assert_eq!(clip((5.0, 5.0), (5.0, bad), BOX), None, "{bad} in b.y");
+        }
+    }
+}

@@ -11,8 +11,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
 
+use crate::axes::{self, Axes, X_TITLE_BELOW, Y_TITLE_INSET};
+use crate::legend::{Entry, Row};
 use crate::paint::{Axis, Mapper, Marker, Painter, Rect, Style, TextSpec, VAlign};
-use crate::paint::{AXIS_LABEL_EM, GRID, LEGEND_EM, MUTED, PALETTE, TICK_EM, TITLE_EM};
+use crate::paint::{AXIS_LABEL_EM, LEGEND_EM, PALETTE, TICK_EM, TITLE_EM};
 use auvsim_core::timing::{LatencyStats, ProcessTiming, TimingReport};
 
 /// Canvas size: wider than the result figures, to fit two panels.
@@ -91,42 +93,6 @@ where
     p.text(text, ((x0 + x1) / 2, PANEL_TITLE_Y), spec)
 }
 
-/// Grid lines, tick marks and tick labels of both axes, and the x label.
-fn axes<DB: DrawingBackend>(p: &Painter<DB>, m: &Mapper, x_label: &str) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let r = m.rect;
-    for (v, label) in &m.x.ticks {
-        let px = m.map(*v, m.y.lo).0.round() as i32;
-        p.draw(&PathElement::new(vec![(px, r.y0), (px, r.y1)], GRID.stroke_width(1)))?;
-        p.draw(&PathElement::new(vec![(px, r.y1), (px, r.y1 + 5)], BLACK.stroke_width(1)))?;
-        p.text(label, (px, r.y1 + 10), TextSpec::new(TICK_EM, HPos::Center, VAlign::Top))?;
-    }
-    for (v, label) in &m.y.ticks {
-        let py = m.map(m.x.lo, *v).1.round() as i32;
-        p.draw(&PathElement::new(vec![(r.x0, py), (r.x1, py)], GRID.stroke_width(1)))?;
-        p.draw(&PathElement::new(vec![(r.x0 - 5, py), (r.x0, py)], BLACK.stroke_width(1)))?;
-        p.text(label, (r.x0 - 9, py), TextSpec::new(TICK_EM, HPos::Right, VAlign::Center))?;
-    }
-    let spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
-    p.text(x_label, ((r.x0 + r.x1) / 2, r.y1 + 52), spec)
-}
-
-/// Frame on top of the data, plus a muted note in the middle if given.
-fn frame<DB: DrawingBackend>(p: &Painter<DB>, r: Rect, note: Option<&str>) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    p.draw(&Rectangle::new([(r.x0, r.y0), (r.x1, r.y1)], BLACK.stroke_width(1)))?;
-    if let Some(note) = note {
-        let mut spec = TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center);
-        spec.color = MUTED;
-        p.text(note, ((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2), spec)?;
-    }
-    Ok(())
-}
-
 /// Left panel: latency histogram over `x0..x1`. The x axis is log10(µs),
 /// spanning whole decades around the bins and the maximum.
 fn latency_panel<DB: DrawingBackend>(p: &Painter<DB>, s: &LatencyStats, x0: i32, x1: i32) -> Result<()>
@@ -148,27 +114,23 @@ where
     let top = bins.iter().map(|b| b.count).max().unwrap_or(0);
     // Headroom above the tallest bar keeps the percentile labels clear of it.
     let y = if top == 0 { Axis { lo: 0.0, hi: 1.0, ticks: vec![] } } else { Axis::new(0.0, top as f64 * 1.3, false) };
-    let y_tick_w = y.ticks.iter().map(|(_, l)| p.text_width(l, TICK_EM, false)).fold(0.0, f64::max).ceil() as i32;
-    let rect = Rect { x0: x0 + 16 + AXIS_LABEL_EM as i32 + 14 + y_tick_w + 10, y0: TOP, x1: x1 - 30, y1: BOTTOM };
+    let rect = Rect { x0: x0 + axes::left_margin(p, &y), y0: TOP, x1: x1 - 30, y1: BOTTOM };
     let m = Mapper { rect, x: &x, y: &y };
-
-    axes(p, &m, "wall latency per round (log scale)")?;
-    let spec = TextSpec { rotated: true, ..TextSpec::new(AXIS_LABEL_EM, HPos::Center, VAlign::Center) };
-    p.text("rounds", (x0 + 16, (rect.y0 + rect.y1) / 2), spec)?;
     // Unlabelled minor ticks at 2–9 × 10^k.
-    for k in lo as i32..hi as i32 {
-        for d in 2..10 {
-            let px = m.map(f64::from(k) + f64::from(d).log10(), 0.0).0.round() as i32;
-            p.draw(&PathElement::new(vec![(px, rect.y1), (px, rect.y1 + 3)], BLACK.stroke_width(1)))?;
-        }
-    }
+    let x_minor = (lo as i32..hi as i32).flat_map(|k| (2..10).map(move |d| f64::from(k) + f64::from(d).log10()));
+    let titles = Axes {
+        x_title: Some(("wall latency per round (log scale)", X_TITLE_BELOW)),
+        y_title: Some(("rounds", x0 + Y_TITLE_INSET)),
+        x_minor: x_minor.collect(),
+    };
+    titles.draw(p, &m)?;
     for b in bins {
         let (a, _) = m.map(b.from_us.max(1e-3).log10(), 0.0);
         let (z, py) = m.map(b.to_us.log10(), b.count as f64);
         let (a, z) = (a.round() as i32, z.round() as i32);
         p.draw(&Rectangle::new([(a, py.round() as i32), (z.max(a + 1), rect.y1)], PALETTE[0].filled()))?;
     }
-    frame(p, rect, bins.is_empty().then_some("no rounds"))?;
+    axes::frame(p, rect, bins.is_empty().then_some("no rounds"))?;
     if !bins.is_empty() {
         let marks = MARKS.map(|(name, pick, style)| (name, pick(s), style));
         let px = |us: f64| m.map(us.max(1e-3).log10(), 0.0).0.round();
@@ -218,7 +180,11 @@ where
     panel_title(p, "where each process's wall time went", x0, x1)?;
     let (busy_c, wait_c) = (PALETTE[0], crate::paint::mix_white(PALETTE[0], 0.65));
     let has_cpu = procs.iter().any(|q| q.cpu_s.is_some());
-    legend(p, (x0 + x1) / 2, busy_c, wait_c, has_cpu)?;
+    let mut entries = vec![Entry::patch("busy", busy_c), Entry::patch("waiting", wait_c)];
+    if has_cpu {
+        entries.push(Entry::tick("CPU time", BLACK));
+    }
+    Row { cx: (x0 + x1) / 2, y: LEGEND_Y, swatch_w: 22, gap: 6, space: 22, em: LEGEND_EM }.draw(p, &entries)?;
 
     let row = f64::from(BOTTOM - TOP) / procs.len().max(1) as f64;
     let name_em = TICK_EM.min(row * 0.8);
@@ -231,7 +197,7 @@ where
     let hi = if widest > 0.0 { widest * if cpu_text { 1.25 } else { 1.05 } } else { 1.0 };
     let (x, y) = (Axis::new(0.0, hi, false), Axis { lo: 0.0, hi: 1.0, ticks: vec![] });
     let m = Mapper { rect, x: &x, y: &y };
-    axes(p, &m, "wall time (s)")?;
+    Axes { x_title: Some(("wall time (s)", X_TITLE_BELOW)), ..Axes::default() }.draw(p, &m)?;
 
     // Bars fill 70 % of their row, but stay bars when there are only a few.
     let half = (row * 0.35).clamp(1.0, MAX_HALF_BAR);
@@ -252,35 +218,7 @@ where
             }
         }
     }
-    frame(p, rect, procs.is_empty().then_some("no processes"))
-}
-
-/// One-line legend centred on `cx`: busy, waiting and (if any) CPU time.
-fn legend<DB: DrawingBackend>(p: &Painter<DB>, cx: i32, busy: RGBColor, wait: RGBColor, cpu: bool) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let mut items = vec![("busy", Some(busy)), ("waiting", Some(wait))];
-    if cpu {
-        items.push(("CPU time", None));
-    }
-    let (swatch, gap, space) = (22, 6, 22);
-    let width: i32 =
-        items.iter().map(|(l, _)| swatch + gap + p.text_width(l, LEGEND_EM, false).ceil() as i32 + space).sum::<i32>()
-            - space;
-    let (mut x, y) = (cx - width / 2, LEGEND_Y);
-    for (label, color) in items {
-        match color {
-            Some(c) => p.draw(&Rectangle::new([(x, y - 6), (x + swatch, y + 6)], c.filled()))?,
-            None => {
-                let mid = f64::from(x + swatch / 2);
-                p.polyline(&[(mid, f64::from(y - 8)), (mid, f64::from(y + 8))], BLACK, 2.0)?;
-            }
-        }
-        p.text(label, (x + swatch + gap, y), TextSpec::new(LEGEND_EM, HPos::Left, VAlign::Center))?;
-        x += swatch + gap + p.text_width(label, LEGEND_EM, false).ceil() as i32 + space;
-    }
-    Ok(())
+    axes::frame(p, rect, procs.is_empty().then_some("no processes"))
 }
 
 /// Ticks at each decade of `lo..=hi` (log10 µs); with more than six decades

@@ -32,6 +32,10 @@ pub(crate) const Y_TITLE_INSET: i32 = 16;
 /// Between the y title and the widest y tick label.
 pub(crate) const Y_TITLE_GAP: i32 = 14;
 
+/// Between the widest y tick label and the frame: the label's gap and a
+/// pixel more.
+pub(crate) const Y_TICK_ROOM: i32 = Y_TICK_LABEL_GAP + 1;
+
 /// What the axes of one plot rectangle show besides their ticks.
 #[derive(Default)]
 pub(crate) struct Axes<'a> {
@@ -90,7 +94,7 @@ where
     DB::ErrorType: 'static,
 {
     let widest = y.ticks.iter().map(|(_, s)| p.text_width(s, TICK_EM, false)).fold(0.0, f64::max).ceil() as i32;
-    Y_TITLE_INSET + AXIS_LABEL_EM as i32 + Y_TITLE_GAP + widest + Y_TICK_LABEL_GAP + 1
+    Y_TITLE_INSET + AXIS_LABEL_EM as i32 + Y_TITLE_GAP + widest + Y_TICK_ROOM
 }
 
 /// The frame round `r`, drawn on top of the data (like matplotlib's
@@ -105,4 +109,66 @@ where
         p.text(note, ((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2), spec)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::svg_probe::{polylines, rects, svg, texts};
+
+    fn axis(lo: f64, hi: f64, ticks: &[f64]) -> Axis {
+        Axis { lo, hi, ticks: ticks.iter().map(|&v| (v, format!("{v}"))).collect() }
+    }
+
+    const RECT: Rect = Rect { x0: 100, y0: 50, x1: 300, y1: 250 };
+
+    #[test]
+    fn grid_ticks_labels_and_titles_sit_where_the_constants_say() {
+        let (x, y) = (axis(0.0, 10.0, &[0.0, 5.0, 10.0]), axis(0.0, 2.0, &[1.0]));
+        let out = svg(400, 320, |p| {
+            let axes = Axes { x_title: Some(("time", 40)), y_title: Some(("count", 20)), x_minor: vec![2.5] };
+            axes.draw(p, &Mapper { rect: RECT, x: &x, y: &y })
+        });
+        let grid = ["100,50 100,250", "200,50 200,250", "300,50 300,250", "100,150 300,150"];
+        assert_eq!(polylines(&out, "#E0E0E0"), grid);
+        let ticks = ["100,250 100,255", "200,250 200,255", "300,250 300,255", "150,250 150,253", "95,150 100,150"];
+        assert_eq!(polylines(&out, "#000000"), ticks, "major ticks 5 px, the minor one 3 px, outside the frame");
+        let t = texts(&out);
+        let at = |s: &str| t.iter().find(|x| x.0 == s).map(|x| (x.1, x.3.as_str())).unwrap();
+        assert_eq!([at("0"), at("5"), at("10")], [(100, "middle"), (200, "middle"), (300, "middle")]);
+        assert_eq!(at("1"), (100 - Y_TICK_LABEL_GAP, "end"), "y labels end left of the tick");
+        assert_eq!(at("time"), (200, "middle"), "the x title under the middle of the axis");
+        let count = t.iter().find(|x| x.0 == "count").unwrap();
+        assert_eq!(count.2, 150, "the y title centred on the axis' middle");
+        assert!(count.5.starts_with("rotate(270"), "and reading upwards: {count:?}");
+    }
+
+    #[test]
+    fn axes_without_ticks_or_titles_draw_nothing() {
+        let none = axis(0.0, 1.0, &[]);
+        let out = svg(400, 320, |p| Axes::default().draw(p, &Mapper { rect: RECT, x: &none, y: &none }));
+        assert!(polylines(&out, "#E0E0E0").is_empty() && polylines(&out, "#000000").is_empty());
+        assert!(texts(&out).is_empty(), "{out}");
+    }
+
+    #[test]
+    fn the_left_margin_grows_with_the_widest_y_label() {
+        svg(10, 10, |p| {
+            let bare = left_margin(p, &axis(0.0, 1.0, &[]));
+            assert_eq!(bare, Y_TITLE_INSET + AXIS_LABEL_EM as i32 + Y_TITLE_GAP + Y_TICK_ROOM);
+            let wide = left_margin(p, &axis(0.0, 1000.0, &[1.0, 1000.0]));
+            assert_eq!(wide - bare, p.text_width("1000", TICK_EM, false).ceil() as i32);
+            assert_eq!(left_margin(p, &axis(0.0, 1000.0, &[1000.0])), wide, "the widest label counts");
+            Ok(())
+        });
+    }
+
+    #[test]
+    fn the_frame_is_drawn_round_the_rectangle_with_its_note() {
+        let out = svg(400, 320, |p| frame(p, RECT, Some("no data")));
+        assert!(rects(&out).contains(&(100, 50, 200, 200, "none".into(), "#000000".into())), "{out}");
+        let note = texts(&out).into_iter().find(|t| t.0 == "no data").unwrap();
+        assert_eq!((note.1, note.3.as_str(), note.4.as_str()), (200, "middle", "#888888"));
+        assert!(texts(&svg(400, 320, |p| frame(p, RECT, None))).is_empty());
+    }
 }

@@ -189,3 +189,70 @@ impl Row {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::svg_probe::{polylines, rects, svg, texts};
+
+    const RED: RGBColor = RGBColor(0xff, 0, 0);
+    const BLUE: RGBColor = RGBColor(0, 0, 0xff);
+
+    #[test]
+    fn a_column_stacks_its_entries_in_its_box() {
+        let column = Column { x0: 10, y0: 20, width: 200, row: 24, inset: 17, em: 14.0, background: Some(0.85) };
+        assert_eq!(column.height(3), 2 * 17 + 2 * 24);
+        let mut drawn = None;
+        let out = svg(300, 200, |p| {
+            let entries = [Entry::patch("a", RED), Entry::patch("b", BLUE), Entry::note("n")];
+            drawn = Some(column.draw(p, &entries)?);
+            Ok(())
+        });
+        let r = drawn.unwrap();
+        assert_eq!((r.x0, r.y0, r.x1, r.y1), (10, 20, 210, 20 + 82));
+        let boxes = rects(&out);
+        assert!(boxes.contains(&(10, 20, 200, 82, "#FFFFFF".into(), "none".into())), "background: {boxes:?}");
+        assert!(boxes.contains(&(10, 20, 200, 82, "none".into(), "#CCCCCC".into())), "edge: {boxes:?}");
+        // Swatches from x0 + pad, 34 wide, centred on rows 17 and 41 below the top.
+        assert!(boxes.contains(&(20, 20 + 17 - 6, 34, 12, "#FF0000".into(), "none".into())), "{boxes:?}");
+        assert!(boxes.contains(&(20, 20 + 41 - 6, 34, 12, "#0000FF".into(), "none".into())), "{boxes:?}");
+        let t = texts(&out);
+        let x_of = |s: &str| t.iter().find(|x| x.0 == s).map(|x| (x.1, x.4.as_str())).unwrap();
+        assert_eq!(x_of("a"), (10 + COLUMN_PAD + COLUMN_SWATCH_W + COLUMN_SWATCH_GAP, "#1A1A1A"));
+        assert_eq!(x_of("b"), x_of("a"));
+        assert_eq!(x_of("n"), (10 + COLUMN_PAD, "#888888"), "a note starts where the swatches do, muted");
+    }
+
+    #[test]
+    fn a_box_fits_its_widest_label_and_a_note_may_use_the_swatch_room() {
+        svg(10, 10, |p| {
+            let w = |s: &str| p.text_width(s, 14.0, false).ceil() as i32;
+            let swatched = [Entry::patch("short", RED), Entry::patch("a longer label", BLUE)];
+            let base = 2 * COLUMN_PAD + COLUMN_SWATCH_W + COLUMN_SWATCH_GAP;
+            assert_eq!(Column::width_for(p, &swatched, 14.0), base + w("a longer label"));
+            let note = [Entry::patch("x", RED), Entry::note("a note much longer than any label")];
+            let room = COLUMN_SWATCH_W + COLUMN_SWATCH_GAP;
+            assert_eq!(Column::width_for(p, &note, 14.0), base + w("a note much longer than any label") - room);
+            Ok(())
+        });
+    }
+
+    #[test]
+    fn a_row_is_centred_and_keeps_its_spacing() {
+        let row = Row { cx: 200, y: 100, swatch_w: 22, gap: 6, space: 22, em: 14.0 };
+        let mut widths = (0, 0);
+        let out = svg(400, 200, |p| {
+            widths = (p.text_width("busy", 14.0, false).ceil() as i32, p.text_width("cpu", 14.0, false).ceil() as i32);
+            row.draw(p, &[Entry::patch("busy", RED), Entry::tick("cpu", BLUE)])
+        });
+        let (wb, wc) = widths;
+        let width = 22 + 6 + wb + 22 + 22 + 6 + wc;
+        let x0 = 200 - width / 2;
+        assert!(rects(&out).contains(&(x0, 94, 22, 12, "#FF0000".into(), "none".into())), "{out}");
+        let mid = x0 + 22 + 6 + wb + 22 + 11;
+        assert_eq!(polylines(&out, "#0000FF"), [format!("{mid},92 {mid},108")], "the tick in its swatch's middle");
+        let t = texts(&out);
+        let x_of = |s: &str| t.iter().find(|x| x.0 == s).map(|x| x.1).unwrap();
+        assert_eq!((x_of("busy"), x_of("cpu")), (x0 + 28, x0 + 28 + wb + 22 + 28));
+    }
+}

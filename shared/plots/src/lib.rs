@@ -52,6 +52,8 @@ mod legend;
 pub mod line_figure;
 pub mod mission_map;
 pub mod paint;
+#[cfg(test)]
+mod svg_probe;
 pub mod timing_plot;
 
 pub use line_figure::{render, Figure, Scale, Series, BAND_NOTE, COINCIDE_PX};

@@ -122,6 +122,7 @@ where
         self.p.polyline(&pts, color, 1.0)
     }
 
+    /// A filled square of half side `half` (only if it fits).
     pub(super) fn square(&self, c: (f64, f64), half: f64, color: RGBColor) -> Result<()> {
         if !inside(c, self.rect, half) {
             return Ok(());
@@ -130,6 +131,7 @@ where
         self.p.draw(&Rectangle::new([a, b], color.filled()))
     }
 
+    /// An upright cross of half arm `half`, clipped.
     pub(super) fn cross(&self, c: (f64, f64), half: f64, color: RGBColor) -> Result<()> {
         self.line(&[(c.0 - half, c.1), (c.0 + half, c.1)], color, 1.5)?;
         self.line(&[(c.0, c.1 - half), (c.0, c.1 + half)], color, 1.5)

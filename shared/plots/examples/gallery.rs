@@ -74,6 +74,16 @@ fn line_figures() -> Vec<(&'static str, Figure)> {
         "Twelve series (legend outside)",
         (1..=12).map(|w| series(&format!("W = {} s", 30 * w), move |x| (f64::from(w) * 1e3 + x, 50.0))).collect(),
     );
+    // So many that the legend's rows shrink below 24 px (its text too).
+    let thirty = figure(
+        "Thirty series (rows shrink)",
+        (1..=30).map(|w| series(&format!("W = {w}"), move |x| (f64::from(w) * 1e3 + x, 50.0))).collect(),
+    );
+    // 32 series and the band note: 19 px rows, 11 px text (odd).
+    let thirty_two = figure(
+        "Thirty-two series (odd text size)",
+        (1..=32).map(|w| series(&format!("W = {w}"), move |x| (f64::from(w) * 1e3 + x, 50.0))).collect(),
+    );
     let coinciding = figure(
         "Coinciding series",
         vec![
@@ -111,6 +121,8 @@ fn line_figures() -> Vec<(&'static str, Figure)> {
         ("line-basic", basic),
         ("line-falling", falling),
         ("line-many", many),
+        ("line-thirty", thirty),
+        ("line-thirty-two", thirty_two),
         ("line-coinciding", coinciding),
         ("line-odd", odd),
         ("line-log", log),

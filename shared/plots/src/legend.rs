@@ -86,14 +86,16 @@ pub(crate) const COLUMN_SWATCH_W: i32 = 34;
 /// Between a column legend's swatch and its label.
 pub(crate) const COLUMN_SWATCH_GAP: i32 = 8;
 
-/// Entries stacked in a box: the first entry's centre `inset` below the
-/// box's top, the next ones `row` apart, the last `inset` above its bottom.
+/// Entries stacked in a box: each `entry_h` tall and `row` apart, with
+/// `pad` between the box's top and the first, and between the last and its
+/// bottom.
 pub(crate) struct Column {
     pub(crate) x0: i32,
     pub(crate) y0: i32,
     pub(crate) width: i32,
     pub(crate) row: i32,
-    pub(crate) inset: i32,
+    pub(crate) pad: i32,
+    pub(crate) entry_h: i32,
     /// Text size of the labels.
     pub(crate) em: f64,
     /// A white background at this opacity under the box (`None`: none).
@@ -103,7 +105,7 @@ pub(crate) struct Column {
 impl Column {
     /// Height of a box of `n` entries.
     pub(crate) fn height(&self, n: usize) -> i32 {
-        2 * self.inset + (n.max(1) as i32 - 1) * self.row
+        2 * self.pad + (n.max(1) as i32 - 1) * self.row + self.entry_h
     }
 
     /// The box of `n` entries.
@@ -135,7 +137,7 @@ impl Column {
         p.draw(&Rectangle::new(corners, LEGEND_EDGE.stroke_width(1)))?;
         let (sx0, sx1) = (r.x0 + COLUMN_PAD, r.x0 + COLUMN_PAD + COLUMN_SWATCH_W);
         for (i, e) in entries.iter().enumerate() {
-            let cy = r.y0 + self.inset + self.row * i as i32;
+            let cy = r.y0 + self.pad + self.entry_h / 2 + self.row * i as i32;
             let tx = match &e.swatch {
                 Some(draw) => {
                     draw(p, Swatch { x0: f64::from(sx0), x1: f64::from(sx1), y: f64::from(cy), frame: r })?;
@@ -200,8 +202,10 @@ mod tests {
 
     #[test]
     fn a_column_stacks_its_entries_in_its_box() {
-        let column = Column { x0: 10, y0: 20, width: 200, row: 24, inset: 17, em: 14.0, background: Some(0.85) };
-        assert_eq!(column.height(3), 2 * 17 + 2 * 24);
+        let column =
+            Column { x0: 10, y0: 20, width: 200, row: 24, pad: 10, entry_h: 14, em: 14.0, background: Some(0.85) };
+        assert_eq!(column.height(3), 2 * 10 + 2 * 24 + 14);
+        assert_eq!(Column { entry_h: 11, ..column }.height(3), 2 * 10 + 2 * 24 + 11, "odd text sizes too");
         let mut drawn = None;
         let out = svg(300, 200, |p| {
             let entries = [Entry::patch("a", RED), Entry::patch("b", BLUE), Entry::note("n")];

@@ -308,7 +308,8 @@ where
         y0,
         width: legend_w,
         row,
-        inset: COLUMN_PAD + em as i32 / 2,
+        pad: COLUMN_PAD,
+        entry_h: em as i32,
         em,
         background: Some(LEGEND_ALPHA),
     };

@@ -74,8 +74,16 @@ where
         c.marker(vehicle_style(0).marker, (x + 8.0, y), vehicle_color(0))
     };
     entries.push(Entry::new("start, END (the vehicle's marker)", Box::new(ends)));
-    let column =
-        Column { x0, y0: MAP_TOP, width: WIDTH as i32 - 16 - x0, row: ROW, inset: 18, em: LEGEND_EM, background: None };
+    let column = Column {
+        x0,
+        y0: MAP_TOP,
+        width: WIDTH as i32 - 16 - x0,
+        row: ROW,
+        pad: 6,
+        entry_h: ROW,
+        em: LEGEND_EM,
+        background: None,
+    };
     let key = column.draw(p, &entries)?;
 
     // The episode in numbers.

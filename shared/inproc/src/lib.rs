@@ -196,36 +196,17 @@ fn run_work(
     stop: &std::sync::atomic::AtomicBool,
     on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
 ) -> Chunk {
-    let roles = Role::all(campaign.max_auvs());
+    let mut worker = Worker::new(campaign);
     let cells = campaign.cells.iter().map(|c| c.scenario.clone()).collect();
-    let mut scheduler = Scheduler::new(roles.len(), 1, work, cells);
+    let mut scheduler = Scheduler::new(worker.roles.len(), 1, work, cells);
     if !chains.chains {
         scheduler = scheduler.without_chains();
     }
     if !chains.hand_overs {
         scheduler = scheduler.without_handovers();
     }
-    let mut hosts: Vec<RoleHost> = roles.iter().map(|r| RoleHost::new(*r, campaign.clone())).collect();
-    let mut mailboxes: Vec<Mailbox> = roles.iter().map(|_| Mailbox::default()).collect();
-    let mut finished: BTreeMap<(u32, u32), Vec<Finished>> = BTreeMap::new();
-    let mut out = Chunk {
-        episodes: Vec::new(),
-        trace: Vec::new(),
-        tracks: Vec::new(),
-        learned: Default::default(),
-        counts: Counts::new(roles.len()),
-        failure: None,
-    };
-    // Counted in plain integers: naming a service per message would cost
-    // more than handling it.
-    let mut inbox_counts = vec![0u64; roles.len()];
-    let (mut grants, mut dones) = (0u64, 0u64);
-    let mut sent = Vec::new();
-    // One round and one inbox buffer, reused: a round allocates nothing.
+    // One round, reused: a round allocates nothing.
     let mut round = auvsim_core::clock::Round::default();
-    let mut inbound = Vec::new();
-    let mut chained: Vec<(usize, auvsim_core::clock::GrantEntry)> = Vec::new();
-    let mut failure = None;
     loop {
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
             break;
@@ -234,105 +215,179 @@ fn run_work(
             Ok(true) => {}
             Ok(false) => break,
             Err(e) => {
-                // Hand the failed episode's trace over, then stop.
-                if let Some(round) = scheduler.abandon() {
-                    for (k, entries) in round.entries.iter().enumerate() {
-                        for entry in entries {
-                            if let Applied::Finished(f) = hosts[k].apply(entry, &[], &mut sent) {
-                                out.trace.extend(f.trace);
-                                out.tracks.extend(f.tracks);
-                            }
-                            sent.clear();
-                        }
-                    }
-                }
-                failure = Some(e);
+                worker.abandon(&mut scheduler);
+                worker.failure = Some(e);
                 break;
             }
         };
         // A round here takes about a microsecond, so reading the clock for
         // every one would cost a good part of it: every 16th is timed.
         let t0 = scheduler.clock_rounds.is_multiple_of(ROUND_SAMPLE).then(std::time::Instant::now);
-        // The round's entries, then the entries handed over within the
-        // round (`chain.rs`), until none is left.
-        chained.clear();
-        let granted = round.woken.iter().flat_map(|id| round.entries[id.index()].iter().map(move |e| (id.index(), *e)));
-        let mut next_granted = granted.into_iter();
+        worker.round(&mut scheduler, &round);
+        if let Some(t0) = t0 {
+            worker.out.counts.round_us.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        if worker.failure.is_some() {
+            break;
+        }
+        worker.episodes_finished(campaign, &mut round.finished, on_episode);
+    }
+    worker.into_chunk(&scheduler)
+}
+
+/// Every role's host and inbox in this thread, and what they have produced.
+struct Worker {
+    roles: Vec<Role>,
+    hosts: Vec<RoleHost>,
+    mailboxes: Vec<Mailbox>,
+    /// Each federate's part of an episode, until the clock says it is finished.
+    finished: BTreeMap<(u32, u32), Vec<Finished>>,
+    out: Chunk,
+    // Counted in plain integers: naming a service per message would cost
+    // more than handling it.
+    inbox_counts: Vec<u64>,
+    grants: u64,
+    dones: u64,
+    /// Buffers reused by every entry: a round allocates nothing.
+    sent: Vec<auvsim_core::msg::Envelope>,
+    inbound: Vec<auvsim_core::msg::Envelope>,
+    chained: Vec<(usize, auvsim_core::clock::GrantEntry)>,
+    failure: Option<CampaignError>,
+}
+
+impl Worker {
+    fn new(campaign: &Arc<Campaign>) -> Worker {
+        let roles = Role::all(campaign.max_auvs());
+        Worker {
+            hosts: roles.iter().map(|r| RoleHost::new(*r, campaign.clone())).collect(),
+            mailboxes: roles.iter().map(|_| Mailbox::default()).collect(),
+            finished: BTreeMap::new(),
+            out: Chunk {
+                episodes: Vec::new(),
+                trace: Vec::new(),
+                tracks: Vec::new(),
+                learned: Default::default(),
+                counts: Counts::new(roles.len()),
+                failure: None,
+            },
+            inbox_counts: vec![0u64; roles.len()],
+            grants: 0,
+            dones: 0,
+            sent: Vec::new(),
+            inbound: Vec::new(),
+            chained: Vec::new(),
+            failure: None,
+            roles,
+        }
+    }
+
+    /// After a failed round: the failed episode's trace handed over.
+    fn abandon(&mut self, scheduler: &mut Scheduler) {
+        if let Some(round) = scheduler.abandon() {
+            for (k, entries) in round.entries.iter().enumerate() {
+                for entry in entries {
+                    if let Applied::Finished(f) = self.hosts[k].apply(entry, &[], &mut self.sent) {
+                        self.out.trace.extend(f.trace);
+                        self.out.tracks.extend(f.tracks);
+                    }
+                    self.sent.clear();
+                }
+            }
+        }
+    }
+
+    /// The round's entries, then the entries handed over within the round
+    /// (`chain.rs`), until none is left.
+    fn round(&mut self, scheduler: &mut Scheduler, round: &auvsim_core::clock::Round) {
+        self.chained.clear();
+        let mut granted =
+            round.woken.iter().flat_map(|id| round.entries[id.index()].iter().map(move |e| (id.index(), *e)));
         loop {
-            let (k, entry) = match next_granted.next() {
+            let (k, entry) = match granted.next() {
                 Some(granted) => {
                     // Counted as the clock counts them: a hand-over is no grant.
-                    grants += 1;
+                    self.grants += 1;
                     granted
                 }
-                None => match chained.pop() {
+                None => match self.chained.pop() {
                     Some(handed) => handed,
                     None => break,
                 },
             };
-            let entry = &entry;
-            let id = roles[k].id();
-            {
-                match entry.kind {
-                    GrantKind::Advance | GrantKind::Rejoin { .. } => {
-                        mailboxes[k].take_due_into(entry.slot, entry.at, &mut inbound)
-                    }
-                    _ => inbound.clear(),
+            self.apply(scheduler, k, &entry);
+        }
+    }
+
+    /// One entry applied to role `k`'s host with the messages due for it;
+    /// what it sends goes into the receivers' inboxes.
+    fn apply(&mut self, scheduler: &mut Scheduler, k: usize, entry: &auvsim_core::clock::GrantEntry) {
+        match entry.kind {
+            GrantKind::Advance | GrantKind::Rejoin { .. } => {
+                self.mailboxes[k].take_due_into(entry.slot, entry.at, &mut self.inbound)
+            }
+            _ => self.inbound.clear(),
+        }
+        self.inbox_counts[k] += self.inbound.len() as u64;
+        match self.hosts[k].apply(entry, &self.inbound, &mut self.sent) {
+            Applied::Reported(report) => {
+                self.dones += 1;
+                scheduler.report(self.roles[k].id(), &report);
+                self.chained.extend(auvsim_core::host::handoffs(&report).map(|(to, e)| (to.index(), e)));
+            }
+            Applied::Failed(why) => {
+                self.failure.get_or_insert(CampaignError::Host(why));
+            }
+            Applied::Finished(f) => {
+                if let Err(what) = f.stats.check_finite() {
+                    let (role, cell, episode) = (self.roles[k], f.cell, f.episode);
+                    self.failure.get_or_insert(CampaignError::BadStatistics { role, cell, episode, what });
                 }
-                inbox_counts[k] += inbound.len() as u64;
-                match hosts[k].apply(entry, &inbound, &mut sent) {
-                    Applied::Reported(report) => {
-                        dones += 1;
-                        scheduler.report(id, &report);
-                        chained.extend(auvsim_core::host::handoffs(&report).map(|(to, e)| (to.index(), e)));
-                    }
-                    Applied::Failed(why) => {
-                        failure.get_or_insert(CampaignError::Host(why));
-                    }
-                    Applied::Finished(f) => {
-                        if let Err(what) = f.stats.check_finite() {
-                            let (cell, episode) = (f.cell, f.episode);
-                            failure.get_or_insert(CampaignError::BadStatistics { role: roles[k], cell, episode, what });
-                        }
-                        finished.entry((f.cell, f.episode)).or_default().push(f)
-                    }
-                }
-                for m in sent.drain(..) {
-                    mailboxes[m.to.index()].put(m);
-                }
+                self.finished.entry((f.cell, f.episode)).or_default().push(f)
             }
         }
-        if let Some(t0) = t0 {
-            out.counts.round_us.push(t0.elapsed().as_secs_f64() * 1e6);
+        for m in self.sent.drain(..) {
+            self.mailboxes[m.to.index()].put(m);
         }
-        if failure.is_some() {
-            break;
-        }
-        for key in round.finished.drain(..) {
-            let parts = finished.remove(&key).unwrap_or_default();
+    }
+
+    /// The episodes the clock finished this round, as records (their trace
+    /// and tracks in campaign order).
+    fn episodes_finished(
+        &mut self,
+        campaign: &Campaign,
+        finished: &mut Vec<(u32, u32)>,
+        on_episode: &(dyn Fn(&EpisodeRecord) + Sync),
+    ) {
+        for key in finished.drain(..) {
+            let parts = self.finished.remove(&key).unwrap_or_default();
             let cell = campaign.cell(key.0);
             let mut stats = Vec::with_capacity(parts.len());
             for f in parts {
-                out.trace.extend(f.trace);
-                out.tracks.extend(f.tracks);
+                self.out.trace.extend(f.trace);
+                self.out.tracks.extend(f.tracks);
                 stats.push(f.stats);
             }
             let record = EpisodeRecord::from_stats(key.0, key.1, cell.scenario.seed, cell.scenario.n_auvs(), &stats);
             on_episode(&record);
-            out.episodes.push(record);
+            self.out.episodes.push(record);
         }
     }
-    out.counts.inbox = inbox_counts;
-    out.counts.grants = grants;
-    out.counts.dones = dones;
-    out.counts.instants_granted = scheduler.instants_granted;
-    out.counts.clock_rounds = scheduler.clock_rounds;
-    out.counts.handoffs = scheduler.handoffs;
-    for (role, host) in roles.iter().zip(&mut hosts) {
-        if let Role::Auv(a) = role {
-            out.learned.add_auv(*a, host.learned_tables());
+
+    /// The chunk: its records, its counts and what its AUVs learned.
+    fn into_chunk(mut self, scheduler: &Scheduler) -> Chunk {
+        let counts = &mut self.out.counts;
+        counts.inbox = self.inbox_counts;
+        counts.grants = self.grants;
+        counts.dones = self.dones;
+        counts.instants_granted = scheduler.instants_granted;
+        counts.clock_rounds = scheduler.clock_rounds;
+        counts.handoffs = scheduler.handoffs;
+        for (role, host) in self.roles.iter().zip(&mut self.hosts) {
+            if let Role::Auv(a) = role {
+                self.out.learned.add_auv(*a, host.learned_tables());
+            }
         }
+        self.out.failure = self.failure;
+        self.out
     }
-    out.failure = failure;
-    out
 }

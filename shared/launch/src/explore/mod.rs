@@ -190,7 +190,8 @@ fn check_all(
     (v, ran)
 }
 
-/// `auvsim explore`.
+/// `auvsim explore`: generate schedules and check each, shrink the first
+/// failing schedule of each invariant, write the report.
 pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
     check_args(args)?;
     if let Some(file) = &args.replay {
@@ -199,113 +200,158 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
     let mut base = load(args.scenario.as_deref(), args.allow_federates)?;
     base.trace = true;
     let (dir, _lock) = prepare_out_dir(args.out.as_deref(), &format!("explore-{}", base.name)).map_err(bad_input)?;
-    let unwritten = |e: std::io::Error| failed(format!("cannot write {}: {e}", dir.display()));
     let (base_line, horizon_s) = baseline(&base, args.max_episodes)?;
-    let space = schedule::Space {
-        n_auvs: base.n_auvs(),
-        horizon_s,
-        satellite: base.params.satellite_cost > 0.0,
-        restarts: true,
-        max_episodes: args.max_episodes,
-        max_faults: args.max_faults,
-        restartable: schedule::RESTARTABLE.to_vec(),
-    };
-    let limit = args.schedules.unwrap_or(if args.wall_s.is_some() { u64::MAX } else { 100 });
     let exe = std::env::current_exe().map_err(|e| failed(format!("own binary: {e}")))?;
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else if limit == u64::MAX {
-        ProgressBar::new_spinner()
-    } else {
-        ProgressBar::new(limit)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} explore {pos}/{len} schedules [{bar:30}] {per_sec} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let exploration = Exploration { args, base: &base, base_line: &base_line, exe: &exe, dir: &dir };
     let started = std::time::Instant::now();
-    let mut inproc_s = 0.0;
-    let mut kinds: std::collections::BTreeMap<&'static str, u64> = Default::default();
-    let mut failing: Vec<(Schedule, Vec<Violation>)> = Vec::new();
-    let (mut k, mut cosim_runs) = (0u64, 0u64);
-    while k < limit
-        && args.wall_s.is_none_or(|w| started.elapsed().as_secs_f64() < w)
-        && !interrupted.load(Ordering::SeqCst)
-    {
-        let s = schedule::generate(args.seed, k, &space);
-        for f in &s.faults {
-            let name = schedule::KINDS
-                .iter()
-                .find(|n| {
-                    let n = **n;
-                    n == f.kind
-                        || (n == "outage-wait"
-                            && f.kind() == Some(FaultKind::Outage)
-                            && f.mode.as_deref() == Some("wait"))
-                        || (n == "outage-fail"
-                            && f.kind() == Some(FaultKind::Outage)
-                            && f.mode.as_deref() == Some("fail"))
-                        || (n == "drop-wifi" && f.kind() == Some(FaultKind::Drop) && f.target == "wifi")
-                        || (n == "drop-satellite" && f.kind() == Some(FaultKind::Drop) && f.target == "satellite")
-                })
-                .copied()
-                .unwrap_or("other");
-            *kinds.entry(name).or_default() += 1;
-        }
-        let t0 = std::time::Instant::now();
-        let (mut v, ran) = check::check_inproc(&base, &s, &base_line);
-        inproc_s += t0.elapsed().as_secs_f64();
-        let sample = args.cosim_every > 0 && k % args.cosim_every == 0;
-        if !args.no_cosim && (sample || !v.is_empty()) {
-            if let Some(ran) = &ran {
-                if ran.panic.is_none() && !v.iter().any(|x| x.invariant == Invariant::ValidSchedule) {
-                    let work = dir.join("work").join(format!("schedule-{k}"));
-                    let _ = std::fs::create_dir_all(&work);
-                    let file = work.join("schedule.toml");
-                    write_atomic(&file, schedule::to_toml(&base, &s).as_bytes()).map_err(unwritten)?;
-                    v.extend(check::check_cosim(&exe, &file, &work, ran, args.round_timeout_ms));
-                    cosim_runs += 1;
-                    let _ = std::fs::remove_dir_all(&work);
+    let searched = exploration.search(horizon_s, started, interrupted)?;
+    let _ = std::fs::remove_dir_all(dir.join("work"));
+    let findings = exploration.findings(&searched.failing)?;
+    let report = Report {
+        scenario: base.name.clone(),
+        seed: args.seed,
+        schedules_run: searched.schedules,
+        cosim_runs: searched.cosim_runs,
+        wall_s: started.elapsed().as_secs_f64(),
+        schedules_per_s_inproc: if searched.inproc_s > 0.0 {
+            searched.schedules as f64 / searched.inproc_s
+        } else {
+            0.0
+        },
+        horizon_s,
+        invariants: Invariant::ALL.iter().map(|i| (i.name(), i.what())).collect(),
+        kinds: searched.kinds.into_iter().collect(),
+        failures: searched.failing.len(),
+        findings,
+    };
+    exploration.write_report(&report)
+}
+
+/// What one exploration works over: its arguments, the scenario the
+/// schedules are laid over with its fault-free completions, the launcher
+/// binary (for the co-sim) and the out folder.
+struct Exploration<'a> {
+    args: &'a ExploreArgs,
+    base: &'a Scenario,
+    base_line: &'a Baseline,
+    exe: &'a Path,
+    dir: &'a Path,
+}
+
+/// What the search found: how many schedules ran (and how many of them
+/// through the co-sim), the in-process time, the fault kinds drawn, and
+/// every failing schedule with its violations.
+struct Searched {
+    schedules: u64,
+    cosim_runs: u64,
+    inproc_s: f64,
+    kinds: std::collections::BTreeMap<&'static str, u64>,
+    failing: Vec<(Schedule, Vec<Violation>)>,
+}
+
+impl Exploration<'_> {
+    fn unwritten(&self, e: std::io::Error) -> Failure {
+        failed(format!("cannot write {}: {e}", self.dir.display()))
+    }
+
+    /// Schedule after schedule until the count, the wall budget or an
+    /// interrupt: each checked in process, and through the co-sim when it
+    /// is sampled or already failing.
+    fn search(
+        &self,
+        horizon_s: f64,
+        started: std::time::Instant,
+        interrupted: &AtomicBool,
+    ) -> Result<Searched, Failure> {
+        let (args, base) = (self.args, self.base);
+        let space = schedule::Space {
+            n_auvs: base.n_auvs(),
+            horizon_s,
+            satellite: base.params.satellite_cost > 0.0,
+            restarts: true,
+            max_episodes: args.max_episodes,
+            max_faults: args.max_faults,
+            restartable: schedule::RESTARTABLE.to_vec(),
+        };
+        let limit = args.schedules.unwrap_or(if args.wall_s.is_some() { u64::MAX } else { 100 });
+        let bar = progress_bar(args.quiet, limit);
+        let mut found =
+            Searched { schedules: 0, cosim_runs: 0, inproc_s: 0.0, kinds: Default::default(), failing: Vec::new() };
+        while found.schedules < limit
+            && args.wall_s.is_none_or(|w| started.elapsed().as_secs_f64() < w)
+            && !interrupted.load(Ordering::SeqCst)
+        {
+            let k = found.schedules;
+            let s = schedule::generate(args.seed, k, &space);
+            for f in &s.faults {
+                *found.kinds.entry(kind_name(f)).or_default() += 1;
+            }
+            let t0 = std::time::Instant::now();
+            let (mut v, ran) = check::check_inproc(base, &s, self.base_line);
+            found.inproc_s += t0.elapsed().as_secs_f64();
+            let sample = args.cosim_every > 0 && k.is_multiple_of(args.cosim_every);
+            if !args.no_cosim && (sample || !v.is_empty()) {
+                if let Some(ran) = &ran {
+                    if ran.panic.is_none() && !v.iter().any(|x| x.invariant == Invariant::ValidSchedule) {
+                        let work = self.dir.join("work").join(format!("schedule-{k}"));
+                        let _ = std::fs::create_dir_all(&work);
+                        let file = work.join("schedule.toml");
+                        write_atomic(&file, schedule::to_toml(base, &s).as_bytes()).map_err(|e| self.unwritten(e))?;
+                        v.extend(check::check_cosim(self.exe, &file, &work, ran, args.round_timeout_ms));
+                        found.cosim_runs += 1;
+                        let _ = std::fs::remove_dir_all(&work);
+                    }
                 }
             }
+            if interrupted.load(Ordering::SeqCst) {
+                // Stopped during this schedule (its co-sim was stopped too): not a finding.
+                break;
+            }
+            if !v.is_empty() {
+                bar.set_message(format!("{} failing", found.failing.len() + 1));
+                found.failing.push((s, v));
+            }
+            found.schedules += 1;
+            bar.inc(1);
         }
-        if interrupted.load(Ordering::SeqCst) {
-            // Stopped during this schedule (its co-sim was stopped too): not a finding.
-            break;
-        }
-        if !v.is_empty() {
-            bar.set_message(format!("{} failing", failing.len() + 1));
-            failing.push((s, v));
-        }
-        k += 1;
-        bar.inc(1);
+        bar.finish_and_clear();
+        Ok(found)
     }
-    bar.finish_and_clear();
-    let _ = std::fs::remove_dir_all(dir.join("work"));
-    // Shrink the first failing schedule of each invariant.
-    let mut findings: Vec<Finding> = Vec::new();
-    let repro_dir = dir.join("reproducers");
-    for (s, v) in &failing {
-        let invariant = v[0].invariant;
-        if let Some(f) = findings.iter_mut().find(|f| f.invariant == invariant) {
-            f.also.push(s.index);
-            continue;
+
+    /// One finding per invariant: its first failing schedule shrunk, the
+    /// rest listed as `also`.
+    fn findings(&self, failing: &[(Schedule, Vec<Violation>)]) -> Result<Vec<Finding>, Failure> {
+        let mut findings: Vec<Finding> = Vec::new();
+        for (s, v) in failing {
+            let invariant = v[0].invariant;
+            if let Some(f) = findings.iter_mut().find(|f| f.invariant == invariant) {
+                f.also.push(s.index);
+                continue;
+            }
+            findings.push(self.shrunk(s, v, invariant)?);
         }
+        Ok(findings)
+    }
+
+    /// Schedule `s` shrunk to a minimal one that still breaks `invariant`,
+    /// written as a reproducer under `reproducers/`.
+    fn shrunk(&self, s: &Schedule, v: &[Violation], invariant: Invariant) -> Result<Finding, Failure> {
+        let (args, base) = (self.args, self.base);
         let uses_cosim = matches!(invariant, Invariant::CosimIdentical | Invariant::CosimClean) && !args.no_cosim;
-        let work = dir.join("work").join("shrink");
+        let work = self.dir.join("work").join("shrink");
+        let cosim = uses_cosim.then_some((self.exe, work.as_path()));
         let mut fails = |c: &Schedule| {
-            let cosim = uses_cosim.then_some((exe.as_path(), work.as_path()));
-            let (v, _) = check_all(&base, c, &base_line, cosim, args.round_timeout_ms);
+            let (v, _) = check_all(base, c, self.base_line, cosim, args.round_timeout_ms);
             v.iter().any(|x| x.invariant == invariant)
         };
         if !args.quiet {
             eprintln!("shrinking schedule {} ({invariant}) …", s.index);
         }
         let (min, runs) = shrink::shrink(s, args.shrink_budget, &mut fails);
-        let cosim = uses_cosim.then_some((exe.as_path(), work.as_path()));
-        let (minimal_violations, _) = check_all(&base, &min, &base_line, cosim, args.round_timeout_ms);
-        let _ = std::fs::remove_dir_all(dir.join("work"));
-        std::fs::create_dir_all(&repro_dir).map_err(unwritten)?;
+        let (minimal_violations, _) = check_all(base, &min, self.base_line, cosim, args.round_timeout_ms);
+        let _ = std::fs::remove_dir_all(self.dir.join("work"));
+        let repro_dir = self.dir.join("reproducers");
+        std::fs::create_dir_all(&repro_dir).map_err(|e| self.unwritten(e))?;
         let path = repro_dir.join(format!("{invariant}-schedule-{}.toml", s.index));
         let header = format!(
             "# auvsim explore: a minimal reproducer of `{invariant}` (schedule {} of seed {}, shrunk in {runs} runs).\n\
@@ -316,11 +362,12 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
             path.display(),
             path.display()
         );
-        write_atomic(&path, format!("{header}{}", schedule::to_toml(&base, &min)).as_bytes()).map_err(unwritten)?;
-        findings.push(Finding {
+        write_atomic(&path, format!("{header}{}", schedule::to_toml(base, &min)).as_bytes())
+            .map_err(|e| self.unwritten(e))?;
+        Ok(Finding {
             invariant,
             schedule: s.index,
-            violations: v.clone(),
+            violations: v.to_vec(),
             faults: s.faults.iter().map(schedule::describe).collect(),
             minimal_faults: min.faults.iter().map(schedule::describe).collect(),
             minimal_episodes: min.episodes,
@@ -328,50 +375,77 @@ pub fn run(args: &ExploreArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Fail
             shrink_runs: runs,
             reproducer: path.display().to_string(),
             also: Vec::new(),
-        });
+        })
     }
-    let report = Report {
-        scenario: base.name.clone(),
-        seed: args.seed,
-        schedules_run: k,
-        cosim_runs,
-        wall_s: started.elapsed().as_secs_f64(),
-        schedules_per_s_inproc: if inproc_s > 0.0 { k as f64 / inproc_s } else { 0.0 },
-        horizon_s,
-        invariants: Invariant::ALL.iter().map(|i| (i.name(), i.what())).collect(),
-        kinds: kinds.into_iter().collect(),
-        failures: failing.len(),
-        findings,
-    };
-    write_atomic(&dir.join("explore.json"), &serde_json::to_vec_pretty(&report).expect("plain data"))
-        .map_err(unwritten)?;
-    let md = markdown(&report);
-    write_atomic(&dir.join("explore.md"), md.as_bytes()).map_err(unwritten)?;
-    if !args.quiet {
-        println!(
-            "explore {}: {} schedules (seed {}), {} through the co-sim, {:.1} s; {} failing, {} finding(s); report {}",
-            auvsim_core::shown::escaped(&report.scenario),
-            report.schedules_run,
-            report.seed,
-            report.cosim_runs,
-            report.wall_s,
-            report.failures,
-            report.findings.len(),
-            dir.join("explore.md").display()
-        );
+
+    /// `explore.json` and `explore.md`, a line for the user, and a failed
+    /// run when any schedule broke an invariant.
+    fn write_report(&self, report: &Report) -> Result<(), Failure> {
+        let dir = self.dir;
+        write_atomic(&dir.join("explore.json"), &serde_json::to_vec_pretty(report).expect("plain data"))
+            .map_err(|e| self.unwritten(e))?;
+        let md = markdown(report);
+        write_atomic(&dir.join("explore.md"), md.as_bytes()).map_err(|e| self.unwritten(e))?;
+        if !self.args.quiet {
+            println!(
+                "explore {}: {} schedules (seed {}), {} through the co-sim, {:.1} s; {} failing, {} finding(s); report {}",
+                auvsim_core::shown::escaped(&report.scenario),
+                report.schedules_run,
+                report.seed,
+                report.cosim_runs,
+                report.wall_s,
+                report.failures,
+                report.findings.len(),
+                dir.join("explore.md").display()
+            );
+        } else {
+            println!("{}", dir.display());
+        }
+        if report.failures > 0 {
+            return Err(failed(format!(
+                "{} of {} schedules broke an invariant ({}); reproducers in {}",
+                report.failures,
+                report.schedules_run,
+                report.findings.iter().map(|f| f.invariant.name()).collect::<Vec<_>>().join(", "),
+                dir.join("reproducers").display()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The explorer's progress: a bar over `limit` schedules, a spinner when
+/// only the wall budget ends the search.
+fn progress_bar(quiet: bool, limit: u64) -> ProgressBar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else if limit == u64::MAX {
+        ProgressBar::new_spinner()
     } else {
-        println!("{}", dir.display());
-    }
-    if report.failures > 0 {
-        return Err(failed(format!(
-            "{} of {} schedules broke an invariant ({}); reproducers in {}",
-            report.failures,
-            report.schedules_run,
-            report.findings.iter().map(|f| f.invariant.name()).collect::<Vec<_>>().join(", "),
-            repro_dir.display()
-        )));
-    }
-    Ok(())
+        ProgressBar::new(limit)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} explore {pos}/{len} schedules [{bar:30}] {per_sec} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// The name a fault is counted under in the report (one of
+/// [`schedule::KINDS`]; outages and drops by their mode and target).
+fn kind_name(f: &auvsim_core::scenario::FaultFile) -> &'static str {
+    schedule::KINDS
+        .iter()
+        .find(|n| {
+            let n = **n;
+            n == f.kind
+                || (n == "outage-wait" && f.kind() == Some(FaultKind::Outage) && f.mode.as_deref() == Some("wait"))
+                || (n == "outage-fail" && f.kind() == Some(FaultKind::Outage) && f.mode.as_deref() == Some("fail"))
+                || (n == "drop-wifi" && f.kind() == Some(FaultKind::Drop) && f.target == "wifi")
+                || (n == "drop-satellite" && f.kind() == Some(FaultKind::Drop) && f.target == "satellite")
+        })
+        .copied()
+        .unwrap_or("other")
 }
 
 fn markdown(r: &Report) -> String {

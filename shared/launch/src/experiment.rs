@@ -392,6 +392,8 @@ fn load_cells(dir: &Path, full: &Campaign) -> Result<BTreeMap<u32, CellResult>, 
     Ok(cells)
 }
 
+/// One attempt at an experiment in `dir`: the folder claimed (or resumed),
+/// the cells not yet done run, every complete cell kept, the outputs written.
 fn run_one(
     exp: &Experiment,
     full: Campaign,
@@ -411,43 +413,7 @@ fn run_one(
         inputs: fingerprints(exp)?,
         federates: super::external_federates(&full, &args.exec)?,
     };
-    let request_path = dir.join("experiment.json");
-    let done = if request_path.exists() {
-        let before: Request = serde_json::from_slice(
-            &auvsim_core::input::read(&request_path, auvsim_core::input::EXPERIMENT)
-                .map_err(|e| failed(format!("{}: {e}", request_path.display())))?,
-        )
-        .map_err(|e| failed(format!("{}: {e}", request_path.display())))?;
-        if !args.resume {
-            return Err(bad_input(format!(
-                "--out {}: the folder already holds a run of {}; add --resume to continue it, or choose another folder",
-                dir.display(),
-                before.name
-            )));
-        }
-        if before.config != request.config {
-            return Err(bad_input(format!(
-                "--resume: {} was started from another version of the experiment file {} (its content differs)",
-                dir.display(),
-                exp.name
-            )));
-        }
-        check_inputs(exp, &before.inputs, "--resume", dir)?;
-        if before != request {
-            return Err(bad_input(format!(
-                "--resume: {} was started with other settings (experiment, runs, seed, shard or outside federates differ)",
-                dir.display()
-            )));
-        }
-        load_cells(dir, &full).map_err(|e| bad_input(format!("--resume: {e}")))?
-    } else {
-        std::fs::create_dir_all(dir.join("cells"))
-            .map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
-        write_atomic(&request_path, &serde_json::to_vec_pretty(&request).expect("plain data"))
-            .map_err(|e| failed(e.to_string()))?;
-        BTreeMap::new()
-    };
-
+    let done = claim_folder(exp, &full, dir, args, &request)?;
     // The cells still to run, re-indexed for this attempt.
     let todo: Vec<u32> = full
         .cells
@@ -455,79 +421,16 @@ fn run_one(
         .map(|c| c.index)
         .filter(|i| args.shard.is_none_or(|s| s.takes(*i)) && !done.contains_key(i))
         .collect();
-    let mut sub = Campaign::default();
-    for (k, orig) in todo.iter().enumerate() {
-        let mut cell = full.cell(*orig).clone();
-        cell.index = k as u32;
-        sub.cells.push(cell);
-    }
-    let sub = Arc::new(sub);
     let work = dir.join("work");
     let _ = std::fs::remove_dir_all(&work);
-    let mut executed = None;
-    // The cells this attempt finished, as written to `cells/` (the JSON
-    // round trip is exact, so they need not be read back).
-    let mut written: BTreeMap<u32, CellResult> = BTreeMap::new();
-    if !sub.cells.is_empty() {
-        std::fs::create_dir_all(&work).map_err(|e| failed(e.to_string()))?;
-        if !args.quiet {
-            eprintln!(
-                "{} ({}): {} cells × {} runs{}",
-                auvsim_core::shown::escaped(&exp.file.id),
-                auvsim_core::shown::escaped(&exp.name),
-                sub.cells.len(),
-                request.runs,
-                if done.is_empty() { String::new() } else { format!(" ({} cells already done)", done.len()) }
-            );
+    let (mut written, executed) = match todo.is_empty() {
+        true => (BTreeMap::new(), None),
+        false => {
+            let attempt = Attempt { exp, full: &full, dir, args, todo: &todo };
+            let (written, meta) = attempt.run(request.runs, done.len(), interrupted)?;
+            (written, Some(meta))
         }
-        let mut ran = execute(&sub, &work, &args.exec, args.quiet, interrupted)?;
-        // Where this attempt's wall time went (docs/TIMING.md); never a result.
-        let timing = super::output::timing_report(&ran.output, &ran.meta);
-        write_atomic(&dir.join("timing.json"), &crate::stamp::json(&timing)).map_err(|e| failed(e.to_string()))?;
-        if let Err(e) = auvsim_plots::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
-            eprintln!("warning: cannot draw timing.png: {e:#}");
-        }
-        // Keep every complete cell, whatever happened.
-        let mut by_cell: BTreeMap<u32, Vec<EpisodeRecord>> = BTreeMap::new();
-        for mut r in std::mem::take(&mut ran.output.episodes) {
-            let orig = todo[r.cell as usize];
-            r.cell = orig;
-            by_cell.entry(orig).or_default().push(r);
-        }
-        for (orig, episodes) in by_cell {
-            if episodes.len() as u32 == full.cell(orig).runs() {
-                written.insert(
-                    orig,
-                    CellResult { index: orig, label: full.cell(orig).label.clone(), episodes, sha256: String::new() },
-                );
-            }
-        }
-        write_cells(dir, &written).map_err(|e| failed(e.to_string()))?;
-        if ran.failure.is_none() && args.tracks.is_some() {
-            write_tracks(dir, &full, &todo, ran.output.tracks, ran.output.trace)?;
-        }
-        if let Some(f) = &ran.failure {
-            let finished = load_cells(dir, &full).map_err(failed)?.len();
-            let share = full.cells.iter().filter(|c| args.shard.is_none_or(|s| s.takes(c.index))).count();
-            let resume = format!(
-                "./run.sh experiment {} --out {} --resume{}{}{}",
-                args.config,
-                dir.display(),
-                args.runs.map(|r| format!(" --runs {r}")).unwrap_or_default(),
-                args.seed.map(|s| format!(" --seed {s}")).unwrap_or_default(),
-                args.shard.map(|s| format!(" --shard {}/{}", s.index, s.count)).unwrap_or_default()
-            );
-            return Err(Failure {
-                code: f.code,
-                message: format!(
-                    "{}; {finished} of {share} cells are kept in {}; resume with: {resume}",
-                    f.message,
-                    dir.display()
-                ),
-            });
-        }
-        executed = Some(ran.meta);
-    }
+    };
     let _ = std::fs::remove_dir_all(&work);
     // What `cells/` holds now: the cells found there at the start and those
     // this attempt wrote.
@@ -545,6 +448,153 @@ fn run_one(
         }
     }
     Ok(())
+}
+
+/// The out folder for `request`: a new one gets `experiment.json`; one that
+/// holds a run is resumed only with `--resume` and the same experiment,
+/// inputs and settings. Returns the cells already finished there.
+fn claim_folder(
+    exp: &Experiment,
+    full: &Campaign,
+    dir: &Path,
+    args: &ExperimentArgs,
+    request: &Request,
+) -> Result<BTreeMap<u32, CellResult>, Failure> {
+    let request_path = dir.join("experiment.json");
+    if !request_path.exists() {
+        std::fs::create_dir_all(dir.join("cells"))
+            .map_err(|e| failed(format!("cannot create {}: {e}", dir.display())))?;
+        write_atomic(&request_path, &serde_json::to_vec_pretty(request).expect("plain data"))
+            .map_err(|e| failed(e.to_string()))?;
+        return Ok(BTreeMap::new());
+    }
+    let before: Request = serde_json::from_slice(
+        &auvsim_core::input::read(&request_path, auvsim_core::input::EXPERIMENT)
+            .map_err(|e| failed(format!("{}: {e}", request_path.display())))?,
+    )
+    .map_err(|e| failed(format!("{}: {e}", request_path.display())))?;
+    if !args.resume {
+        return Err(bad_input(format!(
+            "--out {}: the folder already holds a run of {}; add --resume to continue it, or choose another folder",
+            dir.display(),
+            before.name
+        )));
+    }
+    if before.config != request.config {
+        return Err(bad_input(format!(
+            "--resume: {} was started from another version of the experiment file {} (its content differs)",
+            dir.display(),
+            exp.name
+        )));
+    }
+    check_inputs(exp, &before.inputs, "--resume", dir)?;
+    if before != *request {
+        return Err(bad_input(format!(
+            "--resume: {} was started with other settings (experiment, runs, seed, shard or outside federates differ)",
+            dir.display()
+        )));
+    }
+    load_cells(dir, full).map_err(|e| bad_input(format!("--resume: {e}")))
+}
+
+/// The cells of one attempt that were not done yet (`todo`, by their index
+/// in the full campaign).
+struct Attempt<'a> {
+    exp: &'a Experiment,
+    full: &'a Campaign,
+    dir: &'a Path,
+    args: &'a ExperimentArgs,
+    todo: &'a [u32],
+}
+
+impl Attempt<'_> {
+    /// Runs the cells in `work/`, writes the timing, every complete cell
+    /// (whatever happened) and the tracks; a failure says how to resume.
+    /// Returns the cells written and what ran them.
+    fn run(
+        &self,
+        runs: u32,
+        already_done: usize,
+        interrupted: &Arc<AtomicBool>,
+    ) -> Result<(BTreeMap<u32, CellResult>, crate::output::RunMeta), Failure> {
+        let (exp, full, dir, args, todo) = (self.exp, self.full, self.dir, self.args, self.todo);
+        let mut sub = Campaign::default();
+        for (k, orig) in todo.iter().enumerate() {
+            let mut cell = full.cell(*orig).clone();
+            cell.index = k as u32;
+            sub.cells.push(cell);
+        }
+        let sub = Arc::new(sub);
+        let work = dir.join("work");
+        std::fs::create_dir_all(&work).map_err(|e| failed(e.to_string()))?;
+        if !args.quiet {
+            eprintln!(
+                "{} ({}): {} cells × {} runs{}",
+                auvsim_core::shown::escaped(&exp.file.id),
+                auvsim_core::shown::escaped(&exp.name),
+                sub.cells.len(),
+                runs,
+                if already_done == 0 { String::new() } else { format!(" ({already_done} cells already done)") }
+            );
+        }
+        let mut ran = execute(&sub, &work, &args.exec, args.quiet, interrupted)?;
+        // Where this attempt's wall time went (docs/TIMING.md); never a result.
+        let timing = super::output::timing_report(&ran.output, &ran.meta);
+        write_atomic(&dir.join("timing.json"), &crate::stamp::json(&timing)).map_err(|e| failed(e.to_string()))?;
+        if let Err(e) = auvsim_plots::timing_plot::render(&timing, &dir.join("timing.png"), &dir.join("timing.svg")) {
+            eprintln!("warning: cannot draw timing.png: {e:#}");
+        }
+        // Keep every complete cell, whatever happened.
+        let mut by_cell: BTreeMap<u32, Vec<EpisodeRecord>> = BTreeMap::new();
+        for mut r in std::mem::take(&mut ran.output.episodes) {
+            let orig = todo[r.cell as usize];
+            r.cell = orig;
+            by_cell.entry(orig).or_default().push(r);
+        }
+        let mut written: BTreeMap<u32, CellResult> = BTreeMap::new();
+        for (orig, episodes) in by_cell {
+            if episodes.len() as u32 == full.cell(orig).runs() {
+                written.insert(
+                    orig,
+                    CellResult { index: orig, label: full.cell(orig).label.clone(), episodes, sha256: String::new() },
+                );
+            }
+        }
+        write_cells(dir, &written).map_err(|e| failed(e.to_string()))?;
+        if ran.failure.is_none() && args.tracks.is_some() {
+            write_tracks(dir, full, todo, ran.output.tracks, ran.output.trace)?;
+        }
+        if let Some(f) = &ran.failure {
+            return Err(self.resumable(f));
+        }
+        Ok((written, ran.meta))
+    }
+
+    /// The attempt's failure, with what is kept and the command that resumes it.
+    fn resumable(&self, f: &Failure) -> Failure {
+        let (full, dir, args) = (self.full, self.dir, self.args);
+        let finished = match load_cells(dir, full) {
+            Ok(cells) => cells.len(),
+            Err(e) => return failed(e),
+        };
+        let share = full.cells.iter().filter(|c| args.shard.is_none_or(|s| s.takes(c.index))).count();
+        let resume = format!(
+            "./run.sh experiment {} --out {} --resume{}{}{}",
+            args.config,
+            dir.display(),
+            args.runs.map(|r| format!(" --runs {r}")).unwrap_or_default(),
+            args.seed.map(|s| format!(" --seed {s}")).unwrap_or_default(),
+            args.shard.map(|s| format!(" --shard {}/{}", s.index, s.count)).unwrap_or_default()
+        );
+        Failure {
+            code: f.code,
+            message: format!(
+                "{}; {finished} of {share} cells are kept in {}; resume with: {resume}",
+                f.message,
+                dir.display()
+            ),
+        }
+    }
 }
 
 /// Writes `cells/NNNNN.json` of every cell in `cells`, serialized in parallel

@@ -176,7 +176,6 @@ impl RoleHost {
         if self.slots.len() <= s {
             self.slots.resize_with(s + 1, || None);
         }
-        let me = self.role.id();
         if let GrantKind::Begin { cell, .. } | GrantKind::Rejoin { cell, .. } = entry.kind {
             if cell as usize >= self.campaign.cells.len() {
                 return Applied::Failed(format!(
@@ -188,55 +187,11 @@ impl RoleHost {
             }
         }
         match entry.kind {
-            GrantKind::Begin { cell, episode } => {
-                let scenario = &self.campaign.cell(cell).scenario;
-                let traced = scenario.traces(episode);
-                let reuse = matches!(&self.slots[s], Some(i) if i.cell == cell);
-                if !reuse {
-                    self.slots[s] = Some(Instance {
-                        cell,
-                        fed: (self.factory)(self.role, scenario.clone()),
-                        outbox: Outbox::new(me, entry.slot, scenario.trace),
-                        tapped: (0, 0),
-                    });
-                }
-                let batch = scenario.learning.exploration.batch;
-                let table = self.learner(cell).map(|l| l.table_for(episode, batch));
-                let inst = self.slots[s].as_mut().expect("just made");
-                if let Some(t) = table {
-                    inst.fed.set_costs(t);
-                }
-                inst.outbox.begin_episode(cell, episode);
-                inst.tapped = (0, 0);
-                inst.outbox.tracing = traced;
-                inst.fed.begin_episode(episode, &mut inst.outbox);
-            }
+            GrantKind::Begin { cell, episode } => self.begin(entry, cell, episode),
             GrantKind::Rejoin { cell, episode } => {
-                // A fresh instance, as a fresh process has: what the old one
-                // held (its trace of the episode included) died with it.
-                let scenario = &self.campaign.cell(cell).scenario;
-                let mut inst = Instance {
-                    cell,
-                    fed: (self.factory)(self.role, scenario.clone()),
-                    outbox: Outbox::new(me, entry.slot, scenario.trace),
-                    tapped: (0, 0),
-                };
-                inst.outbox.begin_episode(cell, episode);
-                inst.outbox.tracing = scenario.traces(episode);
-                inst.outbox.now = entry.at;
-                // The learned table the crashed process had (the host's
-                // learners are durable): the fresh one sorts by it too.
-                let batch = scenario.learning.exploration.batch;
-                if let Some(t) = self.learner(cell).map(|l| l.table_for(episode, batch)) {
-                    inst.fed.set_costs(t);
+                if let Err(why) = self.rejoin(entry, cell, episode) {
+                    return Applied::Failed(why);
                 }
-                if let Some(log) = self.durable.remove(&entry.slot) {
-                    if let Err(why) = inst.fed.restore(log) {
-                        return Applied::Failed(format!("{}: slot {}: {why}", self.role, entry.slot));
-                    }
-                }
-                inst.fed.rejoin(episode, &mut inst.outbox);
-                self.slots[s] = Some(inst);
             }
             _ => {}
         }
@@ -251,61 +206,94 @@ impl RoleHost {
         match entry.kind {
             GrantKind::Begin { .. } | GrantKind::Rejoin { .. } => {}
             GrantKind::Advance => {
-                // Never granted: a slot's time goes forward only. A hand-over
-                // whose bound reached past its sender's own next event could
-                // make it go back (docs/PROTOCOL.md §3); named, not absorbed.
-                if entry.at < inst.outbox.now {
-                    return Applied::Failed(format!(
-                        "{}: cell {} episode {}: granted {} after it had handled {} (simulated time went back)",
-                        self.role, inst.cell, inst.outbox.episode, entry.at, inst.outbox.now
-                    ));
-                }
-                inst.outbox.now = entry.at;
-                inst.fed.advance(inbound, &mut inst.outbox);
-                // A chain (`chain.rs`): on through its own timers while it
-                // sends nothing, within the bound.
                 let scenario = &self.campaign.cell(inst.cell).scenario;
-                loop {
-                    drop_unreachable(scenario, &mut inst.outbox);
-                    if inst.outbox.violation.is_some() || inst.outbox.restart || !inst.outbox.messages.is_empty() {
-                        break;
-                    }
-                    match inst.fed.next_event() {
-                        Some(t) if crate::chain::may_continue(t, entry.until) => {
-                            inst.outbox.now = t;
-                            inst.fed.advance(&[], &mut inst.outbox);
-                        }
-                        _ => break,
-                    }
+                if let Err(why) = inst.advance(scenario, entry, inbound) {
+                    return Applied::Failed(format!("{}: {why}", self.role));
                 }
             }
-            GrantKind::End => {
-                let (cell, episode) = (inst.cell, inst.outbox.episode);
-                let experience = inst.fed.take_experience();
-                if let Some(l) = self.learner(cell) {
-                    l.finished(episode, experience);
-                }
-                let inst = self.slots[s].as_mut().expect("a slot is begun before it is used");
-                return Applied::Finished(Finished {
-                    cell: inst.cell,
-                    episode: inst.outbox.episode,
-                    stats: inst.fed.episode_stats(),
-                    trace: std::mem::take(&mut inst.outbox.trace),
-                    tracks: std::mem::take(&mut inst.outbox.tracks),
-                    abandoned: false,
-                });
-            }
-            GrantKind::Abandon => {
-                return Applied::Finished(Finished {
-                    cell: inst.cell,
-                    episode: inst.outbox.episode,
-                    stats: FedStats::Idle,
-                    trace: std::mem::take(&mut inst.outbox.trace),
-                    tracks: std::mem::take(&mut inst.outbox.tracks),
-                    abandoned: true,
-                });
+            GrantKind::End => return self.end(s),
+            GrantKind::Abandon => return Applied::Finished(inst.finished(FedStats::Idle, true)),
+        }
+        self.report(entry, sent)
+    }
+
+    /// `Begin`: the slot's instance (kept when it played the same cell
+    /// before), its learned costs, and the start of its episode.
+    fn begin(&mut self, entry: &GrantEntry, cell: u32, episode: u32) {
+        let s = entry.slot as usize;
+        let me = self.role.id();
+        let scenario = &self.campaign.cell(cell).scenario;
+        let traced = scenario.traces(episode);
+        let reuse = matches!(&self.slots[s], Some(i) if i.cell == cell);
+        if !reuse {
+            self.slots[s] = Some(Instance {
+                cell,
+                fed: (self.factory)(self.role, scenario.clone()),
+                outbox: Outbox::new(me, entry.slot, scenario.trace),
+                tapped: (0, 0),
+            });
+        }
+        let batch = scenario.learning.exploration.batch;
+        let table = self.learner(cell).map(|l| l.table_for(episode, batch));
+        let inst = self.slots[s].as_mut().expect("just made");
+        if let Some(t) = table {
+            inst.fed.set_costs(t);
+        }
+        inst.outbox.begin_episode(cell, episode);
+        inst.tapped = (0, 0);
+        inst.outbox.tracing = traced;
+        inst.fed.begin_episode(episode, &mut inst.outbox);
+    }
+
+    /// `Rejoin`: a fresh instance, as a fresh process has: what the old one
+    /// held (its trace of the episode included) died with it; it takes back
+    /// the learned table and the durable log the crashed process left.
+    fn rejoin(&mut self, entry: &GrantEntry, cell: u32, episode: u32) -> Result<(), String> {
+        let scenario = &self.campaign.cell(cell).scenario;
+        let mut inst = Instance {
+            cell,
+            fed: (self.factory)(self.role, scenario.clone()),
+            outbox: Outbox::new(self.role.id(), entry.slot, scenario.trace),
+            tapped: (0, 0),
+        };
+        inst.outbox.begin_episode(cell, episode);
+        inst.outbox.tracing = scenario.traces(episode);
+        inst.outbox.now = entry.at;
+        // The learned table the crashed process had (the host's
+        // learners are durable): the fresh one sorts by it too.
+        let batch = scenario.learning.exploration.batch;
+        if let Some(t) = self.learner(cell).map(|l| l.table_for(episode, batch)) {
+            inst.fed.set_costs(t);
+        }
+        if let Some(log) = self.durable.remove(&entry.slot) {
+            if let Err(why) = inst.fed.restore(log) {
+                return Err(format!("{}: slot {}: {why}", self.role, entry.slot));
             }
         }
+        inst.fed.rejoin(episode, &mut inst.outbox);
+        self.slots[entry.slot as usize] = Some(inst);
+        Ok(())
+    }
+
+    /// `End` of slot `s`: its experience to the cell's learner, its
+    /// statistics, trace and tracks to the caller.
+    fn end(&mut self, s: usize) -> Applied {
+        let inst = self.slots[s].as_mut().expect("a slot is begun before it is used");
+        let (cell, episode) = (inst.cell, inst.outbox.episode);
+        let experience = inst.fed.take_experience();
+        if let Some(l) = self.learner(cell) {
+            l.finished(episode, experience);
+        }
+        let inst = self.slots[s].as_mut().expect("a slot is begun before it is used");
+        let stats = inst.fed.episode_stats();
+        Applied::Finished(inst.finished(stats, false))
+    }
+
+    /// The report owed for an entry the federate handled: a violation it
+    /// raised, or what it sent, when it next has an event, and the bound it
+    /// may hand over.
+    fn report(&mut self, entry: &GrantEntry, sent: &mut Vec<Envelope>) -> Applied {
+        let inst = self.slots[entry.slot as usize].as_mut().expect("a slot is begun before it is used");
         if let Some(why) = inst.outbox.violation.take() {
             return Applied::Failed(format!(
                 "{}: cell {} episode {}: {why}",
@@ -338,6 +326,52 @@ impl RoleHost {
             restart,
             finished: inst.fed.finished(),
         })
+    }
+}
+
+impl Instance {
+    /// `Advance` to the entry's instant with its messages, then on through
+    /// the federate's own timers while it sends nothing, within the entry's
+    /// bound (a chain, `chain.rs`).
+    fn advance(&mut self, scenario: &Scenario, entry: &GrantEntry, inbound: &[Envelope]) -> Result<(), String> {
+        // Never granted: a slot's time goes forward only. A hand-over
+        // whose bound reached past its sender's own next event could
+        // make it go back (docs/PROTOCOL.md §3); named, not absorbed.
+        if entry.at < self.outbox.now {
+            return Err(format!(
+                "cell {} episode {}: granted {} after it had handled {} (simulated time went back)",
+                self.cell, self.outbox.episode, entry.at, self.outbox.now
+            ));
+        }
+        self.outbox.now = entry.at;
+        self.fed.advance(inbound, &mut self.outbox);
+        loop {
+            drop_unreachable(scenario, &mut self.outbox);
+            if self.outbox.violation.is_some() || self.outbox.restart || !self.outbox.messages.is_empty() {
+                break;
+            }
+            match self.fed.next_event() {
+                Some(t) if crate::chain::may_continue(t, entry.until) => {
+                    self.outbox.now = t;
+                    self.fed.advance(&[], &mut self.outbox);
+                }
+                _ => break,
+            }
+        }
+        Ok(())
+    }
+
+    /// The episode this instance played, handed over: `stats`, and the trace
+    /// and tracks it gathered.
+    fn finished(&mut self, stats: FedStats, abandoned: bool) -> Finished {
+        Finished {
+            cell: self.cell,
+            episode: self.outbox.episode,
+            stats,
+            trace: std::mem::take(&mut self.outbox.trace),
+            tracks: std::mem::take(&mut self.outbox.tracks),
+            abandoned,
+        }
     }
 }
 

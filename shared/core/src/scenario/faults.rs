@@ -226,17 +226,43 @@ pub(super) fn resolve_faults(
     satellite_cost: f64,
     max_sim_us: Micros,
 ) -> Result<FaultPlan, ScenarioError> {
-    use crate::ids::Role;
-    let mut plan = FaultPlan {
-        losses: Vec::new(),
-        restarts: Vec::new(),
-        process_restarts: Vec::new(),
-        wall: Vec::new(),
-        channels: ChannelFaults::default(),
+    let mut resolver = Resolver {
+        plan: FaultPlan {
+            losses: Vec::new(),
+            restarts: Vec::new(),
+            process_restarts: Vec::new(),
+            wall: Vec::new(),
+            channels: ChannelFaults::default(),
+        },
+        n,
+        satellite_cost,
+        max_sim_us,
+        drops: Vec::new(),
     };
-    // The channels that have a drop fault, and which fault it is.
-    let (mut drops, mut drop_keys) = (Vec::new(), Vec::new());
     for (k, f) in faults.into_iter().enumerate() {
+        resolver.fault(k, f)?;
+    }
+    Ok(resolver.plan)
+}
+
+/// The fault plan as it is built, fault by fault, with what a fault is
+/// checked against: the team's size, the satellite's cost, the longest
+/// simulated time, and the channels that already have a drop fault.
+struct Resolver {
+    plan: FaultPlan,
+    n: usize,
+    satellite_cost: f64,
+    max_sim_us: Micros,
+    /// The channels that have a drop fault, and the index of that fault.
+    drops: Vec<(FaultTarget, usize)>,
+}
+
+impl Resolver {
+    /// `faults[k]`: its target and kind checked, the fields its kind uses,
+    /// then into the plan.
+    fn fault(&mut self, k: usize, f: FaultFile) -> Result<(), ScenarioError> {
+        use crate::ids::Role;
+        let n = self.n;
         let key = format!("faults[{k}]");
         let target = if f.target == "clock" {
             FaultTarget::Clock
@@ -259,6 +285,7 @@ pub(super) fn resolve_faults(
             return Err(bad(format!("{key}.{field}: not used by kind `{}` (it uses {})", f.kind, fields.join(", "))));
         }
         let episode = f.episode.unwrap_or(0);
+        let max_sim_us = self.max_sim_us;
         let at = || fault_at(&format!("{key}.at"), f.at.as_ref(), max_sim_us);
         match kind {
             FaultKind::Kill => {
@@ -268,110 +295,143 @@ pub(super) fn resolve_faults(
                         f.target
                     )));
                 };
-                plan.losses.push(VehicleLoss { auv, episode, at_us: at()? });
-            }
-            FaultKind::Restart if !matches!(target, FaultTarget::Federate(Role::Auv(_))) => {
-                let FaultTarget::Federate(role) = target else {
-                    return Err(bad(format!(
-                        "{key}.target: the clock cannot be restarted; it is the one process whose death ends the run"
-                    )));
-                };
-                if plan.process_restarts.iter().any(|r| r.role == role && r.episode == episode) {
-                    return Err(bad(format!("{key}: {role} is already restarted in episode {episode}")));
-                }
                 let at_us = at()?;
-                if at_us == 0 {
-                    return Err(bad(format!("{key}.at: a restart must come after 0 s (the process has just started)")));
-                }
-                plan.process_restarts.push(ProcessRestart { role, episode, at_us });
+                self.plan.losses.push(VehicleLoss { auv, episode, at_us });
             }
-            FaultKind::Restart => {
-                let FaultTarget::Federate(Role::Auv(auv)) = target else { unreachable!("matched above") };
-                if plan.restarts.iter().any(|r| r.auv == auv && r.episode == episode) {
-                    return Err(bad(format!("{key}: auv:{auv} is already restarted in episode {episode}")));
-                }
-                let at_us = at()?;
-                if at_us == 0 {
-                    return Err(bad(format!("{key}.at: a restart must come after 0 s (the process has just started)")));
-                }
-                plan.restarts.push(VehicleRestart { auv, episode, at_us });
-            }
+            FaultKind::Restart => self.restart(&key, target, episode, at)?,
             FaultKind::Pause | FaultKind::Slow => {
                 let at_us = at()?;
-                // Wall time, bounded so that a `Duration` can always hold it.
-                let required = |field: &str, v: Option<f64>, max: f64, unit: &str| -> Result<f64, ScenarioError> {
-                    let v = v.ok_or_else(|| bad(format!("{key}.{field}: required for `{}`", f.kind)))?;
-                    let v = positive(&format!("{key}.{field}"), Some(v), 0.0)?;
-                    if v > max {
-                        let v = show(v);
-                        return Err(bad(format!("{key}.{field}: {v} {unit} is more than the {max} {unit} allowed")));
-                    }
-                    Ok(v)
-                };
-                let kind = if kind == FaultKind::Pause {
-                    WallFaultKind::Pause { seconds: required("duration_s", f.duration_s, MAX_PAUSE_S, "s")? }
-                } else {
-                    WallFaultKind::Slow { millis: required("delay_ms", f.delay_ms, MAX_DELAY_MS, "ms")? }
-                };
-                plan.wall.push(WallFault { target, episode, at_us, kind });
+                self.plan.wall.push(WallFault { target, episode, at_us, kind: wall_kind(&key, &f, kind)? });
             }
             FaultKind::Outage | FaultKind::Blackout => {
                 let from_us = at()?;
-                let until_us = sim_time(&format!("{key}.until"), f.until.as_ref())?;
-                if until_us <= from_us {
-                    return Err(bad(format!("{key}.until: must be after `at`")));
-                }
-                let window = Window { episode: f.episode, from_us, until_us };
-                let outage = kind == FaultKind::Outage;
-                match (kind, target) {
-                    (FaultKind::Outage, FaultTarget::Federate(Role::Satellite)) => {
-                        let mode = match f.mode.as_deref().unwrap_or("wait") {
-                            "wait" => OutageMode::Wait,
-                            "fail" if satellite_cost > 0.0 => OutageMode::Fail,
-                            "fail" => return Err(bad(format!("{key}.mode: `fail` needs a satellite cost S > 0"))),
-                            other => return Err(bad(format!("{key}.mode: `{other}` (expected fail or wait)"))),
-                        };
-                        plan.channels.sat_outages.push((window, mode));
-                    }
-                    (FaultKind::Blackout, FaultTarget::Federate(Role::Wifi)) => {
-                        plan.channels.wifi_blackouts.push(window)
-                    }
-                    _ => {
-                        return Err(bad(format!(
-                            "{key}: `{}` is for the {} channel (target = \"{}\")",
-                            f.kind,
-                            if outage { "satellite" } else { "wifi" },
-                            if outage { "satellite" } else { "wifi" }
-                        )))
-                    }
-                }
+                self.window(&key, &f, kind, target, from_us)?
             }
-            FaultKind::Drop => {
-                let p = f.probability.ok_or_else(|| bad(format!("{key}.probability: required for `drop`")))?;
-                let p = non_negative(&format!("{key}.probability"), Some(p), 0.0)?;
-                if p >= 1.0 {
-                    return Err(bad(format!("{key}.probability: must be below 1, or nothing ever gets through")));
+            FaultKind::Drop => self.drop(&key, k, &f, target)?,
+        }
+        Ok(())
+    }
+
+    /// A restart: of a vehicle (its AUV process and the vehicle go on), or
+    /// of another federate's process; never of the clock, once per episode,
+    /// after 0 s.
+    fn restart(
+        &mut self,
+        key: &str,
+        target: FaultTarget,
+        episode: u32,
+        at: impl Fn() -> Result<Micros, ScenarioError>,
+    ) -> Result<(), ScenarioError> {
+        use crate::ids::Role;
+        let after_zero = |at_us: Micros| match at_us {
+            0 => Err(bad(format!("{key}.at: a restart must come after 0 s (the process has just started)"))),
+            _ => Ok(at_us),
+        };
+        match target {
+            FaultTarget::Federate(Role::Auv(auv)) => {
+                if self.plan.restarts.iter().any(|r| r.auv == auv && r.episode == episode) {
+                    return Err(bad(format!("{key}: auv:{auv} is already restarted in episode {episode}")));
                 }
-                if let Some(j) = drops.iter().position(|t| *t == target) {
-                    return Err(bad(format!(
-                        "{key}: the {} channel already has a drop fault (faults[{}])",
-                        f.target, drop_keys[j]
-                    )));
+                let at_us = after_zero(at()?)?;
+                self.plan.restarts.push(VehicleRestart { auv, episode, at_us });
+            }
+            FaultTarget::Federate(role) => {
+                if self.plan.process_restarts.iter().any(|r| r.role == role && r.episode == episode) {
+                    return Err(bad(format!("{key}: {role} is already restarted in episode {episode}")));
                 }
-                drops.push(target);
-                drop_keys.push(k);
-                match target {
-                    FaultTarget::Federate(Role::Wifi) => plan.channels.wifi_drop = p,
-                    FaultTarget::Federate(Role::Satellite) if satellite_cost > 0.0 => plan.channels.sat_drop = p,
-                    FaultTarget::Federate(Role::Satellite) => {
-                        return Err(bad(format!("{key}: dropping sessions needs a satellite cost S > 0")))
-                    }
-                    _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),
-                }
+                let at_us = after_zero(at()?)?;
+                self.plan.process_restarts.push(ProcessRestart { role, episode, at_us });
+            }
+            FaultTarget::Clock => {
+                return Err(bad(format!(
+                    "{key}.target: the clock cannot be restarted; it is the one process whose death ends the run"
+                )))
             }
         }
+        Ok(())
     }
-    Ok(plan)
+
+    /// An outage of the satellite (waiting, or failing sessions) or a
+    /// blackout of the wifi, from `from_us` until `until`.
+    fn window(
+        &mut self,
+        key: &str,
+        f: &FaultFile,
+        kind: FaultKind,
+        target: FaultTarget,
+        from_us: Micros,
+    ) -> Result<(), ScenarioError> {
+        use crate::ids::Role;
+        let until_us = sim_time(&format!("{key}.until"), f.until.as_ref())?;
+        if until_us <= from_us {
+            return Err(bad(format!("{key}.until: must be after `at`")));
+        }
+        let window = Window { episode: f.episode, from_us, until_us };
+        let outage = kind == FaultKind::Outage;
+        match (kind, target) {
+            (FaultKind::Outage, FaultTarget::Federate(Role::Satellite)) => {
+                let mode = match f.mode.as_deref().unwrap_or("wait") {
+                    "wait" => OutageMode::Wait,
+                    "fail" if self.satellite_cost > 0.0 => OutageMode::Fail,
+                    "fail" => return Err(bad(format!("{key}.mode: `fail` needs a satellite cost S > 0"))),
+                    other => return Err(bad(format!("{key}.mode: `{other}` (expected fail or wait)"))),
+                };
+                self.plan.channels.sat_outages.push((window, mode));
+            }
+            (FaultKind::Blackout, FaultTarget::Federate(Role::Wifi)) => self.plan.channels.wifi_blackouts.push(window),
+            _ => {
+                return Err(bad(format!(
+                    "{key}: `{}` is for the {} channel (target = \"{}\")",
+                    f.kind,
+                    if outage { "satellite" } else { "wifi" },
+                    if outage { "satellite" } else { "wifi" }
+                )))
+            }
+        }
+        Ok(())
+    }
+
+    /// `faults[k]` drops a share of the wifi's messages or the satellite's
+    /// sessions; one drop fault per channel.
+    fn drop(&mut self, key: &str, k: usize, f: &FaultFile, target: FaultTarget) -> Result<(), ScenarioError> {
+        use crate::ids::Role;
+        let p = f.probability.ok_or_else(|| bad(format!("{key}.probability: required for `drop`")))?;
+        let p = non_negative(&format!("{key}.probability"), Some(p), 0.0)?;
+        if p >= 1.0 {
+            return Err(bad(format!("{key}.probability: must be below 1, or nothing ever gets through")));
+        }
+        if let Some((_, first)) = self.drops.iter().find(|(t, _)| *t == target) {
+            return Err(bad(format!("{key}: the {} channel already has a drop fault (faults[{first}])", f.target)));
+        }
+        self.drops.push((target, k));
+        match target {
+            FaultTarget::Federate(Role::Wifi) => self.plan.channels.wifi_drop = p,
+            FaultTarget::Federate(Role::Satellite) if self.satellite_cost > 0.0 => self.plan.channels.sat_drop = p,
+            FaultTarget::Federate(Role::Satellite) => {
+                return Err(bad(format!("{key}: dropping sessions needs a satellite cost S > 0")))
+            }
+            _ => return Err(bad(format!("{key}.target: `drop` is for the wifi or satellite channel"))),
+        }
+        Ok(())
+    }
+}
+
+/// A pause's length or a slow-down's delay (wall time, bounded so that a
+/// `Duration` can always hold it).
+fn wall_kind(key: &str, f: &FaultFile, kind: FaultKind) -> Result<WallFaultKind, ScenarioError> {
+    let required = |field: &str, v: Option<f64>, max: f64, unit: &str| -> Result<f64, ScenarioError> {
+        let v = v.ok_or_else(|| bad(format!("{key}.{field}: required for `{}`", f.kind)))?;
+        let v = positive(&format!("{key}.{field}"), Some(v), 0.0)?;
+        if v > max {
+            let v = show(v);
+            return Err(bad(format!("{key}.{field}: {v} {unit} is more than the {max} {unit} allowed")));
+        }
+        Ok(v)
+    };
+    Ok(match kind {
+        FaultKind::Pause => WallFaultKind::Pause { seconds: required("duration_s", f.duration_s, MAX_PAUSE_S, "s")? },
+        _ => WallFaultKind::Slow { millis: required("delay_ms", f.delay_ms, MAX_DELAY_MS, "ms")? },
+    })
 }
 
 /// `[federates]`: every key a role of this team, every command non-empty.

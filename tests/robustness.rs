@@ -136,7 +136,7 @@ fn a_part_line_that_cannot_be_read_fails_the_merge_unless_it_is_a_torn_last_line
 fn statistics_that_are_not_finite_are_refused_not_written_as_null() {
     use auvsim_core::stats::{AuvStats, FedStats};
     let bad = FedStats::Auv { id: 2, stats: AuvStats { surfaced_km: f64::INFINITY, ..Default::default() } };
-    let err = bad.check_finite().unwrap_err();
+    let err = bad.check_finite().unwrap_err().to_string();
     assert!(err.contains("AUV 2") && err.contains("surfaced_km"), "{err}");
     assert!(FedStats::Auv { id: 1, stats: AuvStats::default() }.check_finite().is_ok());
 }

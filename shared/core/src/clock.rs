@@ -214,7 +214,7 @@ pub enum CampaignError {
     #[error("every vehicle of cell {cell} episode {episode} was lost (fault plan) before it finished: the mission cannot complete")]
     TeamLost { cell: u32, episode: u32 },
     #[error("{role}: cell {cell} episode {episode}: {what}")]
-    BadStatistics { role: Role, cell: u32, episode: u32, what: String },
+    BadStatistics { role: Role, cell: u32, episode: u32, what: crate::stats::NotFinite },
     /// The transport itself could not run (no episode is at fault).
     #[error("{0}")]
     Host(String),

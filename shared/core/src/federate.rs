@@ -192,6 +192,18 @@ impl Outbox {
     }
 }
 
+/// Why a fresh process could not take up its durable log
+/// ([`Federate::restore`]); the host fails the run with it rather than start
+/// from nothing and report wrong statistics.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RestoreError {
+    /// The log is not what this federate writes (another version, or
+    /// another role's).
+    #[error("its durable log cannot be read: {0}")]
+    Unreadable(serde_json::Error),
+}
+
 /// A federate: a deterministic state machine advanced by the clock.
 pub trait Federate {
     /// Resets all state for a new episode, at time zero; may send messages.
@@ -218,7 +230,7 @@ pub trait Federate {
     /// A fresh process's durable log (see [`Federate::durable_log`]). A log
     /// it cannot read is an error (why, in a sentence): starting from
     /// nothing instead would silently give wrong statistics.
-    fn restore(&mut self, _log: serde_json::Value) -> Result<(), String> {
+    fn restore(&mut self, _log: serde_json::Value) -> Result<(), RestoreError> {
         Ok(())
     }
 

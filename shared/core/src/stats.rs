@@ -90,16 +90,29 @@ pub enum FedStats {
 impl FedStats {
     /// Refuses a statistic that is not a finite number (JSON would write it
     /// as `null`, and a merge could not read it back): names the field.
-    pub fn check_finite(&self) -> Result<(), String> {
+    pub fn check_finite(&self) -> Result<(), NotFinite> {
         if let FedStats::Auv { id, stats } = self {
-            for (name, v) in [("surfaced_km", stats.surfaced_km), ("submerged_km", stats.submerged_km)] {
-                if !v.is_finite() {
-                    return Err(format!("AUV {id}'s {name} is {v}, not a finite number"));
+            for (field, value) in [("surfaced_km", stats.surfaced_km), ("submerged_km", stats.submerged_km)] {
+                if !value.is_finite() {
+                    return Err(NotFinite { id: *id, field, value });
                 }
             }
         }
         Ok(())
     }
+}
+
+/// A statistic [`FedStats::check_finite`] refused: it would be written to
+/// JSON as `null` and could not be merged back.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("AUV {id}'s {field} is {value}, not a finite number")]
+pub struct NotFinite {
+    /// The AUV's id, 1-based.
+    pub id: u16,
+    /// The field of [`AuvStats`] (`surfaced_km`, `submerged_km`).
+    pub field: &'static str,
+    /// What it held (infinite or NaN).
+    pub value: f64,
 }
 
 impl AuvStats {

@@ -358,26 +358,69 @@ pub fn write_csv(points: &[TrackPoint], mut w: impl std::io::Write) -> std::io::
 
 /// Reads the points of one episode of a cell back from `tracks.csv` (at the
 /// file's precision: 1e-9 km, 1 µs), in file order.
-pub fn read_csv_episode(text: &str, cell: u32, episode: u32) -> Result<Vec<TrackPoint>, String> {
+pub fn read_csv_episode(text: &str, cell: u32, episode: u32) -> Result<Vec<TrackPoint>, TracksCsvError> {
     let mut lines = text.lines();
-    let header = lines.next().ok_or("empty file")?;
+    let header = lines.next().ok_or(TracksCsvError::Empty)?;
     if header != CSV_COLUMNS.join(",") {
-        return Err("not a tracks.csv (unexpected header)".into());
+        return Err(TracksCsvError::Header);
     }
     let mut out = Vec::new();
     for (k, line) in lines.enumerate() {
-        let bad = |what: &str| format!("line {}: {what}", k + 2);
+        let bad = |error: RowError| TracksCsvError::Line { line: k + 2, error };
         // Cheap filter before parsing the whole row.
         let mut it = line.splitn(3, ',');
         let (c, e) = (it.next().unwrap_or(""), it.next().unwrap_or(""));
-        if c.parse::<u32>().map_err(|_| bad("cell"))? != cell
-            || e.parse::<u32>().map_err(|_| bad("episode"))? != episode
+        if c.parse::<u32>().map_err(|_| bad(RowError::Key("cell")))? != cell
+            || e.parse::<u32>().map_err(|_| bad(RowError::Key("episode")))? != episode
         {
             continue;
         }
-        out.push(parse_row(line).map_err(|w| bad(&w))?);
+        out.push(parse_row(line).map_err(bad)?);
     }
     Ok(out)
+}
+
+/// A `tracks.csv` that [`read_csv_episode`] could not read.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TracksCsvError {
+    /// Not even a header.
+    #[error("empty file")]
+    Empty,
+    /// The header is not [`CSV_COLUMNS`]: another file, or another version's.
+    #[error("not a tracks.csv (unexpected header)")]
+    Header,
+    /// A row of the episode asked for that does not parse.
+    #[error("line {line}: {error}")]
+    Line {
+        /// Its line number in the file, 1-based (the header is line 1).
+        line: usize,
+        /// What is wrong with it.
+        error: RowError,
+    },
+}
+
+/// What is wrong with one row of `tracks.csv`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RowError {
+    /// The `cell` or `episode` column (read before the rest) is not a number.
+    #[error("{0}")]
+    Key(&'static str),
+    /// The row has the wrong number of fields.
+    #[error("{found} fields, expected {expected}")]
+    Fields {
+        /// How many it has.
+        found: usize,
+        /// How many [`CSV_COLUMNS`] has.
+        expected: usize,
+    },
+    /// A field that does not parse as its column's type or name.
+    #[error("{column}: `{value}`")]
+    Value {
+        /// The column (`partner` for the partners list).
+        column: &'static str,
+        /// The field as written.
+        value: String,
+    },
 }
 
 /// The (cell, episode) pairs present in `tracks.csv`, in file order.
@@ -394,19 +437,20 @@ pub fn csv_episodes(text: &str) -> Vec<(u32, u32)> {
     out
 }
 
-fn parse_row(line: &str) -> Result<TrackPoint, String> {
+fn parse_row(line: &str) -> Result<TrackPoint, RowError> {
     let f: Vec<&str> = line.split(',').collect();
     if f.len() != CSV_COLUMNS.len() {
-        return Err(format!("{} fields, expected {}", f.len(), CSV_COLUMNS.len()));
+        return Err(RowError::Fields { found: f.len(), expected: CSV_COLUMNS.len() });
     }
-    let num = |i: usize| f[i].parse::<f64>().map_err(|_| format!("{}: `{}`", CSV_COLUMNS[i], f[i]));
+    let field = |column: &'static str, i: usize| RowError::Value { column, value: f[i].to_string() };
+    let num = |i: usize| f[i].parse::<f64>().map_err(|_| field(CSV_COLUMNS[i], i));
     let opt = |i: usize| if f[i].is_empty() { Ok(None) } else { num(i).map(Some) };
-    let int = |i: usize| f[i].parse::<i64>().map_err(|_| format!("{}: `{}`", CSV_COLUMNS[i], f[i]));
+    let int = |i: usize| f[i].parse::<i64>().map_err(|_| field(CSV_COLUMNS[i], i));
     let pair = |a: Option<f64>, b: Option<f64>| a.zip(b).map(|(a, b)| [a, b]);
     let partner = f[15]
         .split_whitespace()
-        .map(|a| a.parse::<u16>().map_err(|_| format!("partner: `{}`", f[15])))
-        .collect::<Result<Vec<u16>, String>>()?;
+        .map(|a| a.parse::<u16>().map_err(|_| field("partner", 15)))
+        .collect::<Result<Vec<u16>, RowError>>()?;
     Ok(TrackPoint {
         cell: int(0)? as u32,
         episode: int(1)? as u32,
@@ -415,9 +459,9 @@ fn parse_row(line: &str) -> Result<TrackPoint, String> {
         seq: 0,
         track: Track {
             auv: int(2)? as u16,
-            event: TrackEvent::parse(f[6]).ok_or_else(|| format!("event: `{}`", f[6]))?,
-            activity: TrackActivity::parse(f[7]).ok_or_else(|| format!("activity: `{}`", f[7]))?,
-            mode: Mode::parse(f[8]).ok_or_else(|| format!("mode: `{}`", f[8]))?,
+            event: TrackEvent::parse(f[6]).ok_or_else(|| field("event", 6))?,
+            activity: TrackActivity::parse(f[7]).ok_or_else(|| field("activity", 7))?,
+            mode: Mode::parse(f[8]).ok_or_else(|| field("mode", 8))?,
             x: num(9)?,
             y: num(10)?,
             to: pair(opt(11)?, opt(12)?),

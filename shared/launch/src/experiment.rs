@@ -108,7 +108,7 @@ pub struct Request {
 /// The fingerprints of `exp`'s input files, read now.
 fn fingerprints(exp: &Experiment) -> Result<BTreeMap<String, String>, Failure> {
     let mut out = BTreeMap::new();
-    for name in exp.input_files().map_err(bad_input)? {
+    for name in exp.input_files().map_err(|e| bad_input(e.to_string()))? {
         let path = exp.dir.join(&name);
         // Plan files, tables and grids: the largest of them is a learned table.
         let bytes = auvsim_core::input::read(&path, auvsim_core::input::LEARNED)
@@ -253,12 +253,12 @@ fn prepare(args: &ExperimentArgs) -> Result<(Vec<Experiment>, Vec<Campaign>, boo
         ));
     }
     let (files, nested) = if args.config == "all" {
-        (all_in(&experiments_dir()).map_err(bad_input)?, true)
+        (all_in(&experiments_dir()).map_err(|e| bad_input(e.to_string()))?, true)
     } else {
         (vec![PathBuf::from(&args.config)], false)
     };
     let experiments: Vec<Experiment> =
-        files.iter().map(|f| Experiment::load(f)).collect::<Result<_, _>>().map_err(bad_input)?;
+        files.iter().map(|f| Experiment::load(f)).collect::<Result<_, _>>().map_err(|e| bad_input(e.to_string()))?;
     super::check_exec(&args.exec)?;
     // The files' own runs were checked when they were loaded: a refusal here is
     // the --runs override's (e.g. a fault in an episode the cells no longer have).
@@ -266,7 +266,7 @@ fn prepare(args: &ExperimentArgs) -> Result<(Vec<Experiment>, Vec<Campaign>, boo
         experiments.iter().map(|e| e.campaign(args.runs, args.seed)).collect::<Result<_, _>>().map_err(
             |e| match args.runs {
                 Some(r) => bad_input(format!("--runs {r}: {e}")),
-                None => bad_input(e),
+                None => bad_input(e.to_string()),
             },
         )?;
     if let Some(n) = args.tracks {
@@ -684,7 +684,7 @@ fn learning_outputs(
     let regrets = l::regret(&rows, &view);
     write_atomic(&dir.join("regret.csv"), &l::regret_csv(&regrets)).map_err(io)?;
     for g in &exp.file.grids {
-        let sub = Experiment::load(&exp.dir.join(g)).map_err(bad_input)?;
+        let sub = Experiment::load(&exp.dir.join(g)).map_err(|e| bad_input(e.to_string()))?;
         let mine: Vec<SummaryRow> = rows.iter().filter(|r| r.label.experiment == sub.file.id).cloned().collect();
         let mut fig = figure(&sub, &mine);
         fig.title = format!("{} with learned costs (episodes {warmup}..)", sub.file.id);
@@ -800,7 +800,7 @@ pub fn merge(args: &MergeArgs) -> Result<(), Failure> {
             toml::from_str(&first.config).map_err(|e| failed(format!("{name}: stored config: {e}")))?;
         let exp = Experiment { file, dir: stored_dir(first), name: name.clone() };
         check_inputs(&exp, &first.inputs, "merge", &dirs[0])?;
-        let full = exp.campaign(Some(first.runs), Some(first.seed)).map_err(bad_input)?;
+        let full = exp.campaign(Some(first.runs), Some(first.seed)).map_err(|e| bad_input(e.to_string()))?;
         let mut cells: BTreeMap<u32, CellResult> = BTreeMap::new();
         for d in &dirs {
             for (i, c) in load_cells(d, &full).map_err(bad_input)? {
@@ -914,7 +914,7 @@ pub fn stored_campaign(dir: &Path) -> Result<Campaign, Failure> {
     let file: auvsim_core::experiment::ExperimentFile = toml::from_str(&request.config)
         .map_err(|e| bad_input(format!("{}: stored config: {e}", dir.join("experiment.json").display())))?;
     let exp = Experiment { file, dir: stored_dir(&request), name: request.name.clone() };
-    exp.campaign(Some(request.runs), Some(request.seed)).map_err(bad_input)
+    exp.campaign(Some(request.runs), Some(request.seed)).map_err(|e| bad_input(e.to_string()))
 }
 
 fn read_request(dir: &Path) -> Result<Request, Failure> {

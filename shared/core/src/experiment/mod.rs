@@ -97,6 +97,114 @@ pub struct Experiment {
     pub name: String,
 }
 
+/// An experiment file that was refused, or a cell of it that is not a valid
+/// scenario; the message names the file and the key.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// The file could not be read (missing, unreadable, or over its size cap).
+    #[error("cannot read experiment `{}`: {error}", path.display())]
+    Read {
+        /// The experiment file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// The file is not TOML.
+    #[error("{}: {}", path.display(), error.message())]
+    Toml {
+        /// The experiment file.
+        path: PathBuf,
+        /// The parser's error.
+        error: toml::de::Error,
+    },
+    /// A key is unknown or its value has the wrong type.
+    #[error("{}: {}: {}", path.display(), error.path(), error.inner().message())]
+    Key {
+        /// The experiment file.
+        path: PathBuf,
+        /// The error, with the dotted path of the key.
+        error: Box<serde_path_to_error::Error<toml::de::Error>>,
+    },
+    /// The file parsed but its content was refused.
+    #[error("{}: {error}", path.display())]
+    In {
+        /// The experiment file.
+        path: PathBuf,
+        /// What was refused in it.
+        error: Box<ExperimentError>,
+    },
+    /// `configs/experiments/` (or the folder given) could not be listed.
+    #[error("cannot read {}: {error}", dir.display())]
+    ReadDir {
+        /// The folder.
+        dir: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A file of `grids` gave a base or axes of its own as well.
+    #[error("grids: the grids come from the files named; give no base or vary here")]
+    GridsWithBase,
+    /// No `vary`, or more than two.
+    #[error("vary: give one or two parameters")]
+    VaryCount,
+    /// Every run would be a warm-up run.
+    #[error("warmup: {warmup} must be below runs ({runs})")]
+    Warmup {
+        /// `warmup`.
+        warmup: u32,
+        /// `runs`.
+        runs: u32,
+    },
+    /// An axis that is empty, reversed or has no positive finite step.
+    #[error("vary[{index}] ({param}): needs from <= to and a positive step")]
+    VaryRange {
+        /// Its position in `vary`, 0-based.
+        index: usize,
+        /// Its `param`.
+        param: String,
+    },
+    /// An axis that sets no scenario key.
+    #[error("vary[{index}] ({param}): keys must name at least one scenario key")]
+    VaryNoKeys {
+        /// Its position in `vary`, 0-based.
+        index: usize,
+        /// Its `param`.
+        param: String,
+    },
+    /// `runs = 0`.
+    #[error("runs: must be at least 1")]
+    NoRuns,
+    /// An empty `policies`.
+    #[error("policies: needs at least one policy")]
+    NoPolicies,
+    /// A policy (or the fallback) that is neither a replan policy nor a
+    /// cost function.
+    #[error("policies: unknown policy `{0}` (or one of predicted, learned)")]
+    UnknownPolicy(String),
+    /// A dotted `vary` key runs through a base value that is not a table.
+    #[error("vary key `{key}`: `{part}` is not a table")]
+    NotATable {
+        /// The dotted key.
+        key: String,
+        /// The part of it that is not a table.
+        part: String,
+    },
+    /// The base's `replan` is not a table.
+    #[error("base.replan must be a table")]
+    ReplanNotTable,
+    /// A cell's scenario could not be written as TOML.
+    #[error("{0}")]
+    Write(toml::ser::Error),
+    /// A cell is not a valid scenario.
+    #[error("cell {index}: {error}")]
+    Cell {
+        /// The cell's index in the campaign.
+        index: usize,
+        /// Why the scenario was refused.
+        error: crate::scenario::ScenarioError,
+    },
+}
+
 /// The values `from, from + step, …` up to `to` (inclusive), without float drift.
 pub fn grid(from: f64, to: f64, step: f64) -> Vec<f64> {
     let n = ((to - from) / step + 1e-9).floor() as i64;
@@ -105,47 +213,48 @@ pub fn grid(from: f64, to: f64, step: f64) -> Vec<f64> {
 
 impl Experiment {
     /// Reads and checks an experiment file; the file name is its name.
-    pub fn load(path: &Path) -> Result<Experiment, String> {
+    pub fn load(path: &Path) -> Result<Experiment, ExperimentError> {
+        let at = || path.to_path_buf();
         let text = crate::input::read_text(path, crate::input::EXPERIMENT)
-            .map_err(|e| format!("cannot read experiment `{}`: {e}", path.display()))?;
-        let de = toml::de::Deserializer::parse(&text).map_err(|e| format!("{}: {}", path.display(), e.message()))?;
+            .map_err(|error| ExperimentError::Read { path: at(), error })?;
+        let de = toml::de::Deserializer::parse(&text).map_err(|error| ExperimentError::Toml { path: at(), error })?;
         let file: ExperimentFile = serde_path_to_error::deserialize(de)
-            .map_err(|e| format!("{}: {}: {}", path.display(), e.path(), e.inner().message()))?;
+            .map_err(|error| ExperimentError::Key { path: at(), error: Box::new(error) })?;
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let exp = Experiment { file, dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(), name };
-        exp.validate().map_err(|e| format!("{}: {e}", path.display()))?;
+        exp.validate().map_err(|e| ExperimentError::In { path: at(), error: Box::new(e) })?;
         Ok(exp)
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), ExperimentError> {
         let f = &self.file;
         if !f.grids.is_empty() {
             if !f.vary.is_empty() || !f.base.is_empty() {
-                return Err("grids: the grids come from the files named; give no base or vary here".into());
+                return Err(ExperimentError::GridsWithBase);
             }
         } else if f.vary.is_empty() || f.vary.len() > 2 {
-            return Err("vary: give one or two parameters".into());
+            return Err(ExperimentError::VaryCount);
         }
         if f.warmup > 0 && f.warmup >= f.runs {
-            return Err(format!("warmup: {} must be below runs ({})", f.warmup, f.runs));
+            return Err(ExperimentError::Warmup { warmup: f.warmup, runs: f.runs });
         }
         for (k, v) in f.vary.iter().enumerate() {
             if !(v.step > 0.0 && v.step.is_finite() && v.from.is_finite() && v.to >= v.from) {
-                return Err(format!("vary[{k}] ({}): needs from <= to and a positive step", v.param));
+                return Err(ExperimentError::VaryRange { index: k, param: v.param.clone() });
             }
             if v.keys.is_empty() {
-                return Err(format!("vary[{k}] ({}): keys must name at least one scenario key", v.param));
+                return Err(ExperimentError::VaryNoKeys { index: k, param: v.param.clone() });
             }
         }
         if f.runs == 0 {
-            return Err("runs: must be at least 1".into());
+            return Err(ExperimentError::NoRuns);
         }
         if f.policies.is_empty() {
-            return Err("policies: needs at least one policy".into());
+            return Err(ExperimentError::NoPolicies);
         }
         for p in f.policies.iter().chain(f.fallback.iter()) {
             if PolicyKind::parse(p).is_none() && !is_cost_policy(p) {
-                return Err(format!("policies: unknown policy `{p}` (or one of predicted, learned)"));
+                return Err(ExperimentError::UnknownPolicy(p.clone()));
             }
         }
         // Every cell must be a valid scenario with the file's runs (a fault
@@ -158,7 +267,7 @@ impl Experiment {
     /// files and every base's plan file and learned-cost table. `--resume`
     /// and `merge` fingerprint their content, so an edited plan cannot mix
     /// into a run begun with the old one.
-    pub fn input_files(&self) -> Result<Vec<String>, String> {
+    pub fn input_files(&self) -> Result<Vec<String>, ExperimentError> {
         let mut files = std::collections::BTreeSet::new();
         let mut bases = vec![self.file.base.clone()];
         for g in &self.file.grids {
@@ -175,7 +284,7 @@ impl Experiment {
 
     /// The cells in order: first parameter outermost, policies innermost.
     /// `runs` overrides the runs per cell; `seed` the seed.
-    pub fn campaign(&self, runs: Option<u32>, seed: Option<u64>) -> Result<Campaign, String> {
+    pub fn campaign(&self, runs: Option<u32>, seed: Option<u64>) -> Result<Campaign, ExperimentError> {
         let f = &self.file;
         if f.grids.is_empty() {
             return self.grid_campaign(&self.file, runs, seed, Campaign::default());
@@ -201,7 +310,7 @@ impl Experiment {
         runs: Option<u32>,
         seed: Option<u64>,
         campaign: Campaign,
-    ) -> Result<Campaign, String> {
+    ) -> Result<Campaign, ExperimentError> {
         let mut cells = campaign.cells;
         let first = grid(f.vary[0].from, f.vary[0].to, f.vary[0].step);
         let second: Vec<Option<f64>> = match f.vary.get(1) {
@@ -217,7 +326,7 @@ impl Experiment {
                         set(&mut table, &v.keys, y)?;
                     }
                     let replan = table.entry("replan").or_insert_with(|| toml::Value::Table(Default::default()));
-                    let toml::Value::Table(replan) = replan else { return Err("base.replan must be a table".into()) };
+                    let toml::Value::Table(replan) = replan else { return Err(ExperimentError::ReplanNotTable) };
                     if is_cost_policy(policy) {
                         // Every policy is applicable; the cost function sorts them.
                         replan.insert("cost".into(), toml::Value::String(policy.to_ascii_lowercase()));
@@ -251,9 +360,9 @@ impl Experiment {
                     }
                     name.push_str(&format!(" {}", label.policy));
                     table.insert("name".into(), toml::Value::String(name));
-                    let text = toml::to_string(&table).map_err(|e| e.to_string())?;
-                    let scenario =
-                        Scenario::from_toml(&text, &self.dir).map_err(|e| format!("cell {}: {}", cells.len(), e.0))?;
+                    let text = toml::to_string(&table).map_err(ExperimentError::Write)?;
+                    let scenario = Scenario::from_toml(&text, &self.dir)
+                        .map_err(|error| ExperimentError::Cell { index: cells.len(), error })?;
                     cells.push(Cell { index: cells.len() as u32, label, scenario: Arc::new(scenario) });
                 }
             }
@@ -263,7 +372,7 @@ impl Experiment {
 }
 
 /// Sets dotted scenario keys (`constants.max_wifi_wait_s`) to a number.
-fn set(table: &mut toml::Table, keys: &[String], value: f64) -> Result<(), String> {
+fn set(table: &mut toml::Table, keys: &[String], value: f64) -> Result<(), ExperimentError> {
     for key in keys {
         let parts: Vec<&str> = key.split('.').collect();
         let mut t = &mut *table;
@@ -271,7 +380,7 @@ fn set(table: &mut toml::Table, keys: &[String], value: f64) -> Result<(), Strin
             let next = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
             t = match next {
                 toml::Value::Table(t) => t,
-                _ => return Err(format!("vary key `{key}`: `{p}` is not a table")),
+                _ => return Err(ExperimentError::NotATable { key: key.clone(), part: p.to_string() }),
             };
         }
         t.insert(parts[parts.len() - 1].to_string(), toml::Value::Float(value));
@@ -280,9 +389,9 @@ fn set(table: &mut toml::Table, keys: &[String], value: f64) -> Result<(), Strin
 }
 
 /// The experiment files of `configs/experiments/`, sorted by name.
-pub fn all_in(dir: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn all_in(dir: &Path) -> Result<Vec<PathBuf>, ExperimentError> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| format!("cannot read {}: {e}", dir.display()))?
+        .map_err(|error| ExperimentError::ReadDir { dir: dir.to_path_buf(), error })?
         .flatten()
         .map(|e| e.path())
         .filter(|p| {

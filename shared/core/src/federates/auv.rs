@@ -911,7 +911,7 @@ impl Federate for Auv {
         self.costs.as_ref().and_then(|_| serde_json::to_value(&self.experience).ok())
     }
 
-    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), crate::federate::RestoreError> {
         self.experience = super::read_log(log)?;
         Ok(())
     }

@@ -82,8 +82,8 @@ impl Crash {
 }
 
 /// A federate's durable log read back ([`crate::federate::Federate::restore`]).
-pub fn read_log<T: serde::de::DeserializeOwned>(log: serde_json::Value) -> Result<T, String> {
-    serde_json::from_value(log).map_err(|e| format!("its durable log cannot be read: {e}"))
+pub fn read_log<T: serde::de::DeserializeOwned>(log: serde_json::Value) -> Result<T, crate::federate::RestoreError> {
+    serde_json::from_value(log).map_err(crate::federate::RestoreError::Unreadable)
 }
 
 /// A fresh process's hello: a `Crashed` record from it tells each peer to

@@ -44,7 +44,7 @@ impl Federate for Ocean {
         serde_json::to_value(&self.stats).ok()
     }
 
-    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), crate::federate::RestoreError> {
         self.stats = super::read_log(log)?;
         Ok(())
     }

@@ -258,7 +258,7 @@ impl Federate for Planner {
         .ok()
     }
 
-    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), crate::federate::RestoreError> {
         let l: PlannerLog = super::read_log(log)?;
         self.logs = l.logs;
         self.stats = l.stats;

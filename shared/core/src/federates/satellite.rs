@@ -167,7 +167,7 @@ impl Federate for SatelliteGate {
         serde_json::to_value(SatelliteLog { calls: self.calls.clone(), stats: self.stats.clone() }).ok()
     }
 
-    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), crate::federate::RestoreError> {
         let l: SatelliteLog = super::read_log(log)?;
         self.calls = l.calls;
         self.stats = l.stats;

@@ -229,7 +229,7 @@ impl Federate for WifiGate {
         serde_json::to_value(WifiLog { draws: self.draws, stats: self.stats.clone() }).ok()
     }
 
-    fn restore(&mut self, log: serde_json::Value) -> Result<(), String> {
+    fn restore(&mut self, log: serde_json::Value) -> Result<(), crate::federate::RestoreError> {
         let l: WifiLog = super::read_log(log)?;
         self.draws = l.draws;
         self.stats = l.stats;

@@ -18,7 +18,9 @@ pub use crate::fedset::FedSet;
 /// One grant: the instant, and who is woken at it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Grant {
+    /// The least instant anything is due at.
     pub at: Instant,
+    /// The federates with something due at `at` (a timer or a message).
     pub woken: FedSet,
     /// The earliest instant at which a federate not woken has anything
     /// due ([`Instant::NEVER`] if none): with one federate woken, nothing
@@ -26,6 +28,8 @@ pub struct Grant {
     pub others: Instant,
 }
 
+/// The clock's time management for one episode slot: per federate, its
+/// next timer and its earliest undelivered message; grants the least.
 #[derive(Clone, Debug)]
 pub struct TimeKeeper {
     /// Per federate, side by side: one allocation per slot, so a report
@@ -61,6 +65,8 @@ fn unpack(k: u128) -> Instant {
 }
 
 impl TimeKeeper {
+    /// Nothing due for any of `n_feds` federates; panics above
+    /// [`crate::fedset::CAPACITY`].
     pub fn new(n_feds: usize) -> Self {
         assert!(n_feds <= crate::fedset::CAPACITY, "wake-up sets hold at most {} federates", crate::fedset::CAPACITY);
         TimeKeeper { due: vec![Due::NOTHING; n_feds] }
@@ -132,12 +138,22 @@ impl TimeKeeper {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
 pub enum GrantKind {
     /// Reset for episode `episode` of cell `cell`, at time zero.
-    Begin { cell: u32, episode: u32 },
+    Begin {
+        /// The campaign's cell.
+        cell: u32,
+        /// The episode's index within the cell.
+        episode: u32,
+    },
     /// Handle everything due at the entry's instant.
     Advance,
     /// A fresh process takes over the slot mid-episode at the entry's instant
     /// (the fault plan's `restart`).
-    Rejoin { cell: u32, episode: u32 },
+    Rejoin {
+        /// The campaign's cell.
+        cell: u32,
+        /// The episode's index within the cell.
+        episode: u32,
+    },
     /// The episode is over: record its statistics.
     End,
     /// The episode failed (time limit, a loss with `abort`, the whole team
@@ -149,8 +165,11 @@ pub enum GrantKind {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
 pub struct GrantEntry {
+    /// The episode slot (episodes in flight are independent).
     pub slot: u16,
+    /// The instant granted (an `Advance` may chain on up to `until`).
     pub at: Instant,
+    /// What to do.
     pub kind: GrantKind,
     /// The chain bound (exclusive): an `Advance` may go on through the
     /// federate's own later instants before it, and hand the slot over to
@@ -173,7 +192,9 @@ impl GrantEntry {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ZeroCopySend)]
 pub struct Report {
+    /// The slot of the entry answered.
     pub slot: u16,
+    /// Whether it has a timer pending (`next` is meaningful).
     pub has_next: bool,
     /// Its own next event, if `has_next`.
     pub next: Instant,
@@ -206,15 +227,61 @@ pub enum CampaignError {
     #[error(
         "cell {cell} episode {episode} passed the simulated time limit of {limit_s} s (at {at}) without finishing"
     )]
-    Exceeded { cell: u32, episode: u32, limit_s: f64, at: Instant },
+    /// An episode ran past the scenario's `max_sim_time_us`.
+    Exceeded {
+        /// The cell.
+        cell: u32,
+        /// The episode within the cell.
+        episode: u32,
+        /// The limit, simulated seconds.
+        limit_s: f64,
+        /// The first grant past it.
+        at: Instant,
+    },
     #[error("cell {cell} episode {episode} reached a simulated time that cannot be represented ({why}) at {at}; the scenario's speeds, distances or costs are out of range")]
-    Unrepresentable { cell: u32, episode: u32, at: Instant, why: &'static str },
+    /// A grant beyond 2^53 µs, or past 2^32 microsteps at one instant.
+    Unrepresentable {
+        /// The cell.
+        cell: u32,
+        /// The episode within the cell.
+        episode: u32,
+        /// The grant at which it happened.
+        at: Instant,
+        /// Which of the two.
+        why: &'static str,
+    },
     #[error("{fed} was lost (fault plan) at simulated time {at_s} s of cell {cell} episode {episode}; on_vehicle_loss = \"abort\" ends the run")]
-    VehicleLost { fed: FedId, cell: u32, episode: u32, at_s: f64 },
+    /// A vehicle was lost and the scenario's `on_vehicle_loss` is `abort`.
+    VehicleLost {
+        /// The AUV lost.
+        fed: FedId,
+        /// The cell.
+        cell: u32,
+        /// The episode within the cell.
+        episode: u32,
+        /// When, simulated seconds.
+        at_s: f64,
+    },
     #[error("every vehicle of cell {cell} episode {episode} was lost (fault plan) before it finished: the mission cannot complete")]
-    TeamLost { cell: u32, episode: u32 },
+    /// Every AUV was lost before finishing: no one is left to end the episode.
+    TeamLost {
+        /// The cell.
+        cell: u32,
+        /// The episode within the cell.
+        episode: u32,
+    },
     #[error("{role}: cell {cell} episode {episode}: {what}")]
-    BadStatistics { role: Role, cell: u32, episode: u32, what: crate::stats::NotFinite },
+    /// A federate's statistics for an episode are not finite numbers.
+    BadStatistics {
+        /// The federate's role.
+        role: Role,
+        /// The cell.
+        cell: u32,
+        /// The episode within the cell.
+        episode: u32,
+        /// Which statistic.
+        what: crate::stats::NotFinite,
+    },
     /// The transport itself could not run (no episode is at fault).
     #[error("{0}")]
     Host(String),
@@ -263,6 +330,7 @@ enum Slot {
 /// One round: per federate, the entries granted to it, in slot order.
 #[derive(Debug, Default)]
 pub struct Round {
+    /// By [`FedId::index`]: that federate's entries, in slot order.
     pub entries: Vec<Vec<GrantEntry>>,
     /// The federates with entries (kept by [`Round::push`]): a round
     /// touches only their lists, not every federate's.

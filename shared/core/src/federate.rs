@@ -12,12 +12,19 @@ use serde::{Deserialize, Serialize};
 /// One line of the event trace.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TraceEvent {
+    /// The campaign's cell.
     pub cell: u32,
+    /// The episode's index within the cell.
     pub episode: u32,
+    /// Simulated time, µs.
     pub t_us: i64,
+    /// The microstep within `t_us`.
     pub micro: u32,
+    /// The federate that traced it.
     pub fed: FedId,
+    /// That federate's trace counter within the episode: the last tie-break.
     pub seq: u32,
+    /// The event's kind, a fixed word (`surfaced`, `linked`, …).
     pub event: String,
     /// Words for people; readers of the trace read [`Facts`], never this.
     pub detail: String,
@@ -48,6 +55,7 @@ pub struct Facts {
 }
 
 impl Facts {
+    /// An event that names nothing.
     pub const NONE: Facts = Facts { point: None, vehicles: Partners::NONE, order: None };
 
     /// An event at, or to, a place.
@@ -60,6 +68,7 @@ impl Facts {
         Facts { vehicles, ..Facts::NONE }
     }
 
+    /// Whether it names nothing (then it is not written).
     pub fn is_empty(&self) -> bool {
         *self == Facts::NONE
     }
@@ -76,15 +85,24 @@ impl TraceEvent {
 /// What a federate emits while handling one grant.
 #[derive(Debug)]
 pub struct Outbox {
+    /// The instant being handled (set by the host before each call):
+    /// messages are sent, and events traced, at it.
     pub now: Instant,
+    /// The federate that owns it.
     pub me: FedId,
+    /// The episode slot it serves.
     pub slot: u16,
+    /// The cell of the episode in the slot.
     pub cell: u32,
+    /// The episode in the slot, within its cell.
     pub episode: u32,
+    /// Messages sent; the host takes them after each call.
     pub messages: Vec<Envelope>,
+    /// Trace events (traced episodes only).
     pub trace: Vec<TraceEvent>,
     /// Vehicle track points (traced episodes only; `tracks.rs`).
     pub tracks: Vec<crate::tracks::TrackPoint>,
+    /// Whether this episode is traced: off, trace and track calls record nothing.
     pub tracing: bool,
     /// Set by a federate whose process must now be replaced by a fresh one
     /// (the fault plan's `restart`); the host passes it on in its report.
@@ -99,6 +117,7 @@ pub struct Outbox {
 }
 
 impl Outbox {
+    /// An empty outbox for federate `me` in `slot`, at time zero.
     pub fn new(me: FedId, slot: u16, tracing: bool) -> Self {
         Outbox {
             now: Instant::ZERO,
@@ -128,6 +147,7 @@ impl Outbox {
         self.track_seq = 0;
     }
 
+    /// Sends `body` to `to` at `now`; it is delivered at the next microstep.
     pub fn send(&mut self, to: FedId, body: Body) {
         self.messages.push(Envelope {
             slot: self.slot,

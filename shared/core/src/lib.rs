@@ -14,6 +14,8 @@
 //!
 //! See ARCHITECTURE.md at the repository root for the map.
 
+#![warn(missing_docs)]
+
 pub mod campaign;
 pub mod chain;
 pub mod clock;

@@ -14,7 +14,9 @@ use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 pub struct Pos {
+    /// Surface coordinate x, km.
     pub x: f64,
+    /// Surface coordinate y, km.
     pub y: f64,
 }
 
@@ -33,6 +35,7 @@ impl From<Pos> for DVec2 {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 pub struct Failing {
+    /// Which rationale of the step failed.
     pub kind: RationaleKind,
     /// The location the rationale wants (P, or the AT/NEAR location).
     pub target: Pos,
@@ -51,14 +54,20 @@ pub struct Failing {
 pub struct MissionLog {
     /// The plan step in progress; it is run again from its start.
     pub step: u32,
+    /// Where the hull is, km.
     pub position: Pos,
-    /// Counters of the random streams, so a restart never replays a draw.
+    /// Surfacings so far: the current's stream counter, so a restart never
+    /// replays a draw.
     pub surfacings: u32,
+    /// R-STAR-GOTO draws so far (that stream's counter).
     pub star_draws: u32,
-    /// The episode's statistics so far.
+    /// The episode's replans so far.
     pub replans: u32,
+    /// Runs of each policy, by [`crate::policy::PolicyKind::index`].
     pub policy_runs: [u32; 5],
+    /// Distance travelled surfaced, km.
     pub surfaced_km: f64,
+    /// Distance travelled submerged, km.
     pub submerged_km: f64,
 }
 
@@ -66,12 +75,15 @@ pub struct MissionLog {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 pub struct Uplink {
+    /// The calling AUV's id, 1-based.
     pub auv: u16,
     /// A fresh process asking for its plan and position after a restart.
     pub rejoin: bool,
+    /// Where it is, km.
     pub position: Pos,
     /// False for a plan SATELLITE step with nothing failing.
     pub has_failure: bool,
+    /// The failing rationale (meaningful only with `has_failure`).
     pub failing: Failing,
 }
 
@@ -80,17 +92,38 @@ pub struct Uplink {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 pub enum Order {
     /// Hold: listen for the partner for W.
-    Connect { partner: Partners, limit_us: Micros },
+    Connect {
+        /// Whom to listen for.
+        partner: Partners,
+        /// How long to listen, µs (W).
+        limit_us: Micros,
+    },
     /// Go: GOTO P, then listen for the partner for W.
-    GotoConnect { target: Pos, partner: Partners, limit_us: Micros },
+    GotoConnect {
+        /// P, km.
+        target: Pos,
+        /// Whom to listen for.
+        partner: Partners,
+        /// How long to listen, µs (W).
+        limit_us: Micros,
+    },
     /// Stay surfaced until `t_rel`, then go on after the rendezvous.
-    ProceedAt { t_rel_us: Micros },
+    ProceedAt {
+        /// The release time, simulated µs since the episode's start.
+        t_rel_us: Micros,
+    },
     /// GOTO the location, then go on.
-    GotoGoOn { target: Pos },
+    GotoGoOn {
+        /// The location, km.
+        target: Pos,
+    },
     /// No reply: the session failed (satellite outage or a dropped session).
     Failed,
     /// To a restarted AUV: where it is and where its plan resumes.
-    Resume { log: MissionLog },
+    Resume {
+        /// The AUV's log as it was at the crash.
+        log: MissionLog,
+    },
     /// Hold by satellite (`[readings] eq5_hold = "satellite"`, docs/DECISIONS.md
     /// 61): call the planner again from here; that call is answered once every
     /// partner has reported from P.
@@ -103,16 +136,24 @@ pub enum Order {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OrderKind {
+    /// [`Order::Connect`].
     Connect,
+    /// [`Order::GotoConnect`].
     GotoConnect,
+    /// [`Order::ProceedAt`].
     ProceedAt,
+    /// [`Order::GotoGoOn`].
     GotoGoOn,
+    /// [`Order::Failed`].
     Failed,
+    /// [`Order::Resume`].
     Resume,
+    /// [`Order::CallAgain`].
     CallAgain,
 }
 
 impl Order {
+    /// Which order it is, without its data.
     pub fn kind(&self) -> OrderKind {
         match self {
             Order::Connect { .. } => OrderKind::Connect,
@@ -143,27 +184,73 @@ pub enum Body {
     /// (its `count`-th surfacing), a dive from `from` that took `dive_us`
     /// (so it began at `sent - dive_us`): what an ocean whose current varies
     /// in space and time needs (docs/PROTOCOL.md).
-    Surfacing { target: Pos, count: u32, from: Pos, dive_us: Micros },
+    Surfacing {
+        /// Where the YOYO was aimed, km.
+        target: Pos,
+        /// The AUV's surfacing counter (the current's stream).
+        count: u32,
+        /// Where the dive began, km.
+        from: Pos,
+        /// How long the dive took, µs.
+        dive_us: Micros,
+    },
     /// Ocean → AUV: where the current left it.
-    Surfaced { position: Pos },
+    Surfaced {
+        /// The displaced position, km.
+        position: Pos,
+    },
     /// AUV → wifi: start listening for `partner` (every one of them) until `until_us` (inclusive).
-    Listen { partner: Partners, position: Pos, until_us: Micros },
+    Listen {
+        /// Whom to listen for.
+        partner: Partners,
+        /// Where the listener is, km (a link needs a distance below R).
+        position: Pos,
+        /// The end of the listen, simulated µs (inclusive).
+        until_us: Micros,
+    },
     /// Wifi → AUV: linked with every one of `partner`; the CONNECT completes at `complete_us`.
-    Linked { partner: Partners, complete_us: Micros },
+    Linked {
+        /// The partners linked with.
+        partner: Partners,
+        /// When the CONNECT completes, simulated µs (link time + c_w).
+        complete_us: Micros,
+    },
     /// Wifi → AUV: the listen ended without a link to every partner.
-    ListenExpired { partner: Partners },
+    ListenExpired {
+        /// The partners listened for.
+        partner: Partners,
+    },
     /// AUV → satellite: open a session.
-    SatRequest { uplink: Uplink },
+    SatRequest {
+        /// What the AUV tells the planner.
+        uplink: Uplink,
+    },
     /// Satellite → planner: the uplink, at the session's start.
-    Uplinked { uplink: Uplink, session_end_us: Micros },
+    Uplinked {
+        /// What the AUV told.
+        uplink: Uplink,
+        /// When the session ends, simulated µs.
+        session_end_us: Micros,
+    },
     /// Satellite → planner: the session of `auv` ends now; reply.
-    SessionEnd { auv: u16 },
+    SessionEnd {
+        /// The calling AUV's id, 1-based.
+        auv: u16,
+    },
     /// Planner → satellite, and satellite → AUV: the reply.
-    Reply { auv: u16, order: Order },
+    Reply {
+        /// The AUV replied to, 1-based.
+        auv: u16,
+        /// The planner's order.
+        order: Order,
+    },
     /// A crashing AUV → planner, wifi and satellite: its mission computer is
     /// going down (the fault plan's `restart`). The gates drop its listen and
     /// session; the planner keeps the log for the rejoin.
-    Crashed { log: MissionLog },
+    Crashed {
+        /// Its log at the crash (default from a fresh process's hello).
+        log: MissionLog,
+    },
 }
 
 /// A message with its routing and ordering key.
@@ -172,13 +259,17 @@ pub enum Body {
 pub struct Envelope {
     /// The episode slot this message belongs to (episodes in flight are independent).
     pub slot: u16,
+    /// The episode in that slot, within its cell.
     pub episode: u32,
+    /// The sender.
     pub from: FedId,
+    /// The receiver.
     pub to: FedId,
     /// When it was sent; it is delivered at the next microstep.
     pub sent: Instant,
     /// Sender's counter within the episode: the last tie-break.
     pub seq: u32,
+    /// The content.
     pub body: Body,
 }
 
@@ -188,6 +279,7 @@ impl Envelope {
         (self.sent, self.from, self.seq)
     }
 
+    /// When it is delivered: the microstep after it was sent.
     pub fn delivery(&self) -> Instant {
         self.sent.next_micro()
     }

@@ -7,7 +7,9 @@ use super::*;
 /// The process a wall-clock fault hits: a federate, or the clock (no federate).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum FaultTarget {
+    /// The clock process.
     Clock,
+    /// The process of the federate with this role.
     Federate(crate::ids::Role),
 }
 
@@ -23,29 +25,44 @@ impl std::fmt::Display for FaultTarget {
 /// A fault that costs wall time only (it cannot change a result).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct WallFault {
+    /// The process it hits.
     pub target: FaultTarget,
+    /// The episode, within every cell, in which it fires.
     pub episode: u32,
+    /// When it fires, simulated µs into the episode.
     pub at_us: Micros,
+    /// What it does.
     pub kind: WallFaultKind,
 }
 
+/// What a wall-clock fault does to its process.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum WallFaultKind {
     /// SIGSTOP for this many wall seconds, then SIGCONT.
-    Pause { seconds: f64 },
+    Pause {
+        /// Wall seconds stopped (at most [`MAX_PAUSE_S`]).
+        seconds: f64,
+    },
     /// This many wall milliseconds added to each step from then on.
-    Slow { millis: f64 },
+    Slow {
+        /// Wall ms per step (at most [`MAX_DELAY_MS`]).
+        millis: f64,
+    },
 }
 
 /// A window of simulated time `[from, until)`, in one episode or in all.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Window {
+    /// The episode it applies in; `None`: every episode.
     pub episode: Option<u32>,
+    /// Its start, simulated µs (inclusive).
     pub from_us: Micros,
+    /// Its end, simulated µs (exclusive).
     pub until_us: Micros,
 }
 
 impl Window {
+    /// Whether time `t` of `episode` is inside it.
     pub fn contains(&self, episode: u32, t: Micros) -> bool {
         self.episode.is_none_or(|e| e == episode) && self.from_us <= t && t < self.until_us
     }
@@ -63,9 +80,13 @@ pub enum OutageMode {
 /// Faults of the channels: deterministic functions of simulated time and seed.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct ChannelFaults {
+    /// Windows in which the satellite is out, and how a call in one behaves.
     pub sat_outages: Vec<(Window, OutageMode)>,
+    /// Windows in which no wifi link forms.
     pub wifi_blackouts: Vec<Window>,
+    /// Probability that a satellite session is lost (seeded draw); 0: none.
     pub sat_drop: f64,
+    /// Probability that a wifi link is lost (seeded draw); 0: none.
     pub wifi_drop: f64,
 }
 
@@ -75,6 +96,7 @@ impl ChannelFaults {
         self.sat_outages.iter().copied().find(|(w, _)| w.contains(episode, t))
     }
 
+    /// The blackout covering time `t`, if any.
     pub fn wifi_blackout(&self, episode: u32, t: Micros) -> Option<Window> {
         self.wifi_blackouts.iter().copied().find(|w| w.contains(episode, t))
     }
@@ -84,8 +106,11 @@ impl ChannelFaults {
 /// the start of every later episode (its process is gone).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct VehicleLoss {
+    /// The AUV's id, 1-based.
     pub auv: u16,
+    /// The episode, within every cell, in which it is lost.
     pub episode: u32,
+    /// When, simulated µs into that episode.
     pub at_us: Micros,
 }
 
@@ -93,8 +118,11 @@ pub struct VehicleLoss {
 /// SIGKILLed at `at_us` of `episode` and a fresh one rejoins (FAULTS.md).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct VehicleRestart {
+    /// The AUV's id, 1-based.
     pub auv: u16,
+    /// The episode, within every cell, in which it restarts.
     pub episode: u32,
+    /// When it is killed, simulated µs into that episode.
     pub at_us: Micros,
 }
 
@@ -103,8 +131,11 @@ pub struct VehicleRestart {
 /// process recovers its durable log and rejoins (docs/FAULTS.md).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct ProcessRestart {
+    /// The process's role.
     pub role: crate::ids::Role,
+    /// The episode, within every cell, in which it crashes.
     pub episode: u32,
+    /// When, simulated µs into that episode.
     pub at_us: Micros,
 }
 
@@ -130,12 +161,19 @@ pub const MAX_DELAY_MS: f64 = 60_000.0;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FaultKind {
+    /// A vehicle is lost for good ([`VehicleLoss`]).
     Kill,
+    /// A process crashes and a fresh one rejoins ([`VehicleRestart`], [`ProcessRestart`]).
     Restart,
+    /// A process is stopped for a while, wall time ([`WallFaultKind::Pause`]).
     Pause,
+    /// A process's every step is delayed, wall time ([`WallFaultKind::Slow`]).
     Slow,
+    /// The satellite is out for a window.
     Outage,
+    /// Wifi links cannot form for a window.
     Blackout,
+    /// Links or sessions are lost with a probability.
     Drop,
 }
 
@@ -164,6 +202,7 @@ impl FaultKind {
         }
     }
 
+    /// The kind a scenario file's word names; `None` for an unknown word.
     pub fn parse(word: &str) -> Option<FaultKind> {
         FaultKind::ALL.into_iter().find(|k| k.name() == word)
     }

@@ -7,14 +7,23 @@ use super::*;
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
+    /// Shown in results and cell names (default `unnamed`).
     pub name: Option<String>,
+    /// The run seed every random stream derives from (default 1).
     pub seed: Option<u64>,
+    /// How many episodes to run (default 1).
     pub episodes: Option<u32>,
+    /// `[constants]`: the paper's physical and communication constants.
     pub constants: Option<ConstantsFile>,
+    /// `[team]`: where the AUVs start.
     pub team: Option<TeamFile>,
+    /// `[plan]`: the team plan (default Table I).
     pub plan: Option<PlanFile>,
+    /// `[current]`: the ocean current (default none).
     pub current: Option<CurrentFile>,
+    /// `[replan]`: Algorithm 1's policies and cost function.
     pub replan: Option<ReplanFile>,
+    /// `[run]`: tracing, the time limit, what a loss does.
     pub run: Option<RunFile>,
     /// Readings of the paper as switches (docs/DECISIONS.md 59–61); absent:
     /// MODEL.md's readings.
@@ -40,17 +49,25 @@ pub struct ReadingsFile {
     pub eq5_hold: Option<String>,
 }
 
+/// The `[constants]` table; each absent key is MODEL.md §1's default.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConstantsFile {
+    /// AUV speed `v`, km/s (0.00128).
     pub speed_km_s: Option<f64>,
+    /// Wifi range `R`, km (0.1); 0 disables wifi.
     pub wifi_range_km: Option<f64>,
+    /// Satellite session duration `S`, s (600).
     pub satellite_cost_s: Option<f64>,
+    /// Wifi attempt cost `c_w`, s (3).
     pub wifi_attempt_cost_s: Option<f64>,
+    /// Max wifi wait `W`, s (300).
     pub max_wifi_wait_s: Option<f64>,
+    /// GPS tolerance `g` of "at a location", km (0.001).
     pub gps_tolerance_km: Option<f64>,
 }
 
+/// The `[team]` table.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TeamFile {
@@ -59,6 +76,7 @@ pub struct TeamFile {
     pub start: Option<Vec<Vec<f64>>>,
 }
 
+/// The `[plan]` table: at most one of `file`, `inline`, `auvs`; none: Table I.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlanFile {
@@ -71,30 +89,44 @@ pub struct PlanFile {
     pub auvs: Option<u16>,
 }
 
+/// The `[current]` table: the displacement an AUV gets when it surfaces
+/// from a YOYO (MODEL.md §4).
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurrentFile {
     /// `none`, `gaussian` or `scripted`.
     pub model: Option<String>,
+    /// `gaussian`: mean displacement in x per surfacing, km.
     pub mean_x: Option<f64>,
+    /// `gaussian`: mean displacement in y per surfacing, km.
     pub mean_y: Option<f64>,
+    /// `gaussian`: standard deviation in x, km (see `[readings] variance_as`).
     pub sd_x: Option<f64>,
+    /// `gaussian`: standard deviation in y, km (see `[readings] variance_as`).
     pub sd_y: Option<f64>,
+    /// `gaussian`: variance in x, km², instead of `sd_x`.
     pub variance_x: Option<f64>,
+    /// `gaussian`: variance in y, km², instead of `sd_y`.
     pub variance_y: Option<f64>,
+    /// `scripted`: the displacements, one per listed surfacing.
     pub script: Option<Vec<ScriptEntry>>,
 }
 
+/// One displacement of a `scripted` current.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScriptEntry {
+    /// The AUV's id, 1-based.
     pub auv: u16,
     /// 1-based count of the AUV's surfacings.
     pub surfacing: u32,
+    /// Displacement in x, km.
     pub dx: f64,
+    /// Displacement in y, km.
     pub dy: f64,
 }
 
+/// The `[replan]` table (MODEL.md §6, docs/LEARNING.md).
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReplanFile {
@@ -117,6 +149,7 @@ pub struct ReplanFile {
     pub beta: Option<BTreeMap<String, Vec<String>>>,
 }
 
+/// The `[run]` table.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunFile {

@@ -52,30 +52,47 @@ fn bad(msg: impl Into<String>) -> ScenarioError {
 /// A checked scenario, ready to run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Scenario {
+    /// Shown in results and cell names.
     pub name: String,
+    /// The run seed every random stream derives from.
     pub seed: u64,
     /// Set only through [`Scenario::set_episodes`], which checks the fault plan.
     episodes: u32,
+    /// The physical and communication constants (MODEL.md §1).
     pub params: Params,
+    /// Start position of AUV i at index i-1, km.
     pub starts: Vec<DVec2>,
+    /// The team plan, parsed from `plan_text`.
     #[serde(skip)]
     pub plan: TeamPlan,
+    /// The plan as written (file, inline or generated): echoed by `to_file`.
     pub plan_text: String,
+    /// The ocean current applied at each surfacing.
     pub current: CurrentModel,
+    /// The replan policies Algorithm 1 may run, with their β.
     pub policies: Vec<PolicySpec>,
+    /// How Algorithm 1 sorts the applicable policies.
     pub cost: CostFunction,
+    /// The learner's settings (`cost = "learned"`).
     pub learning: Learning,
+    /// `[run] trace`: write the trace and tracks at all.
     pub trace: bool,
     /// `[run] trace_episodes`: only episodes below it are traced.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trace_episodes: Option<u32>,
+    /// An episode not finished by this simulated time (µs) fails the run.
     pub max_sim_time_us: Micros,
+    /// The vehicles the fault plan kills.
     pub losses: Vec<VehicleLoss>,
+    /// The AUVs whose mission computer the fault plan restarts.
     pub restarts: Vec<VehicleRestart>,
     /// Restarts of the ocean, the planner and the gates.
     pub process_restarts: Vec<ProcessRestart>,
+    /// What a lost vehicle does to the run.
     pub on_vehicle_loss: OnVehicleLoss,
+    /// Pauses and slow-downs, wall time only.
     pub wall_faults: Vec<WallFault>,
+    /// Outages, blackouts and drops of the two channels.
     pub channels: ChannelFaults,
     /// The `[readings]` switches.
     #[serde(skip_serializing_if = "Readings::is_default")]
@@ -366,6 +383,7 @@ impl Scenario {
         }
     }
 
+    /// [`Scenario::to_file`] as TOML text.
     pub fn to_toml(&self) -> String {
         toml::to_string(&self.to_file()).expect("a scenario always serialises")
     }
@@ -375,6 +393,7 @@ impl Scenario {
         self.readings.star_radius_km.unwrap_or(self.params.wifi_range)
     }
 
+    /// The team's size (the plan's AUVs).
     pub fn n_auvs(&self) -> usize {
         self.plan.n_auvs()
     }

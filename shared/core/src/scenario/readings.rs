@@ -28,11 +28,15 @@ pub enum VarianceAs {
 pub struct Readings {
     /// R-STAR-GOTO's radius, km; `None`: the wifi range R.
     pub star_radius_km: Option<f64>,
+    /// How `current.sd_x`/`sd_y` are read.
     pub variance_as: VarianceAs,
+    /// How the planner holds at P in eq. 5's case.
     pub eq5_hold: Eq5Hold,
 }
 
 impl Readings {
+    /// Whether these are MODEL.md's readings (then `to_file` writes no
+    /// `[readings]`, so other runs' files stay as they were).
     pub fn is_default(&self) -> bool {
         *self == Readings::default()
     }

@@ -15,6 +15,7 @@ pub enum CostFunction {
 }
 
 impl CostFunction {
+    /// Its word in `replan.cost`.
     pub fn name(self) -> &'static str {
         match self {
             CostFunction::Fixed => "fixed",
@@ -27,6 +28,7 @@ impl CostFunction {
 /// The learner's settings and starting tables (`learned` only).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Learning {
+    /// UCB's constant, the exploring episodes and the batch size.
     pub exploration: crate::learning::Exploration,
     /// Per AUV: the table its first episode starts from (empty: from zero).
     pub start: BTreeMap<u16, crate::learning::CostTable>,

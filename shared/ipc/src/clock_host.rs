@@ -26,12 +26,16 @@ use std::time::Duration;
 /// Default number of episodes kept in flight.
 pub const DEFAULT_IN_FLIGHT: usize = 4096;
 
+/// Command-line arguments of the clock process.
 #[derive(Clone, Debug, clap::Parser)]
 pub struct ClockArgs {
+    /// The run's out folder (holds `campaign.json`; parts are written below it).
     #[arg(long)]
     pub run_dir: PathBuf,
+    /// The run's iceoryx2 prefix.
     #[arg(long)]
     pub prefix: String,
+    /// How the clock waits for the federates' answers.
     #[arg(long, value_enum, default_value = "block")]
     pub wait: WaitMode,
     /// Wall-clock budget for one round; a federate that has not answered by then is reported hung.

@@ -40,6 +40,7 @@ pub struct FederateArgs {
     /// Which federate this process plays (e.g. `auv:1`, `wifi`).
     #[arg(long)]
     pub role: Role,
+    /// How the process waits for its next message.
     #[arg(long, value_enum, default_value = "block")]
     pub wait: WaitMode,
     /// 0 for the first process of the role; n for its n-th restart (fault plan).

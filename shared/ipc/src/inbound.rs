@@ -64,6 +64,8 @@ pub struct Inbound {
 }
 
 impl Inbound {
+    /// Subscribes to `role`'s inbox service; `n_auvs` sets the per-slot
+    /// message bound and the range of valid fields on receipt.
     pub fn open(sizing: &Sizing, node: &Node<Srv>, role: Role, n_auvs: u16) -> anyhow::Result<Self> {
         let service = sizing.inbox(node, role.id())?;
         let subscriber = service.subscriber_builder().create().ctx("inbox subscriber")?;

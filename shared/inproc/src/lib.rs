@@ -3,6 +3,8 @@
 //! episodes run on a thread pool; results are put back in campaign order, so
 //! they do not depend on the number of threads.
 
+#![warn(missing_docs)]
+
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{CampaignError, GrantKind, Scheduler};
 use auvsim_core::host::{Applied, Finished, Mailbox, RoleHost};
@@ -21,14 +23,6 @@ pub const ROUND_SAMPLE: u64 = 16;
 /// work 32 units per thread to balance.
 const CHUNK: u32 = 64;
 
-/// Runs a whole campaign on `threads` threads; `on_episode` sees each record.
-///
-/// The work is streamed in waves of chunks, so memory for the work does not
-/// grow with the number of episodes. When `stop` is set (a signal), every
-/// chunk stops after its current round and no new one starts: the output
-/// holds every episode that finished. On an error, the output holds the
-/// episodes before the failed one in campaign order (whatever the number of
-/// threads) and the failed episode's trace so far.
 /// What grants may cover (docs/PROTOCOL.md §3): the same as the co-sim
 /// decides, so both transports count the same traffic.
 #[derive(Clone, Copy, Debug)]
@@ -41,7 +35,10 @@ pub struct Chains {
 }
 
 impl Chains {
+    /// Chains and hand-overs both on (results are the same as with
+    /// [`Chains::NONE`]; only the traffic differs).
     pub const ALL: Chains = Chains { chains: true, hand_overs: true };
+    /// One instant per grant (`--no-chains`, or a paced run).
     pub const NONE: Chains = Chains { chains: false, hand_overs: false };
 
     /// What a run with `--in-flight in_flight` (and `--no-chains`) does.
@@ -53,6 +50,14 @@ impl Chains {
     }
 }
 
+/// Runs a whole campaign on `threads` threads; `on_episode` sees each record.
+///
+/// The work is streamed in waves of chunks, so memory for the work does not
+/// grow with the number of episodes. When `stop` is set (a signal), every
+/// chunk stops after its current round and no new one starts: the output
+/// holds every episode that finished. On an error, the output holds the
+/// episodes before the failed one in campaign order (whatever the number of
+/// threads) and the failed episode's trace so far.
 pub fn run_campaign(
     campaign: &Arc<Campaign>,
     threads: usize,

@@ -1,4 +1,6 @@
-//! Paper-style line figures (mean ± 1 sd bands) rendered to PNG and SVG.
+//! Figures rendered to PNG and SVG: the paper-style line figures (mean ± 1
+//! sd bands) described here, plus the mission map (`mission_map`) and the
+//! timing figure (`timing_plot`).
 //!
 //! Built on `plotters` for the PNG and SVG backends. Text, lines and markers
 //! in the PNG are anti-aliased by this module itself, with DejaVu Sans
@@ -11,6 +13,7 @@
 //! Cargo dependencies:
 //!
 //! ```toml
+//! auvsim-core = { path = "../core" }  # the mission map's track types
 //! plotters = { version = "0.3", default-features = false, features = ["bitmap_backend", "bitmap_encoder", "svg_backend"] }
 //! ab_glyph = "0.2"
 //! dejavu = "2.37"
@@ -46,6 +49,8 @@
 //! titles and frame, drawn one way for all figures), `legend` (column and
 //! row legends, laid out one way for all figures), `line_figure` (this
 //! figure), `mission_map`, `timing_plot`.
+
+#![warn(missing_docs)]
 
 mod axes;
 mod legend;

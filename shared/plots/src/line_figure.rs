@@ -12,19 +12,27 @@ use plotters::style::text_anchor::HPos;
 
 /// One line of a figure: the mean at each x, with a shaded ±1 sd band.
 pub struct Series {
+    /// The series' legend entry.
     pub label: String,
     /// (x, mean, sd), sorted by x.
     pub points: Vec<(f64, f64, f64)>,
 }
 
+/// A whole figure: its text, its series (drawn in order, styled by index,
+/// [`crate::style`]) and its axis scales.
 #[derive(Default)]
 pub struct Figure {
+    /// Printed above the axes.
     pub title: String,
+    /// The x axis' title.
     pub x_label: String,
+    /// The y axis' title.
     pub y_label: String,
+    /// The lines, in legend order.
     pub series: Vec<Series>,
     /// How x maps to the page (points are always given in real values).
     pub x_scale: Scale,
+    /// How y maps to the page.
     pub y_scale: Scale,
 }
 
@@ -34,9 +42,12 @@ pub struct Figure {
 /// symmetric).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum Scale {
+    /// Evenly spaced real values.
     #[default]
     Linear,
+    /// Logarithmic, ticks at powers of 2.
     Log2,
+    /// Logarithmic, ticks at powers of 10.
     Log10,
 }
 

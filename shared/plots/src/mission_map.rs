@@ -32,8 +32,11 @@ use insets::Inset;
 
 /// What to draw: the plan and one episode's track points (merged order).
 pub struct MissionMap<'a> {
+    /// Printed above the map.
     pub title: String,
+    /// The planned paths, one per vehicle (which vehicles are drawn).
     pub plan: &'a PlannedMission,
+    /// The recorded track points of the episode, all vehicles together.
     pub points: &'a [TrackPoint],
 }
 

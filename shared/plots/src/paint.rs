@@ -57,8 +57,11 @@ pub(crate) const DASHES: [&[f64]; 4] = [&[], &[11.0, 5.0], &[2.5, 4.0], &[11.0, 
 /// How series (or vehicle) `i` is drawn.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Style {
+    /// Colour of the line, its markers and its band (Okabe–Ito palette).
     pub color: RGBColor,
+    /// Marker drawn at each point.
     pub marker: Marker,
+    /// Dash pattern of the line (on, off … pixels; empty = solid).
     pub dash: &'static [f64],
 }
 
@@ -104,10 +107,15 @@ pub(crate) fn ensure_written(path: &Path) -> Result<()> {
 /// Marker shape of a series.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Marker {
+    /// A disc.
     Circle,
+    /// An axis-aligned square.
     Square,
+    /// A triangle pointing up.
     Triangle,
+    /// A square standing on a corner.
     Diamond,
+    /// A triangle pointing down.
     TriangleDown,
 }
 

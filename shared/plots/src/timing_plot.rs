@@ -1,7 +1,7 @@
 //! `timing.png` / `timing.svg`: where a run's wall time went. Left, the
 //! clock-round wall latency histogram on a log axis with p50, p99 and max
 //! marked; right, each process's busy and waiting wall time as stacked bars
-//! with its CPU time as a tick. Drawn with `plot`'s painter, so fonts, text
+//! with its CPU time as a tick. Drawn with the crate's painter (`paint`), so fonts, text
 //! rendering and colours match the result figures.
 
 use std::path::Path;

@@ -30,6 +30,7 @@ const END: Duration = Duration::from_secs(10);
 /// What `serve` gives a session (never anything from the network).
 #[derive(Clone, Debug)]
 pub struct SessionArgs {
+    /// The endpoint to listen on, `tcp/ADDR:PORT` (the one `serve` listens on).
     pub listen: String,
     /// The federate's command line; the role's arguments are appended.
     pub command: String,
@@ -39,6 +40,9 @@ pub struct SessionArgs {
     pub prefix: String,
 }
 
+/// Runs one session: waits for the near side's start frame, runs the
+/// federate under the session's own prefix and relays its samples until the
+/// run ends or fails (the near side hears why, unless the link is gone).
 pub fn run(a: &SessionArgs) -> Result<(), Failure> {
     let link = Link::open(Side::Far, &a.listen).map_err(|e| Failure::Run(format!("{e:#}")))?;
     let tx = link.sender();

@@ -12,21 +12,53 @@ pub const MAX_FILE: usize = 1 << 30;
 /// The longest name or message that crosses it.
 const MAX_TEXT: usize = 64 * 1024;
 
+/// One relayed sample or control message; [`Frame::encode`] and
+/// [`Frame::decode`] are its bytes on the stream.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Frame {
     /// Near → far, first: the role to play and the run-folder files it reads.
-    Start { role: String, files: Vec<(String, Vec<u8>)> },
+    Start {
+        /// The role, as `--role` spells it (e.g. `auv:2`).
+        role: String,
+        /// (file name, contents) of each run-folder file sent.
+        files: Vec<(String, Vec<u8>)>,
+    },
     /// An inbox sample for federate `to`.
-    Inbox { to: u16, messages: Vec<WireEnvelope> },
+    Inbox {
+        /// The receiving federate's id.
+        to: u16,
+        /// The sample's messages, as on the wire.
+        messages: Vec<WireEnvelope>,
+    },
     /// A grant sample for federate `to` (the clock's, or a hand-over).
-    Grant { to: u16, header: GrantHeader, entries: Vec<WireGrantEntry> },
+    Grant {
+        /// The granted federate's id.
+        to: u16,
+        /// The grant sample's header.
+        header: GrantHeader,
+        /// The grant's per-slot entries.
+        entries: Vec<WireGrantEntry>,
+    },
     /// Far → near: the remote federate's done sample.
-    Done { header: DoneHeader, reports: Vec<WireReport> },
+    Done {
+        /// The done sample's header.
+        header: DoneHeader,
+        /// The done's per-slot reports.
+        reports: Vec<WireReport>,
+    },
     /// Far → near: one of the federate's part files, at the session's end.
-    Part { name: String, bytes: Vec<u8> },
+    Part {
+        /// The file's name in the parts folder.
+        name: String,
+        /// Its contents.
+        bytes: Vec<u8>,
+    },
     /// Far → near: the session failed (its own words; the federate's error
     /// file, if any, comes as a `Part` before it).
-    Failed { why: String },
+    Failed {
+        /// Why, in the far side's words.
+        why: String,
+    },
     /// Near → far: every frame arrived; the session may end.
     Bye,
     /// Either way, a few times a second: the link lives (the receiver
@@ -44,6 +76,9 @@ const BYE: u8 = 7;
 pub(crate) const BEAT: u8 = 8;
 
 impl Frame {
+    /// The frame's bytes: a one-byte tag, then its fields (ids and counts
+    /// little-endian, texts and files after a u64 length, wire structs as
+    /// their own bytes, [`raw`]).
     pub fn encode(&self) -> Vec<u8> {
         let mut o = Vec::new();
         match self {

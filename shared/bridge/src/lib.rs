@@ -11,6 +11,8 @@
 //!   every process and file of a session however it ended;
 //! - [`frame`] (sans-IO), [`raw`], [`files`], [`link`] below them.
 
+#![warn(missing_docs)]
+
 pub mod far;
 pub mod files;
 pub mod frame;
@@ -23,17 +25,21 @@ pub mod serve;
 /// each with one message naming it.
 #[derive(Debug)]
 pub enum Failure {
+    /// Bad arguments or a campaign this bridge cannot serve (exit 2).
     Input(String),
+    /// Anything that failed while running (exit 1).
     Run(String),
 }
 
 impl Failure {
+    /// The process's exit status for this failure.
     pub fn code(&self) -> i32 {
         match self {
             Failure::Input(_) => 2,
             Failure::Run(_) => 1,
         }
     }
+    /// The one message that names the failure.
     pub fn message(&self) -> &str {
         match self {
             Failure::Input(m) | Failure::Run(m) => m,
@@ -50,11 +56,13 @@ pub struct Shutdown {
 }
 
 impl Shutdown {
+    /// Records that the shutdown grant of `round` was relayed.
     pub fn set(&self, round: u64) {
         use std::sync::atomic::Ordering::SeqCst;
         self.round.store(round, SeqCst);
         self.seen.store(true, SeqCst);
     }
+    /// Whether a shutdown grant was relayed yet.
     pub fn seen(&self) -> bool {
         self.seen.load(std::sync::atomic::Ordering::SeqCst)
     }

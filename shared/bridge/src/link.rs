@@ -46,8 +46,11 @@ impl Side {
 /// What the link hands the relay, in arrival order.
 #[derive(Debug)]
 pub enum Event {
+    /// A frame's bytes (not yet decoded).
     Frame(Vec<u8>),
+    /// The peer's liveliness token appeared: it is connected and subscribed.
     PeerUp,
+    /// The peer's token went away, or it was silent for [`SILENCE`].
     PeerGone,
 }
 
@@ -88,6 +91,7 @@ pub fn check_endpoint(endpoint: &str) -> Result<(), String> {
 /// An open link: the session, this side's publisher and token, and the
 /// subscribers that feed [`Link::events`].
 pub struct Link {
+    /// The endpoint given (for messages).
     pub endpoint: String,
     session: zenoh::Session,
     publisher: std::sync::Arc<zenoh::pubsub::Publisher<'static>>,
@@ -102,6 +106,8 @@ pub struct Link {
 }
 
 impl Link {
+    /// Opens the session (listening on the far side, connecting within
+    /// 10 s on the near side), declares both directions and starts the beat.
     pub fn open(side: Side, endpoint: &str) -> anyhow::Result<Link> {
         let cfg = zenoh::Config::from_json5(&config_json(side, endpoint))
             .map_err(|e| anyhow::anyhow!("zenoh config for {endpoint}: {e}"))?;
@@ -202,6 +208,7 @@ impl Link {
         Sender { publisher: self.publisher.clone(), endpoint: self.endpoint.clone() }
     }
 
+    /// Stops the beat and closes the session.
     pub fn close(mut self) {
         self.beating.store(false, std::sync::atomic::Ordering::SeqCst);
         if let Some(b) = self.beat.take() {
@@ -220,6 +227,7 @@ pub struct Sender {
 }
 
 impl Sender {
+    /// Publishes one frame; blocks while zenoh's queue is full.
     pub fn send(&self, frame: &Frame) -> anyhow::Result<()> {
         self.publisher.put(frame.encode()).wait().map_err(|e| anyhow::anyhow!("link to {} lost: {e}", self.endpoint))
     }

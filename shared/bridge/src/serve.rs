@@ -11,8 +11,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+/// The `serve` subcommand's arguments.
 #[derive(Clone, Debug)]
 pub struct ServeArgs {
+    /// The endpoint to listen on, `tcp/ADDR:PORT`.
     pub listen: String,
     /// The federate's command (default: `auvsim-federate` beside this binary).
     pub command: Option<String>,
@@ -22,6 +24,8 @@ pub struct ServeArgs {
     pub once: bool,
 }
 
+/// Serves sessions one after another until a signal (SIGTERM, SIGINT,
+/// SIGHUP) or, with `once`, the first session's end; cleans up after each.
 pub fn run(a: &ServeArgs) -> Result<(), super::Failure> {
     use super::Failure::{Input, Run};
     super::link::check_endpoint(&a.listen).map_err(Input)?;

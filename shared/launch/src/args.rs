@@ -7,6 +7,7 @@ use auvsim_ipc::wait::WaitMode;
 use clap::ValueEnum;
 use std::path::PathBuf;
 
+/// Which transport carries the federates' messages (`--transport`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Transport {
     /// One OS process per federate over iceoryx2 shared memory.
@@ -16,6 +17,7 @@ pub enum Transport {
 }
 
 impl Transport {
+    /// The name `--transport` takes (and `run.json` records).
     pub fn name(self) -> &'static str {
         match self {
             Transport::Iceoryx2 => "iceoryx2",
@@ -24,6 +26,7 @@ impl Transport {
     }
 }
 
+/// The arguments of `auvsim run`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
     /// Scenario TOML file (default: the built-in configs/default.toml).
@@ -37,6 +40,7 @@ pub struct RunArgs {
     /// Out folder (default: a fresh folder under runs/). Must not hold a run.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// How to execute the campaign.
     #[command(flatten)]
     pub exec: ExecArgs,
     /// Do not write trace.jsonl, tracks.csv, the mission map and replay.html.
@@ -50,6 +54,7 @@ pub struct RunArgs {
 /// How to execute a campaign: the transport and its knobs.
 #[derive(clap::Args, Debug, Clone)]
 pub struct ExecArgs {
+    /// One OS process per federate (iceoryx2) or all in this process.
     #[arg(long, value_enum, default_value = "iceoryx2")]
     pub transport: Transport,
     /// How processes wait for messages (iceoryx2 only).
@@ -109,17 +114,17 @@ pub struct ExecArgs {
 }
 
 impl ExecArgs {
+    /// The `--prefix` a co-sim run was given (in process none is used).
+    pub fn cosim_prefix(&self) -> Option<&str> {
+        self.prefix.as_deref().filter(|_| self.transport == Transport::Iceoryx2)
+    }
+
     /// The round budget for a team of `n_auvs`: `--round-timeout-ms`, or
     /// 2000 ms plus 80 ms per AUV beyond 16. A round of a team of 250 that
     /// wakes every vehicle took 1.6 s on the idle 2-core machine
     /// (BENCHMARKS.md), and one CI run on a loaded machine saw the clock
     /// starved for 6.7 s: the budget is a hang detector, so it keeps a
     /// margin of about 13x the idle round (20.7 s at 250).
-    /// The `--prefix` a co-sim run was given (in process none is used).
-    pub fn cosim_prefix(&self) -> Option<&str> {
-        self.prefix.as_deref().filter(|_| self.transport == Transport::Iceoryx2)
-    }
-
     pub fn round_timeout_for(&self, n_auvs: usize) -> u64 {
         self.round_timeout_ms.unwrap_or(2000 + 80 * n_auvs.saturating_sub(16) as u64)
     }

@@ -7,6 +7,7 @@ use crate::{experiment, explore, replay, show, slurm, watch};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
+/// The `auvsim` command line.
 #[derive(Parser, Debug)]
 #[command(
     name = "auvsim",
@@ -14,10 +15,12 @@ use std::path::PathBuf;
     about = "Co-simulation of AUV teams that repair their own team plan (Cooksey & Veloso)"
 )]
 pub struct Cli {
+    /// The command to run.
     #[command(subcommand)]
     pub command: Command,
 }
 
+/// Every command of the launcher.
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Run a scenario (default: configs/default.toml) through the co-sim.

@@ -59,8 +59,11 @@ fn start_live(
 
 /// What executing a campaign produced.
 pub struct Executed {
+    /// The episodes, trace and traffic (what finished, on a failure).
     pub output: auvsim_core::run_output::RunOutput,
+    /// How the run was made.
     pub meta: RunMeta,
+    /// Why it stopped early, if it did.
     pub failure: Option<Failure>,
 }
 

@@ -27,7 +27,9 @@ use std::sync::Arc;
 /// `I/N`: this run does the cells whose index is I modulo N.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
+    /// I, in `0..count`.
     pub index: u32,
+    /// N, the number of shards.
     pub count: u32,
 }
 
@@ -45,11 +47,13 @@ impl std::str::FromStr for Shard {
 }
 
 impl Shard {
+    /// Whether this shard runs cell `cell`.
     pub fn takes(&self, cell: u32) -> bool {
         cell % self.count == self.index
     }
 }
 
+/// The arguments of `auvsim experiment`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct ExperimentArgs {
     /// An experiment file (configs/experiments/*.toml), or `all`.
@@ -73,8 +77,10 @@ pub struct ExperimentArgs {
     /// replay.html into the experiment folder (off by default: results are the same).
     #[arg(long, value_name = "N")]
     pub tracks: Option<u32>,
+    /// How to execute the cells' campaigns.
     #[command(flatten)]
     pub exec: ExecArgs,
+    /// Print no progress and no summary.
     #[arg(long)]
     pub quiet: bool,
 }
@@ -82,11 +88,17 @@ pub struct ExperimentArgs {
 /// What an experiment folder was asked to do (`experiment.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Request {
+    /// The experiment file's name without extension (e.g. `fig4-satellite-cost`).
     pub name: String,
+    /// The paper's section it reproduces (e.g. `V-B`).
     pub id: String,
+    /// Runs (episodes) per cell.
     pub runs: u32,
+    /// The run seed.
     pub seed: u64,
+    /// Cells of the whole experiment (all shards).
     pub cells: u32,
+    /// The shard this folder runs (none: every cell).
     pub shard: Option<Shard>,
     /// The experiment file's content, so a merge can check shards agree.
     pub config: String,
@@ -303,6 +315,8 @@ pub fn folder_complete(dir: &Path) -> Result<bool, String> {
     Ok((0..request.cells).filter(|i| request.shard.is_none_or(|s| s.takes(*i))).all(|i| cells.contains_key(&i)))
 }
 
+/// `auvsim experiment`: runs one experiment (or `all`), writing each cell as
+/// it finishes and the outputs once every cell of the run is done.
 pub fn run(args: &ExperimentArgs, interrupted: &Arc<AtomicBool>) -> Result<(), Failure> {
     // Everything refusable is refused before the out folder exists.
     let (experiments, campaigns, nested) = prepare(args)?;
@@ -749,6 +763,7 @@ fn figure(exp: &Experiment, rows: &[SummaryRow]) -> Figure {
     }
 }
 
+/// The arguments of `auvsim merge`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct MergeArgs {
     /// Shard out folders (each an experiment folder, or an `all` folder of them).

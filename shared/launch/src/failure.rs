@@ -8,13 +8,17 @@
 
 use crate::signals::Stop;
 
+/// Exit status of a run or command that failed.
 pub const EXIT_FAILED: i32 = 1;
+/// Exit status of input refused before anything ran.
 pub const EXIT_BAD_INPUT: i32 = 2;
 
 /// A command's failure: its exit status and one clear message.
 #[derive(Debug)]
 pub struct Failure {
+    /// The exit status: [`EXIT_FAILED`], [`EXIT_BAD_INPUT`] or 128 + a signal.
     pub code: i32,
+    /// What failed, for the user.
     pub message: String,
 }
 

@@ -47,10 +47,12 @@ impl Drop for FolderLock {
     }
 }
 
+/// Why [`lock_folder`] did not take the lock.
 #[derive(Debug)]
 pub enum LockError {
     /// Another process holds it (its pid, when it could be read).
     Busy(Option<u32>),
+    /// The lock file could not be opened or locked.
     Io(std::io::Error),
 }
 
@@ -161,6 +163,7 @@ pub fn stop_point() -> std::io::Result<()> {
 }
 
 impl AtomicWriter {
+    /// Starts writing `path` (a temporary file beside it, for now).
     pub fn create(path: &Path) -> std::io::Result<AtomicWriter> {
         use std::os::unix::fs::PermissionsExt;
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -222,6 +225,7 @@ fn folder_of(path: &Path) -> &Path {
 pub struct RemovedOnDrop(PathBuf);
 
 impl RemovedOnDrop {
+    /// Writes `text` to `path` atomically; the file goes when this is dropped.
     pub fn write(path: &Path, text: &str) -> std::io::Result<RemovedOnDrop> {
         write_atomic(path, text.as_bytes())?;
         Ok(RemovedOnDrop(path.to_path_buf()))

@@ -188,6 +188,7 @@ impl LiveView {
         Ok(LiveView { url, stop, reader: Some(reader), server: Some(server) })
     }
 
+    /// The page's address, `http://127.0.0.1:PORT/`.
     pub fn url(&self) -> &str {
         &self.url
     }

@@ -17,25 +17,41 @@ use std::path::{Path, PathBuf};
 /// How a run was made (the parts of the summary that are not results).
 #[derive(Clone, Debug, Serialize)]
 pub struct RunMeta {
+    /// `--transport` (`iceoryx2` or `inproc`).
     pub transport: String,
+    /// `--wait` of a co-sim run (none in process).
     pub wait_mode: Option<String>,
+    /// Episodes the clock kept in flight (co-sim only; a fault plan with a
+    /// kill forces 1).
     pub in_flight: Option<usize>,
+    /// Threads of an in-process run.
     pub threads: Option<usize>,
+    /// The co-sim's processes: `clock`, then each role (an outside one with
+    /// its command); empty in process.
     pub processes: Vec<String>,
+    /// Wall time of the whole execution, s (never a result).
     pub wall_time_s: f64,
+    /// Whether every episode ran.
     pub complete: bool,
+    /// Why the run stopped early, if it did.
     pub reason: Option<String>,
 }
 
+/// Mean, sample standard deviation and range of a list of values.
 #[derive(Clone, Debug, Serialize)]
 pub struct Moments {
+    /// The arithmetic mean.
     pub mean: f64,
+    /// Sample standard deviation (n − 1; 0 for one value).
     pub sd: f64,
+    /// The smallest value.
     pub min: f64,
+    /// The largest value.
     pub max: f64,
 }
 
 impl Moments {
+    /// The moments of `xs`; `None` when it is empty.
     pub fn of(xs: &[f64]) -> Option<Moments> {
         if xs.is_empty() {
             return None;
@@ -52,24 +68,38 @@ impl Moments {
     }
 }
 
+/// Encoded size of the team plan, bytes (the paper's IV-D cost of
+/// carrying rationales).
 #[derive(Clone, Debug, Serialize)]
 pub struct PlanBytes {
+    /// With every rationale.
     pub with_rationales: usize,
+    /// With none.
     pub without_rationales: usize,
 }
 
 /// `summary.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
+    /// Whether every episode ran.
     pub complete: bool,
+    /// Why the run stopped early, if it did.
     pub reason: Option<String>,
+    /// The scenario's `name`.
     pub scenario_name: String,
+    /// As in [`RunMeta::transport`].
     pub transport: String,
+    /// As in [`RunMeta::wait_mode`].
     pub wait_mode: Option<String>,
+    /// As in [`RunMeta::in_flight`].
     pub in_flight: Option<usize>,
+    /// As in [`RunMeta::threads`].
     pub threads: Option<usize>,
+    /// As in [`RunMeta::processes`].
     pub processes: Vec<String>,
+    /// The run seed.
     pub seed: u64,
+    /// Episodes recorded in `episodes.csv`.
     pub episodes: usize,
     /// SHA-256 of `trace.jsonl` (the trace only).
     pub trace_hash: Option<String>,
@@ -79,17 +109,26 @@ pub struct Summary {
     /// What the run shows of its missions, beside its other outputs.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub mission_files: Vec<String>,
+    /// SHA-256 of `episodes.csv`.
     pub episodes_csv_hash: String,
+    /// As in [`RunMeta::wall_time_s`].
     pub wall_time_s: f64,
     /// Grants of a simulated instant, summed over episodes.
     pub instants_granted: u64,
     /// Clock rounds made (each serves every episode in flight).
     pub clock_rounds: u64,
+    /// Messages per service: `inbox/<federate>`, `grant` (entries) and
+    /// `done` (reports).
     pub messages_per_service: std::collections::BTreeMap<String, u64>,
+    /// The plan's encoded size.
     pub plan_bytes: PlanBytes,
+    /// Team completion time over episodes, simulated s (none without episodes).
     pub team_completion_s: Option<Moments>,
+    /// Satellite calls per episode, mean.
     pub sat_calls_mean: f64,
+    /// Wifi links formed per episode, mean.
     pub wifi_links_mean: f64,
+    /// Replans per episode, mean.
     pub replans_mean: f64,
     /// Every vehicle lost (fault plan) in a recorded episode, in campaign
     /// order, with why (docs/FAULTS.md). Absent when none was lost.
@@ -99,17 +138,22 @@ pub struct Summary {
     pub policy_runs_mean: std::collections::BTreeMap<String, f64>,
     /// The gist of timing.json (wall time: never a result).
     pub timing: TimingBrief,
+    /// The resolved scenario, as `scenario.toml` holds it.
     pub scenario: auvsim_core::scenario::ScenarioFile,
 }
 
 /// What the printed summary says of `timing.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct TimingBrief {
+    /// Median clock-round wall latency, µs.
     pub round_p50_us: f64,
+    /// 99th-percentile clock-round wall latency, µs.
     pub round_p99_us: f64,
+    /// Simulated time over wall time (0 when not finite).
     pub sim_to_wall: f64,
     /// The process with the most busy wall time, and that time.
     pub busiest: Option<(String, f64)>,
+    /// How well a `--rt-factor` run kept pace (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub realtime: Option<auvsim_core::timing::RealTime>,
 }

@@ -21,6 +21,7 @@ use auvsim_ipc::wire::{WireEnvelope, WireGrantEntry, WireReport};
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// The arguments of `auvsim replay`.
 #[derive(clap::Args, Debug)]
 pub struct ReplayArgs {
     /// The out folder of a co-sim run made with `--record ROLE`.
@@ -38,6 +39,9 @@ struct Replayed {
     reports: Vec<WireReport>,
 }
 
+/// `auvsim replay`: runs the recorded role's federate again on what it
+/// received, comparing each round's sends with the record; returns the
+/// line to print.
 pub fn replay(args: &ReplayArgs) -> Result<String, Failure> {
     let role = args.role;
     let campaign = Arc::new(

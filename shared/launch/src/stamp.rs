@@ -7,20 +7,31 @@ use serde::Serialize;
 /// Bumped whenever a JSON output's fields change meaning or go away.
 pub const SCHEMA_VERSION: u32 = 1;
 
+/// The machine an output was made on.
 #[derive(Clone, Debug, Serialize)]
 pub struct Host {
+    /// `std::env::consts::OS` (e.g. `linux`).
     pub os: &'static str,
+    /// `std::env::consts::ARCH` (e.g. `x86_64`).
     pub arch: &'static str,
+    /// The kernel release, from /proc (Linux only).
     pub kernel: Option<String>,
+    /// The CPU's model name, from /proc/cpuinfo.
     pub cpu_model: Option<String>,
+    /// Cores available to this process.
     pub cpus: usize,
+    /// Total memory, GiB to one decimal, from /proc/meminfo.
     pub memory_gib: Option<f64>,
 }
 
+/// The fields every JSON output starts with.
 #[derive(Clone, Debug, Serialize)]
 pub struct Stamp {
+    /// [`SCHEMA_VERSION`].
     pub schema_version: u32,
+    /// The auvsim crate version that wrote the file.
     pub auvsim_version: &'static str,
+    /// The machine it ran on.
     pub host: Host,
 }
 
@@ -44,6 +55,7 @@ pub fn host() -> Host {
     }
 }
 
+/// The stamp of this build on this host, now.
 pub fn stamp() -> Stamp {
     Stamp { schema_version: SCHEMA_VERSION, auvsim_version: env!("CARGO_PKG_VERSION"), host: host() }
 }

@@ -26,8 +26,11 @@ use std::time::{Duration, Instant};
 /// How the co-sim is run.
 #[derive(Clone, Debug)]
 pub struct CoSimOptions {
+    /// The run's iceoryx2 prefix (its services and files).
     pub prefix: String,
+    /// How every process waits for messages.
     pub wait: WaitMode,
+    /// The clock's wall-clock budget for one round, ms.
     pub round_timeout_ms: u64,
     /// Episodes in flight at once.
     pub in_flight: usize,
@@ -54,6 +57,7 @@ const STARTUP_SILENCE: Duration = Duration::from_secs(20);
 pub enum Progress {
     /// This many more episodes finished.
     Episodes(u32),
+    /// Every episode of this cell finished.
     Cell(u32),
 }
 
@@ -62,6 +66,7 @@ pub enum Progress {
 pub struct RunFailure {
     /// The signal that stopped it, if one did.
     pub stopped_by: Option<Stop>,
+    /// What went wrong, for the user.
     pub message: String,
 }
 
@@ -111,6 +116,8 @@ pub fn own_bin_dir() -> PathBuf {
     std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| ".".into())
 }
 
+/// A process's exit status in words (`exited with status 1`, `was killed
+/// (SIGKILL)` …), for messages.
 pub fn describe_status(status: ExitStatus) -> String {
     match (status.code(), status.signal()) {
         (Some(c), _) => format!("exited with status {c}"),

@@ -25,6 +25,7 @@ const END_CHECK: Duration = Duration::from_millis(100);
 /// How long a run that is starting may take to open its tap.
 const STARTUP: Duration = Duration::from_secs(20);
 
+/// The arguments of `auvsim watch`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct WatchArgs {
     /// The out folder of a running co-sim (`auvsim run --out DIR`; an
@@ -49,6 +50,8 @@ pub struct WatchArgs {
 pub struct PrefixFile;
 
 impl PrefixFile {
+    /// Writes `prefix` to the folder's prefix file, removed when the result
+    /// is dropped.
     pub fn write(dir: &Path, prefix: &str) -> std::io::Result<crate::files::RemovedOnDrop> {
         crate::files::RemovedOnDrop::write(&dir.join(crate::files::PREFIX_FILE), &format!("{prefix}\n"))
     }

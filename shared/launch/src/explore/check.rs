@@ -21,7 +21,9 @@ use std::sync::Arc;
 /// One violated invariant.
 #[derive(Clone, Debug, Serialize)]
 pub struct Violation {
+    /// Which invariant broke.
     pub invariant: Invariant,
+    /// What was seen, in words.
     pub detail: String,
     /// For a divergence: the first trace line that differs (line number, ours, theirs).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -29,6 +31,7 @@ pub struct Violation {
 }
 
 impl Violation {
+    /// A violation with no diverging line.
     pub fn new(invariant: Invariant, detail: impl Into<String>) -> Self {
         Violation { invariant, detail: detail.into(), first_diverging_line: None }
     }
@@ -36,15 +39,22 @@ impl Violation {
 
 /// What one in-process run produced, as bytes.
 pub struct Ran {
+    /// `episodes.csv` as the run would write it (empty after a panic).
     pub csv: Vec<u8>,
+    /// `trace.jsonl` as the run would write it (empty after a panic).
     pub trace: Vec<u8>,
+    /// The episodes that finished.
     pub records: Vec<EpisodeRecord>,
+    /// The merged trace events.
     pub events: Vec<TraceEvent>,
+    /// Why the campaign stopped early, if it did.
     pub error: Option<CampaignError>,
+    /// The panic's message, if the run panicked.
     pub panic: Option<String>,
 }
 
 impl Ran {
+    /// SHA-256 of the CSV and of the trace, as a run's summary names them.
     pub fn hashes(&self) -> (String, String) {
         (sha256_hex(&self.csv), sha256_hex(&self.trace))
     }

@@ -54,6 +54,7 @@ impl Invariant {
         Invariant::CosimClean,
     ];
 
+    /// The invariant's kebab-case name, as the report and reproducers write it.
     pub fn name(self) -> &'static str {
         match self {
             Invariant::ValidSchedule => "valid-schedule",

@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 
+/// The arguments of `auvsim explore`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct ExploreArgs {
     /// Scenario TOML the schedules are laid over (default: configs/default.toml).
@@ -107,31 +108,53 @@ pub fn nonce() -> u64 {
 /// One failing schedule, shrunk.
 #[derive(Serialize)]
 pub struct Finding {
+    /// The invariant it breaks.
     pub invariant: Invariant,
+    /// The index k of the first schedule found to break it.
     pub schedule: u64,
+    /// What that schedule broke.
     pub violations: Vec<Violation>,
+    /// Its faults, one line each.
     pub faults: Vec<String>,
+    /// The faults left after shrinking.
     pub minimal_faults: Vec<String>,
+    /// The episodes left after shrinking.
     pub minimal_episodes: u32,
+    /// What the shrunk schedule breaks.
     pub minimal_violations: Vec<Violation>,
+    /// Runs the shrinker made.
     pub shrink_runs: usize,
+    /// Path of the reproducer scenario written for it.
     pub reproducer: String,
     /// Other schedules that fail the same invariant.
     pub also: Vec<u64>,
 }
 
+/// `explore.json`: what an exploration ran and found.
 #[derive(Serialize)]
 pub struct Report {
+    /// The base scenario's name.
     pub scenario: String,
+    /// `--seed`.
     pub seed: u64,
+    /// Schedules generated and checked in process.
     pub schedules_run: u64,
+    /// Schedules also run through the co-sim.
     pub cosim_runs: u64,
+    /// Wall time of the exploration, s (shrinking included).
     pub wall_s: f64,
+    /// Schedules per wall second of in-process checking.
     pub schedules_per_s_inproc: f64,
+    /// Latest team completion of the fault-free run, simulated s (faults
+    /// fire up to 1.1 × this).
     pub horizon_s: f64,
+    /// Every invariant checked: (name, what it says).
     pub invariants: Vec<(&'static str, &'static str)>,
+    /// Faults generated, per kind ([`schedule::KINDS`] or `other`).
     pub kinds: Vec<(&'static str, u64)>,
+    /// Schedules that broke at least one invariant.
     pub failures: usize,
+    /// One shrunk finding per broken invariant.
     pub findings: Vec<Finding>,
 }
 

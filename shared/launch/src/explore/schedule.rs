@@ -13,15 +13,18 @@ use std::path::Path;
 pub struct Schedule {
     /// Its index in the exploration (schedule k derives from (seed, k)).
     pub index: u64,
+    /// Episodes the schedule runs.
     pub episodes: u32,
     /// `run.on_vehicle_loss = "continue"` (else `abort`).
     pub continue_on_loss: bool,
+    /// The faults, as the scenario's `[[faults]]` entries.
     pub faults: Vec<FaultFile>,
 }
 
 /// What the generator needs to know about the scenario.
 #[derive(Clone, Debug)]
 pub struct Space {
+    /// AUVs in the team (fault targets `auv:1` … `auv:n`).
     pub n_auvs: usize,
     /// The latest team completion of the fault-free run, s: faults fire in
     /// `[1, 1.1 × horizon]`.
@@ -64,10 +67,12 @@ pub fn secs(s: u64) -> toml::Value {
     toml::Value::Integer(s as i64)
 }
 
+/// A fault's `at`, whole simulated seconds (`None`: not set or not an integer).
 pub fn at_s(f: &FaultFile) -> Option<u64> {
     f.at.as_ref().and_then(|v| v.as_integer()).map(|v| v as u64)
 }
 
+/// A fault's `until`, whole simulated seconds (`None`: not set or not an integer).
 pub fn until_s(f: &FaultFile) -> Option<u64> {
     f.until.as_ref().and_then(|v| v.as_integer()).map(|v| v as u64)
 }

@@ -21,12 +21,15 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+/// The arguments of `auvsim slurm`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct SlurmArgs {
+    /// `submit`, `status` or `resubmit`.
     #[command(subcommand)]
     pub command: SlurmCommand,
 }
 
+/// The subcommands of `auvsim slurm`.
 #[derive(clap::Subcommand, Debug, Clone)]
 pub enum SlurmCommand {
     /// Submit an experiment as a job array of shards plus a merge job.
@@ -37,6 +40,7 @@ pub enum SlurmCommand {
     Resubmit(StatusArgs),
 }
 
+/// The arguments of `auvsim slurm submit`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct SubmitArgs {
     /// An experiment file (configs/experiments/*.toml), or `all`.
@@ -68,18 +72,22 @@ pub struct SubmitArgs {
     /// Submit the shards held (`scontrol release JOB` lets them run).
     #[arg(long)]
     pub hold: bool,
+    /// Whether to follow the jobs after submitting.
     #[command(flatten)]
     pub follow: Follow,
 }
 
+/// The arguments of `auvsim slurm status` and `resubmit`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct StatusArgs {
     /// The submission folder (holds slurm.json).
     pub dir: PathBuf,
+    /// Whether to follow the jobs until the merge is over.
     #[command(flatten)]
     pub follow: Follow,
 }
 
+/// `--wait` and its polling interval, shared by the slurm subcommands.
 #[derive(clap::Args, Debug, Clone)]
 pub struct Follow {
     /// Follow the progress until the merge is over; exit 1 naming the shards that failed.
@@ -90,6 +98,7 @@ pub struct Follow {
     pub poll_ms: u64,
 }
 
+/// `auvsim slurm`: runs the subcommand.
 pub fn run(args: &SlurmArgs, interrupted: &AtomicBool) -> Result<(), Failure> {
     match &args.command {
         SlurmCommand::Submit(a) => submit(a, interrupted),

@@ -8,7 +8,9 @@ use std::path::Path;
 
 /// The folder of the scripts and the jobs' logs.
 pub const SCRIPTS: &str = "slurm";
+/// The array job's script, in [`SCRIPTS`].
 pub const SHARD_SCRIPT: &str = "shard.sh";
+/// The merge job's script, in [`SCRIPTS`].
 pub const MERGE_SCRIPT: &str = "merge.sh";
 /// The merged result; the merge writes `MERGED.partial` and renames it, so
 /// `merged/` exists only whole.

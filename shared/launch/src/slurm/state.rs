@@ -15,6 +15,7 @@ pub const VERSION: u32 = 1;
 /// One submission folder's record.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Submission {
+    /// The file's format, [`VERSION`].
     pub version: u32,
     /// The experiment file (absolute) or `all`, as given to `experiment`.
     pub config: String,
@@ -22,6 +23,7 @@ pub struct Submission {
     pub experiments: Vec<(String, u32)>,
     /// Whether each experiment has its own subfolder of a shard (`all`).
     pub nested: bool,
+    /// Number of shards (array tasks `0..shards`).
     pub shards: u32,
     /// The launcher every job runs (absolute).
     pub auvsim: String,
@@ -31,6 +33,7 @@ pub struct Submission {
     pub command: String,
     /// The working directory of every job (`sbatch --chdir`).
     pub cwd: String,
+    /// `--partition` of every job, if given.
     pub partition: Option<String>,
     /// Given to every `sbatch` of the submission, resubmits included.
     pub sbatch_args: Vec<String>,
@@ -45,6 +48,7 @@ pub struct Round {
     pub array_job: Option<String>,
     /// The shards (array task ids) of this round.
     pub shards: Vec<u32>,
+    /// The merge job's id.
     pub merge_job: String,
 }
 
@@ -68,6 +72,7 @@ impl Submission {
     }
 }
 
+/// Where the state file of submission folder `dir` is.
 pub fn path(dir: &Path) -> PathBuf {
     dir.join(STATE_FILE)
 }
@@ -94,6 +99,7 @@ pub fn read(dir: &Path) -> Result<Submission, Failure> {
     Ok(s)
 }
 
+/// Writes `DIR/slurm.json` atomically.
 pub fn write(dir: &Path, s: &Submission) -> Result<(), Failure> {
     write_atomic(&path(dir), &serde_json::to_vec_pretty(s).expect("plain data"))
         .map_err(|e| failed(format!("cannot write {}: {e}", path(dir).display())))

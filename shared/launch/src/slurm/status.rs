@@ -14,10 +14,16 @@ use std::time::Duration;
 /// One shard's (or the merge's) progress.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Phase {
+    /// Queued, held, suspended or requeued.
     Pending,
+    /// Running, finishing or stopped (`RUNNING`, `COMPLETING`, `STOPPED` …).
     Running,
+    /// Its folder is complete.
     Done,
+    /// Ended otherwise than completed or cancelled, or completed with its
+    /// folder incomplete.
     Failed,
+    /// Cancelled (or revoked).
     Cancelled,
     /// The scheduler has no record and the folder is not complete
     /// (cancelled before it started, or purged after `MinJobAge`).
@@ -25,6 +31,7 @@ pub enum Phase {
 }
 
 impl Phase {
+    /// The word the report prints.
     pub fn name(self) -> &'static str {
         match self {
             Phase::Pending => "pending",
@@ -45,6 +52,7 @@ impl Phase {
 /// A shard's or the merge's line of the report.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Item {
+    /// Where it stands.
     pub phase: Phase,
     /// The job (e.g. `12_3`), when one was submitted.
     pub job: Option<String>,
@@ -55,7 +63,9 @@ pub struct Item {
 /// The whole submission's progress.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Report {
+    /// One item per shard, in shard order.
     pub shards: Vec<Item>,
+    /// The merge job's item.
     pub merge: Item,
 }
 

@@ -8,7 +8,7 @@
 //! (`auvsim::…`), which iceoryx2 checks, with size and alignment, when a
 //! process opens a service.
 //!
-//! [`LAYOUT`] lists every field's offset and size; `docs/protocol/layout.json`
+//! [`layout`] lists every field's offset and size; `docs/protocol/layout.json`
 //! is generated from it and checked by a Rust test and by the Python SDK's
 //! test, so the two languages cannot drift. Conversion to the model's own
 //! types, with the validation of everything a foreign federate sends, is in
@@ -396,7 +396,7 @@ pub mod tap_kind {
     pub const EPISODE_END: u16 = 2;
     /// A vehicle track point (a row of `tracks.csv`, `tracks.rs`): `x`, `y`
     /// its position, `event` its event, `detail` the rest of the row (see
-    /// [`TapEvent::of_track`]).
+    /// [`crate::tap::TapEvent::of_track`]).
     pub const TRACK: u16 = 3;
 }
 

@@ -17,7 +17,7 @@ pub enum Transport {
 }
 
 impl Transport {
-    /// The name `--transport` takes (and `run.json` records).
+    /// The name `--transport` takes (and `summary.json` records).
     pub fn name(self) -> &'static str {
         match self {
             Transport::Iceoryx2 => "iceoryx2",

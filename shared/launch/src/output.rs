@@ -149,7 +149,7 @@ pub struct TimingBrief {
     pub round_p50_us: f64,
     /// 99th-percentile clock-round wall latency, µs.
     pub round_p99_us: f64,
-    /// Simulated time over wall time (0 when not finite).
+    /// Simulated time over wall time (0 unless positive and finite).
     pub sim_to_wall: f64,
     /// The process with the most busy wall time, and that time.
     pub busiest: Option<(String, f64)>,

@@ -29,7 +29,7 @@ pub struct Host {
 pub struct Stamp {
     /// [`SCHEMA_VERSION`].
     pub schema_version: u32,
-    /// The auvsim crate version that wrote the file.
+    /// The auvsim version that wrote the file.
     pub auvsim_version: &'static str,
     /// The machine it ran on.
     pub host: Host,

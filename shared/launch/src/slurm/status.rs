@@ -20,8 +20,8 @@ pub enum Phase {
     Running,
     /// Its folder is complete.
     Done,
-    /// Ended otherwise than completed or cancelled, or completed with its
-    /// folder incomplete.
+    /// Ended otherwise than completed or cancelled, completed with its
+    /// folder incomplete, or a merge whose shards can no longer all succeed.
     Failed,
     /// Cancelled (or revoked).
     Cancelled,

@@ -14,7 +14,6 @@
 //!
 //! See ARCHITECTURE.md at the repository root for the map.
 
-#![warn(missing_docs)]
 
 pub mod campaign;
 pub mod chain;

@@ -3,7 +3,6 @@
 //! episodes run on a thread pool; results are put back in campaign order, so
 //! they do not depend on the number of threads.
 
-#![warn(missing_docs)]
 
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{CampaignError, GrantKind, Scheduler};

@@ -11,7 +11,6 @@
 //!   every process and file of a session however it ended;
 //! - [`frame`] (sans-IO), [`raw`], [`files`], [`link`] below them.
 
-
 pub mod far;
 pub mod files;
 pub mod frame;

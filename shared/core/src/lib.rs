@@ -14,7 +14,6 @@
 //!
 //! See ARCHITECTURE.md at the repository root for the map.
 
-
 pub mod campaign;
 pub mod chain;
 pub mod clock;

@@ -3,7 +3,6 @@
 //! episodes run on a thread pool; results are put back in campaign order, so
 //! they do not depend on the number of threads.
 
-
 use auvsim_core::campaign::Campaign;
 use auvsim_core::clock::{CampaignError, GrantKind, Scheduler};
 use auvsim_core::host::{Applied, Finished, Mailbox, RoleHost};

@@ -9,7 +9,6 @@
 //! exactly (`codec.rs`), and wakes processes with iceoryx2 events; all
 //! semantics live in the sans-IO federates and the clock.
 
-
 pub mod cleanup;
 pub mod clock_host;
 pub mod codec;

@@ -5,7 +5,6 @@
 //! its module (`experiment`, `slurm`, `explore`, `watch`, `show`, `replay`); `run`,
 //! `check` and `recover` are here, with the error type and exit statuses.
 
-
 pub mod args;
 pub mod checks;
 pub mod cli;

@@ -50,7 +50,6 @@
 //! row legends, laid out one way for all figures), `line_figure` (this
 //! figure), `mission_map`, `timing_plot`.
 
-
 mod axes;
 mod legend;
 pub mod line_figure;

@@ -1,9 +1,12 @@
 //! The launcher's commands (`auvsim run | check | experiment | merge |
 //! slurm | explore | recover | watch | show | replay | completions | man`), kept in
 //! the library so the binary is a one-liner and tests can call them; the
-//! benchmarks are `auvsim-bench`. Each command's arguments and work live in
-//! its module (`experiment`, `slurm`, `explore`, `watch`, `show`, `replay`); `run`,
-//! `check` and `recover` are here, with the error type and exit statuses.
+//! benchmarks are `auvsim-bench`. The modules are layers that depend only
+//! downward (ARCHITECTURE.md draws them): `files` and `signals`, then
+//! `failure` (the error type and exit statuses), `args` and `checks`, the
+//! results (`output`, `mission`), `supervisor`, `engine` (`execute`), the
+//! commands (`experiment`, `slurm`, `explore`, `watch`, `show`, `replay`;
+//! `recover` is `output::recover`) and `cli` on top; `run` and `check` are here.
 
 pub mod args;
 pub mod checks;

@@ -2,7 +2,12 @@
 //! losses, process restarts, wall-clock faults, channel faults) and the
 //! checks that refuse a fault that could never fire or means nothing.
 
-use super::*;
+use super::file::FaultFile;
+use super::values::{fault_at, non_negative, positive, show, sim_time};
+use super::{bad, ScenarioError};
+use crate::time::Micros;
+use serde::Serialize;
+use std::collections::BTreeMap;
 
 /// The process a wall-clock fault hits: a federate, or the clock (no federate).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

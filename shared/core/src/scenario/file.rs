@@ -1,7 +1,8 @@
 //! The scenario file as written, key for key: every table of the TOML a
 //! user writes, before any check (unknown keys are refused by serde).
 
-use super::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// The file format, key for key.
 #[derive(Clone, Debug, Default, Deserialize, Serialize)]

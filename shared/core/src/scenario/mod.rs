@@ -12,12 +12,12 @@
 //! re-exported here, so a path is always `scenario::X`.
 
 use crate::current::CurrentModel;
-use crate::params::{Params, MAX_COORDINATE_KM, MAX_DISPLACEMENT_KM};
-use crate::plan::{RationaleKind, TeamPlan};
+use crate::params::{Params, MAX_COORDINATE_KM};
+use crate::plan::TeamPlan;
 use crate::policy::{PolicyKind, PolicySpec};
-use crate::time::{checked_secs_to_us, Micros, MAX_SIM_SECS};
+use crate::time::{checked_secs_to_us, Micros};
 use glam::DVec2;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 

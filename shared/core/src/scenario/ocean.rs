@@ -1,6 +1,13 @@
 //! `[current]`: the ocean's current model, resolved and checked.
 
-use super::*;
+use super::file::CurrentFile;
+use super::readings::VarianceAs;
+use super::values::{displacement, non_negative, show};
+use super::{bad, ScenarioError};
+use crate::current::CurrentModel;
+use crate::params::MAX_DISPLACEMENT_KM;
+use glam::DVec2;
+use std::collections::BTreeMap;
 
 pub(super) fn resolve_current(
     c: CurrentFile,

@@ -1,6 +1,9 @@
 //! `[readings]`: where the paper can be read two ways, which way (docs/DECISIONS.md 59-61).
 
-use super::*;
+use super::file::ReadingsFile;
+use super::values::{displacement, show};
+use super::{bad, ScenarioError};
+use serde::Serialize;
 
 /// How the planner holds an AUV that has reported from P while a partner has
 /// not (MODEL.md §7 case 2; docs/DECISIONS.md 61).

@@ -1,7 +1,14 @@
 //! `[replan]`: which policies Algorithm 1 may run, their applicability β,
 //! the cost function that sorts them, and the learning of costs.
 
-use super::*;
+use super::file::ReplanFile;
+use super::values::non_negative;
+use super::{bad, ScenarioError, DEFAULT_POLICIES};
+use crate::plan::{RationaleKind, TeamPlan};
+use crate::policy::{PolicyKind, PolicySpec};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
 
 /// Algorithm 1's cost function.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]

@@ -1,6 +1,7 @@
 //! The scenario's checks, each refusal naming its key.
 
 use super::*;
+use crate::time::MAX_SIM_SECS;
 
 fn parse(text: &str) -> Result<Scenario, ScenarioError> {
     Scenario::from_toml(text, Path::new("."))

@@ -2,7 +2,11 @@
 //! simulated time or duration, a displacement, a reachable plan; each
 //! failure names the key.
 
-use super::*;
+use super::{bad, ScenarioError};
+use crate::params::MAX_DISPLACEMENT_KM;
+use crate::plan::TeamPlan;
+use crate::time::{checked_secs_to_us, Micros, MAX_SIM_SECS};
+use glam::DVec2;
 
 /// toml's message, on one line, keeping its "line N, column M" and key.
 pub(super) fn toml_message(e: &toml::de::Error) -> String {

@@ -211,11 +211,11 @@ mod arc_table {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
     use std::sync::Arc;
 
-    pub fn serialize<S: Serializer>(t: &Arc<CostTable>, s: S) -> Result<S::Ok, S::Error> {
+    pub(crate) fn serialize<S: Serializer>(t: &Arc<CostTable>, s: S) -> Result<S::Ok, S::Error> {
         t.as_ref().serialize(s)
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Arc<CostTable>, D::Error> {
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Arc<CostTable>, D::Error> {
         CostTable::deserialize(d).map(Arc::new)
     }
 }

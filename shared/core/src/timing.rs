@@ -47,13 +47,13 @@ mod hdr_hex {
     use hdrhistogram::serialization::{Deserializer, Serializer, V2Serializer};
     use hdrhistogram::Histogram;
 
-    pub fn serialize<S: serde::Serializer>(h: &Histogram<u64>, s: S) -> Result<S::Ok, S::Error> {
+    pub(crate) fn serialize<S: serde::Serializer>(h: &Histogram<u64>, s: S) -> Result<S::Ok, S::Error> {
         let mut bytes = Vec::new();
         V2Serializer::new().serialize(h, &mut bytes).map_err(serde::ser::Error::custom)?;
         s.serialize_str(&hex::encode(bytes))
     }
 
-    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Histogram<u64>, D::Error> {
+    pub(crate) fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Histogram<u64>, D::Error> {
         let text: String = serde::Deserialize::deserialize(d)?;
         let bytes = hex::decode(text).map_err(serde::de::Error::custom)?;
         Deserializer::new().deserialize(&mut bytes.as_slice()).map_err(serde::de::Error::custom)

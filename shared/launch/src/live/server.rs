@@ -18,36 +18,36 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// Threads that answer requests.
-pub const WORKERS: usize = 4;
+pub(crate) const WORKERS: usize = 4;
 /// Accepted connections waiting for a worker; more are closed at once.
-pub const QUEUED: usize = 32;
+pub(crate) const QUEUED: usize = 32;
 /// How long a client may take to send its request head.
-pub const READ_TIMEOUT: Duration = Duration::from_secs(2);
+pub(crate) const READ_TIMEOUT: Duration = Duration::from_secs(2);
 /// How long a client may take to read the answer.
-pub const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
+pub(crate) const WRITE_TIMEOUT: Duration = Duration::from_secs(10);
 /// The longest request head read.
-pub const MAX_HEAD: usize = 8 * 1024;
+pub(crate) const MAX_HEAD: usize = 8 * 1024;
 /// The pause after an accept error before accepting again.
 const ACCEPT_BACKOFF: Duration = Duration::from_millis(50);
 
 /// An answer: status, content type, body.
-pub struct Answer {
+pub(crate) struct Answer {
     pub status: u16,
     pub content_type: &'static str,
     pub body: String,
 }
 
 impl Answer {
-    pub fn text(status: u16, body: &str) -> Answer {
+    pub(crate) fn text(status: u16, body: &str) -> Answer {
         Answer { status, content_type: "text/plain; charset=utf-8", body: body.into() }
     }
 }
 
 /// Answers a request's path (with its query) to a GET.
-pub type Handler = dyn Fn(&str) -> Answer + Send + Sync;
+pub(crate) type Handler = dyn Fn(&str) -> Answer + Send + Sync;
 
 /// The running server; [`Server::stop`] ends every thread.
-pub struct Server {
+pub(crate) struct Server {
     addr: SocketAddr,
     closing: Arc<AtomicBool>,
     threads: Vec<JoinHandle<()>>,
@@ -56,7 +56,7 @@ pub struct Server {
 
 impl Server {
     /// Binds 127.0.0.1:`port` (0: any free port) and starts the threads.
-    pub fn start(port: u16, handler: Arc<Handler>) -> std::io::Result<Server> {
+    pub(crate) fn start(port: u16, handler: Arc<Handler>) -> std::io::Result<Server> {
         let listener = TcpListener::bind(("127.0.0.1", port))?;
         let addr = listener.local_addr()?;
         let closing = Arc::new(AtomicBool::new(false));
@@ -100,12 +100,12 @@ impl Server {
         Ok(server)
     }
 
-    pub fn addr(&self) -> SocketAddr {
+    pub(crate) fn addr(&self) -> SocketAddr {
         self.addr
     }
 
     /// Stops accepting, lets the workers finish what they hold, joins them.
-    pub fn stop(&mut self) {
+    pub(crate) fn stop(&mut self) {
         self.closing.store(true, Ordering::SeqCst);
         // Wakes the accept thread out of accept(2); it then sees `closing`
         // and drops the queue, which ends the workers. If no connection can

@@ -11,7 +11,7 @@ use std::process::{Command, Output};
 /// What a job looks like to the scheduler: Slurm's state word (`PENDING`,
 /// `RUNNING`, `COMPLETED`, `CANCELLED`, `FAILED`, …) and its reason.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct JobState {
+pub(crate) struct JobState {
     pub state: String,
     pub reason: String,
 }
@@ -35,7 +35,7 @@ fn said(o: &Output) -> String {
 }
 
 /// Refuses (exit 2) when `sbatch` is not on PATH, before anything is written.
-pub fn require_sbatch() -> Result<(), Failure> {
+pub(crate) fn require_sbatch() -> Result<(), Failure> {
     let o = run("sbatch", &["--version".to_string()])?;
     if !o.status.success() {
         return Err(bad_input(format!("sbatch --version failed: {}", said(&o))));
@@ -44,7 +44,7 @@ pub fn require_sbatch() -> Result<(), Failure> {
 }
 
 /// `sbatch --parsable ARGS`: the new job's id (the cluster name after `;` dropped).
-pub fn sbatch(args: &[String]) -> Result<String, Failure> {
+pub(crate) fn sbatch(args: &[String]) -> Result<String, Failure> {
     let mut all = vec!["--parsable".to_string()];
     all.extend_from_slice(args);
     let o = run("sbatch", &all)?;
@@ -60,7 +60,7 @@ pub fn sbatch(args: &[String]) -> Result<String, Failure> {
 }
 
 /// `scancel JOB`.
-pub fn scancel(job: &str) -> Result<(), Failure> {
+pub(crate) fn scancel(job: &str) -> Result<(), Failure> {
     let o = run("scancel", &[job.to_string()])?;
     if !o.status.success() {
         return Err(failed(format!("scancel {job}: {}", said(&o))));
@@ -72,7 +72,7 @@ pub fn scancel(job: &str) -> Result<(), Failure> {
 /// each of its tasks (keys `JOB` and `JOB_TASK`). A job the controller no
 /// longer knows (purged after `MinJobAge`, or cancelled before it started)
 /// is absent; a controller that cannot be reached is an error.
-pub fn squeue(job: &str) -> Result<BTreeMap<String, JobState>, Failure> {
+pub(crate) fn squeue(job: &str) -> Result<BTreeMap<String, JobState>, Failure> {
     let args: Vec<String> =
         ["-h", "-r", "--states=all", "-j", job, "-o", "%i|%T|%r"].iter().map(|s| s.to_string()).collect();
     let o = run("squeue", &args)?;
@@ -98,7 +98,7 @@ fn parse_squeue(text: &str) -> BTreeMap<String, JobState> {
 
 /// The accounting store's final states of `job` and its tasks, or nothing
 /// when the cluster keeps none (`sacct` fails) or has no record.
-pub fn sacct(job: &str) -> BTreeMap<String, JobState> {
+pub(crate) fn sacct(job: &str) -> BTreeMap<String, JobState> {
     let args: Vec<String> = ["-n", "-P", "-X", "-j", job, "-o", "JobID,State"].iter().map(|s| s.to_string()).collect();
     match run("sacct", &args) {
         Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout)

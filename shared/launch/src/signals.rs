@@ -109,3 +109,11 @@ impl std::fmt::Display for Stop {
 }
 
 impl std::error::Error for Stop {}
+
+/// Passes the signal `stop` on to process `pid` by kill(2) (std offers only
+/// SIGKILL; no helper process, which could not start under a process limit).
+pub fn pass_on(stop: Stop, pid: u32) {
+    if let (Ok(pid), Ok(signal)) = (i32::try_from(pid), nix::sys::signal::Signal::try_from(stop.0)) {
+        let _ = nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), signal);
+    }
+}

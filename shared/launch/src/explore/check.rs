@@ -463,13 +463,7 @@ fn wait_passing_stops(mut child: std::process::Child) -> std::io::Result<std::pr
             break status;
         }
         if let (false, Some(stop)) = (passed, crate::signals::received()) {
-            // std offers only SIGKILL; the system's `kill` sends the others.
-            let _ = std::process::Command::new("kill")
-                .arg(format!("-{}", stop.0))
-                .arg(child.id().to_string())
-                .stdout(std::process::Stdio::null())
-                .stderr(std::process::Stdio::null())
-                .status();
+            crate::signals::pass_on(stop, child.id());
             passed = true;
         }
         // The child's exit is looked at every 50 ms (the idle check of the run's own processes).

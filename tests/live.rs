@@ -229,7 +229,15 @@ fn the_live_page_follows_the_run_in_headless_chromium() {
     std::fs::create_dir_all(&artifacts).unwrap();
     let shot = artifacts.join("live.png");
     let _ = std::fs::remove_file(&shot);
-    headless_with(&chromium, &url, &["--virtual-time-budget=3000", &format!("--screenshot={}", shot.display())]);
+    // Headless chromium now and then exits without writing the screenshot
+    // (seen once, in a .ci/run on 2026-12-22, after the checks above passed):
+    // up to three tries, and no screenshot after them still fails the test.
+    for _ in 0..3 {
+        headless_with(&chromium, &url, &["--virtual-time-budget=3000", &format!("--screenshot={}", shot.display())]);
+        if shot.exists() {
+            break;
+        }
+    }
     finish(launcher);
 
     assert_eq!(s["errors"], serde_json::json!([]), "JavaScript errors: {s}");
